@@ -1,0 +1,67 @@
+//! Typed reference frames, rotations between them, and the two-axis gimbal chain.
+//!
+//! # Primer
+//!
+//! Every physical frame of the calibration problem is a zero-sized marker type
+//! ([`Icrs`], [`StarTracker`], [`Body`], [`GimbalBase`], [`OuterFrame`],
+//! [`InnerFrame`], [`NominalCamera`], [`Camera`]). A [`Rotation<From, To>`] maps the
+//! components of a vector in `From` to its components in `To`; a [`UnitVector<F>`] is a
+//! direction whose components are given in `F`. Composition only type-checks through a
+//! shared middle frame:
+//!
+//! ```
+//! use boresight_frames::{Body, Icrs, Rotation, StarTracker};
+//! # fn main() -> Result<(), boresight_frames::FrameError> {
+//! let icrs_to_tracker = Rotation::<Icrs, StarTracker>::from_quaternion_wxyz(1.0, 0.0, 0.0, 0.0)?;
+//! let tracker_to_body = Rotation::<StarTracker, Body>::from_axis_angle([0.0, 0.0, 1.0], 0.1)?;
+//! let icrs_to_body: Rotation<Icrs, Body> = tracker_to_body * icrs_to_tracker;
+//! # let _ = icrs_to_body; Ok(()) }
+//! ```
+//!
+//! while a composition that skips a frame does not compile:
+//!
+//! ```compile_fail
+//! use boresight_frames::{Body, Icrs, Rotation, StarTracker};
+//! let icrs_to_tracker = Rotation::<Icrs, StarTracker>::from_axis_angle([0.0, 0.0, 1.0], 0.1).unwrap();
+//! let icrs_to_body = Rotation::<Icrs, Body>::from_axis_angle([0.0, 1.0, 0.0], 0.2).unwrap();
+//! // Icrs -> StarTracker followed by Icrs -> Body: the middle frames differ.
+//! let wrong = icrs_to_body * icrs_to_tracker;
+//! ```
+//!
+//! # Conventions (also in `docs/conventions.md`)
+//!
+//! - Quaternions are Hamilton (`i j k = -1`) and are stored and written scalar first,
+//!   `(w, x, y, z)`.
+//! - A rotation `From -> To` maps components: `v_to = R(q) v_from`, where `R(q)` is the usual
+//!   rotation matrix of `q` (nalgebra's `UnitQuaternion::to_rotation_matrix`). The paper's
+//!   attitude matrices are of this kind: `A0 = R(tracker quaternion)` maps ICRS components to
+//!   star-tracker components.
+//! - `b_to_c * a_to_b` is `a_to_c`: the operand order of matrix products, right to left.
+//! - Angles are radians inside the crate; degrees and arcseconds appear only at the
+//!   boundaries (files, reports).
+//!
+//! # The chain
+//!
+//! [`gimbal`] holds the paper's encoder rotations `C3(alpha)` (outer, about y) and `C4(beta)`
+//! (inner, about x) and the predicted camera attitude `A3 = C4 C3 C2 C1 A0` (eq 12).
+//! [`misalignment`] holds the paper's constant misalignment `T` (eqs 9-11, 15) with both of
+//! its extractions, and the physical model of the whole chain that the calibration estimates.
+
+#![deny(missing_docs)]
+
+mod error;
+mod frame;
+pub mod gimbal;
+pub mod misalignment;
+mod rotation;
+mod vector;
+
+pub use error::FrameError;
+pub use frame::{
+    Body, Camera, Frame, GimbalBase, Icrs, InnerFrame, NominalCamera, OuterFrame, StarTracker,
+};
+pub use rotation::Rotation;
+pub use vector::UnitVector;
+
+/// Arcseconds per radian, for converting at the boundaries.
+pub const ARCSEC_PER_RAD: f64 = 180.0 * 3600.0 / std::f64::consts::PI;

@@ -1,0 +1,406 @@
+//! `Rotation<From, To>`: a frame-tagged unit quaternion.
+
+use std::fmt;
+use std::marker::PhantomData;
+use std::ops::Mul;
+
+use nalgebra::{Matrix3, Quaternion, Rotation3, Unit, UnitQuaternion, Vector3};
+
+use crate::{Frame, FrameError, UnitVector};
+
+/// Tolerance on the norm of a quaternion given as raw numbers.
+const QUATERNION_NORM_TOLERANCE: f64 = 1e-6;
+/// Tolerance on `max |M^T M - I|` for a matrix given as raw numbers.
+const MATRIX_ORTHONORMALITY_TOLERANCE: f64 = 1e-9;
+
+/// A rotation that maps the components of a vector in frame `From` to its components in
+/// frame `To`: `v_to = R(q) v_from`.
+///
+/// The stored quaternion `q` is Hamilton, unit norm, and is read and written scalar first
+/// `(w, x, y, z)`. `R(q)` is the usual rotation matrix of `q`, so for an attitude such as
+/// `Rotation<Icrs, StarTracker>` the matrix is the paper's attitude matrix `A0`.
+///
+/// Compose right to left, like matrices: `b_to_c * a_to_b` is `a_to_c`. Only rotations that
+/// share the middle frame compose:
+///
+/// ```compile_fail
+/// use boresight_frames::{Body, Camera, Icrs, Rotation, StarTracker};
+/// let a = Rotation::<Icrs, StarTracker>::from_axis_angle([1.0, 0.0, 0.0], 0.1).unwrap();
+/// let b = Rotation::<Body, Camera>::from_axis_angle([1.0, 0.0, 0.0], 0.1).unwrap();
+/// let _ = b * a; // StarTracker is not Body
+/// ```
+///
+/// The inverse swaps the frames, so it cannot stand where the rotation itself is expected:
+///
+/// ```compile_fail
+/// use boresight_frames::{Icrs, Rotation, StarTracker};
+/// let icrs_to_tracker = Rotation::<Icrs, StarTracker>::from_axis_angle([1.0, 0.0, 0.0], 0.1).unwrap();
+/// let again: Rotation<Icrs, StarTracker> = icrs_to_tracker.inverse();
+/// ```
+///
+/// A rotation applies only to a vector of its `From` frame:
+///
+/// ```compile_fail
+/// use boresight_frames::{Camera, Icrs, Rotation, UnitVector};
+/// let icrs_to_camera = Rotation::<Icrs, Camera>::from_axis_angle([1.0, 0.0, 0.0], 0.1).unwrap();
+/// let in_camera = UnitVector::<Camera>::try_new([0.0, 0.0, 1.0]).unwrap();
+/// let _ = icrs_to_camera * in_camera; // the vector is already in the camera frame
+/// ```
+pub struct Rotation<From: Frame, To: Frame> {
+    /// Maps `From` components to `To` components: `v_to = q * v_from`.
+    q: UnitQuaternion<f64>,
+    frames: PhantomData<(From, To)>,
+}
+
+impl<From: Frame, To: Frame> Rotation<From, To> {
+    /// From a quaternion given as raw numbers, scalar first. The norm must be within 1e-6 of 1
+    /// (the quaternion is then renormalised); NaN and infinity are refused.
+    pub fn from_quaternion_wxyz(w: f64, x: f64, y: f64, z: f64) -> Result<Self, FrameError> {
+        if ![w, x, y, z].iter().all(|c| c.is_finite()) {
+            return Err(FrameError::NotFinite { what: "quaternion" });
+        }
+        let q = Quaternion::new(w, x, y, z);
+        let norm = q.norm();
+        if (norm - 1.0).abs() > QUATERNION_NORM_TOLERANCE {
+            return Err(FrameError::NonUnitQuaternion {
+                norm,
+                tolerance: QUATERNION_NORM_TOLERANCE,
+            });
+        }
+        Ok(Self::from_unit_quaternion(UnitQuaternion::new_normalize(q)))
+    }
+
+    /// From a `[w, x, y, z]` array; see [`Rotation::from_quaternion_wxyz`].
+    pub fn from_wxyz(wxyz: [f64; 4]) -> Result<Self, FrameError> {
+        Self::from_quaternion_wxyz(wxyz[0], wxyz[1], wxyz[2], wxyz[3])
+    }
+
+    /// From a 3x3 matrix `M` with `v_to = M v_from`. `M` must be orthonormal within 1e-9
+    /// (`max |M^T M - I|`) and have determinant +1; NaN and infinity are refused.
+    pub fn from_matrix(m: &Matrix3<f64>) -> Result<Self, FrameError> {
+        if !m.iter().all(|c| c.is_finite()) {
+            return Err(FrameError::NotFinite { what: "matrix" });
+        }
+        let deviation = (m.transpose() * m - Matrix3::identity()).abs().max();
+        if deviation > MATRIX_ORTHONORMALITY_TOLERANCE {
+            return Err(FrameError::NotOrthonormal {
+                deviation,
+                tolerance: MATRIX_ORTHONORMALITY_TOLERANCE,
+            });
+        }
+        let determinant = m.determinant();
+        if determinant < 0.0 {
+            return Err(FrameError::Reflection { determinant });
+        }
+        let rotation = Rotation3::from_matrix_unchecked(*m);
+        Ok(Self::from_unit_quaternion(
+            UnitQuaternion::from_rotation_matrix(&rotation),
+        ))
+    }
+
+    /// The rotation by `angle` (radians, right hand) about `axis`, whose components are the
+    /// same in both frames. The axis is normalised; a zero or non-finite axis is refused.
+    ///
+    /// As a map of components, `v_to = R v_from` where `R` is the active rotation matrix of
+    /// this axis and angle (for the y axis, `[[c, 0, s], [0, 1, 0], [-s, 0, c]]`).
+    pub fn from_axis_angle(axis: [f64; 3], angle: f64) -> Result<Self, FrameError> {
+        if !angle.is_finite() {
+            return Err(FrameError::NotFinite { what: "angle" });
+        }
+        let axis = UnitVector::<From>::try_new(axis)?;
+        Ok(Self::from_unit_quaternion(UnitQuaternion::from_axis_angle(
+            &Unit::new_unchecked(*axis.as_vector()),
+            angle,
+        )))
+    }
+
+    /// The exponential map: the rotation whose rotation vector (axis times angle, radians) is
+    /// `v`. Inverse of [`Rotation::rotation_vector`] for angles below pi.
+    pub fn from_rotation_vector(v: Vector3<f64>) -> Result<Self, FrameError> {
+        if !v.iter().all(|c| c.is_finite()) {
+            return Err(FrameError::NotFinite {
+                what: "rotation vector",
+            });
+        }
+        Ok(Self::from_unit_quaternion(
+            UnitQuaternion::from_scaled_axis(v),
+        ))
+    }
+
+    /// From a nalgebra unit quaternion with `v_to = q * v_from`. The unit norm is the
+    /// caller's promise (nalgebra's type carries it); this is how algorithms that produce a
+    /// rotation (QUEST, least squares) hand it over.
+    pub fn from_unit_quaternion(q: UnitQuaternion<f64>) -> Self {
+        Self {
+            q,
+            frames: PhantomData,
+        }
+    }
+
+    /// The quaternion, with `v_to = q * v_from`.
+    pub fn quaternion(&self) -> &UnitQuaternion<f64> {
+        &self.q
+    }
+
+    /// The quaternion as `[w, x, y, z]`, with `w >= 0` (the two signs are the same rotation;
+    /// this one is written to files).
+    pub fn to_wxyz(&self) -> [f64; 4] {
+        let q = self.q.quaternion();
+        let s = if q.w < 0.0 { -1.0 } else { 1.0 };
+        [s * q.w, s * q.i, s * q.j, s * q.k]
+    }
+
+    /// The rotation matrix `R` with `v_to = R v_from`.
+    pub fn matrix(&self) -> Matrix3<f64> {
+        *self.q.to_rotation_matrix().matrix()
+    }
+
+    /// The inverse rotation, `To -> From`.
+    pub fn inverse(&self) -> Rotation<To, From> {
+        Rotation::from_unit_quaternion(self.q.inverse())
+    }
+
+    /// `self` followed by `next`: `next * self`.
+    pub fn then<Next: Frame>(&self, next: &Rotation<To, Next>) -> Rotation<From, Next> {
+        Rotation::from_unit_quaternion(next.q * self.q)
+    }
+
+    /// The components in `To` of a direction given in `From`.
+    pub fn apply(&self, v: &UnitVector<From>) -> UnitVector<To> {
+        UnitVector::from_unit_unchecked(self.q * v.as_vector())
+    }
+
+    /// The angle (radians, in `[0, pi]`) of the rotation itself.
+    pub fn angle(&self) -> f64 {
+        // 2 atan2(|v|, |w|) is accurate at small and large angles alike.
+        let q = self.q.quaternion();
+        2.0 * q.imag().norm().atan2(q.w.abs())
+    }
+
+    /// The angle (radians, in `[0, pi]`) between two rotations of the same frames: the angle of
+    /// `other * self^-1`.
+    pub fn angle_to(&self, other: &Self) -> f64 {
+        Rotation::<To, To>::from_unit_quaternion(other.q * self.q.inverse()).angle()
+    }
+
+    /// The logarithm map: the rotation vector (unit axis times angle in `[0, pi]`, radians).
+    /// The axis is an eigenvector of the rotation, so its components are the same in `From`
+    /// and `To`.
+    pub fn rotation_vector(&self) -> Vector3<f64> {
+        let q = self.q.quaternion();
+        // Choose the hemisphere w >= 0 so the angle lies in [0, pi].
+        let (w, v) = if q.w < 0.0 {
+            (-q.w, -q.imag())
+        } else {
+            (q.w, q.imag())
+        };
+        let s = v.norm();
+        if s < 1e-300 {
+            return Vector3::zeros();
+        }
+        let angle = 2.0 * s.atan2(w);
+        // angle / s -> 2 as s -> 0; this form has no cancellation.
+        v * (angle / s)
+    }
+}
+
+impl<F: Frame> Rotation<F, F> {
+    /// The identity rotation of a frame onto itself.
+    pub fn identity() -> Self {
+        Self::from_unit_quaternion(UnitQuaternion::identity())
+    }
+}
+
+impl<A: Frame, B: Frame, C: Frame> Mul<Rotation<A, B>> for Rotation<B, C> {
+    type Output = Rotation<A, C>;
+    fn mul(self, rhs: Rotation<A, B>) -> Rotation<A, C> {
+        Rotation::from_unit_quaternion(self.q * rhs.q)
+    }
+}
+
+impl<A: Frame, B: Frame, C: Frame> Mul<&Rotation<A, B>> for &Rotation<B, C> {
+    type Output = Rotation<A, C>;
+    fn mul(self, rhs: &Rotation<A, B>) -> Rotation<A, C> {
+        Rotation::from_unit_quaternion(self.q * rhs.q)
+    }
+}
+
+impl<A: Frame, B: Frame> Mul<UnitVector<A>> for Rotation<A, B> {
+    type Output = UnitVector<B>;
+    fn mul(self, rhs: UnitVector<A>) -> UnitVector<B> {
+        self.apply(&rhs)
+    }
+}
+
+impl<A: Frame, B: Frame> Mul<&UnitVector<A>> for &Rotation<A, B> {
+    type Output = UnitVector<B>;
+    fn mul(self, rhs: &UnitVector<A>) -> UnitVector<B> {
+        self.apply(rhs)
+    }
+}
+
+// Manual impls: derives would demand `From: Clone` and so on, which the markers satisfy but
+// which would leak into every bound downstream.
+impl<From: Frame, To: Frame> Clone for Rotation<From, To> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<From: Frame, To: Frame> Copy for Rotation<From, To> {}
+
+impl<From: Frame, To: Frame> PartialEq for Rotation<From, To> {
+    /// Exact equality of the stored quaternions (note `q` and `-q` compare unequal; use
+    /// [`Rotation::angle_to`] for a tolerance).
+    fn eq(&self, other: &Self) -> bool {
+        self.q == other.q
+    }
+}
+
+impl<From: Frame, To: Frame> fmt::Debug for Rotation<From, To> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let [w, x, y, z] = self.to_wxyz();
+        write!(
+            f,
+            "Rotation<{} -> {}>(w: {w}, x: {x}, y: {y}, z: {z})",
+            From::NAME,
+            To::NAME
+        )
+    }
+}
+
+impl<From: Frame, To: Frame> serde::Serialize for Rotation<From, To> {
+    /// Written as `[w, x, y, z]` with `w >= 0`.
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        self.to_wxyz().serialize(s)
+    }
+}
+
+impl<'de, From: Frame, To: Frame> serde::Deserialize<'de> for Rotation<From, To> {
+    /// Read as `[w, x, y, z]`, checked like [`Rotation::from_quaternion_wxyz`].
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let wxyz = <[f64; 4]>::deserialize(d)?;
+        Self::from_wxyz(wxyz).map_err(serde::de::Error::custom)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Body, Icrs, StarTracker};
+    use proptest::prelude::*;
+
+    fn rotation<A: Frame, B: Frame>() -> impl Strategy<Value = Rotation<A, B>> {
+        (-1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64)
+            .prop_filter("non-degenerate", |(w, x, y, z)| {
+                w * w + x * x + y * y + z * z > 1e-3
+            })
+            .prop_map(|(w, x, y, z)| {
+                Rotation::from_unit_quaternion(UnitQuaternion::new_normalize(Quaternion::new(
+                    w, x, y, z,
+                )))
+            })
+    }
+
+    proptest! {
+        #[test]
+        fn composition_is_associative(
+            a in rotation::<Icrs, StarTracker>(),
+            b in rotation::<StarTracker, Body>(),
+            c in rotation::<Body, Icrs>(),
+        ) {
+            let left = (c * b) * a;
+            let right = c * (b * a);
+            // Two quaternion products in f64: a few ulp of 1.
+            prop_assert!(left.angle_to(&right) < 1e-14);
+        }
+
+        #[test]
+        fn inverse_gives_identity(a in rotation::<Icrs, StarTracker>()) {
+            prop_assert!((a.inverse() * a).angle() < 1e-14);
+            prop_assert!((a * a.inverse()).angle() < 1e-14);
+        }
+
+        #[test]
+        fn log_exp_round_trip(
+            axis in (-1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64)
+                .prop_filter("axis", |(x, y, z)| x * x + y * y + z * z > 1e-2),
+            angle in 0.0..(std::f64::consts::PI - 1e-6),
+        ) {
+            let axis = Vector3::new(axis.0, axis.1, axis.2).normalize();
+            let v = axis * angle;
+            let r = Rotation::<Icrs, StarTracker>::from_rotation_vector(v).unwrap();
+            let back = r.rotation_vector();
+            // Near pi the log map conditions as 1/(pi - angle) in w; 1e-9 rad holds to pi - 1e-6.
+            prop_assert!((back - v).norm() < 1e-9, "v {v:?} back {back:?}");
+        }
+
+        #[test]
+        fn matrix_round_trip(a in rotation::<Icrs, StarTracker>()) {
+            let m = a.matrix();
+            let b = Rotation::<Icrs, StarTracker>::from_matrix(&m).unwrap();
+            prop_assert!(a.angle_to(&b) < 1e-12);
+        }
+
+        #[test]
+        fn apply_matches_matrix(a in rotation::<Icrs, StarTracker>(),
+                                v in (-1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64)
+                                    .prop_filter("v", |(x, y, z)| x * x + y * y + z * z > 1e-2)) {
+            let u = UnitVector::<Icrs>::try_new([v.0, v.1, v.2]).unwrap();
+            let by_q = a.apply(&u);
+            let by_m = a.matrix() * u.as_vector();
+            prop_assert!((by_q.as_vector() - by_m).norm() < 1e-14);
+        }
+    }
+
+    #[test]
+    fn checked_constructors_refuse_bad_numbers() {
+        type R = Rotation<Icrs, StarTracker>;
+        assert!(matches!(
+            R::from_quaternion_wxyz(1.0, 0.0, 0.0, 0.01),
+            Err(FrameError::NonUnitQuaternion { .. })
+        ));
+        assert!(R::from_quaternion_wxyz(1.0 + 5e-7, 0.0, 0.0, 0.0).is_ok());
+        assert!(matches!(
+            R::from_quaternion_wxyz(f64::NAN, 0.0, 0.0, 0.0),
+            Err(FrameError::NotFinite { .. })
+        ));
+        let mut m = Matrix3::identity();
+        m[(0, 1)] = 1e-8;
+        assert!(matches!(
+            R::from_matrix(&m),
+            Err(FrameError::NotOrthonormal { .. })
+        ));
+        let reflection = Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, -1.0));
+        assert!(matches!(
+            R::from_matrix(&reflection),
+            Err(FrameError::Reflection { .. })
+        ));
+        assert!(matches!(
+            R::from_axis_angle([0.0, 0.0, 0.0], 1.0),
+            Err(FrameError::ZeroLength { .. })
+        ));
+        assert!(matches!(
+            R::from_axis_angle([0.0, 0.0, 1.0], f64::INFINITY),
+            Err(FrameError::NotFinite { .. })
+        ));
+    }
+
+    #[test]
+    fn convention_matches_the_paper_matrix() {
+        // About y by t, as a map of components, is the paper's C3 = [[c,0,s],[0,1,0],[-s,0,c]].
+        let t = 0.3f64;
+        let r = Rotation::<Icrs, StarTracker>::from_axis_angle([0.0, 1.0, 0.0], t).unwrap();
+        let (s, c) = t.sin_cos();
+        let expected = Matrix3::new(c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c);
+        assert!((r.matrix() - expected).abs().max() < 1e-15);
+    }
+
+    #[test]
+    fn serde_round_trip_checks_the_norm() {
+        let r = Rotation::<Icrs, StarTracker>::from_axis_angle([1.0, 2.0, 3.0], 0.7).unwrap();
+        let text = ron::to_string(&r).unwrap();
+        let back: Rotation<Icrs, StarTracker> = ron::from_str(&text).unwrap();
+        assert!(r.angle_to(&back) < 1e-15);
+        assert!(ron::from_str::<Rotation<Icrs, StarTracker>>("(1.0, 0.5, 0.0, 0.0)").is_err());
+    }
+}

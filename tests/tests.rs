@@ -1,0 +1,3 @@
+//! End-to-end tests of boresight: one binary, one module per area.
+
+mod chain;

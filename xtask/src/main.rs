@@ -1,0 +1,38 @@
+//! `cargo xtask <command>`: every command a boresight user runs.
+//!
+//! xtask stays thin: it parses flags, fans work out with rayon, shows progress and writes
+//! files. Everything a user could reuse lives in a library crate.
+
+#![allow(clippy::print_stdout, clippy::print_stderr)]
+
+mod ci;
+
+use clap::{Parser, Subcommand};
+
+/// boresight: on-orbit calibration of a gimballed camera's optical axis from the stars.
+#[derive(Debug, Parser)]
+#[command(name = "cargo xtask", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Run exactly what CI runs: fmt check, clippy, the test suite.
+    Ci(ci::Args),
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Ci(args) => ci::run(&args),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(error) => {
+            eprintln!("error: {error:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
