@@ -19,14 +19,17 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// Run exactly what CI runs: fmt check, clippy, the test suite.
+    /// Run exactly what CI runs: fmt check, clippy, then `cargo xtask test`.
     Ci(ci::Args),
+    /// Run the whole test suite: the fast tests, then the slow step.
+    Test(ci::Args),
 }
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Ci(args) => ci::run(&args),
+        Command::Ci(args) => ci::ci(&args),
+        Command::Test(args) => ci::test(&args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
