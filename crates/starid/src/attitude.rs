@@ -1,0 +1,1 @@
+//! Attitude from vector observations: QUEST, the q-method, and the attitude covariance.
