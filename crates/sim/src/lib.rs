@@ -10,5 +10,44 @@
 
 #![deny(missing_docs)]
 
+pub mod pipeline;
+pub mod record;
 pub mod scenario;
 pub mod truth;
+
+/// The bundled presets, `(file name, RON text)`: one per section of the paper, and `beyond`.
+pub const PRESETS: &[(&str, &str)] = &[
+    (
+        "paper-3.1.1.ron",
+        include_str!("../presets/paper-3.1.1.ron"),
+    ),
+    (
+        "paper-3.1.2.ron",
+        include_str!("../presets/paper-3.1.2.ron"),
+    ),
+    (
+        "paper-3.1.3.ron",
+        include_str!("../presets/paper-3.1.3.ron"),
+    ),
+    ("paper-3.2.ron", include_str!("../presets/paper-3.2.ron")),
+    (
+        "paper-3.3.1.ron",
+        include_str!("../presets/paper-3.3.1.ron"),
+    ),
+    (
+        "paper-3.3.2.ron",
+        include_str!("../presets/paper-3.3.2.ron"),
+    ),
+    ("beyond.ron", include_str!("../presets/beyond.ron")),
+];
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn every_preset_parses() {
+        for (file, text) in super::PRESETS {
+            let s = super::scenario::Scenario::parse(text, file).unwrap_or_else(|e| panic!("{e}"));
+            assert_eq!(format!("{}.ron", s.name.as_str()), *file);
+        }
+    }
+}

@@ -437,6 +437,14 @@ pub enum TruthSpec {
         /// `d_beta`, degrees.
         d_beta_deg: Degrees,
     },
+    /// The paper's `T` with offsets swept evenly over the ranges, ends included: frame `i` of
+    /// `n` injects `min + (max - min) i / (n - 1)` on each angle (the paper's 3.1.3, figure 4).
+    PaperSweep {
+        /// Range of `d_alpha`, degrees.
+        d_alpha_deg: DegRange,
+        /// Range of `d_beta`, degrees.
+        d_beta_deg: DegRange,
+    },
     /// The physical chain `A4 = M C4(beta + e_in) N C3(alpha + e_out) B A2`, in arcseconds.
     Chain {
         /// Rotation vector of the base misalignment `B`, arcsec.

@@ -56,25 +56,42 @@ pub struct InjectedTruth {
 }
 
 impl InjectedTruth {
-    /// Resolves a scenario's truth.
-    pub fn from_spec(spec: &TruthSpec) -> Self {
+    fn from_paper(paper: PaperMisalignment) -> Self {
+        Self {
+            chain: TruthChain {
+                chain: ChainErrors::from_paper(&paper),
+                encoder: EncoderOffsets::default(),
+            },
+            paper: Some(paper),
+        }
+    }
+
+    /// Resolves a scenario's truth for frame `index` of `frames` (only a sweep depends on the
+    /// frame).
+    pub fn for_frame(spec: &TruthSpec, index: u64, frames: u64) -> Self {
         let arcsec = |v: f64| v / ARCSEC_PER_RAD;
         match *spec {
             TruthSpec::Paper {
                 d_alpha_deg,
                 d_beta_deg,
+            } => Self::from_paper(PaperMisalignment {
+                d_alpha: d_alpha_deg.get() * DEG,
+                d_beta: d_beta_deg.get() * DEG,
+            }),
+            TruthSpec::PaperSweep {
+                d_alpha_deg,
+                d_beta_deg,
             } => {
-                let paper = PaperMisalignment {
-                    d_alpha: d_alpha_deg.get() * DEG,
-                    d_beta: d_beta_deg.get() * DEG,
+                let f = if frames > 1 {
+                    index as f64 / (frames - 1) as f64
+                } else {
+                    0.0
                 };
-                Self {
-                    chain: TruthChain {
-                        chain: ChainErrors::from_paper(&paper),
-                        encoder: EncoderOffsets::default(),
-                    },
-                    paper: Some(paper),
-                }
+                let at = |r: crate::scenario::DegRange| (r.min + (r.max - r.min) * f) * DEG;
+                Self::from_paper(PaperMisalignment {
+                    d_alpha: at(d_alpha_deg),
+                    d_beta: at(d_beta_deg),
+                })
             }
             TruthSpec::Chain {
                 base_arcsec,
@@ -315,7 +332,7 @@ mod tests {
             "Random(outer_deg: (-90.0, 90.0), inner_deg: (-30.0, 60.0))",
             "Random",
         );
-        let truth = InjectedTruth::from_spec(&s.truth);
+        let truth = InjectedTruth::for_frame(&s.truth, 0, 1);
         let m = Mounts::identity();
         let forward: Vec<_> = (0..50)
             .map(|i| frame_truth(&s, &truth, &m, i, &mut frame_rng(s.seed, i)))
@@ -337,10 +354,14 @@ mod tests {
         );
         let n = s.frames.get();
         let m = Mounts::identity();
-        let truth = InjectedTruth::from_spec(&TruthSpec::Paper {
-            d_alpha_deg: crate::scenario::Degrees::new(0.0).unwrap(),
-            d_beta_deg: crate::scenario::Degrees::new(0.0).unwrap(),
-        });
+        let truth = InjectedTruth::for_frame(
+            &TruthSpec::Paper {
+                d_alpha_deg: crate::scenario::Degrees::new(0.0).unwrap(),
+                d_beta_deg: crate::scenario::Degrees::new(0.0).unwrap(),
+            },
+            0,
+            1,
+        );
         for i in [0, 1, 77, 250, 499] {
             let f = frame_truth(&s, &truth, &m, i, &mut frame_rng(s.seed, i));
             // Boresight of the camera in the ICRS = base frame here (A0 = I, mounts = I).
@@ -358,7 +379,7 @@ mod tests {
             "Fixed(outer_deg: 0.0, inner_deg: 0.0)",
             "SkyScan(roll_deg: 10.0)",
         );
-        let truth = InjectedTruth::from_spec(&s.truth);
+        let truth = InjectedTruth::for_frame(&s.truth, 0, 1);
         let m = Mounts::identity();
         let f = frame_truth(&s, &truth, &m, 123, &mut frame_rng(s.seed, 123));
         let bore = f.tracker_true.inverse().matrix() * Vector3::z();
@@ -370,7 +391,7 @@ mod tests {
     #[test]
     fn tracker_noise_has_the_stated_sigma() {
         let s = scenario("Fixed(outer_deg: 0.0, inner_deg: 0.0)", "Random");
-        let truth = InjectedTruth::from_spec(&s.truth);
+        let truth = InjectedTruth::for_frame(&s.truth, 0, 1);
         let m = Mounts::identity();
         let n = 4000;
         let mut sum = Vector3::zeros();

@@ -1,0 +1,98 @@
+//! One row of `frames.csv`: the truth, the measurements, the identification outcome and the
+//! per-frame estimates of one frame.
+//!
+//! The row holds everything the estimators need, so a campaign's summary can be computed again
+//! from `frames.csv` alone (that is how shards merge into exactly the output of a single run).
+//! Angles in degrees, small errors in arcseconds, quaternions scalar first with `w >= 0`.
+
+use serde::{Deserialize, Serialize};
+
+/// The outcome of obtaining the camera attitude for one frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CameraStatus {
+    /// Assumed known (the paper's 3.1-3.2).
+    Known,
+    /// Identified and solved.
+    Solved,
+    /// Fewer than 3 stars in the frame.
+    TooFewStars,
+    /// No catalogue triangle matched.
+    NoMatch,
+    /// More than one candidate survived: not guessed.
+    Ambiguous,
+}
+
+impl CameraStatus {
+    /// Whether the frame has a camera attitude.
+    pub fn has_attitude(self) -> bool {
+        matches!(self, Self::Known | Self::Solved)
+    }
+}
+
+/// One frame of a campaign, as written to `frames.csv`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FrameRecord {
+    /// Frame index.
+    pub frame: u64,
+    /// Time, seconds.
+    pub time_s: f64,
+    /// Measured tracker attitude (ICRS to tracker), `w`.
+    pub tracker_qw: f64,
+    /// Measured tracker attitude, `x`.
+    pub tracker_qx: f64,
+    /// Measured tracker attitude, `y`.
+    pub tracker_qy: f64,
+    /// Measured tracker attitude, `z`.
+    pub tracker_qz: f64,
+    /// Outer encoder reading, degrees.
+    pub outer_deg: f64,
+    /// Inner encoder reading, degrees.
+    pub inner_deg: f64,
+    /// True outer angle (reading plus unseen motion), degrees.
+    pub true_outer_deg: f64,
+    /// True inner angle, degrees.
+    pub true_inner_deg: f64,
+    /// True camera boresight right ascension, degrees.
+    pub true_ra_deg: f64,
+    /// True camera boresight declination, degrees.
+    pub true_dec_deg: f64,
+    /// How the camera attitude was obtained.
+    pub status: CameraStatus,
+    /// Catalogue stars in the field (to the limiting magnitude).
+    pub stars_in_view: u32,
+    /// Centroids handed to the identification (after drops, with false stars).
+    pub centroids: u32,
+    /// Stars matched by the identification.
+    pub matched: u32,
+    /// Measured camera attitude (ICRS to camera), `w`; empty without a solution.
+    pub camera_qw: Option<f64>,
+    /// Measured camera attitude, `x`.
+    pub camera_qx: Option<f64>,
+    /// Measured camera attitude, `y`.
+    pub camera_qy: Option<f64>,
+    /// Measured camera attitude, `z`.
+    pub camera_qz: Option<f64>,
+    /// 1-sigma of the camera attitude about camera x, arcsec.
+    pub camera_sigma_x_arcsec: Option<f64>,
+    /// 1-sigma about camera y, arcsec.
+    pub camera_sigma_y_arcsec: Option<f64>,
+    /// 1-sigma about camera z (roll), arcsec.
+    pub camera_sigma_roll_arcsec: Option<f64>,
+    /// Error of the measured camera attitude against the truth, arcsec.
+    pub camera_error_arcsec: Option<f64>,
+    /// The injected `d_alpha` of this frame (paper truths only), degrees.
+    pub injected_d_alpha_deg: Option<f64>,
+    /// The injected `d_beta` of this frame (paper truths only), degrees.
+    pub injected_d_beta_deg: Option<f64>,
+    /// The paper's per-frame `d_alpha' = arccos T(1,1)`, degrees.
+    pub paper_d_alpha_deg: Option<f64>,
+    /// The paper's per-frame `d_beta' = arcsin T(3,2)`, degrees.
+    pub paper_d_beta_deg: Option<f64>,
+    /// Exact per-frame `d_alpha = atan2(T(1,3), T(1,1))`, degrees.
+    pub exact_d_alpha_deg: Option<f64>,
+    /// Exact per-frame `d_beta = atan2(T(3,2), T(2,2))`, degrees.
+    pub exact_d_beta_deg: Option<f64>,
+    /// Per-frame roll of `T` (z of its rotation vector), arcsec.
+    pub roll_arcsec: Option<f64>,
+}
