@@ -1,0 +1,769 @@
+//! The full physical model by weighted, robust Gauss-Newton, with covariance and an
+//! observability report.
+//!
+//! # Model and residual
+//!
+//! `A4 = M C4(beta) N C3(alpha) B C2 C1 A0` with the seven parameters
+//! `p = [b_x, b_y, b_z, gamma, m_x, m_y, m_z]` of [`ChainErrors`] (encoder offsets are folded
+//! into `B` and `M`, see the frames crate). The residual of frame `i` is the rotation vector,
+//! in camera components, of the measured camera attitude against the model's:
+//!
+//! ```text
+//! r_i(p) = log( A4_i (G(p) A0_i)^-1 ),   G(p) = M C4 N C3 B C2 C1  (tracker to camera)
+//! ```
+//!
+//! With the measured `A4 = exp(d_c) A4_true` and `A0 = exp(d_t) A0_true` (see
+//! [`crate::Observation`]), `r_i = d_c - G d_t` to first order, so its covariance is
+//!
+//! ```text
+//! C_i = C_cam + G C_trk G^T
+//! ```
+//!
+//! The tracker's roll error (its largest) lands on the camera's cross axes wherever the
+//! tracker's boresight is not the camera's, which is why fixed per-axis camera weights are too
+//! optimistic. Each frame is whitened by the Cholesky factor of `C_i`.
+//!
+//! # Jacobian
+//!
+//! With `P = M C4 N C3`, a parameter change `dp` moves `G` to `exp(w) G` with
+//! `w = P J_l(b) db + (M C4 e_z) dgamma + J_l(m) dm`, and then `r` to
+//! `r - J_r^-1(r) w` to first order, so `dr/dp = -J_r^-1(r) [P J_l(b) | M C4 e_z | J_l(m)]`.
+//!
+//! # Iteration
+//!
+//! Each iteration computes the residuals, the robust weights ([`crate::RobustParams`]), the
+//! stacked whitened and weighted Jacobian `A` (3N x 7, a `faer` matrix) and solves the
+//! Gauss-Newton step by the singular value decomposition of `A`, truncated at
+//! `rank_tolerance` times the largest singular value (a minimum-norm step: unobservable
+//! combinations are left at their starting values). A step that raises the cost (at fixed
+//! weights) is halved. It stops when the largest parameter change is below `tolerance`.
+//!
+//! # Uncertainty
+//!
+//! The covariance is `V S^-2 V^T` from the SVD of `A` at the solution, times
+//! `max(1, variance_factor)` (never more confident than the residuals allow). It is returned
+//! only when all seven parameters are observable; otherwise the observable parameters get a
+//! standard deviation and the others `None`, and [`ObservabilityReport::unobservable`] names
+//! the combinations that the data cannot see.
+
+use boresight_frames::ARCSEC_PER_RAD;
+use boresight_frames::gimbal::Mounts;
+use boresight_frames::misalignment::ChainErrors;
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::svd::{ComputeSvdVectors, svd, svd_scratch};
+use faer::{Mat, Par};
+use nalgebra::{Cholesky, Matrix3, SMatrix, SVector, UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::robust::robust_scale;
+use crate::so3::{about_x, about_y, about_z, inverse_right_jacobian, left_jacobian, log};
+use crate::{
+    CalibError, CalibratedModel, DownWeighted, Observation, RobustParams, observation::validate,
+};
+
+const ESTIMATOR: &str = "full model";
+/// Number of parameters.
+const P: usize = ChainErrors::PARAMETERS;
+/// A parameter belongs to the null space when its component there exceeds this.
+const NULL_COMPONENT_TOLERANCE: f64 = 1e-6;
+
+type Jac = SMatrix<f64, 3, P>;
+type Vec7 = SVector<f64, P>;
+
+/// Tuning of the full-model fit.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FullModelParams {
+    /// Robust weights.
+    pub robust: RobustParams,
+    /// Iteration limit.
+    pub max_iterations: usize,
+    /// Convergence: largest parameter change in an iteration, radians. Default 1e-12.
+    pub tolerance: f64,
+    /// Singular values below this fraction of the largest count as zero. Default 1e-6: at
+    /// the noise levels of a star camera, a direction that weak has a standard deviation of
+    /// the order of a radian and is not an estimate.
+    pub rank_tolerance: f64,
+    /// The starting point (default: no misalignment).
+    pub initial: ChainErrors,
+}
+
+impl Default for FullModelParams {
+    fn default() -> Self {
+        Self {
+            robust: RobustParams::default(),
+            max_iterations: 100,
+            tolerance: 1e-12,
+            rank_tolerance: 1e-6,
+            initial: ChainErrors::default(),
+        }
+    }
+}
+
+/// One frame's residual at the solution.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FrameResidual {
+    /// Position in the input slice.
+    pub index: usize,
+    /// The frame's identifier.
+    pub frame_id: u64,
+    /// The frame's time, seconds.
+    pub time_s: f64,
+    /// `log(A4 (model A3)^-1)` in camera components (x, y, roll), arcseconds.
+    pub residual_arcsec: [f64; 3],
+    /// Mahalanobis distance under the frame's combined covariance (unscaled).
+    pub mahalanobis: f64,
+    /// The robust weight it got (1, a Huber weight, or 0 when rejected).
+    pub weight: f64,
+}
+
+/// A parameter combination the data cannot see.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct UnobservableCombination {
+    /// Coefficients over `[b_x, b_y, b_z, gamma, m_x, m_y, m_z]`, with a leading 1 on the
+    /// combination's pivot parameter (reduced row echelon form of the null-space basis).
+    pub coefficients: [f64; 7],
+    /// The combination written out, e.g. `base_x - mounting_x`.
+    pub description: String,
+}
+
+/// Whether the poses determine all seven parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Verdict {
+    /// All seven parameters are observable.
+    Full,
+    /// Some combinations are unobservable; see the report.
+    Deficient,
+}
+
+/// Singular values of the weighted Jacobian and what they mean.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ObservabilityReport {
+    /// The verdict.
+    pub verdict: Verdict,
+    /// Singular values of the whitened, weighted Jacobian, largest first (1/rad).
+    pub singular_values: [f64; 7],
+    /// The same, divided by the largest.
+    pub relative_singular_values: [f64; 7],
+    /// The relative threshold applied.
+    pub rank_tolerance: f64,
+    /// Number of singular values above the threshold.
+    pub rank: usize,
+    /// Ratio of the largest to the smallest kept singular value.
+    pub condition_number: f64,
+    /// Range of the outer angle over the used frames, radians.
+    pub outer_span: f64,
+    /// Range of the inner angle over the used frames, radians.
+    pub inner_span: f64,
+    /// A basis of the unobservable combinations (empty when the verdict is `Full`).
+    pub unobservable: Vec<UnobservableCombination>,
+    /// Which parameters are estimable on their own (no component in the null space).
+    pub estimable: [bool; 7],
+    /// A plain statement of the situation.
+    pub diagnosis: String,
+}
+
+/// The result of the full-model fit.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FullModelFit {
+    /// The calibrated model (mounts and estimated chain). For a deficient verdict the
+    /// unobservable combinations keep their starting values (minimum-norm solution); the model
+    /// then predicts well only near the poses it was fitted on.
+    pub model: CalibratedModel,
+    /// Parameter names, in order.
+    pub names: Vec<String>,
+    /// Standard deviations, radians; `None` for a parameter that is not estimable.
+    pub sigmas: [Option<f64>; 7],
+    /// Covariance (rad^2, row-major), only when all parameters are observable.
+    pub covariance: Option<[[f64; 7]; 7]>,
+    /// Correlation coefficients, only when all parameters are observable.
+    pub correlations: Option<[[f64; 7]; 7]>,
+    /// `sum(w d^2) / (3 n - rank)` over the weighted frames: about 1 when the covariances
+    /// describe the spread. Above 1 it inflates the covariance.
+    pub variance_factor: f64,
+    /// The robust scale at the solution.
+    pub robust_scale: f64,
+    /// RMS residual per camera axis over the frames with a non-zero weight, arcseconds.
+    pub rms_residual_arcsec: [f64; 3],
+    /// Every frame with a camera solution, in input order.
+    pub residuals: Vec<FrameResidual>,
+    /// Frames with less than full weight, and why.
+    pub down_weighted: Vec<DownWeighted>,
+    /// All frames given.
+    pub frames_total: usize,
+    /// Frame ids of the frames without a camera solution (counted, not used).
+    pub frames_without_camera: Vec<u64>,
+    /// Frames with a non-zero weight.
+    pub frames_used: usize,
+    /// The observability report.
+    pub observability: ObservabilityReport,
+    /// Gauss-Newton iterations done.
+    pub iterations: usize,
+}
+
+impl FullModelFit {
+    /// The estimated chain errors.
+    pub fn chain(&self) -> &ChainErrors {
+        &self.model.chain
+    }
+}
+
+/// One frame prepared for the iteration.
+struct Frame {
+    index: usize,
+    frame_id: u64,
+    time_s: f64,
+    /// `A2 = C2 C1 A0`.
+    a2: UnitQuaternion<f64>,
+    /// Encoder angles, radians.
+    alpha: f64,
+    beta: f64,
+    c3: UnitQuaternion<f64>,
+    c4: UnitQuaternion<f64>,
+    a4: UnitQuaternion<f64>,
+    cov_camera: Matrix3<f64>,
+    /// The tracker covariance in gimbal-base components, `C21 C_trk C21^T`.
+    cov_tracker_base: Matrix3<f64>,
+}
+
+/// The parameter-dependent rotations, shared by all frames.
+struct Chain {
+    b: UnitQuaternion<f64>,
+    n: UnitQuaternion<f64>,
+    m: UnitQuaternion<f64>,
+    jl_b: Matrix3<f64>,
+    jl_m: Matrix3<f64>,
+}
+
+impl Chain {
+    fn new(p: &Vec7) -> Self {
+        let bv = Vector3::new(p[0], p[1], p[2]);
+        let mv = Vector3::new(p[4], p[5], p[6]);
+        Self {
+            b: UnitQuaternion::from_scaled_axis(bv),
+            n: about_z(p[3]),
+            m: UnitQuaternion::from_scaled_axis(mv),
+            jl_b: left_jacobian(&bv),
+            jl_m: left_jacobian(&mv),
+        }
+    }
+}
+
+/// A frame evaluated at a parameter vector: whitened residual and Jacobian.
+struct Evaluated {
+    /// Raw residual, radians (camera components).
+    r: Vector3<f64>,
+    /// `L^-1 r`.
+    rw: Vector3<f64>,
+    /// `L^-1 dr/dp`, when asked for.
+    jw: Jac,
+}
+
+fn evaluate(f: &Frame, c: &Chain, jacobian: bool) -> Option<Evaluated> {
+    let mc4 = c.m * f.c4;
+    let p = mc4 * c.n * f.c3;
+    let g = p * c.b;
+    let e = f.a4 * (g * f.a2).inverse();
+    let r = log(&e);
+    let rg = g.to_rotation_matrix().into_inner();
+    let cov = f.cov_camera + rg * f.cov_tracker_base * rg.transpose();
+    let chol = Cholesky::new(cov)?;
+    let l = chol.l();
+    let rw = l.solve_lower_triangular(&r)?;
+    let jw = if jacobian {
+        let jri = -inverse_right_jacobian(&r);
+        let rp = p.to_rotation_matrix().into_inner();
+        let mut j = Jac::zeros();
+        j.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&(jri * rp * c.jl_b));
+        j.fixed_view_mut::<3, 1>(0, 3)
+            .copy_from(&(jri * (mc4 * Vector3::z())));
+        j.fixed_view_mut::<3, 3>(0, 4).copy_from(&(jri * c.jl_m));
+        l.solve_lower_triangular(&j)?
+    } else {
+        Jac::zeros()
+    };
+    Some(Evaluated { r, rw, jw })
+}
+
+fn prepare(mounts: &Mounts, observations: &[Observation]) -> (Vec<Frame>, Vec<u64>) {
+    let c21 = mounts.body_to_gimbal_base.quaternion() * mounts.tracker_to_body.quaternion();
+    let c21m = c21.to_rotation_matrix().into_inner();
+    let mut frames = Vec::with_capacity(observations.len());
+    let mut without = Vec::new();
+    for (index, o) in observations.iter().enumerate() {
+        let Some(camera) = &o.camera else {
+            without.push(o.frame_id);
+            continue;
+        };
+        frames.push(Frame {
+            index,
+            frame_id: o.frame_id,
+            time_s: o.time_s,
+            a2: c21 * o.tracker.quaternion(),
+            alpha: o.angles.outer(),
+            beta: o.angles.inner(),
+            c3: about_y(o.angles.outer()),
+            c4: about_x(o.angles.inner()),
+            a4: *camera.attitude.quaternion(),
+            cov_camera: camera.cov,
+            cov_tracker_base: c21m * o.tracker_cov * c21m.transpose(),
+        });
+    }
+    (frames, without)
+}
+
+/// Workspace for the stacked Jacobian and its SVD, reused across iterations.
+struct Solver {
+    a: Mat<f64>,
+    s: faer::diag::Diag<f64>,
+    v: Mat<f64>,
+    buffer: MemBuffer,
+}
+
+impl Solver {
+    fn new(rows: usize) -> Self {
+        let req = svd_scratch::<f64>(
+            rows,
+            P,
+            ComputeSvdVectors::No,
+            ComputeSvdVectors::Thin,
+            Par::Seq,
+            Default::default(),
+        );
+        Self {
+            a: Mat::zeros(rows, P),
+            s: faer::diag::Diag::zeros(P),
+            v: Mat::zeros(P, P),
+            buffer: MemBuffer::new(req),
+        }
+    }
+
+    /// Singular values (descending) and right singular vectors (columns) of `a`.
+    fn decompose(&mut self) -> Result<([f64; 7], SMatrix<f64, 7, 7>), CalibError> {
+        let stack = MemStack::new(&mut self.buffer);
+        svd(
+            self.a.as_ref(),
+            self.s.as_mut(),
+            None,
+            Some(self.v.as_mut()),
+            Par::Seq,
+            stack,
+            Default::default(),
+        )
+        .map_err(|_| CalibError::Decomposition {
+            estimator: ESTIMATOR,
+        })?;
+        let mut sv = [0.0; 7];
+        let col = self.s.column_vector();
+        for (k, x) in sv.iter_mut().enumerate() {
+            *x = col[k];
+        }
+        let v = SMatrix::<f64, 7, 7>::from_fn(|i, j| self.v[(i, j)]);
+        Ok((sv, v))
+    }
+}
+
+fn rank_of(sv: &[f64; 7], tolerance: f64) -> usize {
+    let top = sv[0];
+    if !(top > 0.0) {
+        return 0;
+    }
+    sv.iter().take_while(|&&s| s > tolerance * top).count()
+}
+
+/// Weighted cost at `p` for fixed weights; `None` when a covariance fails.
+fn cost(frames: &[Frame], p: &Vec7, weights: &[f64]) -> Option<f64> {
+    let chain = Chain::new(p);
+    let mut total = 0.0;
+    for (f, &w) in frames.iter().zip(weights) {
+        if w > 0.0 {
+            total += w * evaluate(f, &chain, false)?.rw.norm_squared();
+        }
+    }
+    Some(total)
+}
+
+fn covariance_failure(f: &Frame) -> CalibError {
+    CalibError::InvalidObservation {
+        index: f.index,
+        frame_id: f.frame_id,
+        field: "camera.cov",
+        problem: "combined camera and tracker covariance is not positive definite".to_owned(),
+    }
+}
+
+/// State of one pass over the frames.
+struct Pass {
+    evaluated: Vec<Evaluated>,
+    distances: Vec<f64>,
+    weights: Vec<f64>,
+    scale: f64,
+    gradient: Vec7,
+}
+
+fn pass(
+    frames: &[Frame],
+    p: &Vec7,
+    robust: &RobustParams,
+    solver: &mut Solver,
+    scratch: &mut Vec<f64>,
+) -> Result<Pass, CalibError> {
+    let chain = Chain::new(p);
+    let mut evaluated = Vec::with_capacity(frames.len());
+    let mut distances = Vec::with_capacity(frames.len());
+    for f in frames {
+        let e = evaluate(f, &chain, true).ok_or_else(|| covariance_failure(f))?;
+        distances.push(e.rw.norm());
+        evaluated.push(e);
+    }
+    let scale = robust_scale(&distances, scratch);
+    let weights: Vec<f64> = distances.iter().map(|&d| robust.weight(d, scale)).collect();
+    let mut gradient = Vec7::zeros();
+    for (i, (e, &w)) in evaluated.iter().zip(&weights).enumerate() {
+        let sw = w.sqrt();
+        for row in 0..3 {
+            for col in 0..P {
+                solver.a[(3 * i + row, col)] = sw * e.jw[(row, col)];
+            }
+        }
+        if w > 0.0 {
+            gradient += e.jw.transpose() * e.rw * w;
+        }
+    }
+    Ok(Pass {
+        evaluated,
+        distances,
+        weights,
+        scale,
+        gradient,
+    })
+}
+
+/// Fits the full model. Needs at least 7 frames with a camera solution (as many as
+/// parameters, so that every parameter has redundancy and the robust weights mean
+/// something); fewer poses than that in diversity give a `Deficient` verdict, not an error.
+pub fn fit_full_model(
+    mounts: &Mounts,
+    observations: &[Observation],
+    params: &FullModelParams,
+) -> Result<FullModelFit, CalibError> {
+    validate(observations)?;
+    params.robust.check()?;
+    let initial = params.initial.to_parameters();
+    if !(params.tolerance.is_finite()
+        && params.rank_tolerance.is_finite()
+        && initial.iter().all(|x| x.is_finite()))
+    {
+        return Err(CalibError::NotFinite {
+            what: "full-model parameters",
+        });
+    }
+    let (frames, frames_without_camera) = prepare(mounts, observations);
+    let usable = frames.len();
+    if usable < P {
+        return Err(CalibError::TooFewFrames {
+            estimator: ESTIMATOR,
+            usable,
+            needed: P,
+        });
+    }
+    let mut solver = Solver::new(3 * usable);
+    let mut scratch = Vec::with_capacity(usable);
+    let mut p = Vec7::from_row_slice(&initial);
+    let mut iterations = 0;
+    let mut last_step = f64::INFINITY;
+    while iterations < params.max_iterations {
+        iterations += 1;
+        let state = pass(&frames, &p, &params.robust, &mut solver, &mut scratch)?;
+        let (sv, v) = solver.decompose()?;
+        let rank = rank_of(&sv, params.rank_tolerance);
+        if rank == 0 {
+            return Err(CalibError::TooFewAfterFiltering {
+                estimator: ESTIMATOR,
+                usable,
+                kept: 0,
+                needed: P,
+            });
+        }
+        let mut step = Vec7::zeros();
+        for k in 0..rank {
+            let vk = v.column(k);
+            step -= vk * (vk.dot(&state.gradient) / (sv[k] * sv[k]));
+        }
+        // Beyond the linear regime, make sure the step lowers the cost at these weights.
+        if step.amax() > 1e-7 {
+            let before = state
+                .evaluated
+                .iter()
+                .zip(&state.weights)
+                .map(|(e, &w)| w * e.rw.norm_squared())
+                .sum::<f64>();
+            let mut halvings = 0;
+            while halvings < 30 {
+                match cost(&frames, &(p + step), &state.weights) {
+                    Some(after) if after <= before => break,
+                    _ => {
+                        step *= 0.5;
+                        halvings += 1;
+                    }
+                }
+            }
+        }
+        p += step;
+        last_step = step.amax();
+        if last_step < params.tolerance {
+            break;
+        }
+    }
+    if last_step >= params.tolerance {
+        return Err(CalibError::NoConvergence {
+            estimator: ESTIMATOR,
+            iterations,
+            last_step,
+        });
+    }
+    finish(
+        mounts,
+        observations.len(),
+        &frames,
+        frames_without_camera,
+        &p,
+        params,
+        &mut solver,
+        &mut scratch,
+        iterations,
+    )
+}
+
+#[allow(clippy::too_many_arguments)]
+fn finish(
+    mounts: &Mounts,
+    frames_total: usize,
+    frames: &[Frame],
+    frames_without_camera: Vec<u64>,
+    p: &Vec7,
+    params: &FullModelParams,
+    solver: &mut Solver,
+    scratch: &mut Vec<f64>,
+    iterations: usize,
+) -> Result<FullModelFit, CalibError> {
+    let state = pass(frames, p, &params.robust, solver, scratch)?;
+    let (sv, v) = solver.decompose()?;
+    let rank = rank_of(&sv, params.rank_tolerance);
+
+    let mut residuals = Vec::with_capacity(frames.len());
+    let mut down_weighted = Vec::new();
+    let (mut chi2, mut used, mut sum_sq) = (0.0, 0usize, Vector3::zeros());
+    let (mut outer, mut inner) = (
+        (f64::INFINITY, f64::NEG_INFINITY),
+        (f64::INFINITY, f64::NEG_INFINITY),
+    );
+    for (((f, e), &d), &w) in frames
+        .iter()
+        .zip(&state.evaluated)
+        .zip(&state.distances)
+        .zip(&state.weights)
+    {
+        residuals.push(FrameResidual {
+            index: f.index,
+            frame_id: f.frame_id,
+            time_s: f.time_s,
+            residual_arcsec: [0, 1, 2].map(|k| e.r[k] * ARCSEC_PER_RAD),
+            mahalanobis: d,
+            weight: w,
+        });
+        if let Some(reason) = params.robust.reason(d, state.scale) {
+            down_weighted.push(DownWeighted {
+                index: f.index,
+                frame_id: f.frame_id,
+                reason,
+            });
+        }
+        if w > 0.0 {
+            used += 1;
+            chi2 += w * d * d;
+            sum_sq += e.r.component_mul(&e.r);
+            let (a, b) = (f.alpha, f.beta);
+            outer = (outer.0.min(a), outer.1.max(a));
+            inner = (inner.0.min(b), inner.1.max(b));
+        }
+    }
+    let dof = (3 * used).saturating_sub(rank).max(1);
+    let variance_factor = chi2 / dof as f64;
+    let inflation = variance_factor.max(1.0);
+    let rms = [0, 1, 2].map(|k| (sum_sq[k] / used.max(1) as f64).sqrt() * ARCSEC_PER_RAD);
+
+    // Pseudo-inverse covariance over the observable subspace.
+    let mut cov = SMatrix::<f64, 7, 7>::zeros();
+    for k in 0..rank {
+        let vk = v.column(k);
+        cov += vk * vk.transpose() / (sv[k] * sv[k]);
+    }
+    cov *= inflation;
+    let mut estimable = [true; 7];
+    for (i, e) in estimable.iter_mut().enumerate() {
+        let null: f64 = (rank..P).map(|k| v[(i, k)] * v[(i, k)]).sum();
+        *e = null.sqrt() < NULL_COMPONENT_TOLERANCE;
+    }
+    let sigmas = [0, 1, 2, 3, 4, 5, 6].map(|i| estimable[i].then(|| cov[(i, i)].sqrt()));
+    let full = rank == P;
+    let covariance =
+        full.then(|| [0, 1, 2, 3, 4, 5, 6].map(|i| [0, 1, 2, 3, 4, 5, 6].map(|j| cov[(i, j)])));
+    let correlations = full.then(|| {
+        [0, 1, 2, 3, 4, 5, 6].map(|i| {
+            [0, 1, 2, 3, 4, 5, 6].map(|j| cov[(i, j)] / (cov[(i, i)] * cov[(j, j)]).sqrt())
+        })
+    });
+
+    let top = sv[0];
+    let relative = sv.map(|s| if top > 0.0 { s / top } else { 0.0 });
+    let outer_span = (outer.1 - outer.0).max(0.0);
+    let inner_span = (inner.1 - inner.0).max(0.0);
+    let unobservable = name_null_space(&v, rank);
+    let diagnosis = diagnose(rank, outer_span, inner_span);
+    let observability = ObservabilityReport {
+        verdict: if full {
+            Verdict::Full
+        } else {
+            Verdict::Deficient
+        },
+        singular_values: sv,
+        relative_singular_values: relative,
+        rank_tolerance: params.rank_tolerance,
+        rank,
+        condition_number: if rank > 0 {
+            top / sv[rank - 1]
+        } else {
+            f64::INFINITY
+        },
+        outer_span,
+        inner_span,
+        unobservable,
+        estimable,
+        diagnosis,
+    };
+    let chain = ChainErrors::from_parameters(&[p[0], p[1], p[2], p[3], p[4], p[5], p[6]]);
+    Ok(FullModelFit {
+        model: CalibratedModel {
+            mounts: *mounts,
+            chain,
+        },
+        names: ChainErrors::PARAMETER_NAMES
+            .iter()
+            .map(|s| (*s).to_owned())
+            .collect(),
+        sigmas,
+        covariance,
+        correlations,
+        variance_factor,
+        robust_scale: state.scale,
+        rms_residual_arcsec: rms,
+        residuals,
+        down_weighted,
+        frames_total,
+        frames_without_camera,
+        frames_used: used,
+        observability,
+        iterations,
+    })
+}
+
+fn diagnose(rank: usize, outer_span: f64, inner_span: f64) -> String {
+    // A span below a microradian is no motion at all for this purpose.
+    let still = |s: f64| s < 1e-6;
+    if rank == P {
+        "all seven parameters are observable".to_owned()
+    } else if still(outer_span) && still(inner_span) {
+        format!(
+            "the gimbal did not move: only the product M C4 N C3 B at the one pose is observable \
+             (rank {rank} of 7)"
+        )
+    } else if still(inner_span) {
+        format!(
+            "the inner angle did not vary: the non-orthogonality and mounting mix with the base \
+             misalignment (rank {rank} of 7)"
+        )
+    } else if still(outer_span) {
+        format!(
+            "the outer angle did not vary: the base misalignment mixes with the \
+             non-orthogonality and mounting (rank {rank} of 7)"
+        )
+    } else {
+        format!("the poses are not diverse enough (rank {rank} of 7)")
+    }
+}
+
+/// A readable basis of the null space: the reduced row echelon form of the null vectors.
+fn name_null_space(v: &SMatrix<f64, 7, 7>, rank: usize) -> Vec<UnobservableCombination> {
+    let k = P - rank;
+    if k == 0 {
+        return Vec::new();
+    }
+    // Rows: the null vectors.
+    let mut rows: Vec<[f64; 7]> = (rank..P)
+        .map(|c| [0, 1, 2, 3, 4, 5, 6].map(|i| v[(i, c)]))
+        .collect();
+    let mut pivot_row = 0;
+    for col in 0..P {
+        if pivot_row == k {
+            break;
+        }
+        let best = (pivot_row..k)
+            .max_by(|&a, &b| rows[a][col].abs().total_cmp(&rows[b][col].abs()))
+            .unwrap_or(pivot_row);
+        if rows[best][col].abs() < 1e-9 {
+            continue;
+        }
+        rows.swap(pivot_row, best);
+        let pv = rows[pivot_row][col];
+        for x in rows[pivot_row].iter_mut() {
+            *x /= pv;
+        }
+        let pivot = rows[pivot_row];
+        for (r, row) in rows.iter_mut().enumerate() {
+            if r != pivot_row {
+                let f = row[col];
+                for (x, pv) in row.iter_mut().zip(pivot) {
+                    *x -= f * pv;
+                }
+            }
+        }
+        pivot_row += 1;
+    }
+    rows.into_iter()
+        .map(|mut c| {
+            for x in c.iter_mut() {
+                // Round-off of the decomposition: clean below 1e-9.
+                if x.abs() < 1e-9 {
+                    *x = 0.0;
+                }
+            }
+            UnobservableCombination {
+                coefficients: c,
+                description: describe(&c),
+            }
+        })
+        .collect()
+}
+
+fn describe(c: &[f64; 7]) -> String {
+    let mut out = String::new();
+    for (x, name) in c.iter().zip(ChainErrors::PARAMETER_NAMES) {
+        if x.abs() < 1e-6 {
+            continue;
+        }
+        let sign = if *x < 0.0 { "-" } else { "+" };
+        if out.is_empty() {
+            if *x < 0.0 {
+                out.push('-');
+            }
+        } else {
+            out.push_str(&format!(" {sign} "));
+        }
+        if (x.abs() - 1.0).abs() > 1e-6 {
+            out.push_str(&format!("{:.4} ", x.abs()));
+        }
+        out.push_str(name);
+    }
+    out
+}

@@ -1,0 +1,283 @@
+//! The paper's constant misalignment done right: exact angles, the roll too, per-frame weights
+//! from the covariances, and a robust location.
+//!
+//! The model is a constant rotation in the camera frame, `A4 = T A3` with
+//! `T = Rx(d_beta) Ry(d_alpha) Rz(roll)`: the paper's `T = R_in(d_beta) R_out(d_alpha)`
+//! extended by the roll about the optical axis, applied first. Per frame,
+//! `T_i = A4 A3^-1` and the three angles are extracted exactly ([`angles_from_t`]):
+//!
+//! ```text
+//! d_alpha = atan2(T13, hypot(T11, T12)),  d_beta = atan2(-T23, T33),  roll = atan2(-T12, T11)
+//! ```
+//!
+//! (the frames crate's `extract_exact` is exact for the two-angle form only; with a roll
+//! present these are the exact ones). Each frame's angles get the covariance of `T_i`'s
+//! error, `C = C_cam + R C_trk R^T` with `R = A4 A0^-1` the tracker-to-camera rotation, mapped
+//! to the angles through the Jacobian `K` of the angle parameterisation (`delta = K dtheta`,
+//! so the weight is `K^T C^-1 K`). The location is the weighted mean, iterated with the robust
+//! weights of [`crate::RobustParams`] from a component-wise median start.
+
+use boresight_frames::gimbal::Mounts;
+use boresight_frames::misalignment::ChainErrors;
+use boresight_frames::{Camera, NominalCamera, Rotation};
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::robust::robust_scale;
+use crate::so3::{about_x, about_y, about_z};
+use crate::{
+    CalibError, CalibratedModel, DownWeighted, Observation, RobustParams, observation::validate,
+};
+
+const ESTIMATOR: &str = "two-angle estimator";
+
+/// Tuning of the two-angle estimator.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TwoAngleParams {
+    /// Robust weights.
+    pub robust: RobustParams,
+    /// Iteration limit of the reweighting.
+    pub max_iterations: usize,
+    /// Convergence: largest change of an angle between iterations, radians. Default 1e-13.
+    pub tolerance: f64,
+}
+
+impl Default for TwoAngleParams {
+    fn default() -> Self {
+        Self {
+            robust: RobustParams::default(),
+            max_iterations: 100,
+            tolerance: 1e-13,
+        }
+    }
+}
+
+/// The estimate of `T = Rx(d_beta) Ry(d_alpha) Rz(roll)`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TwoAngleEstimate {
+    /// Rotation about y (the paper's `d_alpha`), radians.
+    pub d_alpha: f64,
+    /// Rotation about x (the paper's `d_beta`), radians.
+    pub d_beta: f64,
+    /// Rotation about the optical axis z, radians.
+    pub roll: f64,
+    /// Covariance of `(d_alpha, d_beta, roll)`, rad^2: the inverse of the summed weights,
+    /// times `max(1, variance_factor)`.
+    pub covariance: Matrix3<f64>,
+    /// `sum(w d^2) / (3 n - 3)` over the weighted frames: about 1 when the covariances
+    /// describe the spread. Above 1 it inflates the covariance.
+    pub variance_factor: f64,
+    /// The robust scale at the solution (see [`crate::RobustParams`]).
+    pub robust_scale: f64,
+    /// All frames given.
+    pub frames_total: usize,
+    /// Frames without a camera solution (counted, not used).
+    pub frames_without_camera: usize,
+    /// Frames with a non-zero weight.
+    pub frames_used: usize,
+    /// Frames with less than full weight, and why.
+    pub down_weighted: Vec<DownWeighted>,
+    /// Reweighting iterations done.
+    pub iterations: usize,
+}
+
+impl TwoAngleEstimate {
+    /// The estimated `T`.
+    pub fn rotation(&self) -> Rotation<NominalCamera, Camera> {
+        t_from_angles(self.d_alpha, self.d_beta, self.roll)
+    }
+
+    /// Standard deviations of `(d_alpha, d_beta, roll)`, radians.
+    pub fn sigmas(&self) -> [f64; 3] {
+        [0, 1, 2].map(|i| self.covariance[(i, i)].sqrt())
+    }
+
+    /// The estimate as a model: `B = I`, `gamma = 0`, `M = T`.
+    pub fn model(&self, mounts: &Mounts) -> CalibratedModel {
+        CalibratedModel {
+            mounts: *mounts,
+            chain: ChainErrors {
+                base: Vector3::zeros(),
+                nonorthogonality: 0.0,
+                mounting: self.rotation().rotation_vector(),
+            },
+        }
+    }
+}
+
+/// `T = Rx(d_beta) Ry(d_alpha) Rz(roll)`.
+pub fn t_from_angles(d_alpha: f64, d_beta: f64, roll: f64) -> Rotation<NominalCamera, Camera> {
+    Rotation::from_unit_quaternion(about_x(d_beta) * about_y(d_alpha) * about_z(roll))
+}
+
+/// `(d_alpha, d_beta, roll)` of `T = Rx(d_beta) Ry(d_alpha) Rz(roll)`, exact for
+/// `|d_alpha| < 90` degrees.
+pub fn angles_from_t(t: &Rotation<NominalCamera, Camera>) -> [f64; 3] {
+    let m = t.matrix();
+    [
+        m[(0, 2)].atan2(m[(0, 0)].hypot(m[(0, 1)])),
+        (-m[(1, 2)]).atan2(m[(2, 2)]),
+        (-m[(0, 1)]).atan2(m[(0, 0)]),
+    ]
+}
+
+/// One frame prepared: its angles and their weight matrix.
+struct Prepared {
+    index: usize,
+    frame_id: u64,
+    theta: Vector3<f64>,
+    weight: Matrix3<f64>,
+}
+
+fn prepare(mounts: &Mounts, observations: &[Observation]) -> Result<Vec<Prepared>, CalibError> {
+    let tracker_to_base =
+        mounts.body_to_gimbal_base.quaternion() * mounts.tracker_to_body.quaternion();
+    let mut out = Vec::with_capacity(observations.len());
+    for (index, o) in observations.iter().enumerate() {
+        let Some(camera) = &o.camera else { continue };
+        let a0 = o.tracker.quaternion();
+        let a4 = camera.attitude.quaternion();
+        let a3 = about_x(o.angles.inner()) * about_y(o.angles.outer()) * tracker_to_base * a0;
+        let t: UnitQuaternion<f64> = a4 * a3.inverse();
+        let theta = angles_from_t(&Rotation::from_unit_quaternion(t));
+        let (a, b) = (theta[0], theta[1]);
+        let r = (a4 * a0.inverse()).to_rotation_matrix().into_inner();
+        let cov = camera.cov + r * o.tracker_cov * r.transpose();
+        let Some(info) = cov.try_inverse() else {
+            return Err(CalibError::InvalidObservation {
+                index,
+                frame_id: o.frame_id,
+                field: "camera.cov",
+                problem: "combined camera and tracker covariance is singular".to_owned(),
+            });
+        };
+        let (sa, ca) = a.sin_cos();
+        let (sb, cb) = b.sin_cos();
+        // delta = K dtheta for theta = (d_alpha, d_beta, roll): columns Rx(b) e_y, e_x,
+        // Rx(b) Ry(a) e_z.
+        let k = Matrix3::new(0.0, 1.0, sa, cb, 0.0, -sb * ca, sb, 0.0, cb * ca);
+        out.push(Prepared {
+            index,
+            frame_id: o.frame_id,
+            theta: Vector3::new(theta[0], theta[1], theta[2]),
+            weight: k.transpose() * info * k,
+        });
+    }
+    Ok(out)
+}
+
+fn median(values: impl Iterator<Item = f64>, scratch: &mut Vec<f64>) -> f64 {
+    scratch.clear();
+    scratch.extend(values);
+    let mid = scratch.len() / 2;
+    *scratch.select_nth_unstable_by(mid, f64::total_cmp).1
+}
+
+/// The two-angle (plus roll) estimator. Needs at least 3 frames with a camera solution.
+pub fn two_angle_estimate(
+    mounts: &Mounts,
+    observations: &[Observation],
+    params: &TwoAngleParams,
+) -> Result<TwoAngleEstimate, CalibError> {
+    validate(observations)?;
+    params.robust.check()?;
+    let frames = prepare(mounts, observations)?;
+    let usable = frames.len();
+    if usable < 3 {
+        return Err(CalibError::TooFewFrames {
+            estimator: ESTIMATOR,
+            usable,
+            needed: 3,
+        });
+    }
+    let mut scratch = Vec::with_capacity(usable);
+    let mut theta = Vector3::new(
+        median(frames.iter().map(|f| f.theta.x), &mut scratch),
+        median(frames.iter().map(|f| f.theta.y), &mut scratch),
+        median(frames.iter().map(|f| f.theta.z), &mut scratch),
+    );
+    let mut distances = vec![0.0; usable];
+    let distance = |f: &Prepared, theta: &Vector3<f64>| {
+        let e = f.theta - theta;
+        (e.dot(&(f.weight * e))).max(0.0).sqrt()
+    };
+    let mut iterations = 0;
+    let mut last_step = f64::INFINITY;
+    let (mut info, mut scale) = (Matrix3::zeros(), 1.0);
+    while iterations < params.max_iterations {
+        iterations += 1;
+        for (d, f) in distances.iter_mut().zip(&frames) {
+            *d = distance(f, &theta);
+        }
+        scale = robust_scale(&distances, &mut scratch);
+        info = Matrix3::zeros();
+        let mut rhs = Vector3::zeros();
+        for (f, &d) in frames.iter().zip(&distances) {
+            let w = params.robust.weight(d, scale);
+            if w > 0.0 {
+                let wf = f.weight * w;
+                info += wf;
+                rhs += wf * f.theta;
+            }
+        }
+        let Some(chol) = info.cholesky() else {
+            return Err(CalibError::TooFewAfterFiltering {
+                estimator: ESTIMATOR,
+                usable,
+                kept: 0,
+                needed: 1,
+            });
+        };
+        let next = chol.solve(&rhs);
+        last_step = (next - theta).amax();
+        theta = next;
+        if last_step < params.tolerance {
+            break;
+        }
+    }
+    if last_step >= params.tolerance {
+        return Err(CalibError::NoConvergence {
+            estimator: ESTIMATOR,
+            iterations,
+            last_step,
+        });
+    }
+    // Final bookkeeping at the solution, with the weights of the last solve.
+    let mut chi2 = 0.0;
+    let mut used = 0usize;
+    let mut down_weighted = Vec::new();
+    for (f, &d) in frames.iter().zip(&distances) {
+        let w = params.robust.weight(d, scale);
+        if w > 0.0 {
+            used += 1;
+            let dd = distance(f, &theta);
+            chi2 += w * dd * dd;
+        }
+        if let Some(reason) = params.robust.reason(d, scale) {
+            down_weighted.push(DownWeighted {
+                index: f.index,
+                frame_id: f.frame_id,
+                reason,
+            });
+        }
+    }
+    let dof = (3 * used).saturating_sub(3).max(1);
+    let variance_factor = chi2 / dof as f64;
+    let covariance = info
+        .try_inverse()
+        .unwrap_or(Matrix3::from_element(f64::NAN))
+        * variance_factor.max(1.0);
+    Ok(TwoAngleEstimate {
+        d_alpha: theta.x,
+        d_beta: theta.y,
+        roll: theta.z,
+        covariance,
+        variance_factor,
+        robust_scale: scale,
+        frames_total: observations.len(),
+        frames_without_camera: observations.len() - usable,
+        frames_used: used,
+        down_weighted,
+        iterations,
+    })
+}
