@@ -5,6 +5,7 @@
 
 #![allow(clippy::print_stdout, clippy::print_stderr)]
 
+mod catalog;
 mod ci;
 
 use clap::{Parser, Subcommand};
@@ -19,6 +20,8 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// Build the bundled star catalogue, or print its sky counts.
+    Catalog(catalog::Args),
     /// Run exactly what CI runs: fmt check, clippy, then `cargo xtask test`.
     Ci(ci::Args),
     /// Run the whole test suite: the fast tests, then the slow step.
@@ -28,6 +31,7 @@ enum Command {
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Catalog(args) => catalog::run(&args),
         Command::Ci(args) => ci::ci(&args),
         Command::Test(args) => ci::test(&args),
     };

@@ -1,0 +1,2 @@
+//! Criterion benchmarks of the catalogue (filled in below).
+fn main() {}
