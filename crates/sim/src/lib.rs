@@ -13,6 +13,7 @@
 pub mod pipeline;
 pub mod record;
 pub mod scenario;
+pub mod summary;
 pub mod truth;
 
 /// The bundled presets, `(file name, RON text)`: one per section of the paper, and `beyond`.

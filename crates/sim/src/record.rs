@@ -8,10 +8,11 @@
 use serde::{Deserialize, Serialize};
 
 /// The outcome of obtaining the camera attitude for one frame.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum CameraStatus {
     /// Assumed known (the paper's 3.1-3.2).
+    #[default]
     Known,
     /// Identified and solved.
     Solved,
@@ -31,7 +32,7 @@ impl CameraStatus {
 }
 
 /// One frame of a campaign, as written to `frames.csv`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct FrameRecord {
     /// Frame index.
     pub frame: u64,

@@ -1,0 +1,586 @@
+//! The telemetry CSV: one row per frame.
+//!
+//! A header names the columns (order free, names fixed); lines starting with `#` are comments.
+//! Required: `time_s, frame_id, tracker_qw, tracker_qx, tracker_qy, tracker_qz, outer_deg,
+//! inner_deg, camera_qw, camera_qx, camera_qy, camera_qz`. Optional, all six together:
+//! `tracker_sigma_x_arcsec, tracker_sigma_y_arcsec, tracker_sigma_roll_arcsec,
+//! camera_sigma_x_arcsec, camera_sigma_y_arcsec, camera_sigma_roll_arcsec`. `tracker_q` maps
+//! ICRS to the star tracker, `camera_q` ICRS to the camera, both scalar first; the four camera
+//! columns are all empty for a frame without a camera solution.
+//!
+//! A row is refused, naming the file, line, column and value, for: a missing or extra field, a
+//! non-number, a quaternion whose norm is off by more than 1e-3 (within that it is
+//! renormalised), an angle outside the system's encoder range, a repeated `frame_id`, or a time
+//! earlier than the row before. With `skip_bad_rows` such rows are listed in
+//! [`Telemetry::skipped`] instead; no row is dropped without a trace.
+
+use std::collections::HashSet;
+use std::fmt;
+use std::io::Read;
+
+use nalgebra::{Quaternion, UnitQuaternion};
+
+use boresight_calib::{CameraSolution, Observation, covariance_from_sigmas};
+use boresight_frames::gimbal::GimbalAngles;
+use boresight_frames::{ARCSEC_PER_RAD, Camera, Icrs, Rotation, StarTracker};
+
+use crate::system::System;
+
+/// Largest accepted `| |q| - 1 |` of a telemetry quaternion.
+pub const QUATERNION_NORM_TOLERANCE: f64 = 1e-3;
+
+const REQUIRED: [&str; 12] = [
+    "time_s",
+    "frame_id",
+    "tracker_qw",
+    "tracker_qx",
+    "tracker_qy",
+    "tracker_qz",
+    "outer_deg",
+    "inner_deg",
+    "camera_qw",
+    "camera_qx",
+    "camera_qy",
+    "camera_qz",
+];
+const SIGMAS: [&str; 6] = [
+    "tracker_sigma_x_arcsec",
+    "tracker_sigma_y_arcsec",
+    "tracker_sigma_roll_arcsec",
+    "camera_sigma_x_arcsec",
+    "camera_sigma_y_arcsec",
+    "camera_sigma_roll_arcsec",
+];
+
+/// One frame of telemetry.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TelemetryRow {
+    /// 1-based line in the file.
+    pub line: u64,
+    /// Time, seconds.
+    pub time_s: f64,
+    /// Frame identifier.
+    pub frame_id: u64,
+    /// Tracker attitude.
+    pub tracker: Rotation<Icrs, StarTracker>,
+    /// Outer encoder angle, degrees.
+    pub outer_deg: f64,
+    /// Inner encoder angle, degrees.
+    pub inner_deg: f64,
+    /// The camera's own attitude, when it solved.
+    pub camera: Option<Rotation<Icrs, Camera>>,
+    /// Tracker sigmas `(x, y, roll)`, arcsec, when the file has them.
+    pub tracker_sigma_arcsec: Option<[f64; 3]>,
+    /// Camera sigmas `(x, y, roll)`, arcsec, when the file has them.
+    pub camera_sigma_arcsec: Option<[f64; 3]>,
+}
+
+/// A refused row: where, which column, what value, and why.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct BadRow {
+    /// The file.
+    pub source_name: String,
+    /// 1-based line.
+    pub line: u64,
+    /// The column (empty when the row as a whole is wrong).
+    pub column: String,
+    /// The offending value as written.
+    pub value: String,
+    /// What was wrong and what was expected.
+    pub reason: String,
+}
+
+impl fmt::Display for BadRow {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}:{}: ", self.source_name, self.line)?;
+        if !self.column.is_empty() {
+            write!(f, "column `{}`: ", self.column)?;
+        }
+        if !self.value.is_empty() {
+            write!(f, "value `{}`: ", self.value)?;
+        }
+        write!(f, "{}", self.reason)
+    }
+}
+
+/// Why a telemetry file was refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum TelemetryError {
+    /// The header is missing, has an unknown or repeated column, or lacks a required one.
+    #[error("{source_name}:{line}: header: {message}")]
+    Header {
+        /// The file.
+        source_name: String,
+        /// 1-based line of the header.
+        line: u64,
+        /// What is wrong.
+        message: String,
+    },
+    /// A bad row (without `skip_bad_rows`).
+    #[error("{0}")]
+    Row(BadRow),
+    /// The file could not be read as CSV at all.
+    #[error("{source_name}: {message}")]
+    Unreadable {
+        /// The file.
+        source_name: String,
+        /// What the reader said.
+        message: String,
+    },
+}
+
+/// A telemetry file: its good rows and, with `skip_bad_rows`, the rows it skipped.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Telemetry {
+    /// The rows, in file order.
+    pub rows: Vec<TelemetryRow>,
+    /// Rows skipped, with their reasons.
+    pub skipped: Vec<BadRow>,
+    /// Whether the file carried the sigma columns.
+    pub has_sigmas: bool,
+}
+
+/// Reads a telemetry CSV. `system` gives the encoder ranges.
+pub fn read_telemetry(
+    reader: impl Read,
+    source_name: &str,
+    system: &System,
+    skip_bad_rows: bool,
+) -> Result<Telemetry, TelemetryError> {
+    let mut csv = csv::ReaderBuilder::new()
+        .comment(Some(b'#'))
+        .flexible(true)
+        .trim(csv::Trim::All)
+        .has_headers(false)
+        .from_reader(reader);
+    let mut records = csv.records();
+    let unreadable = |e: csv::Error| TelemetryError::Unreadable {
+        source_name: source_name.to_owned(),
+        message: e.to_string(),
+    };
+    let header = match records.next() {
+        Some(r) => r.map_err(unreadable)?,
+        None => {
+            return Err(TelemetryError::Header {
+                source_name: source_name.to_owned(),
+                line: 1,
+                message: "the file is empty: expected a header line".into(),
+            });
+        }
+    };
+    let header_line = header.position().map_or(1, |p| p.line());
+    let columns = Columns::from_header(&header).map_err(|message| TelemetryError::Header {
+        source_name: source_name.to_owned(),
+        line: header_line,
+        message,
+    })?;
+    let mut out = Telemetry {
+        has_sigmas: columns.sigmas.is_some(),
+        ..Telemetry::default()
+    };
+    let mut seen = HashSet::new();
+    let mut last_time = f64::NEG_INFINITY;
+    for record in records {
+        let record = match record {
+            Ok(r) => r,
+            Err(e) => {
+                let line = e.position().map_or(0, |p| p.line());
+                let bad = BadRow {
+                    source_name: source_name.to_owned(),
+                    line,
+                    column: String::new(),
+                    value: String::new(),
+                    reason: format!("unreadable row: {e}"),
+                };
+                if skip_bad_rows {
+                    out.skipped.push(bad);
+                    continue;
+                }
+                return Err(TelemetryError::Row(bad));
+            }
+        };
+        let line = record.position().map_or(0, |p| p.line());
+        match columns.row(&record, line, source_name, system, &seen, last_time) {
+            Ok(row) => {
+                seen.insert(row.frame_id);
+                last_time = row.time_s;
+                out.rows.push(row);
+            }
+            Err(bad) if skip_bad_rows => out.skipped.push(bad),
+            Err(bad) => return Err(TelemetryError::Row(bad)),
+        }
+    }
+    Ok(out)
+}
+
+/// Where each column is.
+struct Columns {
+    required: [usize; 12],
+    sigmas: Option<[usize; 6]>,
+    count: usize,
+}
+
+impl Columns {
+    fn from_header(header: &csv::StringRecord) -> Result<Self, String> {
+        let names: Vec<&str> = header.iter().collect();
+        for (i, name) in names.iter().enumerate() {
+            if !REQUIRED.contains(name) && !SIGMAS.contains(name) {
+                return Err(format!(
+                    "unknown column `{name}` (column {}); expected the columns {} and optionally {}",
+                    i + 1,
+                    REQUIRED.join(", "),
+                    SIGMAS.join(", ")
+                ));
+            }
+            if names[..i].contains(name) {
+                return Err(format!("column `{name}` appears twice"));
+            }
+        }
+        let find = |name: &str| names.iter().position(|n| *n == name);
+        let mut required = [0; 12];
+        for (slot, name) in required.iter_mut().zip(REQUIRED) {
+            *slot = find(name).ok_or_else(|| format!("missing required column `{name}`"))?;
+        }
+        let present: Vec<Option<usize>> = SIGMAS.iter().map(|n| find(n)).collect();
+        let sigmas = if present.iter().all(Option::is_none) {
+            None
+        } else {
+            let mut s = [0; 6];
+            for ((slot, found), name) in s.iter_mut().zip(&present).zip(SIGMAS) {
+                *slot = found.ok_or_else(|| {
+                    format!("sigma columns come all six together: missing `{name}`")
+                })?;
+            }
+            Some(s)
+        };
+        Ok(Self {
+            required,
+            sigmas,
+            count: names.len(),
+        })
+    }
+
+    fn row(
+        &self,
+        record: &csv::StringRecord,
+        line: u64,
+        source_name: &str,
+        system: &System,
+        seen: &HashSet<u64>,
+        last_time: f64,
+    ) -> Result<TelemetryRow, BadRow> {
+        let bad = |column: &str, value: &str, reason: String| BadRow {
+            source_name: source_name.to_owned(),
+            line,
+            column: column.to_owned(),
+            value: value.to_owned(),
+            reason,
+        };
+        if record.len() != self.count {
+            return Err(bad(
+                "",
+                "",
+                format!(
+                    "{} fields, expected {} (one per header column)",
+                    record.len(),
+                    self.count
+                ),
+            ));
+        }
+        let text = |i: usize| record.get(i).unwrap_or("");
+        let number = |k: usize| -> Result<f64, BadRow> {
+            let (name, v) = (REQUIRED[k], text(self.required[k]));
+            let x: f64 = v
+                .parse()
+                .map_err(|_| bad(name, v, "expected a number".into()))?;
+            if x.is_finite() {
+                Ok(x)
+            } else {
+                Err(bad(name, v, "expected a finite number".into()))
+            }
+        };
+        let time_s = number(0)?;
+        let id_text = text(self.required[1]);
+        let frame_id: u64 = id_text.parse().map_err(|_| {
+            bad(
+                "frame_id",
+                id_text,
+                "expected a non-negative integer".into(),
+            )
+        })?;
+        if seen.contains(&frame_id) {
+            return Err(bad("frame_id", id_text, "repeated frame_id".into()));
+        }
+        if time_s < last_time {
+            return Err(bad(
+                "time_s",
+                text(self.required[0]),
+                format!("time goes backwards (previous row: {last_time})"),
+            ));
+        }
+        let quaternion = |first: usize| -> Result<UnitQuaternion<f64>, BadRow> {
+            let q = [
+                number(first)?,
+                number(first + 1)?,
+                number(first + 2)?,
+                number(first + 3)?,
+            ];
+            let norm = Quaternion::new(q[0], q[1], q[2], q[3]).norm();
+            if (norm - 1.0).abs() > QUATERNION_NORM_TOLERANCE {
+                let name = &REQUIRED[first][..REQUIRED[first].len() - 1];
+                return Err(bad(
+                    &format!("{name}w..{name}z"),
+                    &format!("({}, {}, {}, {})", q[0], q[1], q[2], q[3]),
+                    format!(
+                        "quaternion norm {norm} differs from 1 by more than {QUATERNION_NORM_TOLERANCE}"
+                    ),
+                ));
+            }
+            Ok(UnitQuaternion::new_normalize(Quaternion::new(
+                q[0], q[1], q[2], q[3],
+            )))
+        };
+        let tracker = Rotation::from_unit_quaternion(quaternion(2)?);
+        let angle = |k: usize, (min, max): (f64, f64)| -> Result<f64, BadRow> {
+            let a = number(k)?;
+            if a < min || a > max {
+                return Err(bad(
+                    REQUIRED[k],
+                    text(self.required[k]),
+                    format!("outside the encoder range [{min}, {max}] degrees of the system file"),
+                ));
+            }
+            Ok(a)
+        };
+        let outer_deg = angle(6, system.outer_range_deg)?;
+        let inner_deg = angle(7, system.inner_range_deg)?;
+        let camera_cells: Vec<&str> = (8..12).map(|k| text(self.required[k])).collect();
+        let camera = if camera_cells.iter().all(|c| c.is_empty()) {
+            None
+        } else if camera_cells.iter().any(|c| c.is_empty()) {
+            return Err(bad(
+                "camera_qw..camera_qz",
+                &camera_cells.join(","),
+                "the camera columns are all empty (no solution) or all numbers".into(),
+            ));
+        } else {
+            Some(Rotation::from_unit_quaternion(quaternion(8)?))
+        };
+        let (mut tracker_sigma_arcsec, mut camera_sigma_arcsec) = (None, None);
+        if let Some(s) = self.sigmas {
+            let mut v = [0.0; 6];
+            for (k, slot) in v.iter_mut().enumerate() {
+                let cell = text(s[k]);
+                if k >= 3 && cell.is_empty() && camera.is_none() {
+                    continue;
+                }
+                let x: f64 = cell
+                    .parse()
+                    .map_err(|_| bad(SIGMAS[k], cell, "expected a number".into()))?;
+                if !(x.is_finite() && x > 0.0) {
+                    return Err(bad(
+                        SIGMAS[k],
+                        cell,
+                        "expected a finite sigma > 0 arcsec".into(),
+                    ));
+                }
+                *slot = x;
+            }
+            tracker_sigma_arcsec = Some([v[0], v[1], v[2]]);
+            if camera.is_some() {
+                camera_sigma_arcsec = Some([v[3], v[4], v[5]]);
+            }
+        }
+        Ok(TelemetryRow {
+            line,
+            time_s,
+            frame_id,
+            tracker,
+            outer_deg,
+            inner_deg,
+            camera,
+            tracker_sigma_arcsec,
+            camera_sigma_arcsec,
+        })
+    }
+}
+
+/// The calibration observations of telemetry rows; rows without sigmas take the system's.
+pub fn observations(rows: &[TelemetryRow], system: &System) -> Vec<Observation> {
+    let rad = |s: [f64; 3]| s.map(|v| v / ARCSEC_PER_RAD);
+    rows.iter()
+        .map(|r| {
+            let tracker_cov = covariance_from_sigmas(rad(r
+                .tracker_sigma_arcsec
+                .unwrap_or(system.tracker_sigma_arcsec)));
+            let camera = r.camera.map(|attitude| CameraSolution {
+                attitude,
+                cov: covariance_from_sigmas(rad(r
+                    .camera_sigma_arcsec
+                    .unwrap_or(system.camera_sigma_arcsec))),
+            });
+            Observation {
+                time_s: r.time_s,
+                frame_id: r.frame_id,
+                tracker: r.tracker,
+                tracker_cov,
+                // Finite: checked when read.
+                angles: GimbalAngles::new(r.outer_deg.to_radians(), r.inner_deg.to_radians())
+                    .unwrap_or(GimbalAngles::zero()),
+                camera,
+            }
+        })
+        .collect()
+}
+
+/// Writes rows as a telemetry CSV (with the sigma columns when every row has tracker sigmas).
+pub fn write_telemetry(rows: &[TelemetryRow], comment: &str) -> String {
+    let with_sigmas = !rows.is_empty() && rows.iter().all(|r| r.tracker_sigma_arcsec.is_some());
+    let mut out = String::new();
+    for line in comment.lines() {
+        out.push_str("# ");
+        out.push_str(line);
+        out.push('\n');
+    }
+    out.push_str(&REQUIRED.join(","));
+    if with_sigmas {
+        out.push(',');
+        out.push_str(&SIGMAS.join(","));
+    }
+    out.push('\n');
+    for r in rows {
+        let t = r.tracker.to_wxyz();
+        let mut cells: Vec<String> = vec![
+            format!("{}", r.time_s),
+            format!("{}", r.frame_id),
+            format!("{}", t[0]),
+            format!("{}", t[1]),
+            format!("{}", t[2]),
+            format!("{}", t[3]),
+            format!("{}", r.outer_deg),
+            format!("{}", r.inner_deg),
+        ];
+        match r.camera {
+            Some(c) => cells.extend(c.to_wxyz().iter().map(|v| format!("{v}"))),
+            None => cells.extend(std::iter::repeat_n(String::new(), 4)),
+        }
+        if with_sigmas {
+            let ts = r.tracker_sigma_arcsec.unwrap_or([0.0; 3]);
+            cells.extend(ts.iter().map(|v| format!("{v}")));
+            match r.camera_sigma_arcsec {
+                Some(cs) => cells.extend(cs.iter().map(|v| format!("{v}"))),
+                None => cells.extend(std::iter::repeat_n(String::new(), 3)),
+            }
+        }
+        out.push_str(&cells.join(","));
+        out.push('\n');
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn system() -> System {
+        System::parse(
+            "(tracker_to_body: (1.0, 0.0, 0.0, 0.0), body_to_gimbal_base: (1.0, 0.0, 0.0, 0.0), inner_range_deg: (-90.0, 90.0))",
+            "s.ron",
+        )
+        .unwrap()
+    }
+
+    const GOOD: &str = "# a comment\n\
+time_s,frame_id,tracker_qw,tracker_qx,tracker_qy,tracker_qz,outer_deg,inner_deg,camera_qw,camera_qx,camera_qy,camera_qz\n\
+0.0,1,1,0,0,0,10,20,1,0,0,0\n\
+1.0,2,0.7071067811865476,0.7071067811865476,0,0,-10,5,,,,\n\
+2.0,3,1,0,0,0.0001,0,0,0.7071067811865476,0,0.7071067811865476,0\n";
+
+    #[test]
+    fn reads_good_rows_and_empty_camera() {
+        let t = read_telemetry(GOOD.as_bytes(), "t.csv", &system(), false).unwrap();
+        assert_eq!(t.rows.len(), 3);
+        assert!(t.rows[1].camera.is_none());
+        assert_eq!(t.rows[0].line, 3);
+        // The third tracker quaternion has norm 1 + 5e-9 and is renormalised.
+        assert!((t.rows[2].tracker.quaternion().norm() - 1.0).abs() < 1e-15);
+        let again = read_telemetry(
+            write_telemetry(&t.rows, "x").as_bytes(),
+            "w.csv",
+            &system(),
+            false,
+        )
+        .unwrap();
+        for (a, b) in t.rows.iter().zip(&again.rows) {
+            // Shortest round-trip float formatting: exact.
+            assert_eq!(a.tracker, b.tracker);
+            assert_eq!(a.camera, b.camera);
+            assert_eq!((a.outer_deg, a.inner_deg), (b.outer_deg, b.inner_deg));
+        }
+    }
+
+    #[test]
+    fn column_order_is_free() {
+        let reordered = "frame_id,time_s,inner_deg,outer_deg,camera_qw,camera_qx,camera_qy,camera_qz,tracker_qw,tracker_qx,tracker_qy,tracker_qz\n\
+1,0.0,20,10,1,0,0,0,1,0,0,0\n";
+        let t = read_telemetry(reordered.as_bytes(), "t.csv", &system(), false).unwrap();
+        assert_eq!((t.rows[0].outer_deg, t.rows[0].inner_deg), (10.0, 20.0));
+    }
+
+    fn bad(row: &str) -> BadRow {
+        let text = GOOD.replace(
+            "2.0,3,1,0,0,0.0001,0,0,0.7071067811865476,0,0.7071067811865476,0",
+            row,
+        );
+        match read_telemetry(text.as_bytes(), "t.csv", &system(), false) {
+            Err(TelemetryError::Row(b)) => b,
+            other => panic!("expected a bad row for {row:?}, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn bad_rows_name_line_column_and_value() {
+        let b = bad("2.0,3,1,0,0,0,0,0,1,0,0");
+        assert_eq!(b.line, 5);
+        assert!(b.reason.contains("fields"), "{b}");
+        let b = bad("2.0,3,1,0,0,0,abc,0,1,0,0,0");
+        assert_eq!((b.column.as_str(), b.value.as_str()), ("outer_deg", "abc"));
+        let b = bad("2.0,3,1.01,0,0,0,0,0,1,0,0,0");
+        assert!(b.reason.contains("norm"), "{b}");
+        let b = bad("2.0,3,1,0,0,0,0,95,1,0,0,0");
+        assert_eq!(b.column, "inner_deg");
+        let b = bad("2.0,2,1,0,0,0,0,0,1,0,0,0");
+        assert!(b.reason.contains("repeated"), "{b}");
+        let b = bad("0.5,3,1,0,0,0,0,0,1,0,0,0");
+        assert!(b.reason.contains("backwards"), "{b}");
+        let b = bad("2.0,3,1,0,0,0,0,0,1,,0,0");
+        assert!(b.column.starts_with("camera"), "{b}");
+        let b = bad("2.0,3,1,0,0,0,NaN,0,1,0,0,0");
+        assert!(b.reason.contains("finite"), "{b}");
+        assert!(
+            b.to_string()
+                .starts_with("t.csv:5: column `outer_deg`: value `NaN`"),
+            "{b}"
+        );
+    }
+
+    #[test]
+    fn skip_bad_rows_lists_every_skipped_row() {
+        let text = format!("{GOOD}3.0,4,1,0,0,0,x,0,,,,\n4.0,5,1,0,0,0,0,0,,,,\n5.0,6,1,0\n");
+        let t = read_telemetry(text.as_bytes(), "t.csv", &system(), true).unwrap();
+        assert_eq!(t.rows.len(), 4);
+        assert_eq!(t.skipped.len(), 2);
+        assert_eq!(t.skipped[0].line, 6);
+        assert_eq!(t.skipped[1].line, 8);
+    }
+
+    #[test]
+    fn header_errors() {
+        let e = read_telemetry("".as_bytes(), "t.csv", &system(), false).unwrap_err();
+        assert!(e.to_string().contains("empty"), "{e}");
+        let text = GOOD.replace("inner_deg,", "inner_dg,");
+        let e = read_telemetry(text.as_bytes(), "t.csv", &system(), false).unwrap_err();
+        assert!(e.to_string().contains("inner_dg"), "{e}");
+    }
+}
