@@ -138,7 +138,7 @@ fn paper_estimator_recovers_the_paper_t_at_gimbal_zero_from_encoder_offsets() {
 #[test]
 fn paper_estimator_loses_the_sign_of_d_alpha() {
     // A documented flaw, kept: arccos returns |d_alpha|.
-    let s = noise_free(constant_t_truth(-0.75 * DEG, -1.0 * DEG, 0.0), 50);
+    let s = noise_free(constant_t_truth(-0.75 * DEG, -DEG, 0.0), 50);
     let (frames, _) = simulate(&s, 3);
     let est = paper_estimate(&s.mounts, &frames, &PaperParams::default()).unwrap();
     // 1e-9 rad as above; the sign of d_alpha is gone, that of d_beta (arcsin) kept.
@@ -181,7 +181,7 @@ fn angle_extraction_round_trips() {
 }
 
 #[test]
-fn full_model_recovers_the_folded_chain_and_the_paper_t_cannot() {
+fn full_model_recovers_the_folded_chain_and_a_constant_t_cannot() {
     let truth = chain_truth();
     let s = noise_free(truth, 120);
     let (frames, _) = simulate(&s, 5);
@@ -191,22 +191,56 @@ fn full_model_recovers_the_folded_chain_and_the_paper_t_cannot() {
     assert!(error < 1e-9, "error {error:e} rad, fit {:?}", fit.chain());
     assert_eq!(fit.observability.verdict, Verdict::Full);
     assert!(fit.rms_residual_arcsec.iter().all(|r| *r < 1e-6));
+}
 
-    // The paper's constant T on the same data: its model cannot follow the encoder offsets
-    // and base misalignment as the gimbal moves.
+/// RMS over the frames of the angle between a model's prediction and the measured camera.
+fn prediction_rms_arcsec(model: &CalibratedModel, frames: &[Observation]) -> f64 {
+    let sum: f64 = frames
+        .iter()
+        .map(|o| {
+            let r = model
+                .predict_at(&o.tracker, &o.angles)
+                .angle_to(&o.camera.unwrap().attitude);
+            r * r
+        })
+        .sum();
+    (sum / frames.len() as f64).sqrt() * ARCSEC_PER_RAD
+}
+
+#[test]
+fn a_constant_t_leaves_tens_of_arcseconds_on_chain_data() {
+    // A mounting of the paper's form (no roll, so that the paper's T can represent it) plus
+    // the chain errors of tens of arcseconds.
+    let paper_t = PaperMisalignment {
+        d_alpha: 0.75 * DEG,
+        d_beta: 1.0 * DEG,
+    };
+    let truth = TruthChain {
+        chain: ChainErrors {
+            mounting: paper_t.rotation().rotation_vector(),
+            ..chain_truth().chain
+        },
+        ..chain_truth()
+    };
+    let s = noise_free(truth, 200);
+    let (frames, _) = simulate(&s, 5);
     let paper = paper_estimate(&s.mounts, &frames, &PaperParams::default()).unwrap();
-    let model = paper.model(&s.mounts);
-    let mut sum = 0.0;
-    for o in &frames {
-        let predicted = model.predict_at(&o.tracker, &o.angles);
-        let r = predicted.angle_to(&o.camera.unwrap().attitude) * ARCSEC_PER_RAD;
-        sum += r * r;
-    }
-    let rms = (sum / frames.len() as f64).sqrt();
-    println!("paper constant-T residual on chain data: {rms:.1} arcsec RMS");
-    // Measured 54 arcsec RMS: tens of arcseconds, as expected from errors of 12-40 arcsec
-    // seen through a gimbal that turns by up to 90 degrees. Bounds 20..100.
-    assert!((20.0..100.0).contains(&rms), "{rms}");
+    let two = two_angle_estimate(&s.mounts, &frames, &TwoAngleParams::default()).unwrap();
+    let full = fit_full_model(&s.mounts, &frames, &FullModelParams::default()).unwrap();
+    let (p, t, f) = (
+        prediction_rms_arcsec(&paper.model(&s.mounts), &frames),
+        prediction_rms_arcsec(&two.model(&s.mounts), &frames),
+        prediction_rms_arcsec(&full.model, &frames),
+    );
+    println!(
+        "noise-free chain data, prediction RMS: paper {p:.2}, two-angle {t:.2}, full {f:.2e} arcsec"
+    );
+    // Measured: paper 30.8, two-angle 31.4 arcsec RMS. A constant T cannot follow encoder
+    // offsets, base misalignment and non-orthogonality of 12-40 arcsec once the gimbal moves:
+    // tens of arcseconds, bounds 20..100. The full model follows them exactly (< 1e-6 arcsec).
+    assert!((20.0..100.0).contains(&p), "{p}");
+    assert!((20.0..100.0).contains(&t), "{t}");
+    assert!(f < 1e-6, "{f}");
 }
 
 #[test]
@@ -232,4 +266,442 @@ fn full_model_predicts_the_camera_attitude() {
         fit.model.predict(&random_rotation(&mut rng), f64::NAN, 0.0),
         Err(CalibError::NotFinite { .. })
     ));
+}
+
+// ---------------------------------------------------------------- noise, Monte Carlo
+
+/// Full-model errors over `runs` seeded runs of the issue's scenario.
+struct MonteCarlo {
+    /// Estimate minus folded truth, per run.
+    errors: Vec<[f64; 7]>,
+    /// Predicted standard deviations, per run.
+    sigmas: Vec<[f64; 7]>,
+    /// Boresight RMS over the held-out grid, per run, radians.
+    boresight: Vec<f64>,
+    /// The fits' variance factors.
+    variance_factors: Vec<f64>,
+}
+
+fn monte_carlo(runs: u64, scenario: &Scenario, seed: u64, zero_tracker_cov: bool) -> MonteCarlo {
+    let truth = scenario.truth.fold().to_parameters();
+    let mut mc = MonteCarlo {
+        errors: Vec::new(),
+        sigmas: Vec::new(),
+        boresight: Vec::new(),
+        variance_factors: Vec::new(),
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed);
+    for run in 0..runs {
+        let (mut frames, _) = simulate(scenario, seed + run);
+        if zero_tracker_cov {
+            for f in &mut frames {
+                f.tracker_cov = nalgebra::Matrix3::zeros();
+            }
+        }
+        let fit = fit_full_model(&scenario.mounts, &frames, &FullModelParams::default()).unwrap();
+        let p = fit.chain().to_parameters();
+        mc.errors
+            .push([0, 1, 2, 3, 4, 5, 6].map(|i| p[i] - truth[i]));
+        mc.sigmas.push(fit.sigmas.map(|s| s.unwrap()));
+        mc.variance_factors.push(fit.variance_factor);
+        mc.boresight
+            .push(boresight_rms(&fit.model, &scenario.truth, &mut rng));
+    }
+    mc
+}
+
+impl MonteCarlo {
+    fn mean(&self, i: usize) -> f64 {
+        self.errors.iter().map(|e| e[i]).sum::<f64>() / self.errors.len() as f64
+    }
+    fn std(&self, i: usize) -> f64 {
+        let m = self.mean(i);
+        let n = self.errors.len() as f64;
+        (self.errors.iter().map(|e| (e[i] - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+    }
+    fn rms(&self, i: usize) -> f64 {
+        (self.errors.iter().map(|e| e[i] * e[i]).sum::<f64>() / self.errors.len() as f64).sqrt()
+    }
+    /// RMS predicted sigma (the sigmas vary a little between runs with the poses).
+    fn predicted(&self, i: usize) -> f64 {
+        (self.sigmas.iter().map(|s| s[i] * s[i]).sum::<f64>() / self.sigmas.len() as f64).sqrt()
+    }
+    fn mean_variance_factor(&self) -> f64 {
+        self.variance_factors.iter().sum::<f64>() / self.variance_factors.len() as f64
+    }
+    fn boresight_rms(&self) -> f64 {
+        (self.boresight.iter().map(|b| b * b).sum::<f64>() / self.boresight.len() as f64).sqrt()
+    }
+    fn report(&self, label: &str) {
+        println!("{label}: {} runs", self.errors.len());
+        for (i, name) in ChainErrors::PARAMETER_NAMES.iter().enumerate() {
+            println!(
+                "  {name:>16}: mean {:+.4} arcsec, empirical std {:.4}, predicted {:.4}, ratio {:.3}",
+                self.mean(i) * ARCSEC_PER_RAD,
+                self.std(i) * ARCSEC_PER_RAD,
+                self.predicted(i) * ARCSEC_PER_RAD,
+                self.std(i) / self.predicted(i)
+            );
+        }
+        println!(
+            "  boresight RMS over held-out grid: {:.4} arcsec",
+            self.boresight_rms() * ARCSEC_PER_RAD
+        );
+    }
+}
+
+fn check_monte_carlo(mc: &MonteCarlo, spread_tolerance: f64) {
+    let n = mc.errors.len() as f64;
+    for (i, name) in ChainErrors::PARAMETER_NAMES.iter().enumerate() {
+        let se = mc.std(i) / n.sqrt();
+        // Unbiased: the mean error within 3 standard errors of zero.
+        assert!(
+            mc.mean(i).abs() < 3.0 * se,
+            "{name}: mean {:e} vs 3 SE {:e}",
+            mc.mean(i),
+            3.0 * se
+        );
+        // Honest: the empirical spread within the tolerance of the predicted sigma.
+        let ratio = mc.std(i) / mc.predicted(i);
+        assert!(
+            (ratio - 1.0).abs() < spread_tolerance,
+            "{name}: empirical/predicted {ratio}"
+        );
+    }
+    // Held-out boresight prediction under 1 arcsec RMS (the issue's target).
+    assert!(
+        mc.boresight_rms() * ARCSEC_PER_RAD < 1.0,
+        "{}",
+        mc.boresight_rms() * ARCSEC_PER_RAD
+    );
+}
+
+#[test]
+fn full_model_with_noise_is_unbiased_and_honest_200_runs() {
+    // The issue's check; about 1 s at the test profile's opt-level 2, so not marked slow.
+    // 200 runs: relative standard error of a sample std is 1/sqrt(398) = 5 %; the issue's
+    // 15 % is 3 standard errors.
+    let mc = monte_carlo(200, &Scenario::issue(chain_truth()), 20_000, false);
+    mc.report("full model, 200 runs");
+    check_monte_carlo(&mc, 0.15);
+}
+
+#[test]
+fn ignoring_the_tracker_covariance_is_too_optimistic() {
+    // The same data, but the frames claim a perfect tracker: the weights are then the camera's
+    // alone and the predicted sigmas are several times too small.
+    let mc = monte_carlo(30, &Scenario::issue(chain_truth()), 30_000, true);
+    mc.report("full model, tracker covariance ignored");
+    // The formal covariance (before the variance-factor inflation) is too optimistic overall:
+    // a mean variance factor of k means sigmas sqrt(k) times too small. Measured: 45.8
+    // (sigmas 6.8 times too small).
+    let vf = mc.mean_variance_factor();
+    println!("mean variance factor with the tracker ignored: {vf:.2}");
+    assert!(vf > 4.0, "{vf}");
+    // The inflation rescales it, but cannot fix its shape: the weights put the error in the
+    // wrong axes. Measured ratios from 0.2 (mounting_z) to 1.5 (nonorthogonality); with the
+    // tracker's covariance included all are within 15 % (test above).
+    let ratios: Vec<f64> = (0..7).map(|i| mc.std(i) / mc.predicted(i)).collect();
+    println!("empirical/predicted with the tracker ignored: {ratios:.2?}");
+    assert!(ratios.iter().any(|r| (r - 1.0).abs() > 0.3), "{ratios:?}");
+}
+
+// ---------------------------------------------------------------- outliers
+
+/// RMS over runs and parameters of the full model's error, and the paper's and two-angle
+/// errors on constant-T data, with and without gross errors.
+#[test]
+fn robust_estimators_keep_their_accuracy_with_five_percent_gross_errors() {
+    let runs = 30;
+    let clean = Scenario::issue(chain_truth());
+    let dirty = Scenario {
+        outliers: 0.05,
+        ..clean
+    };
+    let rms_all = |mc: &MonteCarlo| ((0..7).map(|i| mc.rms(i).powi(2)).sum::<f64>() / 7.0).sqrt();
+    let mc_clean = monte_carlo(runs, &clean, 40_000, false);
+    let mc_dirty = monte_carlo(runs, &dirty, 40_000, false);
+    let (c, d) = (rms_all(&mc_clean), rms_all(&mc_dirty));
+    println!(
+        "full model RMS parameter error: clean {:.4} arcsec, 5 % gross {:.4} arcsec, ratio {:.3}",
+        c * ARCSEC_PER_RAD,
+        d * ARCSEC_PER_RAD,
+        d / c
+    );
+    // Same seeds, same good frames: the gross frames are rejected, so the contaminated fit is
+    // the clean fit on 5 % fewer frames, about 2.5 % worse. The issue allows 10 %.
+    assert!(d / c < 1.10, "{}", d / c);
+
+    // Two-angle and paper estimators on their own (constant T) model.
+    // No roll in the truth: the paper's estimator cannot represent one, and its arccos would
+    // read a roll as d_alpha (a bias, not an outlier effect).
+    let (a, b, r) = (0.75 * DEG, 1.0 * DEG, 0.0);
+    let clean_t = Scenario::issue(constant_t_truth(a, b, r));
+    let dirty_t = Scenario {
+        outliers: 0.05,
+        ..clean_t
+    };
+    let (mut two_c, mut two_d, mut pap_c, mut pap_d) = (0.0, 0.0, 0.0, 0.0);
+    for run in 0..runs {
+        for (scenario, two, pap) in [
+            (&clean_t, &mut two_c, &mut pap_c),
+            (&dirty_t, &mut two_d, &mut pap_d),
+        ] {
+            let (frames, _) = simulate(scenario, 50_000 + run);
+            let e =
+                two_angle_estimate(&scenario.mounts, &frames, &TwoAngleParams::default()).unwrap();
+            *two += (e.d_alpha - a).powi(2) + (e.d_beta - b).powi(2);
+            let p = paper_estimate(&scenario.mounts, &frames, &PaperParams::default()).unwrap();
+            *pap += (p.misalignment.d_alpha - a).powi(2) + (p.misalignment.d_beta - b).powi(2);
+        }
+    }
+    let n = runs as f64;
+    let (two_c, two_d) = ((two_c / (2.0 * n)).sqrt(), (two_d / (2.0 * n)).sqrt());
+    let (pap_c, pap_d) = ((pap_c / (2.0 * n)).sqrt(), (pap_d / (2.0 * n)).sqrt());
+    println!(
+        "two-angle RMS error of d_alpha, d_beta: clean {:.4} arcsec, 5 % gross {:.4} arcsec, ratio {:.3}",
+        two_c * ARCSEC_PER_RAD,
+        two_d * ARCSEC_PER_RAD,
+        two_d / two_c
+    );
+    println!(
+        "paper RMS error of d_alpha, d_beta: clean {:.4} arcsec, 5 % gross {:.4} arcsec, ratio {:.3}",
+        pap_c * ARCSEC_PER_RAD,
+        pap_d * ARCSEC_PER_RAD,
+        pap_d / pap_c
+    );
+    // As for the full model: within 10 % of the clean accuracy.
+    assert!(two_d / two_c < 1.10, "{}", two_d / two_c);
+    // The paper's estimator is measured, not excused: its 3 degree filter passes the gross
+    // errors below 3 degrees and its 3-sigma filter, judged by a spread the outliers inflate,
+    // does not catch them all. Measured: 11.7 times worse (0.35 to 4.1 arcsec); assert at
+    // least 3 times, so that the finding stays visible.
+    assert!(pap_d / pap_c > 3.0, "{}", pap_d / pap_c);
+}
+
+#[test]
+fn gross_errors_are_reported_as_rejected() {
+    let s = Scenario {
+        outliers: 0.05,
+        no_solution: 0.1,
+        ..Scenario::issue(chain_truth())
+    };
+    let (frames, gross) = simulate(&s, 77);
+    let fit = fit_full_model(&s.mounts, &frames, &FullModelParams::default()).unwrap();
+    let rejected: Vec<usize> = fit
+        .down_weighted
+        .iter()
+        .filter(|d| matches!(d.reason, DownWeightReason::Rejected { .. }))
+        .map(|d| d.index)
+        .collect();
+    // Every gross error (1-5 degrees, i.e. over 100 sigma) is rejected, and nothing else is
+    // (a good frame beyond 6 sigma has probability 3e-7).
+    assert_eq!(rejected, gross);
+    let without = frames.iter().filter(|f| f.camera.is_none()).count();
+    assert_eq!(fit.frames_without_camera.len(), without);
+    assert!(without > 0);
+    assert_eq!(fit.residuals.len(), frames.len() - without);
+    assert_eq!(fit.frames_used, frames.len() - without - gross.len());
+    let two = two_angle_estimate(&s.mounts, &frames, &TwoAngleParams::default()).unwrap();
+    assert_eq!(two.frames_without_camera, without);
+}
+
+// ---------------------------------------------------------------- bad input
+
+#[test]
+fn too_few_frames_is_a_typed_error() {
+    let s = noise_free(chain_truth(), 2);
+    let (frames, _) = simulate(&s, 8);
+    assert!(matches!(
+        fit_full_model(&s.mounts, &frames, &FullModelParams::default()),
+        Err(CalibError::TooFewFrames {
+            usable: 2,
+            needed: 7,
+            ..
+        })
+    ));
+    assert!(matches!(
+        two_angle_estimate(&s.mounts, &frames[..2], &TwoAngleParams::default()),
+        Err(CalibError::TooFewFrames {
+            usable: 2,
+            needed: 3,
+            ..
+        })
+    ));
+    assert!(matches!(
+        paper_estimate(&s.mounts, &frames[..1], &PaperParams::default()),
+        Err(CalibError::TooFewFrames {
+            usable: 1,
+            needed: 2,
+            ..
+        })
+    ));
+    // Six frames: fewer than the seven parameters.
+    let (six, _) = simulate(&noise_free(chain_truth(), 6), 8);
+    assert!(matches!(
+        fit_full_model(&s.mounts, &six, &FullModelParams::default()),
+        Err(CalibError::TooFewFrames { usable: 6, .. })
+    ));
+}
+
+#[test]
+fn a_fixed_gimbal_gives_rank_three_and_names_the_unobservable_combinations() {
+    let s = Scenario {
+        outer: (0.0, 0.0),
+        inner: (0.0, 0.0),
+        ..Scenario::issue(chain_truth())
+    };
+    let (frames, _) = simulate(&s, 9);
+    let fit = fit_full_model(&s.mounts, &frames, &FullModelParams::default()).unwrap();
+    let obs = &fit.observability;
+    println!("{obs:#?}");
+    assert_eq!(obs.verdict, Verdict::Deficient);
+    assert_eq!(obs.rank, 3);
+    assert_eq!(obs.unobservable.len(), 4);
+    // At gimbal zero the data see b + gamma e_z + m only: no parameter is estimable alone,
+    // and nothing confident is returned.
+    assert!(fit.sigmas.iter().all(Option::is_none));
+    assert!(fit.covariance.is_none() && fit.correlations.is_none());
+    // Named: the pivots are base_x, base_y, base_z, nonorthogonality, each traded against the
+    // mounting (the coefficients are not exactly 1 because the 0.5-0.8 degree mounting turns
+    // the axes a little).
+    for (u, lead) in obs
+        .unobservable
+        .iter()
+        .zip(["base_x", "base_y", "base_z", "nonorthogonality"])
+    {
+        assert!(u.description.starts_with(lead), "{}", u.description);
+        assert!(u.description.contains("mounting"), "{}", u.description);
+    }
+    // Independent check that they are unobservable: moving the parameters along each by
+    // 1e-4 rad changes the predicted camera at the pose by second order only (< 1e-7 rad,
+    // against 1e-4 for a generic direction).
+    let base = fit.chain().to_parameters();
+    let tracker = frames[0].tracker;
+    let at = |p: &[f64; 7]| {
+        ChainErrors::from_parameters(p).camera_attitude(&s.mounts, &tracker, &GimbalAngles::zero())
+    };
+    for u in &obs.unobservable {
+        let norm = u.coefficients.iter().map(|c| c * c).sum::<f64>().sqrt();
+        let moved = [0, 1, 2, 3, 4, 5, 6].map(|i| base[i] + 1e-4 * u.coefficients[i] / norm);
+        assert!(at(&moved).angle_to(&at(&base)) < 1e-7, "{}", u.description);
+    }
+    assert!(obs.diagnosis.contains("did not move"), "{}", obs.diagnosis);
+    // The fit still reproduces the one pose it saw: residuals at the noise level (the camera's
+    // roll sigma is 30 arcsec; 3x that bounds the RMS of any axis).
+    assert!(fit.rms_residual_arcsec.iter().all(|r| *r < 90.0));
+}
+
+#[test]
+fn an_inner_angle_that_never_varies_is_reported() {
+    let s = Scenario {
+        inner: (0.3, 0.3),
+        ..Scenario::issue(chain_truth())
+    };
+    let (frames, _) = simulate(&s, 10);
+    let fit = fit_full_model(&s.mounts, &frames, &FullModelParams::default()).unwrap();
+    let obs = &fit.observability;
+    println!("{obs:#?}");
+    assert_eq!(obs.verdict, Verdict::Deficient);
+    assert!(obs.rank < 7 && !obs.unobservable.is_empty());
+    assert!(fit.covariance.is_none());
+    assert!(
+        obs.diagnosis.contains("inner angle did not vary"),
+        "{}",
+        obs.diagnosis
+    );
+    // Every unobservable parameter lacks a sigma.
+    for (i, e) in obs.estimable.iter().enumerate() {
+        assert_eq!(fit.sigmas[i].is_some(), *e);
+    }
+}
+
+fn with_bad_tracker(q: nalgebra::Quaternion<f64>) -> Vec<Observation> {
+    let (mut frames, _) = simulate(&noise_free(chain_truth(), 20), 11);
+    frames[5].tracker = Rotation::from_unit_quaternion(nalgebra::UnitQuaternion::new_unchecked(q));
+    frames
+}
+
+fn assert_invalid(frames: &[Observation], field: &str) {
+    let mounts = crate::sim::tilted_mounts();
+    let results = [
+        fit_full_model(&mounts, frames, &FullModelParams::default()).map(|_| ()),
+        two_angle_estimate(&mounts, frames, &TwoAngleParams::default()).map(|_| ()),
+        paper_estimate(&mounts, frames, &PaperParams::default()).map(|_| ()),
+    ];
+    for r in results {
+        match r {
+            Err(CalibError::InvalidObservation {
+                index: 5,
+                frame_id: 1005,
+                field: f,
+                ..
+            }) => {
+                assert_eq!(f, field)
+            }
+            other => panic!("expected an invalid {field}, got {other:?}"),
+        }
+    }
+}
+
+#[test]
+fn nan_and_non_unit_inputs_are_typed_errors() {
+    assert_invalid(
+        &with_bad_tracker(nalgebra::Quaternion::new(f64::NAN, 0.0, 0.0, 0.0)),
+        "tracker",
+    );
+    assert_invalid(
+        &with_bad_tracker(nalgebra::Quaternion::new(1.1, 0.0, 0.0, 0.0)),
+        "tracker",
+    );
+
+    let (base, _) = simulate(&noise_free(chain_truth(), 20), 11);
+    let mut frames = base.clone();
+    frames[5].tracker_cov[(1, 1)] = f64::NAN;
+    assert_invalid(&frames, "tracker_cov");
+
+    let mut frames = base.clone();
+    frames[5].time_s = f64::INFINITY;
+    assert_invalid(&frames, "time_s");
+
+    let mut frames = base.clone();
+    if let Some(c) = frames[5].camera.as_mut() {
+        c.cov = nalgebra::Matrix3::zeros();
+    }
+    assert_invalid(&frames, "camera.cov");
+
+    let mut frames = base.clone();
+    if let Some(c) = frames[5].camera.as_mut() {
+        c.attitude = Rotation::from_unit_quaternion(nalgebra::UnitQuaternion::new_unchecked(
+            nalgebra::Quaternion::new(0.5, 0.5, 0.5, 0.6),
+        ));
+    }
+    assert_invalid(&frames, "camera.attitude");
+
+    // A NaN angle can only arrive by deserialisation, which bypasses GimbalAngles::new.
+    let mut frames = base;
+    frames[5].angles = ron::from_str("(outer: NaN, inner: 0.1)").unwrap();
+    assert_invalid(&frames, "angles");
+}
+
+// ---------------------------------------------------------------- surface
+
+#[test]
+fn results_round_trip_through_ron_and_are_send_sync() {
+    fn send_sync<T: Send + Sync>() {}
+    send_sync::<FullModelFit>();
+    send_sync::<TwoAngleEstimate>();
+    send_sync::<PaperEstimate>();
+    send_sync::<Observation>();
+    let s = Scenario::issue(chain_truth());
+    let (frames, _) = simulate(&Scenario { frames: 50, ..s }, 12);
+    let fit = fit_full_model(&s.mounts, &frames, &FullModelParams::default()).unwrap();
+    let text = ron::ser::to_string_pretty(&fit, ron::ser::PrettyConfig::default()).unwrap();
+    let back: FullModelFit = ron::from_str(&text).unwrap();
+    // RON writes f64 with round-trip precision: the chain is identical.
+    assert_eq!(back.model, fit.model);
+    assert_eq!(back.sigmas, fit.sigmas);
+    let obs_text = ron::to_string(&frames[0]).unwrap();
+    let obs_back: Observation = ron::from_str(&obs_text).unwrap();
+    assert_eq!(obs_back, frames[0]);
 }

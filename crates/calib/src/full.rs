@@ -36,7 +36,9 @@
 //! Gauss-Newton step by the singular value decomposition of `A`, truncated at
 //! `rank_tolerance` times the largest singular value (a minimum-norm step: unobservable
 //! combinations are left at their starting values). A step that raises the cost (at fixed
-//! weights) is halved. It stops when the largest parameter change is below `tolerance`.
+//! weights) is halved. It stops when the largest parameter change is below `tolerance`. The
+//! weights are frozen after `reweight_iterations` (20) so that a frame sitting on a threshold
+//! cannot make the iteration cycle.
 //!
 //! # Uncertainty
 //!
@@ -77,6 +79,10 @@ pub struct FullModelParams {
     pub robust: RobustParams,
     /// Iteration limit.
     pub max_iterations: usize,
+    /// The robust weights are recomputed in the first this many iterations, then frozen so
+    /// that the Gauss-Newton iteration converges (a frame near a threshold could otherwise
+    /// flip between two weights forever). Default 20.
+    pub reweight_iterations: usize,
     /// Convergence: largest parameter change in an iteration, radians. Default 1e-12.
     pub tolerance: f64,
     /// Singular values below this fraction of the largest count as zero. Default 1e-6: at
@@ -92,6 +98,7 @@ impl Default for FullModelParams {
         Self {
             robust: RobustParams::default(),
             max_iterations: 100,
+            reweight_iterations: 20,
             tolerance: 1e-12,
             rank_tolerance: 1e-6,
             initial: ChainErrors::default(),
@@ -365,7 +372,7 @@ impl Solver {
 
 fn rank_of(sv: &[f64; 7], tolerance: f64) -> usize {
     let top = sv[0];
-    if !(top > 0.0) {
+    if top.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
         return 0;
     }
     sv.iter().take_while(|&&s| s > tolerance * top).count()
@@ -405,6 +412,7 @@ fn pass(
     frames: &[Frame],
     p: &Vec7,
     robust: &RobustParams,
+    frozen: Option<&(Vec<f64>, f64)>,
     solver: &mut Solver,
     scratch: &mut Vec<f64>,
 ) -> Result<Pass, CalibError> {
@@ -416,8 +424,16 @@ fn pass(
         distances.push(e.rw.norm());
         evaluated.push(e);
     }
-    let scale = robust_scale(&distances, scratch);
-    let weights: Vec<f64> = distances.iter().map(|&d| robust.weight(d, scale)).collect();
+    let (weights, scale) = match frozen {
+        Some((w, s)) => (w.clone(), *s),
+        None => {
+            let scale = robust_scale(&distances, scratch);
+            (
+                distances.iter().map(|&d| robust.weight(d, scale)).collect(),
+                scale,
+            )
+        }
+    };
     let mut gradient = Vec7::zeros();
     for (i, (e, &w)) in evaluated.iter().zip(&weights).enumerate() {
         let sw = w.sqrt();
@@ -472,9 +488,20 @@ pub fn fit_full_model(
     let mut p = Vec7::from_row_slice(&initial);
     let mut iterations = 0;
     let mut last_step = f64::INFINITY;
+    let mut frozen: Option<(Vec<f64>, f64)> = None;
     while iterations < params.max_iterations {
         iterations += 1;
-        let state = pass(&frames, &p, &params.robust, &mut solver, &mut scratch)?;
+        let state = pass(
+            &frames,
+            &p,
+            &params.robust,
+            frozen.as_ref(),
+            &mut solver,
+            &mut scratch,
+        )?;
+        if iterations == params.reweight_iterations {
+            frozen = Some((state.weights.clone(), state.scale));
+        }
         let (sv, v) = solver.decompose()?;
         let rank = rank_of(&sv, params.rank_tolerance);
         if rank == 0 {
@@ -486,9 +513,9 @@ pub fn fit_full_model(
             });
         }
         let mut step = Vec7::zeros();
-        for k in 0..rank {
+        for (k, s) in sv.iter().enumerate().take(rank) {
             let vk = v.column(k);
-            step -= vk * (vk.dot(&state.gradient) / (sv[k] * sv[k]));
+            step -= vk * (vk.dot(&state.gradient) / (s * s));
         }
         // Beyond the linear regime, make sure the step lowers the cost at these weights.
         if step.amax() > 1e-7 {
@@ -529,6 +556,7 @@ pub fn fit_full_model(
         frames_without_camera,
         &p,
         params,
+        frozen.as_ref(),
         &mut solver,
         &mut scratch,
         iterations,
@@ -543,11 +571,12 @@ fn finish(
     frames_without_camera: Vec<u64>,
     p: &Vec7,
     params: &FullModelParams,
+    frozen: Option<&(Vec<f64>, f64)>,
     solver: &mut Solver,
     scratch: &mut Vec<f64>,
     iterations: usize,
 ) -> Result<FullModelFit, CalibError> {
-    let state = pass(frames, p, &params.robust, solver, scratch)?;
+    let state = pass(frames, p, &params.robust, frozen, solver, scratch)?;
     let (sv, v) = solver.decompose()?;
     let rank = rank_of(&sv, params.rank_tolerance);
 
@@ -572,7 +601,7 @@ fn finish(
             mahalanobis: d,
             weight: w,
         });
-        if let Some(reason) = params.robust.reason(d, state.scale) {
+        if let Some(reason) = params.robust.reason_for_weight(d, state.scale, w) {
             down_weighted.push(DownWeighted {
                 index: f.index,
                 frame_id: f.frame_id,
@@ -595,9 +624,9 @@ fn finish(
 
     // Pseudo-inverse covariance over the observable subspace.
     let mut cov = SMatrix::<f64, 7, 7>::zeros();
-    for k in 0..rank {
+    for (k, s) in sv.iter().enumerate().take(rank) {
         let vk = v.column(k);
-        cov += vk * vk.transpose() / (sv[k] * sv[k]);
+        cov += vk * vk.transpose() / (s * s);
     }
     cov *= inflation;
     let mut estimable = [true; 7];

@@ -8,7 +8,8 @@
 //! 2. **Second filter** (the paper gives no rule; ours): one pass of a leave-one-out
 //!    3-sigma test. A frame is dropped when, for either angle, its value is further than
 //!    `second_filter_k` (3) sample standard deviations of the *other* surviving frames from
-//!    their mean. Leaving the frame out keeps a single gross error from inflating the spread
+//!    their mean (deviations below `second_filter_floor`, 1e-9 rad, never count, so that
+//!    rounding noise is not judged when the spread is zero). Leaving the frame out keeps a single gross error from inflating the spread
 //!    it is judged by. Applied only when at least 3 frames survive the first filter.
 //! 3. The estimate is the plain mean of each angle over the survivors; `sigma` is their sample
 //!    standard deviation (the paper's eqs 20-21, read as such), and the standard error of the
@@ -35,6 +36,10 @@ pub struct PaperParams {
     pub first_filter: f64,
     /// Second filter: leave-one-out threshold in sample standard deviations. Default 3.
     pub second_filter_k: f64,
+    /// Second filter: deviations below this are never outliers, radians. Default 1e-9 rad
+    /// (0.2 milliarcsecond): a guard against judging rounding noise when the spread is zero
+    /// (noise-free data), far below any real spread.
+    pub second_filter_floor: f64,
 }
 
 impl Default for PaperParams {
@@ -42,6 +47,7 @@ impl Default for PaperParams {
         Self {
             first_filter: 3.0_f64.to_radians(),
             second_filter_k: 3.0,
+            second_filter_floor: 1e-9,
         }
     }
 }
@@ -163,7 +169,7 @@ fn mean_std(values: impl Iterator<Item = f64> + Clone) -> (f64, f64, usize) {
 }
 
 /// Indices (into `values`) failing the leave-one-out `k`-sigma test.
-fn leave_one_out_outliers(values: &[f64], k: f64) -> Vec<bool> {
+fn leave_one_out_outliers(values: &[f64], k: f64, floor: f64) -> Vec<bool> {
     let n = values.len();
     let nf = n as f64;
     let (mean, _, _) = mean_std(values.iter().copied());
@@ -178,7 +184,7 @@ fn leave_one_out_outliers(values: &[f64], k: f64) -> Vec<bool> {
             let mean_rest = mean - c / (nf - 1.0);
             let ss_rest = (q - c * c * nf / (nf - 1.0)).max(0.0);
             let std_rest = (ss_rest / (nf - 2.0)).sqrt();
-            (x - mean_rest).abs() > k * std_rest
+            (x - mean_rest).abs() > (k * std_rest).max(floor)
         })
         .collect()
 }
@@ -191,7 +197,14 @@ pub fn paper_estimate(
     params: &PaperParams,
 ) -> Result<PaperEstimate, CalibError> {
     validate(observations)?;
-    if !(params.first_filter.is_finite() && params.second_filter_k.is_finite()) {
+    if ![
+        params.first_filter,
+        params.second_filter_k,
+        params.second_filter_floor,
+    ]
+    .iter()
+    .all(|x| x.is_finite())
+    {
         return Err(CalibError::NotFinite {
             what: "paper filter thresholds",
         });
@@ -233,8 +246,10 @@ pub fn paper_estimate(
     if survivors.len() >= 3 {
         let alphas: Vec<f64> = survivors.iter().map(|&i| per_frame[i].d_alpha).collect();
         let betas: Vec<f64> = survivors.iter().map(|&i| per_frame[i].d_beta).collect();
-        let out_a = leave_one_out_outliers(&alphas, params.second_filter_k);
-        let out_b = leave_one_out_outliers(&betas, params.second_filter_k);
+        let out_a =
+            leave_one_out_outliers(&alphas, params.second_filter_k, params.second_filter_floor);
+        let out_b =
+            leave_one_out_outliers(&betas, params.second_filter_k, params.second_filter_floor);
         for (j, &i) in survivors.iter().enumerate() {
             if out_a[j] || out_b[j] {
                 per_frame[i].verdict = PaperVerdict::SecondFilter;

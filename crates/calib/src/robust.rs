@@ -96,15 +96,16 @@ impl RobustParams {
         }
     }
 
-    /// The reason a frame of distance `d` under scale `s` was down-weighted, if it was.
-    pub(crate) fn reason(&self, d: f64, s: f64) -> Option<DownWeightReason> {
+    /// The reason a frame of distance `d` under scale `s` got weight `w < 1`, if it did.
+    /// (The weight is passed in: once the weights are frozen it is not recomputed.)
+    pub(crate) fn reason_for_weight(&self, d: f64, s: f64, w: f64) -> Option<DownWeightReason> {
         let u = d / s;
-        if u <= self.huber_k {
+        if w >= 1.0 {
             None
-        } else if u <= self.reject {
+        } else if w > 0.0 {
             Some(DownWeightReason::Huber {
                 scaled_distance: u,
-                weight: self.huber_k / u,
+                weight: w,
             })
         } else {
             Some(DownWeightReason::Rejected {

@@ -38,6 +38,9 @@ pub struct TwoAngleParams {
     pub robust: RobustParams,
     /// Iteration limit of the reweighting.
     pub max_iterations: usize,
+    /// The weights are recomputed in the first this many iterations, then frozen (so that a
+    /// frame on a threshold cannot make the iteration cycle). Default 20.
+    pub reweight_iterations: usize,
     /// Convergence: largest change of an angle between iterations, radians. Default 1e-13.
     pub tolerance: f64,
 }
@@ -47,6 +50,7 @@ impl Default for TwoAngleParams {
         Self {
             robust: RobustParams::default(),
             max_iterations: 100,
+            reweight_iterations: 20,
             tolerance: 1e-13,
         }
     }
@@ -204,16 +208,21 @@ pub fn two_angle_estimate(
     let mut iterations = 0;
     let mut last_step = f64::INFINITY;
     let (mut info, mut scale) = (Matrix3::zeros(), 1.0);
+    let mut weights = vec![1.0; usable];
     while iterations < params.max_iterations {
         iterations += 1;
         for (d, f) in distances.iter_mut().zip(&frames) {
             *d = distance(f, &theta);
         }
-        scale = robust_scale(&distances, &mut scratch);
+        if iterations <= params.reweight_iterations {
+            scale = robust_scale(&distances, &mut scratch);
+            for (w, &d) in weights.iter_mut().zip(&distances) {
+                *w = params.robust.weight(d, scale);
+            }
+        }
         info = Matrix3::zeros();
         let mut rhs = Vector3::zeros();
-        for (f, &d) in frames.iter().zip(&distances) {
-            let w = params.robust.weight(d, scale);
+        for (f, &w) in frames.iter().zip(&weights) {
             if w > 0.0 {
                 let wf = f.weight * w;
                 info += wf;
@@ -246,14 +255,13 @@ pub fn two_angle_estimate(
     let mut chi2 = 0.0;
     let mut used = 0usize;
     let mut down_weighted = Vec::new();
-    for (f, &d) in frames.iter().zip(&distances) {
-        let w = params.robust.weight(d, scale);
+    for ((f, &d), &w) in frames.iter().zip(&distances).zip(&weights) {
         if w > 0.0 {
             used += 1;
             let dd = distance(f, &theta);
             chi2 += w * dd * dd;
         }
-        if let Some(reason) = params.robust.reason(d, scale) {
+        if let Some(reason) = params.robust.reason_for_weight(d, scale, w) {
             down_weighted.push(DownWeighted {
                 index: f.index,
                 frame_id: f.frame_id,
