@@ -6,6 +6,7 @@
 #![allow(clippy::print_stdout, clippy::print_stderr)]
 
 mod catalog;
+mod centroids;
 mod ci;
 
 use clap::{Parser, Subcommand};
@@ -22,6 +23,8 @@ struct Cli {
 enum Command {
     /// Build the bundled star catalogue, or print its sky counts.
     Catalog(catalog::Args),
+    /// Extract star centroids from greyscale PNG/TIFF images into a FRAMES.json file.
+    Centroids(centroids::Args),
     /// Run exactly what CI runs: fmt check, clippy, then `cargo xtask test`.
     Ci(ci::Args),
     /// Run the whole test suite: the fast tests, then the slow step.
@@ -32,6 +35,7 @@ fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Catalog(args) => catalog::run(&args),
+        Command::Centroids(args) => centroids::run(&args),
         Command::Ci(args) => ci::ci(&args),
         Command::Test(args) => ci::test(&args),
     };

@@ -54,3 +54,21 @@ pub enum DetectorError {
         reason: String,
     },
 }
+
+/// One range check of a parameter: its name, its value, whether it is valid, and what a valid
+/// value looks like.
+pub(crate) type FieldCheck = (&'static str, f64, bool, &'static str);
+
+/// The first failing check as a [`DetectorError::BadParameter`]; a non-finite value fails.
+pub(crate) fn check_fields(checks: &[FieldCheck]) -> Result<(), DetectorError> {
+    for &(field, value, ok, expected) in checks {
+        if !(ok && value.is_finite()) {
+            return Err(DetectorError::BadParameter {
+                field,
+                value,
+                expected,
+            });
+        }
+    }
+    Ok(())
+}
