@@ -5,7 +5,8 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use boresight_catalog::{
-    Catalog, StarIndex, build_bundle, field_counts, parse_d3_stars, parse_hip2, write_bundled_csv,
+    Catalog, StarIndex, build_bundle, field_counts, parse_d3_stars, parse_hip2,
+    square_field_counts, write_bundled_csv,
 };
 
 /// Where the bundled catalogue lives, relative to the workspace root.
@@ -163,6 +164,17 @@ fn info(mag: f64, fov_deg: f64, pointings: usize, seed: u64, epoch: f64) -> anyh
         .map(|(k, n)| format!("{k}:{n}"))
         .collect();
     println!("  histogram (stars:pointings): {}", shown.join(" "));
+    let square = square_field_counts(&index, radius, pointings, seed);
+    println!(
+        "square field {fov_deg} x {fov_deg} deg (pinhole), {pointings} random attitudes (axis and roll), seed {seed}:"
+    );
+    println!("  mean stars per field: {:.3}", square.mean);
+    for k in [3, 4] {
+        println!(
+            "  fraction with >= {k} stars: {:.4}",
+            square.fraction_at_least(k)
+        );
+    }
     Ok(())
 }
 

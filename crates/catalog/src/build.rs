@@ -288,3 +288,134 @@ impl BundleBuild {
         ]
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::parse_hip2;
+    use crate::testdata::HIP2_LINES;
+    use boresight_frames::ARCSEC_PER_RAD;
+
+    // Features copied from d3-celestial 0.7.35 data/stars.14.json (Sirius, 61 Cyg A, xi UMa),
+    // plus HIP 1 with an empty bv.
+    const D3: &str = r#"{"type":"FeatureCollection","features":[
+{"type":"Feature","id":1,"properties":{"mag":9.1,"bv":""},"geometry":{"type":"Point","coordinates":[0.0009,1.089]}},
+{"type":"Feature","id":32349,"properties":{"mag":-1.44,"bv":"0.009"},"geometry":{"type":"Point","coordinates":[101.2872,-16.7161]}},
+{"type":"Feature","id":55203,"properties":{"mag":3.79,"bv":"0.606"},"geometry":{"type":"Point","coordinates":[169.5468,31.5308]}},
+{"type":"Feature","id":104214,"properties":{"mag":5.2,"bv":"1.069"},"geometry":{"type":"Point","coordinates":[-43.2752,38.7494]}}
+]}"#;
+
+    #[test]
+    fn d3_features_parse() {
+        let stars = parse_d3_stars(D3, "stars.14.json").expect("parses");
+        assert_eq!(stars.len(), 4);
+        assert_eq!(stars[0].b_v, None);
+        assert_eq!(
+            (stars[1].hip, stars[1].v_mag, stars[1].b_v),
+            (32349, -1.44, Some(0.009))
+        );
+        // Longitude -43.2752 is RA 316.7248 (wrapped, exact to rounding).
+        assert!((stars[3].ra_deg - 316.7248).abs() < 1e-9);
+    }
+
+    #[test]
+    fn d3_errors_name_the_feature() {
+        let err = parse_d3_stars("{\"features\": [1,", "s.json").expect_err("bad JSON");
+        assert!(matches!(err, CatalogError::Json { line: 1, .. }), "{err:?}");
+        let bad = D3.replace("\"mag\":3.79", "\"mag\":\"bright\"");
+        let err = parse_d3_stars(&bad, "s.json").expect_err("mag not a number");
+        assert!(
+            matches!(
+                &err,
+                CatalogError::Field {
+                    line: 3,
+                    field: "mag",
+                    ..
+                }
+            ),
+            "{err:?}"
+        );
+        let bad = D3.replace("[169.5468,31.5308]", "[169.5468,95.0]");
+        let err = parse_d3_stars(&bad, "s.json").expect_err("Dec out of range");
+        assert!(
+            matches!(
+                &err,
+                CatalogError::Field {
+                    line: 3,
+                    field: "coordinates",
+                    ..
+                }
+            ),
+            "{err:?}"
+        );
+        let bad = D3.replace("\"id\":55203", "\"id\":32349");
+        let err = parse_d3_stars(&bad, "s.json").expect_err("duplicate");
+        assert!(
+            matches!(
+                err,
+                CatalogError::DuplicateHip {
+                    line: 3,
+                    first_line: 2,
+                    ..
+                }
+            ),
+            "{err:?}"
+        );
+    }
+
+    #[test]
+    fn bundle_merges_hip2_astrometry_with_d3_photometry() {
+        let hip2 = parse_hip2(HIP2_LINES, "hip2.dat").expect("parses");
+        let d3 = parse_d3_stars(D3, "stars.14.json").expect("parses");
+        let b = build_bundle(&hip2, &d3, 7.5).expect("builds");
+        // Kept: Sirius and 61 Cyg A (in both, V <= 7.5) and xi UMa (d3 only). HIP 1 is
+        // fainter than 7.5; the other hip2 test stars have no d3 entry here.
+        let hips: Vec<u32> = b.catalog.stars().iter().map(|s| s.hip).collect();
+        assert_eq!(hips, vec![32349, 55203, 104214]);
+        assert_eq!(b.from_hip2, 2);
+        assert_eq!(b.missing_from_hip2, vec![(55203, 3.79)]);
+        assert_eq!(b.hip2_without_v.len(), hip2.len() - 3);
+        assert_eq!(b.catalog.epoch_year(), 2000.0);
+        let sirius = b.catalog.star(32349).expect("Sirius");
+        assert_eq!((sirius.v_mag, sirius.source), (-1.44, Source::Hip2));
+        let xi = b.catalog.star(55203).expect("xi UMa");
+        assert_eq!((xi.source, xi.motion), (Source::D3Only, None));
+        // 61 Cyg A moved from J1991.25 to J2000 lands on d3's J2000 position to d3's
+        // rounding (0.36") plus the 1997-vs-2007 astrometry difference: 0.5".
+        let cyg = b.catalog.star(104214).expect("61 Cyg A");
+        let d3_cyg = d3.iter().find(|s| s.hip == 104214).expect("in d3");
+        let d3_dir =
+            UnitVector::from_lon_lat(d3_cyg.ra_deg.to_radians(), d3_cyg.dec_deg.to_radians());
+        assert!(cyg.direction.angle_to(&d3_dir) * ARCSEC_PER_RAD < 0.5);
+        // The header lists the added star and the stars left out.
+        let header = b.header_comments("hip2.dat", "stars.14.json").join("\n");
+        assert!(header.contains("HIP 55203 (V 3.79)"), "{header}");
+        assert!(
+            header.contains("--hip2 hip2.dat --d3 stars.14.json"),
+            "{header}"
+        );
+    }
+
+    #[test]
+    fn build_is_deterministic() {
+        let hip2 = parse_hip2(HIP2_LINES, "hip2.dat").expect("parses");
+        let d3 = parse_d3_stars(D3, "stars.14.json").expect("parses");
+        let text =
+            |b: &BundleBuild| crate::write_bundled_csv(&b.catalog, &b.header_comments("a", "b"));
+        let one = text(&build_bundle(&hip2, &d3, 7.5).expect("builds"));
+        let two = text(&build_bundle(&hip2, &d3, 7.5).expect("builds"));
+        assert!(one == two);
+        // And what it writes reads back to the same stars (to the file's rounding: 1e-8 deg).
+        let back = Catalog::parse_bundled_csv(&one, "built.csv").expect("reads back");
+        assert_eq!(back.len(), 3);
+    }
+
+    #[test]
+    fn bundle_refuses_a_catalogue_at_another_epoch() {
+        let hip2 = parse_hip2(HIP2_LINES, "hip2.dat")
+            .expect("parses")
+            .propagate_to(2000.0);
+        let err = build_bundle(&hip2, &[], 7.5).expect_err("wrong epoch");
+        assert!(matches!(err, CatalogError::BadArgument { .. }), "{err:?}");
+    }
+}

@@ -77,8 +77,9 @@ pub(crate) fn parse(text: &str, file: &str) -> Result<Catalog, CatalogError> {
             found: "end of file".to_owned(),
         });
     }
-    let mut seen = SeenHip::default();
-    let mut stars = Vec::with_capacity(text.len() / 64);
+    let mut seen: Option<SeenHip> = None;
+    let mut data_lines: Vec<usize> = Vec::with_capacity(text.len() / 64);
+    let mut stars: Vec<Star> = Vec::with_capacity(text.len() / 64);
     for (n, line) in lines {
         let at = At { file, line: n };
         let line = line.trim_end();
@@ -91,8 +92,31 @@ pub(crate) fn parse(text: &str, file: &str) -> Result<Catalog, CatalogError> {
             ));
         }
         let star = parse_row(at, line)?;
-        seen.check(at, star.hip)?;
+        // The bundled file is in ascending HIP order: then no HIP can repeat, and the hash
+        // of seen numbers is needed only from the first line out of order.
+        match (&mut seen, stars.last()) {
+            (None, Some(prev)) if star.hip <= prev.hip => {
+                let mut all = SeenHip::default();
+                for (i, s) in stars.iter().enumerate() {
+                    all.check(
+                        At {
+                            file,
+                            line: data_lines[i],
+                        },
+                        s.hip,
+                    )?;
+                }
+                all.check(at, star.hip)?;
+                seen = Some(all);
+            }
+            (Some(all), _) => all.check(at, star.hip)?,
+            _ => {}
+        }
+        data_lines.push(n);
         stars.push(star);
+    }
+    if seen.is_none() {
+        return Ok(Catalog::from_sorted_unique(stars, epoch_year));
     }
     Catalog::from_stars(stars, epoch_year)
 }
@@ -216,4 +240,196 @@ pub fn write_bundled_csv(catalog: &Catalog, comments: &[String]) -> String {
         ));
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOOD: &str = "# boresight-catalog csv 1; epoch J2000.00\n# a comment\nhip,ra_deg,dec_deg,pm_ra_cosdec_mas_yr,pm_dec_mas_yr,parallax_mas,v_mag,b_v,source\n32349,101.28715539,-16.71611582,-546.01,-1223.07,379.21,-1.44,0.009,hip2\n55203,169.54680000,31.53080000,,,,3.79,0.606,d3\n";
+
+    fn with_row(row: &str) -> String {
+        format!("{GOOD}{row}\n")
+    }
+
+    #[test]
+    fn bundled_catalogue_is_what_its_header_says() {
+        let cat = Catalog::bundled().expect("bundled catalogue parses");
+        // The header's own count line (written by the build from the same data).
+        let claimed: usize = BUNDLED_CSV
+            .lines()
+            .nth(1)
+            .and_then(|l| l.split(": ").nth(1))
+            .and_then(|l| l.split(' ').next())
+            .and_then(|n| n.parse().ok())
+            .expect("count in header line 2");
+        assert_eq!(cat.len(), claimed);
+        assert_eq!(cat.epoch_year(), 2000.0);
+        assert!(cat.stars().windows(2).all(|w| w[0].hip < w[1].hip));
+        assert!(cat.stars().iter().all(|s| s.v_mag <= 7.5));
+        for s in cat.stars() {
+            match s.source {
+                Source::Hip2 => assert!(s.motion.is_some(), "HIP {}", s.hip),
+                Source::D3Only => assert!(s.motion.is_none(), "HIP {}", s.hip),
+                other => panic!("HIP {}: unexpected source {other:?}", s.hip),
+            }
+        }
+        // xi UMa (HIP 55203, V 3.79) is missing from hip2.dat and must come from d3.
+        let xi_uma = cat.star(55203).expect("xi UMa present");
+        assert_eq!(xi_uma.source, Source::D3Only);
+        assert!((xi_uma.v_mag - 3.79).abs() < 1e-9);
+        // Sirius: V -1.44 (Hipparcos), at J2000 (101.2872, -16.7161) to 1" (SIMBAD gives
+        // 06 45 08.917 -16 42 58.02, i.e. 101.287155 -16.716117).
+        let sirius = cat.star(32349).expect("Sirius");
+        let (ra, dec) = sirius.ra_dec_deg();
+        assert!((ra - 101.287155).abs() * 3600.0 * dec.to_radians().cos() < 1.0);
+        assert!((dec + 16.716117).abs() * 3600.0 < 1.0);
+    }
+
+    #[test]
+    fn writing_what_was_read_gives_the_same_bytes() {
+        let cat = Catalog::bundled().expect("bundled catalogue parses");
+        let comments: Vec<String> = BUNDLED_CSV
+            .lines()
+            .skip(1)
+            .take_while(|l| l.starts_with('#'))
+            .map(|l| {
+                l.strip_prefix("# ")
+                    .unwrap_or(l.trim_start_matches('#'))
+                    .to_owned()
+            })
+            .collect();
+        // Parsing rounds nothing that the writer wrote (8 decimals of degrees survive the
+        // round trip through sin/cos/atan2, ~1e-14 deg), so the text is reproduced exactly.
+        assert!(write_bundled_csv(&cat, &comments) == BUNDLED_CSV);
+    }
+
+    #[test]
+    fn good_text_parses() {
+        let cat = Catalog::parse_bundled_csv(GOOD, "good.csv").expect("parses");
+        assert_eq!(cat.len(), 2);
+        let sirius = cat.star(32349).expect("Sirius");
+        assert_eq!(sirius.b_v, Some(0.009));
+        let m = sirius.motion.expect("motion");
+        assert_eq!(
+            (m.pm_ra_cosdec_mas_yr, m.pm_dec_mas_yr, m.parallax_mas),
+            (-546.01, -1223.07, 379.21)
+        );
+        assert!(cat.star(55203).expect("xi UMa").motion.is_none());
+    }
+
+    #[test]
+    fn short_line_is_refused_with_its_line() {
+        let err =
+            Catalog::parse_bundled_csv(&with_row("1,2.0,3.0"), "short.csv").expect_err("short");
+        assert_eq!(
+            err,
+            CatalogError::FieldCount {
+                file: "short.csv".into(),
+                line: 6,
+                found: 3,
+                expected: 9,
+                header: HEADER
+            }
+        );
+    }
+
+    #[track_caller]
+    fn check_field_error(row: &str, column: &str, field: &str) {
+        let err = Catalog::parse_bundled_csv(&with_row(row), "bad.csv").expect_err("refused");
+        match &err {
+            CatalogError::Field {
+                file,
+                line,
+                column: c,
+                field: f,
+                ..
+            } => {
+                assert_eq!(
+                    (file.as_str(), *line, c.as_str(), *f),
+                    ("bad.csv", 6, column, field),
+                    "{err}"
+                );
+            }
+            other => panic!("expected a field error, got {other:?}"),
+        }
+        // The message names the file, line and field.
+        let msg = err.to_string();
+        assert!(
+            msg.starts_with("bad.csv:6: ") && msg.contains(field),
+            "{msg}"
+        );
+    }
+
+    #[test]
+    fn bad_fields_are_refused_with_file_line_and_column() {
+        check_field_error("7,abc,3.0,1,1,1,5.0,0.1,hip2", "column 2", "ra_deg");
+        check_field_error("7,360.0,3.0,1,1,1,5.0,0.1,hip2", "column 2", "ra_deg");
+        check_field_error("7,-0.5,3.0,1,1,1,5.0,0.1,hip2", "column 2", "ra_deg");
+        check_field_error("7,10.0,90.5,1,1,1,5.0,0.1,hip2", "column 3", "dec_deg");
+        check_field_error("7,10.0,-91,1,1,1,5.0,0.1,hip2", "column 3", "dec_deg");
+        check_field_error("7,10.0,3.0,1,,1,5.0,0.1,hip2", "column 5", "pm_dec_mas_yr");
+        check_field_error("7,10.0,3.0,1,1,1,NaN,0.1,hip2", "column 7", "v_mag");
+        check_field_error("7,10.0,3.0,1,1,1,5.0,0.1,tycho", "column 9", "source");
+        check_field_error("x7,10.0,3.0,1,1,1,5.0,0.1,hip2", "column 1", "hip");
+    }
+
+    #[test]
+    fn duplicate_hip_is_refused_naming_both_lines() {
+        let err = Catalog::parse_bundled_csv(&with_row("32349,1.0,2.0,,,,5.0,,d3"), "dup.csv")
+            .expect_err("duplicate");
+        assert_eq!(
+            err,
+            CatalogError::DuplicateHip {
+                file: "dup.csv".into(),
+                line: 6,
+                hip: 32349,
+                first_line: 4
+            }
+        );
+    }
+
+    #[test]
+    fn rows_out_of_order_are_accepted_and_duplicates_still_found() {
+        let text = with_row("7,1.0,2.0,,,,5.0,,d3");
+        let cat = Catalog::parse_bundled_csv(&text, "order.csv").expect("parses");
+        assert_eq!(
+            cat.stars().iter().map(|s| s.hip).collect::<Vec<_>>(),
+            vec![7, 32349, 55203]
+        );
+        let text = format!("{text}55203,1.0,2.0,,,,5.0,,d3\n");
+        let err = Catalog::parse_bundled_csv(&text, "order.csv").expect_err("duplicate");
+        assert_eq!(
+            err,
+            CatalogError::DuplicateHip {
+                file: "order.csv".into(),
+                line: 7,
+                hip: 55203,
+                first_line: 5
+            }
+        );
+    }
+
+    #[test]
+    fn missing_or_wrong_header_is_refused() {
+        let err = Catalog::parse_bundled_csv("hip,ra\n", "h.csv").expect_err("no magic line");
+        assert!(
+            matches!(err, CatalogError::Header { line: 1, .. }),
+            "{err:?}"
+        );
+        let err = Catalog::parse_bundled_csv(
+            "# boresight-catalog csv 1; epoch J2000.0\nhip,ra\n1,2\n",
+            "h.csv",
+        )
+        .expect_err("wrong header");
+        assert!(
+            matches!(err, CatalogError::Header { line: 2, .. }),
+            "{err:?}"
+        );
+        let err = Catalog::parse_bundled_csv(&with_row(""), "blank.csv").expect_err("blank line");
+        assert!(
+            matches!(err, CatalogError::Field { line: 6, .. }),
+            "{err:?}"
+        );
+    }
 }

@@ -192,3 +192,216 @@ pub fn parse_hip_main(text: &str, source_name: &str) -> Result<HipMainLoad, Cata
         skipped,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testdata::HIP2_LINES;
+    use boresight_frames::ARCSEC_PER_RAD;
+
+    #[test]
+    fn hip2_lines_parse_to_their_fields() {
+        let cat = parse_hip2(HIP2_LINES, "hip2.dat").expect("parses");
+        assert_eq!(cat.len(), HIP2_LINES.lines().count());
+        assert_eq!(cat.epoch_year(), HIPPARCOS_EPOCH_YEAR);
+        // Sirius' line: RArad 1.7678185359, DErad -0.2916993748, Plx 379.21, pmRA -546.01,
+        // pmDE -1223.07, Hp -1.0876, B-V 0.009 (read back to the last digit given).
+        let s = cat.star(32349).expect("Sirius");
+        let (ra, dec) = s.direction.to_lon_lat();
+        assert!((ra - 1.7678185359).abs() < 1e-12 && (dec + 0.2916993748).abs() < 1e-12);
+        let m = s.motion.expect("motion");
+        assert_eq!(
+            (m.parallax_mas, m.pm_ra_cosdec_mas_yr, m.pm_dec_mas_yr),
+            (379.21, -546.01, -1223.07)
+        );
+        assert_eq!(
+            (s.v_mag, s.b_v, s.source),
+            (-1.0876, Some(0.009), Source::Hip2Hp)
+        );
+    }
+
+    fn sirius_line() -> String {
+        HIP2_LINES
+            .lines()
+            .find(|l| l.starts_with(" 32349"))
+            .expect("Sirius in test data")
+            .to_owned()
+    }
+
+    fn replace(line: &str, first: usize, last: usize, text: &str) -> String {
+        assert_eq!(text.len(), last - first + 1);
+        format!("{}{}{}", &line[..first - 1], text, &line[last..])
+    }
+
+    #[test]
+    fn hip2_errors_name_line_and_bytes() {
+        let good = sirius_line();
+        let short = &good[..100];
+        let err = parse_hip2(&format!("{good}\n{short}\n"), "hip2.dat").expect_err("short");
+        assert!(
+            matches!(
+                err,
+                CatalogError::ShortLine {
+                    line: 2,
+                    length: 100,
+                    needed: 158,
+                    ..
+                }
+            ),
+            "{err:?}"
+        );
+
+        let bad = replace(&good, 16, 28, " 1.76781x5359");
+        let err = parse_hip2(&bad, "hip2.dat").expect_err("not a number");
+        assert_eq!(
+            err.to_string(),
+            "hip2.dat:1: bytes 16-28 (RArad): expected a number (radians), found \" 1.76781x5359\""
+        );
+
+        let bad = replace(&good, 16, 28, " 6.2900000000");
+        let err = parse_hip2(&bad, "hip2.dat").expect_err("RA past 2 pi");
+        assert!(
+            matches!(&err, CatalogError::Field { field: "RArad", .. }),
+            "{err:?}"
+        );
+
+        let bad = replace(&good, 30, 42, " 1.5800000000");
+        let err = parse_hip2(&bad, "hip2.dat").expect_err("Dec past pi/2");
+        assert!(
+            matches!(&err, CatalogError::Field { field: "DErad", .. }),
+            "{err:?}"
+        );
+
+        let err = parse_hip2(&format!("{good}\n{good}\n"), "hip2.dat").expect_err("duplicate");
+        assert_eq!(
+            err,
+            CatalogError::DuplicateHip {
+                file: "hip2.dat".into(),
+                line: 2,
+                hip: 32349,
+                first_line: 1
+            }
+        );
+    }
+
+    /// A `hip_main.dat` line written from the I/239 ReadMe's byte layout: fields at their
+    /// byte positions, `|` separators where the real file has them, the rest blank. The
+    /// real file is not downloadable here, so these lines are the test of that layout.
+    fn hip_main_line(fields: &[(usize, &str)]) -> String {
+        let mut line = vec![b' '; 449];
+        line[0] = b'H';
+        for sep in [
+            8, 15, 17, 29, 41, 47, 49, 51, 64, 77, 79, 87, 96, 105, 112, 119, 126, 133, 140,
+        ] {
+            line[sep - 1] = b'|';
+        }
+        for &(first, text) in fields {
+            line[first - 1..first - 1 + text.len()].copy_from_slice(text.as_bytes());
+        }
+        String::from_utf8(line).expect("ASCII")
+    }
+
+    fn sirius_main() -> String {
+        // Sirius in the 1997 catalogue (ESA 1997): HIP 32349, V -1.44, RAdeg 101.28854105,
+        // DEdeg -16.71314306, Plx 379.21, pmRA -546.01, pmDE -1223.08, B-V 0.009, each right-
+        // aligned in its ReadMe field (bytes 9-14, 42-46, 52-63, 65-76, 80-86, 88-95, 97-104,
+        // 246-251).
+        hip_main_line(&[
+            (9, " 32349"),
+            (42, "-1.44"),
+            (52, "101.28854105"),
+            (65, "-16.71314306"),
+            (80, " 379.21"),
+            (88, " -546.01"),
+            (97, "-1223.08"),
+            (246, " 0.009"),
+        ])
+    }
+
+    #[test]
+    fn hip_main_lines_from_the_readme_layout_parse() {
+        let no_astrometry = hip_main_line(&[(9, "   123"), (42, " 9.50")]);
+        let text = format!("{}\n{no_astrometry}\n", sirius_main());
+        let load = parse_hip_main(&text, "hip_main.dat").expect("parses");
+        assert_eq!(load.catalog.len(), 1);
+        assert_eq!(
+            load.skipped,
+            vec![SkippedEntry {
+                hip: 123,
+                line: 2,
+                reason: "no astrometric solution (RAdeg or DEdeg blank)"
+            }]
+        );
+        let s = load.catalog.star(32349).expect("Sirius");
+        let (ra, dec) = s.ra_dec_deg();
+        // Degrees to radians and back: ~1e-14 deg.
+        assert!((ra - 101.28854105).abs() < 1e-10 && (dec + 16.71314306).abs() < 1e-10);
+        assert_eq!(
+            (s.v_mag, s.b_v, s.source),
+            (-1.44, Some(0.009), Source::HipMain)
+        );
+        let m = s.motion.expect("motion");
+        assert_eq!(
+            (m.parallax_mas, m.pm_ra_cosdec_mas_yr, m.pm_dec_mas_yr),
+            (379.21, -546.01, -1223.08)
+        );
+        // The 1997 and 2007 reductions agree on Sirius' J1991.25 position to a few mas.
+        let new = parse_hip2(HIP2_LINES, "hip2.dat").expect("parses");
+        let sep = new
+            .star(32349)
+            .expect("Sirius")
+            .direction
+            .angle_to(&s.direction)
+            * ARCSEC_PER_RAD;
+        assert!(sep < 0.01, "{sep} arcsec");
+    }
+
+    #[test]
+    fn hip_main_errors_name_line_and_bytes() {
+        let err = parse_hip_main(&sirius_main()[..200], "hip_main.dat").expect_err("short");
+        assert!(
+            matches!(
+                err,
+                CatalogError::ShortLine {
+                    line: 1,
+                    length: 200,
+                    needed: 251,
+                    ..
+                }
+            ),
+            "{err:?}"
+        );
+        let bad = sirius_main().replacen("101.28854105", "361.00000000", 1);
+        let err = parse_hip_main(&bad, "hip_main.dat").expect_err("RA out of range");
+        assert_eq!(
+            err.to_string(),
+            "hip_main.dat:1: bytes 52-63 (RAdeg): expected a right ascension in [0, 360) degrees, found \"361.00000000\""
+        );
+        let bad = sirius_main().replacen("-16.71314306", "-96.71314306", 1);
+        let err = parse_hip_main(&bad, "hip_main.dat").expect_err("Dec out of range");
+        assert!(
+            matches!(&err, CatalogError::Field { field: "DEdeg", .. }),
+            "{err:?}"
+        );
+        let bad = sirius_main().replacen(" 379.21", " 379.2a", 1);
+        let err = parse_hip_main(&bad, "hip_main.dat").expect_err("not a number");
+        assert!(
+            matches!(&err, CatalogError::Field { field: "Plx", .. }),
+            "{err:?}"
+        );
+        let twice = format!("{}\n{}\n", sirius_main(), sirius_main());
+        let err = parse_hip_main(&twice, "hip_main.dat").expect_err("duplicate");
+        assert!(
+            matches!(
+                err,
+                CatalogError::DuplicateHip {
+                    line: 2,
+                    first_line: 1,
+                    hip: 32349,
+                    ..
+                }
+            ),
+            "{err:?}"
+        );
+    }
+}

@@ -151,3 +151,197 @@ impl StarIndex {
 fn squared_distance(a: &[f64; 3], b: &[f64; 3]) -> f64 {
     (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{field_counts, random_direction};
+    use boresight_frames::Camera;
+    use proptest::prelude::*;
+    use rand_chacha::ChaCha8Rng;
+    use rand_chacha::rand_core::SeedableRng;
+    use std::sync::OnceLock;
+
+    fn index(max_v: f64) -> &'static StarIndex {
+        static BRIGHT: OnceLock<StarIndex> = OnceLock::new();
+        static ALL: OnceLock<StarIndex> = OnceLock::new();
+        let cell = if max_v == 6.5 { &BRIGHT } else { &ALL };
+        cell.get_or_init(|| StarIndex::new(&Catalog::bundled().expect("bundled"), max_v))
+    }
+
+    /// The brute-force oracle: every star with angle <= radius, by `angle_to`.
+    fn brute(index: &StarIndex, centre: &UnitVector<Icrs>, radius: f64) -> Vec<(usize, f64)> {
+        index
+            .stars()
+            .iter()
+            .enumerate()
+            .map(|(i, s)| (i, s.direction.angle_to(centre)))
+            .filter(|&(_, a)| a <= radius + 1e-12)
+            .collect()
+    }
+
+    #[track_caller]
+    fn check_cone(index: &StarIndex, centre: &UnitVector<Icrs>, radius: f64) {
+        let got = index.cone(centre, radius);
+        // Sorted ascending (brightest first) and unique.
+        assert!(got.windows(2).all(|w| w[0] < w[1]));
+        assert!(
+            got.windows(2)
+                .all(|w| index.stars()[w[0]].v_mag <= index.stars()[w[1]].v_mag)
+        );
+        // The chord test and the angle test differ only by rounding: ~1e-16 relative, so a
+        // star within 1e-12 rad (2e-7 arcsec) of the edge may fall either way.
+        let oracle = brute(index, centre, radius);
+        let must: Vec<usize> = oracle
+            .iter()
+            .filter(|(_, a)| *a <= radius - 1e-12)
+            .map(|&(i, _)| i)
+            .collect();
+        let may: Vec<usize> = oracle.iter().map(|&(i, _)| i).collect();
+        for i in &must {
+            assert!(
+                got.binary_search(i).is_ok(),
+                "missed star {i} at radius {radius}"
+            );
+        }
+        for i in &got {
+            assert!(may.contains(i), "star {i} is outside radius {radius}");
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(256))]
+        #[test]
+        fn cone_equals_brute_force(
+            lon in 0.0..std::f64::consts::TAU,
+            z in -1.0f64..=1.0,
+            radius_deg in 0.1f64..20.0,
+            bright in any::<bool>(),
+        ) {
+            let centre = UnitVector::<Icrs>::from_lon_lat(lon, z.asin());
+            check_cone(index(if bright { 6.5 } else { 7.5 }), &centre, radius_deg.to_radians());
+        }
+    }
+
+    #[test]
+    fn cone_at_poles_and_edges() {
+        let idx = index(6.5);
+        for centre in [
+            UnitVector::<Icrs>::from_lon_lat(0.0, std::f64::consts::FRAC_PI_2),
+            UnitVector::<Icrs>::from_lon_lat(0.0, -std::f64::consts::FRAC_PI_2),
+            UnitVector::<Icrs>::from_lon_lat(0.0, 0.0),
+        ] {
+            for r in [0.0, 1e-6, 0.01, 0.5, 2.0, 3.0] {
+                check_cone(idx, &centre, r);
+            }
+            assert_eq!(idx.cone(&centre, std::f64::consts::PI).len(), idx.len());
+            assert!(idx.cone(&centre, -0.1).is_empty());
+            assert!(idx.cone(&centre, f64::NAN).is_empty());
+        }
+        // A star's own direction at radius 0 finds the star.
+        let first = idx.stars()[0].direction;
+        assert!(idx.cone(&first, 0.0).contains(&0));
+    }
+
+    #[test]
+    fn index_is_brightest_first_and_filtered() {
+        let idx = index(6.5);
+        assert!(idx.stars().iter().all(|s| s.v_mag <= 6.5));
+        assert!(
+            idx.stars()
+                .windows(2)
+                .all(|w| (w[0].v_mag, w[0].hip) <= (w[1].v_mag, w[1].hip))
+        );
+        // Sirius is the brightest star of the sky.
+        assert_eq!(idx.stars()[0].hip, 32349);
+        let expected = Catalog::bundled()
+            .expect("bundled")
+            .stars()
+            .iter()
+            .filter(|s| s.v_mag <= 6.5)
+            .count();
+        assert_eq!(idx.len(), expected);
+    }
+
+    #[test]
+    fn empty_index_finds_nothing() {
+        let empty = Catalog::from_stars(Vec::new(), 2000.0).expect("empty catalogue");
+        let idx = StarIndex::new(&empty, 6.5);
+        let c = UnitVector::<Icrs>::from_lon_lat(1.0, 0.2);
+        assert!(idx.is_empty() && idx.cone(&c, 0.5).is_empty() && idx.cone(&c, 4.0).is_empty());
+    }
+
+    #[test]
+    fn field_equals_brute_force() {
+        let idx = index(7.5);
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let mut out = Vec::new();
+        for _ in 0..200 {
+            let axis = random_direction(&mut rng);
+            let roll = random_direction(&mut rng);
+            let icrs_to_camera = camera_looking_at(&axis, &roll);
+            let (hx, hy) = (2.5f64.to_radians(), 1.8f64.to_radians());
+            idx.field_into(&icrs_to_camera, hx, hy, &mut out);
+            let m = icrs_to_camera.matrix();
+            // Oracle: project every star; 1e-12 of slack at the edges as in the cone test.
+            for (i, s) in idx.stars().iter().enumerate() {
+                let d = m * s.direction.as_vector();
+                let inside = d.z > 0.0
+                    && (d.x / d.z).abs() <= hx.tan() - 1e-12
+                    && (d.y / d.z).abs() <= hy.tan() - 1e-12;
+                let outside = d.z <= 0.0
+                    || (d.x / d.z).abs() > hx.tan() + 1e-12
+                    || (d.y / d.z).abs() > hy.tan() + 1e-12;
+                if inside {
+                    assert!(out.contains(&i), "missed star {i}");
+                }
+                if outside {
+                    assert!(!out.contains(&i), "star {i} is outside the field");
+                }
+            }
+        }
+    }
+
+    /// A rotation ICRS -> Camera whose +z is `axis`, x towards `roll` projected off the axis.
+    fn camera_looking_at(
+        axis: &UnitVector<Icrs>,
+        roll: &UnitVector<Icrs>,
+    ) -> Rotation<Icrs, Camera> {
+        let z = *axis.as_vector();
+        let x = (roll.as_vector() - z * z.dot(roll.as_vector())).normalize();
+        let y = z.cross(&x);
+        let m = nalgebra::Matrix3::from_rows(&[x.transpose(), y.transpose(), z.transpose()]);
+        Rotation::from_matrix(&m).expect("orthonormal")
+    }
+
+    #[test]
+    fn mean_field_count_matches_the_star_density() {
+        // Oracle independent of the tree: with N stars on the sphere, a cap of radius r
+        // holds N (1 - cos r) / 2 of them on average over uniform pointings. Over 20,000
+        // pointings the sample mean's standard error is sqrt(var / 20000); stars cluster
+        // (Milky Way), var ~ 2-3x Poisson's 4.2, so the s.e. is ~0.02 and 0.1 is 5 s.e.
+        let idx = index(6.5);
+        let r = 2.5f64.to_radians();
+        let counts = field_counts(idx, r, 20_000, 2026);
+        let expected = idx.len() as f64 * (1.0 - r.cos()) / 2.0;
+        assert!(
+            (counts.mean - expected).abs() < 0.1,
+            "mean {} vs {expected}",
+            counts.mean
+        );
+        assert_eq!(counts.histogram.iter().sum::<usize>(), 20_000);
+        let ge3 = counts.fraction_at_least(3);
+        assert!(ge3 > counts.fraction_at_least(4) && ge3 < 1.0);
+        // A square field of side 2 h holds on average N * (its solid angle) / (4 pi); the
+        // solid angle of a pinhole rectangle of half-angles a, b is 4 asin(sin a sin b). Same standard-error budget as above.
+        let h = 2.5f64.to_radians();
+        let square = crate::square_field_counts(idx, h, 20_000, 2027);
+        let omega = 4.0 * (h.sin() * h.sin()).asin();
+        let expected = idx.len() as f64 * omega / (4.0 * std::f64::consts::PI);
+        assert!(
+            (square.mean - expected).abs() < 0.12,
+            "square mean {} vs {expected}",
+            square.mean
+        );
+    }
+}

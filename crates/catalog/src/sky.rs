@@ -1,20 +1,20 @@
 //! Sky statistics: how many stars a circular field holds at random pointings.
 
-use boresight_frames::{Icrs, UnitVector};
+use boresight_frames::{Camera, Icrs, Rotation, UnitVector};
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
 
 use crate::StarIndex;
 
-/// Counts of stars in a circular field over random pointings, uniform on the sphere.
+/// Counts of stars in a field over random pointings, uniform on the sphere.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FieldCounts {
     /// Stars in the index (the whole sky to its magnitude limit).
     pub stars: usize,
     /// Pointings drawn.
     pub pointings: usize,
-    /// The field's radius, radians (half the field's diameter).
+    /// The field's radius (circular field) or half-width (square field), radians.
     pub radius_rad: f64,
     /// Mean stars per field.
     pub mean: f64,
@@ -46,13 +46,26 @@ pub fn field_counts(
     pointings: usize,
     seed: u64,
 ) -> FieldCounts {
+    tally(index, radius_rad, pointings, seed, |rng, out| {
+        index.cone_into(&random_direction(rng), radius_rad, out);
+    })
+}
+
+/// Runs `search` (which fills its output with the stars of one random field) `pointings`
+/// times and tallies the counts.
+fn tally(
+    index: &StarIndex,
+    radius_rad: f64,
+    pointings: usize,
+    seed: u64,
+    mut search: impl FnMut(&mut ChaCha8Rng, &mut Vec<usize>),
+) -> FieldCounts {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut out = Vec::new();
     let mut histogram = vec![0usize; 1];
     let mut total = 0usize;
     for _ in 0..pointings {
-        let centre = random_direction(&mut rng);
-        index.cone_into(&centre, radius_rad, &mut out);
+        search(&mut rng, &mut out);
         let k = out.len();
         if histogram.len() <= k {
             histogram.resize(k + 1, 0);
@@ -67,4 +80,36 @@ pub fn field_counts(
         mean: total as f64 / pointings.max(1) as f64,
         histogram,
     }
+}
+
+/// A camera attitude with its optical axis (+z) along a random direction and a random roll,
+/// uniform over rotations.
+pub fn random_camera(rng: &mut ChaCha8Rng) -> Rotation<Icrs, Camera> {
+    let z = *random_direction(rng).as_vector();
+    loop {
+        let r = *random_direction(rng).as_vector();
+        let x = r - z * z.dot(&r);
+        let norm = x.norm();
+        if norm > 1e-3 {
+            let x = x / norm;
+            let y = z.cross(&x);
+            let m = nalgebra::Matrix3::from_rows(&[x.transpose(), y.transpose(), z.transpose()]);
+            if let Ok(rotation) = Rotation::from_matrix(&m) {
+                return rotation;
+            }
+        }
+    }
+}
+
+/// As [`field_counts`] for a square pinhole field of half-width `half_width_rad` (a 5 degree
+/// square field has half-width 2.5 degrees) at random attitudes ([`random_camera`]).
+pub fn square_field_counts(
+    index: &StarIndex,
+    half_width_rad: f64,
+    pointings: usize,
+    seed: u64,
+) -> FieldCounts {
+    tally(index, half_width_rad, pointings, seed, |rng, out| {
+        index.field_into(&random_camera(rng), half_width_rad, half_width_rad, out);
+    })
 }
