@@ -12,7 +12,12 @@ use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
 
 fn load(c: &mut Criterion) {
+    // The parse itself (Catalog::bundled() caches it after the first call).
+    let text = Catalog::bundled_csv_text();
     c.bench_function("catalog/load_bundled", |b| {
+        b.iter(|| black_box(Catalog::parse_bundled_csv(black_box(text), "bundled").unwrap()))
+    });
+    c.bench_function("catalog/bundled_cached_copy", |b| {
         b.iter(|| black_box(Catalog::bundled().unwrap()))
     });
 }

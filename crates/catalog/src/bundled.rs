@@ -287,6 +287,26 @@ mod tests {
     }
 
     #[test]
+    fn bundled_high_proper_motion_stars_match_d3_celestial_j2000() {
+        // The bundle's J2000 positions were propagated from hip2.dat's J1991.25 ones at build
+        // time; d3-celestial's J2000 positions (testdata, rounded to 1e-4 deg) are an
+        // independent derivation from the 1997 catalogue. 0.5" covers the rounding (0.25")
+        // and the 1997-vs-2007 astrometry; these stars move 42" to 62" in the 8.75 years, so
+        // unpropagated positions would fail.
+        let cat = Catalog::bundled().expect("bundled");
+        let mut checked = 0;
+        for &(hip, ra, dec) in crate::testdata::D3_J2000 {
+            let Some(star) = cat.star(hip) else { continue };
+            let d3 = UnitVector::from_lon_lat(ra.to_radians(), dec.to_radians());
+            let err = star.direction.angle_to(&d3) * boresight_frames::ARCSEC_PER_RAD;
+            assert!(err < 0.5, "HIP {hip}: {err:.3} arcsec");
+            checked += 1;
+        }
+        // 61 Cyg A, Groombridge 1830, Lacaille 9352 and Lalande 21185 are brighter than 7.5.
+        assert_eq!(checked, 4);
+    }
+
+    #[test]
     fn writing_what_was_read_gives_the_same_bytes() {
         let cat = Catalog::bundled().expect("bundled catalogue parses");
         let comments: Vec<String> = BUNDLED_CSV

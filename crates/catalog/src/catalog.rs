@@ -20,9 +20,19 @@ pub struct Catalog {
 
 impl Catalog {
     /// The bundled catalogue, `catalogs/hipparcos-v7.5.csv` (all Hipparcos stars to V 7.5 at
-    /// J2000.0), embedded in the library: no file IO, no path to find.
+    /// J2000.0), embedded in the library: no file IO, no path to find. Parsed once per
+    /// process (about 40 ms); later calls return a copy (about 1 ms).
     pub fn bundled() -> Result<Catalog, CatalogError> {
-        Self::parse_bundled_csv(bundled::BUNDLED_CSV, bundled::BUNDLED_NAME)
+        static PARSED: std::sync::OnceLock<Result<Catalog, CatalogError>> =
+            std::sync::OnceLock::new();
+        PARSED
+            .get_or_init(|| Self::parse_bundled_csv(bundled::BUNDLED_CSV, bundled::BUNDLED_NAME))
+            .clone()
+    }
+
+    /// The text of the bundled catalogue (for benchmarks, or to write it out).
+    pub fn bundled_csv_text() -> &'static str {
+        bundled::BUNDLED_CSV
     }
 
     /// Parses text in the bundled CSV format (see `catalogs/README.md`); `source_name` names
