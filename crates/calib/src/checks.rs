@@ -150,6 +150,47 @@ fn paper_estimator_loses_the_sign_of_d_alpha() {
 }
 
 #[test]
+fn the_mean_does_not_remove_the_papers_uniform_gimbal_noise() {
+    // Section 3.2: offsets 0.80, 1.05 degrees, gimbal noise 0.1 deg x U(0,1) on each angle,
+    // gimbal at zero. The noise has mean 0.05 degree, and the mean estimate keeps it.
+    let truth = TruthChain {
+        chain: ChainErrors::default(),
+        encoder: EncoderOffsets {
+            outer: 0.80 * DEG,
+            inner: 1.05 * DEG,
+        },
+    };
+    let s = Scenario {
+        outer: (0.0, 0.0),
+        inner: (0.0, 0.0),
+        angle_noise_uniform: 0.1 * DEG,
+        ..noise_free(truth, 2000)
+    };
+    let (frames, _) = simulate(&s, 21);
+    let est = paper_estimate(&s.mounts, &frames, &PaperParams::default()).unwrap();
+    let bias_alpha = est.misalignment.d_alpha - 0.80 * DEG;
+    let bias_beta = est.misalignment.d_beta - 1.05 * DEG;
+    println!(
+        "paper 3.2: biases {:.4}, {:.4} deg; standard errors {:.5}, {:.5} deg",
+        bias_alpha / DEG,
+        bias_beta / DEG,
+        est.standard_error_alpha / DEG,
+        est.standard_error_beta / DEG
+    );
+    // The uniform noise's mean, 0.05 degree, within 5 standard errors of the mean
+    // (0.1 deg / sqrt(12 * 2000) = 6.5e-4 deg each).
+    assert!((bias_alpha - 0.05 * DEG).abs() < 5.0 * est.standard_error_alpha);
+    assert!((bias_beta - 0.05 * DEG).abs() < 5.0 * est.standard_error_beta);
+    // The sample sigma of U(0, 0.1 deg) is 0.1 / sqrt(12) = 0.0289 deg (10 % tolerance for the
+    // 2000-sample estimate and the few frames the filters drop).
+    assert!(
+        (est.sigma_alpha / DEG - 0.0289).abs() < 0.003,
+        "{}",
+        est.sigma_alpha / DEG
+    );
+}
+
+#[test]
 fn two_angle_estimator_recovers_its_own_model_with_roll() {
     let (a, b, r) = (-0.6 * DEG, 1.3 * DEG, 0.4 * DEG);
     let s = noise_free(constant_t_truth(a, b, r), 100);
@@ -304,6 +345,13 @@ fn monte_carlo(runs: u64, scenario: &Scenario, seed: u64, zero_tracker_cov: bool
             .push([0, 1, 2, 3, 4, 5, 6].map(|i| p[i] - truth[i]));
         mc.sigmas.push(fit.sigmas.map(|s| s.unwrap()));
         mc.variance_factors.push(fit.variance_factor);
+        if run == 0 {
+            let c = fit.correlations.unwrap();
+            println!(
+                "  first run: correlation base_y/mounting_y {:.3}, base_x/mounting_x {:.3}",
+                c[1][5], c[0][4]
+            );
+        }
         mc.boresight
             .push(boresight_rms(&fit.model, &scenario.truth, &mut rng));
     }

@@ -31,11 +31,13 @@
 //!
 //! # Iteration
 //!
-//! Each iteration computes the residuals, the robust weights ([`crate::RobustParams`]), the
-//! stacked whitened and weighted Jacobian `A` (3N x 7, a `faer` matrix) and solves the
-//! Gauss-Newton step by the singular value decomposition of `A`, truncated at
-//! `rank_tolerance` times the largest singular value (a minimum-norm step: unobservable
-//! combinations are left at their starting values). A step that raises the cost (at fixed
+//! Each iteration computes the residuals, the robust weights ([`crate::RobustParams`]), and
+//! the normal matrix `H = A^T A` and gradient of the whitened, weighted Jacobian `A`
+//! (3N x 7). The Gauss-Newton step is `-H^+ g` from `faer`'s eigendecomposition of `H`,
+//! truncated at `rank_tolerance^2` times the largest eigenvalue (a minimum-norm step:
+//! unobservable combinations are left at their starting values). At the solution, `A` itself
+//! is stacked in a `faer` matrix and decomposed by SVD for the covariance and the
+//! observability report (no squaring of its condition number there). A step that raises the cost (at fixed
 //! weights) is halved. It stops when the largest parameter change is below `tolerance`. The
 //! weights are frozen after `reweight_iterations` (20) so that a frame sitting on a threshold
 //! cannot make the iteration cycle.
@@ -52,6 +54,7 @@ use boresight_frames::ARCSEC_PER_RAD;
 use boresight_frames::gimbal::Mounts;
 use boresight_frames::misalignment::ChainErrors;
 use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::evd::{ComputeEigenvectors, self_adjoint_evd, self_adjoint_evd_scratch};
 use faer::linalg::svd::{ComputeSvdVectors, svd, svd_scratch};
 use faer::{Mat, Par};
 use nalgebra::{Cholesky, Matrix3, SMatrix, SVector, UnitQuaternion, Vector3};
@@ -325,6 +328,8 @@ struct Solver {
     s: faer::diag::Diag<f64>,
     v: Mat<f64>,
     buffer: MemBuffer,
+    h: Mat<f64>,
+    eig_buffer: MemBuffer,
 }
 
 impl Solver {
@@ -337,12 +342,63 @@ impl Solver {
             Par::Seq,
             Default::default(),
         );
+        let eig_req = self_adjoint_evd_scratch::<f64>(
+            P,
+            ComputeEigenvectors::Yes,
+            Par::Seq,
+            Default::default(),
+        );
         Self {
             a: Mat::zeros(rows, P),
             s: faer::diag::Diag::zeros(P),
             v: Mat::zeros(P, P),
             buffer: MemBuffer::new(req),
+            h: Mat::zeros(P, P),
+            eig_buffer: MemBuffer::new(eig_req),
         }
+    }
+
+    /// The truncated Gauss-Newton step `-H^+ g` from the eigendecomposition of the 7x7
+    /// normal matrix `H = A^T A`, dropping eigenvalues below `tolerance^2` of the largest
+    /// (the same directions as singular values of `A` below `tolerance`).
+    fn step(
+        &mut self,
+        h: &SMatrix<f64, 7, 7>,
+        g: &Vec7,
+        tolerance: f64,
+    ) -> Result<Vec7, CalibError> {
+        for i in 0..P {
+            for j in 0..P {
+                self.h[(i, j)] = h[(i, j)];
+            }
+        }
+        let stack = MemStack::new(&mut self.eig_buffer);
+        self_adjoint_evd(
+            self.h.as_ref(),
+            self.s.as_mut(),
+            Some(self.v.as_mut()),
+            Par::Seq,
+            stack,
+            Default::default(),
+        )
+        .map_err(|_| CalibError::Decomposition {
+            estimator: ESTIMATOR,
+        })?;
+        let eig = self.s.column_vector();
+        // Ascending order: the largest is last.
+        let top = eig[P - 1];
+        let mut step = Vec7::zeros();
+        if top.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
+            return Ok(step);
+        }
+        for k in 0..P {
+            let lambda = eig[k];
+            if lambda > tolerance * tolerance * top {
+                let vk = Vec7::from_fn(|i, _| self.v[(i, k)]);
+                step -= vk * (vk.dot(g) / lambda);
+            }
+        }
+        Ok(step)
     }
 
     /// Singular values (descending) and right singular vectors (columns) of `a`.
@@ -406,6 +462,7 @@ struct Pass {
     weights: Vec<f64>,
     scale: f64,
     gradient: Vec7,
+    normal: SMatrix<f64, 7, 7>,
 }
 
 fn pass(
@@ -415,6 +472,7 @@ fn pass(
     frozen: Option<&(Vec<f64>, f64)>,
     solver: &mut Solver,
     scratch: &mut Vec<f64>,
+    stack: bool,
 ) -> Result<Pass, CalibError> {
     let chain = Chain::new(p);
     let mut evaluated = Vec::with_capacity(frames.len());
@@ -435,15 +493,19 @@ fn pass(
         }
     };
     let mut gradient = Vec7::zeros();
+    let mut normal = SMatrix::<f64, 7, 7>::zeros();
     for (i, (e, &w)) in evaluated.iter().zip(&weights).enumerate() {
-        let sw = w.sqrt();
-        for row in 0..3 {
-            for col in 0..P {
-                solver.a[(3 * i + row, col)] = sw * e.jw[(row, col)];
+        if stack {
+            let sw = w.sqrt();
+            for row in 0..3 {
+                for col in 0..P {
+                    solver.a[(3 * i + row, col)] = sw * e.jw[(row, col)];
+                }
             }
         }
         if w > 0.0 {
             gradient += e.jw.transpose() * e.rw * w;
+            normal += e.jw.transpose() * e.jw * w;
         }
     }
     Ok(Pass {
@@ -452,6 +514,7 @@ fn pass(
         weights,
         scale,
         gradient,
+        normal,
     })
 }
 
@@ -498,13 +561,12 @@ pub fn fit_full_model(
             frozen.as_ref(),
             &mut solver,
             &mut scratch,
+            false,
         )?;
         if iterations == params.reweight_iterations {
             frozen = Some((state.weights.clone(), state.scale));
         }
-        let (sv, v) = solver.decompose()?;
-        let rank = rank_of(&sv, params.rank_tolerance);
-        if rank == 0 {
+        if state.weights.iter().all(|&w| w == 0.0) {
             return Err(CalibError::TooFewAfterFiltering {
                 estimator: ESTIMATOR,
                 usable,
@@ -512,11 +574,7 @@ pub fn fit_full_model(
                 needed: P,
             });
         }
-        let mut step = Vec7::zeros();
-        for (k, s) in sv.iter().enumerate().take(rank) {
-            let vk = v.column(k);
-            step -= vk * (vk.dot(&state.gradient) / (s * s));
-        }
+        let mut step = solver.step(&state.normal, &state.gradient, params.rank_tolerance)?;
         // Beyond the linear regime, make sure the step lowers the cost at these weights.
         if step.amax() > 1e-7 {
             let before = state
@@ -576,7 +634,7 @@ fn finish(
     scratch: &mut Vec<f64>,
     iterations: usize,
 ) -> Result<FullModelFit, CalibError> {
-    let state = pass(frames, p, &params.robust, frozen, solver, scratch)?;
+    let state = pass(frames, p, &params.robust, frozen, solver, scratch, true)?;
     let (sv, v) = solver.decompose()?;
     let rank = rank_of(&sv, params.rank_tolerance);
 

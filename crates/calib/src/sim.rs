@@ -37,6 +37,9 @@ pub(crate) struct Scenario {
     pub outliers: f64,
     /// Angle range of a gross error, radians.
     pub outlier_angle: (f64, f64),
+    /// The paper's high-frequency gimbal noise (section 3.2): the true angles are the readings
+    /// plus `U(0, 1)` times this, radians (not seen by the encoders).
+    pub angle_noise_uniform: f64,
 }
 
 /// The mounts used by the tests: the tracker's boresight 70 degrees from the body's z, so the
@@ -67,6 +70,7 @@ impl Scenario {
             no_solution: 0.0,
             outliers: 0.0,
             outlier_angle: (1.0 * DEG, 5.0 * DEG),
+            angle_noise_uniform: 0.0,
         }
     }
 }
@@ -108,7 +112,17 @@ pub(crate) fn simulate(s: &Scenario, seed: u64) -> (Vec<Observation>, Vec<usize>
             rng.random_range(s.inner.0..=s.inner.1),
         )
         .unwrap_or_else(|_| unreachable!());
-        let camera_true = s.truth.camera_attitude(&s.mounts, &tracker_true, &angles);
+        // Drawn only when asked for, so that the other scenarios' random streams are unchanged.
+        let actual = if s.angle_noise_uniform > 0.0 {
+            GimbalAngles::new(
+                angles.outer() + s.angle_noise_uniform * rng.random::<f64>(),
+                angles.inner() + s.angle_noise_uniform * rng.random::<f64>(),
+            )
+            .unwrap_or_else(|_| unreachable!())
+        } else {
+            angles
+        };
+        let camera_true = s.truth.camera_attitude(&s.mounts, &tracker_true, &actual);
         let (dt, dc) = if s.noise {
             (
                 gaussian(&mut rng, s.tracker_sigma),
