@@ -15,7 +15,8 @@
 //!    [`ExtractParams::min_pixels`] pixels (a hot pixel, a cosmic-ray hit) is dropped, as is a
 //!    group larger than [`ExtractParams::max_pixels`]; the counts are in [`ExtractStats`].
 //! 4. **Centroid.** The intensity-weighted centre of gravity of the group (background
-//!    subtracted, bilinear background between cell centres) starts a Gaussian-windowed
+//!    subtracted: the bilinear interpolation between cell centres, taken at the group's
+//!    position for the window) starts a Gaussian-windowed
 //!    centroid: the position `c` where `sum_i v_i W_i (x_i - c) = 0`,
 //!    `W_i = exp(-|x_i - c|^2 / (2 w^2))`, solved by Newton's method over the pixels within
 //!    `4 w` of `c`. With `w` equal to the PSF's width this reaches the Cramer-Rao bound in the
@@ -133,7 +134,10 @@ pub struct Extractor {
     cells_x: usize,
     cells_y: usize,
     samples: Vec<u16>,
+    deviations: Vec<u16>,
     visited: Vec<bool>,
+    /// Every pixel marked in `visited` by the last extraction, to unmark them.
+    lit: Vec<u32>,
     stack: Vec<u32>,
     group: Vec<u32>,
     groups: Vec<Group>,
@@ -212,7 +216,7 @@ impl Extractor {
                 if self.samples.is_empty() {
                     self.samples.push(px[y0 * w + x0]);
                 }
-                let (level, sigma) = clipped_stats(&mut self.samples);
+                let (level, sigma) = clipped_stats(&mut self.samples, &mut self.deviations);
                 self.level.push(level);
                 self.sigma.push(sigma);
             }
@@ -251,11 +255,26 @@ impl Extractor {
             + ty * ((1.0 - tx) * l(ix, iy1) + tx * l(ix1, iy1))
     }
 
+    /// The background at the pixel containing `c` (clamped onto the image).
+    fn background_near(&self, c: [f64; 2]) -> f64 {
+        let x = c[0].max(0.0) as usize;
+        let y = c[1].max(0.0) as usize;
+        let c = self.params.cell_px as usize;
+        self.background_at(x.min(self.cells_x * c - 1), y.min(self.cells_y * c - 1))
+    }
+
     fn find_groups(&mut self, image: &GreyImage) {
         let (w, h) = (image.width() as usize, image.height() as usize);
         let px = image.pixels();
-        self.visited.clear();
-        self.visited.resize(w * h, false);
+        if self.visited.len() == w * h {
+            for &i in &self.lit {
+                self.visited[i as usize] = false;
+            }
+        } else {
+            self.visited.clear();
+            self.visited.resize(w * h, false);
+        }
+        self.lit.clear();
         self.groups.clear();
         let saturation = self.params.saturation.unwrap_or(image.max_value());
         let c = self.params.cell_px as usize;
@@ -264,7 +283,17 @@ impl Extractor {
             for cx in 0..self.cells_x {
                 let thr = self.threshold[(y / c).min(self.cells_y - 1) * self.cells_x + cx];
                 let (x0, x1) = (cx * c, ((cx + 1) * c).min(w));
-                for (x, &value) in row.iter().enumerate().take(x1).skip(x0) {
+                // Skip runs of 16 unlit pixels with one (vectorised) maximum.
+                let mut x = x0;
+                while x < x1 {
+                    let end = (x + 16).min(x1);
+                    if row[x..end].iter().copied().max().unwrap_or(0) <= thr {
+                        x = end;
+                        continue;
+                    }
+                    let value = row[x];
+                    x += 1;
+                    let x = x - 1;
                     if value <= thr || self.visited[y * w + x] {
                         continue;
                     }
@@ -297,6 +326,7 @@ impl Extractor {
         self.stack.push(start as u32);
         while let Some(i) = self.stack.pop() {
             self.group.push(i);
+            self.lit.push(i);
             let i = i as usize;
             let (x, y) = (i % w, i / w);
             for dy in -1i64..=1 {
@@ -377,7 +407,8 @@ impl Extractor {
             .iter()
             .filter(|g| !g.saturated && g.peak > 20.0 * g.noise)
             .filter_map(|g| {
-                let (s0, _, _, sxx, syy) = self.window_sums(image, g.cog, W);
+                let bg = self.background_near(g.cog);
+                let (s0, _, _, sxx, syy) = Self::window_sums(image, g.cog, W, bg);
                 if s0 <= 0.0 {
                     return None;
                 }
@@ -392,33 +423,46 @@ impl Extractor {
         estimates[estimates.len() / 2].clamp(0.5, 5.0)
     }
 
-    /// Gaussian-weighted sums about `c` with window sigma `w`: `(S0, Sx, Sy, Sxx, Syy)` of
-    /// `W v`, `W v dx`, `W v dy`, `W v dx^2`, `W v dy^2`, over the pixels within `4 w`.
-    fn window_sums(&self, image: &GreyImage, c: [f64; 2], w: f64) -> (f64, f64, f64, f64, f64) {
+    /// Gaussian-weighted sums about `c` with window sigma `w` over the background-subtracted
+    /// pixels (`bg`: the background near `c`, constant over the window):
+    /// `(S0, Sx, Sy, Sxx, Syy)` of `W v`, `W v dx`, `W v dy`, `W v dx^2`, `W v dy^2`, over the
+    /// pixels within `4 w` (at most 60 px). The weight is separable, so it costs one `exp` per
+    /// row and column.
+    fn window_sums(image: &GreyImage, c: [f64; 2], w: f64, bg: f64) -> (f64, f64, f64, f64, f64) {
+        const MAX: usize = 128;
         let (iw, ih) = (image.width() as i64, image.height() as i64);
         let px = image.pixels();
-        let r = (4.0 * w).max(2.0);
+        let r = (4.0 * w).clamp(2.0, 60.0);
         let x0 = ((c[0] - r).floor() as i64).max(0);
-        let x1 = ((c[0] + r).ceil() as i64).min(iw);
+        let x1 = ((c[0] + r).ceil() as i64).min(iw).min(x0 + MAX as i64);
         let y0 = ((c[1] - r).floor() as i64).max(0);
         let y1 = ((c[1] + r).ceil() as i64).min(ih);
         let k = -0.5 / (w * w);
+        let mut wx = [0.0f64; MAX];
+        let mut dxs = [0.0f64; MAX];
+        let n = (x1 - x0).max(0) as usize;
+        for (i, (wxi, dxi)) in wx.iter_mut().zip(dxs.iter_mut()).take(n).enumerate() {
+            let dx = (x0 + i as i64) as f64 + 0.5 - c[0];
+            *dxi = dx;
+            *wxi = (k * dx * dx).exp();
+        }
         let (mut s0, mut sx, mut sy, mut sxx, mut syy) = (0.0, 0.0, 0.0, 0.0, 0.0);
         for y in y0..y1 {
             let dy = y as f64 + 0.5 - c[1];
             let wy = (k * dy * dy).exp();
-            let bg_row = y as usize;
-            for x in x0..x1 {
-                let dx = x as f64 + 0.5 - c[0];
-                let weight = wy * (k * dx * dx).exp();
-                let i = y as usize * iw as usize + x as usize;
-                let v = (f64::from(px[i]) - self.background_at(x as usize, bg_row)) * weight;
-                s0 += v;
-                sx += v * dx;
-                sy += v * dy;
-                sxx += v * dx * dx;
-                syy += v * dy * dy;
+            let row = &px[y as usize * iw as usize + x0 as usize..][..n];
+            let (mut r0, mut rx, mut rxx) = (0.0, 0.0, 0.0);
+            for ((&p, &wxi), &dx) in row.iter().zip(&wx[..n]).zip(&dxs[..n]) {
+                let v = (f64::from(p) - bg) * wxi;
+                r0 += v;
+                rx += v * dx;
+                rxx += v * dx * dx;
             }
+            s0 += wy * r0;
+            sx += wy * rx;
+            sxx += wy * rxx;
+            sy += wy * r0 * dy;
+            syy += wy * r0 * dy * dy;
         }
         (s0, sx, sy, sxx, syy)
     }
@@ -432,8 +476,9 @@ impl Extractor {
         let mut c = g.cog;
         let mut windowed = false;
         let limit = (2.0 * w_eff).max(2.0);
+        let bg = self.background_near(c);
         for _ in 0..30 {
-            let (s0, sx, sy, sxx, syy) = self.window_sums(image, c, w_eff);
+            let (s0, sx, sy, sxx, syy) = Self::window_sums(image, c, w_eff, bg);
             if s0 <= 0.0 {
                 break;
             }
@@ -466,7 +511,7 @@ impl Extractor {
             c = g.cog;
         }
         let half = (3.0 * w_eff).max(g.half_extent + 1.0).ceil();
-        let flux = self.box_sum(image, c, half);
+        let flux = Self::box_sum(image, c, half, bg);
         Detection {
             x: c[0],
             y: c[1],
@@ -479,7 +524,7 @@ impl Extractor {
         }
     }
 
-    fn box_sum(&self, image: &GreyImage, c: [f64; 2], half: f64) -> f64 {
+    fn box_sum(image: &GreyImage, c: [f64; 2], half: f64, bg: f64) -> f64 {
         let (iw, ih) = (image.width() as i64, image.height() as i64);
         let px = image.pixels();
         let x0 = ((c[0] - half).floor() as i64).max(0);
@@ -488,40 +533,24 @@ impl Extractor {
         let y1 = ((c[1] + half).ceil() as i64).min(ih);
         let mut s = 0.0;
         for y in y0..y1 {
-            for x in x0..x1 {
-                let i = y as usize * iw as usize + x as usize;
-                s += f64::from(px[i]) - self.background_at(x as usize, y as usize);
-            }
+            let row = &px[y as usize * iw as usize..][x0 as usize..x1 as usize];
+            s += row.iter().map(|&p| f64::from(p) - bg).sum::<f64>();
         }
         s
     }
 }
 
-/// Median-started, 3-sigma-clipped mean and standard deviation of `samples` (reordered).
-fn clipped_stats(samples: &mut [u16]) -> (f64, f64) {
-    let n = samples.len();
-    let mid = n / 2;
-    let (_, &mut median, _) = samples.select_nth_unstable(mid);
-    let median = f64::from(median);
-    // MAD, on the absolute deviations (kept in a scratch-free second pass: count with a
-    // bisection over the deviation).
-    let mut lo = 0.0f64;
-    let mut hi = samples
-        .iter()
-        .map(|&v| (f64::from(v) - median).abs())
-        .fold(0.0, f64::max);
-    for _ in 0..20 {
-        let m = 0.5 * (lo + hi);
-        let count = samples
-            .iter()
-            .filter(|&&v| (f64::from(v) - median).abs() <= m)
-            .count();
-        if count * 2 >= n {
-            hi = m;
-        } else {
-            lo = m;
-        }
-    }
+/// Median-started, 3-sigma-clipped mean and standard deviation of `samples` (reordered;
+/// `scratch` holds the absolute deviations).
+fn clipped_stats(samples: &mut [u16], scratch: &mut Vec<u16>) -> (f64, f64) {
+    let mid = samples.len() / 2;
+    let (_, &mut median_value, _) = samples.select_nth_unstable(mid);
+    let median = f64::from(median_value);
+    // MAD: the median absolute deviation (integers, since the median is a sample).
+    scratch.clear();
+    scratch.extend(samples.iter().map(|&v| v.abs_diff(median_value)));
+    let (_, &mut mad, _) = scratch.select_nth_unstable(mid);
+    let hi = f64::from(mad);
     let mut centre = median;
     let mut scale = (1.4826 * hi).max(1.0);
     for _ in 0..3 {

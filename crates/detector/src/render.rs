@@ -248,31 +248,32 @@ impl Renderer {
         };
         let pixels = out.pixels_mut();
         let background = &self.background;
-        let mut pairs = pixels
-            .chunks_exact_mut(2)
-            .zip(self.star_mean.chunks_exact(2));
-        for (p, m) in &mut pairs {
+        // Every pixel from the background table (two per 64 random bits) ...
+        let mut pairs = pixels.chunks_exact_mut(2);
+        for p in &mut pairs {
             let bits = noise_rng.next_u64();
-            for k in 0..2 {
-                p[k] = if m[k] > 0.0 {
-                    let z: f64 = StandardNormal.sample(&mut noise_rng);
-                    to_adu(base + sd * z + poisson(f64::from(m[k]), &mut noise_rng))
-                } else {
-                    background.sample((bits >> (32 * k)) as u32)
-                };
+            p[0] = background.sample(bits as u32);
+            p[1] = background.sample((bits >> 32) as u32);
+        }
+        for p in pairs.into_remainder() {
+            *p = background.sample(noise_rng.next_u64() as u32);
+        }
+        // ... then the pixels with star signal drawn in full; clearing `star_mean` on the way
+        // marks a pixel done where windows overlap, and leaves the buffer zero for the next
+        // frame.
+        for &[x0, y0, x1, y1] in &self.touched {
+            for j in y0..y1 {
+                let row = j * w + x0..j * w + x1;
+                for (p, m) in pixels[row.clone()].iter_mut().zip(&mut self.star_mean[row]) {
+                    if *m > 0.0 {
+                        let z: f64 = StandardNormal.sample(&mut noise_rng);
+                        *p = to_adu(base + sd * z + poisson(f64::from(*m), &mut noise_rng));
+                        *m = 0.0;
+                    }
+                }
             }
         }
-        if pixels.len() % 2 == 1 {
-            let last = pixels.len() - 1;
-            let m = self.star_mean[last];
-            let z: f64 = StandardNormal.sample(&mut noise_rng);
-            let star = if m > 0.0 {
-                poisson(f64::from(m), &mut noise_rng)
-            } else {
-                0.0
-            };
-            pixels[last] = to_adu(base + sd * z + star);
-        }
+        self.touched.clear();
 
         // Hot pixels.
         if sensor.hot_pixels_per_frame > 0.0 {
@@ -289,14 +290,6 @@ impl Renderer {
                 pixels[i] = to_adu(e);
             }
         }
-
-        // Clear the star windows for the next frame.
-        for &[x0, y0, x1, y1] in &self.touched {
-            for j in y0..y1 {
-                self.star_mean[j * w + x0..j * w + x1].fill(0.0);
-            }
-        }
-        self.touched.clear();
     }
 }
 
