@@ -71,6 +71,12 @@ fn benches(c: &mut Criterion) {
     let (mounts, obs) = frames(10_000);
     let full = FullModelParams::default();
     let two = TwoAngleParams::default();
+    let fit = fit_full_model(&mounts, &obs, &full).unwrap();
+    let est = two_angle_estimate(&mounts, &obs, &two).unwrap();
+    eprintln!(
+        "full model: {} iterations; two-angle: {} iterations",
+        fit.iterations, est.iterations
+    );
     c.bench_function("full_model_10000_frames", |b| {
         b.iter(|| fit_full_model(&mounts, &obs, &full).unwrap())
     });

@@ -708,6 +708,12 @@ fn nan_and_non_unit_inputs_are_typed_errors() {
     frames[5].tracker_cov[(1, 1)] = f64::NAN;
     assert_invalid(&frames, "tracker_cov");
 
+    // Positive diagonal, but eigenvalues 3e-10, -1e-10, 1e-10: not a covariance.
+    let mut frames = base.clone();
+    frames[5].tracker_cov =
+        nalgebra::Matrix3::new(1.0, 2.0, 0.0, 2.0, 1.0, 0.0, 0.0, 0.0, 1.0) * 1e-10;
+    assert_invalid(&frames, "tracker_cov");
+
     let mut frames = base.clone();
     frames[5].time_s = f64::INFINITY;
     assert_invalid(&frames, "time_s");

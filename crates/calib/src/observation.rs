@@ -132,12 +132,23 @@ fn check_covariance(c: &Matrix3<f64>, definite: bool) -> Result<(), String> {
             return Err("covariance is not positive definite".to_owned());
         }
     } else {
-        // Semi-definite: a perfect tracker (zero covariance) is allowed.
-        let eig = c.symmetric_eigenvalues();
-        if eig.iter().any(|&e| e < -SYMMETRY_TOLERANCE * scale) {
-            return Err(format!(
-                "covariance is not positive semi-definite (eigenvalues {eig:?})"
-            ));
+        // Semi-definite: a perfect tracker (zero covariance) is allowed. A symmetric matrix
+        // is positive semi-definite exactly when all its principal minors are non-negative;
+        // each is compared with the same power of the scale (cheaper than an eigensolver,
+        // which matters at 10,000 frames).
+        let tol = SYMMETRY_TOLERANCE;
+        let m2 = |i: usize, j: usize| c[(i, i)] * c[(j, j)] - c[(i, j)] * c[(j, i)];
+        let minors = [
+            (c[(0, 0)], scale),
+            (c[(1, 1)], scale),
+            (c[(2, 2)], scale),
+            (m2(0, 1), scale * scale),
+            (m2(0, 2), scale * scale),
+            (m2(1, 2), scale * scale),
+            (c.determinant(), scale * scale * scale),
+        ];
+        if minors.iter().any(|&(m, s)| m < -tol * s) {
+            return Err("covariance is not positive semi-definite".to_owned());
         }
     }
     Ok(())

@@ -117,9 +117,12 @@ pub fn t_from_angles(d_alpha: f64, d_beta: f64, roll: f64) -> Rotation<NominalCa
 /// `(d_alpha, d_beta, roll)` of `T = Rx(d_beta) Ry(d_alpha) Rz(roll)`, exact for
 /// `|d_alpha| < 90` degrees.
 pub fn angles_from_t(t: &Rotation<NominalCamera, Camera>) -> [f64; 3] {
-    let m = t.matrix();
+    angles_of_matrix(&t.matrix())
+}
+
+fn angles_of_matrix(m: &Matrix3<f64>) -> [f64; 3] {
     [
-        m[(0, 2)].atan2(m[(0, 0)].hypot(m[(0, 1)])),
+        m[(0, 2)].atan2((m[(0, 0)] * m[(0, 0)] + m[(0, 1)] * m[(0, 1)]).sqrt()),
         (-m[(1, 2)]).atan2(m[(2, 2)]),
         (-m[(0, 1)]).atan2(m[(0, 0)]),
     ]
@@ -143,8 +146,8 @@ fn prepare(mounts: &Mounts, observations: &[Observation]) -> Result<Vec<Prepared
         let a4 = camera.attitude.quaternion();
         let a3 = about_x(o.angles.inner()) * about_y(o.angles.outer()) * tracker_to_base * a0;
         let t: UnitQuaternion<f64> = a4 * a3.inverse();
-        let theta = angles_from_t(&Rotation::from_unit_quaternion(t));
-        let (a, b) = (theta[0], theta[1]);
+        let tm = t.to_rotation_matrix().into_inner();
+        let theta = angles_of_matrix(&tm);
         let r = (a4 * a0.inverse()).to_rotation_matrix().into_inner();
         let cov = camera.cov + r * o.tracker_cov * r.transpose();
         let Some(info) = cov.try_inverse() else {
@@ -155,10 +158,18 @@ fn prepare(mounts: &Mounts, observations: &[Observation]) -> Result<Vec<Prepared
                 problem: "combined camera and tracker covariance is singular".to_owned(),
             });
         };
-        let (sa, ca) = a.sin_cos();
-        let (sb, cb) = b.sin_cos();
-        // delta = K dtheta for theta = (d_alpha, d_beta, roll): columns Rx(b) e_y, e_x,
-        // Rx(b) Ry(a) e_z.
+        // sin and cos of d_alpha and d_beta straight from T (no trigonometry):
+        // T13 = sin a, hypot(T11, T12) = cos a, -T23 = sin b cos a, T33 = cos b cos a.
+        // Elements of a rotation matrix are bounded: a plain square root cannot overflow.
+        let ca = (tm[(0, 0)] * tm[(0, 0)] + tm[(0, 1)] * tm[(0, 1)]).sqrt();
+        let sa = tm[(0, 2)];
+        let cb_ca = tm[(2, 2)];
+        let sb_ca = -tm[(1, 2)];
+        let (sb, cb) = if ca > 0.0 {
+            (sb_ca / ca, cb_ca / ca)
+        } else {
+            (0.0, 1.0)
+        };
         let k = Matrix3::new(0.0, 1.0, sa, cb, 0.0, -sb * ca, sb, 0.0, cb * ca);
         out.push(Prepared {
             index,
