@@ -83,6 +83,10 @@ fn benches(c: &mut Criterion) {
     c.bench_function("two_angle_10000_frames", |b| {
         b.iter(|| two_angle_estimate(&mounts, &obs, &two).unwrap())
     });
+    // The share of input validation in both (every estimator validates first).
+    c.bench_function("validate_10000_frames", |b| {
+        b.iter(|| boresight_calib::validate(&obs).unwrap())
+    });
 }
 
 criterion_group!(calib, benches);
