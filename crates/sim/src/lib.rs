@@ -13,6 +13,7 @@
 pub mod pipeline;
 pub mod record;
 pub mod scenario;
+pub mod sky;
 pub mod summary;
 pub mod truth;
 

@@ -1,10 +1,18 @@
 //! The per-frame pipeline of a campaign: truth, sensors, camera attitude, per-frame estimates.
 
+use std::sync::Arc;
+
 use nalgebra::Vector3;
 
+use boresight_detector::{
+    CentroidNoise, CentroidSimParams, CentroidSimulator, Photometry, SkyView,
+};
 use boresight_frames::gimbal::Mounts;
 use boresight_frames::misalignment::PaperMisalignment;
 use boresight_frames::{ARCSEC_PER_RAD, Camera, Icrs, NominalCamera, Rotation};
+use boresight_starid::{MeasuredStar, Outcome, Prior, Solver, SolverParams};
+
+use crate::sky::{Sky, SkyKey};
 
 use crate::record::{CameraStatus, FrameRecord};
 use crate::scenario::{CameraAttitudeSource, Scenario};
@@ -24,12 +32,17 @@ pub enum SetupError {
         /// Why.
         source: boresight_frames::FrameError,
     },
-    /// The scenario asks for something this build cannot do yet.
-    #[error("{field}: {message}")]
-    Unsupported {
-        /// The scenario field.
-        field: &'static str,
-        /// What is missing.
+    /// The scenario needs a sky (star identification) and none was given, or the sky given
+    /// is for another camera.
+    #[error("camera: {message}")]
+    Sky {
+        /// What is wrong.
+        message: String,
+    },
+    /// The detector or the identification refused the scenario's camera settings.
+    #[error("camera: {message}")]
+    Camera {
+        /// What is wrong.
         message: String,
     },
 }
@@ -49,25 +62,106 @@ pub struct CameraMeasurement {
     pub attitude: Option<(Rotation<Icrs, Camera>, Vector3<f64>)>,
 }
 
-/// A campaign ready to run frames: the scenario with its truth and mounts resolved.
+/// A campaign ready to run frames: the scenario with its truth and mounts resolved, and the
+/// sky when the camera identifies stars.
 #[derive(Debug, Clone)]
 pub struct Campaign {
     scenario: Scenario,
     mounts: Mounts,
+    sky: Option<Arc<Sky>>,
+    centroid_params: CentroidSimParams,
 }
 
+/// Per-thread working space of a campaign: the centroid simulator and the identification
+/// solver, which keep their buffers from frame to frame. Make one per thread with
+/// [`Campaign::scratch`].
+#[derive(Debug)]
+pub struct Scratch<'c> {
+    camera: Option<(CentroidSimulator<'c>, Solver<'c>)>,
+    stars: Vec<MeasuredStar>,
+}
+
+/// The smallest centroid sigma the identification is told, pixels: a noise-free simulation
+/// still needs a tolerance.
+pub const MIN_ID_SIGMA_PX: f64 = 0.02;
+
 impl Campaign {
-    /// Resolves a scenario.
-    pub fn new(scenario: Scenario) -> Result<Self, SetupError> {
+    /// Whether a scenario identifies stars (and so needs a [`Sky`]).
+    pub fn needs_sky(scenario: &Scenario) -> bool {
+        !matches!(scenario.camera_attitude, CameraAttitudeSource::Known { .. })
+    }
+
+    /// The sky a scenario needs.
+    pub fn sky_key(scenario: &Scenario) -> SkyKey {
+        SkyKey::new(&scenario.camera, scenario.epoch_year)
+    }
+
+    /// Resolves a scenario. `sky` is required when the scenario identifies stars, and must
+    /// have been built for [`Campaign::sky_key`].
+    pub fn new(scenario: Scenario, sky: Option<Arc<Sky>>) -> Result<Self, SetupError> {
         let mounts = mounts(&scenario.mounts)
             .map_err(|(field, source)| SetupError::Mount { field, source })?;
-        if !matches!(scenario.camera_attitude, CameraAttitudeSource::Known { .. }) {
-            return Err(SetupError::Unsupported {
-                field: "camera_attitude",
-                message: "star identification in campaigns is not wired in yet; use Known".into(),
-            });
-        }
-        Ok(Self { scenario, mounts })
+        let c = scenario.camera;
+        let centroid_params = CentroidSimParams {
+            noise: CentroidNoise::FixedPx(c.centroid_sigma_px.get()),
+            limiting_mag: c.mag_limit,
+            rolloff_mag: 0.0,
+            drop_probability: c.drop_fraction.get(),
+            false_stars_per_frame: c.false_stars_per_frame.get(),
+            false_star_mag: [2.0, c.mag_limit.max(2.0)],
+            mag_sigma: c.mag_sigma.get(),
+        };
+        centroid_params.validate().map_err(|e| SetupError::Camera {
+            message: e.to_string(),
+        })?;
+        let sky = if Self::needs_sky(&scenario) {
+            let sky = sky.ok_or_else(|| SetupError::Sky {
+                message: "this scenario identifies stars and needs a sky".into(),
+            })?;
+            if sky.key != Self::sky_key(&scenario) {
+                return Err(SetupError::Sky {
+                    message: format!("the sky was built for {:?}, not this camera", sky.key),
+                });
+            }
+            Some(sky)
+        } else {
+            None
+        };
+        Ok(Self {
+            scenario,
+            mounts,
+            sky,
+            centroid_params,
+        })
+    }
+
+    /// Working space for one thread.
+    pub fn scratch(&self) -> Result<Scratch<'_>, SetupError> {
+        let camera = match &self.sky {
+            None => None,
+            Some(sky) => {
+                let view = SkyView::new(sky.camera, Photometry::paper()).map_err(|e| {
+                    SetupError::Camera {
+                        message: e.to_string(),
+                    }
+                })?;
+                let sim = CentroidSimulator::new(view, &sky.index, self.centroid_params).map_err(
+                    |e| SetupError::Camera {
+                        message: e.to_string(),
+                    },
+                )?;
+                let solver = Solver::new(&sky.database, SolverParams::default()).map_err(|e| {
+                    SetupError::Camera {
+                        message: e.to_string(),
+                    }
+                })?;
+                Some((sim, solver))
+            }
+        };
+        Ok(Scratch {
+            camera,
+            stars: Vec::new(),
+        })
     }
 
     /// The scenario.
@@ -85,8 +179,8 @@ impl Campaign {
         &self.mounts
     }
 
-    /// Runs frame `index`: a pure function of (scenario, index).
-    pub fn run_frame(&self, index: u64) -> FrameRecord {
+    /// Runs frame `index`: a pure function of (scenario, index); `scratch` only holds buffers.
+    pub fn run_frame(&self, index: u64, scratch: &mut Scratch<'_>) -> FrameRecord {
         let mut rng = frame_rng(self.scenario.seed, index);
         let injected = self.truth(index);
         let truth = frame_truth(&self.scenario, &injected, &self.mounts, index, &mut rng);
@@ -106,16 +200,84 @@ impl Campaign {
                     attitude: Some((measured, sigma)),
                 }
             }
-            // `Campaign::new` refuses the other sources until they are wired in.
-            _ => CameraMeasurement {
-                status: CameraStatus::NoMatch,
-                stars_in_view: 0,
-                centroids: 0,
-                matched: 0,
-                attitude: None,
-            },
+            CameraAttitudeSource::LostInSpace => self.identify(&truth, None, &mut rng, scratch),
+            CameraAttitudeSource::PriorCone { radius_deg } => {
+                let predicted = self
+                    .mounts
+                    .predicted_camera(&truth.tracker_measured, &truth.encoders);
+                let prior = Prior {
+                    // The prediction stands for the camera: same numbers, the true frame's type.
+                    attitude: Rotation::from_unit_quaternion(*predicted.quaternion()),
+                    radius_rad: radius_deg.get() / DEG,
+                };
+                self.identify(&truth, Some(&prior), &mut rng, scratch)
+            }
         };
         self.record(&injected, &truth, &measurement)
+    }
+
+    /// Simulates the centroids of the true camera attitude and identifies them.
+    fn identify(
+        &self,
+        truth: &FrameTruth,
+        prior: Option<&Prior>,
+        rng: &mut rand_chacha::ChaCha8Rng,
+        scratch: &mut Scratch<'_>,
+    ) -> CameraMeasurement {
+        let failed = |status, stars_in_view, centroids| CameraMeasurement {
+            status,
+            stars_in_view,
+            centroids,
+            matched: 0,
+            attitude: None,
+        };
+        let Some((sim, solver)) = scratch.camera.as_mut() else {
+            return failed(CameraStatus::NoMatch, 0, 0);
+        };
+        let camera = *sim.view().camera();
+        let frame = sim.simulate(&truth.camera_true, rng);
+        let in_view = frame.in_view as u32;
+        let sigma_px = self
+            .scenario
+            .camera
+            .centroid_sigma_px
+            .get()
+            .max(MIN_ID_SIGMA_PX);
+        let sigma_rad = sigma_px / camera.focal_px();
+        scratch.stars.clear();
+        scratch
+            .stars
+            .extend(frame.centroids.iter().map(|c| MeasuredStar {
+                direction: camera.unproject(c.pixel),
+                sigma_rad,
+                magnitude: Some(c.mag),
+            }));
+        let centroids = scratch.stars.len() as u32;
+        match solver.identify(&scratch.stars, prior) {
+            Ok(id) => match id.outcome {
+                Outcome::Solved(solution) => {
+                    let sigma = Vector3::new(
+                        solution.covariance[(0, 0)].sqrt(),
+                        solution.covariance[(1, 1)].sqrt(),
+                        solution.covariance[(2, 2)].sqrt(),
+                    );
+                    CameraMeasurement {
+                        status: CameraStatus::Solved,
+                        stars_in_view: in_view,
+                        centroids,
+                        matched: solution.matched.len() as u32,
+                        attitude: Some((solution.attitude, sigma)),
+                    }
+                }
+                Outcome::TooFewStars { .. } => {
+                    failed(CameraStatus::TooFewStars, in_view, centroids)
+                }
+                Outcome::NoMatch => failed(CameraStatus::NoMatch, in_view, centroids),
+                Outcome::Ambiguous { .. } => failed(CameraStatus::Ambiguous, in_view, centroids),
+            },
+            // Only invalid input errors; the inputs here are checked, so count it as no match.
+            Err(_) => failed(CameraStatus::NoMatch, in_view, centroids),
+        }
     }
 
     fn record(
@@ -166,6 +328,11 @@ impl Campaign {
             camera_sigma_roll_arcsec: per_frame.map(|p| p.1.z * ARCSEC_PER_RAD),
             camera_error_arcsec: per_frame
                 .map(|p| p.0.angle_to(&truth.camera_true) * ARCSEC_PER_RAD),
+            camera_boresight_error_arcsec: per_frame.map(|p| {
+                let z = boresight_frames::UnitVector::<Camera>::from_unit_unchecked(Vector3::z());
+                let measured = p.0.inverse().apply(&z);
+                measured.angle_to(&bore) * ARCSEC_PER_RAD
+            }),
             injected_d_alpha_deg: injected.paper.map(|p| p.d_alpha * DEG),
             injected_d_beta_deg: injected.paper.map(|p| p.d_beta * DEG),
             paper_d_alpha_deg: per_frame.map(|p| p.2.d_alpha * DEG),
@@ -191,15 +358,58 @@ mod tests {
             "t.ron",
         )
         .unwrap();
-        let c = Campaign::new(s).unwrap();
+        let c = Campaign::new(s, None).unwrap();
+        let mut scratch = c.scratch().unwrap();
         for i in 0..200 {
-            let r = c.run_frame(i);
+            let r = c.run_frame(i, &mut scratch);
             // A constant T is exact at every pose; noise-free: 1e-9 degree.
             assert!((r.exact_d_alpha_deg.unwrap() - 0.75).abs() < 1e-9, "{r:?}");
             assert!((r.exact_d_beta_deg.unwrap() - 1.0).abs() < 1e-9);
             assert!((r.paper_d_alpha_deg.unwrap() - 0.75).abs() < 1e-6);
             assert!(r.camera_error_arcsec.unwrap() < 1e-6);
         }
-        assert_eq!(c.run_frame(17), c.run_frame(17));
+        let a = c.run_frame(17, &mut scratch);
+        assert_eq!(a, c.run_frame(17, &mut scratch));
+    }
+
+    #[test]
+    fn lost_in_space_frames_recover_the_paper_angles_on_the_real_sky() {
+        let s = Scenario::parse(
+            r#"(name: "t", frames: 300, seed: 9, attitude: Random,
+                gimbal: Fixed(outer_deg: 0.0, inner_deg: 0.0),
+                truth: Paper(d_alpha_deg: 1.5, d_beta_deg: 1.0),
+                camera_attitude: LostInSpace)"#,
+            "t.ron",
+        )
+        .unwrap();
+        let catalog = boresight_catalog::Catalog::bundled().unwrap();
+        let sky = Arc::new(Sky::build(&catalog, Campaign::sky_key(&s)).unwrap());
+        let c = Campaign::new(s, Some(sky)).unwrap();
+        let mut scratch = c.scratch().unwrap();
+        let (mut three_plus, mut solved, mut wrong) = (0, 0, 0);
+        for i in 0..300 {
+            let r = c.run_frame(i, &mut scratch);
+            if r.stars_in_view >= 3 {
+                three_plus += 1;
+            }
+            if r.status == CameraStatus::Solved {
+                solved += 1;
+                // 0.1 px noise on a 5 degree, 1024 px camera: a few arcsec on the boresight
+                // and tens of arcsec in roll; a wrong identification is degrees off.
+                if r.is_false_solution() {
+                    wrong += 1;
+                } else {
+                    assert!((r.exact_d_alpha_deg.unwrap() - 1.5).abs() < 0.01, "{r:?}");
+                }
+            }
+        }
+        // The real sky: about 72 % of 5 degree pointings show 3+ stars (docs/sky.md).
+        assert!(three_plus > 180, "{three_plus}");
+        // The identification target is 99.5 % of those; 95 % here keeps the test robust.
+        assert!(
+            solved as f64 > 0.95 * three_plus as f64,
+            "{solved} of {three_plus}"
+        );
+        assert_eq!(wrong, 0);
     }
 }

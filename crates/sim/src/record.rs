@@ -31,6 +31,11 @@ impl CameraStatus {
     }
 }
 
+/// A solution whose boresight is further than this from the truth is false, arcsec.
+pub const FALSE_BORESIGHT_ARCSEC: f64 = 36.0;
+/// A solution whose rotation is further than this from the truth is false, arcsec (0.1 deg).
+pub const FALSE_ROTATION_ARCSEC: f64 = 360.0;
+
 /// One frame of a campaign, as written to `frames.csv`.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct FrameRecord {
@@ -80,8 +85,10 @@ pub struct FrameRecord {
     pub camera_sigma_y_arcsec: Option<f64>,
     /// 1-sigma about camera z (roll), arcsec.
     pub camera_sigma_roll_arcsec: Option<f64>,
-    /// Error of the measured camera attitude against the truth, arcsec.
+    /// Error of the measured camera attitude against the truth (rotation angle), arcsec.
     pub camera_error_arcsec: Option<f64>,
+    /// Angle between the measured and the true boresight, arcsec.
+    pub camera_boresight_error_arcsec: Option<f64>,
     /// The injected `d_alpha` of this frame (paper truths only), degrees.
     pub injected_d_alpha_deg: Option<f64>,
     /// The injected `d_beta` of this frame (paper truths only), degrees.
@@ -96,4 +103,14 @@ pub struct FrameRecord {
     pub exact_d_beta_deg: Option<f64>,
     /// Per-frame roll of `T` (z of its rotation vector), arcsec.
     pub roll_arcsec: Option<f64>,
+}
+
+impl FrameRecord {
+    /// Whether the frame has a camera attitude that is wrong by the identification issue's
+    /// rule: boresight more than 36 arcsec or rotation more than 0.1 degree from the truth.
+    pub fn is_false_solution(&self) -> bool {
+        self.status.has_attitude()
+            && (self.camera_boresight_error_arcsec.unwrap_or(0.0) > FALSE_BORESIGHT_ARCSEC
+                || self.camera_error_arcsec.unwrap_or(0.0) > FALSE_ROTATION_ARCSEC)
+    }
 }

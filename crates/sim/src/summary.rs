@@ -22,10 +22,6 @@ const DEG: f64 = 180.0 / std::f64::consts::PI;
 /// covariance must be positive definite.
 pub const CAMERA_SIGMA_FLOOR_ARCSEC: f64 = 1e-3;
 
-/// A frame whose camera attitude is further than this from the truth is a false solution,
-/// arcsec (the identification issue's rule: boresight within 36 arcsec).
-pub const FALSE_SOLUTION_ARCSEC: f64 = 36.0;
-
 /// Frames by number of catalogue stars in view, with how many of them got an attitude.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct StarsInViewRow {
@@ -100,9 +96,9 @@ pub struct Summary {
     pub status: BTreeMap<String, u64>,
     /// Frames with a camera attitude.
     pub with_attitude: u64,
-    /// Frames whose camera attitude is further than [`FALSE_SOLUTION_ARCSEC`] from the truth.
+    /// Frames whose camera attitude is false ([`FrameRecord::is_false_solution`]).
     pub false_solutions: u64,
-    /// RMS error of the camera attitudes that are not false solutions, arcsec.
+    /// RMS boresight error of the camera attitudes that are not false solutions, arcsec.
     pub camera_error_rms_arcsec: Option<f64>,
     /// Frames by stars in view.
     pub stars_in_view: Vec<StarsInViewRow>,
@@ -187,14 +183,12 @@ impl Summary {
             if r.status.has_attitude() {
                 with_attitude += 1;
                 row.solved += 1;
-                if let Some(e) = r.camera_error_arcsec {
-                    if e > FALSE_SOLUTION_ARCSEC {
-                        false_solutions += 1;
-                        row.false_solutions += 1;
-                    } else {
-                        err_sq += e * e;
-                        err_n += 1;
-                    }
+                if r.is_false_solution() {
+                    false_solutions += 1;
+                    row.false_solutions += 1;
+                } else if let Some(e) = r.camera_boresight_error_arcsec {
+                    err_sq += e * e;
+                    err_n += 1;
                 }
             }
         }
