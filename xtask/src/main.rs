@@ -5,9 +5,11 @@
 
 #![allow(clippy::print_stdout, clippy::print_stderr)]
 
+mod bench_identify;
 mod catalog;
 mod centroids;
 mod ci;
+mod identify;
 
 use clap::{Parser, Subcommand};
 
@@ -21,10 +23,14 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// Star-identification figures over seeded random frames (success, false, time).
+    BenchIdentify(bench_identify::Args),
     /// Build the bundled star catalogue, or print its sky counts.
     Catalog(catalog::Args),
     /// Extract star centroids from greyscale PNG/TIFF images into a FRAMES.json file.
     Centroids(centroids::Args),
+    /// Identify the stars of every frame of a FRAMES.json file (one JSON line per frame).
+    Identify(identify::Args),
     /// Run exactly what CI runs: fmt check, clippy, then `cargo xtask test`.
     Ci(ci::Args),
     /// Run the whole test suite: the fast tests, then the slow step.
@@ -36,6 +42,8 @@ fn main() -> std::process::ExitCode {
     let result = match cli.command {
         Command::Catalog(args) => catalog::run(&args),
         Command::Centroids(args) => centroids::run(&args),
+        Command::Identify(args) => identify::run(&args),
+        Command::BenchIdentify(args) => bench_identify::run(&args),
         Command::Ci(args) => ci::ci(&args),
         Command::Test(args) => ci::test(&args),
     };

@@ -381,7 +381,7 @@ fn canonical(stars: &[StoredStar], v: [u16; 3]) -> ([u16; 3], [f64; 3]) {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use rand::{RngExt, SeedableRng};
     use rand_chacha::ChaCha8Rng;

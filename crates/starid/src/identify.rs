@@ -787,18 +787,7 @@ mod tests {
 
     /// A synthetic sky: `n` uniformly random stars, magnitudes uniform in [1, 6.5].
     fn sky(n: usize, seed: u64) -> Vec<ReferenceStar> {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        (0..n)
-            .map(|i| {
-                let z: f64 = rng.random_range(-1.0..1.0);
-                let lon: f64 = rng.random_range(0.0..std::f64::consts::TAU);
-                ReferenceStar {
-                    hip: i as u32 + 1,
-                    direction: UnitVector::from_lon_lat(lon, z.asin()),
-                    v_mag: rng.random_range(1.0..6.5),
-                }
-            })
-            .collect()
+        crate::database::tests::random_sky(n, seed)
     }
 
     fn database(stars: &[ReferenceStar]) -> Database {

@@ -1,0 +1,249 @@
+//! `cargo xtask identify`: star identification of every frame of a FRAMES.json file, one JSON
+//! line per frame.
+//!
+//! The database is built once (its build time and size go to stderr), then the frames are
+//! identified one after the other on one thread, each timed alone with a monotonic clock.
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::Context;
+use serde::{Deserialize, Serialize};
+
+use boresight_catalog::Catalog;
+use boresight_detector::CameraModel;
+use boresight_detector::frames_file::FramesFile;
+use boresight_frames::{Camera, Icrs, Rotation};
+use boresight_starid::{
+    Database, DatabaseParams, FieldOfView, Identification, MeasuredStar, Outcome, Prior,
+    ReferenceStar, Solver, SolverParams,
+};
+
+/// Flags of `cargo xtask identify`.
+#[derive(Debug, clap::Args)]
+pub(crate) struct Args {
+    /// The frames to identify (FRAMES.json).
+    #[arg(long)]
+    frames: PathBuf,
+    /// Where to write one JSON line per frame (stdout when absent).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Faintest catalogue V magnitude in the database.
+    #[arg(long, default_value_t = 6.5)]
+    mag_limit: f64,
+    /// Epoch of the observations (Julian year); overrides the file's `epoch_year`.
+    #[arg(long)]
+    epoch_year: Option<f64>,
+    /// Use each frame's `prior_q` with this cone radius, degrees (lost in space when absent).
+    #[arg(long)]
+    prior_deg: Option<f64>,
+    /// One-axis centroid noise, pixels (sets the triangle and match tolerances).
+    #[arg(long, default_value_t = 0.1)]
+    sigma_px: f64,
+    /// Relative uncertainty of the focal length (widens the triangle tolerance).
+    #[arg(long, default_value_t = SolverParams::default().scale_sigma)]
+    scale_sigma: f64,
+}
+
+/// The magnitudes some generators (`make_frames.py`) write beside the centroids.
+#[derive(Debug, Deserialize)]
+struct MagsFile {
+    frames: Vec<MagsEntry>,
+}
+
+#[derive(Debug, Deserialize)]
+struct MagsEntry {
+    #[serde(default)]
+    mags: Option<Vec<f64>>,
+}
+
+/// One line of RESULTS.jsonl.
+#[derive(Debug, Serialize)]
+struct ResultLine {
+    id: u64,
+    status: &'static str,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    camera_q: Option<[f64; 4]>,
+    matched: Vec<[u64; 2]>,
+    time_us: f64,
+}
+
+/// The status word of an outcome in RESULTS.jsonl.
+pub(crate) fn status(outcome: &Outcome) -> &'static str {
+    match outcome {
+        Outcome::Solved(_) => "solved",
+        Outcome::TooFewStars { .. } => "too_few_stars",
+        Outcome::NoMatch => "no_match",
+        Outcome::Ambiguous { .. } => "ambiguous",
+    }
+}
+
+/// The bundled catalogue at `epoch_year`, as the database takes it (stars to `mag_limit`).
+pub(crate) fn reference_stars(
+    mag_limit: f64,
+    epoch_year: f64,
+) -> anyhow::Result<Vec<ReferenceStar>> {
+    let catalog = Catalog::bundled()
+        .context("loading the bundled catalogue")?
+        .filter_magnitude(mag_limit)
+        .propagate_to(epoch_year);
+    Ok(catalog
+        .stars()
+        .iter()
+        .map(|s| ReferenceStar {
+            hip: s.hip,
+            direction: s.direction,
+            v_mag: s.v_mag,
+        })
+        .collect())
+}
+
+/// Builds the database for `camera` and prints its build time and size to stderr.
+pub(crate) fn build_database(
+    stars: &[ReferenceStar],
+    camera: &CameraModel,
+    mag_limit: f64,
+) -> anyhow::Result<(Database, f64)> {
+    let field = field_of(camera)?;
+    let start = Instant::now();
+    let db = Database::build(stars, DatabaseParams::new(field, mag_limit))
+        .context("building the star-identification database")?;
+    let build_s = start.elapsed().as_secs_f64();
+    let stats = db.stats();
+    eprintln!(
+        "database: {} stars to V {mag_limit}, {} pairs, {} triangles, {:.1} MB, built in {:.3} s",
+        stats.stars,
+        stats.pairs,
+        stats.triangles,
+        stats.heap_bytes as f64 / 1e6,
+        build_s
+    );
+    Ok((db, build_s))
+}
+
+/// The field of view of a camera, as the identification sees it.
+pub(crate) fn field_of(camera: &CameraModel) -> anyhow::Result<FieldOfView> {
+    let f = camera.focal_px();
+    Ok(FieldOfView::from_tan_half(
+        f64::from(camera.width_px()) / 2.0 / f,
+        f64::from(camera.height_px()) / 2.0 / f,
+    )?)
+}
+
+/// Centroids (pixels) to measured directions, with the angular sigma and the magnitudes.
+pub(crate) fn measured_stars(
+    camera: &CameraModel,
+    centroids: &[[f64; 2]],
+    magnitudes: Option<&[f64]>,
+    sigma_px: f64,
+    out: &mut Vec<MeasuredStar>,
+) {
+    out.clear();
+    let sigma_rad = sigma_px / camera.focal_px();
+    for (i, &c) in centroids.iter().enumerate() {
+        out.push(MeasuredStar {
+            direction: camera.unproject(c),
+            sigma_rad,
+            magnitude: magnitudes.and_then(|m| m.get(i).copied()),
+        });
+    }
+}
+
+/// Solver parameters for a centroid noise and focal-length uncertainty.
+pub(crate) fn solver_params(scale_sigma: f64) -> SolverParams {
+    SolverParams {
+        scale_sigma,
+        ..SolverParams::default()
+    }
+}
+
+/// `[[centroid_index, hip], ...]` of an identification.
+pub(crate) fn matched_pairs(id: &Identification) -> Vec<[u64; 2]> {
+    id.solution()
+        .map(|s| {
+            s.matched
+                .iter()
+                .map(|m| [m.measured as u64, u64::from(m.hip)])
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+pub(crate) fn run(args: &Args) -> anyhow::Result<()> {
+    let name = args.frames.display().to_string();
+    let text = std::fs::read_to_string(&args.frames).with_context(|| format!("reading {name}"))?;
+    let file = FramesFile::from_json_str(&text, &name)?;
+    let mags: Option<MagsFile> = serde_json::from_str(&text).ok();
+    let camera = file.camera().with_context(|| format!("{name}: camera"))?;
+    let epoch = args.epoch_year.or(file.epoch_year).unwrap_or(2025.0);
+    let stars = reference_stars(args.mag_limit, epoch)?;
+    let (db, _) = build_database(&stars, &camera, args.mag_limit)?;
+    let mut solver = Solver::new(&db, solver_params(args.scale_sigma))?;
+    let prior_rad = args.prior_deg.map(f64::to_radians);
+
+    let mut lines = Vec::with_capacity(file.frames.len());
+    let mut measured = Vec::new();
+    let mut solved = 0usize;
+    for (index, frame) in file.frames.iter().enumerate() {
+        // Magnitudes: the generator's `mags`, or instrumental ones from `flux`.
+        let from_flux: Option<Vec<f64>> = frame
+            .flux
+            .as_ref()
+            .map(|f| f.iter().map(|&x| -2.5 * x.max(1e-30).log10()).collect());
+        let file_mags = mags
+            .as_ref()
+            .and_then(|m| m.frames.get(index))
+            .and_then(|m| m.mags.as_ref())
+            .filter(|m| m.len() == frame.centroids.len());
+        let magnitudes = file_mags.map(Vec::as_slice).or(from_flux.as_deref());
+        measured_stars(
+            &camera,
+            &frame.centroids,
+            magnitudes,
+            args.sigma_px,
+            &mut measured,
+        );
+        let prior = match (prior_rad, frame.prior_q) {
+            (Some(radius_rad), Some(q)) => Some(Prior {
+                attitude: Rotation::<Icrs, Camera>::from_wxyz(q)
+                    .with_context(|| format!("{name}: frame {index}: prior_q"))?,
+                radius_rad,
+            }),
+            (Some(_), None) => anyhow::bail!(
+                "{name}: frame {index} (id {}): --prior-deg given but the frame has no prior_q",
+                frame.id
+            ),
+            _ => None,
+        };
+        let start = Instant::now();
+        let id = solver.identify(&measured, prior.as_ref())?;
+        let time_us = start.elapsed().as_secs_f64() * 1e6;
+        if id.solution().is_some() {
+            solved += 1;
+        }
+        lines.push(ResultLine {
+            id: frame.id,
+            status: status(&id.outcome),
+            camera_q: id.solution().map(|s| s.attitude.to_wxyz()),
+            matched: matched_pairs(&id),
+            time_us: (time_us * 1000.0).round() / 1000.0,
+        });
+    }
+    let mut buf = Vec::new();
+    for line in &lines {
+        serde_json::to_writer(&mut buf, line)?;
+        buf.push(b'\n');
+    }
+    match &args.out {
+        Some(path) => {
+            let tmp = path.with_extension("jsonl.tmp");
+            std::fs::write(&tmp, &buf).with_context(|| format!("writing {}", tmp.display()))?;
+            std::fs::rename(&tmp, path)
+                .with_context(|| format!("renaming to {}", path.display()))?;
+        }
+        None => std::io::stdout().write_all(&buf)?,
+    }
+    eprintln!("identified {solved} of {} frames", lines.len());
+    Ok(())
+}
