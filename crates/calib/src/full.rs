@@ -790,33 +790,52 @@ fn name_null_space(v: &SMatrix<f64, 7, 7>, rank: usize) -> Vec<UnobservableCombi
     let mut rows: Vec<[f64; 7]> = (rank..P)
         .map(|c| [0, 1, 2, 3, 4, 5, 6].map(|i| v[(i, c)]))
         .collect();
-    let mut pivot_row = 0;
-    for col in 0..P {
-        if pivot_row == k {
+    // Threshold pivoting: at each step the pivot is, among the remaining rows and unused
+    // columns, the earliest column holding an entry at least half the largest one. Earliest
+    // keeps the names led by the base and non-orthogonality parameters; "at least half" bounds
+    // every coefficient by 2, so that a tiny pivot cannot blow a name up.
+    let mut used = [false; P];
+    let mut pivots = Vec::with_capacity(k);
+    for step in 0..k {
+        let mut largest = 0.0f64;
+        for row in &rows[step..] {
+            for (c, x) in row.iter().enumerate() {
+                if !used[c] {
+                    largest = largest.max(x.abs());
+                }
+            }
+        }
+        if largest < 1e-9 {
             break;
         }
-        let best = (pivot_row..k)
-            .max_by(|&a, &b| rows[a][col].abs().total_cmp(&rows[b][col].abs()))
-            .unwrap_or(pivot_row);
-        if rows[best][col].abs() < 1e-9 {
-            continue;
-        }
-        rows.swap(pivot_row, best);
-        let pv = rows[pivot_row][col];
-        for x in rows[pivot_row].iter_mut() {
+        let Some((r, col)) = (0..P).filter(|&c| !used[c]).find_map(|c| {
+            (step..k)
+                .find(|&r| rows[r][c].abs() >= 0.5 * largest)
+                .map(|r| (r, c))
+        }) else {
+            break;
+        };
+        rows.swap(step, r);
+        let pv = rows[step][col];
+        for x in rows[step].iter_mut() {
             *x /= pv;
         }
-        let pivot = rows[pivot_row];
-        for (r, row) in rows.iter_mut().enumerate() {
-            if r != pivot_row {
+        let pivot = rows[step];
+        for (other, row) in rows.iter_mut().enumerate() {
+            if other != step {
                 let f = row[col];
                 for (x, pv) in row.iter_mut().zip(pivot) {
                     *x -= f * pv;
                 }
             }
         }
-        pivot_row += 1;
+        used[col] = true;
+        pivots.push(col);
     }
+    // In parameter order of the pivots.
+    let mut order: Vec<usize> = (0..rows.len()).collect();
+    order.sort_by_key(|&r| pivots.get(r).copied().unwrap_or(P));
+    let rows: Vec<[f64; 7]> = order.into_iter().map(|r| rows[r]).collect();
     rows.into_iter()
         .map(|mut c| {
             for x in c.iter_mut() {
@@ -836,7 +855,8 @@ fn name_null_space(v: &SMatrix<f64, 7, 7>, rank: usize) -> Vec<UnobservableCombi
 fn describe(c: &[f64; 7]) -> String {
     let mut out = String::new();
     for (x, name) in c.iter().zip(ChainErrors::PARAMETER_NAMES) {
-        if x.abs() < 1e-6 {
+        // Below the four printed decimals: left out of the text (kept in the coefficients).
+        if x.abs() < 5e-5 {
             continue;
         }
         let sign = if *x < 0.0 { "-" } else { "+" };
