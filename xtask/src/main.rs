@@ -5,11 +5,16 @@
 
 #![allow(clippy::print_stdout, clippy::print_stderr)]
 
+mod atomic;
 mod bench_identify;
+mod campaign;
 mod catalog;
 mod centroids;
 mod ci;
 mod identify;
+mod plots;
+mod progress;
+mod report;
 
 use clap::{Parser, Subcommand};
 
@@ -23,6 +28,10 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// Run campaigns: every bundled preset, or the scenario files given.
+    Campaign(campaign::Args),
+    /// Merge the shard folders of one campaign into the output of a single run.
+    Merge(campaign::MergeArgs),
     /// Star-identification figures over seeded random frames (success, false, time).
     BenchIdentify(bench_identify::Args),
     /// Build the bundled star catalogue, or print its sky counts.
@@ -40,6 +49,8 @@ enum Command {
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Campaign(args) => campaign::run(&args),
+        Command::Merge(args) => campaign::merge(&args),
         Command::Catalog(args) => catalog::run(&args),
         Command::Centroids(args) => centroids::run(&args),
         Command::Identify(args) => identify::run(&args),

@@ -13,6 +13,10 @@ use boresight_frames::gimbal::{GimbalAngles, Mounts};
 use boresight_frames::{ARCSEC_PER_RAD, Rotation};
 
 use crate::record::{CameraStatus, FrameRecord};
+
+/// The boresight part of the false-solution rule, arcsec (see
+/// [`FrameRecord::is_false_solution`], which also bounds the rotation by 0.1 degree).
+pub const FALSE_SOLUTION_ARCSEC: f64 = crate::record::FALSE_BORESIGHT_ARCSEC;
 use crate::scenario::{EstimatorKind, Scenario, TruthSpec};
 use crate::truth::InjectedTruth;
 

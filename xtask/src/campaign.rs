@@ -1,0 +1,368 @@
+//! `cargo xtask campaign` and `cargo xtask merge`: run scenarios in parallel, resumably,
+//! in shards, and write their outputs.
+//!
+//! Frames run in blocks of [`BLOCK`] frames. Each block is written atomically to
+//! `OUT/blocks/NNNNNNNNNN.csv` (rows without a header), so a killed run keeps every finished
+//! block and `--resume` skips them. Blocks run in parallel (rayon); the frames of a block run
+//! in order; every frame depends only on (scenario, frame index). `--shard I/N` runs the blocks
+//! `k` with `k % N == I`; `cargo xtask merge` gathers shards' blocks. Once every block is
+//! present, `frames.csv` is their concatenation under one header, and the summary, report and
+//! plots are computed from `frames.csv` alone, so a merged run is byte-identical to a single
+//! run.
+
+use std::fs;
+use std::io::{BufReader, Write};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+use rayon::prelude::*;
+
+use boresight_sim::pipeline::Campaign;
+use boresight_sim::record::FrameRecord;
+use boresight_sim::scenario::{FrameCount, Scenario};
+use boresight_sim::sky::{Sky, SkyKey};
+use std::sync::Arc;
+
+use crate::atomic;
+
+/// Frames per block: the unit of parallel work, of resumption and of sharding.
+pub(crate) const BLOCK: u64 = 1024;
+
+/// Flags of `cargo xtask campaign`.
+#[derive(Debug, clap::Args)]
+pub(crate) struct Args {
+    /// Scenario files (RON). Without any, every bundled preset runs.
+    files: Vec<PathBuf>,
+    /// Output folder (one sub-folder per campaign). Default: target/campaign.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Override the number of frames.
+    #[arg(long)]
+    frames: Option<u64>,
+    /// Override the seed.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Keep finished blocks of an interrupted run and do only the rest.
+    #[arg(long)]
+    resume: bool,
+    /// Run only shard I of N (`I/N`, 0-based): the blocks k with k % N == I.
+    #[arg(long, value_parser = parse_shard)]
+    shard: Option<(u64, u64)>,
+}
+
+/// Flags of `cargo xtask merge`.
+#[derive(Debug, clap::Args)]
+pub(crate) struct MergeArgs {
+    /// Shard output folders of one campaign (each holds `scenario.ron` and `blocks/`).
+    #[arg(required = true)]
+    dirs: Vec<PathBuf>,
+    /// Where to write the merged campaign.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+fn parse_shard(s: &str) -> Result<(u64, u64), String> {
+    let (i, n) = s
+        .split_once('/')
+        .ok_or_else(|| format!("expected I/N such as 0/4, found {s:?}"))?;
+    let i: u64 = i
+        .parse()
+        .map_err(|_| format!("shard index {i:?} is not a number"))?;
+    let n: u64 = n
+        .parse()
+        .map_err(|_| format!("shard count {n:?} is not a number"))?;
+    if n == 0 || i >= n {
+        return Err(format!("expected 0 <= I < N, found {i}/{n}"));
+    }
+    Ok((i, n))
+}
+
+/// The workspace root (xtask lives one level below it).
+pub(crate) fn workspace_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| PathBuf::from("."))
+}
+
+/// The scenarios to run: the given files, or every preset.
+fn scenarios(args: &Args) -> anyhow::Result<Vec<Scenario>> {
+    let mut out = Vec::new();
+    if args.files.is_empty() {
+        for (name, text) in boresight_sim::PRESETS {
+            out.push(Scenario::parse(text, &format!("preset {name}"))?);
+        }
+    } else {
+        for file in &args.files {
+            let text = fs::read_to_string(file)
+                .with_context(|| format!("reading scenario {}", file.display()))?;
+            out.push(Scenario::parse(&text, &file.display().to_string())?);
+        }
+    }
+    for s in &mut out {
+        if let Some(frames) = args.frames {
+            s.frames = FrameCount::new(frames).map_err(|e| anyhow::anyhow!("--frames: {e}"))?;
+        }
+        if let Some(seed) = args.seed {
+            s.seed = seed;
+        }
+    }
+    Ok(out)
+}
+
+pub(crate) fn run(args: &Args) -> anyhow::Result<()> {
+    let scenarios = scenarios(args)?;
+    let out_root = args
+        .out
+        .clone()
+        .unwrap_or_else(|| workspace_root().join("target").join("campaign"));
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(args.threads.unwrap_or(0))
+        .build()
+        .context("starting the thread pool")?;
+    let mut summaries = Vec::new();
+    let mut finished = Vec::new();
+    let mut skies: Vec<Arc<Sky>> = Vec::new();
+    let mut catalog = None;
+    for scenario in scenarios {
+        let dir = out_root.join(scenario.name.as_str());
+        let name = scenario.name.as_str().to_owned();
+        let sky = if Campaign::needs_sky(&scenario) {
+            let key = Campaign::sky_key(&scenario);
+            Some(match skies.iter().find(|s| s.key == key) {
+                Some(sky) => Arc::clone(sky),
+                None => {
+                    let sky = Arc::new(build_sky(&mut catalog, key)?);
+                    skies.push(Arc::clone(&sky));
+                    sky
+                }
+            })
+        } else {
+            None
+        };
+        let campaign = Campaign::new(scenario, sky).with_context(|| format!("campaign {name}"))?;
+        let started = Instant::now();
+        pool.install(|| run_blocks(&campaign, &dir, args.resume, args.shard))?;
+        let elapsed = started.elapsed().as_secs_f64();
+        if args.shard.is_none() {
+            let line = finalize(&dir, campaign.scenario())?;
+            summaries.push(format!("{line}  ({elapsed:.1} s)"));
+            finished.push(dir.clone());
+        } else {
+            eprintln!(
+                "{name}: shard done in {elapsed:.1} s; merge the shards with `cargo xtask merge`"
+            );
+        }
+    }
+    if args.files.is_empty() && args.shard.is_none() {
+        // Every preset ran: regenerate the paper-versus-ours table.
+        let doc = workspace_root().join("docs").join("reproduction.md");
+        crate::report::write_reproduction(&doc, &finished)?;
+        eprintln!("rewrote {}", doc.display());
+    }
+    if !summaries.is_empty() {
+        println!("{}", crate::report::summary_header());
+        for s in summaries {
+            println!("{s}");
+        }
+        println!("outputs: {}", out_root.display());
+    }
+    Ok(())
+}
+
+/// Builds a sky (catalogue index and identification database), loading the bundled
+/// catalogue on first use.
+fn build_sky(catalog: &mut Option<boresight_catalog::Catalog>, key: SkyKey) -> anyhow::Result<Sky> {
+    if catalog.is_none() {
+        *catalog =
+            Some(boresight_catalog::Catalog::bundled().context("loading the bundled catalogue")?);
+    }
+    let started = Instant::now();
+    let cat = catalog.as_ref().context("catalogue")?;
+    let sky = Sky::build(cat, key)?;
+    let stats = sky.database.stats();
+    eprintln!(
+        "sky: {:.1} deg field, V <= {}, epoch {}: {} stars, {} triangles, built in {:.2} s",
+        key.fov_deg,
+        key.mag_limit,
+        key.epoch_year,
+        stats.stars,
+        stats.triangles,
+        started.elapsed().as_secs_f64()
+    );
+    Ok(sky)
+}
+
+fn block_path(dir: &Path, block: u64) -> PathBuf {
+    dir.join("blocks").join(format!("{block:010}.csv"))
+}
+
+/// Runs the blocks of one campaign that are due (this shard's, not already done).
+fn run_blocks(
+    campaign: &Campaign,
+    dir: &Path,
+    resume: bool,
+    shard: Option<(u64, u64)>,
+) -> anyhow::Result<()> {
+    let scenario = campaign.scenario();
+    let frames = scenario.frames.get();
+    let blocks = frames.div_ceil(BLOCK);
+    let manifest = dir.join("scenario.ron");
+    let text = scenario.to_ron();
+    if manifest.exists() {
+        let old = fs::read_to_string(&manifest)
+            .with_context(|| format!("reading {}", manifest.display()))?;
+        if resume && old != text {
+            bail!(
+                "{}: --resume with a different scenario than the run in this folder; \
+                 remove the folder or drop --resume",
+                manifest.display()
+            );
+        }
+    }
+    if !resume {
+        let _ = fs::remove_dir_all(dir.join("blocks"));
+        let _ = fs::remove_file(dir.join("frames.csv"));
+    }
+    atomic::write(&manifest, text.as_bytes())?;
+    let (shard_index, shard_count) = shard.unwrap_or((0, 1));
+    let due: Vec<u64> = (0..blocks)
+        .filter(|k| k % shard_count == shard_index)
+        .filter(|&k| !(resume && block_path(dir, k).exists()))
+        .collect();
+    let due_frames: u64 = due.iter().map(|&k| (frames - k * BLOCK).min(BLOCK)).sum();
+    let progress = crate::progress::Progress::new(scenario.name.as_str(), due_frames);
+    let done = AtomicU64::new(0);
+    due.par_iter().try_for_each_init(
+        || campaign.scratch(),
+        |scratch, &k| -> anyhow::Result<()> {
+            let scratch = scratch.as_mut().map_err(|e| anyhow::anyhow!("{e}"))?;
+            let start = k * BLOCK;
+            let end = (start + BLOCK).min(frames);
+            let mut writer = csv::WriterBuilder::new()
+                .has_headers(false)
+                .from_writer(Vec::with_capacity(((end - start) * 400) as usize));
+            for i in start..end {
+                writer.serialize(campaign.run_frame(i, scratch))?;
+            }
+            let bytes = writer.into_inner().context("buffering block")?;
+            atomic::write(&block_path(dir, k), &bytes)?;
+            let n = done.fetch_add(end - start, Ordering::Relaxed) + (end - start);
+            progress.set(n);
+            Ok(())
+        },
+    )?;
+    progress.finish();
+    Ok(())
+}
+
+/// The header line of `frames.csv`.
+fn header() -> anyhow::Result<Vec<u8>> {
+    // The csv writer emits the header from the struct's field names with the first record.
+    let mut w = csv::WriterBuilder::new().from_writer(Vec::new());
+    w.serialize(FrameRecord::default())?;
+    let bytes = w.into_inner().context("header")?;
+    let end = bytes
+        .iter()
+        .position(|&b| b == b'\n')
+        .unwrap_or(bytes.len());
+    let mut line = bytes[..end].to_vec();
+    line.push(b'\n');
+    Ok(line)
+}
+
+/// Concatenates the blocks into `frames.csv` and writes the summary, report and plots.
+/// Returns the summary-table line.
+fn finalize(dir: &Path, scenario: &Scenario) -> anyhow::Result<String> {
+    let frames = scenario.frames.get();
+    let blocks = frames.div_ceil(BLOCK);
+    let missing: Vec<u64> = (0..blocks)
+        .filter(|&k| !block_path(dir, k).exists())
+        .collect();
+    if !missing.is_empty() {
+        bail!(
+            "{}: {} of {blocks} blocks missing (first: {}); run the missing shards or --resume",
+            dir.display(),
+            missing.len(),
+            missing[0]
+        );
+    }
+    let header = header()?;
+    atomic::write_with(&dir.join("frames.csv"), |f| {
+        let mut out = std::io::BufWriter::new(f);
+        out.write_all(&header)?;
+        for k in 0..blocks {
+            let mut block = fs::File::open(block_path(dir, k))?;
+            std::io::copy(&mut block, &mut out)?;
+        }
+        out.flush()?;
+        Ok(())
+    })?;
+    let records = read_frames(&dir.join("frames.csv"))?;
+    if records.len() as u64 != frames {
+        bail!(
+            "{}: {} rows, expected {frames}",
+            dir.join("frames.csv").display(),
+            records.len()
+        );
+    }
+    crate::report::write_outputs(dir, scenario, &records)
+}
+
+/// Reads `frames.csv` back.
+fn read_frames(path: &Path) -> anyhow::Result<Vec<FrameRecord>> {
+    let file = fs::File::open(path).with_context(|| format!("opening {}", path.display()))?;
+    let mut reader = csv::Reader::from_reader(BufReader::new(file));
+    let mut out = Vec::new();
+    for (i, row) in reader.deserialize().enumerate() {
+        out.push(row.with_context(|| format!("{}: row {}", path.display(), i + 2))?);
+    }
+    Ok(out)
+}
+
+/// `cargo xtask merge`: gathers the blocks of shard folders and finalizes the campaign.
+pub(crate) fn merge(args: &MergeArgs) -> anyhow::Result<()> {
+    let mut scenario_text: Option<String> = None;
+    for dir in &args.dirs {
+        let path = dir.join("scenario.ron");
+        let text =
+            fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+        match &scenario_text {
+            None => scenario_text = Some(text),
+            Some(first) if *first != text => {
+                bail!(
+                    "{}: not the same scenario as {}",
+                    path.display(),
+                    args.dirs[0].display()
+                )
+            }
+            Some(_) => {}
+        }
+    }
+    let text = scenario_text.context("no shard folders")?;
+    let scenario = Scenario::parse(&text, "scenario.ron")?;
+    atomic::write(&args.out.join("scenario.ron"), text.as_bytes())?;
+    for dir in &args.dirs {
+        let blocks = dir.join("blocks");
+        for entry in
+            fs::read_dir(&blocks).with_context(|| format!("reading {}", blocks.display()))?
+        {
+            let entry = entry?;
+            let name = entry.file_name();
+            if name.to_string_lossy().ends_with(".csv") && !name.to_string_lossy().starts_with('.')
+            {
+                let bytes = fs::read(entry.path())?;
+                atomic::write(&args.out.join("blocks").join(&name), &bytes)?;
+            }
+        }
+    }
+    let line = finalize(&args.out, &scenario)?;
+    println!("{}", crate::report::summary_header());
+    println!("{line}");
+    Ok(())
+}
