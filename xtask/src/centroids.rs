@@ -59,7 +59,7 @@ pub(crate) fn run(args: &Args) -> Result<()> {
             Some(_) => {}
         }
         let start = std::time::Instant::now();
-        let detections = extractor.extract(&image);
+        let detections = extractor.extract(&image).to_vec();
         let elapsed = start.elapsed();
         let stats = extractor.stats();
         eprintln!(

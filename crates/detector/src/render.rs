@@ -56,9 +56,10 @@ struct BackgroundSampler {
     lowest: u16,
     /// `cdf[k]`: P(value <= lowest + k) * 2^32, rounded; the last entry is 2^32.
     cdf: Vec<u64>,
-    /// For each top-16-bit bin of the uniform, the value at the bin's start, and whether the
-    /// value changes inside the bin (then the CDF is searched).
-    bins: Vec<(u16, bool)>,
+    /// For each top-16-bit bin of the uniform, the value at the bin's start (65 537 entries:
+    /// the last is the largest value). Where a bin's start differs from the next one's, the
+    /// value may change inside the bin and the CDF is searched.
+    bins: Vec<u16>,
 }
 
 impl BackgroundSampler {
@@ -114,20 +115,16 @@ impl BackgroundSampler {
             let k = cdf.partition_point(|&c| c <= u);
             lowest + k.min(cdf.len() - 1) as u16
         };
-        let bins = (0..1u64 << 16)
-            .map(|b| {
-                let start = value_at(b << 16);
-                let end = value_at(((b + 1) << 16) - 1);
-                (start, start != end)
-            })
-            .collect();
+        let mut bins: Vec<u16> = (0..1u64 << 16).map(|b| value_at(b << 16)).collect();
+        bins.push(value_at((1 << 32) - 1));
         Self { lowest, cdf, bins }
     }
 
     #[inline]
     fn sample(&self, u: u32) -> u16 {
-        let (v, straddles) = self.bins[(u >> 16) as usize];
-        if !straddles {
+        let k = (u >> 16) as usize;
+        let v = self.bins[k];
+        if v == self.bins[k + 1] {
             return v;
         }
         let u = u64::from(u);
