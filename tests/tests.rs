@@ -1,3 +1,4 @@
 //! End-to-end tests of boresight: one binary, one module per area.
 
 mod chain;
+mod starid;
