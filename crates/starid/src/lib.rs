@@ -1,7 +1,22 @@
 //! Star identification: from measured star directions in the camera frame to catalogue stars
 //! and the camera attitude.
 //!
+//! # Primer
+//!
+//! - [`Database`]: every catalogue star pair closer than the field's diagonal and every
+//!   triangle that fits in one field, keyed by its sorted sides in a `kiddo` k-d tree. Built
+//!   once from [`ReferenceStar`]s for a [`FieldOfView`] and magnitude limit
+//!   ([`DatabaseParams`]); immutable and `Sync`.
+//! - [`Solver`]: one per thread, holding reusable scratch space; [`Solver::identify`] takes a
+//!   frame's [`MeasuredStar`]s (camera-frame directions, brightest first, each with its sigma
+//!   and optional magnitude) and an optional [`Prior`] cone, and returns an
+//!   [`Identification`]: an [`Outcome`] (`Solved`, `TooFewStars`, `NoMatch`, `Ambiguous`) and
+//!   [`Diagnostics`]. A [`Solution`] carries the attitude `Rotation<Icrs, Camera>`, its
+//!   covariance, the matched stars and why it was accepted ([`Basis`]).
 //! - [`attitude`]: QUEST (Shuster) with sequential rotations, its covariance, and the q-method.
+//!
+//! The algorithm, its tolerances, the false-match probability rule and the 3-star uniqueness
+//! rule are in `docs/starid.md`.
 
 #![deny(missing_docs)]
 
