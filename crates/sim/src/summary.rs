@@ -6,8 +6,8 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 use boresight_calib::{
-    CameraSolution, Observation, PaperParams, TwoAngleParams, covariance_from_sigmas,
-    paper_estimate, two_angle_estimate,
+    CameraSolution, FullModelParams, Observation, PaperParams, TwoAngleParams,
+    covariance_from_sigmas, fit_full_model, paper_estimate, two_angle_estimate,
 };
 use boresight_frames::gimbal::{GimbalAngles, Mounts};
 use boresight_frames::{ARCSEC_PER_RAD, Rotation};
@@ -87,6 +87,27 @@ pub struct TwoAngleSummary {
     pub down_weighted: u64,
 }
 
+/// The full chain model against the truth (encoder offsets folded into base and mounting).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FullSummary {
+    /// Parameter names, in order.
+    pub names: Vec<String>,
+    /// Estimates, arcsec.
+    pub estimate_arcsec: [f64; 7],
+    /// 1-sigma, arcsec; `None` where the parameter is not observable.
+    pub sigma_arcsec: [Option<f64>; 7],
+    /// The injected (folded) truth, arcsec, for a chain truth.
+    pub truth_arcsec: Option<[f64; 7]>,
+    /// Observability verdict and rank.
+    pub rank: usize,
+    /// RMS residual per camera axis (x, y, roll), arcsec.
+    pub rms_residual_arcsec: [f64; 3],
+    /// Frames with non-zero weight.
+    pub frames_used: u64,
+    /// Frames down-weighted by the robust loss.
+    pub down_weighted: u64,
+}
+
 /// A campaign's summary. Deterministic: no timing (that is in `timing.json`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
@@ -112,6 +133,8 @@ pub struct Summary {
     pub paper: Option<PaperSummary>,
     /// The two-angle estimator, when run and successful.
     pub two_angle: Option<TwoAngleSummary>,
+    /// The full chain model, when run and successful.
+    pub full: Option<FullSummary>,
     /// For an offset sweep: the largest per-frame `|K|` of the paper's and the exact extraction.
     pub sweep_max_abs_k: Option<SweepK>,
     /// Estimators that could not give an answer, and why.
@@ -207,6 +230,7 @@ impl Summary {
         let mut estimator_errors = Vec::new();
         let mut paper = None;
         let mut two_angle = None;
+        let mut full = None;
         for kind in &scenario.estimators {
             match kind {
                 EstimatorKind::Paper => {
@@ -253,7 +277,26 @@ impl Summary {
                         Err(e) => estimator_errors.push(format!("two-angle: {e}")),
                     }
                 }
-                EstimatorKind::Full => {}
+                EstimatorKind::Full => {
+                    match fit_full_model(mounts, &obs, &FullModelParams::default()) {
+                        Ok(f) => {
+                            let a = |v: f64| v * ARCSEC_PER_RAD;
+                            let truth_arcsec = matches!(scenario.truth, TruthSpec::Chain { .. })
+                                .then(|| injected.chain.fold().to_parameters().map(a));
+                            full = Some(FullSummary {
+                                names: f.names.clone(),
+                                estimate_arcsec: f.chain().to_parameters().map(a),
+                                sigma_arcsec: f.sigmas.map(|s| s.map(a)),
+                                truth_arcsec,
+                                rank: f.observability.rank,
+                                rms_residual_arcsec: f.rms_residual_arcsec,
+                                frames_used: f.frames_used as u64,
+                                down_weighted: f.down_weighted.len() as u64,
+                            })
+                        }
+                        Err(e) => estimator_errors.push(format!("full: {e}")),
+                    }
+                }
             }
         }
         let sweep_max_abs_k =
@@ -270,6 +313,7 @@ impl Summary {
             injected_deg,
             paper,
             two_angle,
+            full,
             sweep_max_abs_k,
             estimator_errors,
         }
