@@ -72,15 +72,7 @@ fn real_sky_frames_are_identified_with_no_false_solution() {
         .filter_magnitude(6.5)
         .propagate_to(2025.0);
     let index = StarIndex::new(&catalog, 6.5);
-    let stars: Vec<ReferenceStar> = index
-        .stars()
-        .iter()
-        .map(|s| ReferenceStar {
-            hip: s.hip,
-            direction: s.direction,
-            v_mag: s.v_mag,
-        })
-        .collect();
+    let stars: Vec<ReferenceStar> = index.stars().iter().map(ReferenceStar::from).collect();
     let field = FieldOfView::pinhole(WIDTH, WIDTH, FOV_DEG).unwrap();
     let db = Database::build(&stars, DatabaseParams::new(field, 6.5)).unwrap();
     let mut solver = Solver::new(&db, SolverParams::default()).unwrap();

@@ -88,15 +88,7 @@ pub(crate) fn reference_stars(
         .context("loading the bundled catalogue")?
         .filter_magnitude(mag_limit)
         .propagate_to(epoch_year);
-    Ok(catalog
-        .stars()
-        .iter()
-        .map(|s| ReferenceStar {
-            hip: s.hip,
-            direction: s.direction,
-            v_mag: s.v_mag,
-        })
-        .collect())
+    Ok(catalog.stars().iter().map(ReferenceStar::from).collect())
 }
 
 /// Builds the database for `camera` and prints its build time and size to stderr.

@@ -28,15 +28,7 @@ fn sky() -> Vec<ReferenceStar> {
         .unwrap()
         .filter_magnitude(6.5)
         .propagate_to(2025.0);
-    catalog
-        .stars()
-        .iter()
-        .map(|s| ReferenceStar {
-            hip: s.hip,
-            direction: s.direction,
-            v_mag: s.v_mag,
-        })
-        .collect()
+    catalog.stars().iter().map(ReferenceStar::from).collect()
 }
 
 fn field() -> FieldOfView {

@@ -35,6 +35,18 @@ pub struct ReferenceStar {
     pub v_mag: f64,
 }
 
+impl From<&boresight_catalog::Star> for ReferenceStar {
+    /// The star's HIP number, direction (at the catalogue's epoch: propagate the catalogue to
+    /// the epoch of observation first) and V magnitude.
+    fn from(star: &boresight_catalog::Star) -> Self {
+        Self {
+            hip: star.hip,
+            direction: star.direction,
+            v_mag: star.v_mag,
+        }
+    }
+}
+
 /// What a database is built for.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DatabaseParams {
