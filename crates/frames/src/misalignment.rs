@@ -271,7 +271,7 @@ mod tests {
         let deg = std::f64::consts::PI / 180.0;
         let t = PaperMisalignment {
             d_alpha: -0.75 * deg,
-            d_beta: -1.0 * deg,
+            d_beta: -deg,
         };
         let paper = PaperMisalignment::extract_paper(&t.rotation());
         let exact = PaperMisalignment::extract_exact(&t.rotation());

@@ -115,7 +115,7 @@ mod tests {
 
     #[test]
     fn lon_lat_round_trip() {
-        for &(lon, lat) in &[(0.1, 0.2), (6.0, -1.5), (3.0, 1.5707)] {
+        for &(lon, lat) in &[(0.1, 0.2), (6.0, -1.5), (3.0, 1.5)] {
             let u = UnitVector::<Icrs>::from_lon_lat(lon, lat);
             let (lo, la) = u.to_lon_lat();
             // Trigonometric round trip: a few ulp.

@@ -28,7 +28,8 @@ mod identify;
 mod solve;
 
 pub use database::{
-    DEFAULT_MAX_TRIANGLE_SIDE_RAD, Database, DatabaseParams, DatabaseStats, MAX_DATABASE_STARS, ReferenceStar, TriangleScratch,
+    DEFAULT_MAX_TRIANGLE_SIDE_RAD, Database, DatabaseParams, DatabaseStats, MAX_DATABASE_STARS,
+    ReferenceStar, TriangleScratch,
 };
 pub use error::StarIdError;
 pub use field::FieldOfView;
