@@ -17,9 +17,11 @@ use anyhow::anyhow;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use boresight_sim::record::{CameraStatus, FrameRecord};
+use boresight_sim::record::{
+    CameraStatus, FALSE_BORESIGHT_ARCSEC, FALSE_ROTATION_ARCSEC, FrameRecord,
+};
 use boresight_sim::scenario::{Scenario, TruthSpec};
-use boresight_sim::summary::{FALSE_SOLUTION_ARCSEC, Summary};
+use boresight_sim::summary::Summary;
 
 use crate::atomic;
 
@@ -361,7 +363,7 @@ impl Figure for Estimates<'_> {
         let step = stride(self.records.len());
         let title = if step > 1 {
             format!(
-                "{}: per-frame misalignment estimates (every {step}th frame shown)",
+                "{}: per-frame misalignment estimates (1 frame in {step} shown)",
                 self.name
             )
         } else {
@@ -423,6 +425,7 @@ impl Estimates<'_> {
         let mut chart = ChartBuilder::on(area)
             .caption(caption, text(CAPTION_SIZE))
             .margin(12)
+            .margin_right(40)
             .x_label_area_size(48)
             .y_label_area_size(90)
             .build_cartesian_2d(0.0..n, lo..hi)?;
@@ -663,9 +666,7 @@ fn outcome(r: &FrameRecord) -> usize {
     match r.status {
         CameraStatus::Known => 0,
         CameraStatus::Solved => {
-            if r.camera_error_arcsec
-                .is_some_and(|e| e > FALSE_SOLUTION_ARCSEC)
-            {
+            if r.is_false_solution() {
                 2
             } else {
                 1
@@ -700,7 +701,7 @@ impl Figure for SkyMap<'_> {
         let step = stride(self.records.len());
         let title = if step > 1 {
             format!(
-                "{}: camera pointings by outcome (every {step}th frame shown)",
+                "{}: camera pointings by outcome (1 frame in {step} shown)",
                 self.name
             )
         } else {
@@ -860,7 +861,9 @@ impl Figure for Identification<'_> {
         chart.draw_series(solved.iter().map(|&p| Circle::new(p, 4, GREEN_C.filled())))?;
         chart
             .draw_series(LineSeries::new(wrong.clone(), RED_C.stroke_width(2)))?
-            .label(format!("false solution (> {FALSE_SOLUTION_ARCSEC} arcsec)"))
+            .label(format!(
+                "false solution (boresight > {FALSE_BORESIGHT_ARCSEC}″ or rotation > {FALSE_ROTATION_ARCSEC}″ off)"
+            ))
             .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], RED_C.stroke_width(2)));
         chart.draw_series(wrong.iter().map(|&p| Circle::new(p, 4, RED_C.filled())))?;
         chart

@@ -10,12 +10,12 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 
-use boresight_sim::record::FrameRecord;
+use boresight_sim::record::{FALSE_BORESIGHT_ARCSEC, FALSE_ROTATION_ARCSEC, FrameRecord};
 use boresight_sim::scenario::{
     AttitudeSchedule, CameraAttitudeSource, EstimatorKind, GimbalNoise, GimbalSchedule, Scenario,
     TruthSpec,
 };
-use boresight_sim::summary::{FALSE_SOLUTION_ARCSEC, Summary};
+use boresight_sim::summary::Summary;
 
 use crate::atomic;
 use crate::plots::{self, PLOT_GUIDE, Plots};
@@ -417,7 +417,8 @@ fn fmt_metric(metric: Metric, v: Option<f64>) -> String {
         None => "-".to_owned(),
         Some(v) => match metric {
             Metric::Pointings | Metric::ThreePlus | Metric::Solved => format!("{v:.0}"),
-            Metric::K1 | Metric::K2 | Metric::SweepMaxK => fmt_k(v),
+            Metric::K1 | Metric::K2 => fmt_k(v),
+            Metric::SweepMaxK => format!("{v:.1e}"),
             _ => format!("{v:.5}"),
         },
     }
@@ -433,6 +434,14 @@ fn fmt_k(v: f64) -> String {
     }
 }
 
+fn fmt_tol(tol: f64) -> String {
+    if tol >= 1.0 {
+        format!("{tol:.0}")
+    } else {
+        format!("{tol:.1e}")
+    }
+}
+
 /// One row of a comparison table: `| quantity | paper | ours | ours two-angle | agrees | why |`.
 fn comparison_row(f: &PaperFigure, s: &Summary) -> String {
     let (a, b) = ours(f.metric, s);
@@ -441,10 +450,10 @@ fn comparison_row(f: &PaperFigure, s: &Summary) -> String {
         (Metric::NotComparable, _) => ("-".to_owned(), f.differs_because.to_owned()),
         (_, None) => ("not run".to_owned(), String::new()),
         (_, Some(v)) if (v - f.value).abs() <= tol => {
-            (format!("yes (within {tol:.1e})"), String::new())
+            (format!("yes (within {})", fmt_tol(tol)), String::new())
         }
         (_, Some(_)) => (
-            format!("no (tolerance {tol:.1e})"),
+            format!("no (tolerance {})", fmt_tol(tol)),
             if f.differs_because.is_empty() {
                 "Unexpected: no difference was expected here; investigate.".to_owned()
             } else {
@@ -706,7 +715,7 @@ pub(crate) fn campaign_report(scenario: &Scenario, s: &Summary, plots: &Plots) -
     );
     let _ = writeln!(
         o,
-        "- False solutions (camera attitude more than {FALSE_SOLUTION_ARCSEC} arcsec from the truth): {}.",
+        "- False solutions (boresight more than {FALSE_BORESIGHT_ARCSEC} arcsec or rotation more than {FALSE_ROTATION_ARCSEC} arcsec from the truth): {}.",
         s.false_solutions
     );
     if let Some(e) = s.camera_error_rms_arcsec {
@@ -983,8 +992,12 @@ mod tests {
     }
 
     fn run(scenario: &Scenario) -> Vec<FrameRecord> {
-        let c = Campaign::new(scenario.clone()).unwrap();
-        (0..scenario.frames.get()).map(|i| c.run_frame(i)).collect()
+        // Known camera attitudes: no sky needed.
+        let c = Campaign::new(scenario.clone(), None).unwrap();
+        let mut scratch = c.scratch().unwrap();
+        (0..scenario.frames.get())
+            .map(|i| c.run_frame(i, &mut scratch))
+            .collect()
     }
 
     fn temp_dir(tag: &str) -> PathBuf {
@@ -1098,7 +1111,7 @@ mod tests {
     fn identification_outcomes_are_plotted_and_tabled() {
         let scenario = preset("paper-3.1.1", 300);
         // A synthetic identification outcome on real frames: frame i has i % 9 stars, fewer
-        // than 3 cannot be solved, and every 10th solved frame is 100 arcsec off (false).
+        // than 3 cannot be solved, and every 10th frame's boresight is 100 arcsec off (false).
         let records: Vec<FrameRecord> = run(&scenario)
             .into_iter()
             .map(|mut r| {
@@ -1109,7 +1122,7 @@ mod tests {
                 } else {
                     r.status = CameraStatus::Solved;
                     if r.frame % 10 == 3 {
-                        r.camera_error_arcsec = Some(100.0);
+                        r.camera_boresight_error_arcsec = Some(100.0);
                     }
                 }
                 r
