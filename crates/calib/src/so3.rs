@@ -24,20 +24,8 @@ pub(crate) fn about_z(t: f64) -> UnitQuaternion<f64> {
     UnitQuaternion::new_unchecked(nalgebra::Quaternion::new(c, 0.0, 0.0, s))
 }
 
-/// The rotation vector (angle in `[0, pi]`) of `q`, without cancellation at small angles.
-pub(crate) fn log(q: &UnitQuaternion<f64>) -> Vector3<f64> {
-    let q = q.quaternion();
-    let (w, v) = if q.w < 0.0 {
-        (-q.w, -q.imag())
-    } else {
-        (q.w, q.imag())
-    };
-    let s = v.norm();
-    if s < 1e-300 {
-        return Vector3::zeros();
-    }
-    v * (2.0 * s.atan2(w) / s)
-}
+/// The rotation vector (angle in `[0, pi]`) of `q`: the frames crate's log map.
+pub(crate) use boresight_frames::log_map as log;
 
 /// The cross-product matrix `[v]x`.
 pub(crate) fn hat(v: &Vector3<f64>) -> Matrix3<f64> {

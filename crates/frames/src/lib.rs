@@ -60,7 +60,7 @@ pub use error::FrameError;
 pub use frame::{
     Body, Camera, Frame, GimbalBase, Icrs, InnerFrame, NominalCamera, OuterFrame, StarTracker,
 };
-pub use rotation::Rotation;
+pub use rotation::{Rotation, log_map};
 pub use vector::UnitVector;
 
 /// Arcseconds per radian, for converting at the boundaries.

@@ -187,21 +187,28 @@ impl<From: Frame, To: Frame> Rotation<From, To> {
     /// The axis is an eigenvector of the rotation, so its components are the same in `From`
     /// and `To`.
     pub fn rotation_vector(&self) -> Vector3<f64> {
-        let q = self.q.quaternion();
-        // Choose the hemisphere w >= 0 so the angle lies in [0, pi].
-        let (w, v) = if q.w < 0.0 {
-            (-q.w, -q.imag())
-        } else {
-            (q.w, q.imag())
-        };
-        let s = v.norm();
-        if s < 1e-300 {
-            return Vector3::zeros();
-        }
-        let angle = 2.0 * s.atan2(w);
-        // angle / s -> 2 as s -> 0; this form has no cancellation.
-        v * (angle / s)
+        log_map(&self.q)
     }
+}
+
+/// The logarithm map of a bare unit quaternion: its rotation vector (unit axis times angle in
+/// `[0, pi]`, radians), accurate at small and large angles. For kernels that work on untyped
+/// quaternions; typed code calls [`Rotation::rotation_vector`].
+pub fn log_map(q: &UnitQuaternion<f64>) -> Vector3<f64> {
+    let q = q.quaternion();
+    // Choose the hemisphere w >= 0 so the angle lies in [0, pi].
+    let (w, v) = if q.w < 0.0 {
+        (-q.w, -q.imag())
+    } else {
+        (q.w, q.imag())
+    };
+    let s = v.norm();
+    if s < 1e-300 {
+        return Vector3::zeros();
+    }
+    let angle = 2.0 * s.atan2(w);
+    // angle / s -> 2 as s -> 0; this form has no cancellation.
+    v * (angle / s)
 }
 
 impl<F: Frame> Rotation<F, F> {
