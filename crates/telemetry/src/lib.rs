@@ -1,4 +1,4 @@
-//! File formats for calibrating real telemetry.
+//! File formats and the calibration of real telemetry.
 //!
 //! # Primer
 //!
@@ -9,10 +9,20 @@
 //!   are skipped and listed. [`telemetry::observations`] turns rows into
 //!   `boresight_calib::Observation`s.
 //! - [`telemetry::write_telemetry`]: the same format out, for exporting synthetic telemetry.
+//! - [`calibrate::calibrate`]: one of the three models fitted on the rows, with every frame
+//!   accounted for (used, down-weighted, rejected with the reason, without a camera solution)
+//!   and the per-frame residuals.
+//! - [`calibration::Calibration`]: the calibration file (RON), written and read back with
+//!   errors that name file, line, column and field.
+//! - [`predict::predict`]: the camera attitude of any row from a calibration, and the
+//!   predictions CSV.
 //!
-//! Nothing here opens a file: readers take `impl Read` and a source name for messages.
+//! Nothing here opens a file: readers take `impl Read` or text and a source name for messages.
 
 #![deny(missing_docs)]
 
+pub mod calibrate;
+pub mod calibration;
+pub mod predict;
 pub mod system;
 pub mod telemetry;

@@ -161,7 +161,7 @@ impl System {
 }
 
 /// The 1-based line where `field` first appears, or 0.
-fn line_of(text: &str, field: &str) -> usize {
+pub(crate) fn line_of(text: &str, field: &str) -> usize {
     text.lines()
         .position(|l| l.trim_start().starts_with(field))
         .map_or(0, |i| i + 1)

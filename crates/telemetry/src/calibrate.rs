@@ -1,0 +1,451 @@
+//! Calibrating a telemetry file: the estimators of `boresight-calib` on the rows, and the
+//! calibration file with its per-frame residuals.
+//!
+//! [`calibrate`] is what `cargo xtask calibrate` runs (the command adds only file IO, the
+//! report and the plots). It turns the rows into `boresight_calib::Observation`s (rows without
+//! sigma columns take the system file's), runs the chosen estimator, and writes every frame
+//! into the account: used, down-weighted (with its weight), rejected (with the reason), or
+//! without a camera solution. The residual of a frame is the same for every model: the
+//! rotation vector of `A4 (model A4)^-1`, in camera components (x, y cross-axis; z roll),
+//! arcseconds.
+
+use boresight_calib::{
+    CalibError, CalibratedModel, DownWeightReason, DownWeighted, FullModelParams, PaperParams,
+    PaperVerdict, TwoAngleParams, Verdict, fit_full_model, paper_estimate, two_angle_estimate,
+};
+use boresight_frames::ARCSEC_PER_RAD;
+use boresight_frames::gimbal::GimbalAngles;
+
+use crate::calibration::{
+    Calibration, CalibrationFile, ChainArcsec, FORMAT_VERSION, FrameAccount, FrameNote, ModelKind,
+    Observability, ObservableVerdict, Parameter, ResidualStats, SkippedRow, Unobservable,
+    mounts_wxyz,
+};
+use crate::system::System;
+use crate::telemetry::{Telemetry, observations};
+
+/// Which model to fit, and the estimators' tuning.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CalibrateParams {
+    /// The model (default [`ModelKind::Full`]).
+    pub model: ModelKind,
+    /// Tuning of the full model.
+    pub full: FullModelParams,
+    /// Tuning of the two-angle estimator.
+    pub two_angle: TwoAngleParams,
+    /// The paper's filters.
+    pub paper: PaperParams,
+}
+
+impl CalibrateParams {
+    /// The defaults for a model.
+    pub fn new(model: ModelKind) -> Self {
+        Self {
+            model,
+            full: FullModelParams::default(),
+            two_angle: TwoAngleParams::default(),
+            paper: PaperParams::default(),
+        }
+    }
+}
+
+impl Default for CalibrateParams {
+    fn default() -> Self {
+        Self::new(ModelKind::Full)
+    }
+}
+
+/// One frame with a camera solution, at the solution.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrameFit {
+    /// The frame's `frame_id`.
+    pub frame_id: u64,
+    /// Its line in the telemetry file.
+    pub line: u64,
+    /// Time, seconds.
+    pub time_s: f64,
+    /// Outer encoder angle, degrees.
+    pub outer_deg: f64,
+    /// Inner encoder angle, degrees.
+    pub inner_deg: f64,
+    /// `log(A4 (model A4)^-1)`, camera components `(x, y, roll)`, arcsec.
+    pub residual_arcsec: [f64; 3],
+    /// The weight the frame got: 1, less (down-weighted), or 0 (rejected).
+    pub weight: f64,
+}
+
+/// A calibration and its per-frame residuals.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CalibrationRun {
+    /// The calibration (what `calibration.ron` holds).
+    pub calibration: Calibration,
+    /// Every frame with a camera solution, in file order.
+    pub frames: Vec<FrameFit>,
+}
+
+/// Why a calibration could not be computed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{source_name}: {model} calibration: {message}")]
+pub struct CalibrateError {
+    /// The telemetry file.
+    pub source_name: String,
+    /// The model (`full`, `two-angle`, `paper`).
+    pub model: &'static str,
+    /// What went wrong, naming the line of the row when one row is at fault.
+    pub message: String,
+}
+
+/// What one estimator found, before the common bookkeeping.
+struct Estimate {
+    model: CalibratedModel,
+    parameters: Vec<Parameter>,
+    correlations: Option<Vec<Vec<f64>>>,
+    observability: Observability,
+    variance_factor: Option<f64>,
+    /// `(observation index, weight, reason)` of every frame with weight < 1.
+    notes: Vec<(usize, f64, String)>,
+    /// Per-frame residuals when the estimator gives them (the full model), by observation
+    /// index; others are computed from the model.
+    residuals: Option<Vec<(usize, [f64; 3])>>,
+}
+
+/// Calibrates the model of `params` on the telemetry rows; `source_name` names the file in
+/// the calibration and in errors.
+pub fn calibrate(
+    system: &System,
+    telemetry: &Telemetry,
+    source_name: &str,
+    params: &CalibrateParams,
+) -> Result<CalibrationRun, CalibrateError> {
+    let rows = &telemetry.rows;
+    let obs = observations(rows, system);
+    let fail = |message: String| CalibrateError {
+        source_name: source_name.to_owned(),
+        model: params.model.cli_name(),
+        message,
+    };
+    let calib_error = |e: CalibError| -> CalibrateError {
+        match &e {
+            CalibError::InvalidObservation {
+                index,
+                frame_id,
+                field,
+                problem,
+            } => fail(format!(
+                "line {} (frame_id {frame_id}): {field}: {problem}",
+                rows.get(*index).map_or(0, |r| r.line)
+            )),
+            _ => fail(e.to_string()),
+        }
+    };
+    let mounts = &system.mounts;
+    let estimate = match params.model {
+        ModelKind::Full => full(
+            &fit_full_model(mounts, &obs, &params.full).map_err(calib_error)?,
+            &params.full,
+        ),
+        ModelKind::TwoAngle => {
+            let e = two_angle_estimate(mounts, &obs, &params.two_angle).map_err(calib_error)?;
+            let sigmas = e.sigmas();
+            let values = [e.d_alpha, e.d_beta, e.roll];
+            let cov = [0, 1, 2].map(|i| [0, 1, 2].map(|j| e.covariance[(i, j)]));
+            Estimate {
+                model: e.model(mounts),
+                parameters: constant_t_parameters(&values, &sigmas),
+                correlations: correlations(&cov),
+                observability: constant_t_observability(3),
+                variance_factor: Some(e.variance_factor),
+                notes: robust_notes(&e.down_weighted, params.two_angle.robust.huber_k),
+                residuals: None,
+            }
+        }
+        ModelKind::Paper => {
+            let e = paper_estimate(mounts, &obs, &params.paper).map_err(calib_error)?;
+            let kept: Vec<(f64, f64)> = e
+                .per_frame
+                .iter()
+                .filter(|f| f.verdict == PaperVerdict::Kept)
+                .map(|f| (f.d_alpha, f.d_beta))
+                .collect();
+            let threshold = params.paper.first_filter.to_degrees();
+            let k = params.paper.second_filter_k;
+            let notes = e
+                .per_frame
+                .iter()
+                .filter_map(|f| {
+                    let (a, b) = (f.d_alpha.to_degrees(), f.d_beta.to_degrees());
+                    let reason = match f.verdict {
+                        PaperVerdict::Kept => return None,
+                        PaperVerdict::FirstFilter => format!(
+                            "paper first filter: d_alpha' = {a:.4} deg or d_beta' = {b:.4} deg \
+                             beyond {threshold} deg"
+                        ),
+                        PaperVerdict::SecondFilter => format!(
+                            "paper second filter: d_alpha' = {a:.4} deg or d_beta' = {b:.4} deg \
+                             more than {k} sample sigmas from the mean of the other frames"
+                        ),
+                    };
+                    Some((f.index, 0.0, reason))
+                })
+                .collect();
+            Estimate {
+                model: e.model(mounts),
+                parameters: constant_t_parameters(
+                    &[e.misalignment.d_alpha, e.misalignment.d_beta],
+                    &[e.standard_error_alpha, e.standard_error_beta],
+                ),
+                correlations: sample_correlation(&kept),
+                observability: constant_t_observability(2),
+                variance_factor: None,
+                notes,
+                residuals: None,
+            }
+        }
+    };
+    finish(system, telemetry, source_name, params.model, estimate).map_err(fail)
+}
+
+fn full(fit: &boresight_calib::FullModelFit, params: &FullModelParams) -> Estimate {
+    let parameters = fit
+        .names
+        .iter()
+        .zip(fit.chain().to_parameters())
+        .zip(fit.sigmas)
+        .map(|((name, value), sigma)| Parameter {
+            name: name.clone(),
+            value_arcsec: value * ARCSEC_PER_RAD,
+            sigma_arcsec: sigma.map(|s| s * ARCSEC_PER_RAD).filter(|s| s.is_finite()),
+        })
+        .collect();
+    let o = &fit.observability;
+    let observability = Observability {
+        verdict: match o.verdict {
+            Verdict::Full => ObservableVerdict::Full,
+            Verdict::Deficient => ObservableVerdict::Deficient,
+        },
+        rank: o.rank,
+        condition_number: Some(o.condition_number).filter(|c| c.is_finite() && *c >= 1.0),
+        unobservable: o
+            .unobservable
+            .iter()
+            .map(|u| Unobservable {
+                description: u.description.clone(),
+                coefficients: u.coefficients.to_vec(),
+            })
+            .collect(),
+        diagnosis: o.diagnosis.clone(),
+    };
+    Estimate {
+        model: fit.model,
+        parameters,
+        correlations: fit
+            .correlations
+            .map(|c| c.iter().map(|row| row.to_vec()).collect())
+            .filter(|c: &Vec<Vec<f64>>| c.iter().flatten().all(|v| v.is_finite())),
+        observability,
+        variance_factor: Some(fit.variance_factor),
+        notes: robust_notes(&fit.down_weighted, params.robust.huber_k),
+        residuals: Some(
+            fit.residuals
+                .iter()
+                .map(|r| (r.index, r.residual_arcsec))
+                .collect(),
+        ),
+    }
+}
+
+fn constant_t_parameters(values: &[f64], sigmas: &[f64]) -> Vec<Parameter> {
+    ["d_alpha", "d_beta", "roll"]
+        .iter()
+        .zip(values.iter().zip(sigmas))
+        .map(|(name, (v, s))| Parameter {
+            name: (*name).to_owned(),
+            value_arcsec: v * ARCSEC_PER_RAD,
+            sigma_arcsec: Some(s * ARCSEC_PER_RAD).filter(|s| s.is_finite()),
+        })
+        .collect()
+}
+
+fn constant_t_observability(n: usize) -> Observability {
+    Observability {
+        verdict: ObservableVerdict::Full,
+        rank: n,
+        condition_number: None,
+        unobservable: Vec::new(),
+        diagnosis: "a constant misalignment T in the camera frame is observable from any frame \
+                    with a camera solution"
+            .to_owned(),
+    }
+}
+
+/// Correlations of a covariance; `None` when a variance is not finite and positive.
+fn correlations<const N: usize>(cov: &[[f64; N]; N]) -> Option<Vec<Vec<f64>>> {
+    let c: Vec<Vec<f64>> = (0..N)
+        .map(|i| {
+            (0..N)
+                .map(|j| cov[i][j] / (cov[i][i] * cov[j][j]).sqrt())
+                .collect()
+        })
+        .collect();
+    c.iter().flatten().all(|v| v.is_finite()).then_some(c)
+}
+
+/// The sample correlation of pairs, as a 2 x 2 matrix.
+fn sample_correlation(pairs: &[(f64, f64)]) -> Option<Vec<Vec<f64>>> {
+    let n = pairs.len() as f64;
+    let (ma, mb) = pairs
+        .iter()
+        .fold((0.0, 0.0), |(a, b), p| (a + p.0 / n, b + p.1 / n));
+    let (mut saa, mut sbb, mut sab) = (0.0, 0.0, 0.0);
+    for &(a, b) in pairs {
+        saa += (a - ma) * (a - ma);
+        sbb += (b - mb) * (b - mb);
+        sab += (a - ma) * (b - mb);
+    }
+    correlations(&[[saa, sab], [sab, sbb]])
+}
+
+fn robust_notes(down: &[DownWeighted], huber_k: f64) -> Vec<(usize, f64, String)> {
+    down.iter()
+        .map(|d| match d.reason {
+            DownWeightReason::Huber {
+                scaled_distance,
+                weight,
+            } => (
+                d.index,
+                weight,
+                format!(
+                    "Huber weight {weight:.3}: scaled Mahalanobis distance {scaled_distance:.2} \
+                     beyond {huber_k}"
+                ),
+            ),
+            DownWeightReason::Rejected {
+                scaled_distance,
+                threshold,
+            } => (
+                d.index,
+                0.0,
+                format!(
+                    "rejected: scaled Mahalanobis distance {scaled_distance:.2} beyond \
+                     {threshold} (a gross error such as a wrong identification)"
+                ),
+            ),
+        })
+        .collect()
+}
+
+/// The common bookkeeping: residuals, the frame account, the file.
+fn finish(
+    system: &System,
+    telemetry: &Telemetry,
+    source_name: &str,
+    kind: ModelKind,
+    e: Estimate,
+) -> Result<CalibrationRun, String> {
+    let rows = &telemetry.rows;
+    let mut weights = vec![1.0; rows.len()];
+    for n in &e.notes {
+        if let Some(w) = weights.get_mut(n.0) {
+            *w = n.1;
+        }
+    }
+    let mut given = vec![None; rows.len()];
+    for (i, r) in e.residuals.iter().flatten() {
+        if let Some(slot) = given.get_mut(*i) {
+            *slot = Some(*r);
+        }
+    }
+    let mut frames = Vec::new();
+    for (index, (row, given)) in rows.iter().zip(given).enumerate() {
+        let Some(camera) = row.camera else { continue };
+        let residual_arcsec = given.unwrap_or_else(|| {
+            let angles = GimbalAngles::new(row.outer_deg.to_radians(), row.inner_deg.to_radians())
+                // Finite: checked when read.
+                .unwrap_or(GimbalAngles::zero());
+            let predicted = e.model.predict_at(&row.tracker, &angles);
+            let v = (camera * predicted.inverse()).rotation_vector() * ARCSEC_PER_RAD;
+            [v.x, v.y, v.z]
+        });
+        frames.push(FrameFit {
+            frame_id: row.frame_id,
+            line: row.line,
+            time_s: row.time_s,
+            outer_deg: row.outer_deg,
+            inner_deg: row.inner_deg,
+            residual_arcsec,
+            weight: weights.get(index).copied().unwrap_or(1.0),
+        });
+    }
+    let used: Vec<&FrameFit> = frames.iter().filter(|f| f.weight > 0.0).collect();
+    let n = used.len().max(1) as f64;
+    let mean_sq = |k: usize| {
+        used.iter()
+            .map(|f| f.residual_arcsec[k].powi(2))
+            .sum::<f64>()
+            / n
+    };
+    let bore = |f: &FrameFit| f.residual_arcsec[0].hypot(f.residual_arcsec[1]);
+    let residuals = ResidualStats {
+        rms_arcsec: (mean_sq(0).sqrt(), mean_sq(1).sqrt(), mean_sq(2).sqrt()),
+        boresight_rms_arcsec: (mean_sq(0) + mean_sq(1)).sqrt(),
+        boresight_max_arcsec: used.iter().map(|f| bore(f)).fold(0.0, f64::max),
+        variance_factor: e.variance_factor,
+    };
+    let note = |index: usize, reason: &str| FrameNote {
+        frame_id: rows.get(index).map_or(0, |r| r.frame_id),
+        line: rows.get(index).map_or(0, |r| r.line),
+        reason: reason.to_owned(),
+    };
+    let mut notes = e.notes.clone();
+    notes.sort_by_key(|n| n.0);
+    let account = FrameAccount {
+        rows: rows.len(),
+        with_camera: frames.len(),
+        used: used.len(),
+        without_camera: rows
+            .iter()
+            .filter(|r| r.camera.is_none())
+            .map(|r| r.frame_id)
+            .collect(),
+        rejected: notes
+            .iter()
+            .filter(|n| n.1 <= 0.0)
+            .map(|n| note(n.0, &n.2))
+            .collect(),
+        down_weighted: notes
+            .iter()
+            .filter(|n| n.1 > 0.0)
+            .map(|n| note(n.0, &n.2))
+            .collect(),
+    };
+    let (tracker_to_body, body_to_gimbal_base) = mounts_wxyz(&system.mounts);
+    let file = CalibrationFile {
+        format_version: FORMAT_VERSION,
+        model: kind,
+        telemetry: source_name.to_owned(),
+        tracker_to_body,
+        body_to_gimbal_base,
+        chain: ChainArcsec::from_chain(&e.model.chain),
+        parameters: e.parameters,
+        correlations: e.correlations,
+        observability: e.observability,
+        residuals,
+        frames: account,
+        skipped_rows: telemetry
+            .skipped
+            .iter()
+            .map(|b| SkippedRow {
+                line: b.line,
+                column: b.column.clone(),
+                value: b.value.clone(),
+                reason: b.reason.clone(),
+            })
+            .collect(),
+    };
+    let calibration = Calibration::new(file, source_name, "")
+        .map_err(|e| format!("the estimate is not a valid calibration: {}", e.message))?;
+    Ok(CalibrationRun {
+        calibration,
+        frames,
+    })
+}

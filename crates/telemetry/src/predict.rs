@@ -1,0 +1,173 @@
+//! Predicting camera attitudes from a calibration: what `cargo xtask predict` runs.
+//!
+//! For each telemetry row (tracker attitude and encoder angles; the camera columns are
+//! ignored) the calibrated model gives `A4 = M C4(beta) N C3(alpha) B C2 C1 A0`. The output
+//! CSV has the columns `frame_id, camera_qw, camera_qx, camera_qy, camera_qz`: the predicted
+//! ICRS to camera attitude, scalar first with `w >= 0`, `v_camera = R(q) v_icrs`.
+
+use std::io::Read;
+
+use boresight_frames::gimbal::GimbalAngles;
+use boresight_frames::{ARCSEC_PER_RAD, Camera, Icrs, Rotation};
+
+use crate::calibration::Calibration;
+use crate::system::System;
+use crate::telemetry::TelemetryRow;
+
+/// The mounts of the system file and of the calibration may differ by this much (rotation
+/// angle, radians): both are read from text, so they agree to rounding when they are the same.
+pub const MOUNT_TOLERANCE_RAD: f64 = 1e-8;
+
+/// The header of a predictions file.
+pub const PREDICTION_COLUMNS: [&str; 5] = [
+    "frame_id",
+    "camera_qw",
+    "camera_qx",
+    "camera_qy",
+    "camera_qz",
+];
+
+/// One predicted camera attitude.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Prediction {
+    /// The row's `frame_id`.
+    pub frame_id: u64,
+    /// The predicted camera attitude.
+    pub camera: Rotation<Icrs, Camera>,
+}
+
+/// Why predictions could not be made or read.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum PredictError {
+    /// The system file's mounts are not those the calibration was fitted with.
+    #[error(
+        "{system}: `{mount}` differs by {angle_arcsec:.3} arcsec from the one the calibration \
+         {calibration} was fitted with; predict with the same system file"
+    )]
+    MountsDiffer {
+        /// The calibration file.
+        calibration: String,
+        /// The system file.
+        system: String,
+        /// Which mount.
+        mount: &'static str,
+        /// The angle between the two, arcsec.
+        angle_arcsec: f64,
+    },
+    /// A predictions file could not be read.
+    #[error("{source_name}:{line}: {message}")]
+    Read {
+        /// The file.
+        source_name: String,
+        /// 1-based line.
+        line: u64,
+        /// What was wrong.
+        message: String,
+    },
+}
+
+/// Predicts the camera attitude of every row. `calibration_name` and `system_name` name the
+/// files in errors.
+pub fn predict(
+    calibration: &Calibration,
+    calibration_name: &str,
+    system: &System,
+    system_name: &str,
+    rows: &[TelemetryRow],
+) -> Result<Vec<Prediction>, PredictError> {
+    let (a, b) = (&calibration.model.mounts, &system.mounts);
+    for (mount, angle) in [
+        (
+            "tracker_to_body",
+            a.tracker_to_body.angle_to(&b.tracker_to_body),
+        ),
+        (
+            "body_to_gimbal_base",
+            a.body_to_gimbal_base.angle_to(&b.body_to_gimbal_base),
+        ),
+    ] {
+        if angle > MOUNT_TOLERANCE_RAD {
+            return Err(PredictError::MountsDiffer {
+                calibration: calibration_name.to_owned(),
+                system: system_name.to_owned(),
+                mount,
+                angle_arcsec: angle * ARCSEC_PER_RAD,
+            });
+        }
+    }
+    Ok(rows
+        .iter()
+        .map(|r| {
+            // Finite: checked when the row was read.
+            let angles = GimbalAngles::new(r.outer_deg.to_radians(), r.inner_deg.to_radians())
+                .unwrap_or(GimbalAngles::zero());
+            Prediction {
+                frame_id: r.frame_id,
+                camera: calibration.model.predict_at(&r.tracker, &angles),
+            }
+        })
+        .collect())
+}
+
+/// The predictions as CSV text, with a header.
+pub fn write_predictions(predictions: &[Prediction]) -> String {
+    let mut out = PREDICTION_COLUMNS.join(",");
+    out.push('\n');
+    for p in predictions {
+        let q = p.camera.to_wxyz();
+        out.push_str(&format!(
+            "{},{},{},{},{}\n",
+            p.frame_id, q[0], q[1], q[2], q[3]
+        ));
+    }
+    out
+}
+
+/// Reads a predictions file (as written by [`write_predictions`]).
+pub fn read_predictions(
+    reader: impl Read,
+    source_name: &str,
+) -> Result<Vec<Prediction>, PredictError> {
+    let fail = |line: u64, message: String| PredictError::Read {
+        source_name: source_name.to_owned(),
+        line,
+        message,
+    };
+    let mut csv = csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .from_reader(reader);
+    let header = csv.headers().map_err(|e| fail(1, e.to_string()))?.clone();
+    if header.iter().ne(PREDICTION_COLUMNS) {
+        return Err(fail(
+            1,
+            format!("expected the header {}", PREDICTION_COLUMNS.join(",")),
+        ));
+    }
+    let mut out = Vec::new();
+    for record in csv.records() {
+        let record =
+            record.map_err(|e| fail(e.position().map_or(0, |p| p.line()), e.to_string()))?;
+        let line = record.position().map_or(0, |p| p.line());
+        let cell = |i: usize| record.get(i).unwrap_or("");
+        let frame_id: u64 = cell(0)
+            .parse()
+            .map_err(|_| fail(line, format!("frame_id `{}`: expected an integer", cell(0))))?;
+        let mut q = [0.0; 4];
+        for (k, slot) in q.iter_mut().enumerate() {
+            *slot = cell(k + 1).parse().map_err(|_| {
+                fail(
+                    line,
+                    format!(
+                        "{} `{}`: expected a number",
+                        PREDICTION_COLUMNS[k + 1],
+                        cell(k + 1)
+                    ),
+                )
+            })?;
+        }
+        let camera = Rotation::from_wxyz(q).map_err(|e| fail(line, e.to_string()))?;
+        out.push(Prediction { frame_id, camera });
+    }
+    Ok(out)
+}
