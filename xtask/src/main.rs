@@ -15,6 +15,7 @@ mod identify;
 mod plots;
 mod progress;
 mod report;
+mod solve_image;
 
 use clap::{Parser, Subcommand};
 
@@ -40,6 +41,8 @@ enum Command {
     Centroids(centroids::Args),
     /// Identify the stars of every frame of a FRAMES.json file (one JSON line per frame).
     Identify(identify::Args),
+    /// Plate-solve one star image: attitude, image centre, fitted field of view, matched stars.
+    SolveImage(solve_image::Args),
     /// Run exactly what CI runs: fmt check, clippy, then `cargo xtask test`.
     Ci(ci::Args),
     /// Run the whole test suite: the fast tests, then the slow step.
@@ -55,6 +58,7 @@ fn main() -> std::process::ExitCode {
         Command::Centroids(args) => centroids::run(&args),
         Command::Identify(args) => identify::run(&args),
         Command::BenchIdentify(args) => bench_identify::run(&args),
+        Command::SolveImage(args) => solve_image::run(&args),
         Command::Ci(args) => ci::ci(&args),
         Command::Test(args) => ci::test(&args),
     };

@@ -1,0 +1,109 @@
+//! The four real night-sky images of `../shared/real-sky/` against the independent plate
+//! solutions in its `reference.json`, and synthetic centroid lists.
+
+use super::*;
+use boresight_catalog::Catalog;
+
+/// The epoch of the real images (2019-07-29), Julian year.
+const EPOCH: f64 = 2019.574;
+
+fn real_sky_dir() -> Option<std::path::PathBuf> {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/real-sky");
+    if dir.join("reference.json").is_file() {
+        Some(dir)
+    } else {
+        println!(
+            "skipped: {} has no reference.json (the real-sky images live outside the repo)",
+            dir.display()
+        );
+        None
+    }
+}
+
+fn catalog() -> Catalog {
+    Catalog::bundled().unwrap().propagate_to(EPOCH)
+}
+
+/// Angle between two sky directions given as RA/Dec degrees, arcsec.
+fn separation_arcsec(ra1: f64, dec1: f64, ra2: f64, dec2: f64) -> f64 {
+    let a = UnitVector::<Icrs>::from_lon_lat(ra1.to_radians(), dec1.to_radians());
+    let b = UnitVector::<Icrs>::from_lon_lat(ra2.to_radians(), dec2.to_radians());
+    a.angle_to(&b) * ARCSEC_PER_RAD
+}
+
+/// Solves every real image with `fov` and checks the targets.
+fn check_real_sky(fov: FovSearch, label: &str) {
+    let Some(dir) = real_sky_dir() else { return };
+    let text = std::fs::read_to_string(dir.join("reference.json")).unwrap();
+    let reference: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let images = reference["images"].as_object().unwrap();
+    assert_eq!(images.len(), 4);
+    let sky = PlateSky::new(&catalog(), PlateParams::new(1024, 768, fov)).unwrap();
+    let mut solver = PlateSolver::new(&sky).unwrap();
+    for (name, entry) in images {
+        let bytes = std::fs::read(dir.join(name)).unwrap();
+        let image = GreyImage::decode(&bytes, name).unwrap();
+        let solution = solver.solve_image(&image, name).unwrap();
+        assert_eq!(solution.status, PlateStatus::Solved, "{label} {name}");
+        let fit = solution.fit.unwrap();
+        let centre = separation_arcsec(
+            fit.centre_ra_deg,
+            fit.centre_dec_deg,
+            entry["centre_ra_deg"].as_f64().unwrap(),
+            entry["centre_dec_deg"].as_f64().unwrap(),
+        );
+        let ours: HashMap<u32, (f64, f64)> =
+            fit.matched.iter().map(|m| (m.hip, (m.x, m.y))).collect();
+        let theirs = entry["matched"].as_array().unwrap();
+        let same = theirs
+            .iter()
+            .filter(|m| {
+                let hip = m["hip"].as_u64().unwrap() as u32;
+                // Same HIP on the same star: our centroid within 1 px of theirs (the two
+                // extractors agree to 0.1 px, docs/detector.md).
+                ours.get(&hip).is_some_and(|&(x, y)| {
+                    (x - m["x"].as_f64().unwrap()).hypot(y - m["y"].as_f64().unwrap()) < 1.0
+                })
+            })
+            .count();
+        let fov_ref = entry["fov_horizontal_deg"].as_f64().unwrap();
+        println!(
+            "{label} {name}: centre {centre:.1} arcsec off, {same}/{} reference HIPs, {} matched ({} by the identification), FOV {:.4} deg (reference {fov_ref}), RMS {:.2} arcsec, trials {}, extract {:.2} ms, identify {:.3} ms, fit {:.3} ms",
+            theirs.len(),
+            fit.matched.len(),
+            fit.identified,
+            fit.fov_deg,
+            fit.residual_rms_arcsec,
+            solution.trials_tried,
+            solution.times.extract_s * 1e3,
+            solution.times.identify_s * 1e3,
+            solution.times.fit_s * 1e3,
+        );
+        // The targets: centre within 30 arcsec, 90 % of the reference's stars.
+        assert!(centre < 30.0, "{label} {name}: centre {centre} arcsec");
+        assert!(
+            same * 10 >= theirs.len() * 9,
+            "{label} {name}: {same} of {}",
+            theirs.len()
+        );
+        // The fitted field agrees with the reference's to 0.1 % (0.011 degree: the two fits
+        // differ in distortion model, not in scale).
+        assert!(
+            (fit.fov_deg - fov_ref).abs() < 1e-3 * fov_ref,
+            "{label} {name}: FOV {} vs {fov_ref}",
+            fit.fov_deg
+        );
+    }
+}
+
+#[test]
+fn real_sky_solves_with_the_field_known() {
+    check_real_sky(FovSearch::around(11.42, 0.0), "known");
+}
+
+#[test]
+fn real_sky_solves_with_the_field_known_to_ten_percent() {
+    // The nominal is 9 % off the truth, the search spans +-10 % around it.
+    check_real_sky(FovSearch::around(10.45, 0.1), "-9 %");
+    check_real_sky(FovSearch::around(12.5, 0.1), "+9 %");
+}

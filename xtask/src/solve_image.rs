@@ -1,0 +1,237 @@
+//! `cargo xtask solve-image IMAGE [--fov-deg F] [--out SOLUTION.json]`: plate-solve one star
+//! image (extraction, lost-in-space identification over a range of scales, focal-length fit)
+//! with `boresight-plate`, and write the attitude, the image centre, the fitted field of view,
+//! the matched stars, the residual and the stage times as JSON.
+//!
+//! `--repeat N` solves the same decoded image N times with the database warm and prints the
+//! median, minimum and maximum wall time of extraction plus identification plus fit.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::Context;
+use serde::Serialize;
+
+use boresight_catalog::Catalog;
+use boresight_detector::GreyImage;
+use boresight_plate::{FovSearch, PlateParams, PlateSky, PlateSolution, PlateSolver};
+
+/// Flags of `cargo xtask solve-image`.
+#[derive(Debug, clap::Args)]
+pub(crate) struct Args {
+    /// The image (8- or 16-bit greyscale PNG or TIFF).
+    image: PathBuf,
+    /// Horizontal field of view, degrees, if roughly known; searched within
+    /// `--fov-tolerance`. Without it, fields from `--fov-min-deg` to `--fov-max-deg` are
+    /// searched.
+    #[arg(long)]
+    fov_deg: Option<f64>,
+    /// Relative tolerance of `--fov-deg` (0.1: from F/1.1 to 1.1 F; 0: exactly F).
+    #[arg(long, default_value_t = 0.1)]
+    fov_tolerance: f64,
+    /// Narrowest field searched without `--fov-deg`, degrees.
+    #[arg(long, default_value_t = 5.0)]
+    fov_min_deg: f64,
+    /// Widest field searched without `--fov-deg`, degrees.
+    #[arg(long, default_value_t = 20.0)]
+    fov_max_deg: f64,
+    /// Where to write SOLUTION.json (standard output when absent).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Epoch of the observation (Julian year), for the catalogue's proper motions.
+    #[arg(long, default_value_t = 2025.0)]
+    epoch_year: f64,
+    /// Faintest V magnitude in the identification database.
+    #[arg(long, default_value_t = 6.5)]
+    mag_limit: f64,
+    /// Faintest V magnitude matched in the final fit.
+    #[arg(long, default_value_t = 7.5)]
+    match_mag_limit: f64,
+    /// One-axis centroid noise, pixels.
+    #[arg(long, default_value_t = 0.15)]
+    sigma_px: f64,
+    /// Solve the image this many times (database warm) and print the time figures.
+    #[arg(long, default_value_t = 1)]
+    repeat: usize,
+}
+
+#[derive(Debug, Serialize)]
+struct MatchOut {
+    hip: u32,
+    v_mag: f64,
+    x: f64,
+    y: f64,
+    residual_arcsec: f64,
+}
+
+#[derive(Debug, Serialize)]
+struct Timings {
+    decode_ms: f64,
+    database_build_ms: f64,
+    extract_ms: f64,
+    identify_ms: f64,
+    fit_ms: f64,
+    total_ms: f64,
+}
+
+/// SOLUTION.json.
+#[derive(Debug, Serialize)]
+struct SolutionOut {
+    image: String,
+    width_px: u32,
+    height_px: u32,
+    status: &'static str,
+    /// ICRS -> camera, scalar first, w >= 0.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    camera_q: Option<[f64; 4]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    centre_ra_deg: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    centre_dec_deg: Option<f64>,
+    fov_searched_deg: [f64; 3],
+    #[serde(skip_serializing_if = "Option::is_none")]
+    fov_fitted_deg: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    focal_px: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    residual_rms_arcsec: Option<f64>,
+    centroids: usize,
+    trials_tried: usize,
+    identified: usize,
+    matched: Vec<MatchOut>,
+    timings: Timings,
+}
+
+fn fov_search(args: &Args) -> anyhow::Result<FovSearch> {
+    let fov = match args.fov_deg {
+        Some(f) => {
+            if !(args.fov_tolerance.is_finite() && (0.0..=1.0).contains(&args.fov_tolerance)) {
+                anyhow::bail!(
+                    "--fov-tolerance {}: expected a relative tolerance from 0 to 1",
+                    args.fov_tolerance
+                );
+            }
+            FovSearch::around(f, args.fov_tolerance)
+        }
+        None => FovSearch {
+            nominal_deg: (args.fov_min_deg * args.fov_max_deg).sqrt(),
+            min_deg: args.fov_min_deg,
+            max_deg: args.fov_max_deg,
+        },
+    };
+    if fov.min_deg > fov.max_deg {
+        anyhow::bail!(
+            "--fov-min-deg {} is above --fov-max-deg {}: expected min <= max",
+            fov.min_deg,
+            fov.max_deg
+        );
+    }
+    Ok(fov)
+}
+
+pub(crate) fn run(args: &Args) -> anyhow::Result<()> {
+    let name = args.image.display().to_string();
+    let fov = fov_search(args)?;
+    if args.repeat == 0 {
+        anyhow::bail!("--repeat 0: expected at least 1");
+    }
+    let bytes = std::fs::read(&args.image).with_context(|| format!("reading {name}"))?;
+    let start = Instant::now();
+    let image = GreyImage::decode(&bytes, &name)?;
+    let decode_ms = start.elapsed().as_secs_f64() * 1e3;
+
+    let mut params = PlateParams::new(image.width(), image.height(), fov);
+    params.id_mag_limit = args.mag_limit;
+    params.match_mag_limit = args.match_mag_limit;
+    params.sigma_px = args.sigma_px;
+    let start = Instant::now();
+    let catalog = Catalog::bundled()
+        .context("loading the bundled catalogue")?
+        .propagate_to(args.epoch_year);
+    let sky = PlateSky::new(&catalog, params).context("setting up the plate solver")?;
+    let database_build_ms = start.elapsed().as_secs_f64() * 1e3;
+    let stats = sky.database().stats();
+    eprintln!(
+        "database: {} stars to V {}, {} triangles, {:.1} MB; catalogue and database ready in {:.0} ms; {} trial scales",
+        stats.stars,
+        args.mag_limit,
+        stats.triangles,
+        stats.heap_bytes as f64 / 1e6,
+        database_build_ms,
+        sky.trials().len()
+    );
+    let mut solver = PlateSolver::new(&sky)?;
+    let mut solution: Option<PlateSolution> = None;
+    let mut totals = Vec::with_capacity(args.repeat);
+    for _ in 0..args.repeat {
+        let s = solver.solve_image(&image, &name)?;
+        totals.push(s.times.total_s() * 1e3);
+        solution.get_or_insert(s);
+    }
+    let solution = solution.context("no solve ran")?;
+    if args.repeat > 1 {
+        totals.sort_by(f64::total_cmp);
+        let median = totals.get(totals.len() / 2).copied().unwrap_or(f64::NAN);
+        eprintln!(
+            "{name}: {} solves, extraction + identification + fit: median {median:.3} ms, min {:.3} ms, max {:.3} ms",
+            totals.len(),
+            totals.first().copied().unwrap_or(f64::NAN),
+            totals.last().copied().unwrap_or(f64::NAN),
+        );
+    }
+    let fit = solution.fit.as_ref();
+    let out = SolutionOut {
+        image: name.clone(),
+        width_px: image.width(),
+        height_px: image.height(),
+        status: solution.status.as_str(),
+        camera_q: fit.map(|f| f.attitude.to_wxyz()),
+        centre_ra_deg: fit.map(|f| f.centre_ra_deg),
+        centre_dec_deg: fit.map(|f| f.centre_dec_deg),
+        fov_searched_deg: [fov.min_deg, fov.nominal_deg, fov.max_deg],
+        fov_fitted_deg: fit.map(|f| f.fov_deg),
+        focal_px: fit.map(|f| f.focal_px),
+        residual_rms_arcsec: fit.map(|f| f.residual_rms_arcsec),
+        centroids: solution.centroids,
+        trials_tried: solution.trials_tried,
+        identified: fit.map_or(0, |f| f.identified),
+        matched: fit
+            .map(|f| {
+                f.matched
+                    .iter()
+                    .map(|m| MatchOut {
+                        hip: m.hip,
+                        v_mag: m.v_mag,
+                        x: m.x,
+                        y: m.y,
+                        residual_arcsec: m.residual_arcsec,
+                    })
+                    .collect()
+            })
+            .unwrap_or_default(),
+        timings: Timings {
+            decode_ms,
+            database_build_ms,
+            extract_ms: solution.times.extract_s * 1e3,
+            identify_ms: solution.times.identify_s * 1e3,
+            fit_ms: solution.times.fit_s * 1e3,
+            total_ms: solution.times.total_s() * 1e3,
+        },
+    };
+    eprintln!(
+        "{name}: {}; {} centroids, {} trial scales, {} stars matched",
+        out.status,
+        out.centroids,
+        out.trials_tried,
+        out.matched.len()
+    );
+    let text = serde_json::to_string_pretty(&out)? + "\n";
+    match &args.out {
+        Some(path) => crate::atomic::write(path, text.as_bytes())?,
+        None => print!("{text}"),
+    }
+    if fit.is_none() {
+        anyhow::bail!("{name}: not solved ({})", out.status);
+    }
+    Ok(())
+}
