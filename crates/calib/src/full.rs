@@ -471,7 +471,7 @@ fn pass(
     robust: &RobustParams,
     frozen: Option<&(Vec<f64>, f64)>,
     solver: &mut Solver,
-    scratch: &mut Vec<f64>,
+    scratch: &mut Vec<i64>,
     stack: bool,
 ) -> Result<Pass, CalibError> {
     let chain = Chain::new(p);
@@ -631,7 +631,7 @@ fn finish(
     params: &FullModelParams,
     frozen: Option<&(Vec<f64>, f64)>,
     solver: &mut Solver,
-    scratch: &mut Vec<f64>,
+    scratch: &mut Vec<i64>,
     iterations: usize,
 ) -> Result<FullModelFit, CalibError> {
     let state = pass(frames, p, &params.robust, frozen, solver, scratch, true)?;

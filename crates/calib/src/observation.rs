@@ -57,7 +57,7 @@ pub fn covariance_from_sigmas(sigmas: [f64; 3]) -> Matrix3<f64> {
 
 impl Observation {
     /// Checks every field; see [`validate`].
-    fn check(&self, index: usize) -> Result<(), CalibError> {
+    pub(crate) fn check(&self, index: usize) -> Result<(), CalibError> {
         let fail = |field: &'static str, problem: String| CalibError::InvalidObservation {
             index,
             frame_id: self.frame_id,
@@ -117,37 +117,54 @@ fn check_quaternion(q: &UnitQuaternion<f64>) -> Result<(), String> {
 }
 
 fn check_covariance(c: &Matrix3<f64>, definite: bool) -> Result<(), String> {
-    if !c.iter().all(|x| x.is_finite()) {
-        return Err("covariance has a non-finite element".to_owned());
+    // Written out on the nine named elements (column-major storage): validation runs on
+    // every frame of every estimator call, and the generic matrix helpers cost several times
+    // more here.
+    let [[c00, c10, c20], [c01, c11, c21], [c02, c12, c22]] = c.data.0;
+    let elements = [c00, c10, c20, c01, c11, c21, c02, c12, c22];
+    let mut scale = 0.0_f64;
+    for x in elements {
+        let a = x.abs();
+        if !a.is_finite() {
+            return Err("covariance has a non-finite element".to_owned());
+        }
+        scale = if a > scale { a } else { scale };
     }
-    let scale = c.abs().max();
-    let asymmetry = (c - c.transpose()).abs().max();
+    let asymmetry = (c01 - c10)
+        .abs()
+        .max((c02 - c20).abs())
+        .max((c12 - c21).abs());
     if asymmetry > SYMMETRY_TOLERANCE * scale {
         return Err(format!(
             "covariance is not symmetric (max |C - C^T| = {asymmetry:e})"
         ));
     }
+    let (m01, m02, m12) = (
+        c00 * c11 - c01 * c10,
+        c00 * c22 - c02 * c20,
+        c11 * c22 - c12 * c21,
+    );
+    let det = c00 * m12 - c01 * (c10 * c22 - c12 * c20) + c02 * (c10 * c21 - c11 * c20);
     if definite {
-        if c.cholesky().is_none() {
+        // Sylvester's criterion: a symmetric matrix is positive definite exactly when its
+        // leading principal minors are positive (the test a Cholesky factorisation makes, at
+        // a fraction of its cost). No relative tolerance: a camera whose roll sigma is 1,000
+        // times its cross-axis sigma is legitimate.
+        if !(c00 > 0.0 && m01 > 0.0 && det > 0.0) {
             return Err("covariance is not positive definite".to_owned());
         }
     } else {
         // Semi-definite: a perfect tracker (zero covariance) is allowed. A symmetric matrix
         // is positive semi-definite exactly when all its principal minors are non-negative;
-        // each is compared with the same power of the scale (cheaper than an eigensolver,
-        // which matters at 10,000 frames).
-        let tol = SYMMETRY_TOLERANCE;
-        let m2 = |i: usize, j: usize| c[(i, i)] * c[(j, j)] - c[(i, j)] * c[(j, i)];
-        let minors = [
-            (c[(0, 0)], scale),
-            (c[(1, 1)], scale),
-            (c[(2, 2)], scale),
-            (m2(0, 1), scale * scale),
-            (m2(0, 2), scale * scale),
-            (m2(1, 2), scale * scale),
-            (c.determinant(), scale * scale * scale),
-        ];
-        if minors.iter().any(|&(m, s)| m < -tol * s) {
+        // each is compared with the same power of the scale.
+        let (t1, t2, t3) = (
+            -SYMMETRY_TOLERANCE * scale,
+            -SYMMETRY_TOLERANCE * scale * scale,
+            -SYMMETRY_TOLERANCE * scale * scale * scale,
+        );
+        let ok =
+            c00 >= t1 && c11 >= t1 && c22 >= t1 && m01 >= t2 && m02 >= t2 && m12 >= t2 && det >= t3;
+        if !ok {
             return Err("covariance is not positive semi-definite".to_owned());
         }
     }

@@ -72,15 +72,71 @@ pub struct DownWeighted {
 }
 
 /// `max(1, median(d) / MEDIAN_CHI3)`; `scratch` is overwritten.
-pub(crate) fn robust_scale(distances: &[f64], scratch: &mut Vec<f64>) -> f64 {
+pub(crate) fn robust_scale(distances: &[f64], scratch: &mut Vec<i64>) -> f64 {
     if distances.is_empty() {
         return 1.0;
     }
     scratch.clear();
-    scratch.extend_from_slice(distances);
-    let mid = scratch.len() / 2;
-    let (_, median, _) = scratch.select_nth_unstable_by(mid, f64::total_cmp);
-    (*median / MEDIAN_CHI3).max(1.0)
+    scratch.extend(distances.iter().map(|&d| total_order_key(d)));
+    scale_of_keys(scratch)
+}
+
+/// [`robust_scale`] of the distances whose [`total_order_key`]s are `keys` (reordered; not
+/// empty).
+pub(crate) fn scale_of_keys(keys: &mut [i64]) -> f64 {
+    (median_of(keys) / MEDIAN_CHI3).max(1.0)
+}
+
+/// [`robust_scale`] of the distances whose squares have the [`total_order_key`]s `keys`
+/// (reordered; not empty): the median commutes with the square root.
+pub(crate) fn scale_of_squared_keys(keys: &mut [i64]) -> f64 {
+    (median_of(keys).sqrt() / MEDIAN_CHI3).max(1.0)
+}
+
+/// [`RobustParams::weight`] for one scale, on squared distances: a square root only beyond
+/// the Huber threshold.
+pub(crate) struct SquaredWeigher {
+    huber_sq: f64,
+    reject_sq: f64,
+    huber_times_scale: f64,
+}
+
+impl SquaredWeigher {
+    /// The weight of a frame whose squared distance is `q`; equal to
+    /// `RobustParams::weight(q.sqrt(), s)`.
+    pub(crate) fn weight(&self, q: f64) -> f64 {
+        if q <= self.huber_sq {
+            1.0
+        } else if q <= self.reject_sq {
+            self.huber_times_scale / q.sqrt()
+        } else {
+            0.0
+        }
+    }
+}
+
+/// An integer key that orders floats as `f64::total_cmp` does: `b ^ ((b >> 63) >>> 1)` of the
+/// bits `b` (negative floats have their magnitude bits flipped). Selecting on plain `i64`
+/// costs about half as much as selecting through a comparison closure, and the medians are a
+/// tenth of the two-angle estimator's work.
+pub(crate) fn total_order_key(x: f64) -> i64 {
+    let bits = x.to_bits() as i64;
+    bits ^ ((((bits >> 63) as u64) >> 1) as i64)
+}
+
+/// The inverse of [`total_order_key`] (the map is its own inverse on the bits).
+fn from_total_order_key(key: i64) -> f64 {
+    f64::from_bits((key ^ ((((key >> 63) as u64) >> 1) as i64)) as u64)
+}
+
+/// The median (upper middle element) of the floats whose keys are in `keys` (reordered).
+/// `keys` must not be empty.
+pub(crate) fn median_of(keys: &mut [i64]) -> f64 {
+    let mid = keys.len() / 2;
+    match keys.get(mid) {
+        Some(_) => from_total_order_key(*keys.select_nth_unstable(mid).1),
+        None => f64::NAN,
+    }
 }
 
 impl RobustParams {
@@ -93,6 +149,16 @@ impl RobustParams {
             self.huber_k / u
         } else {
             0.0
+        }
+    }
+
+    /// The weights under scale `s`, for squared distances.
+    pub(crate) fn squared_weigher(&self, s: f64) -> SquaredWeigher {
+        let (k, r) = (self.huber_k * s, self.reject * s);
+        SquaredWeigher {
+            huber_sq: k * k,
+            reject_sq: r * r,
+            huber_times_scale: k,
         }
     }
 
@@ -144,6 +210,50 @@ mod tests {
         assert_eq!(p.weight(7.0, 1.0), 0.0);
         // A scale of 2 halves the distances: 7 becomes 3.5, a Huber weight.
         assert!((p.weight(7.0, 2.0) - 3.37 / 3.5).abs() < 1e-15);
+    }
+
+    #[test]
+    fn total_order_keys_sort_like_total_cmp_and_invert() {
+        let mut values = vec![
+            -f64::INFINITY,
+            -1e300,
+            -2.5,
+            -f64::MIN_POSITIVE,
+            -0.0,
+            0.0,
+            5e-324,
+            1.0,
+            1.5,
+            f64::INFINITY,
+        ];
+        let keys: Vec<i64> = values.iter().map(|&x| total_order_key(x)).collect();
+        // Exact: the keys are strictly increasing exactly as the values are in total order.
+        assert!(keys.windows(2).all(|w| w[0] < w[1]));
+        for (&k, &x) in keys.iter().zip(&values) {
+            assert_eq!(from_total_order_key(k).to_bits(), x.to_bits());
+        }
+        values.reverse();
+        let mut keys: Vec<i64> = values.iter().map(|&x| total_order_key(x)).collect();
+        // Ten values: the upper middle element is the sixth smallest, 0.0.
+        assert_eq!(median_of(&mut keys).to_bits(), 0.0_f64.to_bits());
+        assert!(median_of(&mut []).is_nan());
+    }
+
+    #[test]
+    fn squared_weights_equal_the_weights_of_the_distances() {
+        let p = RobustParams::default();
+        for s in [1.0, 2.5] {
+            let weigh = p.squared_weigher(s);
+            for d in [0.0, 1.0, 3.37 * s, 3.4 * s, 5.0 * s, 6.0 * s, 6.1 * s, 40.0] {
+                // Same regimes; within the Huber band the two differ by the rounding of
+                // sqrt(d^2) and of k s: a few ulps.
+                let (a, b) = (weigh.weight(d * d), p.weight(d, s));
+                assert!(
+                    (a - b).abs() <= 4.0 * f64::EPSILON,
+                    "d {d}, s {s}: {a} vs {b}"
+                );
+            }
+        }
     }
 
     #[test]

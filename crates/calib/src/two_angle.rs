@@ -23,11 +23,9 @@ use boresight_frames::{Camera, NominalCamera, Rotation};
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
-use crate::robust::robust_scale;
+use crate::robust::{median_of, scale_of_squared_keys, total_order_key};
 use crate::so3::{about_x, about_y, about_z};
-use crate::{
-    CalibError, CalibratedModel, DownWeighted, Observation, RobustParams, observation::validate,
-};
+use crate::{CalibError, CalibratedModel, DownWeighted, Observation, RobustParams};
 
 const ESTIMATOR: &str = "two-angle estimator";
 
@@ -128,12 +126,49 @@ fn angles_of_matrix(m: &Matrix3<f64>) -> [f64; 3] {
     ]
 }
 
-/// One frame prepared: its angles and their weight matrix.
+/// A symmetric 3x3 matrix packed as `[xx, yy, zz, xy, xz, yz]`: the per-frame weights are
+/// summed and applied 10,000 times per iteration, and the packed form halves that work.
+type Sym3 = [f64; 6];
+
+fn pack(m: &Matrix3<f64>) -> Sym3 {
+    [
+        m[(0, 0)],
+        m[(1, 1)],
+        m[(2, 2)],
+        0.5 * (m[(0, 1)] + m[(1, 0)]),
+        0.5 * (m[(0, 2)] + m[(2, 0)]),
+        0.5 * (m[(1, 2)] + m[(2, 1)]),
+    ]
+}
+
+fn unpack(s: &Sym3) -> Matrix3<f64> {
+    Matrix3::new(s[0], s[3], s[4], s[3], s[1], s[5], s[4], s[5], s[2])
+}
+
+/// `S v`.
+fn sym_mul(s: &Sym3, v: &[f64; 3]) -> [f64; 3] {
+    [
+        s[0] * v[0] + s[3] * v[1] + s[4] * v[2],
+        s[3] * v[0] + s[1] * v[1] + s[5] * v[2],
+        s[4] * v[0] + s[5] * v[1] + s[2] * v[2],
+    ]
+}
+
+/// `v^T S v`.
+fn sym_quad(s: &Sym3, v: &[f64; 3]) -> f64 {
+    s[0] * v[0] * v[0]
+        + s[1] * v[1] * v[1]
+        + s[2] * v[2] * v[2]
+        + 2.0 * (s[3] * v[0] * v[1] + s[4] * v[0] * v[2] + s[5] * v[1] * v[2])
+}
+
+/// One frame prepared: its angles, their weight matrix `W`, and `W theta`.
 struct Prepared {
     index: usize,
     frame_id: u64,
-    theta: Vector3<f64>,
-    weight: Matrix3<f64>,
+    theta: [f64; 3],
+    weight: Sym3,
+    weighted_theta: [f64; 3],
 }
 
 fn prepare(mounts: &Mounts, observations: &[Observation]) -> Result<Vec<Prepared>, CalibError> {
@@ -141,6 +176,9 @@ fn prepare(mounts: &Mounts, observations: &[Observation]) -> Result<Vec<Prepared
         mounts.body_to_gimbal_base.quaternion() * mounts.tracker_to_body.quaternion();
     let mut out = Vec::with_capacity(observations.len());
     for (index, o) in observations.iter().enumerate() {
+        // Validation in the same pass as the preparation (one read of the frames instead of
+        // two): the first invalid frame is reported, as `validate` would.
+        o.check(index)?;
         let Some(camera) = &o.camera else { continue };
         let a0 = o.tracker.quaternion();
         let a4 = camera.attitude.quaternion();
@@ -171,21 +209,23 @@ fn prepare(mounts: &Mounts, observations: &[Observation]) -> Result<Vec<Prepared
             (0.0, 1.0)
         };
         let k = Matrix3::new(0.0, 1.0, sa, cb, 0.0, -sb * ca, sb, 0.0, cb * ca);
+        let weight = pack(&(k.transpose() * info * k));
         out.push(Prepared {
             index,
             frame_id: o.frame_id,
-            theta: Vector3::new(theta[0], theta[1], theta[2]),
-            weight: k.transpose() * info * k,
+            theta,
+            weighted_theta: sym_mul(&weight, &theta),
+            weight,
         });
     }
     Ok(out)
 }
 
-fn median(values: impl Iterator<Item = f64>, scratch: &mut Vec<f64>) -> f64 {
+/// The median (upper middle element) of `values`; see [`crate::robust::median_of`].
+fn median(values: impl Iterator<Item = f64>, scratch: &mut Vec<i64>) -> f64 {
     scratch.clear();
-    scratch.extend(values);
-    let mid = scratch.len() / 2;
-    *scratch.select_nth_unstable_by(mid, f64::total_cmp).1
+    scratch.extend(values.map(total_order_key));
+    median_of(scratch)
 }
 
 /// The two-angle (plus roll) estimator. Needs at least 3 frames with a camera solution.
@@ -194,7 +234,6 @@ pub fn two_angle_estimate(
     observations: &[Observation],
     params: &TwoAngleParams,
 ) -> Result<TwoAngleEstimate, CalibError> {
-    validate(observations)?;
     params.robust.check()?;
     let frames = prepare(mounts, observations)?;
     let usable = frames.len();
@@ -207,14 +246,22 @@ pub fn two_angle_estimate(
     }
     let mut scratch = Vec::with_capacity(usable);
     let mut theta = Vector3::new(
-        median(frames.iter().map(|f| f.theta.x), &mut scratch),
-        median(frames.iter().map(|f| f.theta.y), &mut scratch),
-        median(frames.iter().map(|f| f.theta.z), &mut scratch),
+        median(frames.iter().map(|f| f.theta[0]), &mut scratch),
+        median(frames.iter().map(|f| f.theta[1]), &mut scratch),
+        median(frames.iter().map(|f| f.theta[2]), &mut scratch),
     );
-    let mut distances = vec![0.0; usable];
-    let distance = |f: &Prepared, theta: &Vector3<f64>| {
-        let e = f.theta - theta;
-        (e.dot(&(f.weight * e))).max(0.0).sqrt()
+    // Squared Mahalanobis distances: the scale is the square root of their median and the
+    // weights compare them with squared thresholds, so a square root is taken only for the
+    // few frames beyond the Huber threshold (a 10,000-frame pass of `sqrt` is 5 % of the
+    // estimator's time).
+    let mut distances_sq = vec![0.0; usable];
+    let distance_sq = |f: &Prepared, theta: &Vector3<f64>| {
+        let e = [
+            f.theta[0] - theta.x,
+            f.theta[1] - theta.y,
+            f.theta[2] - theta.z,
+        ];
+        sym_quad(&f.weight, &e).max(0.0)
     };
     let mut iterations = 0;
     let mut last_step = f64::INFINITY;
@@ -222,24 +269,31 @@ pub fn two_angle_estimate(
     let mut weights = vec![1.0; usable];
     while iterations < params.max_iterations {
         iterations += 1;
-        for (d, f) in distances.iter_mut().zip(&frames) {
-            *d = distance(f, &theta);
+        for (q, f) in distances_sq.iter_mut().zip(&frames) {
+            *q = distance_sq(f, &theta);
         }
         if iterations <= params.reweight_iterations {
-            scale = robust_scale(&distances, &mut scratch);
-            for (w, &d) in weights.iter_mut().zip(&distances) {
-                *w = params.robust.weight(d, scale);
+            scratch.clear();
+            scratch.extend(distances_sq.iter().map(|&q| total_order_key(q)));
+            scale = scale_of_squared_keys(&mut scratch);
+            let weigh = params.robust.squared_weigher(scale);
+            for (w, &q) in weights.iter_mut().zip(&distances_sq) {
+                *w = weigh.weight(q);
             }
         }
-        info = Matrix3::zeros();
-        let mut rhs = Vector3::zeros();
+        let mut info_packed: Sym3 = [0.0; 6];
+        let mut rhs = [0.0; 3];
+        // No branch on `w > 0`: a rejected frame adds exact zeros, and the loop vectorises.
         for (f, &w) in frames.iter().zip(&weights) {
-            if w > 0.0 {
-                let wf = f.weight * w;
-                info += wf;
-                rhs += wf * f.theta;
+            for (sum, x) in info_packed.iter_mut().zip(&f.weight) {
+                *sum += w * x;
+            }
+            for (sum, x) in rhs.iter_mut().zip(&f.weighted_theta) {
+                *sum += w * x;
             }
         }
+        info = unpack(&info_packed);
+        let rhs = Vector3::from(rhs);
         let Some(chol) = info.cholesky() else {
             return Err(CalibError::TooFewAfterFiltering {
                 estimator: ESTIMATOR,
@@ -266,13 +320,12 @@ pub fn two_angle_estimate(
     let mut chi2 = 0.0;
     let mut used = 0usize;
     let mut down_weighted = Vec::new();
-    for ((f, &d), &w) in frames.iter().zip(&distances).zip(&weights) {
+    for ((f, &q), &w) in frames.iter().zip(&distances_sq).zip(&weights) {
         if w > 0.0 {
             used += 1;
-            let dd = distance(f, &theta);
-            chi2 += w * dd * dd;
+            chi2 += w * distance_sq(f, &theta);
         }
-        if let Some(reason) = params.robust.reason_for_weight(d, scale, w) {
+        if let Some(reason) = params.robust.reason_for_weight(q.sqrt(), scale, w) {
             down_weighted.push(DownWeighted {
                 index: f.index,
                 frame_id: f.frame_id,
