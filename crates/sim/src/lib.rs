@@ -7,9 +7,12 @@
 //! obtained, the estimators, the number of frames and the seed. [`truth::frame_truth`] turns
 //! (scenario, frame index) into the truth and sensor readings of that frame, drawing only from
 //! [`truth::frame_rng`]`(seed, index)`, so a frame is the same whatever thread runs it.
+//! [`export::export`] turns a campaign's frame records into telemetry (the formats of
+//! `boresight-telemetry`) and its truth.
 
 #![deny(missing_docs)]
 
+pub mod export;
 pub mod pipeline;
 pub mod record;
 pub mod scenario;

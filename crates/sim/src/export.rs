@@ -1,0 +1,334 @@
+//! Synthetic telemetry from a campaign, in the formats of `boresight-telemetry`: the system
+//! file, one telemetry row per frame, and the truth.
+//!
+//! A row carries what a real system would record: the measured tracker attitude, the encoder
+//! readings, the camera's own attitude when it solved, and the sigmas (the scenario's tracker
+//! noise; the camera's QUEST sigmas or its known noise). Sigmas of zero (noise-free scenarios)
+//! are written as [`MIN_SIGMA_ARCSEC`], since a telemetry sigma must be positive.
+//!
+//! The truth ([`TruthFile`], `truth.ron`) holds the injected chain (before folding the encoder
+//! offsets), its identifiable equivalent, the paper's two angles when the scenario injects
+//! them, and per frame two camera attitudes:
+//!
+//! - `camera_true`: the true camera `A4` (the truth chain at the true tracker attitude and the
+//!   true gimbal angles);
+//! - `camera_ideal`: the truth chain at the row's *measured* tracker attitude and encoder
+//!   readings, i.e. what a perfect calibration predicts from the row. A calibration's
+//!   prediction error is measured against this one; against `camera_true` it also contains
+//!   the tracker's and the gimbal's own noise, which no calibration can remove.
+//!
+//! The frame truth is drawn again from the frame's seeded stream ([`crate::truth::frame_rng`]),
+//! so it is exactly the truth the campaign ran with.
+
+use serde::{Deserialize, Serialize};
+
+use boresight_frames::ARCSEC_PER_RAD;
+use boresight_frames::gimbal::GimbalAngles;
+use boresight_frames::{FrameError, Rotation};
+use boresight_telemetry::calibration::{ChainArcsec, Wxyz, mounts_wxyz};
+use boresight_telemetry::system::System;
+use boresight_telemetry::telemetry::TelemetryRow;
+
+use crate::pipeline::Campaign;
+use crate::record::FrameRecord;
+use crate::scenario::{CameraAttitudeSource, TruthSpec};
+use crate::truth::{frame_rng, frame_truth};
+
+/// The smallest sigma written to a telemetry file, arcsec (a sigma must be positive).
+pub const MIN_SIGMA_ARCSEC: f64 = 1e-3;
+
+/// The system file's default camera sigmas when the scenario identifies stars, arcsec
+/// (QUEST's own sigmas are in every solved row).
+const CAMERA_SIGMA_ARCSEC: [f64; 3] = [2.0, 2.0, 30.0];
+
+/// Why a campaign's frames could not be exported.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("frame {frame}: {field}: {source}")]
+pub struct ExportError {
+    /// The frame index.
+    pub frame: u64,
+    /// The record field.
+    pub field: &'static str,
+    /// Why.
+    pub source: FrameError,
+}
+
+/// The injected chain, arcsec, before folding.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InjectedChainArcsec {
+    /// Rotation vector of `B`, arcsec.
+    pub base_arcsec: (f64, f64, f64),
+    /// Non-orthogonality `gamma`, arcsec.
+    pub nonorthogonality_arcsec: f64,
+    /// Rotation vector of `M`, arcsec.
+    pub mounting_arcsec: (f64, f64, f64),
+    /// Encoder offsets `(outer, inner)`, arcsec.
+    pub encoder_offsets_arcsec: (f64, f64),
+}
+
+/// The paper's two angles, degrees.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PaperTruth {
+    /// `d_alpha`, degrees.
+    pub d_alpha_deg: f64,
+    /// `d_beta`, degrees.
+    pub d_beta_deg: f64,
+}
+
+/// The truth of one frame.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TruthFrame {
+    /// The row's `frame_id` (the frame index).
+    pub frame_id: u64,
+    /// The true camera attitude, ICRS to camera, `(w, x, y, z)`.
+    pub camera_true: Wxyz,
+    /// The truth chain at the row's measured tracker attitude and encoder readings.
+    pub camera_ideal: Wxyz,
+}
+
+/// `truth.ron`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TruthFile {
+    /// The scenario's name.
+    pub scenario: String,
+    /// The campaign seed.
+    pub seed: u64,
+    /// `C1`, `(w, x, y, z)`.
+    pub tracker_to_body: Wxyz,
+    /// `C2`, `(w, x, y, z)`.
+    pub body_to_gimbal_base: Wxyz,
+    /// Whether the injected misalignment changes from frame to frame (a paper sweep); the
+    /// chain and paper fields are then those of frame 0.
+    pub varies_per_frame: bool,
+    /// The injected chain.
+    pub chain: InjectedChainArcsec,
+    /// The identifiable chain (encoder offsets folded into `B` and `M`): what the full model
+    /// estimates.
+    pub folded_chain: ChainArcsec,
+    /// The paper's angles when the scenario injects the paper's model.
+    pub paper: Option<PaperTruth>,
+    /// One entry per exported row.
+    pub frames: Vec<TruthFrame>,
+}
+
+impl TruthFile {
+    /// Parses a truth file; errors name the source, line and column.
+    pub fn parse(text: &str, source_name: &str) -> Result<Self, String> {
+        ron::Options::default().from_str(text).map_err(|e| {
+            format!(
+                "{source_name}:{}:{}: {}",
+                e.span.start.line, e.span.start.col, e.code
+            )
+        })
+    }
+
+    /// The file's text.
+    pub fn to_ron(&self) -> String {
+        ron::ser::to_string_pretty(self, ron::ser::PrettyConfig::default())
+            .unwrap_or_else(|e| format!("/* could not write the truth: {e} */"))
+    }
+}
+
+/// A campaign's frames as telemetry.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Export {
+    /// The system file.
+    pub system: System,
+    /// One row per frame record, in order (camera empty where the camera did not solve).
+    pub rows: Vec<TelemetryRow>,
+    /// The truth.
+    pub truth: TruthFile,
+}
+
+fn floor3(s: [f64; 3]) -> [f64; 3] {
+    s.map(|v| {
+        if v.is_finite() {
+            v.max(MIN_SIGMA_ARCSEC)
+        } else {
+            MIN_SIGMA_ARCSEC
+        }
+    })
+}
+
+/// Converts a campaign's frame records (as `Campaign::run_frame` made them) to telemetry and
+/// truth. Line numbers of the rows are those of [`boresight_telemetry::telemetry::write_telemetry`]
+/// with no comment: the header is line 1.
+pub fn export(campaign: &Campaign, records: &[FrameRecord]) -> Result<Export, ExportError> {
+    let scenario = campaign.scenario();
+    let mounts = *campaign.mounts();
+    let t = scenario.tracker_noise;
+    let tracker_sigma = floor3([t.x, t.y, t.z]);
+    let camera_sigma = match scenario.camera_attitude {
+        CameraAttitudeSource::Known { noise_arcsec: n } => floor3([n.x, n.y, n.z]),
+        _ => CAMERA_SIGMA_ARCSEC,
+    };
+    let (mut outer, mut inner) = ((-180.0f64, 180.0f64), (-180.0f64, 180.0f64));
+    let mut rows = Vec::with_capacity(records.len());
+    let mut frames = Vec::with_capacity(records.len());
+    for (k, r) in records.iter().enumerate() {
+        let fail = |field, source| ExportError {
+            frame: r.frame,
+            field,
+            source,
+        };
+        outer = (
+            outer.0.min(r.outer_deg.floor()),
+            outer.1.max(r.outer_deg.ceil()),
+        );
+        inner = (
+            inner.0.min(r.inner_deg.floor()),
+            inner.1.max(r.inner_deg.ceil()),
+        );
+        let tracker = Rotation::from_wxyz([r.tracker_qw, r.tracker_qx, r.tracker_qy, r.tracker_qz])
+            .map_err(|e| fail("tracker_q", e))?;
+        let camera = match (r.camera_qw, r.camera_qx, r.camera_qy, r.camera_qz) {
+            (Some(w), Some(x), Some(y), Some(z)) => {
+                Some(Rotation::from_wxyz([w, x, y, z]).map_err(|e| fail("camera_q", e))?)
+            }
+            _ => None,
+        };
+        let camera_sigma_arcsec = camera.map(|_| {
+            match (
+                r.camera_sigma_x_arcsec,
+                r.camera_sigma_y_arcsec,
+                r.camera_sigma_roll_arcsec,
+            ) {
+                (Some(x), Some(y), Some(z)) => floor3([x, y, z]),
+                _ => camera_sigma,
+            }
+        });
+        rows.push(TelemetryRow {
+            line: k as u64 + 2,
+            time_s: r.time_s,
+            frame_id: r.frame,
+            tracker,
+            outer_deg: r.outer_deg,
+            inner_deg: r.inner_deg,
+            camera,
+            tracker_sigma_arcsec: Some(tracker_sigma),
+            camera_sigma_arcsec,
+        });
+        let injected = campaign.truth(r.frame);
+        let truth = frame_truth(
+            scenario,
+            &injected,
+            &mounts,
+            r.frame,
+            &mut frame_rng(scenario.seed, r.frame),
+        );
+        let encoders = GimbalAngles::new(r.outer_deg.to_radians(), r.inner_deg.to_radians())
+            .unwrap_or(truth.encoders);
+        let ideal = injected.chain.camera_attitude(&mounts, &tracker, &encoders);
+        let w = |q: [f64; 4]| (q[0], q[1], q[2], q[3]);
+        frames.push(TruthFrame {
+            frame_id: r.frame,
+            camera_true: w(truth.camera_true.to_wxyz()),
+            camera_ideal: w(ideal.to_wxyz()),
+        });
+    }
+    let injected = campaign.truth(0);
+    let c = injected.chain;
+    let arc = |v: f64| v * ARCSEC_PER_RAD;
+    let (tracker_to_body, body_to_gimbal_base) = mounts_wxyz(&mounts);
+    let truth = TruthFile {
+        scenario: scenario.name.as_str().to_owned(),
+        seed: scenario.seed,
+        tracker_to_body,
+        body_to_gimbal_base,
+        varies_per_frame: matches!(scenario.truth, TruthSpec::PaperSweep { .. }),
+        chain: InjectedChainArcsec {
+            base_arcsec: (
+                arc(c.chain.base.x),
+                arc(c.chain.base.y),
+                arc(c.chain.base.z),
+            ),
+            nonorthogonality_arcsec: arc(c.chain.nonorthogonality),
+            mounting_arcsec: (
+                arc(c.chain.mounting.x),
+                arc(c.chain.mounting.y),
+                arc(c.chain.mounting.z),
+            ),
+            encoder_offsets_arcsec: (arc(c.encoder.outer), arc(c.encoder.inner)),
+        },
+        folded_chain: ChainArcsec::from_chain(&c.fold()),
+        paper: injected.paper.map(|p| PaperTruth {
+            d_alpha_deg: p.d_alpha.to_degrees(),
+            d_beta_deg: p.d_beta.to_degrees(),
+        }),
+        frames,
+    };
+    let system = System {
+        mounts,
+        outer_range_deg: outer,
+        inner_range_deg: inner,
+        tracker_sigma_arcsec: tracker_sigma,
+        camera_sigma_arcsec: camera_sigma,
+    };
+    Ok(Export {
+        system,
+        rows,
+        truth,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::Scenario;
+    use boresight_telemetry::telemetry::{read_telemetry, write_telemetry};
+
+    #[test]
+    fn exported_rows_read_back_and_the_ideal_camera_is_the_truth_chain() {
+        let s = Scenario::parse(
+            r#"(name: "t", frames: 50, seed: 4, attitude: Random,
+                gimbal: Random(outer_deg: (-90.0, 90.0), inner_deg: (-30.0, 60.0)),
+                tracker_noise: (2.0, 2.0, 15.0),
+                truth: Chain(base_arcsec: (120.0, -80.0, 200.0), nonorthogonality_arcsec: 45.0,
+                             mounting_arcsec: (-300.0, 150.0, 600.0),
+                             encoder_offsets_arcsec: (1800.0, -900.0)),
+                camera_attitude: Known(noise_arcsec: (0.0, 0.0, 0.0)))"#,
+            "t.ron",
+        )
+        .unwrap();
+        let c = Campaign::new(s, None).unwrap();
+        let mut scratch = c.scratch().unwrap();
+        let records: Vec<FrameRecord> = (0..50).map(|i| c.run_frame(i, &mut scratch)).collect();
+        let e = export(&c, &records).unwrap();
+        let text = write_telemetry(&e.rows, "");
+        let system = System::parse(&e.system.to_ron(), "system.ron").unwrap();
+        let back = read_telemetry(text.as_bytes(), "t.csv", &system, false).unwrap();
+        assert_eq!(back.rows.len(), e.rows.len());
+        for (a, b) in back.rows.iter().zip(&e.rows) {
+            // Shortest round-trip formatting: numbers come back exactly; quaternions are
+            // written with w >= 0 and renormalised when read (1e-15 rad).
+            assert_eq!(
+                (a.line, a.frame_id, a.time_s),
+                (b.line, b.frame_id, b.time_s)
+            );
+            assert_eq!((a.outer_deg, a.inner_deg), (b.outer_deg, b.inner_deg));
+            assert_eq!(a.tracker_sigma_arcsec, b.tracker_sigma_arcsec);
+            assert_eq!(a.camera_sigma_arcsec, b.camera_sigma_arcsec);
+            assert!(a.tracker.angle_to(&b.tracker) < 1e-15);
+            assert!(a.camera.unwrap().angle_to(&b.camera.unwrap()) < 1e-15);
+        }
+        let truth = TruthFile::parse(&e.truth.to_ron(), "truth.ron").unwrap();
+        assert_eq!(truth, e.truth);
+        for (row, t) in e.rows.iter().zip(&truth.frames) {
+            // Noise-free camera: the measured camera is the true one (to rounding, 1e-9 rad).
+            let camera = row.camera.unwrap();
+            let q = t.camera_true;
+            let true_camera = Rotation::from_wxyz([q.0, q.1, q.2, q.3]).unwrap();
+            assert!(camera.angle_to(&true_camera) < 1e-9);
+            // The ideal camera differs from the true one by the tracker noise (2, 2, 15
+            // arcsec): within 100 arcsec, and not equal.
+            let q = t.camera_ideal;
+            let ideal = Rotation::from_wxyz([q.0, q.1, q.2, q.3]).unwrap();
+            let d = ideal.angle_to(&true_camera) * ARCSEC_PER_RAD;
+            assert!(d > 0.0 && d < 100.0, "{d}");
+        }
+    }
+}
