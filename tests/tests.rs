@@ -1,4 +1,6 @@
 //! End-to-end tests of boresight: one binary, one module per area.
 
 mod chain;
+mod edges;
+mod hostile;
 mod starid;

@@ -50,7 +50,7 @@ pub use centroid_sim::{
 pub use error::DetectorError;
 pub use extract::{Detection, ExtractParams, ExtractStats, Extractor};
 pub use photometry::Photometry;
-pub use raster::GreyImage;
+pub use raster::{GreyImage, MAX_DECODE_BYTES, MAX_IMAGE_SIDE_PX};
 pub use render::{RenderStar, Renderer};
 pub use sensor::Sensor;
 pub use view::{SkyView, StarInView};

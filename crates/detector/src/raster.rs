@@ -7,6 +7,14 @@ use image::{DynamicImage, ImageFormat, ImageReader};
 
 use crate::DetectorError;
 
+/// The longest side, pixels, that [`GreyImage::decode`] accepts (larger headers are refused
+/// before any allocation).
+pub const MAX_IMAGE_SIDE_PX: u32 = 16_384;
+
+/// The most bytes [`GreyImage::decode`] lets the decoder allocate (128 MiB: a 8192 x 8192
+/// 16-bit frame).
+pub const MAX_DECODE_BYTES: u64 = 128 * 1024 * 1024;
+
 /// A greyscale image, row-major from the top-left pixel, one `u16` per pixel.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct GreyImage {
@@ -95,8 +103,14 @@ impl GreyImage {
             )));
         }
         let mut reader = ImageReader::with_format(Cursor::new(bytes), format);
-        // Real frames are small; keep the decoder's default memory limits.
-        reader.limits(image::Limits::default());
+        // Refuse what a header claims before allocating it: a frame is at most
+        // MAX_IMAGE_SIDE_PX on a side and its decoded buffer at most MAX_DECODE_BYTES (the
+        // decoder's own default allowed 512 MiB and any side).
+        let mut limits = image::Limits::default();
+        limits.max_image_width = Some(MAX_IMAGE_SIDE_PX);
+        limits.max_image_height = Some(MAX_IMAGE_SIDE_PX);
+        limits.max_alloc = Some(MAX_DECODE_BYTES);
+        reader.limits(limits);
         let decoded = reader
             .decode()
             .map_err(|e| bad(format!("cannot decode the {format:?} data ({e})")))?;

@@ -72,6 +72,10 @@ pub struct SolverParams {
     pub same_attitude_rad: f64,
     /// Upper bound on the gated hypotheses examined in one frame (bounds the time per frame).
     pub max_hypotheses: usize,
+    /// Only the first (brightest) this many stars of a frame are used, for triangles and for
+    /// verification; the rest are ignored. Verification is linear in it, so with
+    /// `max_hypotheses` it bounds the time per frame. Default 200.
+    pub max_stars: usize,
     /// With more than three stars and no verified hypothesis, accept a single surviving
     /// triangle interpretation (the extra centroids are then unexplained). Default false.
     pub accept_unverified_unique: bool,
@@ -89,6 +93,7 @@ impl Default for SolverParams {
             handedness_sigmas: 5.0,
             same_attitude_rad: 1e-3,
             max_hypotheses: 200,
+            max_stars: 200,
             accept_unverified_unique: false,
         }
     }
@@ -267,6 +272,13 @@ impl<'db> Solver<'db> {
         if let Some(tol) = params.magnitude_tolerance {
             positive("magnitude_tolerance", tol)?;
         }
+        if params.max_stars < 3 {
+            return Err(StarIdError::InvalidParameter {
+                name: "max_stars",
+                expected: "at least 3",
+                value: params.max_stars as f64,
+            });
+        }
         if params.max_triangle_stars < 3 {
             return Err(StarIdError::InvalidParameter {
                 name: "max_triangle_stars",
@@ -293,14 +305,25 @@ impl<'db> Solver<'db> {
     }
 
     /// Identifies one frame: `stars` brightest first, `prior` restricting the attitude to a
-    /// cone when given. Errors only on invalid input (a non-positive sigma, a non-finite
-    /// magnitude, a negative prior radius); an unidentified frame is an [`Outcome`].
+    /// cone when given. Errors only on invalid input (a direction that is not a finite unit
+    /// vector, a non-positive sigma, a non-finite magnitude, a negative prior radius); an
+    /// unidentified frame is an [`Outcome`]. Stars past [`SolverParams::max_stars`] are
+    /// ignored (and not checked).
     pub fn identify(
         &mut self,
         stars: &[MeasuredStar],
         prior: Option<&Prior>,
     ) -> Result<Identification, StarIdError> {
+        let stars = stars.get(..self.params.max_stars).unwrap_or(stars);
         for (index, star) in stars.iter().enumerate() {
+            let norm = star.direction.as_vector().norm();
+            // NaN fails the comparison too.
+            if norm.is_nan() || (norm - 1.0).abs() > 1e-9 {
+                return Err(StarIdError::BadMeasurement {
+                    index,
+                    reason: "direction must be a finite unit vector",
+                });
+            }
             if !(star.sigma_rad.is_finite() && star.sigma_rad > 0.0) {
                 return Err(StarIdError::BadMeasurement {
                     index,

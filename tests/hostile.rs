@@ -1,0 +1,536 @@
+//! Hostile input: every reader fed mutated and truncated versions of a valid file.
+//!
+//! A seeded mutator (ChaCha8, one seed per reader) applies one to four edits to a valid file:
+//! a byte replaced (often by an "interesting" byte: digits, signs, separators, brackets,
+//! quotes, newlines, NUL, 0xFF), inserted or deleted, the file truncated, a span deleted or
+//! duplicated, or a token spliced in (`NaN`, `inf`, `1e309`, `-0`, `99999999999999999999`,
+//! ...). Each case runs under `catch_unwind`; the test fails on any panic, and on any case
+//! slower than a second (a hang shows as the test never finishing; none does). The counts are
+//! printed and recorded in `docs/reliability.md`.
+//!
+//! The image bombs (headers claiming huge sizes) are fast tests; the mutation runs are the slow
+//! step (`cargo test -p boresight-tests -- --ignored hostile`).
+
+// Test helpers outside #[test] functions: a failed unwrap is a failed test.
+#![allow(clippy::unwrap_used)]
+
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::time::{Duration, Instant};
+
+use rand::{Rng, RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use boresight_catalog::{Catalog, parse_hip_main, parse_hip2};
+use boresight_detector::GreyImage;
+use boresight_detector::frames_file::{FrameEntry, FramesFile};
+use boresight_sim::scenario::Scenario;
+use boresight_telemetry::system::System;
+use boresight_telemetry::telemetry::read_telemetry;
+
+/// Cases per reader (the issue asks for at least 10,000).
+const CASES: usize = 10_000;
+
+const TOKENS: &[&str] = &[
+    "NaN",
+    "nan",
+    "inf",
+    "-inf",
+    "1e309",
+    "-1e309",
+    "1e-320",
+    "-0",
+    "99999999999999999999",
+    "4294967296",
+    "-1",
+    "0",
+    "",
+    "\"",
+    "(",
+    ")",
+    "[",
+    "]",
+    "{",
+    "}",
+    ",",
+    ":",
+    "\n",
+    "\r\n",
+    "#",
+    "\u{feff}",
+    "é",
+];
+
+/// One to four random edits of `base`.
+fn mutate(base: &[u8], rng: &mut ChaCha8Rng) -> Vec<u8> {
+    let interesting = b"0123456789-+.eE,;:()[]{}\"' \n\r\t#|\0\xff";
+    let mut t = base.to_vec();
+    for _ in 0..rng.random_range(1..=4) {
+        if t.is_empty() {
+            t.push(interesting[rng.random_range(0..interesting.len())]);
+            continue;
+        }
+        let at = rng.random_range(0..t.len());
+        let byte = if rng.random_bool(0.7) {
+            interesting[rng.random_range(0..interesting.len())]
+        } else {
+            (rng.next_u32() & 0xff) as u8
+        };
+        match rng.random_range(0..8) {
+            0 => t[at] = byte,
+            1 => t.insert(at, byte),
+            2 => {
+                t.remove(at);
+            }
+            3 => t.truncate(at),
+            4 => {
+                let end = (at + rng.random_range(1..40)).min(t.len());
+                t.drain(at..end);
+            }
+            5 => {
+                let end = (at + rng.random_range(1..40)).min(t.len());
+                let span = t[at..end].to_vec();
+                t.splice(at..at, span);
+            }
+            6 => {
+                // Replace a run of non-separators (a number, a word) by a token.
+                let token = TOKENS[rng.random_range(0..TOKENS.len())].as_bytes();
+                let mut end = at;
+                while end < t.len() && !b",;:()[]{} \n\t|".contains(&t[end]) {
+                    end += 1;
+                }
+                t.splice(at..end, token.iter().copied());
+            }
+            _ => {
+                // A byte of a binary file set to an extreme value (sizes, offsets, counts).
+                t[at] = if rng.random_bool(0.5) { 0xff } else { 0x00 };
+            }
+        }
+    }
+    t
+}
+
+/// What one reader did with the mutated files.
+#[derive(Debug, Default)]
+struct Tally {
+    valid: usize,
+    errors: usize,
+    panics: usize,
+    slowest: Duration,
+}
+
+/// Runs `read` on `CASES` mutations of `base` (seeded by `seed`); `read` returns `Ok(true)`
+/// for a valid value, `Ok(false)` for a typed error, and checks what it can of either.
+fn fuzz(name: &str, base: &[u8], seed: u64, read: impl Fn(&[u8]) -> bool) -> Tally {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut tally = Tally::default();
+    for case in 0..CASES {
+        let input = mutate(base, &mut rng);
+        let start = Instant::now();
+        match catch_unwind(AssertUnwindSafe(|| read(&input))) {
+            Ok(true) => tally.valid += 1,
+            Ok(false) => tally.errors += 1,
+            Err(_) => {
+                tally.panics += 1;
+                if tally.panics <= 3 {
+                    eprintln!(
+                        "{name}: case {case} (seed {seed}) panicked on {:?}",
+                        String::from_utf8_lossy(&input)
+                    );
+                }
+            }
+        }
+        tally.slowest = tally.slowest.max(start.elapsed());
+    }
+    eprintln!(
+        "{name}: {CASES} mutated files: {} valid, {} typed errors, {} panics; slowest case {:.2} ms",
+        tally.valid,
+        tally.errors,
+        tally.panics,
+        tally.slowest.as_secs_f64() * 1e3
+    );
+    assert_eq!(tally.panics, 0, "{name}: panics");
+    // No case may take a second (the largest valid inputs here parse in microseconds).
+    assert!(tally.slowest < Duration::from_secs(1), "{name}: {tally:?}");
+    tally
+}
+
+/// The readers take text: a mutation that breaks UTF-8 is refused before them (as xtask's
+/// `read_to_string` does); the lossy text is fed instead so that every case reaches the parser.
+fn text(bytes: &[u8]) -> String {
+    String::from_utf8_lossy(bytes).into_owned()
+}
+
+/// An error message names the source and says something.
+#[track_caller]
+fn check_message(message: &str, source: &str) {
+    assert!(
+        message.contains(source),
+        "{message:?} does not name {source}"
+    );
+    assert!(message.len() > source.len() + 5, "{message:?}");
+}
+
+#[test]
+#[ignore = "slow: 10,000 mutated bundled catalogue CSV files"]
+fn hostile_bundled_csv() {
+    // The header and the first 60 stars of the bundled file.
+    let base: String = Catalog::bundled_csv_text()
+        .lines()
+        .take(90)
+        .map(|l| format!("{l}\n"))
+        .collect();
+    assert!(Catalog::parse_bundled_csv(&base, "b.csv").is_ok());
+    fuzz("bundled CSV", base.as_bytes(), 1, |b| {
+        match Catalog::parse_bundled_csv(&text(b), "b.csv") {
+            Ok(c) => {
+                // A valid catalogue: unit directions and finite magnitudes.
+                assert!(c.stars().iter().all(|s| {
+                    (s.direction.as_vector().norm() - 1.0).abs() < 1e-9 && s.v_mag.is_finite()
+                }));
+                true
+            }
+            Err(e) => {
+                check_message(&e.to_string(), "b.csv");
+                false
+            }
+        }
+    });
+}
+
+/// Three real `hip2.dat` lines (CDS I/311: HIP 1, 32349 Sirius, 70890 Proxima Cen).
+const HIP2: &str = concat!(
+    "     1   5 0 1  0.0000159148  0.0190068680    4.55    -4.55    -1.19   1.29   0.66   1.33   1.25   0.75  90  0.91  0    0.0    0  9.2043 0.0020 0.017 0  0.482 0.025  0.550   1.19  -0.71   1.00  -0.02   0.02   1.00   0.45  -0.05   0.03   1.09  -0.41   0.09   0.08  -0.60   1.00\n",
+    " 32349   0 4 1  1.7678185359 -0.2916993748  379.21  -546.01 -1223.07   1.21   1.04   1.58   1.33   1.24  47  0.00  0    0.0    0 -1.0876 0.0024 0.040 0  0.009 0.007 -0.020   0.83  -0.04   0.96  -0.21   0.32   0.68   0.46  -0.12   0.13   0.90  -0.20   0.62  -0.14  -0.16   1.00\n",
+    " 70890   5 0 1  3.7952000878 -1.0939959696  771.64 -3775.75   765.54   1.39   1.57   2.60   1.63   2.01 184  4.92  0    0.0    0 10.7613 0.0038 0.047 0  1.807 0.020  3.620   1.07  -0.16   1.02   0.02   0.08   1.00  -0.22  -0.06   0.03   1.06  -0.01  -0.03  -0.02  -0.23   1.00\n",
+);
+
+#[test]
+#[ignore = "slow: 10,000 mutated hip2.dat files"]
+fn hostile_hip2() {
+    assert_eq!(parse_hip2(HIP2, "hip2.dat").unwrap().len(), 3);
+    fuzz("hip2.dat", HIP2.as_bytes(), 2, |b| {
+        match parse_hip2(&text(b), "hip2.dat") {
+            Ok(c) => {
+                assert!(c.stars().iter().all(|s| s.v_mag.is_finite()));
+                true
+            }
+            Err(e) => {
+                check_message(&e.to_string(), "hip2.dat");
+                false
+            }
+        }
+    });
+}
+
+/// A `hip_main.dat` line from the I/239 ReadMe's byte layout (fields at their 1-based byte
+/// positions, `|` separators, the rest blank).
+fn hip_main_line(fields: &[(usize, &str)]) -> String {
+    let mut line = vec![b' '; 449];
+    line[0] = b'H';
+    for sep in [
+        8, 15, 17, 29, 41, 47, 49, 51, 64, 77, 79, 87, 96, 105, 112, 119, 126, 133, 140,
+    ] {
+        line[sep - 1] = b'|';
+    }
+    for &(first, text) in fields {
+        line[first - 1..first - 1 + text.len()].copy_from_slice(text.as_bytes());
+    }
+    String::from_utf8(line).unwrap()
+}
+
+#[test]
+#[ignore = "slow: 10,000 mutated hip_main.dat files"]
+fn hostile_hip_main() {
+    let sirius = hip_main_line(&[
+        (9, " 32349"),
+        (42, "-1.44"),
+        (52, "101.28854105"),
+        (65, "-16.71314306"),
+        (80, " 379.21"),
+        (88, " -546.01"),
+        (97, "-1223.08"),
+        (246, " 0.009"),
+    ]);
+    let faint = hip_main_line(&[(9, "   123"), (42, " 9.50")]);
+    let base = format!("{sirius}\n{faint}\n");
+    assert!(parse_hip_main(&base, "hip_main.dat").is_ok());
+    fuzz(
+        "hip_main.dat",
+        base.as_bytes(),
+        3,
+        |b| match parse_hip_main(&text(b), "hip_main.dat") {
+            Ok(load) => {
+                assert!(load.catalog.stars().iter().all(|s| s.v_mag.is_finite()));
+                true
+            }
+            Err(e) => {
+                check_message(&e.to_string(), "hip_main.dat");
+                false
+            }
+        },
+    );
+}
+
+#[test]
+#[ignore = "slow: 10,000 mutated scenario RON files"]
+fn hostile_scenario_ron() {
+    let base = include_str!("../crates/sim/presets/paper-3.1.1.ron");
+    assert!(Scenario::parse(base, "s.ron").is_ok());
+    fuzz("scenario RON", base.as_bytes(), 4, |b| {
+        let t = text(b);
+        match Scenario::parse(&t, "s.ron") {
+            Ok(s) => {
+                // A value that parsed writes and reads back the same.
+                assert_eq!(Scenario::parse(&s.to_ron(), "again.ron").unwrap(), s);
+                true
+            }
+            Err(e) => {
+                check_message(&e.to_string(), "s.ron");
+                assert!(e.line <= t.lines().count() + 1, "{e}");
+                false
+            }
+        }
+    });
+}
+
+const SYSTEM: &str = "(\n  tracker_to_body: (1.0, 0.0, 0.0, 0.0),\n  body_to_gimbal_base: (0.0, 1.0, 0.0, 0.0),\n  outer_range_deg: (-170.0, 170.0),\n  inner_range_deg: (-90.0, 90.0),\n)\n";
+
+#[test]
+#[ignore = "slow: 10,000 mutated system RON files"]
+fn hostile_system_ron() {
+    assert!(System::parse(SYSTEM, "sys.ron").is_ok());
+    fuzz("system RON", SYSTEM.as_bytes(), 5, |b| {
+        let t = text(b);
+        match System::parse(&t, "sys.ron") {
+            Ok(s) => {
+                assert_eq!(System::parse(&s.to_ron(), "again.ron").unwrap(), s);
+                true
+            }
+            Err(e) => {
+                check_message(&e.to_string(), "sys.ron");
+                assert!(e.line <= t.lines().count() + 1, "{e}");
+                false
+            }
+        }
+    });
+}
+
+const TELEMETRY: &str = "# a comment\n\
+time_s,frame_id,tracker_qw,tracker_qx,tracker_qy,tracker_qz,outer_deg,inner_deg,camera_qw,camera_qx,camera_qy,camera_qz\n\
+0.0,1,1,0,0,0,10,20,1,0,0,0\n\
+1.0,2,0.7071067811865476,0.7071067811865476,0,0,-10,5,,,,\n\
+2.0,3,1,0,0,0.0001,0,0,0.7071067811865476,0,0.7071067811865476,0\n";
+
+#[test]
+#[ignore = "slow: 2 x 10,000 mutated telemetry CSV files (strict and skipping bad rows)"]
+fn hostile_telemetry_csv() {
+    let system = System::parse(SYSTEM, "sys.ron").unwrap();
+    for (skip, seed) in [(false, 6), (true, 7)] {
+        assert!(read_telemetry(TELEMETRY.as_bytes(), "t.csv", &system, skip).is_ok());
+        let name = if skip {
+            "telemetry CSV (skip bad rows)"
+        } else {
+            "telemetry CSV"
+        };
+        fuzz(name, TELEMETRY.as_bytes(), seed, |b| {
+            // The reader takes bytes: no lossy conversion.
+            match read_telemetry(b, "t.csv", &system, skip) {
+                Ok(t) => {
+                    assert!(t.rows.iter().all(|r| r.outer_deg.is_finite()));
+                    true
+                }
+                Err(e) => {
+                    check_message(&e.to_string(), "t.csv");
+                    false
+                }
+            }
+        });
+    }
+}
+
+#[test]
+#[ignore = "slow: 10,000 mutated FRAMES.json files"]
+fn hostile_frames_json() {
+    let file = FramesFile {
+        fov_deg: 11.42,
+        width_px: 1024,
+        height_px: 768,
+        epoch_year: Some(2019.5),
+        frames: vec![
+            FrameEntry {
+                id: 0,
+                centroids: vec![[100.25, 200.5], [300.0, 40.125], [512.0, 384.0]],
+                flux: Some(vec![1000.0, 500.0, 250.0]),
+                prior_q: Some([1.0, 0.0, 0.0, 0.0]),
+                truth: Some(serde_json::json!({"hip": [1, 2, -1]})),
+            },
+            FrameEntry {
+                id: 1,
+                centroids: vec![[1.0, 2.0]],
+                flux: None,
+                prior_q: None,
+                truth: None,
+            },
+        ],
+    };
+    let base = file.to_json_string();
+    assert!(FramesFile::from_json_str(&base, "f.json").is_ok());
+    fuzz("frames JSON", base.as_bytes(), 8, |b| {
+        match FramesFile::from_json_str(&text(b), "f.json") {
+            Ok(f) => {
+                // A file that reads is a valid one.
+                f.validate("again").unwrap();
+                assert!(f.camera().is_ok());
+                true
+            }
+            Err(e) => {
+                check_message(&e.to_string(), "f.json");
+                false
+            }
+        }
+    });
+}
+
+/// A 16-bit 40 x 30 gradient with two bright spots.
+fn small_image() -> GreyImage {
+    let pixels = (0..40 * 30u32)
+        .map(|i| (1000 + (i * 37) % 500 + if i == 455 || i == 700 { 30_000 } else { 0 }) as u16)
+        .collect();
+    GreyImage::from_pixels(40, 30, 16, pixels).unwrap()
+}
+
+fn tiff_bytes(image: &GreyImage) -> Vec<u8> {
+    let mut out = std::io::Cursor::new(Vec::new());
+    image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_raw(
+        image.width(),
+        image.height(),
+        image.pixels().to_vec(),
+    )
+    .unwrap()
+    .write_to(&mut out, image::ImageFormat::Tiff)
+    .unwrap();
+    out.into_inner()
+}
+
+fn decode_case(b: &[u8], name: &str) -> bool {
+    match GreyImage::decode(b, name) {
+        Ok(img) => {
+            assert_eq!(
+                img.pixels().len(),
+                (img.width() as usize) * (img.height() as usize)
+            );
+            true
+        }
+        Err(e) => {
+            check_message(&e.to_string(), name);
+            false
+        }
+    }
+}
+
+/// Recomputes the CRC of every whole chunk of a (mutated) PNG, so that the mutation reaches
+/// the decoder past its checksums.
+fn fix_png_crcs(bytes: &[u8]) -> Vec<u8> {
+    let mut t = bytes.to_vec();
+    let mut at = 8;
+    while at + 12 <= t.len() {
+        let len = u32::from_be_bytes(t[at..at + 4].try_into().unwrap()) as usize;
+        let Some(end) = (at + 8).checked_add(len).filter(|&e| e + 4 <= t.len()) else {
+            break;
+        };
+        let crc = crc32(&t[at + 4..end]);
+        t[end..end + 4].copy_from_slice(&crc.to_be_bytes());
+        at = end + 4;
+    }
+    t
+}
+
+#[test]
+#[ignore = "slow: 10,000 mutated PNG images, each as mutated and with its chunk CRCs fixed"]
+fn hostile_png() {
+    let base = small_image().encode_png().unwrap();
+    assert!(decode_case(&base, "i.png"));
+    assert_eq!(fix_png_crcs(&base), base);
+    fuzz("PNG image", &base, 9, |b| {
+        let raw = decode_case(b, "i.png");
+        let fixed = decode_case(&fix_png_crcs(b), "i.png");
+        raw || fixed
+    });
+}
+
+#[test]
+#[ignore = "slow: 10,000 mutated TIFF images"]
+fn hostile_tiff() {
+    let base = tiff_bytes(&small_image());
+    assert!(decode_case(&base, "i.tiff"));
+    fuzz("TIFF image", &base, 10, |b| decode_case(b, "i.tiff"));
+}
+
+/// CRC-32 (IEEE) of a PNG chunk's type and data.
+fn crc32(bytes: &[u8]) -> u32 {
+    let mut crc = !0u32;
+    for &b in bytes {
+        crc ^= u32::from(b);
+        for _ in 0..8 {
+            crc = if crc & 1 != 0 {
+                (crc >> 1) ^ 0xEDB8_8320
+            } else {
+                crc >> 1
+            };
+        }
+    }
+    !crc
+}
+
+#[test]
+fn image_headers_claiming_huge_sizes_are_refused_without_allocating() {
+    // PNG: IHDR (bytes 16..24 of the file) rewritten to 1,000,000,000 x 1,000,000,000 with a
+    // correct CRC, so only a size limit stops the decoder.
+    let mut png = small_image().encode_png().unwrap();
+    png[16..20].copy_from_slice(&1_000_000_000u32.to_be_bytes());
+    png[20..24].copy_from_slice(&1_000_000_000u32.to_be_bytes());
+    let crc = crc32(&png[12..29]);
+    png[29..33].copy_from_slice(&crc.to_be_bytes());
+    let start = Instant::now();
+    let e = GreyImage::decode(&png, "bomb.png").unwrap_err().to_string();
+    assert!(e.contains("bomb.png"), "{e}");
+    // Refused by the limit before any pixel is read: well under a second.
+    assert!(start.elapsed() < Duration::from_secs(1));
+
+    // 20,000 x 20,000 8-bit: 400 MB, under the decoder's own default 512 MiB allocation limit
+    // (and 800 MB more once widened to 16 bits): refused by MAX_IMAGE_SIDE_PX.
+    let mut png = small_image().encode_png().unwrap();
+    png[16..20].copy_from_slice(&20_000u32.to_be_bytes());
+    png[20..24].copy_from_slice(&20_000u32.to_be_bytes());
+    png[24] = 8;
+    let crc = crc32(&png[12..29]);
+    png[29..33].copy_from_slice(&crc.to_be_bytes());
+    let e = GreyImage::decode(&png, "big.png").unwrap_err().to_string();
+    assert!(e.contains("big.png") && e.contains("limit"), "{e}");
+
+    // TIFF: the ImageWidth and ImageLength tags set to 1e9 (their 32-bit values patched in
+    // the first IFD).
+    let mut tiff = tiff_bytes(&small_image());
+    let ifd = u32::from_le_bytes(tiff[4..8].try_into().unwrap()) as usize;
+    let count = u16::from_le_bytes(tiff[ifd..ifd + 2].try_into().unwrap()) as usize;
+    let mut patched = 0;
+    for k in 0..count {
+        let entry = ifd + 2 + 12 * k;
+        let tag = u16::from_le_bytes(tiff[entry..entry + 2].try_into().unwrap());
+        let kind = u16::from_le_bytes(tiff[entry + 2..entry + 4].try_into().unwrap());
+        if tag == 256 || tag == 257 {
+            // Type LONG (4) with the value in place.
+            tiff[entry + 2..entry + 4].copy_from_slice(&4u16.to_le_bytes());
+            tiff[entry + 8..entry + 12].copy_from_slice(&1_000_000_000u32.to_le_bytes());
+            patched += 1;
+            let _ = kind;
+        }
+    }
+    assert_eq!(patched, 2);
+    let start = Instant::now();
+    let e = GreyImage::decode(&tiff, "bomb.tiff")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("bomb.tiff"), "{e}");
+    assert!(start.elapsed() < Duration::from_secs(1));
+}
