@@ -53,6 +53,10 @@ pub(crate) struct Args {
     /// Run only shard I of N (`I/N`, 0-based): the blocks k with k % N == I.
     #[arg(long, value_parser = parse_shard)]
     shard: Option<(u64, u64)>,
+    /// Also write the frames as telemetry into DIR: system.ron, telemetry.csv, truth.ron (one
+    /// scenario, not with --shard).
+    #[arg(long, value_name = "DIR")]
+    export_telemetry: Option<PathBuf>,
 }
 
 /// Flags of `cargo xtask merge`.
@@ -117,6 +121,9 @@ fn scenarios(args: &Args) -> anyhow::Result<Vec<Scenario>> {
 
 pub(crate) fn run(args: &Args) -> anyhow::Result<()> {
     let scenarios = scenarios(args)?;
+    if args.export_telemetry.is_some() && (scenarios.len() != 1 || args.shard.is_some()) {
+        bail!("--export-telemetry takes exactly one scenario file and no --shard");
+    }
     let out_root = args
         .out
         .clone()
@@ -151,6 +158,10 @@ pub(crate) fn run(args: &Args) -> anyhow::Result<()> {
         let elapsed = started.elapsed().as_secs_f64();
         if args.shard.is_none() {
             let line = finalize(&dir, campaign.scenario())?;
+            if let Some(export) = &args.export_telemetry {
+                let records = read_frames(&dir.join("frames.csv"))?;
+                crate::export::export_telemetry(&campaign, &records, export)?;
+            }
             summaries.push(format!("{line}  ({elapsed:.1} s)"));
             finished.push(dir.clone());
         } else {

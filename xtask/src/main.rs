@@ -7,12 +7,15 @@
 
 mod atomic;
 mod bench_identify;
+mod calibrate;
 mod campaign;
 mod catalog;
 mod centroids;
 mod ci;
+mod export;
 mod identify;
 mod plots;
+mod predict;
 mod progress;
 mod report;
 mod solve_image;
@@ -43,6 +46,10 @@ enum Command {
     Identify(identify::Args),
     /// Plate-solve one star image: attitude, image centre, fitted field of view, matched stars.
     SolveImage(solve_image::Args),
+    /// Calibrate a telemetry file: calibration.ron, report.md and residual plots.
+    Calibrate(calibrate::Args),
+    /// Predict the camera attitude of telemetry rows from a calibration.
+    Predict(predict::Args),
     /// Run exactly what CI runs: fmt check, clippy, then `cargo xtask test`.
     Ci(ci::Args),
     /// Run the whole test suite: the fast tests, then the slow step.
@@ -59,6 +66,8 @@ fn main() -> std::process::ExitCode {
         Command::Identify(args) => identify::run(&args),
         Command::BenchIdentify(args) => bench_identify::run(&args),
         Command::SolveImage(args) => solve_image::run(&args),
+        Command::Calibrate(args) => calibrate::run(&args),
+        Command::Predict(args) => predict::run(&args),
         Command::Ci(args) => ci::ci(&args),
         Command::Test(args) => ci::test(&args),
     };

@@ -46,18 +46,18 @@ const MAX_POINTS: usize = 4000;
 /// first filter uses the same 3 degree threshold); the caption counts them.
 const OUTLIER_DEG: f64 = 3.0;
 
-const FONT: &str = "sans-serif";
-const TITLE_SIZE: u32 = 26;
-const CAPTION_SIZE: u32 = 21;
-const LABEL_SIZE: u32 = 17;
-const AXIS_DESC_SIZE: u32 = 19;
+pub(crate) const FONT: &str = "sans-serif";
+pub(crate) const TITLE_SIZE: u32 = 26;
+pub(crate) const CAPTION_SIZE: u32 = 21;
+pub(crate) const LABEL_SIZE: u32 = 17;
+pub(crate) const AXIS_DESC_SIZE: u32 = 19;
 
-const BLUE_C: RGBColor = RGBColor(31, 119, 180);
-const ORANGE_C: RGBColor = RGBColor(255, 127, 14);
-const GREEN_C: RGBColor = RGBColor(44, 160, 44);
-const RED_C: RGBColor = RGBColor(214, 39, 40);
-const PURPLE_C: RGBColor = RGBColor(148, 103, 189);
-const GREY_C: RGBColor = RGBColor(127, 127, 127);
+pub(crate) const BLUE_C: RGBColor = RGBColor(31, 119, 180);
+pub(crate) const ORANGE_C: RGBColor = RGBColor(255, 127, 14);
+pub(crate) const GREEN_C: RGBColor = RGBColor(44, 160, 44);
+pub(crate) const RED_C: RGBColor = RGBColor(214, 39, 40);
+pub(crate) const PURPLE_C: RGBColor = RGBColor(148, 103, 189);
+pub(crate) const GREY_C: RGBColor = RGBColor(127, 127, 127);
 
 /// The font registered for plotting, if any: the path it came from.
 pub(crate) fn font() -> Option<&'static Path> {
@@ -137,10 +137,10 @@ fn guide(stem: &'static str) -> (&'static str, &'static str) {
         .unwrap_or(("", ""))
 }
 
-type DrawResult<DB> = Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
+pub(crate) type DrawResult<DB> = Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
 
 /// A figure that can be drawn on any plotters backend.
-trait Figure {
+pub(crate) trait Figure {
     fn stem(&self) -> &'static str;
     fn size(&self) -> (u32, u32);
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB>;
@@ -168,7 +168,7 @@ pub(crate) fn write_plots(
     Ok(plots)
 }
 
-fn write_figure(dir: &Path, figure: &impl Figure, plots: &mut Plots) -> anyhow::Result<()> {
+pub(crate) fn write_figure(dir: &Path, figure: &impl Figure, plots: &mut Plots) -> anyhow::Result<()> {
     let stem = figure.stem();
     let (title, how_to_read) = guide(stem);
     let mut file = PlotFile {
@@ -245,12 +245,12 @@ fn render_png(figure: &impl Figure) -> anyhow::Result<Vec<u8>> {
     })
 }
 
-fn text(size: u32) -> TextStyle<'static> {
+pub(crate) fn text(size: u32) -> TextStyle<'static> {
     (FONT, size).into_font().color(&BLACK)
 }
 
 /// Every `stride`-th item, so that at most [`MAX_POINTS`] are drawn.
-fn stride(n: usize) -> usize {
+pub(crate) fn stride(n: usize) -> usize {
     n.div_ceil(MAX_POINTS).max(1)
 }
 
@@ -281,7 +281,7 @@ fn padded_range(values: impl Iterator<Item = f64>, lines: &[f64], headroom: f64)
 }
 
 /// Decimals for tick labels over a range of width `span`.
-fn decimals(span: f64) -> usize {
+pub(crate) fn decimals(span: f64) -> usize {
     ((-(span / 5.0).log10()).ceil().max(0.0) as usize).min(9)
 }
 
