@@ -26,7 +26,7 @@ use boresight_detector::frames_file::FramesFile;
 use boresight_frames::ARCSEC_PER_RAD;
 use boresight_frames::gimbal::GimbalAngles;
 use boresight_frames::misalignment::ChainErrors;
-use boresight_starid::{Prior, Solver};
+use boresight_starid::{Prior, Solver, SolverParams};
 use boresight_telemetry::calibrate::{CalibrateParams, CalibrationRun, FrameFit, calibrate};
 use boresight_telemetry::calibration::{ModelKind, ObservableVerdict};
 use boresight_telemetry::system::System;
@@ -220,7 +220,7 @@ fn identify_missing(
     let epoch = frames.epoch_year.unwrap_or(2025.0);
     let stars = crate::identify::reference_stars(args.mag_limit, epoch)?;
     let (db, _) = crate::identify::build_database(&stars, &camera, args.mag_limit)?;
-    let mut solver = Solver::new(&db, crate::identify::solver_params(0.0))?;
+    let mut solver = Solver::new(&db, SolverParams::default())?;
     let mut measured = Vec::new();
     for (row_index, frame_index) in todo {
         let (Some(row), Some(frame)) = (
