@@ -24,7 +24,7 @@ pub(crate) struct Args {
     /// Horizontal field of view, degrees, if roughly known; searched within
     /// `--fov-tolerance`. Without it, fields from `--fov-min-deg` to `--fov-max-deg` are
     /// searched.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     fov_deg: Option<f64>,
     /// Relative tolerance of `--fov-deg` (0.1: from F/1.1 to 1.1 F; 0: exactly F).
     #[arg(long, default_value_t = 0.1)]
@@ -119,6 +119,15 @@ fn fov_search(args: &Args) -> anyhow::Result<FovSearch> {
             max_deg: args.fov_max_deg,
         },
     };
+    for (flag, value) in [
+        ("--fov-deg", fov.nominal_deg),
+        ("--fov-min-deg", fov.min_deg),
+        ("--fov-max-deg", fov.max_deg),
+    ] {
+        if !(value.is_finite() && value > 0.0 && value < 120.0) {
+            anyhow::bail!("{flag} {value}: expected a field of view in (0, 120) degrees");
+        }
+    }
     if fov.min_deg > fov.max_deg {
         anyhow::bail!(
             "--fov-min-deg {} is above --fov-max-deg {}: expected min <= max",

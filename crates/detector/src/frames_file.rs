@@ -105,6 +105,35 @@ pub enum FramesFileError {
     },
 }
 
+/// The JSON object key whose value contains the 1-based `line`, `column` position (the
+/// last `"key":` before it), if any.
+fn key_before(text: &str, line: usize, column: usize) -> Option<String> {
+    let line_start: usize = text
+        .split_inclusive('\n')
+        .take(line.checked_sub(1)?)
+        .map(str::len)
+        .sum();
+    let rest = text.get(line_start..)?;
+    let in_line: usize = rest.chars().take(column).map(char::len_utf8).sum();
+    let prefix = text.get(..line_start + in_line)?;
+    // Walk back to a ':' whose previous non-blank is the closing quote of a key.
+    for (i, c) in prefix.char_indices().rev() {
+        if c != ':' {
+            continue;
+        }
+        let before = prefix.get(..i)?.trim_end();
+        let Some(inner) = before.strip_suffix('"') else {
+            continue;
+        };
+        let open = inner.rfind('"')?;
+        let key = inner.get(open + 1..)?;
+        if !key.is_empty() && key.len() <= 64 && !key.contains(['{', '}', ',']) {
+            return Some(key.to_owned());
+        }
+    }
+    None
+}
+
 /// Tolerance on `|q| - 1` for a prior quaternion: files carry a limited number of digits.
 const QUATERNION_NORM_TOLERANCE: f64 = 1e-6;
 
@@ -121,7 +150,14 @@ impl FramesFile {
             // already in the error's own fields.
             let full = e.to_string();
             let suffix = format!(" at line {} column {}", e.line(), e.column());
-            let message = full.strip_suffix(&suffix).unwrap_or(&full).to_owned();
+            let mut message = full.strip_suffix(&suffix).unwrap_or(&full).to_owned();
+            // serde_json names a missing or unknown field but not the field of a bad value:
+            // name the key the value belongs to.
+            if !message.contains("field")
+                && let Some(key) = key_before(text, e.line(), e.column())
+            {
+                message = format!("field `{key}`: {message}");
+            }
             FramesFileError::Json {
                 source_name: source_name.to_owned(),
                 line: e.line(),
@@ -229,6 +265,22 @@ impl FramesFile {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_bad_value_is_named_by_its_field_and_line() {
+        let text = "{\n  \"fov_deg\": 11.4,\n  \"width_px\": \"wide\",\n  \"height_px\": 768,\n  \"frames\": []\n}\n";
+        let e = FramesFile::from_json_str(text, "f.json")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("f.json:3:") && e.contains("field `width_px`"),
+            "{e}"
+        );
+        assert!(e.contains("expected u32"), "{e}");
+        assert_eq!(key_before("{\"a\": [1, 2", 1, 10).as_deref(), Some("a"));
+        assert_eq!(key_before("[1, 2", 1, 4), None);
+        assert_eq!(key_before("", 0, 0), None);
+    }
 
     const GOOD: &str = r#"{"fov_deg": 5.0, "width_px": 1024, "height_px": 1024,
         "epoch_year": 2025.0, "noise_px": 0.1,

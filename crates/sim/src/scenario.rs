@@ -85,6 +85,21 @@ fn default_epoch() -> f64 {
     2025.0
 }
 
+/// The identifier before the last `:` that precedes the 1-based `column` of `line`, if any
+/// (`frames` in `    frames: many,`).
+fn key_on_line(text: &str, line: usize, column: usize) -> Option<String> {
+    let row = text.lines().nth(line.checked_sub(1)?)?;
+    let end: usize = row.chars().take(column).map(char::len_utf8).sum();
+    let before = row.get(..end)?;
+    let colon = before.rfind(':')?;
+    let key = before.get(..colon)?.trim_end();
+    let start = key
+        .rfind(|c: char| !(c.is_alphanumeric() || c == '_'))
+        .map_or(0, |i| i + 1);
+    let key = key.get(start..)?;
+    (!key.is_empty()).then(|| key.to_owned())
+}
+
 /// Why a scenario file was refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("{source_name}:{line}:{column}: {message}")]
@@ -104,11 +119,22 @@ impl Scenario {
     pub fn parse(text: &str, source_name: &str) -> Result<Self, ScenarioError> {
         ron::Options::default()
             .from_str::<Scenario>(text)
-            .map_err(|e| ScenarioError {
-                source_name: source_name.to_owned(),
-                line: e.span.start.line,
-                column: e.span.start.col,
-                message: e.code.to_string(),
+            .map_err(|e| {
+                let (line, column) = (e.span.start.line, e.span.start.col);
+                let mut message = e.code.to_string();
+                // ron names missing and unknown fields, not the field of a bad value: name
+                // the key written before the value on its line.
+                if !message.contains("field")
+                    && let Some(key) = key_on_line(text, line, column)
+                {
+                    message = format!("field `{key}`: {message}");
+                }
+                ScenarioError {
+                    source_name: source_name.to_owned(),
+                    line,
+                    column,
+                    message,
+                }
             })
     }
 
@@ -499,6 +525,17 @@ mod tests {
     truth: Paper(d_alpha_deg: 0.75, d_beta_deg: 1.0),
     camera_attitude: LostInSpace,
 )"#;
+
+    #[test]
+    fn a_bad_value_is_named_by_its_field() {
+        let bad = MINIMAL.replace("frames: 10", "frames: many");
+        let e = Scenario::parse(&bad, "s.ron").unwrap_err();
+        assert_eq!(e.line, 3, "{e}");
+        assert!(e.message.contains("field `frames`"), "{e}");
+        assert_eq!(key_on_line("  a: (b: x", 1, 10).as_deref(), Some("b"));
+        assert_eq!(key_on_line("no colon", 1, 5), None);
+        assert_eq!(key_on_line("", 0, 0), None);
+    }
 
     #[test]
     fn minimal_scenario_parses_with_defaults() {
