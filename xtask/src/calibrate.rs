@@ -458,6 +458,16 @@ fn report(
             |v| format!("{v:.3} (about 1 when the telemetry's sigmas describe the spread)")
         )
     );
+    if r.variance_factor.is_some_and(|v| v > 4.0) {
+        let _ = writeln!(
+            o,
+            "**The variance factor is far above 1**: the residuals are larger than the \
+             telemetry's sigmas allow. Either the model does not describe these poses (a \
+             constant T cannot follow encoder offsets or a base misalignment once the gimbal \
+             moves: try `--model full`), or the sigmas are too small; frames then get rejected \
+             for the misfit, not for gross errors.\n"
+        );
+    }
     let _ = writeln!(o, "## Plots\n");
     for p in &plots.files {
         let title = PLOTS

@@ -327,7 +327,7 @@ fn robust_notes(down: &[DownWeighted], huber_k: f64) -> Vec<(usize, f64, String)
                 0.0,
                 format!(
                     "rejected: scaled Mahalanobis distance {scaled_distance:.2} beyond \
-                     {threshold} (a gross error such as a wrong identification)"
+                     {threshold}"
                 ),
             ),
         })

@@ -338,6 +338,7 @@ fn calibration_does_not_depend_on_the_choice_of_mounts() {
     let d = largest_difference(&reference, &fit(&other, train, test));
     // Only C2 C1 enters the model; it is the same to rounding: 1e-6 arcsec.
     assert!(d < 1e-6, "(a) body frame: {d} arcsec");
+    eprintln!("(a) body frame: {d} arcsec");
 
     // (b) Another tracker frame, turned by 70 degrees about its boresight: every tracker
     // quaternion becomes Rz A0 and C1' = C1 Rz^-1. The tracker sigmas (2, 2, 15) are the same
@@ -358,6 +359,7 @@ fn calibration_does_not_depend_on_the_choice_of_mounts() {
     let d = largest_difference(&reference, &fit(&other, &turn(train), &turn(test)));
     // The same products to rounding of the turned quaternions: 1e-6 arcsec.
     assert!(d < 1e-6, "(b) tracker frame: {d} arcsec");
+    eprintln!("(b) tracker frame: {d} arcsec");
 
     // (c) A gimbal-base mount off by 100 arcsec: the truth re-expressed puts the difference
     // into the base misalignment B, which the full model estimates. Same rows.
@@ -373,6 +375,7 @@ fn calibration_does_not_depend_on_the_choice_of_mounts() {
     // The same optimum reached from another start: Gauss-Newton stops at steps of 1e-12 rad;
     // 1e-4 arcsec.
     assert!(d < 1e-4, "(c) gimbal-base mount: {d} arcsec");
+    eprintln!("(c) gimbal-base mount: {d} arcsec");
 }
 
 #[test]

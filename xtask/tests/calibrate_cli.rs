@@ -1,0 +1,178 @@
+//! The telemetry commands as a user runs them: `campaign --export-telemetry`, `calibrate`,
+//! `predict`, on the built `xtask` binary (`CARGO_BIN_EXE_xtask`), and their error output.
+
+// Test helpers: an unwrap that fails is a test failure with its message.
+#![allow(clippy::unwrap_used)]
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+
+/// A fast scenario: the full chain, the camera attitude known with a star camera's noise.
+const SCENARIO: &str = r#"(
+    name: "cli-telemetry",
+    frames: 400,
+    seed: 21,
+    attitude: Random,
+    gimbal: Random(outer_deg: (-90.0, 90.0), inner_deg: (-30.0, 60.0)),
+    tracker_noise: (2.0, 2.0, 15.0),
+    truth: Chain(base_arcsec: (120.0, -80.0, 200.0), nonorthogonality_arcsec: 45.0,
+                 mounting_arcsec: (-300.0, 150.0, 600.0), encoder_offsets_arcsec: (1800.0, -900.0)),
+    camera_attitude: Known(noise_arcsec: (2.0, 2.0, 30.0)),
+)"#;
+
+fn scratch() -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("boresight-calibrate-cli-{}", std::process::id()));
+    let _ = fs::remove_dir_all(&dir);
+    fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn xtask(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_xtask"))
+        .args(args)
+        .stdin(Stdio::null())
+        .output()
+        .unwrap()
+}
+
+fn ok(args: &[&str]) -> String {
+    let out = xtask(args);
+    assert!(
+        out.status.success(),
+        "xtask {args:?} failed:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// Runs a command that must fail; returns its stderr after checking it is a short message.
+fn fails(args: &[&str]) -> String {
+    let out = xtask(args);
+    assert!(!out.status.success(), "xtask {args:?} succeeded");
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(
+        err.lines().count() <= 4,
+        "more than a few lines for {args:?}:\n{err}"
+    );
+    assert!(
+        !err.contains("panicked") && !err.contains("backtrace"),
+        "{err}"
+    );
+    err
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+// A 400-frame campaign with a known camera, calibrate and predict: under a second.
+#[test]
+fn export_calibrate_predict_and_errors() {
+    let dir = scratch();
+    let scenario = dir.join("scenario.ron");
+    fs::write(&scenario, SCENARIO).unwrap();
+    let export = dir.join("export");
+    ok(&[
+        "campaign",
+        s(&scenario),
+        "--out",
+        s(&dir.join("campaign")),
+        "--export-telemetry",
+        s(&export),
+    ]);
+    let (system, telemetry) = (export.join("system.ron"), export.join("telemetry.csv"));
+    assert!(export.join("truth.ron").exists());
+    let out = dir.join("cal");
+    let summary = ok(&[
+        "calibrate",
+        "--system",
+        s(&system),
+        "--telemetry",
+        s(&telemetry),
+        "--out",
+        s(&out),
+    ]);
+    assert!(summary.contains("observability: full"), "{summary}");
+    for file in [
+        "calibration.ron",
+        "report.md",
+        "residuals_time.svg",
+        "residuals_histogram.png",
+    ] {
+        assert!(out.join(file).exists(), "{file}");
+    }
+    let pred = dir.join("pred.csv");
+    ok(&[
+        "predict",
+        "--calibration",
+        s(&out.join("calibration.ron")),
+        "--system",
+        s(&system),
+        "--telemetry",
+        s(&telemetry),
+        "--out",
+        s(&pred),
+    ]);
+    // A header and one line per row.
+    let rows = fs::read_to_string(&telemetry)
+        .unwrap()
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .count();
+    assert_eq!(fs::read_to_string(&pred).unwrap().lines().count(), rows);
+
+    // A bad row: the error names file, line, column and value, in a few lines.
+    let text = fs::read_to_string(&telemetry).unwrap();
+    let mut lines: Vec<String> = text.lines().map(str::to_owned).collect();
+    let header = lines.iter().position(|l| l.starts_with("time_s")).unwrap();
+    let outer = lines[header]
+        .split(',')
+        .position(|c| c == "outer_deg")
+        .unwrap();
+    let mut cells: Vec<String> = lines[header + 5].split(',').map(str::to_owned).collect();
+    cells[outer] = "north".into();
+    lines[header + 5] = cells.join(",");
+    let bad = dir.join("bad.csv");
+    fs::write(&bad, lines.join("\n")).unwrap();
+    let bad_out = dir.join("bad");
+    let args = [
+        "calibrate",
+        "--system",
+        s(&system),
+        "--telemetry",
+        s(&bad),
+        "--out",
+        s(&bad_out),
+    ];
+    let err = fails(&args);
+    let want = format!(
+        "{}:{}: column `outer_deg`: value `north`: expected a number",
+        s(&bad),
+        header + 6
+    );
+    assert!(err.contains(&want), "{err}");
+    // With --skip-bad-rows it runs, and counts the row.
+    let mut skip = args.to_vec();
+    skip.push("--skip-bad-rows");
+    let summary = ok(&skip);
+    assert!(summary.contains("1 bad rows skipped"), "{summary}");
+    // A missing file and a bad model name are short errors too.
+    fails(&[
+        "calibrate",
+        "--system",
+        "nowhere.ron",
+        "--telemetry",
+        s(&telemetry),
+    ]);
+    fails(&[
+        "calibrate",
+        "--system",
+        s(&system),
+        "--telemetry",
+        s(&telemetry),
+        "--model",
+        "best",
+    ]);
+    let _ = fs::remove_dir_all(&dir);
+}
