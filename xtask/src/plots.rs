@@ -137,7 +137,8 @@ fn guide(stem: &'static str) -> (&'static str, &'static str) {
         .unwrap_or(("", ""))
 }
 
-pub(crate) type DrawResult<DB> = Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
+pub(crate) type DrawResult<DB> =
+    Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
 
 /// A figure that can be drawn on any plotters backend.
 pub(crate) trait Figure {
@@ -168,7 +169,11 @@ pub(crate) fn write_plots(
     Ok(plots)
 }
 
-pub(crate) fn write_figure(dir: &Path, figure: &impl Figure, plots: &mut Plots) -> anyhow::Result<()> {
+pub(crate) fn write_figure(
+    dir: &Path,
+    figure: &impl Figure,
+    plots: &mut Plots,
+) -> anyhow::Result<()> {
     let stem = figure.stem();
     let (title, how_to_read) = guide(stem);
     let mut file = PlotFile {
