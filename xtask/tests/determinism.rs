@@ -8,6 +8,9 @@
 //! the campaign's only non-deterministic file), along with temporary files of a killed writer
 //! (dot-files, never read).
 
+// Test helpers outside `#[test]` functions unwrap too: a failure here is a test failure.
+#![allow(clippy::unwrap_used)]
+
 use std::collections::BTreeMap;
 use std::fs;
 use std::path::{Path, PathBuf};
