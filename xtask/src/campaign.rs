@@ -11,7 +11,7 @@
 //! run.
 
 use std::fs;
-use std::io::{BufReader, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
@@ -139,12 +139,18 @@ pub(crate) fn run(args: &Args) -> anyhow::Result<()> {
     for scenario in scenarios {
         let dir = out_root.join(scenario.name.as_str());
         let name = scenario.name.as_str().to_owned();
+        let mut sky_build_s = None;
         let sky = if Campaign::needs_sky(&scenario) {
             let key = Campaign::sky_key(&scenario);
             Some(match skies.iter().find(|s| s.key == key) {
-                Some(sky) => Arc::clone(sky),
+                Some(sky) => {
+                    sky_build_s = Some(0.0);
+                    Arc::clone(sky)
+                }
                 None => {
+                    let sky_started = Instant::now();
                     let sky = Arc::new(build_sky(&mut catalog, key)?);
+                    sky_build_s = Some(sky_started.elapsed().as_secs_f64());
                     skies.push(Arc::clone(&sky));
                     sky
                 }
@@ -154,19 +160,33 @@ pub(crate) fn run(args: &Args) -> anyhow::Result<()> {
         };
         let campaign = Campaign::new(scenario, sky).with_context(|| format!("campaign {name}"))?;
         let started = Instant::now();
-        pool.install(|| run_blocks(&campaign, &dir, args.resume, args.shard))?;
+        let frames_run = pool.install(|| run_blocks(&campaign, &dir, args.resume, args.shard))?;
         let elapsed = started.elapsed().as_secs_f64();
+        let mut timing = crate::report::Timing {
+            campaign: name.clone(),
+            threads: pool.current_num_threads(),
+            sky_build_s,
+            frames_run: Some(frames_run),
+            frames_s: Some(elapsed),
+            frames_per_s: (elapsed > 0.0).then(|| frames_run as f64 / elapsed),
+            finalize_s: None,
+        };
         if args.shard.is_none() {
+            let finalize_started = Instant::now();
             let line = finalize(&dir, campaign.scenario())?;
+            timing.finalize_s = Some(finalize_started.elapsed().as_secs_f64());
+            crate::report::write_timing(&dir, &timing)?;
             if let Some(export) = &args.export_telemetry {
                 let records = read_frames(&dir.join("frames.csv"))?;
                 crate::export::export_telemetry(&campaign, &records, export)?;
             }
-            summaries.push(format!("{line}  ({elapsed:.1} s)"));
+            summaries.push(format!("{line}  ({})", timing.line()));
             finished.push(dir.clone());
         } else {
+            crate::report::write_timing(&dir, &timing)?;
             eprintln!(
-                "{name}: shard done in {elapsed:.1} s; merge the shards with `cargo xtask merge`"
+                "{name}: shard done ({}); merge the shards with `cargo xtask merge`",
+                timing.line()
             );
         }
     }
@@ -209,17 +229,18 @@ fn build_sky(catalog: &mut Option<boresight_catalog::Catalog>, key: SkyKey) -> a
     Ok(sky)
 }
 
-fn block_path(dir: &Path, block: u64) -> PathBuf {
+pub(crate) fn block_path(dir: &Path, block: u64) -> PathBuf {
     dir.join("blocks").join(format!("{block:010}.csv"))
 }
 
-/// Runs the blocks of one campaign that are due (this shard's, not already done).
+/// Runs the blocks of one campaign that are due (this shard's, not already done); returns how
+/// many frames ran.
 fn run_blocks(
     campaign: &Campaign,
     dir: &Path,
     resume: bool,
     shard: Option<(u64, u64)>,
-) -> anyhow::Result<()> {
+) -> anyhow::Result<u64> {
     let scenario = campaign.scenario();
     let frames = scenario.frames.get();
     let blocks = frames.div_ceil(BLOCK);
@@ -269,7 +290,7 @@ fn run_blocks(
         },
     )?;
     progress.finish();
-    Ok(())
+    Ok(due_frames)
 }
 
 /// The header line of `frames.csv`.
@@ -289,7 +310,7 @@ fn header() -> anyhow::Result<Vec<u8>> {
 
 /// Concatenates the blocks into `frames.csv` and writes the summary, report and plots.
 /// Returns the summary-table line.
-fn finalize(dir: &Path, scenario: &Scenario) -> anyhow::Result<String> {
+pub(crate) fn finalize(dir: &Path, scenario: &Scenario) -> anyhow::Result<String> {
     let frames = scenario.frames.get();
     let blocks = frames.div_ceil(BLOCK);
     let missing: Vec<u64> = (0..blocks)
@@ -314,25 +335,51 @@ fn finalize(dir: &Path, scenario: &Scenario) -> anyhow::Result<String> {
         out.flush()?;
         Ok(())
     })?;
-    let records = read_frames(&dir.join("frames.csv"))?;
-    if records.len() as u64 != frames {
+    // The rows stream through the summary and the plots; none is held.
+    let path = dir.join("frames.csv");
+    let mut outputs = crate::report::Outputs::new(scenario);
+    for_each_frame(&path, |r| outputs.push(r))?;
+    if outputs.frames() != frames {
         bail!(
             "{}: {} rows, expected {frames}",
-            dir.join("frames.csv").display(),
-            records.len()
+            path.display(),
+            outputs.frames()
         );
     }
-    crate::report::write_outputs(dir, scenario, &records)
+    outputs.write(dir, scenario)
 }
 
-/// Reads `frames.csv` back.
-fn read_frames(path: &Path) -> anyhow::Result<Vec<FrameRecord>> {
+/// Reads `frames.csv` row by row, in order, handing each row to `each`; returns the rows read.
+fn for_each_frame(path: &Path, mut each: impl FnMut(&FrameRecord)) -> anyhow::Result<u64> {
     let file = fs::File::open(path).with_context(|| format!("opening {}", path.display()))?;
-    let mut reader = csv::Reader::from_reader(BufReader::new(file));
-    let mut out = Vec::new();
-    for (i, row) in reader.deserialize().enumerate() {
-        out.push(row.with_context(|| format!("{}: row {}", path.display(), i + 2))?);
+    let mut reader = csv::ReaderBuilder::new()
+        .buffer_capacity(1 << 20)
+        .from_reader(file);
+    let headers = reader
+        .byte_headers()
+        .with_context(|| format!("{}: header", path.display()))?
+        .clone();
+    let mut raw = csv::ByteRecord::new();
+    let mut rows = 0u64;
+    // Line numbers count the header as line 1.
+    while reader
+        .read_byte_record(&mut raw)
+        .with_context(|| format!("{}: row {}", path.display(), rows + 2))?
+    {
+        let record: FrameRecord = raw
+            .deserialize(Some(&headers))
+            .with_context(|| format!("{}: row {}", path.display(), rows + 2))?;
+        each(&record);
+        rows += 1;
     }
+    Ok(rows)
+}
+
+/// Reads `frames.csv` back into memory (all rows: for small campaigns and exports; the
+/// campaign's own outputs stream with [`for_each_frame`]).
+fn read_frames(path: &Path) -> anyhow::Result<Vec<FrameRecord>> {
+    let mut out = Vec::new();
+    for_each_frame(path, |r| out.push(*r))?;
     Ok(out)
 }
 
@@ -372,8 +419,19 @@ pub(crate) fn merge(args: &MergeArgs) -> anyhow::Result<()> {
             }
         }
     }
+    let finalize_started = Instant::now();
     let line = finalize(&args.out, &scenario)?;
+    let timing = crate::report::Timing {
+        campaign: scenario.name.as_str().to_owned(),
+        threads: 1,
+        sky_build_s: None,
+        frames_run: None,
+        frames_s: None,
+        frames_per_s: None,
+        finalize_s: Some(finalize_started.elapsed().as_secs_f64()),
+    };
+    crate::report::write_timing(&args.out, &timing)?;
     println!("{}", crate::report::summary_header());
-    println!("{line}");
+    println!("{line}  ({})", timing.line());
     Ok(())
 }

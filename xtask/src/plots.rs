@@ -153,20 +153,137 @@ pub(crate) fn write_plots(
     dir: &Path,
     scenario: &Scenario,
     summary: &Summary,
-    records: &[FrameRecord],
+    rows: &PlotRows,
 ) -> anyhow::Result<Plots> {
     let mut plots = Plots::default();
     let name = scenario.name.as_str();
-    let estimates = Estimates::new(name, summary, records);
+    let estimates = Estimates::new(name, summary, rows);
     write_figure(dir, &estimates, &mut plots)?;
     if matches!(scenario.truth, TruthSpec::PaperSweep { .. }) {
-        write_figure(dir, &SweepK::new(name, records), &mut plots)?;
+        write_figure(dir, &SweepK::new(name, rows), &mut plots)?;
     }
-    write_figure(dir, &SkyMap::new(name, records), &mut plots)?;
-    if records.iter().any(|r| r.status != CameraStatus::Known) {
+    write_figure(dir, &SkyMap::new(name, rows), &mut plots)?;
+    if rows.any_not_known {
         write_figure(dir, &Identification::new(name, summary), &mut plots)?;
     }
     Ok(plots)
+}
+
+// ----- the rows the plots draw -------------------------------------------------------------
+
+/// Running minimum and maximum of the finite values seen, and whether any was not finite.
+#[derive(Debug, Clone, Copy)]
+struct Extent {
+    lo: f64,
+    hi: f64,
+    non_finite: bool,
+}
+
+impl Default for Extent {
+    fn default() -> Self {
+        Self {
+            lo: f64::INFINITY,
+            hi: f64::NEG_INFINITY,
+            non_finite: false,
+        }
+    }
+}
+
+impl Extent {
+    fn add(&mut self, v: f64) {
+        if v.is_finite() {
+            self.lo = self.lo.min(v);
+            self.hi = self.hi.max(v);
+        } else {
+            self.non_finite = true;
+        }
+    }
+    /// The extremes seen, as a list (empty when none).
+    fn ends(&self) -> Vec<f64> {
+        if self.lo <= self.hi {
+            vec![self.lo, self.hi]
+        } else {
+            Vec::new()
+        }
+    }
+}
+
+/// What the plots need of a campaign's rows, gathered one row at a time: a deterministic
+/// decimated sample (row `i` is kept when `i % step == 0`, `step` = [`stride`] of the
+/// scenario's frame count, so at most [`MAX_POINTS`] rows plus the last), the outcome counts of
+/// the sky map, and the running extremes of the per-frame and injected angles. Bounded in
+/// memory whatever the number of frames; for campaigns of at most [`MAX_POINTS`] frames the
+/// sample is every row and the plots are those of the rows in memory.
+#[derive(Debug, Clone)]
+pub(crate) struct PlotRows {
+    step: u64,
+    seen: u64,
+    sample: Vec<FrameRecord>,
+    /// The last row when it is not in the sample (the injected line ends there).
+    last: Option<FrameRecord>,
+    outcomes: [u64; OUTCOMES.len()],
+    any_not_known: bool,
+    /// Per angle (alpha, beta): the per-frame paper and exact values.
+    values: [Extent; 2],
+    /// Per angle: the injected values.
+    injected: [Extent; 2],
+}
+
+impl PlotRows {
+    /// For a campaign of `frames` rows.
+    pub(crate) fn new(frames: u64) -> Self {
+        let step = stride(usize::try_from(frames).unwrap_or(usize::MAX)) as u64;
+        Self {
+            step,
+            seen: 0,
+            sample: Vec::with_capacity(frames.div_ceil(step).min(MAX_POINTS as u64 + 1) as usize),
+            last: None,
+            outcomes: [0; OUTCOMES.len()],
+            any_not_known: false,
+            values: [Extent::default(); 2],
+            injected: [Extent::default(); 2],
+        }
+    }
+
+    /// Adds the next row.
+    pub(crate) fn push(&mut self, r: &FrameRecord) {
+        if let Some(count) = self.outcomes.get_mut(outcome(r)) {
+            *count += 1;
+        }
+        self.any_not_known |= r.status != CameraStatus::Known;
+        for (k, angle) in [Angle::Alpha, Angle::Beta].into_iter().enumerate() {
+            for v in [angle.paper(r), angle.exact(r)].into_iter().flatten() {
+                self.values[k].add(v);
+            }
+            if let Some(v) = angle.injected(r) {
+                self.injected[k].add(v);
+            }
+        }
+        if self.seen.is_multiple_of(self.step) {
+            self.sample.push(*r);
+            self.last = None;
+        } else {
+            self.last = Some(*r);
+        }
+        self.seen += 1;
+    }
+
+    /// Rows seen.
+    fn frames(&self) -> u64 {
+        self.seen
+    }
+
+    /// Rows in the sample.
+    #[cfg(test)]
+    pub(crate) fn sample_len(&self) -> usize {
+        self.sample.len()
+    }
+
+    /// Frame numbers of the sampled rows.
+    #[cfg(test)]
+    pub(crate) fn sample_frames(&self) -> impl Iterator<Item = u64> + '_ {
+        self.sample.iter().map(|r| r.frame)
+    }
 }
 
 pub(crate) fn write_figure(
@@ -294,16 +411,16 @@ pub(crate) fn decimals(span: f64) -> usize {
 
 struct Estimates<'a> {
     name: &'a str,
-    records: &'a [FrameRecord],
+    rows: &'a PlotRows,
     paper_estimate: Option<(f64, f64)>,
     two_angle_estimate: Option<(f64, f64)>,
 }
 
 impl<'a> Estimates<'a> {
-    fn new(name: &'a str, summary: &Summary, records: &'a [FrameRecord]) -> Self {
+    fn new(name: &'a str, summary: &Summary, rows: &'a PlotRows) -> Self {
         Self {
             name,
-            records,
+            rows,
             paper_estimate: summary.paper.map(|p| (p.d_alpha_deg, p.d_beta_deg)),
             two_angle_estimate: summary.two_angle.map(|p| (p.d_alpha_deg, p.d_beta_deg)),
         }
@@ -365,7 +482,7 @@ impl Figure for Estimates<'_> {
     }
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
         root.fill(&WHITE)?;
-        let step = stride(self.records.len());
+        let step = self.rows.step;
         let title = if step > 1 {
             format!(
                 "{}: per-frame misalignment estimates (1 frame in {step} shown)",
@@ -388,41 +505,52 @@ impl Estimates<'_> {
         &self,
         area: &DrawingArea<DB, Shift>,
         angle: Angle,
-        step: usize,
+        step: u64,
     ) -> DrawResult<DB> {
-        let mut all: Vec<f64> = self
-            .records
+        let sample = &self.rows.sample;
+        let index = match angle {
+            Angle::Alpha => 0,
+            Angle::Beta => 1,
+        };
+        let extent = self.rows.values.get(index).copied().unwrap_or_default();
+        // The centre is the median of the sample (of every row up to MAX_POINTS frames).
+        let mut all: Vec<f64> = sample
             .iter()
             .filter_map(|r| angle.paper(r).or(angle.exact(r)))
             .collect();
         let center = median(&mut all).unwrap_or(0.0);
         let keep = |v: &f64| (v - center).abs() <= OUTLIER_DEG;
-        let outliers = self
-            .records
+        let sampled = sample
             .iter()
             .flat_map(|r| [angle.paper(r), angle.exact(r)])
-            .flatten()
-            .filter(|v| !keep(v))
-            .count();
-        let mut lines: Vec<f64> = self
-            .records
-            .iter()
-            .filter_map(|r| angle.injected(r))
-            .collect();
+            .flatten();
+        // When every value of the campaign is within the threshold of the centre (the running
+        // extremes say so), nothing is hidden and the range is the campaign's; otherwise the
+        // hidden values are counted, and the range taken, over the sample.
+        let every_value_kept = !extent.non_finite && keep(&extent.lo) && keep(&extent.hi);
+        let (outliers, shown) = if every_value_kept {
+            (0, extent.ends())
+        } else {
+            (
+                sampled.clone().filter(|v| !keep(v)).count(),
+                sampled.filter(keep).collect(),
+            )
+        };
+        let mut lines = self
+            .rows
+            .injected
+            .get(index)
+            .map(Extent::ends)
+            .unwrap_or_default();
         lines.extend(self.paper_estimate.map(|p| angle.pick(p)));
         lines.extend(self.two_angle_estimate.map(|p| angle.pick(p)));
-        let shown = self
-            .records
-            .iter()
-            .flat_map(|r| [angle.paper(r), angle.exact(r)])
-            .flatten()
-            .filter(keep);
-        let (lo, hi) = padded_range(shown, &lines, 0.45);
-        let n = self.records.len().max(2) as f64;
+        let (lo, hi) = padded_range(shown.into_iter(), &lines, 0.45);
+        let n = self.rows.frames().max(2) as f64;
         let caption = if outliers > 0 {
             format!(
-                "{} ({outliers} values beyond {OUTLIER_DEG} deg of the median not shown)",
-                angle.caption()
+                "{} ({outliers} {}values beyond {OUTLIER_DEG} deg of the median not shown)",
+                angle.caption(),
+                if step > 1 { "sampled " } else { "" }
             )
         } else {
             angle.caption().to_owned()
@@ -446,7 +574,7 @@ impl Estimates<'_> {
             .light_line_style(WHITE.mix(0.0))
             .bold_line_style(BLACK.mix(0.08))
             .draw()?;
-        let frames = self.records.iter().step_by(step);
+        let frames = sample.iter();
         let pts = |f: fn(Angle, &FrameRecord) -> Option<f64>| {
             frames
                 .clone()
@@ -461,9 +589,10 @@ impl Estimates<'_> {
             .draw_series(pts(Angle::exact).map(|p| Cross::new(p, 3, ORANGE_C.mix(0.8))))?
             .label(format!("exact per-frame {} (atan2)", angle.symbol()))
             .legend(|(x, y)| Cross::new((x + 10, y), 4, ORANGE_C));
-        let injected: Vec<(f64, f64)> = self
-            .records
+        // Through the sampled rows and the last row.
+        let injected: Vec<(f64, f64)> = sample
             .iter()
+            .chain(self.rows.last.as_ref())
             .filter_map(|r| angle.injected(r).map(|v| (r.frame as f64, v)))
             .collect();
         if !injected.is_empty() {
@@ -516,17 +645,17 @@ const K_FLOOR: f64 = 1e-17;
 
 struct SweepK<'a> {
     name: &'a str,
-    records: &'a [FrameRecord],
+    rows: &'a PlotRows,
 }
 
 impl<'a> SweepK<'a> {
-    fn new(name: &'a str, records: &'a [FrameRecord]) -> Self {
-        Self { name, records }
+    fn new(name: &'a str, rows: &'a PlotRows) -> Self {
+        Self { name, rows }
     }
     fn points(&self, angle: Angle, f: fn(Angle, &FrameRecord) -> Option<f64>) -> Vec<(f64, f64)> {
-        self.records
+        self.rows
+            .sample
             .iter()
-            .step_by(stride(self.records.len()))
             .filter_map(|r| {
                 let t = angle.injected(r)?;
                 let v = f(angle, r)?;
@@ -685,12 +814,12 @@ fn outcome(r: &FrameRecord) -> usize {
 
 struct SkyMap<'a> {
     name: &'a str,
-    records: &'a [FrameRecord],
+    rows: &'a PlotRows,
 }
 
 impl<'a> SkyMap<'a> {
-    fn new(name: &'a str, records: &'a [FrameRecord]) -> Self {
-        Self { name, records }
+    fn new(name: &'a str, rows: &'a PlotRows) -> Self {
+        Self { name, rows }
     }
 }
 
@@ -703,7 +832,7 @@ impl Figure for SkyMap<'_> {
     }
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
         root.fill(&WHITE)?;
-        let step = stride(self.records.len());
+        let step = self.rows.step;
         let title = if step > 1 {
             format!(
                 "{}: camera pointings by outcome (1 frame in {step} shown)",
@@ -733,18 +862,15 @@ impl Figure for SkyMap<'_> {
             .light_line_style(WHITE.mix(0.0))
             .bold_line_style(BLACK.mix(0.12))
             .draw()?;
-        let mut counts = [0u64; OUTCOMES.len()];
-        for r in self.records {
-            counts[outcome(r)] += 1;
-        }
+        let counts = &self.rows.outcomes;
         for (k, &(label, color)) in OUTCOMES.iter().enumerate() {
             if counts[k] == 0 {
                 continue;
             }
             let pts = self
-                .records
+                .rows
+                .sample
                 .iter()
-                .step_by(step)
                 .filter(|r| outcome(r) == k)
                 .map(|r| {
                     let x = (360.0 - r.true_ra_deg.rem_euclid(360.0)).clamp(0.0, 360.0);

@@ -15,10 +15,10 @@ use boresight_sim::scenario::{
     AttitudeSchedule, CameraAttitudeSource, EstimatorKind, GimbalNoise, GimbalSchedule, Scenario,
     TruthSpec,
 };
-use boresight_sim::summary::Summary;
+use boresight_sim::summary::{Summary, SummaryBuilder};
 
 use crate::atomic;
-use crate::plots::{self, PLOT_GUIDE, Plots};
+use crate::plots::{self, PLOT_GUIDE, PlotRows, Plots};
 
 /// The header of the summary table.
 pub(crate) fn summary_header() -> String {
@@ -39,26 +39,84 @@ fn fmt_pair(v: Option<(f64, f64)>) -> String {
         .unwrap_or_else(|| "-".to_owned())
 }
 
-/// Writes `summary.json`, `summary.ron`, the plots and `report.md` for a finished campaign,
-/// and returns its line of the summary table.
+/// What a campaign's outputs need of its rows, gathered one row at a time (in frame order):
+/// the summary's running counts and calibration observations ([`SummaryBuilder`]) and the
+/// plots' bounded sample ([`PlotRows`]). The rows themselves are not kept.
+pub(crate) struct Outputs {
+    summary: SummaryBuilder,
+    plots: PlotRows,
+}
+
+impl Outputs {
+    /// For `scenario`'s rows.
+    pub(crate) fn new(scenario: &Scenario) -> Self {
+        Self {
+            summary: SummaryBuilder::new(scenario),
+            plots: PlotRows::new(scenario.frames.get()),
+        }
+    }
+
+    /// Adds the next row.
+    pub(crate) fn push(&mut self, r: &FrameRecord) {
+        self.summary.push(r);
+        self.plots.push(r);
+    }
+
+    /// Rows pushed so far.
+    pub(crate) fn frames(&self) -> u64 {
+        self.summary.frames()
+    }
+
+    /// Writes `summary.json`, `summary.ron`, the plots and `report.md` into `dir` and returns
+    /// the campaign's line of the summary table.
+    pub(crate) fn write(self, dir: &Path, scenario: &Scenario) -> anyhow::Result<String> {
+        let mounts = boresight_sim::truth::mounts(&scenario.mounts)
+            .map_err(|(field, e)| anyhow::anyhow!("{field}: {e}"))?;
+        let summary = self.summary.finish(scenario, &mounts);
+        write_summary_files(dir, scenario, &summary, &self.plots)
+    }
+}
+
+/// Writes `summary.json`, `summary.ron`, the plots and `report.md` for rows held in memory,
+/// and returns its line of the summary table (a finished campaign streams its rows through
+/// [`Outputs`] instead; the files are the same).
+#[cfg(test)]
 pub(crate) fn write_outputs(
     dir: &Path,
     scenario: &Scenario,
     records: &[FrameRecord],
 ) -> anyhow::Result<String> {
-    let mounts = boresight_sim::truth::mounts(&scenario.mounts)
-        .map_err(|(field, e)| anyhow::anyhow!("{field}: {e}"))?;
-    let summary = Summary::compute(scenario, &mounts, records);
+    let mut outputs = Outputs::new(scenario);
+    for r in records {
+        outputs.push(r);
+    }
+    outputs.write(dir, scenario)
+}
+
+fn write_summary_files(
+    dir: &Path,
+    scenario: &Scenario,
+    summary: &Summary,
+    rows: &PlotRows,
+) -> anyhow::Result<String> {
     let json = serde_json::to_string_pretty(&summary).context("summary to JSON")?;
     atomic::write(&dir.join("summary.json"), format!("{json}\n").as_bytes())?;
     let ron = ron::ser::to_string_pretty(&summary, ron::ser::PrettyConfig::default())
         .context("summary to RON")?;
     atomic::write(&dir.join("summary.ron"), format!("{ron}\n").as_bytes())?;
-    let plots = plots::write_plots(dir, scenario, &summary, records)?;
+    let plots = plots::write_plots(dir, scenario, summary, rows)?;
     for w in &plots.warnings {
         eprintln!("{}: {w}", summary.name);
     }
-    let report = campaign_report(scenario, &summary, &plots);
+    if summary.rows_not_observations > 0 {
+        eprintln!(
+            "{}: warning: {} rows are not calibration observations (first: {}); the estimators ran without them",
+            summary.name,
+            summary.rows_not_observations,
+            summary.first_row_not_observation.as_deref().unwrap_or("-")
+        );
+    }
+    let report = campaign_report(scenario, summary, &plots);
     atomic::write(&dir.join("report.md"), report.as_bytes())?;
     let k = summary
         .paper
@@ -80,6 +138,57 @@ pub(crate) fn write_outputs(
         fmt_pair(summary.two_angle.map(|p| (p.d_alpha_deg, p.d_beta_deg))),
         k
     ))
+}
+
+/// How long a campaign took: `OUT/<name>/timing.json`, the one output that is not
+/// deterministic (it differs from run to run, between `--threads`, shards and resumes, which is
+/// why it is not in `summary.json`).
+#[derive(Debug, Clone, serde::Serialize)]
+pub(crate) struct Timing {
+    /// Campaign name.
+    pub(crate) campaign: String,
+    /// Worker threads of the frames (1 for `merge`, which runs none).
+    pub(crate) threads: usize,
+    /// Building the sky (catalogue index and identification database), seconds: 0 when an
+    /// earlier campaign of the same run built it, absent when none is needed.
+    pub(crate) sky_build_s: Option<f64>,
+    /// Frames run by this invocation (fewer than the campaign's with `--resume` or `--shard`;
+    /// absent for `merge`).
+    pub(crate) frames_run: Option<u64>,
+    /// Running those frames (writing their blocks included), seconds.
+    pub(crate) frames_s: Option<f64>,
+    /// `frames_run / frames_s`.
+    pub(crate) frames_per_s: Option<f64>,
+    /// Concatenating the blocks into `frames.csv`, streaming it through the summary, the
+    /// estimators and the plots and writing them, seconds (absent for a shard).
+    pub(crate) finalize_s: Option<f64>,
+}
+
+impl Timing {
+    /// The figures for the end of a summary-table line.
+    pub(crate) fn line(&self) -> String {
+        let mut parts = Vec::new();
+        if let Some(s) = self.sky_build_s.filter(|&s| s > 0.0) {
+            parts.push(format!("sky {s:.1} s"));
+        }
+        if let (Some(n), Some(s)) = (self.frames_run, self.frames_s) {
+            let rate = self
+                .frames_per_s
+                .map_or(String::new(), |r| format!(", {r:.0} frames/s"));
+            parts.push(format!("{n} frames in {s:.1} s{rate}"));
+        }
+        if let Some(s) = self.finalize_s {
+            parts.push(format!("finalize {s:.1} s"));
+        }
+        parts.push(format!("{} threads", self.threads));
+        parts.join(", ")
+    }
+}
+
+/// Writes `timing.json` into a campaign folder (atomically).
+pub(crate) fn write_timing(dir: &Path, timing: &Timing) -> anyhow::Result<()> {
+    let json = serde_json::to_string_pretty(timing).context("timing to JSON")?;
+    atomic::write(&dir.join("timing.json"), format!("{json}\n").as_bytes())
 }
 
 // ----- the paper's figures -----------------------------------------------------------------
@@ -877,6 +986,15 @@ fn estimates_table(o: &mut String, s: &Summary) {
     for e in &s.estimator_errors {
         let _ = writeln!(o, "\n- Estimator failed: {e}");
     }
+    if s.rows_not_observations > 0 {
+        let _ = writeln!(
+            o,
+            "\n- {} rows of `frames.csv` are not calibration observations (their numbers are \
+             not an attitude or an angle) and the estimators ran without them; first: {}.",
+            s.rows_not_observations,
+            s.first_row_not_observation.as_deref().unwrap_or("-")
+        );
+    }
 }
 
 /// Collapses the runs of spaces a `\`-continued string literal leaves.
@@ -979,6 +1097,7 @@ mod tests {
 
     use boresight_sim::pipeline::Campaign;
     use boresight_sim::record::CameraStatus;
+
     use boresight_sim::scenario::FrameCount;
 
     fn preset(name: &str, frames: u64) -> Scenario {
@@ -1206,6 +1325,103 @@ mod tests {
             doc.contains("| 3.3.1 | `paper-3.3.1` (not run) | pointings with 3+ stars | 144 |"),
             "{doc}"
         );
+    }
+
+    #[test]
+    fn streaming_frames_csv_gives_the_outputs_of_the_rows_in_memory() {
+        // 2,500 frames: three blocks, the last one partial. Rows with identification outcomes
+        // and one that is not an observation (a zero tracker quaternion).
+        let scenario = preset("paper-3.1.1", 2500);
+        let records: Vec<FrameRecord> = run(&scenario)
+            .into_iter()
+            .map(|mut r| {
+                r.stars_in_view = (r.frame % 6) as u32;
+                if r.stars_in_view < 3 {
+                    r.status = CameraStatus::TooFewStars;
+                    r.camera_qw = None;
+                } else {
+                    r.status = CameraStatus::Solved;
+                }
+                if r.frame == 1234 {
+                    r.tracker_qw = 0.0;
+                    r.tracker_qx = 0.0;
+                    r.tracker_qy = 0.0;
+                    r.tracker_qz = 0.0;
+                }
+                r
+            })
+            .collect();
+        let disk = temp_dir("stream-disk");
+        for (k, block) in records.chunks(crate::campaign::BLOCK as usize).enumerate() {
+            let mut w = csv::WriterBuilder::new()
+                .has_headers(false)
+                .from_writer(Vec::new());
+            for r in block {
+                w.serialize(r).unwrap();
+            }
+            atomic::write(
+                &crate::campaign::block_path(&disk, k as u64),
+                &w.into_inner().unwrap(),
+            )
+            .unwrap();
+        }
+        let line = crate::campaign::finalize(&disk, &scenario).unwrap();
+        // The summary of the rows held in memory, serialised as the campaign does.
+        let mounts = boresight_sim::truth::mounts(&scenario.mounts).unwrap();
+        let in_memory = Summary::compute(&scenario, &mounts, &records);
+        assert_eq!(in_memory.rows_not_observations, 1);
+        let json = format!("{}\n", serde_json::to_string_pretty(&in_memory).unwrap());
+        let streamed = std::fs::read_to_string(disk.join("summary.json")).unwrap();
+        assert_eq!(
+            streamed, json,
+            "summary.json differs from the in-memory summary"
+        );
+        // Every other output too: byte for byte the files written from the rows in memory
+        // (the CSV round trip of every f64 is exact).
+        let memory = temp_dir("stream-memory");
+        assert_eq!(write_outputs(&memory, &scenario, &records).unwrap(), line);
+        for file in [
+            "summary.ron",
+            "report.md",
+            "estimates.svg",
+            "sky.svg",
+            "identification.svg",
+        ] {
+            let a = std::fs::read(disk.join(file));
+            let b = std::fs::read(memory.join(file));
+            assert_eq!(a.is_ok(), b.is_ok(), "{file}");
+            if let (Ok(a), Ok(b)) = (a, b) {
+                assert!(a == b, "{file} differs");
+            }
+        }
+        let report = std::fs::read_to_string(disk.join("report.md")).unwrap();
+        assert!(
+            report.contains("1 rows of `frames.csv` are not calibration observations"),
+            "{report}"
+        );
+        let _ = std::fs::remove_dir_all(&disk);
+        let _ = std::fs::remove_dir_all(&memory);
+    }
+
+    #[test]
+    fn the_plot_sample_is_bounded_and_keeps_every_row_of_small_campaigns() {
+        let scenario = preset("paper-3.1.1", 300);
+        let records = run(&scenario);
+        let mut small = PlotRows::new(300);
+        for r in &records {
+            small.push(r);
+        }
+        // Up to MAX_POINTS (4,000) frames every row is drawn.
+        assert_eq!(small.sample_len(), 300);
+        // 10^6 frames: stride 250, rows 0, 250, ... kept (4,000 of them), whatever the rows.
+        let mut large = PlotRows::new(1_000_000);
+        for i in 0..1_000_000u64 {
+            let mut r = records[(i % 300) as usize];
+            r.frame = i;
+            large.push(&r);
+        }
+        assert_eq!(large.sample_len(), 4000);
+        assert_eq!(large.sample_frames().nth(1), Some(250));
     }
 
     #[test]

@@ -11,6 +11,7 @@ use boresight_calib::{
 };
 use boresight_frames::gimbal::{GimbalAngles, Mounts};
 use boresight_frames::{ARCSEC_PER_RAD, Rotation};
+use nalgebra::Matrix3;
 
 use crate::record::{CameraStatus, FrameRecord};
 
@@ -139,6 +140,17 @@ pub struct Summary {
     pub sweep_max_abs_k: Option<SweepK>,
     /// Estimators that could not give an answer, and why.
     pub estimator_errors: Vec<String>,
+    /// Rows left out of the estimators because their numbers are not an attitude or an angle
+    /// (never for rows the pipeline wrote; absent from the files when zero).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub rows_not_observations: u64,
+    /// The first such row and why (absent when there is none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub first_row_not_observation: Option<String>,
+}
+
+fn is_zero(n: &u64) -> bool {
+    *n == 0
 }
 
 /// The largest per-frame `|K1|`, `|K2|` over an offset sweep.
@@ -154,71 +166,196 @@ fn sigma_rad(arcsec: Option<f64>) -> f64 {
     arcsec.unwrap_or(0.0).max(CAMERA_SIGMA_FLOOR_ARCSEC) / ARCSEC_PER_RAD
 }
 
-/// The calibration observations of a campaign's rows. `None` where a row's numbers are not an
-/// attitude (cannot happen for rows the pipeline wrote).
-pub fn observations(scenario: &Scenario, records: &[FrameRecord]) -> Vec<Observation> {
-    let t = scenario.tracker_noise;
-    let tracker_cov = covariance_from_sigmas([t.x, t.y, t.z].map(|s| s / ARCSEC_PER_RAD));
-    records
-        .iter()
-        .filter_map(|r| {
-            let tracker =
-                Rotation::from_wxyz([r.tracker_qw, r.tracker_qx, r.tracker_qy, r.tracker_qz])
-                    .ok()?;
-            let angles = GimbalAngles::new(r.outer_deg / DEG, r.inner_deg / DEG).ok()?;
-            let camera = match (r.camera_qw, r.camera_qx, r.camera_qy, r.camera_qz) {
-                (Some(w), Some(x), Some(y), Some(z)) if r.status.has_attitude() => {
-                    let attitude = Rotation::from_wxyz([w, x, y, z]).ok()?;
-                    let cov = covariance_from_sigmas([
-                        sigma_rad(r.camera_sigma_x_arcsec),
-                        sigma_rad(r.camera_sigma_y_arcsec),
-                        sigma_rad(r.camera_sigma_roll_arcsec),
-                    ]);
-                    Some(CameraSolution { attitude, cov })
-                }
-                _ => None,
-            };
-            Some(Observation {
-                time_s: r.time_s,
-                frame_id: r.frame,
-                tracker,
-                tracker_cov,
-                angles,
-                camera,
-            })
-        })
-        .collect()
+/// Why a row is not a calibration observation: its frame and the field whose numbers are not
+/// an attitude or an angle (cannot happen for rows the pipeline wrote; a row edited by hand or
+/// damaged can).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RowRejected {
+    /// The row's frame index.
+    pub frame: u64,
+    /// The offending field(s), as named in `frames.csv`.
+    pub field: &'static str,
+    /// What is wrong.
+    pub problem: String,
 }
 
-impl Summary {
-    /// Computes the summary of a campaign from its rows.
-    pub fn compute(scenario: &Scenario, mounts: &Mounts, records: &[FrameRecord]) -> Self {
-        let mut status = BTreeMap::new();
-        let mut by_stars: BTreeMap<u32, StarsInViewRow> = BTreeMap::new();
-        let (mut with_attitude, mut false_solutions) = (0, 0);
-        let (mut err_sq, mut err_n) = (0.0, 0u64);
-        for r in records {
-            let name = serde_plain_status(r.status);
-            *status.entry(name).or_insert(0) += 1;
-            let row = by_stars.entry(r.stars_in_view).or_insert(StarsInViewRow {
+impl std::fmt::Display for RowRejected {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "frame {}: {}: {}", self.frame, self.field, self.problem)
+    }
+}
+
+/// The calibration observation of one row: tracker attitude, encoder angles and, when the
+/// camera has an attitude, its solution. `tracker_cov` is the scenario's tracker covariance
+/// (see [`tracker_covariance`]).
+pub fn observation(
+    r: &FrameRecord,
+    tracker_cov: &Matrix3<f64>,
+) -> Result<Observation, RowRejected> {
+    let reject = |field: &'static str, e: &dyn std::fmt::Display| RowRejected {
+        frame: r.frame,
+        field,
+        problem: e.to_string(),
+    };
+    let tracker = Rotation::from_wxyz([r.tracker_qw, r.tracker_qx, r.tracker_qy, r.tracker_qz])
+        .map_err(|e| reject("tracker_qw..tracker_qz", &e))?;
+    let angles = GimbalAngles::new(r.outer_deg / DEG, r.inner_deg / DEG)
+        .map_err(|e| reject("outer_deg, inner_deg", &e))?;
+    let camera = match (r.camera_qw, r.camera_qx, r.camera_qy, r.camera_qz) {
+        (Some(w), Some(x), Some(y), Some(z)) if r.status.has_attitude() => {
+            let attitude = Rotation::from_wxyz([w, x, y, z])
+                .map_err(|e| reject("camera_qw..camera_qz", &e))?;
+            let cov = covariance_from_sigmas([
+                sigma_rad(r.camera_sigma_x_arcsec),
+                sigma_rad(r.camera_sigma_y_arcsec),
+                sigma_rad(r.camera_sigma_roll_arcsec),
+            ]);
+            Some(CameraSolution { attitude, cov })
+        }
+        _ => None,
+    };
+    Ok(Observation {
+        time_s: r.time_s,
+        frame_id: r.frame,
+        tracker,
+        tracker_cov: *tracker_cov,
+        angles,
+        camera,
+    })
+}
+
+/// The tracker covariance of a scenario's observations (rad^2), from its tracker noise.
+pub fn tracker_covariance(scenario: &Scenario) -> Matrix3<f64> {
+    let t = scenario.tracker_noise;
+    covariance_from_sigmas([t.x, t.y, t.z].map(|s| s / ARCSEC_PER_RAD))
+}
+
+/// The calibration observations of a campaign's rows, and the rows left out because their
+/// numbers are not an attitude (cannot happen for rows the pipeline wrote).
+pub fn observations(
+    scenario: &Scenario,
+    records: &[FrameRecord],
+) -> (Vec<Observation>, Vec<RowRejected>) {
+    let tracker_cov = tracker_covariance(scenario);
+    let mut kept = Vec::with_capacity(records.len());
+    let mut rejected = Vec::new();
+    for r in records {
+        match observation(r, &tracker_cov) {
+            Ok(o) => kept.push(o),
+            Err(e) => rejected.push(e),
+        }
+    }
+    (kept, rejected)
+}
+
+/// Builds a campaign's [`Summary`] from its rows, one at a time, in frame order: counts,
+/// the stars-in-view table, the camera error and the sweep's K are running sums and maxima;
+/// the rows themselves are not kept. The estimators iterate over their input several times,
+/// so the builder keeps each row's calibration [`Observation`] (about 250 bytes a frame),
+/// and only when the scenario runs an estimator: that vector is the one part of the memory
+/// that grows with the number of frames.
+#[derive(Debug, Clone)]
+pub struct SummaryBuilder {
+    tracker_cov: Matrix3<f64>,
+    keep_observations: bool,
+    sweep: bool,
+    frames: u64,
+    status: BTreeMap<&'static str, u64>,
+    by_stars: BTreeMap<u32, StarsInViewRow>,
+    with_attitude: u64,
+    false_solutions: u64,
+    err_sq: f64,
+    err_n: u64,
+    sweep_k: SweepK,
+    observations: Vec<Observation>,
+    rejected: u64,
+    first_rejected: Option<RowRejected>,
+}
+
+impl SummaryBuilder {
+    /// A builder for `scenario`'s rows. Reserves room for its number of frames of
+    /// observations when it runs an estimator (exactly: a growing vector would at its last
+    /// doubling hold up to twice that, briefly three times).
+    pub fn new(scenario: &Scenario) -> Self {
+        let keep_observations = !scenario.estimators.is_empty();
+        let mut observations = Vec::new();
+        if keep_observations {
+            // If the reservation fails the vector grows as rows come; a campaign too large
+            // for memory then fails where it would have anyway.
+            let _ = observations
+                .try_reserve_exact(usize::try_from(scenario.frames.get()).unwrap_or(usize::MAX));
+        }
+        Self {
+            tracker_cov: tracker_covariance(scenario),
+            keep_observations,
+            sweep: matches!(scenario.truth, TruthSpec::PaperSweep { .. }),
+            frames: 0,
+            status: BTreeMap::new(),
+            by_stars: BTreeMap::new(),
+            with_attitude: 0,
+            false_solutions: 0,
+            err_sq: 0.0,
+            err_n: 0,
+            sweep_k: SweepK {
+                paper: (0.0, 0.0),
+                exact: (0.0, 0.0),
+            },
+            observations,
+            rejected: 0,
+            first_rejected: None,
+        }
+    }
+
+    /// Adds the next row.
+    pub fn push(&mut self, r: &FrameRecord) {
+        self.frames += 1;
+        *self.status.entry(status_name(r.status)).or_insert(0) += 1;
+        let row = self
+            .by_stars
+            .entry(r.stars_in_view)
+            .or_insert(StarsInViewRow {
                 stars: r.stars_in_view,
                 frames: 0,
                 solved: 0,
                 false_solutions: 0,
             });
-            row.frames += 1;
-            if r.status.has_attitude() {
-                with_attitude += 1;
-                row.solved += 1;
-                if r.is_false_solution() {
-                    false_solutions += 1;
-                    row.false_solutions += 1;
-                } else if let Some(e) = r.camera_boresight_error_arcsec {
-                    err_sq += e * e;
-                    err_n += 1;
+        row.frames += 1;
+        if r.status.has_attitude() {
+            self.with_attitude += 1;
+            row.solved += 1;
+            if r.is_false_solution() {
+                self.false_solutions += 1;
+                row.false_solutions += 1;
+            } else if let Some(e) = r.camera_boresight_error_arcsec {
+                self.err_sq += e * e;
+                self.err_n += 1;
+            }
+        }
+        if self.sweep {
+            sweep_k_row(&mut self.sweep_k, r);
+        }
+        match observation(r, &self.tracker_cov) {
+            Ok(o) => {
+                if self.keep_observations {
+                    self.observations.push(o);
+                }
+            }
+            Err(e) => {
+                self.rejected += 1;
+                if self.first_rejected.is_none() {
+                    self.first_rejected = Some(e);
                 }
             }
         }
+    }
+
+    /// Rows pushed so far.
+    pub fn frames(&self) -> u64 {
+        self.frames
+    }
+
+    /// Runs the estimators on the kept observations and returns the summary.
+    pub fn finish(self, scenario: &Scenario, mounts: &Mounts) -> Summary {
         let injected = InjectedTruth::for_frame(&scenario.truth, 0, 1);
         let injected_deg = match scenario.truth {
             TruthSpec::Paper { .. } => injected.paper.map(|p| (p.d_alpha * DEG, p.d_beta * DEG)),
@@ -226,7 +363,7 @@ impl Summary {
         };
         let k =
             |est: f64, truth: Option<f64>| truth.and_then(|t| (t != 0.0).then(|| (est - t) / t));
-        let obs = observations(scenario, records);
+        let obs = &self.observations;
         let mut estimator_errors = Vec::new();
         let mut paper = None;
         let mut two_angle = None;
@@ -234,7 +371,7 @@ impl Summary {
         for kind in &scenario.estimators {
             match kind {
                 EstimatorKind::Paper => {
-                    match paper_estimate(mounts, &obs, &PaperParams::default()) {
+                    match paper_estimate(mounts, obs, &PaperParams::default()) {
                         Ok(e) => {
                             paper = Some(PaperSummary {
                                 d_alpha_deg: e.misalignment.d_alpha * DEG,
@@ -260,7 +397,7 @@ impl Summary {
                     }
                 }
                 EstimatorKind::TwoAngle => {
-                    match two_angle_estimate(mounts, &obs, &TwoAngleParams::default()) {
+                    match two_angle_estimate(mounts, obs, &TwoAngleParams::default()) {
                         Ok(e) => {
                             let s = e.sigmas();
                             two_angle = Some(TwoAngleSummary {
@@ -278,7 +415,7 @@ impl Summary {
                     }
                 }
                 EstimatorKind::Full => {
-                    match fit_full_model(mounts, &obs, &FullModelParams::default()) {
+                    match fit_full_model(mounts, obs, &FullModelParams::default()) {
                         Ok(f) => {
                             let a = |v: f64| v * ARCSEC_PER_RAD;
                             let truth_arcsec = matches!(scenario.truth, TruthSpec::Chain { .. })
@@ -299,44 +436,56 @@ impl Summary {
                 }
             }
         }
-        let sweep_max_abs_k =
-            matches!(scenario.truth, TruthSpec::PaperSweep { .. }).then(|| sweep_k(records));
         Summary {
             name: scenario.name.as_str().to_owned(),
             paper_section: scenario.paper_section.clone(),
-            frames: records.len() as u64,
-            status,
-            with_attitude,
-            false_solutions,
-            camera_error_rms_arcsec: (err_n > 0).then(|| (err_sq / err_n as f64).sqrt()),
-            stars_in_view: by_stars.into_values().collect(),
+            frames: self.frames,
+            status: self
+                .status
+                .into_iter()
+                .map(|(name, n)| (name.to_owned(), n))
+                .collect(),
+            with_attitude: self.with_attitude,
+            false_solutions: self.false_solutions,
+            camera_error_rms_arcsec: (self.err_n > 0)
+                .then(|| (self.err_sq / self.err_n as f64).sqrt()),
+            stars_in_view: self.by_stars.into_values().collect(),
             injected_deg,
             paper,
             two_angle,
             full,
-            sweep_max_abs_k,
+            sweep_max_abs_k: self.sweep.then_some(self.sweep_k),
             estimator_errors,
+            rows_not_observations: self.rejected,
+            first_row_not_observation: self.first_rejected.map(|e| e.to_string()),
         }
     }
 }
 
-fn sweep_k(records: &[FrameRecord]) -> SweepK {
-    let mut paper: (f64, f64) = (0.0, 0.0);
-    let mut exact: (f64, f64) = (0.0, 0.0);
-    for r in records {
-        let (Some(ia), Some(ib)) = (r.injected_d_alpha_deg, r.injected_d_beta_deg) else {
-            continue;
-        };
-        let rel = |v: Option<f64>, t: f64| v.map(|v| ((v - t) / t).abs()).unwrap_or(0.0);
-        paper.0 = paper.0.max(rel(r.paper_d_alpha_deg, ia));
-        paper.1 = paper.1.max(rel(r.paper_d_beta_deg, ib));
-        exact.0 = exact.0.max(rel(r.exact_d_alpha_deg, ia));
-        exact.1 = exact.1.max(rel(r.exact_d_beta_deg, ib));
+impl Summary {
+    /// Computes the summary of a campaign from rows held in memory (with a
+    /// [`SummaryBuilder`]; a campaign's own outputs stream its rows instead).
+    pub fn compute(scenario: &Scenario, mounts: &Mounts, records: &[FrameRecord]) -> Self {
+        let mut builder = SummaryBuilder::new(scenario);
+        for r in records {
+            builder.push(r);
+        }
+        builder.finish(scenario, mounts)
     }
-    SweepK { paper, exact }
 }
 
-fn serde_plain_status(s: CameraStatus) -> String {
+fn sweep_k_row(k: &mut SweepK, r: &FrameRecord) {
+    let (Some(ia), Some(ib)) = (r.injected_d_alpha_deg, r.injected_d_beta_deg) else {
+        return;
+    };
+    let rel = |v: Option<f64>, t: f64| v.map(|v| ((v - t) / t).abs()).unwrap_or(0.0);
+    k.paper.0 = k.paper.0.max(rel(r.paper_d_alpha_deg, ia));
+    k.paper.1 = k.paper.1.max(rel(r.paper_d_beta_deg, ib));
+    k.exact.0 = k.exact.0.max(rel(r.exact_d_alpha_deg, ia));
+    k.exact.1 = k.exact.1.max(rel(r.exact_d_beta_deg, ib));
+}
+
+fn status_name(s: CameraStatus) -> &'static str {
     match s {
         CameraStatus::Known => "known",
         CameraStatus::Solved => "solved",
@@ -344,5 +493,136 @@ fn serde_plain_status(s: CameraStatus) -> String {
         CameraStatus::NoMatch => "no_match",
         CameraStatus::Ambiguous => "ambiguous",
     }
-    .to_owned()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    use crate::pipeline::Campaign;
+    use crate::scenario::FrameCount;
+
+    fn preset(name: &str, frames: u64) -> Scenario {
+        let (_, text) = crate::PRESETS
+            .iter()
+            .find(|(file, _)| *file == format!("{name}.ron"))
+            .unwrap();
+        let mut s = Scenario::parse(text, name).unwrap();
+        s.frames = FrameCount::new(frames).unwrap();
+        s
+    }
+
+    /// Rows of a known-attitude campaign (no sky needed), with a synthetic identification
+    /// outcome: frame i has i % 7 stars, fewer than 3 are not solved, every 11th solved frame
+    /// is 100 arcsec off (false); frames 5 and 17 carry a tracker quaternion of zeros and
+    /// frame 23 a NaN encoder angle (not observations).
+    fn rows(scenario: &Scenario) -> Vec<FrameRecord> {
+        let c = Campaign::new(scenario.clone(), None).unwrap();
+        let mut scratch = c.scratch().unwrap();
+        (0..scenario.frames.get())
+            .map(|i| {
+                let mut r = c.run_frame(i, &mut scratch);
+                r.stars_in_view = (i % 7) as u32;
+                if r.stars_in_view < 3 {
+                    r.status = CameraStatus::TooFewStars;
+                    r.camera_qw = None;
+                } else {
+                    r.status = CameraStatus::Solved;
+                    if i % 11 == 3 {
+                        r.camera_boresight_error_arcsec = Some(100.0);
+                    }
+                }
+                if i == 5 || i == 17 {
+                    (r.tracker_qw, r.tracker_qx, r.tracker_qy, r.tracker_qz) = (0.0, 0.0, 0.0, 0.0);
+                }
+                if i == 23 {
+                    r.outer_deg = f64::NAN;
+                }
+                r
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_builder_counts_every_row_and_runs_the_estimators_on_the_valid_ones() {
+        let scenario = preset("paper-3.1.1", 250);
+        let records = rows(&scenario);
+        let mounts = crate::truth::mounts(&scenario.mounts).unwrap();
+        let s = Summary::compute(&scenario, &mounts, &records);
+        // Counts, recomputed directly from the rows.
+        assert_eq!(s.frames, 250);
+        assert_eq!(s.status.values().sum::<u64>(), 250);
+        let solved = records.iter().filter(|r| r.status.has_attitude()).count() as u64;
+        assert_eq!(s.with_attitude, solved);
+        let wrong = records.iter().filter(|r| r.is_false_solution()).count() as u64;
+        assert!(wrong > 0);
+        assert_eq!(s.false_solutions, wrong);
+        for row in &s.stars_in_view {
+            let n = records
+                .iter()
+                .filter(|r| r.stars_in_view == row.stars)
+                .count() as u64;
+            assert_eq!(row.frames, n, "{} stars", row.stars);
+        }
+        // The three bad rows are counted, the first named, never dropped silently.
+        assert_eq!(s.rows_not_observations, 3);
+        let first = s.first_row_not_observation.as_deref().unwrap();
+        assert!(
+            first.starts_with("frame 5: tracker_qw..tracker_qz"),
+            "{first}"
+        );
+        // The estimator saw exactly the other rows: the same estimate as on them directly
+        // (bit for bit: the same observations in the same order).
+        let tracker_cov = tracker_covariance(&scenario);
+        let valid: Vec<Observation> = records
+            .iter()
+            .filter_map(|r| observation(r, &tracker_cov).ok())
+            .collect();
+        assert_eq!(valid.len(), 247);
+        let direct = paper_estimate(&mounts, &valid, &PaperParams::default()).unwrap();
+        let paper = s.paper.unwrap();
+        assert_eq!(paper.d_alpha_deg, direct.misalignment.d_alpha * DEG);
+        assert_eq!(paper.d_beta_deg, direct.misalignment.d_beta * DEG);
+        assert_eq!(paper.kept, direct.kept as u64);
+    }
+
+    #[test]
+    fn the_sweep_k_is_the_largest_over_the_rows() {
+        let scenario = preset("paper-3.1.3", 120);
+        let c = Campaign::new(scenario.clone(), None).unwrap();
+        let mut scratch = c.scratch().unwrap();
+        let records: Vec<FrameRecord> = (0..120).map(|i| c.run_frame(i, &mut scratch)).collect();
+        let mounts = crate::truth::mounts(&scenario.mounts).unwrap();
+        let k = Summary::compute(&scenario, &mounts, &records)
+            .sweep_max_abs_k
+            .unwrap();
+        // Exactly (a maximum of the same numbers): recomputed over the rows directly.
+        let largest = |value: fn(&FrameRecord) -> Option<f64>,
+                       truth: fn(&FrameRecord) -> Option<f64>| {
+            records
+                .iter()
+                .filter_map(|r| {
+                    let t = truth(r)?;
+                    Some(((value(r)? - t) / t).abs())
+                })
+                .fold(0.0, f64::max)
+        };
+        assert_eq!(
+            k.paper.0,
+            largest(|r| r.paper_d_alpha_deg, |r| r.injected_d_alpha_deg)
+        );
+        assert_eq!(
+            k.paper.1,
+            largest(|r| r.paper_d_beta_deg, |r| r.injected_d_beta_deg)
+        );
+        assert_eq!(
+            k.exact.0,
+            largest(|r| r.exact_d_alpha_deg, |r| r.injected_d_alpha_deg)
+        );
+        assert_eq!(
+            k.exact.1,
+            largest(|r| r.exact_d_beta_deg, |r| r.injected_d_beta_deg)
+        );
+        assert!(k.paper.0 > 0.0);
+    }
 }
