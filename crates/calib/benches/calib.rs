@@ -83,6 +83,22 @@ fn benches(c: &mut Criterion) {
     c.bench_function("two_angle_10000_frames", |b| {
         b.iter(|| two_angle_estimate(&mounts, &obs, &two).unwrap())
     });
+    // The same frames with a distinct camera covariance on every frame (as QUEST gives):
+    // validation cannot reuse the previous frame's check.
+    let distinct: Vec<Observation> = obs
+        .iter()
+        .enumerate()
+        .map(|(i, o)| {
+            let mut o = *o;
+            if let Some(c) = &mut o.camera {
+                c.cov *= 1.0 + 1e-6 * i as f64;
+            }
+            o
+        })
+        .collect();
+    c.bench_function("two_angle_10000_frames_distinct_camera_cov", |b| {
+        b.iter(|| two_angle_estimate(&mounts, &distinct, &two).unwrap())
+    });
     // The share of input validation in both (every estimator validates first).
     c.bench_function("validate_10000_frames", |b| {
         b.iter(|| boresight_calib::validate(&obs).unwrap())

@@ -55,9 +55,40 @@ pub fn covariance_from_sigmas(sigmas: [f64; 3]) -> Matrix3<f64> {
     ))
 }
 
+/// Checks observations one after the other, remembering the last covariances found valid:
+/// most data sets repeat one tracker covariance (and often one camera covariance) on every
+/// frame, and comparing nine numbers costs a tenth of checking them again.
+#[derive(Default)]
+pub(crate) struct Validator {
+    tracker_cov: Option<Matrix3<f64>>,
+    camera_cov: Option<Matrix3<f64>>,
+}
+
+impl Validator {
+    /// Checks every field of `o`; see [`validate`].
+    pub(crate) fn check(&mut self, o: &Observation, index: usize) -> Result<(), CalibError> {
+        o.check(index, self)
+    }
+}
+
+/// Checks `c` unless it equals `last` (element-wise IEEE equality: a NaN never equals, and
+/// `-0 == 0` is harmless, both being valid or not alike); remembers it once valid.
+fn check_covariance_once(
+    c: &Matrix3<f64>,
+    definite: bool,
+    last: &mut Option<Matrix3<f64>>,
+) -> Result<(), String> {
+    if last.as_ref() == Some(c) {
+        return Ok(());
+    }
+    check_covariance(c, definite)?;
+    *last = Some(*c);
+    Ok(())
+}
+
 impl Observation {
     /// Checks every field; see [`validate`].
-    pub(crate) fn check(&self, index: usize) -> Result<(), CalibError> {
+    fn check(&self, index: usize, memo: &mut Validator) -> Result<(), CalibError> {
         let fail = |field: &'static str, problem: String| CalibError::InvalidObservation {
             index,
             frame_id: self.frame_id,
@@ -68,7 +99,8 @@ impl Observation {
             return Err(fail("time_s", format!("{} is not finite", self.time_s)));
         }
         check_quaternion(self.tracker.quaternion()).map_err(|p| fail("tracker", p))?;
-        check_covariance(&self.tracker_cov, false).map_err(|p| fail("tracker_cov", p))?;
+        check_covariance_once(&self.tracker_cov, false, &mut memo.tracker_cov)
+            .map_err(|p| fail("tracker_cov", p))?;
         // The angles' constructor refuses NaN, but deserialisation does not pass through it.
         if !self.angles.outer().is_finite() || !self.angles.inner().is_finite() {
             return Err(fail(
@@ -83,7 +115,8 @@ impl Observation {
         if let Some(camera) = &self.camera {
             check_quaternion(camera.attitude.quaternion())
                 .map_err(|p| fail("camera.attitude", p))?;
-            check_covariance(&camera.cov, true).map_err(|p| fail("camera.cov", p))?;
+            check_covariance_once(&camera.cov, true, &mut memo.camera_cov)
+                .map_err(|p| fail("camera.cov", p))?;
         }
         Ok(())
     }
@@ -93,10 +126,11 @@ impl Observation {
 /// covariances (the tracker's positive semi-definite, the camera's positive definite).
 /// The first failure is returned, naming its index, frame id and field.
 pub fn validate(observations: &[Observation]) -> Result<(), CalibError> {
+    let mut validator = Validator::default();
     observations
         .iter()
         .enumerate()
-        .try_for_each(|(i, o)| o.check(i))
+        .try_for_each(|(i, o)| validator.check(o, i))
 }
 
 fn check_quaternion(q: &UnitQuaternion<f64>) -> Result<(), String> {

@@ -23,6 +23,7 @@ use boresight_frames::{Camera, NominalCamera, Rotation};
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
+use crate::observation::Validator;
 use crate::robust::{median_of, scale_of_squared_keys, total_order_key};
 use crate::so3::{about_x, about_y, about_z};
 use crate::{CalibError, CalibratedModel, DownWeighted, Observation, RobustParams};
@@ -175,10 +176,11 @@ fn prepare(mounts: &Mounts, observations: &[Observation]) -> Result<Vec<Prepared
     let tracker_to_base =
         mounts.body_to_gimbal_base.quaternion() * mounts.tracker_to_body.quaternion();
     let mut out = Vec::with_capacity(observations.len());
+    let mut validator = Validator::default();
     for (index, o) in observations.iter().enumerate() {
         // Validation in the same pass as the preparation (one read of the frames instead of
         // two): the first invalid frame is reported, as `validate` would.
-        o.check(index)?;
+        validator.check(o, index)?;
         let Some(camera) = &o.camera else { continue };
         let a0 = o.tracker.quaternion();
         let a4 = camera.attitude.quaternion();
