@@ -35,7 +35,7 @@ use boresight_telemetry::telemetry::{Telemetry, read_telemetry};
 use crate::atomic;
 use crate::plots::{
     AXIS_DESC_SIZE, BLUE_C, CAPTION_SIZE, DrawResult, Figure, GREEN_C, LABEL_SIZE, ORANGE_C, Plots,
-    RED_C, TITLE_SIZE, decimals, stride, text, write_figure,
+    RED_C, TITLE_SIZE, decimals, draw_legend, stride, text, write_figure,
 };
 
 /// Flags of `cargo xtask calibrate`.
@@ -753,13 +753,7 @@ impl Figure for Against<'_> {
                 [(xlo - pad, 0.0), (xhi + pad, 0.0)],
                 BLACK.mix(0.5).stroke_width(1),
             ))?;
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .label_font(text(LABEL_SIZE))
-                .background_style(WHITE.mix(0.9))
-                .border_style(BLACK.mix(0.4))
-                .draw()?;
+            draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
         }
         Ok(())
     }
@@ -844,13 +838,7 @@ impl Figure for Histogram<'_> {
                 .legend(|(x, y)| {
                     Rectangle::new([(x, y - 6), (x + 20, y + 6)], GREEN_C.mix(0.6).filled())
                 });
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .label_font(text(LABEL_SIZE))
-                .background_style(WHITE.mix(0.9))
-                .border_style(BLACK.mix(0.4))
-                .draw()?;
+            draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
         }
         Ok(())
     }
