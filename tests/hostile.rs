@@ -24,6 +24,7 @@ use boresight_catalog::{Catalog, parse_hip_main, parse_hip2};
 use boresight_detector::GreyImage;
 use boresight_detector::frames_file::{FrameEntry, FramesFile};
 use boresight_sim::scenario::Scenario;
+use boresight_telemetry::calibration::Calibration;
 use boresight_telemetry::system::System;
 use boresight_telemetry::telemetry::read_telemetry;
 
@@ -308,6 +309,28 @@ fn hostile_system_ron() {
             }
             Err(e) => {
                 check_message(&e.to_string(), "sys.ron");
+                assert!(e.line <= t.lines().count() + 1, "{e}");
+                false
+            }
+        }
+    });
+}
+
+#[test]
+#[ignore = "slow: 10,000 mutated calibration RON files"]
+fn hostile_calibration_ron() {
+    let base = Calibration::example().unwrap().to_ron();
+    assert!(Calibration::parse(&base, "cal.ron").is_ok());
+    fuzz("calibration RON", base.as_bytes(), 12, |b| {
+        let t = text(b);
+        match Calibration::parse(&t, "cal.ron") {
+            Ok(c) => {
+                // A value that parsed is a valid one: it writes and reads back the same.
+                assert_eq!(Calibration::parse(&c.to_ron(), "again.ron").unwrap(), c);
+                true
+            }
+            Err(e) => {
+                check_message(&e.to_string(), "cal.ron");
                 assert!(e.line <= t.lines().count() + 1, "{e}");
                 false
             }

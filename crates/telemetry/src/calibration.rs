@@ -295,6 +295,77 @@ pub fn mounts_wxyz(mounts: &Mounts) -> (Wxyz, Wxyz) {
 }
 
 impl Calibration {
+    /// A small calibration that fills every field of the file (a deficient verdict, a
+    /// rejected and a down-weighted frame, a skipped row): for documentation and for tests of
+    /// the reader.
+    pub fn example() -> Result<Self, CalibrationError> {
+        let file = CalibrationFile {
+            format_version: FORMAT_VERSION,
+            model: ModelKind::Full,
+            telemetry: "train.csv".into(),
+            tracker_to_body: (1.0, 0.0, 0.0, 0.0),
+            body_to_gimbal_base: (0.5, 0.5, 0.5, 0.5),
+            chain: ChainArcsec {
+                base_arcsec: (120.5, -80.25, 200.0),
+                nonorthogonality_arcsec: 45.0,
+                mounting_arcsec: (-300.0, 150.0, 600.125),
+            },
+            parameters: ChainErrors::PARAMETER_NAMES
+                .iter()
+                .enumerate()
+                .map(|(i, name)| Parameter {
+                    name: (*name).into(),
+                    value_arcsec: i as f64 * 10.5 - 20.0,
+                    sigma_arcsec: (i != 3).then_some(0.25 + i as f64),
+                })
+                .collect(),
+            correlations: Some(
+                (0..7)
+                    .map(|i| (0..7).map(|j| if i == j { 1.0 } else { -0.3 }).collect())
+                    .collect(),
+            ),
+            observability: Observability {
+                verdict: ObservableVerdict::Deficient,
+                rank: 6,
+                condition_number: Some(42.5),
+                unobservable: vec![Unobservable {
+                    description: "nonorthogonality - mounting_z".into(),
+                    coefficients: vec![0.0, 0.0, 0.0, 1.0, 0.0, 0.0, -1.0],
+                }],
+                diagnosis: "the inner angle did not vary".into(),
+            },
+            residuals: ResidualStats {
+                rms_arcsec: (1.5, 1.25, 20.0),
+                boresight_rms_arcsec: 1.9,
+                boresight_max_arcsec: 7.5,
+                variance_factor: Some(1.05),
+            },
+            frames: FrameAccount {
+                rows: 6,
+                with_camera: 5,
+                used: 3,
+                without_camera: vec![4],
+                rejected: vec![FrameNote {
+                    frame_id: 2,
+                    line: 4,
+                    reason: "rejected: scaled distance 40 > 6".into(),
+                }],
+                down_weighted: vec![FrameNote {
+                    frame_id: 3,
+                    line: 5,
+                    reason: "Huber weight 0.8".into(),
+                }],
+            },
+            skipped_rows: vec![SkippedRow {
+                line: 9,
+                column: "outer_deg".into(),
+                value: "abc".into(),
+                reason: "expected a number".into(),
+            }],
+        };
+        Calibration::new(file, "example.ron", "")
+    }
+
     /// Checks a calibration file's content and builds its model.
     pub fn new(
         file: CalibrationFile,
@@ -475,76 +546,9 @@ impl Calibration {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand::{Rng, RngExt, SeedableRng};
-    use rand_chacha::ChaCha8Rng;
 
-    pub(crate) fn sample() -> Calibration {
-        let file = CalibrationFile {
-            format_version: FORMAT_VERSION,
-            model: ModelKind::Full,
-            telemetry: "train.csv".into(),
-            tracker_to_body: (1.0, 0.0, 0.0, 0.0),
-            body_to_gimbal_base: (0.5, 0.5, 0.5, 0.5),
-            chain: ChainArcsec {
-                base_arcsec: (120.5, -80.25, 200.0),
-                nonorthogonality_arcsec: 45.0,
-                mounting_arcsec: (-300.0, 150.0, 600.125),
-            },
-            parameters: ChainErrors::PARAMETER_NAMES
-                .iter()
-                .enumerate()
-                .map(|(i, name)| Parameter {
-                    name: (*name).into(),
-                    value_arcsec: i as f64 * 10.5 - 20.0,
-                    sigma_arcsec: (i != 3).then_some(0.25 + i as f64),
-                })
-                .collect(),
-            correlations: Some(
-                (0..7)
-                    .map(|i| (0..7).map(|j| if i == j { 1.0 } else { -0.3 }).collect())
-                    .collect(),
-            ),
-            observability: Observability {
-                verdict: ObservableVerdict::Deficient,
-                rank: 6,
-                condition_number: Some(42.5),
-                unobservable: vec![Unobservable {
-                    description: "nonorthogonality - mounting_z".into(),
-                    coefficients: vec![0.0, 0.0, 0.0, 1.0, 0.0, 0.0, -1.0],
-                }],
-                diagnosis: "the inner angle did not vary".into(),
-            },
-            residuals: ResidualStats {
-                rms_arcsec: (1.5, 1.25, 20.0),
-                boresight_rms_arcsec: 1.9,
-                boresight_max_arcsec: 7.5,
-                variance_factor: Some(1.05),
-            },
-            frames: FrameAccount {
-                rows: 6,
-                with_camera: 5,
-                used: 3,
-                without_camera: vec![4],
-                rejected: vec![FrameNote {
-                    frame_id: 2,
-                    line: 4,
-                    reason: "rejected: scaled distance 40 > 6".into(),
-                }],
-                down_weighted: vec![FrameNote {
-                    frame_id: 3,
-                    line: 5,
-                    reason: "Huber weight 0.8".into(),
-                }],
-            },
-            skipped_rows: vec![SkippedRow {
-                line: 9,
-                column: "outer_deg".into(),
-                value: "abc".into(),
-                reason: "expected a number".into(),
-            }],
-        };
-        let text = ron::ser::to_string_pretty(&file, ron::ser::PrettyConfig::default()).unwrap();
-        Calibration::new(file, "sample.ron", &text).unwrap()
+    fn sample() -> Calibration {
+        Calibration::example().unwrap()
     }
 
     #[test]
@@ -587,79 +591,5 @@ mod tests {
         let bad = text.replacen("-0.3", "-1.3", 1);
         let e = Calibration::parse(&bad, "c.ron").unwrap_err();
         assert!(e.message.contains("correlations"), "{e}");
-    }
-
-    /// One mutation of a valid file: a byte changed, inserted or deleted, a span duplicated
-    /// or removed, or a truncation.
-    fn mutate(text: &[u8], rng: &mut ChaCha8Rng) -> Vec<u8> {
-        let mut t = text.to_vec();
-        let interesting = b"(),:[]\"-.0123456789eE+ \nSomeNone";
-        for _ in 0..rng.random_range(1..4) {
-            if t.is_empty() {
-                break;
-            }
-            let at = rng.random_range(0..t.len());
-            let byte = if rng.random_bool(0.7) {
-                interesting[rng.random_range(0..interesting.len())]
-            } else {
-                (rng.next_u32() & 0xff) as u8
-            };
-            match rng.random_range(0..6) {
-                0 => t[at] = byte,
-                1 => t.insert(at, byte),
-                2 => {
-                    t.remove(at);
-                }
-                3 => t.truncate(at),
-                4 => {
-                    let end = (at + rng.random_range(1..40)).min(t.len());
-                    t.drain(at..end);
-                }
-                _ => {
-                    let end = (at + rng.random_range(1..40)).min(t.len());
-                    let span = t[at..end].to_vec();
-                    t.splice(at..at, span);
-                }
-            }
-        }
-        t
-    }
-
-    #[test]
-    #[ignore = "slow: parses 10,000 mutated and truncated calibration files"]
-    fn mutated_files_give_a_typed_error_or_a_valid_value() {
-        let text = sample().to_ron();
-        let mut rng = ChaCha8Rng::seed_from_u64(7);
-        let (cases, mut ok, mut errors, mut panics) = (10_000, 0, 0, 0);
-        for case in 0..cases {
-            let bytes = mutate(text.as_bytes(), &mut rng);
-            // The reader takes text: a mutation that breaks UTF-8 is refused before it.
-            let mutated = String::from_utf8_lossy(&bytes).into_owned();
-            let result = std::panic::catch_unwind(|| Calibration::parse(&mutated, "m.ron"));
-            match result {
-                Err(_) => {
-                    panics += 1;
-                    eprintln!("case {case} panicked on:\n{mutated}");
-                }
-                Ok(Ok(c)) => {
-                    ok += 1;
-                    // A value that parsed is a valid one: it writes and reads back the same.
-                    let again = Calibration::parse(&c.to_ron(), "again.ron").unwrap();
-                    assert_eq!(c, again, "case {case}");
-                }
-                Ok(Err(e)) => {
-                    errors += 1;
-                    // A typed error names the file and where; the line is inside the text.
-                    assert_eq!(e.source_name, "m.ron");
-                    assert!(e.line <= mutated.lines().count() + 1, "case {case}: {e}");
-                    assert!(!e.message.is_empty());
-                }
-            }
-        }
-        eprintln!(
-            "{cases} mutated calibration files: {ok} valid, {errors} typed errors, {panics} panics"
-        );
-        assert_eq!(panics, 0);
-        assert_eq!(ok + errors, cases);
     }
 }
