@@ -69,4 +69,12 @@ pub enum CalibError {
         /// Which estimator.
         estimator: &'static str,
     },
+    /// An estimator's temporary file (see [`crate::Storage`]) could not be written or read.
+    #[error("{what}: temporary storage failed: {problem}")]
+    Storage {
+        /// Which store, e.g. `full-model frames`.
+        what: &'static str,
+        /// The operating system's message.
+        problem: String,
+    },
 }

@@ -60,11 +60,16 @@ use faer::{Mat, Par};
 use nalgebra::{Cholesky, Matrix3, SMatrix, SVector, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
-use crate::robust::robust_scale;
-use crate::so3::{about_x, about_y, about_z, inverse_right_jacobian, left_jacobian, log};
-use crate::{
-    CalibError, CalibratedModel, DownWeighted, Observation, RobustParams, observation::validate,
+use bytemuck::{Pod, Zeroable};
+use faer::linalg::qr::no_pivoting::factor::{
+    qr_in_place, qr_in_place_scratch, recommended_block_size,
 };
+
+use crate::observation::Validator;
+use crate::robust::{median_by_passes, scale_of_median, total_order_key};
+use crate::so3::{about_x, about_y, about_z, inverse_right_jacobian, left_jacobian, log};
+use crate::store::{CHUNK, PerFrame, Storage, Store};
+use crate::{CalibError, CalibratedModel, DownWeighted, Observation, RobustParams};
 
 const ESTIMATOR: &str = "full model";
 /// Number of parameters.
@@ -194,16 +199,22 @@ pub struct FullModelFit {
     pub robust_scale: f64,
     /// RMS residual per camera axis over the frames with a non-zero weight, arcseconds.
     pub rms_residual_arcsec: [f64; 3],
-    /// Every frame with a camera solution, in input order.
+    /// Every frame with a camera solution, in input order (empty when the fit was asked for
+    /// counts only, [`PerFrame::CountOnly`]).
     pub residuals: Vec<FrameResidual>,
-    /// Frames with less than full weight, and why.
+    /// Frames with less than full weight, and why (empty for [`PerFrame::CountOnly`]).
     pub down_weighted: Vec<DownWeighted>,
     /// All frames given.
     pub frames_total: usize,
-    /// Frame ids of the frames without a camera solution (counted, not used).
+    /// Frames with a camera solution (the others are counted, not used).
+    pub frames_with_camera: usize,
+    /// Frame ids of the frames without a camera solution (empty for
+    /// [`PerFrame::CountOnly`]: their number is `frames_total - frames_with_camera`).
     pub frames_without_camera: Vec<u64>,
     /// Frames with a non-zero weight.
     pub frames_used: usize,
+    /// Frames with less than full weight.
+    pub frames_down_weighted: usize,
     /// The observability report.
     pub observability: ObservabilityReport,
     /// Gauss-Newton iterations done.
@@ -217,9 +228,11 @@ impl FullModelFit {
     }
 }
 
-/// One frame prepared for the iteration.
+/// One frame prepared for the iteration (312 bytes).
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+#[repr(C)]
 struct Frame {
-    index: usize,
+    index: u64,
     frame_id: u64,
     time_s: f64,
     /// `A2 = C2 C1 A0`.
@@ -295,36 +308,83 @@ fn evaluate(f: &Frame, c: &Chain, jacobian: bool) -> Option<Evaluated> {
     Some(Evaluated { r, rw, jw })
 }
 
-fn prepare(mounts: &Mounts, observations: &[Observation]) -> (Vec<Frame>, Vec<u64>) {
-    let c21 = mounts.body_to_gimbal_base.quaternion() * mounts.tracker_to_body.quaternion();
-    let c21m = c21.to_rotation_matrix().into_inner();
-    let mut frames = Vec::with_capacity(observations.len());
-    let mut without = Vec::new();
-    for (index, o) in observations.iter().enumerate() {
+/// The full model's input, given one observation at a time: each is validated and prepared
+/// (312 bytes a frame with a camera solution, 8 for the id of one without) in a [`Storage`];
+/// the fit then makes its passes over those. [`fit_full_model`] is this on a slice, in memory.
+#[derive(Debug)]
+pub struct FullModelInput {
+    mounts: Mounts,
+    c21: UnitQuaternion<f64>,
+    c21m: Matrix3<f64>,
+    validator: Validator,
+    frames: Store<Frame>,
+    without_camera: Store<u64>,
+    total: usize,
+    storage: Storage,
+}
+
+impl FullModelInput {
+    /// An empty input for a gimbal with `mounts`.
+    pub fn new(mounts: &Mounts, storage: &Storage) -> Self {
+        let c21 = mounts.body_to_gimbal_base.quaternion() * mounts.tracker_to_body.quaternion();
+        Self {
+            mounts: *mounts,
+            c21,
+            c21m: c21.to_rotation_matrix().into_inner(),
+            validator: Validator::default(),
+            frames: storage.store("full-model frames"),
+            without_camera: storage.store("full-model frames without a camera"),
+            total: 0,
+            storage: storage.clone(),
+        }
+    }
+
+    /// Room for `n` more observations (within the storage's memory limit).
+    pub fn reserve(&mut self, n: usize) {
+        self.frames.reserve(n);
+    }
+
+    /// Observations given so far.
+    pub fn len(&self) -> usize {
+        self.total
+    }
+
+    /// Whether no observation was given.
+    pub fn is_empty(&self) -> bool {
+        self.total == 0
+    }
+
+    /// Validates and adds the next observation (its index is the number given before it).
+    /// An invalid one is refused as [`validate`](crate::validate) would, naming its index,
+    /// frame id and field; the input is unchanged and can take the next.
+    pub fn push(&mut self, o: &Observation) -> Result<(), CalibError> {
+        let index = self.total;
+        self.validator.check(o, index)?;
         let Some(camera) = &o.camera else {
-            without.push(o.frame_id);
-            continue;
+            self.without_camera.push(o.frame_id)?;
+            self.total += 1;
+            return Ok(());
         };
-        frames.push(Frame {
-            index,
+        self.frames.push(Frame {
+            index: index as u64,
             frame_id: o.frame_id,
             time_s: o.time_s,
-            a2: c21 * o.tracker.quaternion(),
+            a2: self.c21 * o.tracker.quaternion(),
             alpha: o.angles.outer(),
             beta: o.angles.inner(),
             c3: about_y(o.angles.outer()),
             c4: about_x(o.angles.inner()),
             a4: *camera.attitude.quaternion(),
             cov_camera: camera.cov,
-            cov_tracker_base: c21m * o.tracker_cov * c21m.transpose(),
-        });
+            cov_tracker_base: self.c21m * o.tracker_cov * self.c21m.transpose(),
+        })?;
+        self.total += 1;
+        Ok(())
     }
-    (frames, without)
 }
 
-/// Workspace for the stacked Jacobian and its SVD, reused across iterations.
+/// Workspace for the 7x7 decompositions, reused across iterations.
 struct Solver {
-    a: Mat<f64>,
     s: faer::diag::Diag<f64>,
     v: Mat<f64>,
     buffer: MemBuffer,
@@ -333,9 +393,9 @@ struct Solver {
 }
 
 impl Solver {
-    fn new(rows: usize) -> Self {
+    fn new() -> Self {
         let req = svd_scratch::<f64>(
-            rows,
+            P,
             P,
             ComputeSvdVectors::No,
             ComputeSvdVectors::Thin,
@@ -349,7 +409,6 @@ impl Solver {
             Default::default(),
         );
         Self {
-            a: Mat::zeros(rows, P),
             s: faer::diag::Diag::zeros(P),
             v: Mat::zeros(P, P),
             buffer: MemBuffer::new(req),
@@ -357,7 +416,6 @@ impl Solver {
             eig_buffer: MemBuffer::new(eig_req),
         }
     }
-
     /// The truncated Gauss-Newton step `-H^+ g` from the eigendecomposition of the 7x7
     /// normal matrix `H = A^T A`, dropping eigenvalues below `tolerance^2` of the largest
     /// (the same directions as singular values of `A` below `tolerance`).
@@ -401,11 +459,12 @@ impl Solver {
         Ok(step)
     }
 
-    /// Singular values (descending) and right singular vectors (columns) of `a`.
-    fn decompose(&mut self) -> Result<([f64; 7], SMatrix<f64, 7, 7>), CalibError> {
+    /// Singular values (descending) and right singular vectors (columns) of `r`: those of
+    /// the stacked Jacobian whose triangular factor it is.
+    fn decompose(&mut self, r: &Mat<f64>) -> Result<([f64; 7], SMatrix<f64, 7, 7>), CalibError> {
         let stack = MemStack::new(&mut self.buffer);
         svd(
-            self.a.as_ref(),
+            r.as_ref(),
             self.s.as_mut(),
             None,
             Some(self.v.as_mut()),
@@ -434,247 +493,390 @@ fn rank_of(sv: &[f64; 7], tolerance: f64) -> usize {
     sv.iter().take_while(|&&s| s > tolerance * top).count()
 }
 
-/// Weighted cost at `p` for fixed weights; `None` when a covariance fails.
-fn cost(frames: &[Frame], p: &Vec7, weights: &[f64]) -> Option<f64> {
-    let chain = Chain::new(p);
-    let mut total = 0.0;
-    for (f, &w) in frames.iter().zip(weights) {
-        if w > 0.0 {
-            total += w * evaluate(f, &chain, false)?.rw.norm_squared();
+/// The triangular factor `R` (7x7) of the stacked, whitened and weighted Jacobian `A`
+/// (3N x 7), accumulated chunk by chunk: `[R; A_chunk] = Q R'` (Householder QR), so that
+/// `A^T A = R^T R` and `A` has the singular values and right singular vectors of `R`, with
+/// the stability of a decomposition of `A` itself (no squaring of its condition number) in
+/// the memory of one chunk.
+struct StackedR {
+    /// `R` in its first 7 rows, then room for a chunk of rows.
+    work: Mat<f64>,
+    q_coeff: Mat<f64>,
+    buffer: MemBuffer,
+    /// Rows of the chunk filled so far.
+    rows: usize,
+}
+
+impl StackedR {
+    fn new() -> Self {
+        let rows = P + 3 * CHUNK;
+        let block = recommended_block_size::<f64>(rows, P);
+        Self {
+            work: Mat::zeros(rows, P),
+            q_coeff: Mat::zeros(block, P),
+            buffer: MemBuffer::new(qr_in_place_scratch::<f64>(
+                rows,
+                P,
+                block,
+                Par::Seq,
+                Default::default(),
+            )),
+            rows: 0,
         }
     }
-    Some(total)
+
+    /// Appends the three rows of a frame's `sqrt(w) L^-1 dr/dp`.
+    fn push(&mut self, rows: &Jac) {
+        if P + self.rows + 3 > self.work.nrows() {
+            self.reduce();
+        }
+        for row in 0..3 {
+            for col in 0..P {
+                self.work[(P + self.rows + row, col)] = rows[(row, col)];
+            }
+        }
+        self.rows += 3;
+    }
+
+    /// Folds the pending rows into `R`.
+    fn reduce(&mut self) {
+        if self.rows == 0 {
+            return;
+        }
+        let stack = MemStack::new(&mut self.buffer);
+        qr_in_place(
+            self.work.as_mut().get_mut(..P + self.rows, ..),
+            self.q_coeff.as_mut(),
+            Par::Seq,
+            stack,
+            Default::default(),
+        );
+        // The upper triangle of the first 7 rows is the new R.
+        for i in 0..P {
+            for j in 0..i {
+                self.work[(i, j)] = 0.0;
+            }
+        }
+        self.rows = 0;
+    }
+
+    /// The final `R`.
+    fn finish(mut self) -> Mat<f64> {
+        self.reduce();
+        self.work.as_ref().get(..P, ..).to_owned()
+    }
+}
+
+/// Weighted cost at `p`, the weights of the distances in `distances` under `scale`; `None`
+/// when a covariance fails.
+fn cost(
+    frames: &mut Store<Frame>,
+    distances: &mut Store<f64>,
+    p: &Vec7,
+    robust: &RobustParams,
+    scale: f64,
+) -> Result<Option<f64>, CalibError> {
+    let chain = Chain::new(p);
+    let mut total = 0.0;
+    let (mut fc, mut dc) = (frames.chunks()?, distances.chunks()?);
+    while let (Some(fs), Some(ds)) = (fc.next_chunk()?, dc.next_chunk()?) {
+        for (f, &d) in fs.iter().zip(ds) {
+            let w = robust.weight(d, scale);
+            if w > 0.0 {
+                match evaluate(f, &chain, false) {
+                    Some(e) => total += w * e.rw.norm_squared(),
+                    None => return Ok(None),
+                }
+            }
+        }
+    }
+    Ok(Some(total))
 }
 
 fn covariance_failure(f: &Frame) -> CalibError {
     CalibError::InvalidObservation {
-        index: f.index,
+        index: f.index as usize,
         frame_id: f.frame_id,
         field: "camera.cov",
         problem: "combined camera and tracker covariance is not positive definite".to_owned(),
     }
 }
 
-/// State of one pass over the frames.
-struct Pass {
-    evaluated: Vec<Evaluated>,
-    distances: Vec<f64>,
-    weights: Vec<f64>,
-    scale: f64,
+/// Replaces `distances` by the frames' Mahalanobis distances at `p` and returns their robust
+/// scale (see [`crate::RobustParams`]).
+fn reweigh(
+    frames: &mut Store<Frame>,
+    distances: &mut Store<f64>,
+    p: &Vec7,
+    limit: usize,
+    scratch: &mut Vec<i64>,
+) -> Result<f64, CalibError> {
+    let chain = Chain::new(p);
+    distances.clear()?;
+    frames.for_each(|f| {
+        let e = evaluate(f, &chain, false).ok_or_else(|| covariance_failure(f))?;
+        distances.push(e.rw.norm())
+    })?;
+    let median = median_by_passes(distances.len(), limit, scratch, |sink| {
+        distances.for_each(|&d| {
+            sink.add(total_order_key(d));
+            Ok(())
+        })
+    })?;
+    Ok(scale_of_median(median))
+}
+
+/// The sums of one pass at fixed weights: normal matrix, gradient, cost.
+struct Normal {
     gradient: Vec7,
     normal: SMatrix<f64, 7, 7>,
+    cost: f64,
+    any_weight: bool,
 }
 
-fn pass(
-    frames: &[Frame],
+/// One pass of the normal equations at `p`, each frame weighted by its distance in
+/// `distances` under `scale`.
+fn normal_equations(
+    frames: &mut Store<Frame>,
+    distances: &mut Store<f64>,
     p: &Vec7,
     robust: &RobustParams,
-    frozen: Option<&(Vec<f64>, f64)>,
-    solver: &mut Solver,
-    scratch: &mut Vec<i64>,
-    stack: bool,
-) -> Result<Pass, CalibError> {
+    scale: f64,
+) -> Result<Normal, CalibError> {
     let chain = Chain::new(p);
-    let mut evaluated = Vec::with_capacity(frames.len());
-    let mut distances = Vec::with_capacity(frames.len());
-    for f in frames {
-        let e = evaluate(f, &chain, true).ok_or_else(|| covariance_failure(f))?;
-        distances.push(e.rw.norm());
-        evaluated.push(e);
-    }
-    let (weights, scale) = match frozen {
-        Some((w, s)) => (w.clone(), *s),
-        None => {
-            let scale = robust_scale(&distances, scratch);
-            (
-                distances.iter().map(|&d| robust.weight(d, scale)).collect(),
-                scale,
-            )
-        }
+    let mut n = Normal {
+        gradient: Vec7::zeros(),
+        normal: SMatrix::<f64, 7, 7>::zeros(),
+        cost: 0.0,
+        any_weight: false,
     };
-    let mut gradient = Vec7::zeros();
-    let mut normal = SMatrix::<f64, 7, 7>::zeros();
-    for (i, (e, &w)) in evaluated.iter().zip(&weights).enumerate() {
-        if stack {
-            let sw = w.sqrt();
-            for row in 0..3 {
-                for col in 0..P {
-                    solver.a[(3 * i + row, col)] = sw * e.jw[(row, col)];
-                }
+    let (mut fc, mut dc) = (frames.chunks()?, distances.chunks()?);
+    while let (Some(fs), Some(ds)) = (fc.next_chunk()?, dc.next_chunk()?) {
+        for (f, &d) in fs.iter().zip(ds) {
+            let e = evaluate(f, &chain, true).ok_or_else(|| covariance_failure(f))?;
+            let w = robust.weight(d, scale);
+            if w > 0.0 {
+                n.any_weight = true;
+                n.gradient += e.jw.transpose() * e.rw * w;
+                n.normal += e.jw.transpose() * e.jw * w;
+                n.cost += w * e.rw.norm_squared();
             }
         }
-        if w > 0.0 {
-            gradient += e.jw.transpose() * e.rw * w;
-            normal += e.jw.transpose() * e.jw * w;
-        }
     }
-    Ok(Pass {
-        evaluated,
-        distances,
-        weights,
-        scale,
-        gradient,
-        normal,
-    })
+    Ok(n)
 }
 
-/// Fits the full model. Needs at least 7 frames with a camera solution (as many as
-/// parameters, so that every parameter has redundancy and the robust weights mean
-/// something); fewer poses than that in diversity give a `Deficient` verdict, not an error.
+impl FullModelInput {
+    /// Fits the full model to the observations given. Needs at least 7 with a camera
+    /// solution (as many as parameters, so that every parameter has redundancy and the robust
+    /// weights mean something); fewer poses than that in diversity give a `Deficient`
+    /// verdict, not an error. With [`PerFrame::CountOnly`] the residuals, down-weighted
+    /// frames and frames without a camera are counted, not listed.
+    pub fn fit(
+        mut self,
+        params: &FullModelParams,
+        per_frame: PerFrame,
+    ) -> Result<FullModelFit, CalibError> {
+        params.robust.check()?;
+        let initial = params.initial.to_parameters();
+        if !(params.tolerance.is_finite()
+            && params.rank_tolerance.is_finite()
+            && initial.iter().all(|x| x.is_finite()))
+        {
+            return Err(CalibError::NotFinite {
+                what: "full-model parameters",
+            });
+        }
+        let usable = self.frames.len();
+        if usable < P {
+            return Err(CalibError::TooFewFrames {
+                estimator: ESTIMATOR,
+                usable,
+                needed: P,
+            });
+        }
+        let limit = self.storage.selection_limit();
+        let frames = &mut self.frames;
+        // Each frame's distance at the last reweighting: its weight is a function of it and
+        // of the scale, until the weights freeze.
+        let mut distances = self.storage.store::<f64>("full-model distances");
+        let mut solver = Solver::new();
+        let mut scratch = Vec::new();
+        let mut p = Vec7::from_row_slice(&initial);
+        let mut iterations = 0;
+        let mut last_step = f64::INFINITY;
+        let mut scale = 1.0;
+        while iterations < params.max_iterations {
+            iterations += 1;
+            // The weights are recomputed in the first `reweight_iterations` iterations, and
+            // then stay those of the last of them.
+            if iterations <= params.reweight_iterations {
+                scale = reweigh(frames, &mut distances, &p, limit, &mut scratch)?;
+            }
+            let state = normal_equations(frames, &mut distances, &p, &params.robust, scale)?;
+            if !state.any_weight {
+                return Err(CalibError::TooFewAfterFiltering {
+                    estimator: ESTIMATOR,
+                    usable,
+                    kept: 0,
+                    needed: P,
+                });
+            }
+            let mut step = solver.step(&state.normal, &state.gradient, params.rank_tolerance)?;
+            // Beyond the linear regime, make sure the step lowers the cost at these weights.
+            if step.amax() > 1e-7 {
+                let mut halvings = 0;
+                while halvings < 30 {
+                    match cost(frames, &mut distances, &(p + step), &params.robust, scale)? {
+                        Some(after) if after <= state.cost => break,
+                        _ => {
+                            step *= 0.5;
+                            halvings += 1;
+                        }
+                    }
+                }
+            }
+            p += step;
+            last_step = step.amax();
+            if last_step < params.tolerance {
+                break;
+            }
+        }
+        if last_step >= params.tolerance {
+            return Err(CalibError::NoConvergence {
+                estimator: ESTIMATOR,
+                iterations,
+                last_step,
+            });
+        }
+        // Converged before the weights froze: they are recomputed at the solution.
+        if iterations < params.reweight_iterations {
+            scale = reweigh(frames, &mut distances, &p, limit, &mut scratch)?;
+        }
+        let frames_without_camera = match per_frame {
+            PerFrame::Keep => {
+                let mut ids = Vec::with_capacity(self.without_camera.len());
+                self.without_camera.for_each(|&id| {
+                    ids.push(id);
+                    Ok(())
+                })?;
+                ids
+            }
+            PerFrame::CountOnly => Vec::new(),
+        };
+        let at_solution = Solution {
+            p,
+            scale,
+            iterations,
+            frames_total: self.total,
+            frames_with_camera: usable,
+            frames_without_camera,
+        };
+        finish(
+            &self.mounts,
+            frames,
+            &mut distances,
+            at_solution,
+            params,
+            &mut solver,
+            per_frame,
+        )
+    }
+}
+
+/// Fits the full model (a [`FullModelInput`] in memory; use one directly for data that do
+/// not fit). Needs at least 7 frames with a camera solution (as many as parameters, so that
+/// every parameter has redundancy and the robust weights mean something); fewer poses than
+/// that in diversity give a `Deficient` verdict, not an error.
 pub fn fit_full_model(
     mounts: &Mounts,
     observations: &[Observation],
     params: &FullModelParams,
 ) -> Result<FullModelFit, CalibError> {
-    validate(observations)?;
-    params.robust.check()?;
-    let initial = params.initial.to_parameters();
-    if !(params.tolerance.is_finite()
-        && params.rank_tolerance.is_finite()
-        && initial.iter().all(|x| x.is_finite()))
-    {
-        return Err(CalibError::NotFinite {
-            what: "full-model parameters",
-        });
+    let mut input = FullModelInput::new(mounts, &Storage::memory());
+    input.reserve(observations.len());
+    for o in observations {
+        input.push(o)?;
     }
-    let (frames, frames_without_camera) = prepare(mounts, observations);
-    let usable = frames.len();
-    if usable < P {
-        return Err(CalibError::TooFewFrames {
-            estimator: ESTIMATOR,
-            usable,
-            needed: P,
-        });
-    }
-    let mut solver = Solver::new(3 * usable);
-    let mut scratch = Vec::with_capacity(usable);
-    let mut p = Vec7::from_row_slice(&initial);
-    let mut iterations = 0;
-    let mut last_step = f64::INFINITY;
-    let mut frozen: Option<(Vec<f64>, f64)> = None;
-    while iterations < params.max_iterations {
-        iterations += 1;
-        let state = pass(
-            &frames,
-            &p,
-            &params.robust,
-            frozen.as_ref(),
-            &mut solver,
-            &mut scratch,
-            false,
-        )?;
-        if iterations == params.reweight_iterations {
-            frozen = Some((state.weights.clone(), state.scale));
-        }
-        if state.weights.iter().all(|&w| w == 0.0) {
-            return Err(CalibError::TooFewAfterFiltering {
-                estimator: ESTIMATOR,
-                usable,
-                kept: 0,
-                needed: P,
-            });
-        }
-        let mut step = solver.step(&state.normal, &state.gradient, params.rank_tolerance)?;
-        // Beyond the linear regime, make sure the step lowers the cost at these weights.
-        if step.amax() > 1e-7 {
-            let before = state
-                .evaluated
-                .iter()
-                .zip(&state.weights)
-                .map(|(e, &w)| w * e.rw.norm_squared())
-                .sum::<f64>();
-            let mut halvings = 0;
-            while halvings < 30 {
-                match cost(&frames, &(p + step), &state.weights) {
-                    Some(after) if after <= before => break,
-                    _ => {
-                        step *= 0.5;
-                        halvings += 1;
-                    }
-                }
-            }
-        }
-        p += step;
-        last_step = step.amax();
-        if last_step < params.tolerance {
-            break;
-        }
-    }
-    if last_step >= params.tolerance {
-        return Err(CalibError::NoConvergence {
-            estimator: ESTIMATOR,
-            iterations,
-            last_step,
-        });
-    }
-    finish(
-        mounts,
-        observations.len(),
-        &frames,
-        frames_without_camera,
-        &p,
-        params,
-        frozen.as_ref(),
-        &mut solver,
-        &mut scratch,
-        iterations,
-    )
+    input.fit(params, PerFrame::Keep)
 }
 
-#[allow(clippy::too_many_arguments)]
+/// Where the iteration ended.
+struct Solution {
+    p: Vec7,
+    scale: f64,
+    iterations: usize,
+    frames_total: usize,
+    frames_with_camera: usize,
+    frames_without_camera: Vec<u64>,
+}
+
 fn finish(
     mounts: &Mounts,
-    frames_total: usize,
-    frames: &[Frame],
-    frames_without_camera: Vec<u64>,
-    p: &Vec7,
+    frames: &mut Store<Frame>,
+    distances: &mut Store<f64>,
+    at: Solution,
     params: &FullModelParams,
-    frozen: Option<&(Vec<f64>, f64)>,
     solver: &mut Solver,
-    scratch: &mut Vec<i64>,
-    iterations: usize,
+    per_frame: PerFrame,
 ) -> Result<FullModelFit, CalibError> {
-    let state = pass(frames, p, &params.robust, frozen, solver, scratch, true)?;
-    let (sv, v) = solver.decompose()?;
-    let rank = rank_of(&sv, params.rank_tolerance);
-
-    let mut residuals = Vec::with_capacity(frames.len());
+    let Solution {
+        p,
+        scale,
+        iterations,
+        frames_total,
+        frames_with_camera,
+        frames_without_camera,
+    } = at;
+    let chain = Chain::new(&p);
+    let mut stacked = StackedR::new();
+    let mut residuals = Vec::new();
     let mut down_weighted = Vec::new();
+    let mut frames_down_weighted = 0;
     let (mut chi2, mut used, mut sum_sq) = (0.0, 0usize, Vector3::zeros());
     let (mut outer, mut inner) = (
         (f64::INFINITY, f64::NEG_INFINITY),
         (f64::INFINITY, f64::NEG_INFINITY),
     );
-    for (((f, e), &d), &w) in frames
-        .iter()
-        .zip(&state.evaluated)
-        .zip(&state.distances)
-        .zip(&state.weights)
-    {
-        residuals.push(FrameResidual {
-            index: f.index,
-            frame_id: f.frame_id,
-            time_s: f.time_s,
-            residual_arcsec: [0, 1, 2].map(|k| e.r[k] * ARCSEC_PER_RAD),
-            mahalanobis: d,
-            weight: w,
-        });
-        if let Some(reason) = params.robust.reason_for_weight(d, state.scale, w) {
-            down_weighted.push(DownWeighted {
-                index: f.index,
-                frame_id: f.frame_id,
-                reason,
-            });
-        }
-        if w > 0.0 {
-            used += 1;
-            chi2 += w * d * d;
-            sum_sq += e.r.component_mul(&e.r);
-            let (a, b) = (f.alpha, f.beta);
-            outer = (outer.0.min(a), outer.1.max(a));
-            inner = (inner.0.min(b), inner.1.max(b));
+    let (mut fc, mut dc) = (frames.chunks()?, distances.chunks()?);
+    while let (Some(fs), Some(ds)) = (fc.next_chunk()?, dc.next_chunk()?) {
+        for (f, &weighing_distance) in fs.iter().zip(ds) {
+            let e = evaluate(f, &chain, true).ok_or_else(|| covariance_failure(f))?;
+            let w = params.robust.weight(weighing_distance, scale);
+            let d = e.rw.norm();
+            stacked.push(&(e.jw * w.sqrt()));
+            if per_frame == PerFrame::Keep {
+                residuals.push(FrameResidual {
+                    index: f.index as usize,
+                    frame_id: f.frame_id,
+                    time_s: f.time_s,
+                    residual_arcsec: [0, 1, 2].map(|k| e.r[k] * ARCSEC_PER_RAD),
+                    mahalanobis: d,
+                    weight: w,
+                });
+            }
+            if let Some(reason) = params.robust.reason_for_weight(d, scale, w) {
+                frames_down_weighted += 1;
+                if per_frame == PerFrame::Keep {
+                    down_weighted.push(DownWeighted {
+                        index: f.index as usize,
+                        frame_id: f.frame_id,
+                        reason,
+                    });
+                }
+            }
+            if w > 0.0 {
+                used += 1;
+                chi2 += w * d * d;
+                sum_sq += e.r.component_mul(&e.r);
+                let (a, b) = (f.alpha, f.beta);
+                outer = (outer.0.min(a), outer.1.max(a));
+                inner = (inner.0.min(b), inner.1.max(b));
+            }
         }
     }
+    let (sv, v) = solver.decompose(&stacked.finish())?;
+    let rank = rank_of(&sv, params.rank_tolerance);
     let dof = (3 * used).saturating_sub(rank).max(1);
     let variance_factor = chi2 / dof as f64;
     let inflation = variance_factor.max(1.0);
@@ -743,13 +945,15 @@ fn finish(
         covariance,
         correlations,
         variance_factor,
-        robust_scale: state.scale,
+        robust_scale: scale,
         rms_residual_arcsec: rms,
         residuals,
         down_weighted,
         frames_total,
+        frames_with_camera,
         frames_without_camera,
         frames_used: used,
+        frames_down_weighted,
         observability,
         iterations,
     })
@@ -873,4 +1077,36 @@ fn describe(c: &[f64; 7]) -> String {
         out.push_str(name);
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::DMatrix;
+    use rand::{RngExt, SeedableRng};
+
+    /// The chunked QR's `R` has the singular values of the whole stacked matrix, computed
+    /// independently by nalgebra's SVD of the matrix itself (more rows than two chunks, and
+    /// columns of very different scales as the parameters' are).
+    #[test]
+    fn the_chunked_triangular_factor_has_the_singular_values_of_the_stacked_matrix() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let frames = 2 * CHUNK + 321;
+        let scales = [1e6, 1e6, 3e5, 2e3, 1e6, 1e6, 3e5];
+        let mut whole = DMatrix::<f64>::zeros(3 * frames, P);
+        let mut stacked = StackedR::new();
+        for i in 0..frames {
+            let j = Jac::from_fn(|_, c| scales[c] * (rng.random::<f64>() - 0.5));
+            whole.view_mut((3 * i, 0), (3, P)).copy_from(&j);
+            stacked.push(&j);
+        }
+        let r = stacked.finish();
+        let (sv, _) = Solver::new().decompose(&r).unwrap();
+        let mut oracle: Vec<f64> = whole.singular_values().iter().copied().collect();
+        oracle.sort_by(|a, b| b.total_cmp(a));
+        for (k, (a, b)) in sv.iter().zip(&oracle).enumerate() {
+            // Relative 1e-12: both are backward stable; the spread of scales is 500.
+            assert!((a - b).abs() <= 1e-12 * b, "singular value {k}: {a} vs {b}");
+        }
+    }
 }

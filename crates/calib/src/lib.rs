@@ -57,21 +57,24 @@ mod observation;
 mod paper;
 mod robust;
 mod so3;
+mod store;
 mod two_angle;
 
 pub use error::CalibError;
 pub use full::{
-    FrameResidual, FullModelFit, FullModelParams, ObservabilityReport, UnobservableCombination,
-    Verdict, fit_full_model,
+    FrameResidual, FullModelFit, FullModelInput, FullModelParams, ObservabilityReport,
+    UnobservableCombination, Verdict, fit_full_model,
 };
 pub use model::CalibratedModel;
 pub use observation::{CameraSolution, Observation, covariance_from_sigmas, validate};
 pub use paper::{
-    PaperEstimate, PaperFigures, PaperFrame, PaperParams, PaperVerdict, paper_estimate,
+    PaperEstimate, PaperFigures, PaperFrame, PaperInput, PaperParams, PaperVerdict, paper_estimate,
 };
 pub use robust::{DownWeightReason, DownWeighted, RobustParams};
+pub use store::{PerFrame, Storage};
 pub use two_angle::{
-    TwoAngleEstimate, TwoAngleParams, angles_from_t, t_from_angles, two_angle_estimate,
+    TwoAngleEstimate, TwoAngleInput, TwoAngleParams, angles_from_t, t_from_angles,
+    two_angle_estimate,
 };
 
 #[cfg(test)]

@@ -58,7 +58,7 @@ pub fn covariance_from_sigmas(sigmas: [f64; 3]) -> Matrix3<f64> {
 /// Checks observations one after the other, remembering the last covariances found valid:
 /// most data sets repeat one tracker covariance (and often one camera covariance) on every
 /// frame, and comparing nine numbers costs a tenth of checking them again.
-#[derive(Default)]
+#[derive(Debug, Default)]
 pub(crate) struct Validator {
     tracker_cov: Option<Matrix3<f64>>,
     camera_cov: Option<Matrix3<f64>>,

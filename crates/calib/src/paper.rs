@@ -25,7 +25,11 @@ use boresight_frames::gimbal::Mounts;
 use boresight_frames::misalignment::{ChainErrors, PaperMisalignment};
 use serde::{Deserialize, Serialize};
 
-use crate::{CalibError, CalibratedModel, Observation, observation::validate};
+use bytemuck::{Pod, Zeroable};
+
+use crate::observation::Validator;
+use crate::store::{PerFrame, Storage, Store};
+use crate::{CalibError, CalibratedModel, Observation};
 
 const ESTIMATOR: &str = "paper estimator";
 
@@ -101,7 +105,8 @@ pub struct PaperEstimate {
     pub dropped_second: usize,
     /// Frames in the mean.
     pub kept: usize,
-    /// Every frame with a camera solution, in input order.
+    /// Every frame with a camera solution, in input order (empty when the estimate was asked
+    /// for counts only, [`PerFrame::CountOnly`]).
     pub per_frame: Vec<PaperFrame>,
 }
 
@@ -155,134 +160,252 @@ impl PaperEstimate {
     }
 }
 
-/// Mean and sample standard deviation, by a shifted two-pass sum.
-fn mean_std(values: impl Iterator<Item = f64> + Clone) -> (f64, f64, usize) {
-    let n = values.clone().count();
-    let mean = values.clone().sum::<f64>() / n as f64;
-    let ss: f64 = values.map(|x| (x - mean) * (x - mean)).sum();
-    let std = if n > 1 {
-        (ss / (n as f64 - 1.0)).sqrt()
-    } else {
-        f64::NAN
-    };
-    (mean, std, n)
+/// A frame's paper angles, prepared.
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+#[repr(C)]
+struct Angles {
+    index: u64,
+    frame_id: u64,
+    d_alpha: f64,
+    d_beta: f64,
 }
 
-/// Indices (into `values`) failing the leave-one-out `k`-sigma test.
-fn leave_one_out_outliers(values: &[f64], k: f64, floor: f64) -> Vec<bool> {
-    let n = values.len();
-    let nf = n as f64;
-    let (mean, _, _) = mean_std(values.iter().copied());
-    // Centred sums: S = sum of (x - mean) is 0, Q = sum of (x - mean)^2.
-    let q: f64 = values.iter().map(|x| (x - mean) * (x - mean)).sum();
-    values
+/// Running sums of a two-pass mean and sample standard deviation.
+#[derive(Debug, Clone, Copy, Default)]
+struct Moments {
+    n: usize,
+    sum: f64,
+}
+
+/// The leave-one-out test of one angle: mean and centred sum of squares of the survivors of
+/// the first filter.
+#[derive(Debug, Clone, Copy)]
+struct LeaveOneOut {
+    mean: f64,
+    q: f64,
+    n: f64,
+    k: f64,
+    floor: f64,
+}
+
+impl LeaveOneOut {
+    /// Whether `x` fails the test.
+    fn outlier(&self, x: f64) -> bool {
+        let c = x - self.mean;
+        // Without x: mean_-i - mean = -c/(n-1), and the centred sum of squares of the others
+        // is Q - c^2 - c^2/(n-1) = Q - c^2 n/(n-1).
+        let mean_rest = self.mean - c / (self.n - 1.0);
+        let ss_rest = (self.q - c * c * self.n / (self.n - 1.0)).max(0.0);
+        let std_rest = (ss_rest / (self.n - 2.0)).sqrt();
+        (x - mean_rest).abs() > (self.k * std_rest).max(self.floor)
+    }
+}
+
+/// The paper estimator's input, given one observation at a time: each is validated and
+/// reduced to its two angles (32 bytes) in a [`Storage`]; the estimate then makes its passes
+/// over those. [`paper_estimate`] is this on a slice, in memory.
+#[derive(Debug)]
+pub struct PaperInput {
+    mounts: Mounts,
+    validator: Validator,
+    frames: Store<Angles>,
+    total: usize,
+}
+
+impl PaperInput {
+    /// An empty input for a gimbal with `mounts`.
+    pub fn new(mounts: &Mounts, storage: &Storage) -> Self {
+        Self {
+            mounts: *mounts,
+            validator: Validator::default(),
+            frames: storage.store("paper-estimator frames"),
+            total: 0,
+        }
+    }
+
+    /// Room for `n` more observations (within the storage's memory limit).
+    pub fn reserve(&mut self, n: usize) {
+        self.frames.reserve(n);
+    }
+
+    /// Observations given so far.
+    pub fn len(&self) -> usize {
+        self.total
+    }
+
+    /// Whether no observation was given.
+    pub fn is_empty(&self) -> bool {
+        self.total == 0
+    }
+
+    /// Validates and adds the next observation (its index is the number given before it).
+    /// An invalid one is refused as [`validate`](crate::validate) would, naming its index,
+    /// frame id and field; the input is unchanged and can take the next.
+    pub fn push(&mut self, o: &Observation) -> Result<(), CalibError> {
+        let index = self.total;
+        self.validator.check(o, index)?;
+        if let Some(camera) = &o.camera {
+            let a3 = self.mounts.predicted_camera(&o.tracker, &o.angles);
+            let t = camera.attitude * a3.inverse();
+            let angles = PaperMisalignment::extract_paper(&t);
+            self.frames.push(Angles {
+                index: index as u64,
+                frame_id: o.frame_id,
+                d_alpha: angles.d_alpha,
+                d_beta: angles.d_beta,
+            })?;
+        }
+        self.total += 1;
+        Ok(())
+    }
+
+    /// The paper's estimate over the observations given. Needs at least 2 with a camera
+    /// solution (for a sample standard deviation), and at least 2 surviving the filters.
+    /// With [`PerFrame::CountOnly`] the frames' values and verdicts are not listed.
+    pub fn estimate(
+        mut self,
+        params: &PaperParams,
+        per_frame: PerFrame,
+    ) -> Result<PaperEstimate, CalibError> {
+        if ![
+            params.first_filter,
+            params.second_filter_k,
+            params.second_filter_floor,
+        ]
         .iter()
-        .map(|&x| {
-            let c = x - mean;
-            // Without x: mean_-i - mean = -c/(n-1), and the centred sum of squares of the
-            // others is Q - c^2 - c^2/(n-1) = Q - c^2 n/(n-1).
-            let mean_rest = mean - c / (nf - 1.0);
-            let ss_rest = (q - c * c * nf / (nf - 1.0)).max(0.0);
-            let std_rest = (ss_rest / (nf - 2.0)).sqrt();
-            (x - mean_rest).abs() > (k * std_rest).max(floor)
+        .all(|x| x.is_finite())
+        {
+            return Err(CalibError::NotFinite {
+                what: "paper filter thresholds",
+            });
+        }
+        let frames = &mut self.frames;
+        let usable = frames.len();
+        if usable < 2 {
+            return Err(CalibError::TooFewFrames {
+                estimator: ESTIMATOR,
+                usable,
+                needed: 2,
+            });
+        }
+        let first = |f: &Angles| {
+            f.d_alpha.abs() > params.first_filter || f.d_beta.abs() > params.first_filter
+        };
+        // The survivors of the first filter: their means, then their centred sums of squares.
+        let (mut ma, mut mb) = (Moments::default(), Moments::default());
+        frames.for_each(|f| {
+            if !first(f) {
+                ma.n += 1;
+                ma.sum += f.d_alpha;
+                mb.sum += f.d_beta;
+            }
+            Ok(())
+        })?;
+        let survivors = ma.n;
+        let dropped_first = usable - survivors;
+        let second = if survivors >= 3 {
+            let n = survivors as f64;
+            let (mean_a, mean_b) = (ma.sum / n, mb.sum / n);
+            let (mut qa, mut qb) = (0.0, 0.0);
+            frames.for_each(|f| {
+                if !first(f) {
+                    qa += (f.d_alpha - mean_a) * (f.d_alpha - mean_a);
+                    qb += (f.d_beta - mean_b) * (f.d_beta - mean_b);
+                }
+                Ok(())
+            })?;
+            let test = |mean, q| LeaveOneOut {
+                mean,
+                q,
+                n,
+                k: params.second_filter_k,
+                floor: params.second_filter_floor,
+            };
+            Some((test(mean_a, qa), test(mean_b, qb)))
+        } else {
+            None
+        };
+        let verdict = |f: &Angles| {
+            if first(f) {
+                PaperVerdict::FirstFilter
+            } else if second.is_some_and(|(a, b)| a.outlier(f.d_alpha) || b.outlier(f.d_beta)) {
+                PaperVerdict::SecondFilter
+            } else {
+                PaperVerdict::Kept
+            }
+        };
+        // The kept frames: mean, then sample standard deviation (a shifted two-pass sum).
+        let (mut sum_a, mut sum_b, mut kept) = (0.0, 0.0, 0usize);
+        let mut listed = Vec::new();
+        frames.for_each(|f| {
+            let v = verdict(f);
+            if v == PaperVerdict::Kept {
+                kept += 1;
+                sum_a += f.d_alpha;
+                sum_b += f.d_beta;
+            }
+            if per_frame == PerFrame::Keep {
+                listed.push(PaperFrame {
+                    index: f.index as usize,
+                    frame_id: f.frame_id,
+                    d_alpha: f.d_alpha,
+                    d_beta: f.d_beta,
+                    verdict: v,
+                });
+            }
+            Ok(())
+        })?;
+        if kept < 2 {
+            return Err(CalibError::TooFewAfterFiltering {
+                estimator: ESTIMATOR,
+                usable,
+                kept,
+                needed: 2,
+            });
+        }
+        let n = kept as f64;
+        let (mean_a, mean_b) = (sum_a / n, sum_b / n);
+        let (mut ss_a, mut ss_b) = (0.0, 0.0);
+        frames.for_each(|f| {
+            if verdict(f) == PaperVerdict::Kept {
+                ss_a += (f.d_alpha - mean_a) * (f.d_alpha - mean_a);
+                ss_b += (f.d_beta - mean_b) * (f.d_beta - mean_b);
+            }
+            Ok(())
+        })?;
+        let (std_a, std_b) = ((ss_a / (n - 1.0)).sqrt(), (ss_b / (n - 1.0)).sqrt());
+        let root_n = n.sqrt();
+        Ok(PaperEstimate {
+            misalignment: PaperMisalignment {
+                d_alpha: mean_a,
+                d_beta: mean_b,
+            },
+            sigma_alpha: std_a,
+            sigma_beta: std_b,
+            standard_error_alpha: std_a / root_n,
+            standard_error_beta: std_b / root_n,
+            frames_total: self.total,
+            frames_without_camera: self.total - usable,
+            dropped_first,
+            dropped_second: usable - dropped_first - kept,
+            kept,
+            per_frame: listed,
         })
-        .collect()
+    }
 }
 
-/// The paper's estimator. Needs at least 2 frames with a camera solution (for a sample
-/// standard deviation), and at least 2 surviving the filters.
+/// The paper's estimator (a [`PaperInput`] in memory; use one directly for data that do not
+/// fit). Needs at least 2 frames with a camera solution (for a sample standard deviation),
+/// and at least 2 surviving the filters.
 pub fn paper_estimate(
     mounts: &Mounts,
     observations: &[Observation],
     params: &PaperParams,
 ) -> Result<PaperEstimate, CalibError> {
-    validate(observations)?;
-    if ![
-        params.first_filter,
-        params.second_filter_k,
-        params.second_filter_floor,
-    ]
-    .iter()
-    .all(|x| x.is_finite())
-    {
-        return Err(CalibError::NotFinite {
-            what: "paper filter thresholds",
-        });
+    let mut input = PaperInput::new(mounts, &Storage::memory());
+    input.reserve(observations.len());
+    for o in observations {
+        input.push(o)?;
     }
-    let mut per_frame: Vec<PaperFrame> = observations
-        .iter()
-        .enumerate()
-        .filter_map(|(index, o)| {
-            let camera = o.camera.as_ref()?;
-            let a3 = mounts.predicted_camera(&o.tracker, &o.angles);
-            let t = camera.attitude * a3.inverse();
-            let angles = PaperMisalignment::extract_paper(&t);
-            Some(PaperFrame {
-                index,
-                frame_id: o.frame_id,
-                d_alpha: angles.d_alpha,
-                d_beta: angles.d_beta,
-                verdict: PaperVerdict::Kept,
-            })
-        })
-        .collect();
-    let usable = per_frame.len();
-    if usable < 2 {
-        return Err(CalibError::TooFewFrames {
-            estimator: ESTIMATOR,
-            usable,
-            needed: 2,
-        });
-    }
-    for f in &mut per_frame {
-        if f.d_alpha.abs() > params.first_filter || f.d_beta.abs() > params.first_filter {
-            f.verdict = PaperVerdict::FirstFilter;
-        }
-    }
-    let survivors: Vec<usize> = (0..usable)
-        .filter(|&i| per_frame[i].verdict == PaperVerdict::Kept)
-        .collect();
-    let dropped_first = usable - survivors.len();
-    if survivors.len() >= 3 {
-        let alphas: Vec<f64> = survivors.iter().map(|&i| per_frame[i].d_alpha).collect();
-        let betas: Vec<f64> = survivors.iter().map(|&i| per_frame[i].d_beta).collect();
-        let out_a =
-            leave_one_out_outliers(&alphas, params.second_filter_k, params.second_filter_floor);
-        let out_b =
-            leave_one_out_outliers(&betas, params.second_filter_k, params.second_filter_floor);
-        for (j, &i) in survivors.iter().enumerate() {
-            if out_a[j] || out_b[j] {
-                per_frame[i].verdict = PaperVerdict::SecondFilter;
-            }
-        }
-    }
-    let kept_frames = || per_frame.iter().filter(|f| f.verdict == PaperVerdict::Kept);
-    let kept = kept_frames().count();
-    if kept < 2 {
-        return Err(CalibError::TooFewAfterFiltering {
-            estimator: ESTIMATOR,
-            usable,
-            kept,
-            needed: 2,
-        });
-    }
-    let (mean_a, std_a, n) = mean_std(kept_frames().map(|f| f.d_alpha));
-    let (mean_b, std_b, _) = mean_std(kept_frames().map(|f| f.d_beta));
-    let root_n = (n as f64).sqrt();
-    Ok(PaperEstimate {
-        misalignment: PaperMisalignment {
-            d_alpha: mean_a,
-            d_beta: mean_b,
-        },
-        sigma_alpha: std_a,
-        sigma_beta: std_b,
-        standard_error_alpha: std_a / root_n,
-        standard_error_beta: std_b / root_n,
-        frames_total: observations.len(),
-        frames_without_camera: observations.len() - usable,
-        dropped_first,
-        dropped_second: usable - dropped_first - kept,
-        kept,
-        per_frame,
-    })
+    input.estimate(params, PerFrame::Keep)
 }

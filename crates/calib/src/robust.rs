@@ -71,26 +71,114 @@ pub struct DownWeighted {
     pub reason: DownWeightReason,
 }
 
-/// `max(1, median(d) / MEDIAN_CHI3)`; `scratch` is overwritten.
-pub(crate) fn robust_scale(distances: &[f64], scratch: &mut Vec<i64>) -> f64 {
-    if distances.is_empty() {
-        return 1.0;
+/// The robust scale `max(1, median(d) / MEDIAN_CHI3)` of distances whose median is `median`.
+pub(crate) fn scale_of_median(median: f64) -> f64 {
+    (median / MEDIAN_CHI3).max(1.0)
+}
+
+/// [`scale_of_median`] of distances whose squares have the median `median_sq`: the median
+/// commutes with the square root.
+pub(crate) fn scale_of_squared_median(median_sq: f64) -> f64 {
+    (median_sq.sqrt() / MEDIAN_CHI3).max(1.0)
+}
+
+/// The sign bit: `key as u64 ^ SIGN` orders as the signed key does.
+const SIGN: u64 = 1 << 63;
+
+/// Where one pass of [`median_by_passes`] puts the keys it is given: the keys whose leading
+/// `bits` bits (in unsigned order) are `prefix` are either collected or counted by their next
+/// 16-bit digit; the others are skipped.
+#[derive(Debug)]
+pub(crate) struct KeySink<'a> {
+    prefix: u64,
+    bits: u32,
+    mode: SinkMode<'a>,
+}
+
+#[derive(Debug)]
+enum SinkMode<'a> {
+    Collect(&'a mut Vec<i64>),
+    Count(&'a mut [u64]),
+}
+
+impl KeySink<'_> {
+    /// Takes one key ([`total_order_key`] of a value).
+    #[inline]
+    pub(crate) fn add(&mut self, key: i64) {
+        let u = key as u64 ^ SIGN;
+        if self.bits != 0 && u >> (64 - self.bits) != self.prefix {
+            return;
+        }
+        match &mut self.mode {
+            SinkMode::Collect(keys) => keys.push(key),
+            SinkMode::Count(histogram) => {
+                let digit = ((u >> (48 - self.bits)) & 0xFFFF) as usize;
+                if let Some(c) = histogram.get_mut(digit) {
+                    *c += 1;
+                }
+            }
+        }
+    }
+}
+
+/// The median (upper middle element, as [`median_of`]) of `n` values, whose keys each call of
+/// `pass` gives to its sink in one pass over the data, in bounded memory. When `n` is at most
+/// `limit` one pass collects the keys and selects (what [`median_of`] does on a slice).
+/// Otherwise passes count the keys by successive 16-bit digits (a 65,536-bin histogram, the
+/// most significant digit first) until the bin holding the median holds at most `limit` keys,
+/// and a last pass collects that bin: exact, in at most five passes, with memory for `limit`
+/// keys. `scratch` is overwritten. NaN when `n` is 0; an error of `pass` is returned as is.
+pub(crate) fn median_by_passes(
+    n: usize,
+    limit: usize,
+    scratch: &mut Vec<i64>,
+    mut pass: impl FnMut(&mut KeySink<'_>) -> Result<(), crate::CalibError>,
+) -> Result<f64, crate::CalibError> {
+    if n == 0 {
+        return Ok(f64::NAN);
+    }
+    let (mut prefix, mut bits, mut rank, mut count) = (0u64, 0u32, n / 2, n);
+    let mut histogram = Vec::new();
+    while count > limit && bits < 64 {
+        histogram.clear();
+        histogram.resize(1 << 16, 0u64);
+        pass(&mut KeySink {
+            prefix,
+            bits,
+            mode: SinkMode::Count(&mut histogram),
+        })?;
+        let mut below = 0u64;
+        let mut found = None;
+        for (digit, &c) in histogram.iter().enumerate() {
+            if below + c > rank as u64 {
+                found = Some((digit as u64, c));
+                break;
+            }
+            below += c;
+        }
+        // The passes disagree with `n` only if the data changed between them.
+        let Some((digit, c)) = found else {
+            return Ok(f64::NAN);
+        };
+        prefix = (prefix << 16) | digit;
+        bits += 16;
+        rank -= below as usize;
+        count = c as usize;
+    }
+    if bits == 64 {
+        // Every remaining key equals the prefix.
+        return Ok(from_total_order_key((prefix ^ SIGN) as i64));
     }
     scratch.clear();
-    scratch.extend(distances.iter().map(|&d| total_order_key(d)));
-    scale_of_keys(scratch)
-}
-
-/// [`robust_scale`] of the distances whose [`total_order_key`]s are `keys` (reordered; not
-/// empty).
-pub(crate) fn scale_of_keys(keys: &mut [i64]) -> f64 {
-    (median_of(keys) / MEDIAN_CHI3).max(1.0)
-}
-
-/// [`robust_scale`] of the distances whose squares have the [`total_order_key`]s `keys`
-/// (reordered; not empty): the median commutes with the square root.
-pub(crate) fn scale_of_squared_keys(keys: &mut [i64]) -> f64 {
-    (median_of(keys).sqrt() / MEDIAN_CHI3).max(1.0)
+    pass(&mut KeySink {
+        prefix,
+        bits,
+        mode: SinkMode::Collect(scratch),
+    })?;
+    match scratch.get(rank) {
+        Some(_) => Ok(from_total_order_key(*scratch.select_nth_unstable(rank).1)),
+        None => Ok(f64::NAN),
+    }
 }
 
 /// [`RobustParams::weight`] for one scale, on squared distances: a square root only beyond
@@ -131,6 +219,7 @@ fn from_total_order_key(key: i64) -> f64 {
 
 /// The median (upper middle element) of the floats whose keys are in `keys` (reordered).
 /// `keys` must not be empty.
+#[cfg(test)]
 pub(crate) fn median_of(keys: &mut [i64]) -> f64 {
     let mid = keys.len() / 2;
     match keys.get(mid) {
@@ -257,13 +346,73 @@ mod tests {
     }
 
     #[test]
+    fn the_median_by_passes_equals_the_median_of_the_slice_whatever_the_limit() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        // Values clustered in one binade (the first digit puts most in one bin), ties, both
+        // signs, zeros of both signs and infinities: every digit level is exercised.
+        let mut values: Vec<f64> = (0..20_001)
+            .map(|i| match i % 9 {
+                0 => 1.0,
+                1 => -0.0,
+                2 => 0.0,
+                3 => -rng.random::<f64>() * 1e-3,
+                4 => f64::INFINITY,
+                _ => 1.0 + rng.random::<f64>() * 1e-9,
+            })
+            .collect();
+        for n in [1, 2, 3, 1000, 20_001] {
+            let v = &values[..n];
+            let mut keys: Vec<i64> = v.iter().map(|&x| total_order_key(x)).collect();
+            let expected = median_of(&mut keys);
+            for limit in [0, 1, 7, 100, usize::MAX] {
+                let mut scratch = Vec::new();
+                let mut passes = 0;
+                let got = median_by_passes(n, limit, &mut scratch, |sink| {
+                    passes += 1;
+                    v.iter().for_each(|&x| sink.add(total_order_key(x)));
+                    Ok(())
+                })
+                .unwrap();
+                // Exact: the same element, bit for bit.
+                assert_eq!(got.to_bits(), expected.to_bits(), "n {n}, limit {limit}");
+                assert!(passes <= 5, "n {n}, limit {limit}: {passes} passes");
+                assert!(
+                    scratch.len() <= limit.max(1) || limit >= n,
+                    "n {n}, limit {limit}"
+                );
+            }
+        }
+        // All equal: four histogram passes pin every bit, no collection.
+        values.iter_mut().for_each(|x| *x = 2.5);
+        let got = median_by_passes(values.len(), 10, &mut Vec::new(), |sink| {
+            values.iter().for_each(|&x| sink.add(total_order_key(x)));
+            Ok(())
+        })
+        .unwrap();
+        assert_eq!(got, 2.5);
+        assert!(
+            median_by_passes(0, 10, &mut Vec::new(), |_| Ok(()))
+                .unwrap()
+                .is_nan()
+        );
+    }
+
+    #[test]
     fn scale_is_one_for_chi3_distances_and_grows_with_spread() {
-        let mut scratch = Vec::new();
+        let scale = |d: &[f64]| {
+            let mut keys: Vec<i64> = d.iter().map(|&x| total_order_key(x)).collect();
+            scale_of_median(median_of(&mut keys))
+        };
         // Distances whose median is the chi-3 median: scale exactly 1.
         let d = [0.5, 1.0, MEDIAN_CHI3, 2.0, 9.0];
-        assert_eq!(robust_scale(&d, &mut scratch), 1.0);
+        assert_eq!(scale(&d), 1.0);
         // Ten times the spread: scale 10 (to rounding).
         let d10: Vec<f64> = d.iter().map(|x| 10.0 * x).collect();
-        assert!((robust_scale(&d10, &mut scratch) - 10.0).abs() < 1e-12);
+        assert!((scale(&d10) - 10.0).abs() < 1e-12);
+        // The squared form agrees.
+        let sq: Vec<f64> = d10.iter().map(|x| x * x).collect();
+        let mut keys: Vec<i64> = sq.iter().map(|&x| total_order_key(x)).collect();
+        assert!((scale_of_squared_median(median_of(&mut keys)) - 10.0).abs() < 1e-12);
     }
 }

@@ -23,9 +23,12 @@ use boresight_frames::{Camera, NominalCamera, Rotation};
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
+use bytemuck::{Pod, Zeroable};
+
 use crate::observation::Validator;
-use crate::robust::{median_of, scale_of_squared_keys, total_order_key};
+use crate::robust::{median_by_passes, scale_of_squared_median, total_order_key};
 use crate::so3::{about_x, about_y, about_z};
+use crate::store::{PerFrame, Storage, Store};
 use crate::{CalibError, CalibratedModel, DownWeighted, Observation, RobustParams};
 
 const ESTIMATOR: &str = "two-angle estimator";
@@ -78,7 +81,10 @@ pub struct TwoAngleEstimate {
     pub frames_without_camera: usize,
     /// Frames with a non-zero weight.
     pub frames_used: usize,
-    /// Frames with less than full weight, and why.
+    /// Frames with less than full weight.
+    pub frames_down_weighted: usize,
+    /// Frames with less than full weight, and why (empty when the estimate was asked for
+    /// counts only, [`PerFrame::CountOnly`]).
     pub down_weighted: Vec<DownWeighted>,
     /// Reweighting iterations done.
     pub iterations: usize,
@@ -164,33 +170,76 @@ fn sym_quad(s: &Sym3, v: &[f64; 3]) -> f64 {
 }
 
 /// One frame prepared: its angles, their weight matrix `W`, and `W theta`.
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+#[repr(C)]
 struct Prepared {
-    index: usize,
+    index: u64,
     frame_id: u64,
     theta: [f64; 3],
     weight: Sym3,
     weighted_theta: [f64; 3],
 }
 
-fn prepare(mounts: &Mounts, observations: &[Observation]) -> Result<Vec<Prepared>, CalibError> {
-    let tracker_to_base =
-        mounts.body_to_gimbal_base.quaternion() * mounts.tracker_to_body.quaternion();
-    let mut out = Vec::with_capacity(observations.len());
-    let mut validator = Validator::default();
-    for (index, o) in observations.iter().enumerate() {
-        // Validation in the same pass as the preparation (one read of the frames instead of
-        // two): the first invalid frame is reported, as `validate` would.
-        validator.check(o, index)?;
-        let Some(camera) = &o.camera else { continue };
+/// The two-angle estimator's input, given one observation at a time: each is validated and
+/// reduced to its angles and their weight (112 bytes) in a [`Storage`]; the estimate then
+/// makes its passes over those. [`two_angle_estimate`] is this on a slice, in memory.
+#[derive(Debug)]
+pub struct TwoAngleInput {
+    tracker_to_base: UnitQuaternion<f64>,
+    validator: Validator,
+    frames: Store<Prepared>,
+    total: usize,
+    selection_limit: usize,
+}
+
+impl TwoAngleInput {
+    /// An empty input for a gimbal with `mounts`.
+    pub fn new(mounts: &Mounts, storage: &Storage) -> Self {
+        Self {
+            tracker_to_base: mounts.body_to_gimbal_base.quaternion()
+                * mounts.tracker_to_body.quaternion(),
+            validator: Validator::default(),
+            frames: storage.store("two-angle frames"),
+            total: 0,
+            selection_limit: storage.selection_limit(),
+        }
+    }
+
+    /// Room for `n` more observations (within the storage's memory limit).
+    pub fn reserve(&mut self, n: usize) {
+        self.frames.reserve(n);
+    }
+
+    /// Observations given so far.
+    pub fn len(&self) -> usize {
+        self.total
+    }
+
+    /// Whether no observation was given.
+    pub fn is_empty(&self) -> bool {
+        self.total == 0
+    }
+
+    /// Validates and adds the next observation (its index is the number given before it).
+    /// An invalid one is refused as [`validate`](crate::validate) would, naming its index,
+    /// frame id and field; the input is unchanged and can take the next.
+    pub fn push(&mut self, o: &Observation) -> Result<(), CalibError> {
+        let index = self.total;
+        self.validator.check(o, index)?;
+        self.total += 1;
+        let Some(camera) = &o.camera else {
+            return Ok(());
+        };
         let a0 = o.tracker.quaternion();
         let a4 = camera.attitude.quaternion();
-        let a3 = about_x(o.angles.inner()) * about_y(o.angles.outer()) * tracker_to_base * a0;
+        let a3 = about_x(o.angles.inner()) * about_y(o.angles.outer()) * self.tracker_to_base * a0;
         let t: UnitQuaternion<f64> = a4 * a3.inverse();
         let tm = t.to_rotation_matrix().into_inner();
         let theta = angles_of_matrix(&tm);
         let r = (a4 * a0.inverse()).to_rotation_matrix().into_inner();
         let cov = camera.cov + r * o.tracker_cov * r.transpose();
         let Some(info) = cov.try_inverse() else {
+            self.total -= 1;
             return Err(CalibError::InvalidObservation {
                 index,
                 frame_id: o.frame_id,
@@ -212,146 +261,177 @@ fn prepare(mounts: &Mounts, observations: &[Observation]) -> Result<Vec<Prepared
         };
         let k = Matrix3::new(0.0, 1.0, sa, cb, 0.0, -sb * ca, sb, 0.0, cb * ca);
         let weight = pack(&(k.transpose() * info * k));
-        out.push(Prepared {
-            index,
+        self.frames.push(Prepared {
+            index: index as u64,
             frame_id: o.frame_id,
             theta,
             weighted_theta: sym_mul(&weight, &theta),
             weight,
-        });
+        })
     }
-    Ok(out)
-}
 
-/// The median (upper middle element) of `values`; see [`crate::robust::median_of`].
-fn median(values: impl Iterator<Item = f64>, scratch: &mut Vec<i64>) -> f64 {
-    scratch.clear();
-    scratch.extend(values.map(total_order_key));
-    median_of(scratch)
+    /// The estimate over the observations given. Needs at least 3 with a camera solution.
+    /// With [`PerFrame::CountOnly`] the down-weighted frames are counted, not listed.
+    pub fn estimate(
+        mut self,
+        params: &TwoAngleParams,
+        per_frame: PerFrame,
+    ) -> Result<TwoAngleEstimate, CalibError> {
+        params.robust.check()?;
+        let frames = &mut self.frames;
+        let usable = frames.len();
+        if usable < 3 {
+            return Err(CalibError::TooFewFrames {
+                estimator: ESTIMATOR,
+                usable,
+                needed: 3,
+            });
+        }
+        let limit = self.selection_limit;
+        let mut scratch = Vec::with_capacity(usable.min(limit));
+        let mut start = [0.0; 3];
+        for (axis, value) in start.iter_mut().enumerate() {
+            *value = median_by_passes(usable, limit, &mut scratch, |sink| {
+                frames.for_each(|f| {
+                    sink.add(total_order_key(f.theta[axis]));
+                    Ok(())
+                })
+            })?;
+        }
+        let mut theta = Vector3::from(start);
+        // Squared Mahalanobis distances: the scale is the square root of their median and the
+        // weights compare them with squared thresholds, so a square root is taken only for the
+        // few frames beyond the Huber threshold (a 10,000-frame pass of `sqrt` is 5 % of the
+        // estimator's time). The weights are a function of the distances at `weights_theta`
+        // (the angles of the last reweighting) and the scale, recomputed in each pass rather
+        // than stored.
+        let distance_sq = |f: &Prepared, theta: &Vector3<f64>| {
+            let e = [
+                f.theta[0] - theta.x,
+                f.theta[1] - theta.y,
+                f.theta[2] - theta.z,
+            ];
+            sym_quad(&f.weight, &e).max(0.0)
+        };
+        let mut iterations = 0;
+        let mut last_step = f64::INFINITY;
+        let (mut info, mut scale) = (Matrix3::zeros(), 1.0);
+        let mut weights_theta = theta;
+        let mut last_start = theta;
+        while iterations < params.max_iterations {
+            iterations += 1;
+            last_start = theta;
+            if iterations <= params.reweight_iterations {
+                let median_sq = median_by_passes(usable, limit, &mut scratch, |sink| {
+                    frames.for_each(|f| {
+                        sink.add(total_order_key(distance_sq(f, &theta)));
+                        Ok(())
+                    })
+                })?;
+                scale = scale_of_squared_median(median_sq);
+                weights_theta = theta;
+            }
+            let weigh = params.robust.squared_weigher(scale);
+            let mut info_packed: Sym3 = [0.0; 6];
+            let mut rhs = [0.0; 3];
+            let mut chunks = frames.chunks()?;
+            while let Some(chunk) = chunks.next_chunk()? {
+                // No branch on `w > 0`: a rejected frame adds exact zeros, and the loop
+                // vectorises.
+                for f in chunk {
+                    let w = weigh.weight(distance_sq(f, &weights_theta));
+                    for (sum, x) in info_packed.iter_mut().zip(&f.weight) {
+                        *sum += w * x;
+                    }
+                    for (sum, x) in rhs.iter_mut().zip(&f.weighted_theta) {
+                        *sum += w * x;
+                    }
+                }
+            }
+            info = unpack(&info_packed);
+            let rhs = Vector3::from(rhs);
+            let Some(chol) = info.cholesky() else {
+                return Err(CalibError::TooFewAfterFiltering {
+                    estimator: ESTIMATOR,
+                    usable,
+                    kept: 0,
+                    needed: 1,
+                });
+            };
+            let next = chol.solve(&rhs);
+            last_step = (next - theta).amax();
+            theta = next;
+            if last_step < params.tolerance {
+                break;
+            }
+        }
+        if last_step >= params.tolerance {
+            return Err(CalibError::NoConvergence {
+                estimator: ESTIMATOR,
+                iterations,
+                last_step,
+            });
+        }
+        // Final bookkeeping at the solution, with the weights of the last solve; a frame's
+        // reported distance is the one of the last iteration's start.
+        let weigh = params.robust.squared_weigher(scale);
+        let mut chi2 = 0.0;
+        let mut used = 0usize;
+        let mut down_weighted = Vec::new();
+        let mut frames_down_weighted = 0;
+        frames.for_each(|f| {
+            let w = weigh.weight(distance_sq(f, &weights_theta));
+            if w > 0.0 {
+                used += 1;
+                chi2 += w * distance_sq(f, &theta);
+            }
+            let q = distance_sq(f, &last_start);
+            if let Some(reason) = params.robust.reason_for_weight(q.sqrt(), scale, w) {
+                frames_down_weighted += 1;
+                if per_frame == PerFrame::Keep {
+                    down_weighted.push(DownWeighted {
+                        index: f.index as usize,
+                        frame_id: f.frame_id,
+                        reason,
+                    });
+                }
+            }
+            Ok(())
+        })?;
+        let dof = (3 * used).saturating_sub(3).max(1);
+        let variance_factor = chi2 / dof as f64;
+        let covariance = info
+            .try_inverse()
+            .unwrap_or(Matrix3::from_element(f64::NAN))
+            * variance_factor.max(1.0);
+        Ok(TwoAngleEstimate {
+            d_alpha: theta.x,
+            d_beta: theta.y,
+            roll: theta.z,
+            covariance,
+            variance_factor,
+            robust_scale: scale,
+            frames_total: self.total,
+            frames_without_camera: self.total - usable,
+            frames_used: used,
+            frames_down_weighted,
+            down_weighted,
+            iterations,
+        })
+    }
 }
 
 /// The two-angle (plus roll) estimator. Needs at least 3 frames with a camera solution.
+/// (A [`TwoAngleInput`] in memory; use one directly for data that do not fit.)
 pub fn two_angle_estimate(
     mounts: &Mounts,
     observations: &[Observation],
     params: &TwoAngleParams,
 ) -> Result<TwoAngleEstimate, CalibError> {
-    params.robust.check()?;
-    let frames = prepare(mounts, observations)?;
-    let usable = frames.len();
-    if usable < 3 {
-        return Err(CalibError::TooFewFrames {
-            estimator: ESTIMATOR,
-            usable,
-            needed: 3,
-        });
+    let mut input = TwoAngleInput::new(mounts, &Storage::memory());
+    input.reserve(observations.len());
+    for o in observations {
+        input.push(o)?;
     }
-    let mut scratch = Vec::with_capacity(usable);
-    let mut theta = Vector3::new(
-        median(frames.iter().map(|f| f.theta[0]), &mut scratch),
-        median(frames.iter().map(|f| f.theta[1]), &mut scratch),
-        median(frames.iter().map(|f| f.theta[2]), &mut scratch),
-    );
-    // Squared Mahalanobis distances: the scale is the square root of their median and the
-    // weights compare them with squared thresholds, so a square root is taken only for the
-    // few frames beyond the Huber threshold (a 10,000-frame pass of `sqrt` is 5 % of the
-    // estimator's time).
-    let mut distances_sq = vec![0.0; usable];
-    let distance_sq = |f: &Prepared, theta: &Vector3<f64>| {
-        let e = [
-            f.theta[0] - theta.x,
-            f.theta[1] - theta.y,
-            f.theta[2] - theta.z,
-        ];
-        sym_quad(&f.weight, &e).max(0.0)
-    };
-    let mut iterations = 0;
-    let mut last_step = f64::INFINITY;
-    let (mut info, mut scale) = (Matrix3::zeros(), 1.0);
-    let mut weights = vec![1.0; usable];
-    while iterations < params.max_iterations {
-        iterations += 1;
-        for (q, f) in distances_sq.iter_mut().zip(&frames) {
-            *q = distance_sq(f, &theta);
-        }
-        if iterations <= params.reweight_iterations {
-            scratch.clear();
-            scratch.extend(distances_sq.iter().map(|&q| total_order_key(q)));
-            scale = scale_of_squared_keys(&mut scratch);
-            let weigh = params.robust.squared_weigher(scale);
-            for (w, &q) in weights.iter_mut().zip(&distances_sq) {
-                *w = weigh.weight(q);
-            }
-        }
-        let mut info_packed: Sym3 = [0.0; 6];
-        let mut rhs = [0.0; 3];
-        // No branch on `w > 0`: a rejected frame adds exact zeros, and the loop vectorises.
-        for (f, &w) in frames.iter().zip(&weights) {
-            for (sum, x) in info_packed.iter_mut().zip(&f.weight) {
-                *sum += w * x;
-            }
-            for (sum, x) in rhs.iter_mut().zip(&f.weighted_theta) {
-                *sum += w * x;
-            }
-        }
-        info = unpack(&info_packed);
-        let rhs = Vector3::from(rhs);
-        let Some(chol) = info.cholesky() else {
-            return Err(CalibError::TooFewAfterFiltering {
-                estimator: ESTIMATOR,
-                usable,
-                kept: 0,
-                needed: 1,
-            });
-        };
-        let next = chol.solve(&rhs);
-        last_step = (next - theta).amax();
-        theta = next;
-        if last_step < params.tolerance {
-            break;
-        }
-    }
-    if last_step >= params.tolerance {
-        return Err(CalibError::NoConvergence {
-            estimator: ESTIMATOR,
-            iterations,
-            last_step,
-        });
-    }
-    // Final bookkeeping at the solution, with the weights of the last solve.
-    let mut chi2 = 0.0;
-    let mut used = 0usize;
-    let mut down_weighted = Vec::new();
-    for ((f, &q), &w) in frames.iter().zip(&distances_sq).zip(&weights) {
-        if w > 0.0 {
-            used += 1;
-            chi2 += w * distance_sq(f, &theta);
-        }
-        if let Some(reason) = params.robust.reason_for_weight(q.sqrt(), scale, w) {
-            down_weighted.push(DownWeighted {
-                index: f.index,
-                frame_id: f.frame_id,
-                reason,
-            });
-        }
-    }
-    let dof = (3 * used).saturating_sub(3).max(1);
-    let variance_factor = chi2 / dof as f64;
-    let covariance = info
-        .try_inverse()
-        .unwrap_or(Matrix3::from_element(f64::NAN))
-        * variance_factor.max(1.0);
-    Ok(TwoAngleEstimate {
-        d_alpha: theta.x,
-        d_beta: theta.y,
-        roll: theta.z,
-        covariance,
-        variance_factor,
-        robust_scale: scale,
-        frames_total: observations.len(),
-        frames_without_camera: observations.len() - usable,
-        frames_used: used,
-        down_weighted,
-        iterations,
-    })
+    input.estimate(params, PerFrame::Keep)
 }

@@ -1,0 +1,379 @@
+//! Where the estimators keep their prepared frames between passes: in memory, or beyond a
+//! byte budget in an unnamed temporary file read back in chunks.
+//!
+//! Every estimator reads its observations once, validating and preparing each into a
+//! fixed-size record, and then makes many passes over the records (medians, reweighting,
+//! Gauss-Newton iterations). With [`Storage::memory`] the records are a `Vec`, as any slice
+//! of observations is; with [`Storage::spill_above`] a store that outgrows its budget moves
+//! its records to a temporary file (deleted by the operating system when the store is
+//! dropped, even if the process is killed) and reads them back [`CHUNK`] records at a time,
+//! so that an estimator's memory stays bounded whatever the number of frames.
+
+use std::fs::File;
+use std::io::{Read, Seek, SeekFrom, Write};
+use std::path::PathBuf;
+
+use bytemuck::Pod;
+
+use crate::CalibError;
+
+/// Records handed out per chunk (also the write buffer of a spilled store).
+pub(crate) const CHUNK: usize = 4096;
+
+/// Whether an estimate lists its frames one by one (residuals, down-weighted frames,
+/// frames without a camera) or only counts them: a list grows with the data, a count does not.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum PerFrame {
+    /// Every list filled (what the slice functions do).
+    #[default]
+    Keep,
+    /// The lists left empty; the counts are always given.
+    CountOnly,
+}
+
+/// Where an estimator's per-frame records live between passes.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Storage {
+    /// Bytes a store may hold in memory before it moves to a file; `None`: never.
+    limit_bytes: Option<usize>,
+    /// Directory of the temporary files (`None`: the system's).
+    dir: Option<PathBuf>,
+}
+
+impl Default for Storage {
+    fn default() -> Self {
+        Self::memory()
+    }
+}
+
+impl Storage {
+    /// Everything in memory (the estimators' slice functions use this).
+    pub fn memory() -> Self {
+        Self {
+            limit_bytes: None,
+            dir: None,
+        }
+    }
+
+    /// Each store keeps at most `limit_bytes` in memory; beyond, its records go to an unnamed
+    /// temporary file in `dir` (`None`: the system's temporary directory). An estimator has
+    /// at most three stores, so its memory is bounded by about three times `limit_bytes`
+    /// plus its fixed working set, whatever the number of frames.
+    pub fn spill_above(limit_bytes: usize, dir: Option<PathBuf>) -> Self {
+        Self {
+            limit_bytes: Some(limit_bytes),
+            dir,
+        }
+    }
+
+    /// Keys a median may hold in memory: as many as the byte limit has room for.
+    pub(crate) fn selection_limit(&self) -> usize {
+        self.limit_bytes
+            .map_or(usize::MAX, |b| (b / std::mem::size_of::<i64>()).max(CHUNK))
+    }
+
+    pub(crate) fn store<T: Pod>(&self, what: &'static str) -> Store<T> {
+        let size = std::mem::size_of::<T>().max(1);
+        Store {
+            what,
+            memory: Vec::new(),
+            file: None,
+            len: 0,
+            limit: self
+                .limit_bytes
+                .map_or(usize::MAX, |b| (b / size).max(CHUNK)),
+            dir: self.dir.clone(),
+        }
+    }
+}
+
+/// A spilled store's file and its buffer (pending writes, or the last chunk read).
+#[derive(Debug)]
+struct Spill<T> {
+    file: File,
+    buffer: Vec<T>,
+    /// Whether `buffer` holds records not yet written (otherwise it holds a chunk read).
+    writing: bool,
+}
+
+/// An append-only sequence of fixed-size records, re-readable from the start.
+#[derive(Debug)]
+pub(crate) struct Store<T> {
+    what: &'static str,
+    memory: Vec<T>,
+    file: Option<Spill<T>>,
+    len: usize,
+    /// Records held in memory before spilling.
+    limit: usize,
+    dir: Option<PathBuf>,
+}
+
+impl<T: Pod> Store<T> {
+    fn io(&self, e: std::io::Error) -> CalibError {
+        CalibError::Storage {
+            what: self.what,
+            problem: e.to_string(),
+        }
+    }
+
+    /// Number of records.
+    pub(crate) fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether the records have moved to a file.
+    #[cfg(test)]
+    pub(crate) fn spilled(&self) -> bool {
+        self.file.is_some()
+    }
+
+    /// Reserves memory for `n` more records, within the memory limit.
+    pub(crate) fn reserve(&mut self, n: usize) {
+        if self.file.is_none() {
+            let room = self.limit.saturating_sub(self.memory.len());
+            self.memory.reserve(n.min(room));
+        }
+    }
+
+    /// Appends a record.
+    pub(crate) fn push(&mut self, record: T) -> Result<(), CalibError> {
+        if self.file.is_none() && self.memory.len() < self.limit {
+            self.memory.push(record);
+            self.len += 1;
+            return Ok(());
+        }
+        if self.file.is_none() {
+            self.spill().map_err(|e| self.io(e))?;
+        }
+        let result = match &mut self.file {
+            Some(spill) => Self::append(spill, record),
+            None => Ok(()),
+        };
+        result.map_err(|e| self.io(e))?;
+        self.len += 1;
+        Ok(())
+    }
+
+    fn spill(&mut self) -> std::io::Result<()> {
+        let mut file = match &self.dir {
+            Some(dir) => tempfile::tempfile_in(dir)?,
+            None => tempfile::tempfile()?,
+        };
+        file.write_all(bytemuck::cast_slice(&self.memory))?;
+        self.memory = Vec::new();
+        self.file = Some(Spill {
+            file,
+            buffer: Vec::with_capacity(CHUNK),
+            writing: true,
+        });
+        Ok(())
+    }
+
+    fn append(spill: &mut Spill<T>, record: T) -> std::io::Result<()> {
+        if !spill.writing {
+            spill.file.seek(SeekFrom::End(0))?;
+            spill.buffer.clear();
+            spill.writing = true;
+        }
+        spill.buffer.push(record);
+        if spill.buffer.len() == CHUNK {
+            spill.file.write_all(bytemuck::cast_slice(&spill.buffer))?;
+            spill.buffer.clear();
+        }
+        Ok(())
+    }
+
+    /// Removes every record (a spilled store keeps its file, emptied).
+    pub(crate) fn clear(&mut self) -> Result<(), CalibError> {
+        self.memory.clear();
+        self.len = 0;
+        let result = match &mut self.file {
+            Some(spill) => {
+                spill.buffer.clear();
+                spill.writing = true;
+                spill
+                    .file
+                    .set_len(0)
+                    .and_then(|()| spill.file.seek(SeekFrom::Start(0)).map(|_| ()))
+            }
+            None => Ok(()),
+        };
+        result.map_err(|e| self.io(e))
+    }
+
+    /// A reader from the first record, handing out chunks of at most [`CHUNK`] records.
+    pub(crate) fn chunks(&mut self) -> Result<Chunks<'_, T>, CalibError> {
+        let result = match &mut self.file {
+            Some(spill) => {
+                let flushed = if spill.writing {
+                    spill
+                        .file
+                        .write_all(bytemuck::cast_slice(&spill.buffer))
+                        .map(|()| {
+                            spill.buffer.clear();
+                            spill.writing = false;
+                        })
+                } else {
+                    Ok(())
+                };
+                flushed.and_then(|()| spill.file.seek(SeekFrom::Start(0)).map(|_| ()))
+            }
+            None => Ok(()),
+        };
+        result.map_err(|e| self.io(e))?;
+        Ok(Chunks {
+            store: self,
+            next: 0,
+        })
+    }
+
+    /// Calls `each` on every record, in order.
+    pub(crate) fn for_each(
+        &mut self,
+        mut each: impl FnMut(&T) -> Result<(), CalibError>,
+    ) -> Result<(), CalibError> {
+        let mut chunks = self.chunks()?;
+        while let Some(chunk) = chunks.next_chunk()? {
+            chunk.iter().try_for_each(&mut each)?;
+        }
+        Ok(())
+    }
+}
+
+/// Reads a store's records in order; see [`Store::chunks`]. Two stores of the same length
+/// give chunks of the same lengths, so they can be read side by side.
+#[derive(Debug)]
+pub(crate) struct Chunks<'a, T> {
+    store: &'a mut Store<T>,
+    next: usize,
+}
+
+impl<T: Pod> Chunks<'_, T> {
+    /// The next chunk, or `None` after the last record.
+    pub(crate) fn next_chunk(&mut self) -> Result<Option<&[T]>, CalibError> {
+        let start = self.next;
+        let n = CHUNK.min(self.store.len - start);
+        if n == 0 {
+            return Ok(None);
+        }
+        self.next += n;
+        let store = &mut *self.store;
+        match &mut store.file {
+            None => Ok(store.memory.get(start..start + n)),
+            Some(spill) => {
+                spill.buffer.resize(n, T::zeroed());
+                let bytes: &mut [u8] = bytemuck::cast_slice_mut(&mut spill.buffer[..]);
+                match spill.file.read_exact(bytes) {
+                    Ok(()) => Ok(Some(&spill.buffer[..])),
+                    Err(e) => Err(CalibError::Storage {
+                        what: store.what,
+                        problem: e.to_string(),
+                    }),
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn collect(store: &mut Store<[f64; 3]>) -> Vec<[f64; 3]> {
+        let mut out = Vec::new();
+        store
+            .for_each(|r| {
+                out.push(*r);
+                Ok(())
+            })
+            .unwrap();
+        out
+    }
+
+    fn record(i: usize) -> [f64; 3] {
+        [i as f64, -(i as f64) * 0.5, f64::from_bits(i as u64)]
+    }
+
+    #[test]
+    fn a_spilled_store_reads_back_every_record_bit_for_bit_in_order() {
+        // A limit of 1 byte: the store spills at its first chunk (the smallest limit).
+        let storage = Storage::spill_above(1, None);
+        let mut store = storage.store::<[f64; 3]>("test records");
+        let n = 3 * CHUNK + 17;
+        for i in 0..n {
+            store.push(record(i)).unwrap();
+        }
+        assert!(store.spilled());
+        assert_eq!(store.len(), n);
+        let read = collect(&mut store);
+        assert_eq!(read.len(), n);
+        for (i, r) in read.iter().enumerate() {
+            // Exact: the bits of every field, including the integer carried in a float.
+            assert_eq!(
+                r.map(f64::to_bits),
+                record(i).map(f64::to_bits),
+                "record {i}"
+            );
+        }
+        // Read twice, then append and read again: passes start from the first record.
+        assert_eq!(collect(&mut store), read);
+        store.push(record(n)).unwrap();
+        let again = collect(&mut store);
+        assert_eq!(again.len(), n + 1);
+        assert_eq!(again[n], record(n));
+        // Cleared, it is empty and takes new records.
+        store.clear().unwrap();
+        assert!(collect(&mut store).is_empty());
+        store.push(record(7)).unwrap();
+        assert_eq!(collect(&mut store), vec![record(7)]);
+    }
+
+    #[test]
+    fn two_stores_of_equal_length_give_chunks_of_equal_length() {
+        let mut a = Storage::spill_above(1, None).store::<[f64; 3]>("a");
+        let mut b = Storage::memory().store::<[f64; 3]>("b");
+        for i in 0..(2 * CHUNK + 5) {
+            a.push(record(i)).unwrap();
+            b.push(record(i)).unwrap();
+        }
+        assert!(a.spilled() && !b.spilled());
+        let (mut ca, mut cb) = (a.chunks().unwrap(), b.chunks().unwrap());
+        let mut chunks = 0;
+        loop {
+            match (ca.next_chunk().unwrap(), cb.next_chunk().unwrap()) {
+                (Some(x), Some(y)) => assert_eq!(x, y),
+                (None, None) => break,
+                _ => panic!("chunks of different lengths"),
+            }
+            chunks += 1;
+        }
+        assert_eq!(chunks, 3);
+    }
+
+    #[test]
+    fn a_store_within_its_limit_stays_in_memory() {
+        let mut store = Storage::spill_above(1 << 20, None).store::<[f64; 3]>("small");
+        for i in 0..1000 {
+            store.push(record(i)).unwrap();
+        }
+        assert!(!store.spilled());
+        assert_eq!(collect(&mut store).len(), 1000);
+    }
+
+    #[test]
+    fn an_unusable_spill_directory_is_a_storage_error_naming_the_store() {
+        let storage = Storage::spill_above(1, Some(PathBuf::from("/nonexistent/boresight")));
+        let mut store = storage.store::<[f64; 3]>("two-angle frames");
+        let mut result = Ok(());
+        for i in 0..=CHUNK {
+            result = store.push(record(i));
+            if result.is_err() {
+                break;
+            }
+        }
+        match result {
+            Err(CalibError::Storage { what, .. }) => assert_eq!(what, "two-angle frames"),
+            other => panic!("expected a storage error, got {other:?}"),
+        }
+    }
+}
