@@ -19,6 +19,7 @@ use std::time::Instant;
 use anyhow::{Context, bail};
 use rayon::prelude::*;
 
+use boresight_calib::Storage;
 use boresight_sim::pipeline::Campaign;
 use boresight_sim::record::FrameRecord;
 use boresight_sim::scenario::{FrameCount, Scenario};
@@ -308,6 +309,11 @@ fn header() -> anyhow::Result<Vec<u8>> {
     Ok(line)
 }
 
+/// Bytes each of the estimators' stores keeps in memory before moving to a temporary file
+/// (five stores at most: the campaign's memory for its estimators is bounded by about
+/// 160 MiB plus one median's keys, 32 MiB, whatever its number of frames).
+const ESTIMATOR_STORE_BYTES: usize = 32 << 20;
+
 /// Concatenates the blocks into `frames.csv` and writes the summary, report and plots.
 /// Returns the summary-table line.
 pub(crate) fn finalize(dir: &Path, scenario: &Scenario) -> anyhow::Result<String> {
@@ -335,9 +341,11 @@ pub(crate) fn finalize(dir: &Path, scenario: &Scenario) -> anyhow::Result<String
         out.flush()?;
         Ok(())
     })?;
-    // The rows stream through the summary and the plots; none is held.
+    // The rows stream through the summary and the plots; none is held, and the estimators'
+    // prepared frames move to unnamed temporary files in `dir` beyond their budget.
     let path = dir.join("frames.csv");
-    let mut outputs = crate::report::Outputs::new(scenario);
+    let storage = Storage::spill_above(ESTIMATOR_STORE_BYTES, Some(dir.to_path_buf()));
+    let mut outputs = crate::report::Outputs::new(scenario, &storage)?;
     for_each_frame(&path, |r| outputs.push(r))?;
     if outputs.frames() != frames {
         bail!(

@@ -15,6 +15,7 @@ use boresight_sim::scenario::{
     AttitudeSchedule, CameraAttitudeSource, EstimatorKind, GimbalNoise, GimbalSchedule, Scenario,
     TruthSpec,
 };
+use boresight_calib::Storage;
 use boresight_sim::summary::{Summary, SummaryBuilder};
 
 use crate::atomic;
@@ -48,12 +49,14 @@ pub(crate) struct Outputs {
 }
 
 impl Outputs {
-    /// For `scenario`'s rows.
-    pub(crate) fn new(scenario: &Scenario) -> Self {
-        Self {
-            summary: SummaryBuilder::new(scenario),
+    /// For `scenario`'s rows, the estimators' prepared frames in `storage`.
+    pub(crate) fn new(scenario: &Scenario, storage: &Storage) -> anyhow::Result<Self> {
+        let mounts = boresight_sim::truth::mounts(&scenario.mounts)
+            .map_err(|(field, e)| anyhow::anyhow!("{field}: {e}"))?;
+        Ok(Self {
+            summary: SummaryBuilder::new(scenario, &mounts, storage),
             plots: PlotRows::new(scenario.frames.get()),
-        }
+        })
     }
 
     /// Adds the next row.
@@ -70,9 +73,7 @@ impl Outputs {
     /// Writes `summary.json`, `summary.ron`, the plots and `report.md` into `dir` and returns
     /// the campaign's line of the summary table.
     pub(crate) fn write(self, dir: &Path, scenario: &Scenario) -> anyhow::Result<String> {
-        let mounts = boresight_sim::truth::mounts(&scenario.mounts)
-            .map_err(|(field, e)| anyhow::anyhow!("{field}: {e}"))?;
-        let summary = self.summary.finish(scenario, &mounts);
+        let summary = self.summary.finish(scenario);
         write_summary_files(dir, scenario, &summary, &self.plots)
     }
 }
@@ -86,7 +87,7 @@ pub(crate) fn write_outputs(
     scenario: &Scenario,
     records: &[FrameRecord],
 ) -> anyhow::Result<String> {
-    let mut outputs = Outputs::new(scenario);
+    let mut outputs = Outputs::new(scenario, &Storage::memory())?;
     for r in records {
         outputs.push(r);
     }

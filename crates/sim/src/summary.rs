@@ -6,8 +6,8 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 use boresight_calib::{
-    CameraSolution, FullModelParams, Observation, PaperParams, TwoAngleParams,
-    covariance_from_sigmas, fit_full_model, paper_estimate, two_angle_estimate,
+    CalibError, CameraSolution, FullModelInput, FullModelParams, Observation, PaperInput,
+    PaperParams, PerFrame, Storage, TwoAngleInput, TwoAngleParams, covariance_from_sigmas,
 };
 use boresight_frames::gimbal::{GimbalAngles, Mounts};
 use boresight_frames::{ARCSEC_PER_RAD, Rotation};
@@ -248,16 +248,49 @@ pub fn observations(
     (kept, rejected)
 }
 
+/// An estimator's input while the rows come: open, or refused at a row (the first invalid
+/// observation stops it; the error is reported when the summary is finished).
+#[derive(Debug)]
+enum Input<T> {
+    Open(T),
+    Refused(CalibError),
+}
+
+trait Push {
+    fn push(&mut self, o: &Observation) -> Result<(), CalibError>;
+}
+
+macro_rules! push_input {
+    ($($t:ty),*) => {$(
+        impl Push for $t {
+            fn push(&mut self, o: &Observation) -> Result<(), CalibError> {
+                <$t>::push(self, o)
+            }
+        }
+    )*};
+}
+push_input!(PaperInput, TwoAngleInput, FullModelInput);
+
+impl<T: Push> Input<T> {
+    fn push(slot: &mut Option<Self>, o: &Observation) {
+        if let Some(Input::Open(input)) = slot
+            && let Err(e) = input.push(o)
+        {
+            *slot = Some(Input::Refused(e));
+        }
+    }
+}
+
 /// Builds a campaign's [`Summary`] from its rows, one at a time, in frame order: counts,
 /// the stars-in-view table, the camera error and the sweep's K are running sums and maxima;
-/// the rows themselves are not kept. The estimators iterate over their input several times,
-/// so the builder keeps each row's calibration [`Observation`] (about 250 bytes a frame),
-/// and only when the scenario runs an estimator: that vector is the one part of the memory
-/// that grows with the number of frames.
-#[derive(Debug, Clone)]
+/// the rows themselves are not kept. Each row's calibration [`Observation`] goes straight
+/// into the inputs of the scenario's estimators ([`PaperInput`], [`TwoAngleInput`],
+/// [`FullModelInput`]), which keep it prepared in their [`Storage`]: in memory, or beyond a
+/// byte budget in temporary files, so that the builder's memory is bounded whatever the
+/// number of rows.
+#[derive(Debug)]
 pub struct SummaryBuilder {
     tracker_cov: Matrix3<f64>,
-    keep_observations: bool,
     sweep: bool,
     frames: u64,
     status: BTreeMap<&'static str, u64>,
@@ -267,27 +300,37 @@ pub struct SummaryBuilder {
     err_sq: f64,
     err_n: u64,
     sweep_k: SweepK,
-    observations: Vec<Observation>,
+    paper: Option<Input<PaperInput>>,
+    two_angle: Option<Input<TwoAngleInput>>,
+    full: Option<Input<FullModelInput>>,
     rejected: u64,
     first_rejected: Option<RowRejected>,
 }
 
 impl SummaryBuilder {
-    /// A builder for `scenario`'s rows. Reserves room for its number of frames of
-    /// observations when it runs an estimator (exactly: a growing vector would at its last
-    /// doubling hold up to twice that, briefly three times).
-    pub fn new(scenario: &Scenario) -> Self {
-        let keep_observations = !scenario.estimators.is_empty();
-        let mut observations = Vec::new();
-        if keep_observations {
-            // If the reservation fails the vector grows as rows come; a campaign too large
-            // for memory then fails where it would have anyway.
-            let _ = observations
-                .try_reserve_exact(usize::try_from(scenario.frames.get()).unwrap_or(usize::MAX));
-        }
+    /// A builder for `scenario`'s rows on a gimbal with `mounts`, whose estimators keep their
+    /// prepared frames in `storage` ([`Storage::memory`] reserves room for the scenario's
+    /// number of frames).
+    pub fn new(scenario: &Scenario, mounts: &Mounts, storage: &Storage) -> Self {
+        let frames = usize::try_from(scenario.frames.get()).unwrap_or(usize::MAX);
+        let runs = |kind: EstimatorKind| scenario.estimators.contains(&kind);
+        let paper = runs(EstimatorKind::Paper).then(|| {
+            let mut input = PaperInput::new(mounts, storage);
+            input.reserve(frames);
+            Input::Open(input)
+        });
+        let two_angle = runs(EstimatorKind::TwoAngle).then(|| {
+            let mut input = TwoAngleInput::new(mounts, storage);
+            input.reserve(frames);
+            Input::Open(input)
+        });
+        let full = runs(EstimatorKind::Full).then(|| {
+            let mut input = FullModelInput::new(mounts, storage);
+            input.reserve(frames);
+            Input::Open(input)
+        });
         Self {
             tracker_cov: tracker_covariance(scenario),
-            keep_observations,
             sweep: matches!(scenario.truth, TruthSpec::PaperSweep { .. }),
             frames: 0,
             status: BTreeMap::new(),
@@ -300,7 +343,9 @@ impl SummaryBuilder {
                 paper: (0.0, 0.0),
                 exact: (0.0, 0.0),
             },
-            observations,
+            paper,
+            two_angle,
+            full,
             rejected: 0,
             first_rejected: None,
         }
@@ -336,9 +381,9 @@ impl SummaryBuilder {
         }
         match observation(r, &self.tracker_cov) {
             Ok(o) => {
-                if self.keep_observations {
-                    self.observations.push(o);
-                }
+                Input::push(&mut self.paper, &o);
+                Input::push(&mut self.two_angle, &o);
+                Input::push(&mut self.full, &o);
             }
             Err(e) => {
                 self.rejected += 1;
@@ -355,7 +400,7 @@ impl SummaryBuilder {
     }
 
     /// Runs the estimators on the kept observations and returns the summary.
-    pub fn finish(self, scenario: &Scenario, mounts: &Mounts) -> Summary {
+    pub fn finish(self, scenario: &Scenario) -> Summary {
         let injected = InjectedTruth::for_frame(&scenario.truth, 0, 1);
         let injected_deg = match scenario.truth {
             TruthSpec::Paper { .. } => injected.paper.map(|p| (p.d_alpha * DEG, p.d_beta * DEG)),
@@ -363,7 +408,8 @@ impl SummaryBuilder {
         };
         let k =
             |est: f64, truth: Option<f64>| truth.and_then(|t| (t != 0.0).then(|| (est - t) / t));
-        let obs = &self.observations;
+        let (mut paper_input, mut two_input, mut full_input) =
+            (self.paper, self.two_angle, self.full);
         let mut estimator_errors = Vec::new();
         let mut paper = None;
         let mut two_angle = None;
@@ -371,7 +417,14 @@ impl SummaryBuilder {
         for kind in &scenario.estimators {
             match kind {
                 EstimatorKind::Paper => {
-                    match paper_estimate(mounts, obs, &PaperParams::default()) {
+                    let result = match paper_input.take() {
+                        Some(Input::Open(i)) => {
+                            i.estimate(&PaperParams::default(), PerFrame::CountOnly)
+                        }
+                        Some(Input::Refused(e)) => Err(e),
+                        None => continue,
+                    };
+                    match result {
                         Ok(e) => {
                             paper = Some(PaperSummary {
                                 d_alpha_deg: e.misalignment.d_alpha * DEG,
@@ -397,7 +450,14 @@ impl SummaryBuilder {
                     }
                 }
                 EstimatorKind::TwoAngle => {
-                    match two_angle_estimate(mounts, obs, &TwoAngleParams::default()) {
+                    let result = match two_input.take() {
+                        Some(Input::Open(i)) => {
+                            i.estimate(&TwoAngleParams::default(), PerFrame::CountOnly)
+                        }
+                        Some(Input::Refused(e)) => Err(e),
+                        None => continue,
+                    };
+                    match result {
                         Ok(e) => {
                             let s = e.sigmas();
                             two_angle = Some(TwoAngleSummary {
@@ -408,14 +468,21 @@ impl SummaryBuilder {
                                 k1_signed: k(e.d_alpha * DEG, injected_deg.map(|i| i.0)),
                                 k2_signed: k(e.d_beta * DEG, injected_deg.map(|i| i.1)),
                                 frames_used: e.frames_used as u64,
-                                down_weighted: e.down_weighted.len() as u64,
+                                down_weighted: e.frames_down_weighted as u64,
                             })
                         }
                         Err(e) => estimator_errors.push(format!("two-angle: {e}")),
                     }
                 }
                 EstimatorKind::Full => {
-                    match fit_full_model(mounts, obs, &FullModelParams::default()) {
+                    let result = match full_input.take() {
+                        Some(Input::Open(i)) => {
+                            i.fit(&FullModelParams::default(), PerFrame::CountOnly)
+                        }
+                        Some(Input::Refused(e)) => Err(e),
+                        None => continue,
+                    };
+                    match result {
                         Ok(f) => {
                             let a = |v: f64| v * ARCSEC_PER_RAD;
                             let truth_arcsec = matches!(scenario.truth, TruthSpec::Chain { .. })
@@ -428,7 +495,7 @@ impl SummaryBuilder {
                                 rank: f.observability.rank,
                                 rms_residual_arcsec: f.rms_residual_arcsec,
                                 frames_used: f.frames_used as u64,
-                                down_weighted: f.down_weighted.len() as u64,
+                                down_weighted: f.frames_down_weighted as u64,
                             })
                         }
                         Err(e) => estimator_errors.push(format!("full: {e}")),
@@ -466,11 +533,11 @@ impl Summary {
     /// Computes the summary of a campaign from rows held in memory (with a
     /// [`SummaryBuilder`]; a campaign's own outputs stream its rows instead).
     pub fn compute(scenario: &Scenario, mounts: &Mounts, records: &[FrameRecord]) -> Self {
-        let mut builder = SummaryBuilder::new(scenario);
+        let mut builder = SummaryBuilder::new(scenario, mounts, &Storage::memory());
         for r in records {
             builder.push(r);
         }
-        builder.finish(scenario, mounts)
+        builder.finish(scenario)
     }
 }
 
@@ -579,7 +646,8 @@ mod tests {
             .filter_map(|r| observation(r, &tracker_cov).ok())
             .collect();
         assert_eq!(valid.len(), 247);
-        let direct = paper_estimate(&mounts, &valid, &PaperParams::default()).unwrap();
+        let direct =
+            boresight_calib::paper_estimate(&mounts, &valid, &PaperParams::default()).unwrap();
         let paper = s.paper.unwrap();
         assert_eq!(paper.d_alpha_deg, direct.misalignment.d_alpha * DEG);
         assert_eq!(paper.d_beta_deg, direct.misalignment.d_beta * DEG);
