@@ -618,8 +618,42 @@ fn reweigh(
         distances.push(e.rw.norm())
     })?;
     let median = median_by_passes(distances.len(), limit, scratch, |sink| {
-        distances.for_each(|&d| {
-            sink.add(total_order_key(d));
+        distances.for_each_chunk(|chunk| {
+            sink.extend(chunk.iter().map(|&d| total_order_key(d)));
+            Ok(())
+        })
+    })?;
+    Ok(scale_of_median(median))
+}
+
+/// A frame's whitened residual and Jacobian, kept from the distance pass for the normal
+/// equations when every frame's fits in the storage's memory (192 bytes a frame): one
+/// evaluation per reweighting iteration instead of two.
+struct Cached {
+    rw: Vector3<f64>,
+    jw: Jac,
+}
+
+/// [`reweigh`], keeping each frame's evaluation in `cache`.
+fn reweigh_cached(
+    frames: &mut Store<Frame>,
+    distances: &mut Store<f64>,
+    cache: &mut Vec<Cached>,
+    p: &Vec7,
+    limit: usize,
+    scratch: &mut Vec<i64>,
+) -> Result<f64, CalibError> {
+    let chain = Chain::new(p);
+    distances.clear()?;
+    cache.clear();
+    frames.for_each(|f| {
+        let e = evaluate(f, &chain, true).ok_or_else(|| covariance_failure(f))?;
+        cache.push(Cached { rw: e.rw, jw: e.jw });
+        distances.push(e.rw.norm())
+    })?;
+    let median = median_by_passes(distances.len(), limit, scratch, |sink| {
+        distances.for_each_chunk(|chunk| {
+            sink.extend(chunk.iter().map(|&d| total_order_key(d)));
             Ok(())
         })
     })?;
@@ -634,6 +668,46 @@ struct Normal {
     any_weight: bool,
 }
 
+impl Normal {
+    fn new() -> Self {
+        Self {
+            gradient: Vec7::zeros(),
+            normal: SMatrix::<f64, 7, 7>::zeros(),
+            cost: 0.0,
+            any_weight: false,
+        }
+    }
+
+    fn add(&mut self, rw: &Vector3<f64>, jw: &Jac, w: f64) {
+        if w > 0.0 {
+            self.any_weight = true;
+            self.gradient += jw.transpose() * rw * w;
+            self.normal += jw.transpose() * jw * w;
+            self.cost += w * rw.norm_squared();
+        }
+    }
+}
+
+/// [`normal_equations`] from the evaluations of [`reweigh_cached`] at the same `p`.
+fn normal_from_cache(
+    cache: &[Cached],
+    distances: &mut Store<f64>,
+    robust: &RobustParams,
+    scale: f64,
+) -> Result<Normal, CalibError> {
+    let mut n = Normal::new();
+    let mut next = 0;
+    distances.for_each_chunk(|ds| {
+        let evaluated = cache.get(next..next + ds.len()).unwrap_or(&[]);
+        next += ds.len();
+        for (e, &d) in evaluated.iter().zip(ds) {
+            n.add(&e.rw, &e.jw, robust.weight(d, scale));
+        }
+        Ok(())
+    })?;
+    Ok(n)
+}
+
 /// One pass of the normal equations at `p`, each frame weighted by its distance in
 /// `distances` under `scale`.
 fn normal_equations(
@@ -644,23 +718,12 @@ fn normal_equations(
     scale: f64,
 ) -> Result<Normal, CalibError> {
     let chain = Chain::new(p);
-    let mut n = Normal {
-        gradient: Vec7::zeros(),
-        normal: SMatrix::<f64, 7, 7>::zeros(),
-        cost: 0.0,
-        any_weight: false,
-    };
+    let mut n = Normal::new();
     let (mut fc, mut dc) = (frames.chunks()?, distances.chunks()?);
     while let (Some(fs), Some(ds)) = (fc.next_chunk()?, dc.next_chunk()?) {
         for (f, &d) in fs.iter().zip(ds) {
             let e = evaluate(f, &chain, true).ok_or_else(|| covariance_failure(f))?;
-            let w = robust.weight(d, scale);
-            if w > 0.0 {
-                n.any_weight = true;
-                n.gradient += e.jw.transpose() * e.rw * w;
-                n.normal += e.jw.transpose() * e.jw * w;
-                n.cost += w * e.rw.norm_squared();
-            }
+            n.add(&e.rw, &e.jw, robust.weight(d, scale));
         }
     }
     Ok(n)
@@ -706,14 +769,24 @@ impl FullModelInput {
         let mut iterations = 0;
         let mut last_step = f64::INFINITY;
         let mut scale = 1.0;
+        let cache_fits = self
+            .storage
+            .holds(usable.saturating_mul(std::mem::size_of::<Cached>()));
+        let mut cache = Vec::new();
         while iterations < params.max_iterations {
             iterations += 1;
             // The weights are recomputed in the first `reweight_iterations` iterations, and
             // then stay those of the last of them.
-            if iterations <= params.reweight_iterations {
+            let state = if iterations > params.reweight_iterations {
+                normal_equations(frames, &mut distances, &p, &params.robust, scale)?
+            } else if cache_fits {
+                scale =
+                    reweigh_cached(frames, &mut distances, &mut cache, &p, limit, &mut scratch)?;
+                normal_from_cache(&cache, &mut distances, &params.robust, scale)?
+            } else {
                 scale = reweigh(frames, &mut distances, &p, limit, &mut scratch)?;
-            }
-            let state = normal_equations(frames, &mut distances, &p, &params.robust, scale)?;
+                normal_equations(frames, &mut distances, &p, &params.robust, scale)?
+            };
             if !state.any_weight {
                 return Err(CalibError::TooFewAfterFiltering {
                     estimator: ESTIMATOR,
@@ -749,6 +822,7 @@ impl FullModelInput {
                 last_step,
             });
         }
+        drop(cache);
         // Converged before the weights froze: they are recomputed at the solution.
         if iterations < params.reweight_iterations {
             scale = reweigh(frames, &mut distances, &p, limit, &mut scratch)?;

@@ -102,6 +102,16 @@ enum SinkMode<'a> {
 }
 
 impl KeySink<'_> {
+    /// Takes several keys; the same as [`KeySink::add`] on each, faster when every key is
+    /// collected (a single pass within the limit).
+    #[inline]
+    pub(crate) fn extend(&mut self, keys: impl Iterator<Item = i64>) {
+        match &mut self.mode {
+            SinkMode::Collect(collected) if self.bits == 0 => collected.extend(keys),
+            _ => keys.for_each(|k| self.add(k)),
+        }
+    }
+
     /// Takes one key ([`total_order_key`] of a value).
     #[inline]
     pub(crate) fn add(&mut self, key: i64) {

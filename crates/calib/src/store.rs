@@ -72,6 +72,11 @@ impl Storage {
             .map_or(usize::MAX, |b| (b / std::mem::size_of::<i64>()).max(CHUNK))
     }
 
+    /// Whether `bytes` of working memory are within the limit of one store.
+    pub(crate) fn holds(&self, bytes: usize) -> bool {
+        self.limit_bytes.is_none_or(|b| bytes <= b)
+    }
+
     pub(crate) fn store<T: Pod>(&self, what: &'static str) -> Store<T> {
         let size = std::mem::size_of::<T>().max(1);
         Store {
@@ -151,6 +156,28 @@ impl<T: Pod> Store<T> {
         };
         result.map_err(|e| self.io(e))?;
         self.len += 1;
+        Ok(())
+    }
+
+    /// Appends records (one check for the whole slice while in memory).
+    pub(crate) fn extend_from_slice(&mut self, records: &[T]) -> Result<(), CalibError> {
+        if self.file.is_none() && self.memory.len() + records.len() <= self.limit {
+            self.memory.extend_from_slice(records);
+            self.len += records.len();
+            return Ok(());
+        }
+        records.iter().try_for_each(|&r| self.push(r))
+    }
+
+    /// Calls `each` on every chunk of records, in order.
+    pub(crate) fn for_each_chunk(
+        &mut self,
+        mut each: impl FnMut(&[T]) -> Result<(), CalibError>,
+    ) -> Result<(), CalibError> {
+        let mut chunks = self.chunks()?;
+        while let Some(chunk) = chunks.next_chunk()? {
+            each(chunk)?;
+        }
         Ok(())
     }
 

@@ -28,7 +28,7 @@ use bytemuck::{Pod, Zeroable};
 use crate::observation::Validator;
 use crate::robust::{median_by_passes, scale_of_squared_median, total_order_key};
 use crate::so3::{about_x, about_y, about_z};
-use crate::store::{PerFrame, Storage, Store};
+use crate::store::{CHUNK, PerFrame, Storage, Store};
 use crate::{CalibError, CalibratedModel, DownWeighted, Observation, RobustParams};
 
 const ESTIMATOR: &str = "two-angle estimator";
@@ -189,7 +189,7 @@ pub struct TwoAngleInput {
     validator: Validator,
     frames: Store<Prepared>,
     total: usize,
-    selection_limit: usize,
+    storage: Storage,
 }
 
 impl TwoAngleInput {
@@ -201,7 +201,7 @@ impl TwoAngleInput {
             validator: Validator::default(),
             frames: storage.store("two-angle frames"),
             total: 0,
-            selection_limit: storage.selection_limit(),
+            storage: storage.clone(),
         }
     }
 
@@ -287,7 +287,7 @@ impl TwoAngleInput {
                 needed: 3,
             });
         }
-        let limit = self.selection_limit;
+        let limit = self.storage.selection_limit();
         let mut scratch = Vec::with_capacity(usable.min(limit));
         let mut start = [0.0; 3];
         for (axis, value) in start.iter_mut().enumerate() {
@@ -302,9 +302,8 @@ impl TwoAngleInput {
         // Squared Mahalanobis distances: the scale is the square root of their median and the
         // weights compare them with squared thresholds, so a square root is taken only for the
         // few frames beyond the Huber threshold (a 10,000-frame pass of `sqrt` is 5 % of the
-        // estimator's time). The weights are a function of the distances at `weights_theta`
-        // (the angles of the last reweighting) and the scale, recomputed in each pass rather
-        // than stored.
+        // estimator's time). `distances` holds them at the last reweighting; the weights are
+        // recomputed from them, a chunk at a time, in every pass.
         let distance_sq = |f: &Prepared, theta: &Vector3<f64>| {
             let e = [
                 f.theta[0] - theta.x,
@@ -313,33 +312,39 @@ impl TwoAngleInput {
             ];
             sym_quad(&f.weight, &e).max(0.0)
         };
+        let mut distances = self.storage.store::<f64>("two-angle distances");
+        let mut buffer = Vec::with_capacity(CHUNK);
         let mut iterations = 0;
         let mut last_step = f64::INFINITY;
         let (mut info, mut scale) = (Matrix3::zeros(), 1.0);
-        let mut weights_theta = theta;
-        let mut last_start = theta;
         while iterations < params.max_iterations {
             iterations += 1;
-            last_start = theta;
             if iterations <= params.reweight_iterations {
+                distances.clear()?;
+                let mut chunks = frames.chunks()?;
+                while let Some(chunk) = chunks.next_chunk()? {
+                    buffer.clear();
+                    buffer.extend(chunk.iter().map(|f| distance_sq(f, &theta)));
+                    distances.extend_from_slice(&buffer)?;
+                }
                 let median_sq = median_by_passes(usable, limit, &mut scratch, |sink| {
-                    frames.for_each(|f| {
-                        sink.add(total_order_key(distance_sq(f, &theta)));
+                    distances.for_each_chunk(|chunk| {
+                        sink.extend(chunk.iter().map(|&q| total_order_key(q)));
                         Ok(())
                     })
                 })?;
                 scale = scale_of_squared_median(median_sq);
-                weights_theta = theta;
             }
             let weigh = params.robust.squared_weigher(scale);
             let mut info_packed: Sym3 = [0.0; 6];
             let mut rhs = [0.0; 3];
-            let mut chunks = frames.chunks()?;
-            while let Some(chunk) = chunks.next_chunk()? {
+            let (mut fc, mut dc) = (frames.chunks()?, distances.chunks()?);
+            while let (Some(fs), Some(ds)) = (fc.next_chunk()?, dc.next_chunk()?) {
+                buffer.clear();
+                buffer.extend(ds.iter().map(|&q| weigh.weight(q)));
                 // No branch on `w > 0`: a rejected frame adds exact zeros, and the loop
                 // vectorises.
-                for f in chunk {
-                    let w = weigh.weight(distance_sq(f, &weights_theta));
+                for (f, &w) in fs.iter().zip(&buffer) {
                     for (sum, x) in info_packed.iter_mut().zip(&f.weight) {
                         *sum += w * x;
                     }
@@ -373,31 +378,32 @@ impl TwoAngleInput {
             });
         }
         // Final bookkeeping at the solution, with the weights of the last solve; a frame's
-        // reported distance is the one of the last iteration's start.
+        // reported distance is the one its weight comes from.
         let weigh = params.robust.squared_weigher(scale);
         let mut chi2 = 0.0;
         let mut used = 0usize;
         let mut down_weighted = Vec::new();
         let mut frames_down_weighted = 0;
-        frames.for_each(|f| {
-            let w = weigh.weight(distance_sq(f, &weights_theta));
-            if w > 0.0 {
-                used += 1;
-                chi2 += w * distance_sq(f, &theta);
-            }
-            let q = distance_sq(f, &last_start);
-            if let Some(reason) = params.robust.reason_for_weight(q.sqrt(), scale, w) {
-                frames_down_weighted += 1;
-                if per_frame == PerFrame::Keep {
-                    down_weighted.push(DownWeighted {
-                        index: f.index as usize,
-                        frame_id: f.frame_id,
-                        reason,
-                    });
+        let (mut fc, mut dc) = (frames.chunks()?, distances.chunks()?);
+        while let (Some(fs), Some(ds)) = (fc.next_chunk()?, dc.next_chunk()?) {
+            for (f, &q) in fs.iter().zip(ds) {
+                let w = weigh.weight(q);
+                if w > 0.0 {
+                    used += 1;
+                    chi2 += w * distance_sq(f, &theta);
+                }
+                if let Some(reason) = params.robust.reason_for_weight(q.sqrt(), scale, w) {
+                    frames_down_weighted += 1;
+                    if per_frame == PerFrame::Keep {
+                        down_weighted.push(DownWeighted {
+                            index: f.index as usize,
+                            frame_id: f.frame_id,
+                            reason,
+                        });
+                    }
                 }
             }
-            Ok(())
-        })?;
+        }
         let dof = (3 * used).saturating_sub(3).max(1);
         let variance_factor = chi2 / dof as f64;
         let covariance = info

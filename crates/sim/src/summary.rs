@@ -654,6 +654,26 @@ mod tests {
         assert_eq!(paper.kept, direct.kept as u64);
     }
 
+    /// The campaign's way (inputs that spill to files, here at their first chunk of 4,096
+    /// frames, medians by histogram passes) gives the summary of the in-memory way exactly:
+    /// 10,000 rows, the three estimators, and rows that are not observations.
+    #[test]
+    fn a_builder_that_spills_gives_the_in_memory_summary_exactly() {
+        let scenario = preset("paper-3.1.1", 10_000);
+        let records = rows(&scenario);
+        let mounts = crate::truth::mounts(&scenario.mounts).unwrap();
+        let in_memory = Summary::compute(&scenario, &mounts, &records);
+        let mut builder = SummaryBuilder::new(&scenario, &mounts, &Storage::spill_above(1, None));
+        for r in &records {
+            builder.push(r);
+        }
+        let spilled = builder.finish(&scenario);
+        assert_eq!(spilled, in_memory);
+        // All three ran: the comparison is not of three empty answers.
+        assert!(in_memory.paper.is_some() && in_memory.two_angle.is_some());
+        assert!(in_memory.full.is_some(), "{:?}", in_memory.estimator_errors);
+    }
+
     #[test]
     fn the_sweep_k_is_the_largest_over_the_rows() {
         let scenario = preset("paper-3.1.3", 120);
