@@ -309,9 +309,11 @@ fn header() -> anyhow::Result<Vec<u8>> {
     Ok(line)
 }
 
-/// Bytes each of the estimators' stores keeps in memory before moving to a temporary file
-/// (five stores at most: the campaign's memory for its estimators is bounded by about
-/// 160 MiB plus one median's keys, 32 MiB, whatever its number of frames).
+/// Bytes each of the estimators' stores keeps in memory before moving to a temporary file.
+/// The three inputs' four stores are filled together, and the estimator running adds at most
+/// three more budgets of working memory (distances, cached evaluations, a median's keys): the
+/// estimators' memory is bounded by about 7 x 32 MiB whatever the number of frames
+/// (docs/performance.md, "Campaign memory").
 const ESTIMATOR_STORE_BYTES: usize = 32 << 20;
 
 /// Concatenates the blocks into `frames.csv` and writes the summary, report and plots.
