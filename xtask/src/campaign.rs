@@ -178,8 +178,10 @@ pub(crate) fn run(args: &Args) -> anyhow::Result<()> {
             timing.finalize_s = Some(finalize_started.elapsed().as_secs_f64());
             crate::report::write_timing(&dir, &timing)?;
             if let Some(export) = &args.export_telemetry {
-                let records = read_frames(&dir.join("frames.csv"))?;
-                crate::export::export_telemetry(&campaign, &records, export)?;
+                let frames = dir.join("frames.csv");
+                crate::export::export_telemetry(&campaign, export, |each| {
+                    for_each_frame(&frames, each)
+                })?;
             }
             summaries.push(format!("{line}  ({})", timing.line()));
             finished.push(dir.clone());
@@ -383,14 +385,6 @@ fn for_each_frame(path: &Path, mut each: impl FnMut(&FrameRecord)) -> anyhow::Re
         rows += 1;
     }
     Ok(rows)
-}
-
-/// Reads `frames.csv` back into memory (all rows: for small campaigns and exports; the
-/// campaign's own outputs stream with [`for_each_frame`]).
-fn read_frames(path: &Path) -> anyhow::Result<Vec<FrameRecord>> {
-    let mut out = Vec::new();
-    for_each_frame(path, |r| out.push(*r))?;
-    Ok(out)
 }
 
 /// `cargo xtask merge`: gathers the blocks of shard folders and finalizes the campaign.

@@ -19,11 +19,19 @@
 //!
 //! The frame truth is drawn again from the frame's seeded stream ([`crate::truth::frame_rng`]),
 //! so it is exactly the truth the campaign ran with.
+//!
+//! [`export`] converts records held in memory. For a campaign of any length, [`Exporter`]
+//! converts one record at a time and [`TruthWriter`] (with
+//! [`boresight_telemetry::telemetry::TelemetryWriter`]) writes the files as the rows come, in
+//! the same bytes, holding no row.
 
+use std::io::{self, Write};
+
+use ron::ser::PrettyConfig;
 use serde::{Deserialize, Serialize};
 
 use boresight_frames::ARCSEC_PER_RAD;
-use boresight_frames::gimbal::GimbalAngles;
+use boresight_frames::gimbal::{GimbalAngles, Mounts};
 use boresight_frames::{FrameError, Rotation};
 use boresight_telemetry::calibration::{ChainArcsec, Wxyz, mounts_wxyz};
 use boresight_telemetry::system::System;
@@ -126,7 +134,7 @@ impl TruthFile {
         })
     }
 
-    /// The file's text.
+    /// The file's text ([`TruthWriter`] writes the same text frame by frame).
     pub fn to_ron(&self) -> String {
         ron::ser::to_string_pretty(self, ron::ser::PrettyConfig::default())
             .unwrap_or_else(|e| format!("/* could not write the truth: {e} */"))
@@ -157,31 +165,79 @@ fn floor3(s: [f64; 3]) -> [f64; 3] {
 /// Converts a campaign's frame records (as `Campaign::run_frame` made them) to telemetry and
 /// truth. Line numbers of the rows are those of [`boresight_telemetry::telemetry::write_telemetry`]
 /// with no comment: the header is line 1.
+///
+/// Holds every row; [`Exporter`] converts one record at a time (and is what this calls).
 pub fn export(campaign: &Campaign, records: &[FrameRecord]) -> Result<Export, ExportError> {
-    let scenario = campaign.scenario();
-    let mounts = *campaign.mounts();
-    let t = scenario.tracker_noise;
-    let tracker_sigma = floor3([t.x, t.y, t.z]);
-    let camera_sigma = match scenario.camera_attitude {
-        CameraAttitudeSource::Known { noise_arcsec: n } => floor3([n.x, n.y, n.z]),
-        _ => CAMERA_SIGMA_ARCSEC,
-    };
-    let (mut outer, mut inner) = ((-180.0f64, 180.0f64), (-180.0f64, 180.0f64));
+    let mut exporter = Exporter::new(campaign);
     let mut rows = Vec::with_capacity(records.len());
     let mut frames = Vec::with_capacity(records.len());
-    for (k, r) in records.iter().enumerate() {
+    for r in records {
+        let (row, frame) = exporter.push(r)?;
+        rows.push(row);
+        frames.push(frame);
+    }
+    Ok(Export {
+        system: exporter.system(),
+        rows,
+        truth: exporter.truth(frames),
+    })
+}
+
+/// Converts frame records to telemetry one at a time, holding nothing per frame: the
+/// streaming form of [`export`]. Push the records in order; the system file (whose encoder
+/// ranges cover every row pushed) is known once the last one is in.
+#[derive(Debug)]
+pub struct Exporter<'a> {
+    campaign: &'a Campaign,
+    mounts: Mounts,
+    tracker_sigma: [f64; 3],
+    camera_sigma: [f64; 3],
+    outer: (f64, f64),
+    inner: (f64, f64),
+    rows: u64,
+}
+
+impl<'a> Exporter<'a> {
+    /// An exporter of `campaign`'s records, none pushed yet.
+    pub fn new(campaign: &'a Campaign) -> Self {
+        let scenario = campaign.scenario();
+        let t = scenario.tracker_noise;
+        let camera_sigma = match scenario.camera_attitude {
+            CameraAttitudeSource::Known { noise_arcsec: n } => floor3([n.x, n.y, n.z]),
+            _ => CAMERA_SIGMA_ARCSEC,
+        };
+        Self {
+            campaign,
+            mounts: *campaign.mounts(),
+            tracker_sigma: floor3([t.x, t.y, t.z]),
+            camera_sigma,
+            outer: (-180.0, 180.0),
+            inner: (-180.0, 180.0),
+            rows: 0,
+        }
+    }
+
+    /// The records pushed so far.
+    pub fn rows(&self) -> u64 {
+        self.rows
+    }
+
+    /// Converts the next record: its telemetry row (line `rows + 2`) and its truth.
+    pub fn push(&mut self, r: &FrameRecord) -> Result<(TelemetryRow, TruthFrame), ExportError> {
+        let scenario = self.campaign.scenario();
+        let mounts = self.mounts;
         let fail = |field, source| ExportError {
             frame: r.frame,
             field,
             source,
         };
-        outer = (
-            outer.0.min(r.outer_deg.floor()),
-            outer.1.max(r.outer_deg.ceil()),
+        self.outer = (
+            self.outer.0.min(r.outer_deg.floor()),
+            self.outer.1.max(r.outer_deg.ceil()),
         );
-        inner = (
-            inner.0.min(r.inner_deg.floor()),
-            inner.1.max(r.inner_deg.ceil()),
+        self.inner = (
+            self.inner.0.min(r.inner_deg.floor()),
+            self.inner.1.max(r.inner_deg.ceil()),
         );
         let tracker = Rotation::from_wxyz([r.tracker_qw, r.tracker_qx, r.tracker_qy, r.tracker_qz])
             .map_err(|e| fail("tracker_q", e))?;
@@ -198,21 +254,21 @@ pub fn export(campaign: &Campaign, records: &[FrameRecord]) -> Result<Export, Ex
                 r.camera_sigma_roll_arcsec,
             ) {
                 (Some(x), Some(y), Some(z)) => floor3([x, y, z]),
-                _ => camera_sigma,
+                _ => self.camera_sigma,
             }
         });
-        rows.push(TelemetryRow {
-            line: k as u64 + 2,
+        let row = TelemetryRow {
+            line: self.rows + 2,
             time_s: r.time_s,
             frame_id: r.frame,
             tracker,
             outer_deg: r.outer_deg,
             inner_deg: r.inner_deg,
             camera,
-            tracker_sigma_arcsec: Some(tracker_sigma),
+            tracker_sigma_arcsec: Some(self.tracker_sigma),
             camera_sigma_arcsec,
-        });
-        let injected = campaign.truth(r.frame);
+        };
+        let injected = self.campaign.truth(r.frame);
         let truth = frame_truth(
             scenario,
             &injected,
@@ -224,62 +280,181 @@ pub fn export(campaign: &Campaign, records: &[FrameRecord]) -> Result<Export, Ex
             .unwrap_or(truth.encoders);
         let ideal = injected.chain.camera_attitude(&mounts, &tracker, &encoders);
         let w = |q: [f64; 4]| (q[0], q[1], q[2], q[3]);
-        frames.push(TruthFrame {
+        let frame = TruthFrame {
             frame_id: r.frame,
             camera_true: w(truth.camera_true.to_wxyz()),
             camera_ideal: w(ideal.to_wxyz()),
-        });
+        };
+        self.rows += 1;
+        Ok((row, frame))
     }
-    let injected = campaign.truth(0);
-    let c = injected.chain;
-    let arc = |v: f64| v * ARCSEC_PER_RAD;
-    let (tracker_to_body, body_to_gimbal_base) = mounts_wxyz(&mounts);
-    let truth = TruthFile {
-        scenario: scenario.name.as_str().to_owned(),
-        seed: scenario.seed,
-        tracker_to_body,
-        body_to_gimbal_base,
-        varies_per_frame: matches!(scenario.truth, TruthSpec::PaperSweep { .. }),
-        chain: InjectedChainArcsec {
-            base_arcsec: (
-                arc(c.chain.base.x),
-                arc(c.chain.base.y),
-                arc(c.chain.base.z),
-            ),
-            nonorthogonality_arcsec: arc(c.chain.nonorthogonality),
-            mounting_arcsec: (
-                arc(c.chain.mounting.x),
-                arc(c.chain.mounting.y),
-                arc(c.chain.mounting.z),
-            ),
-            encoder_offsets_arcsec: (arc(c.encoder.outer), arc(c.encoder.inner)),
-        },
-        folded_chain: ChainArcsec::from_chain(&c.fold()),
-        paper: injected.paper.map(|p| PaperTruth {
-            d_alpha_deg: p.d_alpha.to_degrees(),
-            d_beta_deg: p.d_beta.to_degrees(),
-        }),
-        frames,
-    };
-    let system = System {
-        mounts,
-        outer_range_deg: outer,
-        inner_range_deg: inner,
-        tracker_sigma_arcsec: tracker_sigma,
-        camera_sigma_arcsec: camera_sigma,
-    };
-    Ok(Export {
-        system,
-        rows,
-        truth,
-    })
+
+    /// The system file: the encoder ranges cover the rows pushed so far.
+    pub fn system(&self) -> System {
+        System {
+            mounts: self.mounts,
+            outer_range_deg: self.outer,
+            inner_range_deg: self.inner,
+            tracker_sigma_arcsec: self.tracker_sigma,
+            camera_sigma_arcsec: self.camera_sigma,
+        }
+    }
+
+    /// The truth file with these frames (for [`TruthWriter`]: none).
+    pub fn truth(&self, frames: Vec<TruthFrame>) -> TruthFile {
+        let scenario = self.campaign.scenario();
+        let injected = self.campaign.truth(0);
+        let c = injected.chain;
+        let arc = |v: f64| v * ARCSEC_PER_RAD;
+        let (tracker_to_body, body_to_gimbal_base) = mounts_wxyz(&self.mounts);
+        TruthFile {
+            scenario: scenario.name.as_str().to_owned(),
+            seed: scenario.seed,
+            tracker_to_body,
+            body_to_gimbal_base,
+            varies_per_frame: matches!(scenario.truth, TruthSpec::PaperSweep { .. }),
+            chain: InjectedChainArcsec {
+                base_arcsec: (
+                    arc(c.chain.base.x),
+                    arc(c.chain.base.y),
+                    arc(c.chain.base.z),
+                ),
+                nonorthogonality_arcsec: arc(c.chain.nonorthogonality),
+                mounting_arcsec: (
+                    arc(c.chain.mounting.x),
+                    arc(c.chain.mounting.y),
+                    arc(c.chain.mounting.z),
+                ),
+                encoder_offsets_arcsec: (arc(c.encoder.outer), arc(c.encoder.inner)),
+            },
+            folded_chain: ChainArcsec::from_chain(&c.fold()),
+            paper: injected.paper.map(|p| PaperTruth {
+                d_alpha_deg: p.d_alpha.to_degrees(),
+                d_beta_deg: p.d_beta.to_degrees(),
+            }),
+            frames,
+        }
+    }
+}
+
+/// Writes `truth.ron` one frame at a time, in exactly the text of [`TruthFile::to_ron`] for
+/// the same header and frames, holding no frame.
+///
+/// The text around the frames (everything before the first and after the last) is what
+/// `ron`'s pretty serializer writes for the header with one placeholder frame, split at that
+/// frame; each frame is `ron`'s pretty text of the frame alone, indented to the list's depth
+/// (two levels) and followed by `,` and a new line, which is how the serializer writes every
+/// element of a list of structs. [`TruthWriter::new`] checks this against the serializer
+/// (the header with one and with two placeholder frames) and refuses to start if `ron` lays
+/// the list out otherwise.
+#[derive(Debug)]
+pub struct TruthWriter<W: Write> {
+    out: W,
+    /// The header, for the text of a file without frames.
+    header: TruthFile,
+    before: String,
+    after: String,
+    config: PrettyConfig,
+    frames: u64,
+    text: String,
+}
+
+fn ron_error(e: ron::Error) -> io::Error {
+    io::Error::other(format!("writing the truth as RON: {e}"))
+}
+
+/// The pretty text of one frame as an element of `TruthFile::frames`.
+fn frame_text(frame: &TruthFrame, config: &PrettyConfig, out: &mut String) -> io::Result<()> {
+    let alone = ron::ser::to_string_pretty(frame, config.clone()).map_err(ron_error)?;
+    let indent = config.indentor.repeat(2);
+    for (k, line) in alone.split(config.new_line.as_ref()).enumerate() {
+        if k > 0 {
+            out.push_str(&config.new_line);
+        }
+        out.push_str(&indent);
+        out.push_str(line);
+    }
+    out.push(',');
+    out.push_str(&config.new_line);
+    Ok(())
+}
+
+impl<W: Write> TruthWriter<W> {
+    /// Starts a truth file with `header` (its frames are ignored). Nothing is written before
+    /// the first frame.
+    pub fn new(out: W, mut header: TruthFile) -> io::Result<Self> {
+        let config = PrettyConfig::default();
+        let placeholder = TruthFrame {
+            frame_id: 0,
+            camera_true: (1.0, 0.0, 0.0, 0.0),
+            camera_ideal: (1.0, 0.0, 0.0, 0.0),
+        };
+        let mut element = String::new();
+        frame_text(&placeholder, &config, &mut element)?;
+        header.frames = vec![placeholder];
+        let one = ron::ser::to_string_pretty(&header, config.clone()).map_err(ron_error)?;
+        header.frames = vec![placeholder; 2];
+        let two = ron::ser::to_string_pretty(&header, config.clone()).map_err(ron_error)?;
+        header.frames = Vec::new();
+        let split = one
+            .find(&element)
+            .filter(|&at| {
+                let (before, after) = (&one[..at], &one[at + element.len()..]);
+                two == format!("{before}{element}{element}{after}")
+            })
+            .ok_or_else(|| {
+                io::Error::other(
+                    "ron lays out the list of truth frames differently than expected; \
+                     the truth cannot be streamed",
+                )
+            })?;
+        Ok(Self {
+            out,
+            before: one[..split].to_owned(),
+            after: one[split + element.len()..].to_owned(),
+            header,
+            config,
+            frames: 0,
+            text: String::new(),
+        })
+    }
+
+    /// Writes one frame.
+    pub fn push(&mut self, frame: &TruthFrame) -> io::Result<()> {
+        self.text.clear();
+        if self.frames == 0 {
+            self.text.push_str(&self.before);
+        }
+        frame_text(frame, &self.config, &mut self.text)?;
+        self.out.write_all(self.text.as_bytes())?;
+        self.frames += 1;
+        Ok(())
+    }
+
+    /// The frames written so far.
+    pub fn frames(&self) -> u64 {
+        self.frames
+    }
+
+    /// Writes the end of the file, flushes the output and hands it back.
+    pub fn finish(mut self) -> io::Result<W> {
+        if self.frames == 0 {
+            let text =
+                ron::ser::to_string_pretty(&self.header, self.config.clone()).map_err(ron_error)?;
+            self.out.write_all(text.as_bytes())?;
+        } else {
+            self.out.write_all(self.after.as_bytes())?;
+        }
+        self.out.flush()?;
+        Ok(self.out)
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::scenario::Scenario;
-    use boresight_telemetry::telemetry::{read_telemetry, write_telemetry};
+    use boresight_telemetry::telemetry::{TelemetryWriter, read_telemetry, write_telemetry};
 
     #[test]
     fn exported_rows_read_back_and_the_ideal_camera_is_the_truth_chain() {
@@ -330,5 +505,100 @@ mod tests {
             let d = ideal.angle_to(&true_camera) * ARCSEC_PER_RAD;
             assert!(d > 0.0 && d < 100.0, "{d}");
         }
+    }
+
+    fn preset_campaign(file: &str, frames: u64) -> (Campaign, Vec<FrameRecord>) {
+        let text = crate::PRESETS
+            .iter()
+            .find(|(name, _)| *name == file)
+            .unwrap()
+            .1;
+        let mut s = Scenario::parse(text, file).unwrap();
+        s.frames = crate::scenario::FrameCount::new(frames).unwrap();
+        let c = Campaign::new(s, None).unwrap();
+        let mut scratch = c.scratch().unwrap();
+        let records = (0..frames).map(|i| c.run_frame(i, &mut scratch)).collect();
+        (c, records)
+    }
+
+    fn streamed_truth(header: &TruthFile, frames: &[TruthFrame]) -> String {
+        let mut w = TruthWriter::new(Vec::new(), header.clone()).unwrap();
+        for f in frames {
+            w.push(f).unwrap();
+        }
+        assert_eq!(w.frames(), frames.len() as u64);
+        String::from_utf8(w.finish().unwrap()).unwrap()
+    }
+
+    #[test]
+    fn streaming_writes_the_bytes_of_the_in_memory_export() {
+        // Camera attitude known (no sky): paper-3.2, a fixed-gimbal sweep with gimbal noise,
+        // and paper-3.1.1, a gimbal sky scan; 300 frames each.
+        for preset in ["paper-3.2.ron", "paper-3.1.1.ron"] {
+            let (c, records) = preset_campaign(preset, 300);
+            let e = export(&c, &records).unwrap();
+            let mut exporter = Exporter::new(&c);
+            let mut telemetry = TelemetryWriter::new(Vec::new(), "a\ncomment", true).unwrap();
+            let mut truth = TruthWriter::new(Vec::new(), exporter.truth(Vec::new())).unwrap();
+            for r in &records {
+                let (row, frame) = exporter.push(r).unwrap();
+                telemetry.write_row(&row).unwrap();
+                truth.push(&frame).unwrap();
+            }
+            assert_eq!(exporter.rows(), 300);
+            let telemetry = String::from_utf8(telemetry.finish().unwrap()).unwrap();
+            let truth = String::from_utf8(truth.finish().unwrap()).unwrap();
+            assert_eq!(
+                telemetry,
+                write_telemetry(&e.rows, "a\ncomment"),
+                "{preset}"
+            );
+            assert_eq!(truth, e.truth.to_ron(), "{preset}");
+            assert_eq!(exporter.system().to_ron(), e.system.to_ron(), "{preset}");
+            assert_eq!(TruthFile::parse(&truth, "truth.ron").unwrap(), e.truth);
+            // The header is more than the frames: the paper angles are in it.
+            assert!(e.truth.paper.is_some() && truth.contains("d_alpha_deg"));
+        }
+    }
+
+    #[test]
+    fn the_truth_writer_writes_the_serializer_text_for_any_frame_count_and_value() {
+        let (c, records) = preset_campaign("paper-3.2.ron", 3);
+        let header = export(&c, &records).unwrap().truth;
+        let odd = [
+            -0.0,
+            1e-300,
+            f64::MAX,
+            f64::MIN_POSITIVE,
+            f64::NAN,
+            f64::INFINITY,
+            -1.5e17,
+            0.1,
+        ];
+        let frames: Vec<TruthFrame> = (0..odd.len())
+            .map(|k| TruthFrame {
+                frame_id: [0, 1, u64::MAX, 7][k % 4],
+                camera_true: (odd[k], odd[(k + 1) % 8], odd[(k + 2) % 8], odd[(k + 3) % 8]),
+                camera_ideal: (odd[(k + 4) % 8], odd[(k + 5) % 8], odd[(k + 6) % 8], 1.0),
+            })
+            .collect();
+        for n in 0..=frames.len() {
+            let mut file = header.clone();
+            file.frames = frames[..n].to_vec();
+            assert_eq!(
+                streamed_truth(&header, &frames[..n]),
+                file.to_ron(),
+                "{n} frames"
+            );
+        }
+        // The writer ignores the header's own frames.
+        assert_eq!(
+            streamed_truth(&export(&c, &records).unwrap().truth, &[]),
+            TruthFile {
+                frames: Vec::new(),
+                ..header
+            }
+            .to_ron()
+        );
     }
 }

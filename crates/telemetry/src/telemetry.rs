@@ -15,8 +15,8 @@
 //! [`Telemetry::skipped`] instead; no row is dropped without a trace.
 
 use std::collections::HashSet;
-use std::fmt;
-use std::io::Read;
+use std::fmt::{self, Write as _};
+use std::io::{self, Read, Write};
 
 use nalgebra::{Quaternion, UnitQuaternion};
 
@@ -435,9 +435,69 @@ pub fn observations(rows: &[TelemetryRow], system: &System) -> Vec<Observation> 
 }
 
 /// Writes rows as a telemetry CSV (with the sigma columns when every row has tracker sigmas).
+/// The text is that of [`TelemetryWriter`] (with the same `with_sigmas`).
 pub fn write_telemetry(rows: &[TelemetryRow], comment: &str) -> String {
     let with_sigmas = !rows.is_empty() && rows.iter().all(|r| r.tracker_sigma_arcsec.is_some());
     let mut out = String::new();
+    push_header(&mut out, comment, with_sigmas);
+    for r in rows {
+        push_row(&mut out, r, with_sigmas);
+    }
+    out
+}
+
+/// Writes a telemetry CSV row by row, holding one row at a time: the streaming form of
+/// [`write_telemetry`], which writes the same text.
+///
+/// Whether the file has the sigma columns is decided up front (`write_telemetry` decides it
+/// from the rows: every row has tracker sigmas, and there is at least one row). A row without
+/// tracker sigmas in a file with the sigma columns is written with zero tracker sigmas, which
+/// the reader refuses, as `write_telemetry` would never produce.
+#[derive(Debug)]
+pub struct TelemetryWriter<W: Write> {
+    out: W,
+    with_sigmas: bool,
+    line: String,
+    rows: u64,
+}
+
+impl<W: Write> TelemetryWriter<W> {
+    /// Starts a file: writes the comment (each line as `# line`) and the header.
+    pub fn new(mut out: W, comment: &str, with_sigmas: bool) -> io::Result<Self> {
+        let mut line = String::new();
+        push_header(&mut line, comment, with_sigmas);
+        out.write_all(line.as_bytes())?;
+        Ok(Self {
+            out,
+            with_sigmas,
+            line,
+            rows: 0,
+        })
+    }
+
+    /// Writes one row.
+    pub fn write_row(&mut self, row: &TelemetryRow) -> io::Result<()> {
+        self.line.clear();
+        push_row(&mut self.line, row, self.with_sigmas);
+        self.out.write_all(self.line.as_bytes())?;
+        self.rows += 1;
+        Ok(())
+    }
+
+    /// The rows written so far.
+    pub fn rows(&self) -> u64 {
+        self.rows
+    }
+
+    /// Flushes the output and hands it back.
+    pub fn finish(mut self) -> io::Result<W> {
+        self.out.flush()?;
+        Ok(self.out)
+    }
+}
+
+/// The comment lines and the header line.
+fn push_header(out: &mut String, comment: &str, with_sigmas: bool) {
     for line in comment.lines() {
         out.push_str("# ");
         out.push_str(line);
@@ -449,34 +509,36 @@ pub fn write_telemetry(rows: &[TelemetryRow], comment: &str) -> String {
         out.push_str(&SIGMAS.join(","));
     }
     out.push('\n');
-    for r in rows {
-        let t = r.tracker.to_wxyz();
-        let mut cells: Vec<String> = vec![
-            format!("{}", r.time_s),
-            format!("{}", r.frame_id),
-            format!("{}", t[0]),
-            format!("{}", t[1]),
-            format!("{}", t[2]),
-            format!("{}", t[3]),
-            format!("{}", r.outer_deg),
-            format!("{}", r.inner_deg),
-        ];
-        match r.camera {
-            Some(c) => cells.extend(c.to_wxyz().iter().map(|v| format!("{v}"))),
-            None => cells.extend(std::iter::repeat_n(String::new(), 4)),
+}
+
+/// One row's line: numbers in Rust's shortest round-trip formatting (`{}`), empty cells for
+/// a missing camera solution or camera sigmas.
+fn push_row(out: &mut String, r: &TelemetryRow, with_sigmas: bool) {
+    // Writing into a String cannot fail.
+    let t = r.tracker.to_wxyz();
+    let _ = write!(
+        out,
+        "{},{},{},{},{},{},{},{}",
+        r.time_s, r.frame_id, t[0], t[1], t[2], t[3], r.outer_deg, r.inner_deg
+    );
+    match r.camera {
+        Some(c) => {
+            let q = c.to_wxyz();
+            let _ = write!(out, ",{},{},{},{}", q[0], q[1], q[2], q[3]);
         }
-        if with_sigmas {
-            let ts = r.tracker_sigma_arcsec.unwrap_or([0.0; 3]);
-            cells.extend(ts.iter().map(|v| format!("{v}")));
-            match r.camera_sigma_arcsec {
-                Some(cs) => cells.extend(cs.iter().map(|v| format!("{v}"))),
-                None => cells.extend(std::iter::repeat_n(String::new(), 3)),
-            }
-        }
-        out.push_str(&cells.join(","));
-        out.push('\n');
+        None => out.push_str(",,,,"),
     }
-    out
+    if with_sigmas {
+        let s = r.tracker_sigma_arcsec.unwrap_or([0.0; 3]);
+        let _ = write!(out, ",{},{},{}", s[0], s[1], s[2]);
+        match r.camera_sigma_arcsec {
+            Some(s) => {
+                let _ = write!(out, ",{},{},{}", s[0], s[1], s[2]);
+            }
+            None => out.push_str(",,,"),
+        }
+    }
+    out.push('\n');
 }
 
 #[cfg(test)]
@@ -518,6 +580,55 @@ time_s,frame_id,tracker_qw,tracker_qx,tracker_qy,tracker_qz,outer_deg,inner_deg,
             assert_eq!(a.camera, b.camera);
             assert_eq!((a.outer_deg, a.inner_deg), (b.outer_deg, b.inner_deg));
         }
+    }
+
+    #[test]
+    fn the_streaming_writer_writes_the_text_of_write_telemetry() {
+        let mut rows = read_telemetry(GOOD.as_bytes(), "t.csv", &system(), false)
+            .unwrap()
+            .rows;
+        let mut first_lines = Vec::new();
+        for with_sigmas in [false, true] {
+            if with_sigmas {
+                for r in &mut rows {
+                    r.tracker_sigma_arcsec = Some([2.0, 2.5, 15.0]);
+                    r.camera_sigma_arcsec = r.camera.map(|_| [1.0, 1e-3, 30.0]);
+                }
+            }
+            let text = write_telemetry(&rows, "two\nlines");
+            let mut w = TelemetryWriter::new(Vec::new(), "two\nlines", with_sigmas).unwrap();
+            for r in &rows {
+                w.write_row(r).unwrap();
+            }
+            assert_eq!(w.rows(), 3);
+            assert_eq!(String::from_utf8(w.finish().unwrap()).unwrap(), text);
+            let lines: Vec<&str> = text.lines().collect();
+            assert_eq!(lines.len(), 6);
+            first_lines.push((
+                lines[1].to_owned(),
+                lines[2].to_owned(),
+                lines[3].to_owned(),
+            ));
+        }
+        // The format itself: shortest round-trip numbers, empty camera cells without a solution.
+        assert_eq!(
+            first_lines[0],
+            (
+                "# lines".to_owned(),
+                "time_s,frame_id,tracker_qw,tracker_qx,tracker_qy,tracker_qz,outer_deg,inner_deg,camera_qw,camera_qx,camera_qy,camera_qz".to_owned(),
+                "0,1,1,0,0,0,10,20,1,0,0,0".to_owned()
+            )
+        );
+        assert!(first_lines[1].1.ends_with(",camera_sigma_roll_arcsec"));
+        assert_eq!(
+            first_lines[1].2,
+            "0,1,1,0,0,0,10,20,1,0,0,0,2,2.5,15,1,0.001,30"
+        );
+        let again = write_telemetry(&rows, "");
+        assert_eq!(
+            again.lines().nth(2),
+            Some("1,2,0.7071067811865476,0.7071067811865476,0,0,-10,5,,,,,2,2.5,15,,,")
+        );
     }
 
     #[test]
