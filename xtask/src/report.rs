@@ -10,12 +10,12 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 
+use boresight_calib::Storage;
 use boresight_sim::record::{FALSE_BORESIGHT_ARCSEC, FALSE_ROTATION_ARCSEC, FrameRecord};
 use boresight_sim::scenario::{
     AttitudeSchedule, CameraAttitudeSource, EstimatorKind, GimbalNoise, GimbalSchedule, Scenario,
     TruthSpec,
 };
-use boresight_calib::Storage;
 use boresight_sim::summary::{Summary, SummaryBuilder};
 
 use crate::atomic;

@@ -69,7 +69,9 @@ use crate::observation::Validator;
 use crate::robust::{median_by_passes, scale_of_median, total_order_key};
 use crate::so3::{about_x, about_y, about_z, inverse_right_jacobian, left_jacobian, log};
 use crate::store::{CHUNK, PerFrame, Storage, Store};
-use crate::{CalibError, CalibratedModel, DownWeighted, Observation, RobustParams};
+use crate::{
+    CalibError, CalibratedModel, DownWeighted, Observation, ObservationSink, RobustParams,
+};
 
 const ESTIMATOR: &str = "full model";
 /// Number of parameters.
@@ -338,26 +340,10 @@ impl FullModelInput {
             storage: storage.clone(),
         }
     }
+}
 
-    /// Room for `n` more observations (within the storage's memory limit).
-    pub fn reserve(&mut self, n: usize) {
-        self.frames.reserve(n);
-    }
-
-    /// Observations given so far.
-    pub fn len(&self) -> usize {
-        self.total
-    }
-
-    /// Whether no observation was given.
-    pub fn is_empty(&self) -> bool {
-        self.total == 0
-    }
-
-    /// Validates and adds the next observation (its index is the number given before it).
-    /// An invalid one is refused as [`validate`](crate::validate) would, naming its index,
-    /// frame id and field; the input is unchanged and can take the next.
-    pub fn push(&mut self, o: &Observation) -> Result<(), CalibError> {
+impl ObservationSink for FullModelInput {
+    fn push(&mut self, o: &Observation) -> Result<(), CalibError> {
         let index = self.total;
         self.validator.check(o, index)?;
         let Some(camera) = &o.camera else {
@@ -380,6 +366,13 @@ impl FullModelInput {
         })?;
         self.total += 1;
         Ok(())
+    }
+    fn len(&self) -> usize {
+        self.total
+    }
+
+    fn reserve(&mut self, n: usize) {
+        self.frames.reserve(n);
     }
 }
 
@@ -868,10 +861,7 @@ pub fn fit_full_model(
     params: &FullModelParams,
 ) -> Result<FullModelFit, CalibError> {
     let mut input = FullModelInput::new(mounts, &Storage::memory());
-    input.reserve(observations.len());
-    for o in observations {
-        input.push(o)?;
-    }
+    input.extend_from_slice(observations)?;
     input.fit(params, PerFrame::Keep)
 }
 

@@ -66,7 +66,9 @@ pub use full::{
     UnobservableCombination, Verdict, fit_full_model,
 };
 pub use model::CalibratedModel;
-pub use observation::{CameraSolution, Observation, covariance_from_sigmas, validate};
+pub use observation::{
+    CameraSolution, Observation, ObservationSink, covariance_from_sigmas, validate,
+};
 pub use paper::{
     PaperEstimate, PaperFigures, PaperFrame, PaperInput, PaperParams, PaperVerdict, paper_estimate,
 };

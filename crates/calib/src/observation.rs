@@ -46,6 +46,34 @@ pub struct Observation {
     pub camera: Option<CameraSolution>,
 }
 
+/// An estimator's input, fed one observation at a time ([`PaperInput`](crate::PaperInput),
+/// [`TwoAngleInput`](crate::TwoAngleInput), [`FullModelInput`](crate::FullModelInput)): each
+/// observation is validated and prepared as it comes, and the estimate is made from the
+/// prepared records (see [`Storage`](crate::Storage)).
+pub trait ObservationSink {
+    /// Validates and adds the next observation (its index is the number given before it).
+    /// An invalid one is refused as [`validate`] would, naming its index, frame id and field;
+    /// the input is unchanged and can take the next.
+    fn push(&mut self, o: &Observation) -> Result<(), CalibError>;
+
+    /// Observations given so far.
+    fn len(&self) -> usize;
+
+    /// Whether no observation was given.
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Room for `n` more observations (within the storage's memory limit).
+    fn reserve(&mut self, n: usize);
+
+    /// Pushes every observation of `observations`, stopping at the first invalid one.
+    fn extend_from_slice(&mut self, observations: &[Observation]) -> Result<(), CalibError> {
+        self.reserve(observations.len());
+        observations.iter().try_for_each(|o| self.push(o))
+    }
+}
+
 /// A diagonal covariance (rad^2) from per-axis standard deviations (radians, roll last).
 pub fn covariance_from_sigmas(sigmas: [f64; 3]) -> Matrix3<f64> {
     Matrix3::from_diagonal(&nalgebra::Vector3::new(

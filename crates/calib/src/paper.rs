@@ -29,7 +29,7 @@ use bytemuck::{Pod, Zeroable};
 
 use crate::observation::Validator;
 use crate::store::{PerFrame, Storage, Store};
-use crate::{CalibError, CalibratedModel, Observation};
+use crate::{CalibError, CalibratedModel, Observation, ObservationSink};
 
 const ESTIMATOR: &str = "paper estimator";
 
@@ -223,42 +223,6 @@ impl PaperInput {
         }
     }
 
-    /// Room for `n` more observations (within the storage's memory limit).
-    pub fn reserve(&mut self, n: usize) {
-        self.frames.reserve(n);
-    }
-
-    /// Observations given so far.
-    pub fn len(&self) -> usize {
-        self.total
-    }
-
-    /// Whether no observation was given.
-    pub fn is_empty(&self) -> bool {
-        self.total == 0
-    }
-
-    /// Validates and adds the next observation (its index is the number given before it).
-    /// An invalid one is refused as [`validate`](crate::validate) would, naming its index,
-    /// frame id and field; the input is unchanged and can take the next.
-    pub fn push(&mut self, o: &Observation) -> Result<(), CalibError> {
-        let index = self.total;
-        self.validator.check(o, index)?;
-        if let Some(camera) = &o.camera {
-            let a3 = self.mounts.predicted_camera(&o.tracker, &o.angles);
-            let t = camera.attitude * a3.inverse();
-            let angles = PaperMisalignment::extract_paper(&t);
-            self.frames.push(Angles {
-                index: index as u64,
-                frame_id: o.frame_id,
-                d_alpha: angles.d_alpha,
-                d_beta: angles.d_beta,
-            })?;
-        }
-        self.total += 1;
-        Ok(())
-    }
-
     /// The paper's estimate over the observations given. Needs at least 2 with a camera
     /// solution (for a sample standard deviation), and at least 2 surviving the filters.
     /// With [`PerFrame::CountOnly`] the frames' values and verdicts are not listed.
@@ -394,6 +358,33 @@ impl PaperInput {
     }
 }
 
+impl ObservationSink for PaperInput {
+    fn push(&mut self, o: &Observation) -> Result<(), CalibError> {
+        let index = self.total;
+        self.validator.check(o, index)?;
+        if let Some(camera) = &o.camera {
+            let a3 = self.mounts.predicted_camera(&o.tracker, &o.angles);
+            let t = camera.attitude * a3.inverse();
+            let angles = PaperMisalignment::extract_paper(&t);
+            self.frames.push(Angles {
+                index: index as u64,
+                frame_id: o.frame_id,
+                d_alpha: angles.d_alpha,
+                d_beta: angles.d_beta,
+            })?;
+        }
+        self.total += 1;
+        Ok(())
+    }
+    fn len(&self) -> usize {
+        self.total
+    }
+
+    fn reserve(&mut self, n: usize) {
+        self.frames.reserve(n);
+    }
+}
+
 /// The paper's estimator (a [`PaperInput`] in memory; use one directly for data that do not
 /// fit). Needs at least 2 frames with a camera solution (for a sample standard deviation),
 /// and at least 2 surviving the filters.
@@ -403,9 +394,6 @@ pub fn paper_estimate(
     params: &PaperParams,
 ) -> Result<PaperEstimate, CalibError> {
     let mut input = PaperInput::new(mounts, &Storage::memory());
-    input.reserve(observations.len());
-    for o in observations {
-        input.push(o)?;
-    }
+    input.extend_from_slice(observations)?;
     input.estimate(params, PerFrame::Keep)
 }

@@ -29,7 +29,9 @@ use crate::observation::Validator;
 use crate::robust::{median_by_passes, scale_of_squared_median, total_order_key};
 use crate::so3::{about_x, about_y, about_z};
 use crate::store::{CHUNK, PerFrame, Storage, Store};
-use crate::{CalibError, CalibratedModel, DownWeighted, Observation, RobustParams};
+use crate::{
+    CalibError, CalibratedModel, DownWeighted, Observation, ObservationSink, RobustParams,
+};
 
 const ESTIMATOR: &str = "two-angle estimator";
 
@@ -205,71 +207,6 @@ impl TwoAngleInput {
         }
     }
 
-    /// Room for `n` more observations (within the storage's memory limit).
-    pub fn reserve(&mut self, n: usize) {
-        self.frames.reserve(n);
-    }
-
-    /// Observations given so far.
-    pub fn len(&self) -> usize {
-        self.total
-    }
-
-    /// Whether no observation was given.
-    pub fn is_empty(&self) -> bool {
-        self.total == 0
-    }
-
-    /// Validates and adds the next observation (its index is the number given before it).
-    /// An invalid one is refused as [`validate`](crate::validate) would, naming its index,
-    /// frame id and field; the input is unchanged and can take the next.
-    pub fn push(&mut self, o: &Observation) -> Result<(), CalibError> {
-        let index = self.total;
-        self.validator.check(o, index)?;
-        self.total += 1;
-        let Some(camera) = &o.camera else {
-            return Ok(());
-        };
-        let a0 = o.tracker.quaternion();
-        let a4 = camera.attitude.quaternion();
-        let a3 = about_x(o.angles.inner()) * about_y(o.angles.outer()) * self.tracker_to_base * a0;
-        let t: UnitQuaternion<f64> = a4 * a3.inverse();
-        let tm = t.to_rotation_matrix().into_inner();
-        let theta = angles_of_matrix(&tm);
-        let r = (a4 * a0.inverse()).to_rotation_matrix().into_inner();
-        let cov = camera.cov + r * o.tracker_cov * r.transpose();
-        let Some(info) = cov.try_inverse() else {
-            self.total -= 1;
-            return Err(CalibError::InvalidObservation {
-                index,
-                frame_id: o.frame_id,
-                field: "camera.cov",
-                problem: "combined camera and tracker covariance is singular".to_owned(),
-            });
-        };
-        // sin and cos of d_alpha and d_beta straight from T (no trigonometry):
-        // T13 = sin a, hypot(T11, T12) = cos a, -T23 = sin b cos a, T33 = cos b cos a.
-        // Elements of a rotation matrix are bounded: a plain square root cannot overflow.
-        let ca = (tm[(0, 0)] * tm[(0, 0)] + tm[(0, 1)] * tm[(0, 1)]).sqrt();
-        let sa = tm[(0, 2)];
-        let cb_ca = tm[(2, 2)];
-        let sb_ca = -tm[(1, 2)];
-        let (sb, cb) = if ca > 0.0 {
-            (sb_ca / ca, cb_ca / ca)
-        } else {
-            (0.0, 1.0)
-        };
-        let k = Matrix3::new(0.0, 1.0, sa, cb, 0.0, -sb * ca, sb, 0.0, cb * ca);
-        let weight = pack(&(k.transpose() * info * k));
-        self.frames.push(Prepared {
-            index: index as u64,
-            frame_id: o.frame_id,
-            theta,
-            weighted_theta: sym_mul(&weight, &theta),
-            weight,
-        })
-    }
-
     /// The estimate over the observations given. Needs at least 3 with a camera solution.
     /// With [`PerFrame::CountOnly`] the down-weighted frames are counted, not listed.
     pub fn estimate(
@@ -427,6 +364,62 @@ impl TwoAngleInput {
     }
 }
 
+impl ObservationSink for TwoAngleInput {
+    fn push(&mut self, o: &Observation) -> Result<(), CalibError> {
+        let index = self.total;
+        self.validator.check(o, index)?;
+        self.total += 1;
+        let Some(camera) = &o.camera else {
+            return Ok(());
+        };
+        let a0 = o.tracker.quaternion();
+        let a4 = camera.attitude.quaternion();
+        let a3 = about_x(o.angles.inner()) * about_y(o.angles.outer()) * self.tracker_to_base * a0;
+        let t: UnitQuaternion<f64> = a4 * a3.inverse();
+        let tm = t.to_rotation_matrix().into_inner();
+        let theta = angles_of_matrix(&tm);
+        let r = (a4 * a0.inverse()).to_rotation_matrix().into_inner();
+        let cov = camera.cov + r * o.tracker_cov * r.transpose();
+        let Some(info) = cov.try_inverse() else {
+            self.total -= 1;
+            return Err(CalibError::InvalidObservation {
+                index,
+                frame_id: o.frame_id,
+                field: "camera.cov",
+                problem: "combined camera and tracker covariance is singular".to_owned(),
+            });
+        };
+        // sin and cos of d_alpha and d_beta straight from T (no trigonometry):
+        // T13 = sin a, hypot(T11, T12) = cos a, -T23 = sin b cos a, T33 = cos b cos a.
+        // Elements of a rotation matrix are bounded: a plain square root cannot overflow.
+        let ca = (tm[(0, 0)] * tm[(0, 0)] + tm[(0, 1)] * tm[(0, 1)]).sqrt();
+        let sa = tm[(0, 2)];
+        let cb_ca = tm[(2, 2)];
+        let sb_ca = -tm[(1, 2)];
+        let (sb, cb) = if ca > 0.0 {
+            (sb_ca / ca, cb_ca / ca)
+        } else {
+            (0.0, 1.0)
+        };
+        let k = Matrix3::new(0.0, 1.0, sa, cb, 0.0, -sb * ca, sb, 0.0, cb * ca);
+        let weight = pack(&(k.transpose() * info * k));
+        self.frames.push(Prepared {
+            index: index as u64,
+            frame_id: o.frame_id,
+            theta,
+            weighted_theta: sym_mul(&weight, &theta),
+            weight,
+        })
+    }
+    fn len(&self) -> usize {
+        self.total
+    }
+
+    fn reserve(&mut self, n: usize) {
+        self.frames.reserve(n);
+    }
+}
+
 /// The two-angle (plus roll) estimator. Needs at least 3 frames with a camera solution.
 /// (A [`TwoAngleInput`] in memory; use one directly for data that do not fit.)
 pub fn two_angle_estimate(
@@ -435,9 +428,6 @@ pub fn two_angle_estimate(
     params: &TwoAngleParams,
 ) -> Result<TwoAngleEstimate, CalibError> {
     let mut input = TwoAngleInput::new(mounts, &Storage::memory());
-    input.reserve(observations.len());
-    for o in observations {
-        input.push(o)?;
-    }
+    input.extend_from_slice(observations)?;
     input.estimate(params, PerFrame::Keep)
 }

@@ -6,8 +6,9 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 use boresight_calib::{
-    CalibError, CameraSolution, FullModelInput, FullModelParams, Observation, PaperInput,
-    PaperParams, PerFrame, Storage, TwoAngleInput, TwoAngleParams, covariance_from_sigmas,
+    CalibError, CameraSolution, FullModelInput, FullModelParams, Observation, ObservationSink,
+    PaperInput, PaperParams, PerFrame, Storage, TwoAngleInput, TwoAngleParams,
+    covariance_from_sigmas,
 };
 use boresight_frames::gimbal::{GimbalAngles, Mounts};
 use boresight_frames::{ARCSEC_PER_RAD, Rotation};
@@ -256,22 +257,7 @@ enum Input<T> {
     Refused(CalibError),
 }
 
-trait Push {
-    fn push(&mut self, o: &Observation) -> Result<(), CalibError>;
-}
-
-macro_rules! push_input {
-    ($($t:ty),*) => {$(
-        impl Push for $t {
-            fn push(&mut self, o: &Observation) -> Result<(), CalibError> {
-                <$t>::push(self, o)
-            }
-        }
-    )*};
-}
-push_input!(PaperInput, TwoAngleInput, FullModelInput);
-
-impl<T: Push> Input<T> {
+impl<T: ObservationSink> Input<T> {
     fn push(slot: &mut Option<Self>, o: &Observation) {
         if let Some(Input::Open(input)) = slot
             && let Err(e) = input.push(o)

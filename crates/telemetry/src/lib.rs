@@ -8,7 +8,8 @@
 //!   [`telemetry::TelemetryRow`]s; bad rows are errors naming file, line, column and value, or
 //!   are skipped and listed. [`telemetry::observations`] turns rows into
 //!   `boresight_calib::Observation`s.
-//! - [`telemetry::write_telemetry`]: the same format out, for exporting synthetic telemetry.
+//! - [`telemetry::write_telemetry`] and [`telemetry::TelemetryWriter`] (row by row): the same
+//!   format out, for exporting synthetic telemetry.
 //! - [`calibrate::calibrate`]: one of the three models fitted on the rows, with every frame
 //!   accounted for (used, down-weighted, rejected with the reason, without a camera solution)
 //!   and the per-frame residuals.
