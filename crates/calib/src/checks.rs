@@ -911,3 +911,37 @@ fn an_input_refuses_an_invalid_observation_and_stays_usable() {
     let direct = fit_full_model(&s.mounts, &frames, &FullModelParams::default()).unwrap();
     assert_eq!(fit, direct);
 }
+
+/// `reweight_iterations: 0` means no robust weights at all: every frame at weight 1, gross
+/// errors included (and therefore a biased answer), as documented.
+#[test]
+fn no_reweighting_keeps_every_frame_at_full_weight() {
+    let s = Scenario {
+        outliers: 0.05,
+        ..Scenario::issue(chain_truth())
+    };
+    let (frames, gross) = simulate(&s, 99);
+    assert!(!gross.is_empty());
+    let params = FullModelParams {
+        reweight_iterations: 0,
+        ..FullModelParams::default()
+    };
+    let fit = fit_full_model(&s.mounts, &frames, &params).unwrap();
+    assert_eq!(fit.frames_down_weighted, 0);
+    assert!(fit.residuals.iter().all(|r| r.weight == 1.0));
+    assert_eq!(fit.frames_used, frames.len());
+    // The gross errors pull the unweighted fit: its variance factor is far above 1.
+    assert!(fit.variance_factor > 100.0, "{}", fit.variance_factor);
+    let two = two_angle_estimate(
+        &s.mounts,
+        &frames,
+        &TwoAngleParams {
+            reweight_iterations: 0,
+            ..TwoAngleParams::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(two.frames_down_weighted, 0);
+    assert_eq!(two.frames_used, frames.len());
+    assert!(two.variance_factor > 100.0, "{}", two.variance_factor);
+}

@@ -91,7 +91,8 @@ pub struct FullModelParams {
     pub max_iterations: usize,
     /// The robust weights are recomputed in the first this many iterations, then frozen so
     /// that the Gauss-Newton iteration converges (a frame near a threshold could otherwise
-    /// flip between two weights forever). Default 20.
+    /// flip between two weights forever). Default 20; 0: no robust weights, every frame at
+    /// weight 1.
     pub reweight_iterations: usize,
     /// Convergence: largest parameter change in an iteration, radians. Default 1e-12.
     pub tolerance: f64,
@@ -756,6 +757,10 @@ impl FullModelInput {
         // Each frame's distance at the last reweighting: its weight is a function of it and
         // of the scale, until the weights freeze.
         let mut distances = self.storage.store::<f64>("full-model distances");
+        if params.reweight_iterations == 0 {
+            // Never reweighted: distance 0, weight 1, for every frame.
+            distances.push_zeros(usable)?;
+        }
         let mut solver = Solver::new();
         let mut scratch = Vec::new();
         let mut p = Vec7::from_row_slice(&initial);

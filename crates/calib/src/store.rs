@@ -267,6 +267,20 @@ impl<T: Pod> Store<T> {
     }
 }
 
+impl Store<f64> {
+    /// Appends `n` zeros (the distances of frames that are never reweighted).
+    pub(crate) fn push_zeros(&mut self, n: usize) -> Result<(), CalibError> {
+        let zeros = [0.0; CHUNK];
+        let mut left = n;
+        while left > 0 {
+            let k = left.min(CHUNK);
+            self.extend_from_slice(&zeros[..k])?;
+            left -= k;
+        }
+        Ok(())
+    }
+}
+
 /// Reads a store's records in order; see [`Store::chunks`]. Two stores of the same length
 /// give chunks of the same lengths, so they can be read side by side.
 #[derive(Debug)]

@@ -43,7 +43,8 @@ pub struct TwoAngleParams {
     /// Iteration limit of the reweighting.
     pub max_iterations: usize,
     /// The weights are recomputed in the first this many iterations, then frozen (so that a
-    /// frame on a threshold cannot make the iteration cycle). Default 20.
+    /// frame on a threshold cannot make the iteration cycle). Default 20; 0: no robust
+    /// weights, every frame at weight 1.
     pub reweight_iterations: usize,
     /// Convergence: largest change of an angle between iterations, radians. Default 1e-13.
     pub tolerance: f64,
@@ -250,6 +251,10 @@ impl TwoAngleInput {
             sym_quad(&f.weight, &e).max(0.0)
         };
         let mut distances = self.storage.store::<f64>("two-angle distances");
+        if params.reweight_iterations == 0 {
+            // Never reweighted: distance 0, weight 1, for every frame.
+            distances.push_zeros(usable)?;
+        }
         let mut buffer = Vec::with_capacity(CHUNK);
         let mut iterations = 0;
         let mut last_step = f64::INFINITY;
