@@ -230,8 +230,8 @@ impl TwoAngleInput {
         let mut start = [0.0; 3];
         for (axis, value) in start.iter_mut().enumerate() {
             *value = median_by_passes(usable, limit, &mut scratch, |sink| {
-                frames.for_each(|f| {
-                    sink.add(total_order_key(f.theta[axis]));
+                frames.for_each_chunk(|chunk| {
+                    sink.extend(chunk.iter().map(|f| total_order_key(f.theta[axis])));
                     Ok(())
                 })
             })?;
