@@ -440,6 +440,15 @@ fn report(
             let _ = writeln!(o, "  - `{}`", u.description);
         }
     }
+    if !obs.observable.is_empty() {
+        let _ = writeln!(
+            o,
+            "- What these poses do determine (a basis of the observable combinations, with              their 1-sigma):"
+        );
+        for c in &obs.observable {
+            let _ = writeln!(o, "  - `{}`: {:.3} arcsec", c.description, c.sigma_arcsec);
+        }
+    }
     let r = &f.residuals;
     let _ = writeln!(
         o,

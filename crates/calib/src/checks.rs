@@ -945,3 +945,76 @@ fn no_reweighting_keeps_every_frame_at_full_weight() {
     assert_eq!(two.frames_used, frames.len());
     assert!(two.variance_factor > 100.0, "{}", two.variance_factor);
 }
+
+/// With the gimbal fixed, what the data do determine is named with a sigma, and the sigma is
+/// honest: over 60 noise realisations the spread of each observable combination of the
+/// estimate matches its reported sigma (ratio within 0.7-1.3: the sample standard deviation
+/// of 60 values is itself uncertain by about 9 %).
+#[test]
+fn a_fixed_gimbal_names_the_observable_combinations_with_honest_sigmas() {
+    let s = Scenario {
+        outer: (0.0, 0.0),
+        inner: (0.0, 0.0),
+        ..Scenario::issue(chain_truth())
+    };
+    let runs = 60;
+    let mut values: Vec<Vec<f64>> = vec![Vec::new(); 3];
+    let mut sigmas: Vec<Vec<f64>> = vec![Vec::new(); 3];
+    let mut first: Option<Vec<[f64; 7]>> = None;
+    for run in 0..runs {
+        let (frames, _) = simulate(&s, 60_000 + run);
+        let fit = fit_full_model(&s.mounts, &frames, &FullModelParams::default()).unwrap();
+        let obs = &fit.observability;
+        assert_eq!(obs.rank, 3);
+        assert_eq!(obs.observable.len(), 3);
+        let p = fit.chain().to_parameters();
+        let combos: Vec<[f64; 7]> = obs.observable.iter().map(|c| c.coefficients).collect();
+        // Nearly the same subspace every run (it depends on the pose, and through the
+        // Jacobians a little on the estimate): the same basis to 1e-4, the printed decimals.
+        let reference = first.get_or_insert_with(|| combos.clone());
+        for (a, b) in combos.iter().zip(reference.iter()) {
+            assert!(max_abs_diff(a, b) < 1e-4, "{a:?} vs {b:?}");
+        }
+        for (k, c) in obs.observable.iter().enumerate() {
+            // Orthogonal to every unobservable combination's direction.
+            for u in &obs.unobservable {
+                let dot: f64 = (0..7).map(|i| c.coefficients[i] * u.coefficients[i]).sum();
+                let norms = (0..7)
+                    .map(|i| c.coefficients[i].powi(2))
+                    .sum::<f64>()
+                    .sqrt()
+                    * (0..7)
+                        .map(|i| u.coefficients[i].powi(2))
+                        .sum::<f64>()
+                        .sqrt();
+                assert!(
+                    dot.abs() < 1e-6 * norms,
+                    "{} . {}",
+                    c.description,
+                    u.description
+                );
+            }
+            values[k].push((0..7).map(|i| c.coefficients[i] * p[i]).sum());
+            sigmas[k].push(c.sigma);
+        }
+        if run == 0 {
+            println!("{:#?}", obs.observable);
+        }
+    }
+    for k in 0..3 {
+        let n = values[k].len() as f64;
+        let mean = values[k].iter().sum::<f64>() / n;
+        let spread = (values[k].iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+        let sigma = sigmas[k].iter().sum::<f64>() / n;
+        let ratio = spread / sigma;
+        println!(
+            "observable {k}: spread {:.4} arcsec, sigma {:.4} arcsec, ratio {ratio:.3}",
+            spread * ARCSEC_PER_RAD,
+            sigma * ARCSEC_PER_RAD
+        );
+        assert!(
+            (0.7..1.3).contains(&ratio),
+            "combination {k}: ratio {ratio}"
+        );
+    }
+}

@@ -144,6 +144,19 @@ pub struct UnobservableCombination {
     pub description: String,
 }
 
+/// A parameter combination the data determine, when not every parameter is observable.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ObservableCombination {
+    /// Coefficients over `[b_x, b_y, b_z, gamma, m_x, m_y, m_z]`, with a leading 1 on the
+    /// combination's pivot parameter (reduced row echelon form of the observable subspace).
+    pub coefficients: [f64; 7],
+    /// The combination written out, e.g. `base_x + 0.9998 mounting_x`.
+    pub description: String,
+    /// Its standard deviation, radians (the combination of the estimate is determined whatever
+    /// the unobservable part).
+    pub sigma: f64,
+}
+
 /// Whether the poses determine all seven parameters.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Verdict {
@@ -174,6 +187,9 @@ pub struct ObservabilityReport {
     pub inner_span: f64,
     /// A basis of the unobservable combinations (empty when the verdict is `Full`).
     pub unobservable: Vec<UnobservableCombination>,
+    /// For a `Deficient` verdict, a basis of the combinations the data do determine, with
+    /// their sigmas (empty when the verdict is `Full`: the parameters themselves are).
+    pub observable: Vec<ObservableCombination>,
     /// Which parameters are estimable on their own (no component in the null space).
     pub estimable: [bool; 7],
     /// A plain statement of the situation.
@@ -978,6 +994,7 @@ fn finish(
     let outer_span = (outer.1 - outer.0).max(0.0);
     let inner_span = (inner.1 - inner.0).max(0.0);
     let unobservable = name_null_space(&v, rank);
+    let observable = name_observable(&v, rank, &cov);
     let diagnosis = diagnose(rank, outer_span, inner_span);
     let observability = ObservabilityReport {
         verdict: if full {
@@ -997,6 +1014,7 @@ fn finish(
         outer_span,
         inner_span,
         unobservable,
+        observable,
         estimable,
         diagnosis,
     };
@@ -1055,14 +1073,47 @@ fn diagnose(rank: usize, outer_span: f64, inner_span: f64) -> String {
 
 /// A readable basis of the null space: the reduced row echelon form of the null vectors.
 fn name_null_space(v: &SMatrix<f64, 7, 7>, rank: usize) -> Vec<UnobservableCombination> {
-    let k = P - rank;
+    readable_basis((rank..P).map(|c| v.column(c).into()).collect())
+        .into_iter()
+        .map(|c| UnobservableCombination {
+            coefficients: c,
+            description: describe(&c),
+        })
+        .collect()
+}
+
+/// For a deficient verdict, a readable basis of what the poses do determine (the span of the
+/// right singular vectors kept), each combination with its standard deviation under `cov`
+/// (the pseudo-inverse covariance: a combination in that span has one estimate whatever the
+/// unobservable part).
+fn name_observable(
+    v: &SMatrix<f64, 7, 7>,
+    rank: usize,
+    cov: &SMatrix<f64, 7, 7>,
+) -> Vec<ObservableCombination> {
+    if rank == P {
+        return Vec::new();
+    }
+    readable_basis((0..rank).map(|c| v.column(c).into()).collect())
+        .into_iter()
+        .map(|c| {
+            let cv = Vec7::from(c);
+            ObservableCombination {
+                coefficients: c,
+                description: describe(&c),
+                sigma: (cv.dot(&(cov * cv))).max(0.0).sqrt(),
+            }
+        })
+        .collect()
+}
+
+/// A readable basis of the span of `rows`: their reduced row echelon form, with leading 1s on
+/// pivot parameters in parameter order.
+fn readable_basis(mut rows: Vec<[f64; 7]>) -> Vec<[f64; 7]> {
+    let k = rows.len();
     if k == 0 {
         return Vec::new();
     }
-    // Rows: the null vectors.
-    let mut rows: Vec<[f64; 7]> = (rank..P)
-        .map(|c| [0, 1, 2, 3, 4, 5, 6].map(|i| v[(i, c)]))
-        .collect();
     // Threshold pivoting: at each step the pivot is, among the remaining rows and unused
     // columns, the earliest column holding an entry at least half the largest one. Earliest
     // keeps the names led by the base and non-orthogonality parameters; "at least half" bounds
@@ -1117,10 +1168,7 @@ fn name_null_space(v: &SMatrix<f64, 7, 7>, rank: usize) -> Vec<UnobservableCombi
                     *x = 0.0;
                 }
             }
-            UnobservableCombination {
-                coefficients: c,
-                description: describe(&c),
-            }
+            c
         })
         .collect()
 }

@@ -63,7 +63,7 @@ mod two_angle;
 pub use error::CalibError;
 pub use full::{
     FrameResidual, FullModelFit, FullModelInput, FullModelParams, ObservabilityReport,
-    UnobservableCombination, Verdict, fit_full_model,
+    ObservableCombination, UnobservableCombination, Verdict, fit_full_model,
 };
 pub use model::CalibratedModel;
 pub use observation::{

@@ -18,8 +18,8 @@ use boresight_frames::gimbal::GimbalAngles;
 
 use crate::calibration::{
     Calibration, CalibrationFile, ChainArcsec, FORMAT_VERSION, FrameAccount, FrameNote, ModelKind,
-    Observability, ObservableVerdict, Parameter, ResidualStats, SkippedRow, Unobservable,
-    mounts_wxyz,
+    Observability, Observable, ObservableVerdict, Parameter, ResidualStats, SkippedRow,
+    Unobservable, mounts_wxyz,
 };
 use crate::system::System;
 use crate::telemetry::{Telemetry, observations};
@@ -233,6 +233,15 @@ fn full(fit: &boresight_calib::FullModelFit, params: &FullModelParams) -> Estima
                 coefficients: u.coefficients.to_vec(),
             })
             .collect(),
+        observable: o
+            .observable
+            .iter()
+            .map(|c| Observable {
+                description: c.description.clone(),
+                coefficients: c.coefficients.to_vec(),
+                sigma_arcsec: c.sigma * ARCSEC_PER_RAD,
+            })
+            .collect(),
         diagnosis: o.diagnosis.clone(),
     };
     Estimate {
@@ -272,6 +281,7 @@ fn constant_t_observability(n: usize) -> Observability {
         rank: n,
         condition_number: None,
         unobservable: Vec::new(),
+        observable: Vec::new(),
         diagnosis: "a constant misalignment T in the camera frame is observable from any frame \
                     with a camera solution"
             .to_owned(),

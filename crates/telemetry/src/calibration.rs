@@ -146,6 +146,18 @@ pub struct Unobservable {
     pub coefficients: Vec<f64>,
 }
 
+/// A parameter combination the poses do determine, for a `Deficient` verdict.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Observable {
+    /// The combination written out, e.g. `base_x + 1.0000 mounting_x`.
+    pub description: String,
+    /// Coefficients over the parameters, in their order.
+    pub coefficients: Vec<f64>,
+    /// Its 1-sigma, arcsec.
+    pub sigma_arcsec: f64,
+}
+
 /// The observability of the calibration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -158,6 +170,11 @@ pub struct Observability {
     pub condition_number: Option<f64>,
     /// The unobservable combinations (empty for a `Full` verdict).
     pub unobservable: Vec<Unobservable>,
+    /// For a `Deficient` verdict, the combinations the poses do determine, with their sigmas
+    /// (absent from the file when empty, and for a `Full` verdict: the parameters themselves
+    /// are).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub observable: Vec<Observable>,
     /// A plain statement of the situation.
     pub diagnosis: String,
 }
@@ -332,6 +349,11 @@ impl Calibration {
                     description: "nonorthogonality - mounting_z".into(),
                     coefficients: vec![0.0, 0.0, 0.0, 1.0, 0.0, 0.0, -1.0],
                 }],
+                observable: vec![Observable {
+                    description: "nonorthogonality + mounting_z".into(),
+                    coefficients: vec![0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0],
+                    sigma_arcsec: 2.5,
+                }],
                 diagnosis: "the inner angle did not vary".into(),
             },
             residuals: ResidualStats {
@@ -466,6 +488,19 @@ impl Calibration {
                 ),
             ));
         }
+        if let Some(c) = o.observable.iter().find(|c| {
+            c.coefficients.len() != n
+                || !c.coefficients.iter().all(|v| v.is_finite())
+                || !(c.sigma_arcsec.is_finite() && c.sigma_arcsec >= 0.0)
+        }) {
+            return Err(fail(
+                "observable",
+                format!(
+                    "`{}`: expected {n} finite coefficients and a finite sigma >= 0, found {:?}                      and {}",
+                    c.description, c.coefficients, c.sigma_arcsec
+                ),
+            ));
+        }
         let r = &file.residuals;
         let stats = [
             r.rms_arcsec.0,
@@ -591,5 +626,26 @@ mod tests {
         let bad = text.replacen("-0.3", "-1.3", 1);
         let e = Calibration::parse(&bad, "c.ron").unwrap_err();
         assert!(e.message.contains("correlations"), "{e}");
+        // An observable combination with a negative sigma.
+        assert!(text.contains("sigma_arcsec: 2.5"), "{text}");
+        let bad = text.replacen("sigma_arcsec: 2.5", "sigma_arcsec: -2.5", 1);
+        let e = Calibration::parse(&bad, "c.ron").unwrap_err();
+        assert!(e.message.contains("observable"), "{e}");
+        // A file without the list (as written for a `Full` verdict, and before it existed)
+        // reads with none.
+        let lines: Vec<&str> = text.lines().collect();
+        let start = lines
+            .iter()
+            .position(|l| l.trim_start() == "observable: [")
+            .unwrap();
+        let indent = lines[start].len() - lines[start].trim_start().len();
+        let end = start
+            + lines[start..]
+                .iter()
+                .position(|l| l.len() - l.trim_start().len() == indent && l.trim() == "],")
+                .unwrap();
+        let without = [&lines[..start], &lines[end + 1..]].concat().join("\n");
+        let c = Calibration::parse(&without, "c.ron").unwrap();
+        assert!(c.file.observability.observable.is_empty());
     }
 }

@@ -451,7 +451,7 @@ fn unobservable_poses_give_a_calibration_of_the_observable_part() {
     // and the base's y with the mounting's y. At the misalignment's operating point (hundreds
     // of arcsec) the null directions also touch the other parameters at the 1e-3 level (the
     // rotations do not commute), so the fit names every parameter not estimable on its own:
-    // only the five observable combinations are determined.
+    // only the five observable combinations are determined, and they are reported.
     let fixed_inner = "Random(outer_deg: (-90.0, 90.0), inner_deg: (0.0, 0.0))";
     let (campaign, records) = run_campaign(known_camera(fixed_inner), 400);
     let e = export(&campaign, &records).unwrap();
@@ -476,8 +476,25 @@ fn unobservable_poses_give_a_calibration_of_the_observable_part() {
         assert!(!in_null || p.sigma_arcsec.is_none(), "{}", p.name);
     }
     assert!(file.correlations.is_none());
-    // The calibration is written and read back.
+    // What the poses do determine is named, with sigmas: one combination per rank, each
+    // orthogonal to every unobservable one (to rounding), at arcsecond level (300 frames,
+    // camera sigma of the export).
+    assert_eq!(o.observable.len(), o.rank, "{:?}", o.observable);
+    for c in &o.observable {
+        assert!(c.sigma_arcsec > 0.0 && c.sigma_arcsec < 10.0, "{c:?}");
+        for u in &o.unobservable {
+            let dot: f64 = c
+                .coefficients
+                .iter()
+                .zip(&u.coefficients)
+                .map(|(a, b)| a * b)
+                .sum();
+            assert!(dot.abs() < 1e-6, "{} . {}", c.description, u.description);
+        }
+    }
+    // The calibration is written and read back, the observable part with it.
     let calibration = Calibration::parse(&run.calibration.to_ron(), "c.ron").unwrap();
+    assert_eq!(calibration.file.observability.observable, o.observable);
     // It predicts poses like those it saw (same inner angle) to the targets.
     let (_, held_out) = through_files(&e.system, &e.rows[300..]);
     let predictions = predict(&calibration, "c.ron", &system, "s.ron", &held_out.rows).unwrap();
