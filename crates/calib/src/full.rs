@@ -65,10 +65,9 @@ use faer::linalg::qr::no_pivoting::factor::{
     qr_in_place, qr_in_place_scratch, recommended_block_size,
 };
 
-use crate::observation::Validator;
-use crate::robust::{median_by_passes, scale_of_median, total_order_key};
+use crate::robust::{median_of_store, scale_of_median};
 use crate::so3::{about_x, about_y, about_z, inverse_right_jacobian, left_jacobian, log};
-use crate::store::{CHUNK, PerFrame, Storage, Store};
+use crate::store::{CHUNK, Intake, PerFrame, Storage, Store};
 use crate::{
     CalibError, CalibratedModel, DownWeighted, Observation, ObservationSink, RobustParams,
 };
@@ -335,10 +334,8 @@ pub struct FullModelInput {
     mounts: Mounts,
     c21: UnitQuaternion<f64>,
     c21m: Matrix3<f64>,
-    validator: Validator,
-    frames: Store<Frame>,
+    intake: Intake<Frame>,
     without_camera: Store<u64>,
-    total: usize,
     storage: Storage,
 }
 
@@ -350,10 +347,8 @@ impl FullModelInput {
             mounts: *mounts,
             c21,
             c21m: c21.to_rotation_matrix().into_inner(),
-            validator: Validator::default(),
-            frames: storage.store("full-model frames"),
+            intake: Intake::new(storage, "full-model frames"),
             without_camera: storage.store("full-model frames without a camera"),
-            total: 0,
             storage: storage.clone(),
         }
     }
@@ -361,35 +356,34 @@ impl FullModelInput {
 
 impl ObservationSink for FullModelInput {
     fn push(&mut self, o: &Observation) -> Result<(), CalibError> {
-        let index = self.total;
-        self.validator.check(o, index)?;
-        let Some(camera) = &o.camera else {
-            self.without_camera.push(o.frame_id)?;
-            self.total += 1;
-            return Ok(());
-        };
-        self.frames.push(Frame {
-            index: index as u64,
-            frame_id: o.frame_id,
-            time_s: o.time_s,
-            a2: self.c21 * o.tracker.quaternion(),
-            alpha: o.angles.outer(),
-            beta: o.angles.inner(),
-            c3: about_y(o.angles.outer()),
-            c4: about_x(o.angles.inner()),
-            a4: *camera.attitude.quaternion(),
-            cov_camera: camera.cov,
-            cov_tracker_base: self.c21m * o.tracker_cov * self.c21m.transpose(),
-        })?;
-        self.total += 1;
-        Ok(())
+        let (c21, c21m, without_camera) = (self.c21, self.c21m, &mut self.without_camera);
+        self.intake.push(o, |index| {
+            let Some(camera) = &o.camera else {
+                without_camera.push(o.frame_id)?;
+                return Ok(None);
+            };
+            Ok(Some(Frame {
+                index: index as u64,
+                frame_id: o.frame_id,
+                time_s: o.time_s,
+                a2: c21 * o.tracker.quaternion(),
+                alpha: o.angles.outer(),
+                beta: o.angles.inner(),
+                c3: about_y(o.angles.outer()),
+                c4: about_x(o.angles.inner()),
+                a4: *camera.attitude.quaternion(),
+                cov_camera: camera.cov,
+                cov_tracker_base: c21m * o.tracker_cov * c21m.transpose(),
+            }))
+        })
     }
+
     fn len(&self) -> usize {
-        self.total
+        self.intake.total()
     }
 
     fn reserve(&mut self, n: usize) {
-        self.frames.reserve(n);
+        self.intake.frames.reserve(n);
     }
 }
 
@@ -612,30 +606,6 @@ fn covariance_failure(f: &Frame) -> CalibError {
     }
 }
 
-/// Replaces `distances` by the frames' Mahalanobis distances at `p` and returns their robust
-/// scale (see [`crate::RobustParams`]).
-fn reweigh(
-    frames: &mut Store<Frame>,
-    distances: &mut Store<f64>,
-    p: &Vec7,
-    limit: usize,
-    scratch: &mut Vec<i64>,
-) -> Result<f64, CalibError> {
-    let chain = Chain::new(p);
-    distances.clear()?;
-    frames.for_each(|f| {
-        let e = evaluate(f, &chain, false).ok_or_else(|| covariance_failure(f))?;
-        distances.push(e.rw.norm())
-    })?;
-    let median = median_by_passes(distances.len(), limit, scratch, |sink| {
-        distances.for_each_chunk(|chunk| {
-            sink.extend(chunk.iter().map(|&d| total_order_key(d)));
-            Ok(())
-        })
-    })?;
-    Ok(scale_of_median(median))
-}
-
 /// A frame's whitened residual and Jacobian, kept from the distance pass for the normal
 /// equations when every frame's fits in the storage's memory (192 bytes a frame): one
 /// evaluation per reweighting iteration instead of two.
@@ -644,30 +614,30 @@ struct Cached {
     jw: Jac,
 }
 
-/// [`reweigh`], keeping each frame's evaluation in `cache`.
-fn reweigh_cached(
+/// Replaces `distances` by the frames' Mahalanobis distances at `p` and returns their robust
+/// scale (see [`crate::RobustParams`]). With a `cache`, each frame's evaluation (Jacobian
+/// included) is kept in it for [`normal_from_cache`].
+fn reweigh(
     frames: &mut Store<Frame>,
     distances: &mut Store<f64>,
-    cache: &mut Vec<Cached>,
+    mut cache: Option<&mut Vec<Cached>>,
     p: &Vec7,
     limit: usize,
     scratch: &mut Vec<i64>,
 ) -> Result<f64, CalibError> {
     let chain = Chain::new(p);
     distances.clear()?;
-    cache.clear();
+    if let Some(cache) = cache.as_deref_mut() {
+        cache.clear();
+    }
     frames.for_each(|f| {
-        let e = evaluate(f, &chain, true).ok_or_else(|| covariance_failure(f))?;
-        cache.push(Cached { rw: e.rw, jw: e.jw });
+        let e = evaluate(f, &chain, cache.is_some()).ok_or_else(|| covariance_failure(f))?;
+        if let Some(cache) = cache.as_deref_mut() {
+            cache.push(Cached { rw: e.rw, jw: e.jw });
+        }
         distances.push(e.rw.norm())
     })?;
-    let median = median_by_passes(distances.len(), limit, scratch, |sink| {
-        distances.for_each_chunk(|chunk| {
-            sink.extend(chunk.iter().map(|&d| total_order_key(d)));
-            Ok(())
-        })
-    })?;
-    Ok(scale_of_median(median))
+    Ok(scale_of_median(median_of_store(distances, limit, scratch)?))
 }
 
 /// The sums of one pass at fixed weights: normal matrix, gradient, cost.
@@ -698,7 +668,7 @@ impl Normal {
     }
 }
 
-/// [`normal_equations`] from the evaluations of [`reweigh_cached`] at the same `p`.
+/// [`normal_equations`] from the evaluations [`reweigh`] cached at the same `p`.
 fn normal_from_cache(
     cache: &[Cached],
     distances: &mut Store<f64>,
@@ -760,7 +730,7 @@ impl FullModelInput {
                 what: "full-model parameters",
             });
         }
-        let usable = self.frames.len();
+        let usable = self.intake.frames.len();
         if usable < P {
             return Err(CalibError::TooFewFrames {
                 estimator: ESTIMATOR,
@@ -769,7 +739,8 @@ impl FullModelInput {
             });
         }
         let limit = self.storage.selection_limit();
-        let frames = &mut self.frames;
+        let total = self.intake.total();
+        let frames = &mut self.intake.frames;
         // Each frame's distance at the last reweighting: its weight is a function of it and
         // of the scale, until the weights freeze.
         let mut distances = self.storage.store::<f64>("full-model distances");
@@ -794,11 +765,11 @@ impl FullModelInput {
             let state = if iterations > params.reweight_iterations {
                 normal_equations(frames, &mut distances, &p, &params.robust, scale)?
             } else if cache_fits {
-                scale =
-                    reweigh_cached(frames, &mut distances, &mut cache, &p, limit, &mut scratch)?;
+                let cached = Some(&mut cache);
+                scale = reweigh(frames, &mut distances, cached, &p, limit, &mut scratch)?;
                 normal_from_cache(&cache, &mut distances, &params.robust, scale)?
             } else {
-                scale = reweigh(frames, &mut distances, &p, limit, &mut scratch)?;
+                scale = reweigh(frames, &mut distances, None, &p, limit, &mut scratch)?;
                 normal_equations(frames, &mut distances, &p, &params.robust, scale)?
             };
             if !state.any_weight {
@@ -839,7 +810,7 @@ impl FullModelInput {
         drop(cache);
         // Converged before the weights froze: they are recomputed at the solution.
         if iterations < params.reweight_iterations {
-            scale = reweigh(frames, &mut distances, &p, limit, &mut scratch)?;
+            scale = reweigh(frames, &mut distances, None, &p, limit, &mut scratch)?;
         }
         let frames_without_camera = match per_frame {
             PerFrame::Keep => {
@@ -856,7 +827,7 @@ impl FullModelInput {
             p,
             scale,
             iterations,
-            frames_total: self.total,
+            frames_total: total,
             frames_with_camera: usable,
             frames_without_camera,
         };

@@ -27,8 +27,7 @@ use serde::{Deserialize, Serialize};
 
 use bytemuck::{Pod, Zeroable};
 
-use crate::observation::Validator;
-use crate::store::{PerFrame, Storage, Store};
+use crate::store::{Intake, PerFrame, Storage};
 use crate::{CalibError, CalibratedModel, Observation, ObservationSink};
 
 const ESTIMATOR: &str = "paper estimator";
@@ -170,13 +169,6 @@ struct Angles {
     d_beta: f64,
 }
 
-/// Running sums of a two-pass mean and sample standard deviation.
-#[derive(Debug, Clone, Copy, Default)]
-struct Moments {
-    n: usize,
-    sum: f64,
-}
-
 /// The leave-one-out test of one angle: mean and centred sum of squares of the survivors of
 /// the first filter.
 #[derive(Debug, Clone, Copy)]
@@ -207,9 +199,7 @@ impl LeaveOneOut {
 #[derive(Debug)]
 pub struct PaperInput {
     mounts: Mounts,
-    validator: Validator,
-    frames: Store<Angles>,
-    total: usize,
+    intake: Intake<Angles>,
 }
 
 impl PaperInput {
@@ -217,9 +207,7 @@ impl PaperInput {
     pub fn new(mounts: &Mounts, storage: &Storage) -> Self {
         Self {
             mounts: *mounts,
-            validator: Validator::default(),
-            frames: storage.store("paper-estimator frames"),
-            total: 0,
+            intake: Intake::new(storage, "paper-estimator frames"),
         }
     }
 
@@ -243,7 +231,8 @@ impl PaperInput {
                 what: "paper filter thresholds",
             });
         }
-        let frames = &mut self.frames;
+        let total = self.intake.total();
+        let frames = &mut self.intake.frames;
         let usable = frames.len();
         if usable < 2 {
             return Err(CalibError::TooFewFrames {
@@ -256,20 +245,19 @@ impl PaperInput {
             f.d_alpha.abs() > params.first_filter || f.d_beta.abs() > params.first_filter
         };
         // The survivors of the first filter: their means, then their centred sums of squares.
-        let (mut ma, mut mb) = (Moments::default(), Moments::default());
+        let (mut survivors, mut sum_a, mut sum_b) = (0usize, 0.0, 0.0);
         frames.for_each(|f| {
             if !first(f) {
-                ma.n += 1;
-                ma.sum += f.d_alpha;
-                mb.sum += f.d_beta;
+                survivors += 1;
+                sum_a += f.d_alpha;
+                sum_b += f.d_beta;
             }
             Ok(())
         })?;
-        let survivors = ma.n;
         let dropped_first = usable - survivors;
         let second = if survivors >= 3 {
             let n = survivors as f64;
-            let (mean_a, mean_b) = (ma.sum / n, mb.sum / n);
+            let (mean_a, mean_b) = (sum_a / n, sum_b / n);
             let (mut qa, mut qb) = (0.0, 0.0);
             frames.for_each(|f| {
                 if !first(f) {
@@ -348,8 +336,8 @@ impl PaperInput {
             sigma_beta: std_b,
             standard_error_alpha: std_a / root_n,
             standard_error_beta: std_b / root_n,
-            frames_total: self.total,
-            frames_without_camera: self.total - usable,
+            frames_total: total,
+            frames_without_camera: total - usable,
             dropped_first,
             dropped_second: usable - dropped_first - kept,
             kept,
@@ -360,28 +348,27 @@ impl PaperInput {
 
 impl ObservationSink for PaperInput {
     fn push(&mut self, o: &Observation) -> Result<(), CalibError> {
-        let index = self.total;
-        self.validator.check(o, index)?;
-        if let Some(camera) = &o.camera {
-            let a3 = self.mounts.predicted_camera(&o.tracker, &o.angles);
-            let t = camera.attitude * a3.inverse();
-            let angles = PaperMisalignment::extract_paper(&t);
-            self.frames.push(Angles {
-                index: index as u64,
-                frame_id: o.frame_id,
-                d_alpha: angles.d_alpha,
-                d_beta: angles.d_beta,
-            })?;
-        }
-        self.total += 1;
-        Ok(())
+        let mounts = &self.mounts;
+        self.intake.push(o, |index| {
+            Ok(o.camera.as_ref().map(|camera| {
+                let a3 = mounts.predicted_camera(&o.tracker, &o.angles);
+                let angles = PaperMisalignment::extract_paper(&(camera.attitude * a3.inverse()));
+                Angles {
+                    index: index as u64,
+                    frame_id: o.frame_id,
+                    d_alpha: angles.d_alpha,
+                    d_beta: angles.d_beta,
+                }
+            }))
+        })
     }
+
     fn len(&self) -> usize {
-        self.total
+        self.intake.total()
     }
 
     fn reserve(&mut self, n: usize) {
-        self.frames.reserve(n);
+        self.intake.frames.reserve(n);
     }
 }
 

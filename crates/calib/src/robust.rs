@@ -131,6 +131,20 @@ impl KeySink<'_> {
     }
 }
 
+/// [`median_by_passes`] of the values in `store`.
+pub(crate) fn median_of_store(
+    store: &mut crate::store::Store<f64>,
+    limit: usize,
+    scratch: &mut Vec<i64>,
+) -> Result<f64, crate::CalibError> {
+    median_by_passes(store.len(), limit, scratch, |sink| {
+        store.for_each_chunk(|chunk| {
+            sink.extend(chunk.iter().map(|&x| total_order_key(x)));
+            Ok(())
+        })
+    })
+}
+
 /// The median (upper middle element, as [`median_of`]) of `n` values, whose keys each call of
 /// `pass` gives to its sink in one pass over the data, in bounded memory. When `n` is at most
 /// `limit` one pass collects the keys and selects (what [`median_of`] does on a slice).

@@ -15,7 +15,8 @@ use std::path::PathBuf;
 
 use bytemuck::Pod;
 
-use crate::CalibError;
+use crate::observation::Validator;
+use crate::{CalibError, Observation};
 
 /// Records handed out per chunk (also the write buffer of a spilled store).
 pub(crate) const CHUNK: usize = 4096;
@@ -89,6 +90,49 @@ impl Storage {
                 .map_or(usize::MAX, |b| (b / size).max(CHUNK)),
             dir: self.dir.clone(),
         }
+    }
+}
+
+/// What the three estimator inputs share: the validation of each observation, the count of
+/// observations given (the next one's index), and the store of the prepared records.
+#[derive(Debug)]
+pub(crate) struct Intake<T> {
+    validator: Validator,
+    total: usize,
+    /// The prepared records, one per observation with a camera solution.
+    pub(crate) frames: Store<T>,
+}
+
+impl<T: Pod> Intake<T> {
+    pub(crate) fn new(storage: &Storage, what: &'static str) -> Self {
+        Self {
+            validator: Validator::default(),
+            total: 0,
+            frames: storage.store(what),
+        }
+    }
+
+    /// Observations given so far.
+    pub(crate) fn total(&self) -> usize {
+        self.total
+    }
+
+    /// Validates `o` (as the observation of index [`Intake::total`]), then stores the record
+    /// `prepare` makes of it given that index (`None`: nothing to store, e.g. no camera
+    /// solution) and counts it. A refused observation is neither stored nor counted.
+    #[inline]
+    pub(crate) fn push(
+        &mut self,
+        o: &Observation,
+        prepare: impl FnOnce(usize) -> Result<Option<T>, CalibError>,
+    ) -> Result<(), CalibError> {
+        let index = self.total;
+        self.validator.check(o, index)?;
+        if let Some(record) = prepare(index)? {
+            self.frames.push(record)?;
+        }
+        self.total += 1;
+        Ok(())
     }
 }
 

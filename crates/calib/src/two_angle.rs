@@ -25,12 +25,12 @@ use serde::{Deserialize, Serialize};
 
 use bytemuck::{Pod, Zeroable};
 
-use crate::observation::Validator;
-use crate::robust::{median_by_passes, scale_of_squared_median, total_order_key};
+use crate::robust::{median_by_passes, median_of_store, scale_of_squared_median, total_order_key};
 use crate::so3::{about_x, about_y, about_z};
-use crate::store::{CHUNK, PerFrame, Storage, Store};
+use crate::store::{CHUNK, Intake, PerFrame, Storage};
 use crate::{
-    CalibError, CalibratedModel, DownWeighted, Observation, ObservationSink, RobustParams,
+    CalibError, CalibratedModel, CameraSolution, DownWeighted, Observation, ObservationSink,
+    RobustParams,
 };
 
 const ESTIMATOR: &str = "two-angle estimator";
@@ -189,9 +189,7 @@ struct Prepared {
 #[derive(Debug)]
 pub struct TwoAngleInput {
     tracker_to_base: UnitQuaternion<f64>,
-    validator: Validator,
-    frames: Store<Prepared>,
-    total: usize,
+    intake: Intake<Prepared>,
     storage: Storage,
 }
 
@@ -201,9 +199,7 @@ impl TwoAngleInput {
         Self {
             tracker_to_base: mounts.body_to_gimbal_base.quaternion()
                 * mounts.tracker_to_body.quaternion(),
-            validator: Validator::default(),
-            frames: storage.store("two-angle frames"),
-            total: 0,
+            intake: Intake::new(storage, "two-angle frames"),
             storage: storage.clone(),
         }
     }
@@ -216,7 +212,8 @@ impl TwoAngleInput {
         per_frame: PerFrame,
     ) -> Result<TwoAngleEstimate, CalibError> {
         params.robust.check()?;
-        let frames = &mut self.frames;
+        let total = self.intake.total();
+        let frames = &mut self.intake.frames;
         let usable = frames.len();
         if usable < 3 {
             return Err(CalibError::TooFewFrames {
@@ -269,12 +266,7 @@ impl TwoAngleInput {
                     buffer.extend(chunk.iter().map(|f| distance_sq(f, &theta)));
                     distances.extend_from_slice(&buffer)?;
                 }
-                let median_sq = median_by_passes(usable, limit, &mut scratch, |sink| {
-                    distances.for_each_chunk(|chunk| {
-                        sink.extend(chunk.iter().map(|&q| total_order_key(q)));
-                        Ok(())
-                    })
-                })?;
+                let median_sq = median_of_store(&mut distances, limit, &mut scratch)?;
                 scale = scale_of_squared_median(median_sq);
             }
             let weigh = params.robust.squared_weigher(scale);
@@ -359,8 +351,8 @@ impl TwoAngleInput {
             covariance,
             variance_factor,
             robust_scale: scale,
-            frames_total: self.total,
-            frames_without_camera: self.total - usable,
+            frames_total: total,
+            frames_without_camera: total - usable,
             frames_used: used,
             frames_down_weighted,
             down_weighted,
@@ -369,59 +361,70 @@ impl TwoAngleInput {
     }
 }
 
+/// Reduces one observation with a camera solution to its angles and their weight.
+#[inline]
+fn prepare(
+    tracker_to_base: UnitQuaternion<f64>,
+    o: &Observation,
+    camera: &CameraSolution,
+    index: usize,
+) -> Result<Prepared, CalibError> {
+    let a0 = o.tracker.quaternion();
+    let a4 = camera.attitude.quaternion();
+    let a3 = about_x(o.angles.inner()) * about_y(o.angles.outer()) * tracker_to_base * a0;
+    let t: UnitQuaternion<f64> = a4 * a3.inverse();
+    let tm = t.to_rotation_matrix().into_inner();
+    let theta = angles_of_matrix(&tm);
+    let r = (a4 * a0.inverse()).to_rotation_matrix().into_inner();
+    let cov = camera.cov + r * o.tracker_cov * r.transpose();
+    let Some(info) = cov.try_inverse() else {
+        return Err(CalibError::InvalidObservation {
+            index,
+            frame_id: o.frame_id,
+            field: "camera.cov",
+            problem: "combined camera and tracker covariance is singular".to_owned(),
+        });
+    };
+    // sin and cos of d_alpha and d_beta straight from T (no trigonometry):
+    // T13 = sin a, hypot(T11, T12) = cos a, -T23 = sin b cos a, T33 = cos b cos a.
+    // Elements of a rotation matrix are bounded: a plain square root cannot overflow.
+    let ca = (tm[(0, 0)] * tm[(0, 0)] + tm[(0, 1)] * tm[(0, 1)]).sqrt();
+    let sa = tm[(0, 2)];
+    let cb_ca = tm[(2, 2)];
+    let sb_ca = -tm[(1, 2)];
+    let (sb, cb) = if ca > 0.0 {
+        (sb_ca / ca, cb_ca / ca)
+    } else {
+        (0.0, 1.0)
+    };
+    let k = Matrix3::new(0.0, 1.0, sa, cb, 0.0, -sb * ca, sb, 0.0, cb * ca);
+    let weight = pack(&(k.transpose() * info * k));
+    Ok(Prepared {
+        index: index as u64,
+        frame_id: o.frame_id,
+        theta,
+        weighted_theta: sym_mul(&weight, &theta),
+        weight,
+    })
+}
+
 impl ObservationSink for TwoAngleInput {
     fn push(&mut self, o: &Observation) -> Result<(), CalibError> {
-        let index = self.total;
-        self.validator.check(o, index)?;
-        self.total += 1;
-        let Some(camera) = &o.camera else {
-            return Ok(());
-        };
-        let a0 = o.tracker.quaternion();
-        let a4 = camera.attitude.quaternion();
-        let a3 = about_x(o.angles.inner()) * about_y(o.angles.outer()) * self.tracker_to_base * a0;
-        let t: UnitQuaternion<f64> = a4 * a3.inverse();
-        let tm = t.to_rotation_matrix().into_inner();
-        let theta = angles_of_matrix(&tm);
-        let r = (a4 * a0.inverse()).to_rotation_matrix().into_inner();
-        let cov = camera.cov + r * o.tracker_cov * r.transpose();
-        let Some(info) = cov.try_inverse() else {
-            self.total -= 1;
-            return Err(CalibError::InvalidObservation {
-                index,
-                frame_id: o.frame_id,
-                field: "camera.cov",
-                problem: "combined camera and tracker covariance is singular".to_owned(),
-            });
-        };
-        // sin and cos of d_alpha and d_beta straight from T (no trigonometry):
-        // T13 = sin a, hypot(T11, T12) = cos a, -T23 = sin b cos a, T33 = cos b cos a.
-        // Elements of a rotation matrix are bounded: a plain square root cannot overflow.
-        let ca = (tm[(0, 0)] * tm[(0, 0)] + tm[(0, 1)] * tm[(0, 1)]).sqrt();
-        let sa = tm[(0, 2)];
-        let cb_ca = tm[(2, 2)];
-        let sb_ca = -tm[(1, 2)];
-        let (sb, cb) = if ca > 0.0 {
-            (sb_ca / ca, cb_ca / ca)
-        } else {
-            (0.0, 1.0)
-        };
-        let k = Matrix3::new(0.0, 1.0, sa, cb, 0.0, -sb * ca, sb, 0.0, cb * ca);
-        let weight = pack(&(k.transpose() * info * k));
-        self.frames.push(Prepared {
-            index: index as u64,
-            frame_id: o.frame_id,
-            theta,
-            weighted_theta: sym_mul(&weight, &theta),
-            weight,
+        let tracker_to_base = self.tracker_to_base;
+        self.intake.push(o, |index| {
+            o.camera
+                .as_ref()
+                .map(|camera| prepare(tracker_to_base, o, camera, index))
+                .transpose()
         })
     }
+
     fn len(&self) -> usize {
-        self.total
+        self.intake.total()
     }
 
     fn reserve(&mut self, n: usize) {
-        self.frames.reserve(n);
+        self.intake.frames.reserve(n);
     }
 }
 

@@ -258,6 +258,27 @@ enum Input<T> {
 }
 
 impl<T: ObservationSink> Input<T> {
+    /// An open input made by `make`, with room for `frames`, when the scenario runs it.
+    fn open(runs: bool, frames: usize, make: impl FnOnce() -> T) -> Option<Self> {
+        runs.then(|| {
+            let mut input = make();
+            input.reserve(frames);
+            Input::Open(input)
+        })
+    }
+
+    /// The estimate of an input the scenario runs (`None` when it does not run it): the
+    /// result of `estimate` on an open one, the refusal of a refused one.
+    fn finish<R>(
+        slot: Option<Self>,
+        estimate: impl FnOnce(T) -> Result<R, CalibError>,
+    ) -> Option<Result<R, CalibError>> {
+        slot.map(|input| match input {
+            Input::Open(i) => estimate(i),
+            Input::Refused(e) => Err(e),
+        })
+    }
+
     fn push(slot: &mut Option<Self>, o: &Observation) {
         if let Some(Input::Open(input)) = slot
             && let Err(e) = input.push(o)
@@ -300,20 +321,14 @@ impl SummaryBuilder {
     pub fn new(scenario: &Scenario, mounts: &Mounts, storage: &Storage) -> Self {
         let frames = usize::try_from(scenario.frames.get()).unwrap_or(usize::MAX);
         let runs = |kind: EstimatorKind| scenario.estimators.contains(&kind);
-        let paper = runs(EstimatorKind::Paper).then(|| {
-            let mut input = PaperInput::new(mounts, storage);
-            input.reserve(frames);
-            Input::Open(input)
+        let paper = Input::open(runs(EstimatorKind::Paper), frames, || {
+            PaperInput::new(mounts, storage)
         });
-        let two_angle = runs(EstimatorKind::TwoAngle).then(|| {
-            let mut input = TwoAngleInput::new(mounts, storage);
-            input.reserve(frames);
-            Input::Open(input)
+        let two_angle = Input::open(runs(EstimatorKind::TwoAngle), frames, || {
+            TwoAngleInput::new(mounts, storage)
         });
-        let full = runs(EstimatorKind::Full).then(|| {
-            let mut input = FullModelInput::new(mounts, storage);
-            input.reserve(frames);
-            Input::Open(input)
+        let full = Input::open(runs(EstimatorKind::Full), frames, || {
+            FullModelInput::new(mounts, storage)
         });
         Self {
             tracker_cov: tracker_covariance(scenario),
@@ -403,12 +418,10 @@ impl SummaryBuilder {
         for kind in &scenario.estimators {
             match kind {
                 EstimatorKind::Paper => {
-                    let result = match paper_input.take() {
-                        Some(Input::Open(i)) => {
-                            i.estimate(&PaperParams::default(), PerFrame::CountOnly)
-                        }
-                        Some(Input::Refused(e)) => Err(e),
-                        None => continue,
+                    let Some(result) = Input::finish(paper_input.take(), |i| {
+                        i.estimate(&PaperParams::default(), PerFrame::CountOnly)
+                    }) else {
+                        continue;
                     };
                     match result {
                         Ok(e) => {
@@ -436,12 +449,10 @@ impl SummaryBuilder {
                     }
                 }
                 EstimatorKind::TwoAngle => {
-                    let result = match two_input.take() {
-                        Some(Input::Open(i)) => {
-                            i.estimate(&TwoAngleParams::default(), PerFrame::CountOnly)
-                        }
-                        Some(Input::Refused(e)) => Err(e),
-                        None => continue,
+                    let Some(result) = Input::finish(two_input.take(), |i| {
+                        i.estimate(&TwoAngleParams::default(), PerFrame::CountOnly)
+                    }) else {
+                        continue;
                     };
                     match result {
                         Ok(e) => {
@@ -461,12 +472,10 @@ impl SummaryBuilder {
                     }
                 }
                 EstimatorKind::Full => {
-                    let result = match full_input.take() {
-                        Some(Input::Open(i)) => {
-                            i.fit(&FullModelParams::default(), PerFrame::CountOnly)
-                        }
-                        Some(Input::Refused(e)) => Err(e),
-                        None => continue,
+                    let Some(result) = Input::finish(full_input.take(), |i| {
+                        i.fit(&FullModelParams::default(), PerFrame::CountOnly)
+                    }) else {
+                        continue;
                     };
                     match result {
                         Ok(f) => {
