@@ -18,8 +18,11 @@
 //!   and an [`ObservabilityReport`].
 //!
 //! Each gives a [`CalibratedModel`], whose [`CalibratedModel::predict`] returns the camera
-//! attitude for any tracker attitude and encoder angles. The library is sequential, does no
-//! file IO, and its results are serde-serialisable (the tools write them as RON).
+//! attitude for any tracker attitude and encoder angles. The library is sequential and its
+//! results are serde-serialisable (the tools write them as RON). Its one file IO is optional:
+//! for inputs too large for memory, each estimator has an input fed one observation at a time
+//! ([`PaperInput`], [`TwoAngleInput`], [`FullModelInput`], all [`ObservationSink`]s) whose
+//! prepared frames a [`Storage`] can move to unnamed temporary files beyond a byte budget.
 //!
 //! ```
 //! use boresight_calib::{fit_full_model, FullModelParams, Observation};
