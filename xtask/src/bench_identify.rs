@@ -25,7 +25,7 @@ use boresight_detector::CameraModel;
 use boresight_frames::{ARCSEC_PER_RAD, Camera, Icrs, Rotation, UnitVector};
 use boresight_starid::{Database, MeasuredStar, Outcome, Prior, ReferenceStar, Solver};
 
-use crate::identify::{build_database, measured_stars, solver_params};
+use boresight_cli::identify::{build_database, measured_stars, solver_params};
 
 /// Flags of `cargo xtask bench-identify`.
 #[derive(Debug, clap::Args)]
@@ -282,7 +282,7 @@ pub(crate) fn run(args: &Args) -> anyhow::Result<()> {
         let camera = CameraModel::pinhole(1024, 1024, s.fov_deg)?;
         let true_camera = camera.with_focal_px(camera.focal_px() * (1.0 + s.focal_error))?;
         if !built.iter().any(|b| b.0 == s.fov_deg && b.1 == s.mag_limit) {
-            let stars = crate::identify::reference_stars(s.mag_limit, args.epoch_year)?;
+            let stars = boresight_cli::identify::reference_stars(s.mag_limit, args.epoch_year)?;
             let (db, _) = build_database(&stars, &camera, s.mag_limit)?;
             built.push((s.fov_deg, s.mag_limit, db, stars));
         }

@@ -1,13 +1,10 @@
-//! `cargo xtask catalog build` and `cargo xtask catalog info`: make the bundled catalogue from
-//! the raw sources, and print the sky counts of `docs/sky.md`.
+//! `cargo xtask catalog build`: make the bundled catalogue from the raw sources. (The sky
+//! counts of `docs/sky.md` are a user command, `boresight catalog info`.)
 
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
-use boresight_catalog::{
-    Catalog, StarIndex, build_bundle, field_counts, parse_d3_stars, parse_hip2,
-    square_field_counts, write_bundled_csv,
-};
+use boresight_catalog::{build_bundle, parse_d3_stars, parse_hip2, write_bundled_csv};
 
 /// Where the bundled catalogue lives, relative to the workspace root.
 const BUNDLED: &str = "catalogs/hipparcos-v7.5.csv";
@@ -40,25 +37,6 @@ enum Sub {
         #[arg(long)]
         check_deterministic: bool,
     },
-    /// Print the sky counts of the bundled catalogue: stars to the limit, and the stars in a
-    /// circular field at seeded random pointings.
-    Info {
-        /// Magnitude limit (Johnson V).
-        #[arg(long, default_value_t = 6.5)]
-        mag: f64,
-        /// Field diameter, degrees (a circular field of radius fov/2).
-        #[arg(long, default_value_t = 5.0)]
-        fov_deg: f64,
-        /// Number of random pointings.
-        #[arg(long, default_value_t = 20_000)]
-        pointings: usize,
-        /// Seed of the pointings (ChaCha8).
-        #[arg(long, default_value_t = 2026)]
-        seed: u64,
-        /// Epoch of the sky, Julian year.
-        #[arg(long, default_value_t = 2000.0)]
-        epoch: f64,
-    },
 }
 
 pub(crate) fn run(args: &Args) -> anyhow::Result<()> {
@@ -88,13 +66,6 @@ pub(crate) fn run(args: &Args) -> anyhow::Result<()> {
             println!("wrote {} ({} bytes)", out.display(), text.len());
             Ok(())
         }
-        Sub::Info {
-            mag,
-            fov_deg,
-            pointings,
-            seed,
-            epoch,
-        } => info(*mag, *fov_deg, *pointings, *seed, *epoch),
     }
 }
 
@@ -131,51 +102,6 @@ fn build(hip2_path: &Path, d3_path: &Path, max_v: f64) -> anyhow::Result<String>
         &bundle.catalog,
         &bundle.header_comments(&hip2_name, &d3_name),
     ))
-}
-
-fn info(mag: f64, fov_deg: f64, pointings: usize, seed: u64, epoch: f64) -> anyhow::Result<()> {
-    if !(fov_deg > 0.0 && fov_deg < 180.0) {
-        bail!("--fov-deg must be in (0, 180), got {fov_deg}");
-    }
-    let catalog = Catalog::bundled()?.propagate_to(epoch);
-    let index = StarIndex::new(&catalog, mag);
-    let radius = (fov_deg / 2.0).to_radians();
-    let counts = field_counts(&index, radius, pointings, seed);
-    println!(
-        "catalogue: {BUNDLED}, {} stars, epoch J{epoch}",
-        catalog.len()
-    );
-    println!("stars to V {mag}: {}", counts.stars);
-    println!(
-        "circular field {fov_deg} deg across (radius {:.3} deg), {pointings} pointings uniform on the sphere, ChaCha8 seed {seed}:",
-        fov_deg / 2.0
-    );
-    println!("  mean stars per field: {:.3}", counts.mean);
-    for k in [1, 2, 3, 4, 5] {
-        println!(
-            "  fraction with >= {k} stars: {:.4}",
-            counts.fraction_at_least(k)
-        );
-    }
-    let shown: Vec<String> = counts
-        .histogram
-        .iter()
-        .enumerate()
-        .map(|(k, n)| format!("{k}:{n}"))
-        .collect();
-    println!("  histogram (stars:pointings): {}", shown.join(" "));
-    let square = square_field_counts(&index, radius, pointings, seed);
-    println!(
-        "square field {fov_deg} x {fov_deg} deg (pinhole), {pointings} random attitudes (axis and roll), seed {seed}:"
-    );
-    println!("  mean stars per field: {:.3}", square.mean);
-    for k in [3, 4] {
-        println!(
-            "  fraction with >= {k} stars: {:.4}",
-            square.fraction_at_least(k)
-        );
-    }
-    Ok(())
 }
 
 fn workspace_root() -> PathBuf {

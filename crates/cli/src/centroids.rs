@@ -1,4 +1,4 @@
-//! `cargo xtask centroids IMAGE... [--out FILE.json]`: extract star centroids from 8- or
+//! `boresight centroids IMAGE... [--out FILE.json]`: extract star centroids from 8- or
 //! 16-bit greyscale PNG or TIFF images and write them as a FRAMES.json file (one frame per
 //! image, in the order given, brightest first, with fluxes).
 
@@ -8,9 +8,9 @@ use anyhow::{Context, Result, bail};
 use boresight_detector::frames_file::{FrameEntry, FramesFile};
 use boresight_detector::{ExtractParams, Extractor, GreyImage};
 
-/// Arguments of `cargo xtask centroids`.
+/// Arguments of `boresight centroids`.
 #[derive(Debug, clap::Args)]
-pub(crate) struct Args {
+pub struct Args {
     /// Images to read (PNG or TIFF, 8- or 16-bit greyscale); all of the same size.
     #[arg(required = true)]
     images: Vec<PathBuf>,
@@ -32,7 +32,7 @@ pub(crate) struct Args {
     window_sigma_px: Option<f64>,
 }
 
-pub(crate) fn run(args: &Args) -> Result<()> {
+pub fn run(args: &Args) -> Result<()> {
     let params = ExtractParams {
         threshold_sigma: args.threshold_sigma,
         window_sigma_px: args.window_sigma_px,

@@ -1,4 +1,4 @@
-//! Command-line errors as a user sees them: the built `xtask` binary (`CARGO_BIN_EXE_xtask`,
+//! Command-line errors as a user sees them: the built `boresight` binary (`CARGO_BIN_EXE_boresight`,
 //! which Cargo builds for this package's integration tests) run on bad input. Every error is a
 //! few lines on stderr naming the file (and, for text formats, the line and field) and what
 //! was expected; the exit code is non-zero; no panic message or backtrace reaches the user,
@@ -18,16 +18,16 @@ fn scratch(name: &str) -> PathBuf {
     dir
 }
 
-/// Runs xtask with `args`; returns stderr after checking the exit code and the hygiene.
+/// Runs boresight with `args`; returns stderr after checking the exit code and the hygiene.
 #[track_caller]
 fn fails(args: &[&str]) -> String {
-    let out = Command::new(env!("CARGO_BIN_EXE_xtask"))
+    let out = Command::new(env!("CARGO_BIN_EXE_boresight"))
         .args(args)
         .env("RUST_BACKTRACE", "1")
         .output()
         .unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
-    println!("xtask {}:\n{stderr}", args.join(" "));
+    println!("boresight {}:\n{stderr}", args.join(" "));
     assert!(!out.status.success(), "{args:?} succeeded");
     assert!(!stderr.contains("panicked at"), "{stderr}");
     assert!(!stderr.contains("stack backtrace"), "{stderr}");
@@ -42,7 +42,7 @@ fn fails(args: &[&str]) -> String {
 fn campaign_with_a_bad_scenario_file_names_file_line_and_field() {
     let dir = scratch("cli-campaign");
     let file = dir.join("bad.ron");
-    let preset = include_str!("../../crates/sim/presets/paper-3.1.1.ron");
+    let preset = include_str!("../../sim/presets/paper-3.1.1.ron");
     // The first numeric value made a word.
     let bad = preset.replacen("frames: ", "frames: many", 1);
     assert_ne!(bad, preset, "the preset has a frames field");

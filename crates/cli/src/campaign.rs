@@ -1,11 +1,11 @@
-//! `cargo xtask campaign` and `cargo xtask merge`: run scenarios in parallel, resumably,
+//! `boresight campaign` and `boresight merge`: run scenarios in parallel, resumably,
 //! in shards, and write their outputs.
 //!
 //! Frames run in blocks of [`BLOCK`] frames. Each block is written atomically to
 //! `OUT/blocks/NNNNNNNNNN.csv` (rows without a header), so a killed run keeps every finished
 //! block and `--resume` skips them. Blocks run in parallel (rayon); the frames of a block run
 //! in order; every frame depends only on (scenario, frame index). `--shard I/N` runs the blocks
-//! `k` with `k % N == I`; `cargo xtask merge` gathers shards' blocks. Once every block is
+//! `k` with `k % N == I`; `boresight merge` gathers shards' blocks. Once every block is
 //! present, `frames.csv` is their concatenation under one header, and the summary, report and
 //! plots are computed from `frames.csv` alone, so a merged run is byte-identical to a single
 //! run.
@@ -31,9 +31,9 @@ use crate::atomic;
 /// Frames per block: the unit of parallel work, of resumption and of sharding.
 pub(crate) const BLOCK: u64 = 1024;
 
-/// Flags of `cargo xtask campaign`.
+/// Flags of `boresight campaign`.
 #[derive(Debug, clap::Args)]
-pub(crate) struct Args {
+pub struct Args {
     /// Scenario files (RON). Without any, every bundled preset runs.
     files: Vec<PathBuf>,
     /// Output folder (one sub-folder per campaign). Default: target/campaign.
@@ -60,9 +60,9 @@ pub(crate) struct Args {
     export_telemetry: Option<PathBuf>,
 }
 
-/// Flags of `cargo xtask merge`.
+/// Flags of `boresight merge`.
 #[derive(Debug, clap::Args)]
-pub(crate) struct MergeArgs {
+pub struct MergeArgs {
     /// Shard output folders of one campaign (each holds `scenario.ron` and `blocks/`).
     #[arg(required = true)]
     dirs: Vec<PathBuf>,
@@ -87,12 +87,12 @@ fn parse_shard(s: &str) -> Result<(u64, u64), String> {
     Ok((i, n))
 }
 
-/// The workspace root (xtask lives one level below it).
+/// The workspace root (this crate is `crates/cli`, two levels below it).
 pub(crate) fn workspace_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .map(Path::to_path_buf)
-        .unwrap_or_else(|| PathBuf::from("."))
+        .ancestors()
+        .nth(2)
+        .map_or_else(|| PathBuf::from("."), Path::to_path_buf)
 }
 
 /// The scenarios to run: the given files, or every preset.
@@ -120,7 +120,7 @@ fn scenarios(args: &Args) -> anyhow::Result<Vec<Scenario>> {
     Ok(out)
 }
 
-pub(crate) fn run(args: &Args) -> anyhow::Result<()> {
+pub fn run(args: &Args) -> anyhow::Result<()> {
     let scenarios = scenarios(args)?;
     if args.export_telemetry.is_some() && (scenarios.len() != 1 || args.shard.is_some()) {
         bail!("--export-telemetry takes exactly one scenario file and no --shard");
@@ -188,7 +188,7 @@ pub(crate) fn run(args: &Args) -> anyhow::Result<()> {
         } else {
             crate::report::write_timing(&dir, &timing)?;
             eprintln!(
-                "{name}: shard done ({}); merge the shards with `cargo xtask merge`",
+                "{name}: shard done ({}); merge the shards with `boresight merge`",
                 timing.line()
             );
         }
@@ -387,8 +387,8 @@ fn for_each_frame(path: &Path, mut each: impl FnMut(&FrameRecord)) -> anyhow::Re
     Ok(rows)
 }
 
-/// `cargo xtask merge`: gathers the blocks of shard folders and finalizes the campaign.
-pub(crate) fn merge(args: &MergeArgs) -> anyhow::Result<()> {
+/// `boresight merge`: gathers the blocks of shard folders and finalizes the campaign.
+pub fn merge(args: &MergeArgs) -> anyhow::Result<()> {
     let mut scenario_text: Option<String> = None;
     for dir in &args.dirs {
         let path = dir.join("scenario.ron");

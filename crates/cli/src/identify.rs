@@ -1,4 +1,4 @@
-//! `cargo xtask identify`: star identification of every frame of a FRAMES.json file, one JSON
+//! `boresight identify`: star identification of every frame of a FRAMES.json file, one JSON
 //! line per frame.
 //!
 //! The database is built once (its build time and size go to stderr), then the frames are
@@ -20,9 +20,9 @@ use boresight_starid::{
     ReferenceStar, Solver, SolverParams,
 };
 
-/// Flags of `cargo xtask identify`.
+/// Flags of `boresight identify`.
 #[derive(Debug, clap::Args)]
-pub(crate) struct Args {
+pub struct Args {
     /// The frames to identify (FRAMES.json).
     #[arg(long)]
     frames: PathBuf,
@@ -70,7 +70,7 @@ struct ResultLine {
 }
 
 /// The status word of an outcome in RESULTS.jsonl.
-pub(crate) fn status(outcome: &Outcome) -> &'static str {
+pub fn status(outcome: &Outcome) -> &'static str {
     match outcome {
         Outcome::Solved(_) => "solved",
         Outcome::TooFewStars { .. } => "too_few_stars",
@@ -80,10 +80,7 @@ pub(crate) fn status(outcome: &Outcome) -> &'static str {
 }
 
 /// The bundled catalogue at `epoch_year`, as the database takes it (stars to `mag_limit`).
-pub(crate) fn reference_stars(
-    mag_limit: f64,
-    epoch_year: f64,
-) -> anyhow::Result<Vec<ReferenceStar>> {
+pub fn reference_stars(mag_limit: f64, epoch_year: f64) -> anyhow::Result<Vec<ReferenceStar>> {
     let catalog = Catalog::bundled()
         .context("loading the bundled catalogue")?
         .filter_magnitude(mag_limit)
@@ -92,7 +89,7 @@ pub(crate) fn reference_stars(
 }
 
 /// Builds the database for `camera` and prints its build time and size to stderr.
-pub(crate) fn build_database(
+pub fn build_database(
     stars: &[ReferenceStar],
     camera: &CameraModel,
     mag_limit: f64,
@@ -124,7 +121,7 @@ pub(crate) fn field_of(camera: &CameraModel) -> anyhow::Result<FieldOfView> {
 }
 
 /// Centroids (pixels) to measured directions, with the angular sigma and the magnitudes.
-pub(crate) fn measured_stars(
+pub fn measured_stars(
     camera: &CameraModel,
     centroids: &[[f64; 2]],
     magnitudes: Option<&[f64]>,
@@ -143,7 +140,7 @@ pub(crate) fn measured_stars(
 }
 
 /// Solver parameters for a centroid noise and focal-length uncertainty.
-pub(crate) fn solver_params(scale_sigma: f64) -> SolverParams {
+pub fn solver_params(scale_sigma: f64) -> SolverParams {
     SolverParams {
         scale_sigma,
         ..SolverParams::default()
@@ -162,7 +159,7 @@ pub(crate) fn matched_pairs(id: &Identification) -> Vec<[u64; 2]> {
         .unwrap_or_default()
 }
 
-pub(crate) fn run(args: &Args) -> anyhow::Result<()> {
+pub fn run(args: &Args) -> anyhow::Result<()> {
     let name = args.frames.display().to_string();
     let text = std::fs::read_to_string(&args.frames).with_context(|| format!("reading {name}"))?;
     let file = FramesFile::from_json_str(&text, &name)?;

@@ -1,7 +1,7 @@
 //! Same answer every time: a campaign's outputs are byte-identical whatever the thread count,
 //! when run as shards and merged, and when killed mid-run and resumed.
 //!
-//! These tests run the real `xtask` binary (`CARGO_BIN_EXE_xtask`) on the `beyond` preset
+//! These tests run the real `boresight` binary (`CARGO_BIN_EXE_boresight`) on the `beyond` preset
 //! (lost-in-space identification, the full chain model, every noise source), so they cover the
 //! whole per-frame pipeline and the summary, report and plots written from `frames.csv`.
 //! The one output that is not compared is `timing.json` (wall-clock figures, documented as
@@ -19,7 +19,7 @@ use std::time::{Duration, Instant};
 
 /// The `beyond` preset, the most demanding of the bundled campaigns.
 fn preset() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../crates/sim/presets/beyond.ron")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../sim/presets/beyond.ron")
 }
 
 /// A fresh, empty scratch folder for one test.
@@ -33,8 +33,8 @@ fn scratch(name: &str) -> PathBuf {
     dir
 }
 
-fn xtask() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_xtask"));
+fn boresight() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_boresight"));
     // Plain progress lines, no terminal handling.
     c.stdin(Stdio::null())
         .stdout(Stdio::null())
@@ -42,12 +42,12 @@ fn xtask() -> Command {
     c
 }
 
-/// Runs `xtask` with `args` and asserts success, printing its stderr if it failed.
+/// Runs `boresight` with `args` and asserts success, printing its stderr if it failed.
 fn run(args: &[&str]) {
-    let out = xtask().args(args).output().unwrap();
+    let out = boresight().args(args).output().unwrap();
     assert!(
         out.status.success(),
-        "xtask {args:?} failed:\n{}",
+        "boresight {args:?} failed:\n{}",
         String::from_utf8_lossy(&out.stderr)
     );
 }
@@ -92,7 +92,7 @@ fn assert_same(a: &Path, b: &Path, what: &str) {
 }
 
 #[test]
-#[ignore = "slow: five runs of a 5,000-frame lost-in-space campaign through the xtask binary"]
+#[ignore = "slow: five runs of a 5,000-frame lost-in-space campaign through the boresight binary"]
 fn outputs_are_identical_across_thread_counts_and_shard_merge() {
     let root = scratch("threads");
     let preset = preset();
@@ -162,7 +162,7 @@ fn a_killed_and_resumed_campaign_equals_an_uninterrupted_one() {
     let killed = root.join("killed").to_string_lossy().into_owned();
     run(&["campaign", preset, "--frames", frames, "--out", &whole]);
 
-    let mut child = xtask()
+    let mut child = boresight()
         .args(["campaign", preset, "--frames", frames, "--out", &killed])
         .stderr(Stdio::null())
         .spawn()

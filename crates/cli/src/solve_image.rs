@@ -1,4 +1,4 @@
-//! `cargo xtask solve-image IMAGE [--fov-deg F] [--out SOLUTION.json]`: plate-solve one star
+//! `boresight solve-image IMAGE [--fov-deg F] [--out SOLUTION.json]`: plate-solve one star
 //! image (extraction, lost-in-space identification over a range of scales, focal-length fit)
 //! with `boresight-plate`, and write the attitude, the image centre, the fitted field of view,
 //! the matched stars, the residual and the stage times as JSON.
@@ -16,9 +16,9 @@ use boresight_catalog::Catalog;
 use boresight_detector::GreyImage;
 use boresight_plate::{FovSearch, PlateParams, PlateSky, PlateSolution, PlateSolver};
 
-/// Flags of `cargo xtask solve-image`.
+/// Flags of `boresight solve-image`.
 #[derive(Debug, clap::Args)]
-pub(crate) struct Args {
+pub struct Args {
     /// The image (8- or 16-bit greyscale PNG or TIFF).
     image: PathBuf,
     /// Horizontal field of view, degrees, if roughly known; searched within
@@ -138,7 +138,7 @@ fn fov_search(args: &Args) -> anyhow::Result<FovSearch> {
     Ok(fov)
 }
 
-pub(crate) fn run(args: &Args) -> anyhow::Result<()> {
+pub fn run(args: &Args) -> anyhow::Result<()> {
     let name = args.image.display().to_string();
     let fov = fov_search(args)?;
     if args.repeat == 0 {

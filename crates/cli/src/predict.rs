@@ -1,4 +1,4 @@
-//! `cargo xtask predict`: the camera attitude of every telemetry row from a calibration.
+//! `boresight predict`: the camera attitude of every telemetry row from a calibration.
 //!
 //! Reads `calibration.ron`, the system file (whose mounts must be those of the calibration)
 //! and the telemetry rows (tracker attitude and encoder angles; the camera columns are
@@ -15,10 +15,10 @@ use boresight_telemetry::predict::{predict, write_predictions};
 use crate::atomic;
 use crate::calibrate::{read_rows, read_system};
 
-/// Flags of `cargo xtask predict`.
+/// Flags of `boresight predict`.
 #[derive(Debug, clap::Args)]
-pub(crate) struct Args {
-    /// The calibration (`calibration.ron` written by `cargo xtask calibrate`).
+pub struct Args {
+    /// The calibration (`calibration.ron` written by `boresight calibrate`).
     #[arg(long)]
     calibration: PathBuf,
     /// The system file the calibration was made with.
@@ -35,7 +35,7 @@ pub(crate) struct Args {
     skip_bad_rows: bool,
 }
 
-pub(crate) fn run(args: &Args) -> anyhow::Result<()> {
+pub fn run(args: &Args) -> anyhow::Result<()> {
     let cal_name = args.calibration.display().to_string();
     let text = std::fs::read_to_string(&args.calibration)
         .with_context(|| format!("reading {cal_name}"))?;

@@ -1,8 +1,8 @@
-//! `cargo xtask campaign SCENARIO.ron --export-telemetry DIR`: a campaign's frames as telemetry.
+//! `boresight campaign SCENARIO.ron --export-telemetry DIR`: a campaign's frames as telemetry.
 //!
 //! Writes `DIR/system.ron`, `DIR/telemetry.csv` and `DIR/truth.ron` in the formats of
 //! `boresight-telemetry` (the conversion is `boresight_sim::export`), so that
-//! `cargo xtask calibrate --system DIR/system.ron --telemetry DIR/telemetry.csv` runs on them.
+//! `boresight calibrate --system DIR/system.ron --telemetry DIR/telemetry.csv` runs on them.
 //!
 //! The frames stream: each row of `frames.csv` is converted and appended to temporary files
 //! beside the targets as it is read, and no row is held, so memory does not grow with the
@@ -33,7 +33,7 @@ const BUFFER: usize = 1 << 20;
 fn comment(s: &Scenario) -> String {
     format!(
         "Synthetic telemetry of campaign `{}` (seed {}, {} frames), written by \
-         cargo xtask campaign --export-telemetry.\nThe truth is in truth.ron beside this file.",
+         boresight campaign --export-telemetry.\nThe truth is in truth.ron beside this file.",
         s.name.as_str(),
         s.seed,
         s.frames.get()

@@ -1,5 +1,5 @@
 //! The telemetry commands as a user runs them: `campaign --export-telemetry`, `calibrate`,
-//! `predict`, on the built `xtask` binary (`CARGO_BIN_EXE_xtask`), and their error output.
+//! `predict`, on the built `boresight` binary (`CARGO_BIN_EXE_boresight`), and their error output.
 
 // Test helpers: an unwrap that fails is a test failure with its message.
 #![allow(clippy::unwrap_used)]
@@ -31,8 +31,8 @@ fn scratch(name: &str) -> PathBuf {
     dir
 }
 
-fn xtask(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_xtask"))
+fn boresight(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_boresight"))
         .args(args)
         .stdin(Stdio::null())
         .output()
@@ -40,10 +40,10 @@ fn xtask(args: &[&str]) -> Output {
 }
 
 fn ok(args: &[&str]) -> String {
-    let out = xtask(args);
+    let out = boresight(args);
     assert!(
         out.status.success(),
-        "xtask {args:?} failed:\n{}",
+        "boresight {args:?} failed:\n{}",
         String::from_utf8_lossy(&out.stderr)
     );
     String::from_utf8_lossy(&out.stdout).into_owned()
@@ -51,8 +51,8 @@ fn ok(args: &[&str]) -> String {
 
 /// Runs a command that must fail; returns its stderr after checking it is a short message.
 fn fails(args: &[&str]) -> String {
-    let out = xtask(args);
-    assert!(!out.status.success(), "xtask {args:?} succeeded");
+    let out = boresight(args);
+    assert!(!out.status.success(), "boresight {args:?} succeeded");
     let err = String::from_utf8_lossy(&out.stderr).into_owned();
     assert!(
         err.lines().count() <= 4,
@@ -153,7 +153,7 @@ fn frames_fill_in_rows_without_a_camera_solution() {
     let frames_path = dir.join("frames.json");
     fs::write(&frames_path, frames_file.to_json_string()).unwrap();
     let out = dir.join("cal");
-    let run = xtask(&[
+    let run = boresight(&[
         "calibrate",
         "--system",
         s(&export.join("system.ron")),

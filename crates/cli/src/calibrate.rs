@@ -1,4 +1,4 @@
-//! `cargo xtask calibrate`: calibrate a telemetry file and write the calibration, a report and
+//! `boresight calibrate`: calibrate a telemetry file and write the calibration, a report and
 //! residual plots.
 //!
 //! The work is `boresight_telemetry::calibrate::calibrate`; this command reads the files,
@@ -38,9 +38,9 @@ use crate::plots::{
     RED_C, TITLE_SIZE, decimals, draw_legend, stride, text, write_figure,
 };
 
-/// Flags of `cargo xtask calibrate`.
+/// Flags of `boresight calibrate`.
 #[derive(Debug, clap::Args)]
-pub(crate) struct Args {
+pub struct Args {
     /// The system file (RON): mounts, encoder ranges, default sigmas.
     #[arg(long)]
     system: PathBuf,
@@ -108,7 +108,7 @@ struct Identified {
     prior: String,
 }
 
-pub(crate) fn run(args: &Args) -> anyhow::Result<()> {
+pub fn run(args: &Args) -> anyhow::Result<()> {
     let started = Instant::now();
     let system = read_system(&args.system)?;
     let mut telemetry = read_rows(&args.telemetry, &system, args.skip_bad_rows)?;

@@ -1,0 +1,21 @@
+//! The operations behind the `boresight` command, one module per command.
+//!
+//! This is the application layer (cargo's `ops`): each command's `Args` (parsed by clap in
+//! `main.rs`) and its `run`, which reads the files, calls the library crates, fans frames out
+//! with rayon, shows progress and writes the outputs atomically. `boresight campaign` calls the
+//! same [`campaign::run`].
+
+#![allow(clippy::print_stdout, clippy::print_stderr)]
+
+mod atomic;
+pub mod calibrate;
+pub mod campaign;
+pub mod catalog;
+pub mod centroids;
+mod export;
+pub mod identify;
+mod plots;
+pub mod predict;
+mod progress;
+mod report;
+pub mod solve_image;
