@@ -1,4 +1,11 @@
 //! `cargo xtask ci` and `cargo xtask test`: the same steps as `.ci/run`, in the same order.
+//!
+//! The tests run in the `release` profile, the profile of the main job (`cargo xtask campaign`,
+//! `cargo run --release -p xtask`), so that on a fresh clone the test command reuses every
+//! dependency the main job built instead of compiling the whole tree a second time. That holds
+//! only while each dependency of the main job is built with the same features in both builds:
+//! `cargo xtask ci` checks it first ([`feature_drift`]); the pins that keep it so are in
+//! `xtask/Cargo.toml`.
 
 use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
@@ -23,10 +30,10 @@ const CHECKS: &[&[&str]] = &[
 ];
 
 /// The two test steps: the fast suite, then the slow step (tests marked
-/// `#[ignore = "slow: ..."]`, see `docs/testing.md`).
+/// `#[ignore = "slow: ..."]`, see `docs/testing.md`), both in the main job's profile.
 const TESTS: &[&[&str]] = &[
-    &["test", "--workspace"],
-    &["test", "--workspace", "--", "--ignored"],
+    &["test", "--workspace", "--release"],
+    &["test", "--workspace", "--release", "--", "--ignored"],
 ];
 
 fn cargo() -> String {
@@ -84,5 +91,61 @@ pub(crate) fn ci(args: &Args) -> anyhow::Result<()> {
     for check in CHECKS {
         step(check)?;
     }
+    feature_drift()?;
     test(args)
+}
+
+/// The packages and features of a `cargo tree -e features` listing: one entry per
+/// `name vX.Y.Z` line and per `name feature "f"` line.
+fn feature_lines(args: &[&str]) -> anyhow::Result<std::collections::BTreeSet<String>> {
+    let out = Command::new(cargo())
+        .args(["tree", "-e", "features", "--prefix", "none"])
+        .args(args)
+        .output()
+        .context("could not start cargo tree")?;
+    if !out.status.success() {
+        bail!(
+            "cargo tree {} failed: {}",
+            args.join(" "),
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    Ok(String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .filter_map(|line| {
+            let mut words = line.split_whitespace();
+            let name = words.next()?;
+            let second = words.next()?;
+            match second {
+                "feature" => Some(format!("{name} feature {}", words.next()?)),
+                v if v.starts_with('v') => Some(name.to_owned()),
+                _ => None,
+            }
+        })
+        .collect())
+}
+
+/// Fails when a dependency of the main job (`-p xtask`) is built with other features by the
+/// tests (`--workspace`, dev-dependencies included): each such difference makes the test
+/// command rebuild that dependency and everything above it (README's 8-minute target).
+fn feature_drift() -> anyhow::Result<()> {
+    eprintln!("==> features of the main job's dependencies equal the tests'");
+    let main = feature_lines(&["-p", "xtask"])?;
+    let tests = feature_lines(&["--workspace"])?;
+    let drift: Vec<&String> = tests
+        .iter()
+        .filter(|line| {
+            line.split_once(" feature ")
+                .is_some_and(|(name, _)| main.contains(name) && !main.contains(*line))
+        })
+        .collect();
+    if !drift.is_empty() {
+        let shown: Vec<&str> = drift.iter().map(|s| s.as_str()).collect();
+        bail!(
+            "the tests enable features that the main job does not, so the test command would \
+             rebuild these dependencies: {}. Pin them in xtask/Cargo.toml.",
+            shown.join(", ")
+        );
+    }
+    Ok(())
 }
