@@ -83,6 +83,4 @@ pub use two_angle::{
 };
 
 #[cfg(test)]
-mod checks;
-#[cfg(test)]
-mod sim;
+mod tests;

@@ -1,0 +1,178 @@
+//! The fit at the solution: one pass for the residuals, weights and the stacked Jacobian's
+//! triangular factor, then the covariance, sigmas, correlations and the observability report.
+
+use boresight_frames::ARCSEC_PER_RAD;
+use boresight_frames::gimbal::Mounts;
+use boresight_frames::misalignment::ChainErrors;
+use nalgebra::{SMatrix, Vector3};
+
+use super::observability::{diagnose, name_null_space, name_observable};
+use super::qr::StackedR;
+use super::residual::{Chain, Frame, covariance_failure, evaluate};
+use super::solver::{Solver, rank_of};
+use super::{
+    FrameResidual, FullModelFit, FullModelParams, NULL_COMPONENT_TOLERANCE, ObservabilityReport, P,
+    Vec7, Verdict,
+};
+use crate::store::{PerFrame, Store};
+use crate::{CalibError, CalibratedModel, DownWeighted};
+
+/// Where the iteration ended.
+pub(super) struct Solution {
+    pub(super) p: Vec7,
+    pub(super) scale: f64,
+    pub(super) iterations: usize,
+    pub(super) frames_total: usize,
+    pub(super) frames_with_camera: usize,
+    pub(super) frames_without_camera: Vec<u64>,
+}
+
+pub(super) fn finish(
+    mounts: &Mounts,
+    frames: &mut Store<Frame>,
+    distances: &mut Store<f64>,
+    at: Solution,
+    params: &FullModelParams,
+    solver: &mut Solver,
+    per_frame: PerFrame,
+) -> Result<FullModelFit, CalibError> {
+    let Solution {
+        p,
+        scale,
+        iterations,
+        frames_total,
+        frames_with_camera,
+        frames_without_camera,
+    } = at;
+    let chain = Chain::new(&p);
+    let mut stacked = StackedR::new();
+    let mut residuals = Vec::new();
+    let mut down_weighted = Vec::new();
+    let mut frames_down_weighted = 0;
+    let (mut chi2, mut used, mut sum_sq) = (0.0, 0usize, Vector3::zeros());
+    let (mut outer, mut inner) = (
+        (f64::INFINITY, f64::NEG_INFINITY),
+        (f64::INFINITY, f64::NEG_INFINITY),
+    );
+    let (mut fc, mut dc) = (frames.chunks()?, distances.chunks()?);
+    while let (Some(fs), Some(ds)) = (fc.next_chunk()?, dc.next_chunk()?) {
+        for (f, &weighing_distance) in fs.iter().zip(ds) {
+            let e = evaluate(f, &chain, true).ok_or_else(|| covariance_failure(f))?;
+            let w = params.robust.weight(weighing_distance, scale);
+            let d = e.rw.norm();
+            stacked.push(&(e.jw * w.sqrt()));
+            if per_frame == PerFrame::Keep {
+                residuals.push(FrameResidual {
+                    index: f.index as usize,
+                    frame_id: f.frame_id,
+                    time_s: f.time_s,
+                    residual_arcsec: [0, 1, 2].map(|k| e.r[k] * ARCSEC_PER_RAD),
+                    mahalanobis: d,
+                    weight: w,
+                });
+            }
+            if let Some(reason) = params.robust.reason_for_weight(d, scale, w) {
+                frames_down_weighted += 1;
+                if per_frame == PerFrame::Keep {
+                    down_weighted.push(DownWeighted {
+                        index: f.index as usize,
+                        frame_id: f.frame_id,
+                        reason,
+                    });
+                }
+            }
+            if w > 0.0 {
+                used += 1;
+                chi2 += w * d * d;
+                sum_sq += e.r.component_mul(&e.r);
+                let (a, b) = (f.alpha, f.beta);
+                outer = (outer.0.min(a), outer.1.max(a));
+                inner = (inner.0.min(b), inner.1.max(b));
+            }
+        }
+    }
+    let (sv, v) = solver.decompose(&stacked.finish())?;
+    let rank = rank_of(&sv, params.rank_tolerance);
+    let dof = (3 * used).saturating_sub(rank).max(1);
+    let variance_factor = chi2 / dof as f64;
+    let inflation = variance_factor.max(1.0);
+    let rms = [0, 1, 2].map(|k| (sum_sq[k] / used.max(1) as f64).sqrt() * ARCSEC_PER_RAD);
+
+    // Pseudo-inverse covariance over the observable subspace.
+    let mut cov = SMatrix::<f64, 7, 7>::zeros();
+    for (k, s) in sv.iter().enumerate().take(rank) {
+        let vk = v.column(k);
+        cov += vk * vk.transpose() / (s * s);
+    }
+    cov *= inflation;
+    let mut estimable = [true; 7];
+    for (i, e) in estimable.iter_mut().enumerate() {
+        let null: f64 = (rank..P).map(|k| v[(i, k)] * v[(i, k)]).sum();
+        *e = null.sqrt() < NULL_COMPONENT_TOLERANCE;
+    }
+    let sigmas = [0, 1, 2, 3, 4, 5, 6].map(|i| estimable[i].then(|| cov[(i, i)].sqrt()));
+    let full = rank == P;
+    let covariance =
+        full.then(|| [0, 1, 2, 3, 4, 5, 6].map(|i| [0, 1, 2, 3, 4, 5, 6].map(|j| cov[(i, j)])));
+    let correlations = full.then(|| {
+        [0, 1, 2, 3, 4, 5, 6].map(|i| {
+            [0, 1, 2, 3, 4, 5, 6].map(|j| cov[(i, j)] / (cov[(i, i)] * cov[(j, j)]).sqrt())
+        })
+    });
+
+    let top = sv[0];
+    let relative = sv.map(|s| if top > 0.0 { s / top } else { 0.0 });
+    let outer_span = (outer.1 - outer.0).max(0.0);
+    let inner_span = (inner.1 - inner.0).max(0.0);
+    let unobservable = name_null_space(&v, rank);
+    let observable = name_observable(&v, rank, &cov);
+    let diagnosis = diagnose(rank, outer_span, inner_span);
+    let observability = ObservabilityReport {
+        verdict: if full {
+            Verdict::Full
+        } else {
+            Verdict::Deficient
+        },
+        singular_values: sv,
+        relative_singular_values: relative,
+        rank_tolerance: params.rank_tolerance,
+        rank,
+        condition_number: if rank > 0 {
+            top / sv[rank - 1]
+        } else {
+            f64::INFINITY
+        },
+        outer_span,
+        inner_span,
+        unobservable,
+        observable,
+        estimable,
+        diagnosis,
+    };
+    let chain = ChainErrors::from_parameters(&[p[0], p[1], p[2], p[3], p[4], p[5], p[6]]);
+    Ok(FullModelFit {
+        model: CalibratedModel {
+            mounts: *mounts,
+            chain,
+        },
+        names: ChainErrors::PARAMETER_NAMES
+            .iter()
+            .map(|s| (*s).to_owned())
+            .collect(),
+        sigmas,
+        covariance,
+        correlations,
+        variance_factor,
+        robust_scale: scale,
+        rms_residual_arcsec: rms,
+        residuals,
+        down_weighted,
+        frames_total,
+        frames_with_camera,
+        frames_without_camera,
+        frames_used: used,
+        frames_down_weighted,
+        observability,
+        iterations,
+    })
+}

@@ -1,0 +1,157 @@
+//! Naming what the poses do and do not determine: the diagnosis, and readable bases of the
+//! unobservable and observable combinations.
+
+use boresight_frames::misalignment::ChainErrors;
+use nalgebra::SMatrix;
+
+use super::{ObservableCombination, P, UnobservableCombination, Vec7};
+
+pub(super) fn diagnose(rank: usize, outer_span: f64, inner_span: f64) -> String {
+    // A span below a microradian is no motion at all for this purpose.
+    let still = |s: f64| s < 1e-6;
+    if rank == P {
+        "all seven parameters are observable".to_owned()
+    } else if still(outer_span) && still(inner_span) {
+        format!(
+            "the gimbal did not move: only the product M C4 N C3 B at the one pose is observable \
+             (rank {rank} of 7)"
+        )
+    } else if still(inner_span) {
+        format!(
+            "the inner angle did not vary: the non-orthogonality and mounting mix with the base \
+             misalignment (rank {rank} of 7)"
+        )
+    } else if still(outer_span) {
+        format!(
+            "the outer angle did not vary: the base misalignment mixes with the \
+             non-orthogonality and mounting (rank {rank} of 7)"
+        )
+    } else {
+        format!("the poses are not diverse enough (rank {rank} of 7)")
+    }
+}
+
+/// A readable basis of the null space: the reduced row echelon form of the null vectors.
+pub(super) fn name_null_space(v: &SMatrix<f64, 7, 7>, rank: usize) -> Vec<UnobservableCombination> {
+    readable_basis((rank..P).map(|c| v.column(c).into()).collect())
+        .into_iter()
+        .map(|c| UnobservableCombination {
+            coefficients: c,
+            description: describe(&c),
+        })
+        .collect()
+}
+
+/// For a deficient verdict, a readable basis of what the poses do determine (the span of the
+/// right singular vectors kept), each combination with its standard deviation under `cov`
+/// (the pseudo-inverse covariance: a combination in that span has one estimate whatever the
+/// unobservable part).
+pub(super) fn name_observable(
+    v: &SMatrix<f64, 7, 7>,
+    rank: usize,
+    cov: &SMatrix<f64, 7, 7>,
+) -> Vec<ObservableCombination> {
+    if rank == P {
+        return Vec::new();
+    }
+    readable_basis((0..rank).map(|c| v.column(c).into()).collect())
+        .into_iter()
+        .map(|c| {
+            let cv = Vec7::from(c);
+            ObservableCombination {
+                coefficients: c,
+                description: describe(&c),
+                sigma: (cv.dot(&(cov * cv))).max(0.0).sqrt(),
+            }
+        })
+        .collect()
+}
+
+/// A readable basis of the span of `rows`: their reduced row echelon form, with leading 1s on
+/// pivot parameters in parameter order.
+fn readable_basis(mut rows: Vec<[f64; 7]>) -> Vec<[f64; 7]> {
+    let k = rows.len();
+    if k == 0 {
+        return Vec::new();
+    }
+    // Threshold pivoting: at each step the pivot is, among the remaining rows and unused
+    // columns, the earliest column holding an entry at least half the largest one. Earliest
+    // keeps the names led by the base and non-orthogonality parameters; "at least half" bounds
+    // every coefficient by 2, so that a tiny pivot cannot blow a name up.
+    let mut used = [false; P];
+    let mut pivots = Vec::with_capacity(k);
+    for step in 0..k {
+        let mut largest = 0.0f64;
+        for row in &rows[step..] {
+            for (c, x) in row.iter().enumerate() {
+                if !used[c] {
+                    largest = largest.max(x.abs());
+                }
+            }
+        }
+        if largest < 1e-9 {
+            break;
+        }
+        let Some((r, col)) = (0..P).filter(|&c| !used[c]).find_map(|c| {
+            (step..k)
+                .find(|&r| rows[r][c].abs() >= 0.5 * largest)
+                .map(|r| (r, c))
+        }) else {
+            break;
+        };
+        rows.swap(step, r);
+        let pv = rows[step][col];
+        for x in rows[step].iter_mut() {
+            *x /= pv;
+        }
+        let pivot = rows[step];
+        for (other, row) in rows.iter_mut().enumerate() {
+            if other != step {
+                let f = row[col];
+                for (x, pv) in row.iter_mut().zip(pivot) {
+                    *x -= f * pv;
+                }
+            }
+        }
+        used[col] = true;
+        pivots.push(col);
+    }
+    // In parameter order of the pivots.
+    let mut order: Vec<usize> = (0..rows.len()).collect();
+    order.sort_by_key(|&r| pivots.get(r).copied().unwrap_or(P));
+    let rows: Vec<[f64; 7]> = order.into_iter().map(|r| rows[r]).collect();
+    rows.into_iter()
+        .map(|mut c| {
+            for x in c.iter_mut() {
+                // Round-off of the decomposition: clean below 1e-9.
+                if x.abs() < 1e-9 {
+                    *x = 0.0;
+                }
+            }
+            c
+        })
+        .collect()
+}
+
+fn describe(c: &[f64; 7]) -> String {
+    let mut out = String::new();
+    for (x, name) in c.iter().zip(ChainErrors::PARAMETER_NAMES) {
+        // Below the four printed decimals: left out of the text (kept in the coefficients).
+        if x.abs() < 5e-5 {
+            continue;
+        }
+        let sign = if *x < 0.0 { "-" } else { "+" };
+        if out.is_empty() {
+            if *x < 0.0 {
+                out.push('-');
+            }
+        } else {
+            out.push_str(&format!(" {sign} "));
+        }
+        if (x.abs() - 1.0).abs() > 1e-6 {
+            out.push_str(&format!("{:.4} ", x.abs()));
+        }
+        out.push_str(name);
+    }
+    out
+}

@@ -1,0 +1,233 @@
+//! Noise-free frames: each estimator recovers its own model exactly, the paper's flaws show,
+//! and a constant `T` cannot follow a physical chain.
+
+use super::*;
+
+#[test]
+fn paper_estimator_recovers_its_own_model_with_the_gimbal_scanning() {
+    // Section 3.1.1: satellite attitude fixed, gimbal scanning, T = (pi/240, pi/180).
+    let (a, b) = (std::f64::consts::PI / 240.0, std::f64::consts::PI / 180.0);
+    let s = Scenario {
+        scan_sky: false,
+        ..noise_free(constant_t_truth(a, b, 0.0), 300)
+    };
+    let (frames, _) = simulate(&s, 1);
+    let est = paper_estimate(&s.mounts, &frames, &PaperParams::default()).unwrap();
+    // Exact data, f64 chain products and arccos at 0.75 deg (cond. 1/sin(a) = 76): 1e-9 rad.
+    assert!(
+        (est.misalignment.d_alpha - a).abs() < 1e-9,
+        "{:?}",
+        est.misalignment
+    );
+    assert!(
+        (est.misalignment.d_beta - b).abs() < 1e-9,
+        "{:?}",
+        est.misalignment
+    );
+    let k = est.figures_of_merit(&PaperMisalignment {
+        d_alpha: a,
+        d_beta: b,
+    });
+    // The paper's result: K1 = K2 = 0, sigma = 0 (to the same 1e-9 rad).
+    assert!(
+        k.k1.unwrap() < 1e-9 / a && k.k2.unwrap() < 1e-9 / b,
+        "{k:?}"
+    );
+    assert!(k.sigma1 < 1e-9 && k.sigma2 < 1e-9, "{k:?}");
+    assert_eq!(est.kept, 300);
+}
+
+#[test]
+fn paper_estimator_recovers_the_paper_t_at_gimbal_zero_from_encoder_offsets() {
+    // Section 3.1.2: gimbal at zero, satellite scanning; the error is an encoder offset,
+    // which at gimbal zero is exactly the paper's T.
+    let (a, b) = (std::f64::consts::PI / 270.0, std::f64::consts::PI / 540.0);
+    let truth = TruthChain {
+        chain: ChainErrors::default(),
+        encoder: EncoderOffsets { outer: a, inner: b },
+    };
+    let s = Scenario {
+        outer: (0.0, 0.0),
+        inner: (0.0, 0.0),
+        ..noise_free(truth, 200)
+    };
+    let (frames, _) = simulate(&s, 2);
+    let est = paper_estimate(&s.mounts, &frames, &PaperParams::default()).unwrap();
+    // As above: 1e-9 rad.
+    assert!((est.misalignment.d_alpha - a).abs() < 1e-9);
+    assert!((est.misalignment.d_beta - b).abs() < 1e-9);
+}
+
+#[test]
+fn paper_estimator_loses_the_sign_of_d_alpha() {
+    // A documented flaw, kept: arccos returns |d_alpha|.
+    let s = noise_free(constant_t_truth(-0.75 * DEG, -DEG, 0.0), 50);
+    let (frames, _) = simulate(&s, 3);
+    let est = paper_estimate(&s.mounts, &frames, &PaperParams::default()).unwrap();
+    // 1e-9 rad as above; the sign of d_alpha is gone, that of d_beta (arcsin) kept.
+    assert!((est.misalignment.d_alpha - 0.75 * DEG).abs() < 1e-9);
+    assert!((est.misalignment.d_beta + 1.0 * DEG).abs() < 1e-9);
+    // The two-angle estimator keeps both signs (1e-9 rad).
+    let two = two_angle_estimate(&s.mounts, &frames, &TwoAngleParams::default()).unwrap();
+    assert!((two.d_alpha + 0.75 * DEG).abs() < 1e-9);
+}
+
+#[test]
+fn the_mean_does_not_remove_the_papers_uniform_gimbal_noise() {
+    // Section 3.2: offsets 0.80, 1.05 degrees, gimbal noise 0.1 deg x U(0,1) on each angle,
+    // gimbal at zero. The noise has mean 0.05 degree, and the mean estimate keeps it.
+    let truth = TruthChain {
+        chain: ChainErrors::default(),
+        encoder: EncoderOffsets {
+            outer: 0.80 * DEG,
+            inner: 1.05 * DEG,
+        },
+    };
+    let s = Scenario {
+        outer: (0.0, 0.0),
+        inner: (0.0, 0.0),
+        angle_noise_uniform: 0.1 * DEG,
+        ..noise_free(truth, 2000)
+    };
+    let (frames, _) = simulate(&s, 21);
+    let est = paper_estimate(&s.mounts, &frames, &PaperParams::default()).unwrap();
+    let bias_alpha = est.misalignment.d_alpha - 0.80 * DEG;
+    let bias_beta = est.misalignment.d_beta - 1.05 * DEG;
+    println!(
+        "paper 3.2: biases {:.4}, {:.4} deg; standard errors {:.5}, {:.5} deg",
+        bias_alpha / DEG,
+        bias_beta / DEG,
+        est.standard_error_alpha / DEG,
+        est.standard_error_beta / DEG
+    );
+    // The uniform noise's mean, 0.05 degree, within 5 standard errors of the mean
+    // (0.1 deg / sqrt(12 * 2000) = 6.5e-4 deg each).
+    assert!((bias_alpha - 0.05 * DEG).abs() < 5.0 * est.standard_error_alpha);
+    assert!((bias_beta - 0.05 * DEG).abs() < 5.0 * est.standard_error_beta);
+    // The sample sigma of U(0, 0.1 deg) is 0.1 / sqrt(12) = 0.0289 deg (10 % tolerance for the
+    // 2000-sample estimate and the few frames the filters drop).
+    assert!(
+        (est.sigma_alpha / DEG - 0.0289).abs() < 0.003,
+        "{}",
+        est.sigma_alpha / DEG
+    );
+}
+
+#[test]
+fn two_angle_estimator_recovers_its_own_model_with_roll() {
+    let (a, b, r) = (-0.6 * DEG, 1.3 * DEG, 0.4 * DEG);
+    let s = noise_free(constant_t_truth(a, b, r), 100);
+    let (frames, _) = simulate(&s, 4);
+    let est = two_angle_estimate(&s.mounts, &frames, &TwoAngleParams::default()).unwrap();
+    // Exact angle extraction from exact data: 1e-9 rad (seen ~1e-15).
+    assert!((est.d_alpha - a).abs() < 1e-9, "{est:?}");
+    assert!((est.d_beta - b).abs() < 1e-9);
+    assert!((est.roll - r).abs() < 1e-9);
+    assert!(est.down_weighted.is_empty());
+}
+
+#[test]
+fn angle_extraction_round_trips() {
+    for (a, b, r) in [
+        (0.1, -0.2, 0.3),
+        (-1.2, 0.5, -2.9),
+        (0.0, 0.0, 0.0),
+        (1e-7, -3e-7, 2e-7),
+    ] {
+        let back = angles_from_t(&t_from_angles(a, b, r));
+        // atan2 of exact products: 1e-14 rad.
+        assert!(
+            (back[0] - a).abs() < 1e-14
+                && (back[1] - b).abs() < 1e-14
+                && (back[2] - r).abs() < 1e-14
+        );
+    }
+}
+
+#[test]
+fn full_model_recovers_the_folded_chain_and_a_constant_t_cannot() {
+    let truth = chain_truth();
+    let s = noise_free(truth, 120);
+    let (frames, _) = simulate(&s, 5);
+    let fit = fit_full_model(&s.mounts, &frames, &FullModelParams::default()).unwrap();
+    let error = max_abs_diff(&fit.chain().to_parameters(), &truth.fold().to_parameters());
+    // Exact data: Gauss-Newton converges to the folded truth within 1e-9 rad (seen ~1e-15).
+    assert!(error < 1e-9, "error {error:e} rad, fit {:?}", fit.chain());
+    assert_eq!(fit.observability.verdict, Verdict::Full);
+    assert!(fit.rms_residual_arcsec.iter().all(|r| *r < 1e-6));
+}
+
+/// RMS over the frames of the angle between a model's prediction and the measured camera.
+fn prediction_rms_arcsec(model: &CalibratedModel, frames: &[Observation]) -> f64 {
+    let sum: f64 = frames
+        .iter()
+        .map(|o| {
+            let r = model
+                .predict_at(&o.tracker, &o.angles)
+                .angle_to(&o.camera.unwrap().attitude);
+            r * r
+        })
+        .sum();
+    (sum / frames.len() as f64).sqrt() * ARCSEC_PER_RAD
+}
+
+#[test]
+fn a_constant_t_leaves_tens_of_arcseconds_on_chain_data() {
+    // A mounting of the paper's form (no roll, so that the paper's T can represent it) plus
+    // the chain errors of tens of arcseconds.
+    let paper_t = PaperMisalignment {
+        d_alpha: 0.75 * DEG,
+        d_beta: 1.0 * DEG,
+    };
+    let truth = TruthChain {
+        chain: ChainErrors {
+            mounting: paper_t.rotation().rotation_vector(),
+            ..chain_truth().chain
+        },
+        ..chain_truth()
+    };
+    let s = noise_free(truth, 200);
+    let (frames, _) = simulate(&s, 5);
+    let paper = paper_estimate(&s.mounts, &frames, &PaperParams::default()).unwrap();
+    let two = two_angle_estimate(&s.mounts, &frames, &TwoAngleParams::default()).unwrap();
+    let full = fit_full_model(&s.mounts, &frames, &FullModelParams::default()).unwrap();
+    let (p, t, f) = (
+        prediction_rms_arcsec(&paper.model(&s.mounts), &frames),
+        prediction_rms_arcsec(&two.model(&s.mounts), &frames),
+        prediction_rms_arcsec(&full.model, &frames),
+    );
+    println!(
+        "noise-free chain data, prediction RMS: paper {p:.2}, two-angle {t:.2}, full {f:.2e} arcsec"
+    );
+    // Measured: paper 30.8, two-angle 31.4 arcsec RMS. A constant T cannot follow encoder
+    // offsets, base misalignment and non-orthogonality of 12-40 arcsec once the gimbal moves:
+    // tens of arcseconds, bounds 20..100. The full model follows them exactly (< 1e-6 arcsec).
+    assert!((20.0..100.0).contains(&p), "{p}");
+    assert!((20.0..100.0).contains(&t), "{t}");
+    assert!(f < 1e-6, "{f}");
+}
+
+#[test]
+fn full_model_predicts_the_camera_attitude() {
+    let truth = chain_truth();
+    let s = noise_free(truth, 60);
+    let (frames, _) = simulate(&s, 6);
+    let fit = fit_full_model(&s.mounts, &frames, &FullModelParams::default()).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(60);
+    for _ in 0..20 {
+        let tracker = random_rotation(&mut rng);
+        let (alpha, beta) = (1.1, -0.4);
+        let predicted = fit.model.predict(&tracker, alpha, beta).unwrap();
+        let actual = truth.camera_attitude(
+            &s.mounts,
+            &tracker,
+            &GimbalAngles::new(alpha, beta).unwrap(),
+        );
+        // Parameters within 1e-9 rad: the prediction within a few 1e-9 rad.
+        assert!(predicted.angle_to(&actual) < 1e-8);
+    }
+    assert!(matches!(
+        fit.model.predict(&random_rotation(&mut rng), f64::NAN, 0.0),
+        Err(CalibError::NotFinite { .. })
+    ));
+}

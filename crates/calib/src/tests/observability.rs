@@ -1,0 +1,149 @@
+//! Observability: poses that do not determine every parameter give a deficient verdict that
+//! names what is and is not determined, with honest sigmas.
+
+use super::*;
+
+#[test]
+fn a_fixed_gimbal_gives_rank_three_and_names_the_unobservable_combinations() {
+    let s = Scenario {
+        outer: (0.0, 0.0),
+        inner: (0.0, 0.0),
+        ..Scenario::issue(chain_truth())
+    };
+    let (frames, _) = simulate(&s, 9);
+    let fit = fit_full_model(&s.mounts, &frames, &FullModelParams::default()).unwrap();
+    let obs = &fit.observability;
+    println!("{obs:#?}");
+    assert_eq!(obs.verdict, Verdict::Deficient);
+    assert_eq!(obs.rank, 3);
+    assert_eq!(obs.unobservable.len(), 4);
+    // At gimbal zero the data see b + gamma e_z + m only: no parameter is estimable alone,
+    // and nothing confident is returned.
+    assert!(fit.sigmas.iter().all(Option::is_none));
+    assert!(fit.covariance.is_none() && fit.correlations.is_none());
+    // Named: the pivots are base_x, base_y, base_z, nonorthogonality, each traded against the
+    // mounting (the coefficients are not exactly 1 because the 0.5-0.8 degree mounting turns
+    // the axes a little).
+    for (u, lead) in obs
+        .unobservable
+        .iter()
+        .zip(["base_x", "base_y", "base_z", "nonorthogonality"])
+    {
+        assert!(u.description.starts_with(lead), "{}", u.description);
+        assert!(u.description.contains("mounting"), "{}", u.description);
+    }
+    // Independent check that they are unobservable: moving the parameters along each by
+    // 1e-4 rad changes the predicted camera at the pose by second order only (< 1e-7 rad,
+    // against 1e-4 for a generic direction).
+    let base = fit.chain().to_parameters();
+    let tracker = frames[0].tracker;
+    let at = |p: &[f64; 7]| {
+        ChainErrors::from_parameters(p).camera_attitude(&s.mounts, &tracker, &GimbalAngles::zero())
+    };
+    for u in &obs.unobservable {
+        let norm = u.coefficients.iter().map(|c| c * c).sum::<f64>().sqrt();
+        let moved = [0, 1, 2, 3, 4, 5, 6].map(|i| base[i] + 1e-4 * u.coefficients[i] / norm);
+        assert!(at(&moved).angle_to(&at(&base)) < 1e-7, "{}", u.description);
+    }
+    assert!(obs.diagnosis.contains("did not move"), "{}", obs.diagnosis);
+    // The fit still reproduces the one pose it saw: residuals at the noise level (the camera's
+    // roll sigma is 30 arcsec; 3x that bounds the RMS of any axis).
+    assert!(fit.rms_residual_arcsec.iter().all(|r| *r < 90.0));
+}
+
+#[test]
+fn an_inner_angle_that_never_varies_is_reported() {
+    let s = Scenario {
+        inner: (0.3, 0.3),
+        ..Scenario::issue(chain_truth())
+    };
+    let (frames, _) = simulate(&s, 10);
+    let fit = fit_full_model(&s.mounts, &frames, &FullModelParams::default()).unwrap();
+    let obs = &fit.observability;
+    println!("{obs:#?}");
+    assert_eq!(obs.verdict, Verdict::Deficient);
+    assert!(obs.rank < 7 && !obs.unobservable.is_empty());
+    assert!(fit.covariance.is_none());
+    assert!(
+        obs.diagnosis.contains("inner angle did not vary"),
+        "{}",
+        obs.diagnosis
+    );
+    // Every unobservable parameter lacks a sigma.
+    for (i, e) in obs.estimable.iter().enumerate() {
+        assert_eq!(fit.sigmas[i].is_some(), *e);
+    }
+}
+
+/// With the gimbal fixed, what the data do determine is named with a sigma, and the sigma is
+/// honest: over 60 noise realisations the spread of each observable combination of the
+/// estimate matches its reported sigma (ratio within 0.7-1.3: the sample standard deviation
+/// of 60 values is itself uncertain by about 9 %).
+#[test]
+fn a_fixed_gimbal_names_the_observable_combinations_with_honest_sigmas() {
+    let s = Scenario {
+        outer: (0.0, 0.0),
+        inner: (0.0, 0.0),
+        ..Scenario::issue(chain_truth())
+    };
+    let runs = 60;
+    let mut values: Vec<Vec<f64>> = vec![Vec::new(); 3];
+    let mut sigmas: Vec<Vec<f64>> = vec![Vec::new(); 3];
+    let mut first: Option<Vec<[f64; 7]>> = None;
+    for run in 0..runs {
+        let (frames, _) = simulate(&s, 60_000 + run);
+        let fit = fit_full_model(&s.mounts, &frames, &FullModelParams::default()).unwrap();
+        let obs = &fit.observability;
+        assert_eq!(obs.rank, 3);
+        assert_eq!(obs.observable.len(), 3);
+        let p = fit.chain().to_parameters();
+        let combos: Vec<[f64; 7]> = obs.observable.iter().map(|c| c.coefficients).collect();
+        // Nearly the same subspace every run (it depends on the pose, and through the
+        // Jacobians a little on the estimate): the same basis to 1e-4, the printed decimals.
+        let reference = first.get_or_insert_with(|| combos.clone());
+        for (a, b) in combos.iter().zip(reference.iter()) {
+            assert!(max_abs_diff(a, b) < 1e-4, "{a:?} vs {b:?}");
+        }
+        for (k, c) in obs.observable.iter().enumerate() {
+            // Orthogonal to every unobservable combination's direction.
+            for u in &obs.unobservable {
+                let dot: f64 = (0..7).map(|i| c.coefficients[i] * u.coefficients[i]).sum();
+                let norms = (0..7)
+                    .map(|i| c.coefficients[i].powi(2))
+                    .sum::<f64>()
+                    .sqrt()
+                    * (0..7)
+                        .map(|i| u.coefficients[i].powi(2))
+                        .sum::<f64>()
+                        .sqrt();
+                assert!(
+                    dot.abs() < 1e-6 * norms,
+                    "{} . {}",
+                    c.description,
+                    u.description
+                );
+            }
+            values[k].push((0..7).map(|i| c.coefficients[i] * p[i]).sum());
+            sigmas[k].push(c.sigma);
+        }
+        if run == 0 {
+            println!("{:#?}", obs.observable);
+        }
+    }
+    for k in 0..3 {
+        let n = values[k].len() as f64;
+        let mean = values[k].iter().sum::<f64>() / n;
+        let spread = (values[k].iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+        let sigma = sigmas[k].iter().sum::<f64>() / n;
+        let ratio = spread / sigma;
+        println!(
+            "observable {k}: spread {:.4} arcsec, sigma {:.4} arcsec, ratio {ratio:.3}",
+            spread * ARCSEC_PER_RAD,
+            sigma * ARCSEC_PER_RAD
+        );
+        assert!(
+            (0.7..1.3).contains(&ratio),
+            "combination {k}: ratio {ratio}"
+        );
+    }
+}

@@ -1,0 +1,102 @@
+//! Gross errors: the robust estimators keep their accuracy and report what they rejected.
+
+use super::noise::{MonteCarlo, monte_carlo};
+use super::*;
+
+/// RMS over runs and parameters of the full model's error, and the paper's and two-angle
+/// errors on constant-T data, with and without gross errors.
+#[test]
+fn robust_estimators_keep_their_accuracy_with_five_percent_gross_errors() {
+    let runs = 30;
+    let clean = Scenario::issue(chain_truth());
+    let dirty = Scenario {
+        outliers: 0.05,
+        ..clean
+    };
+    let rms_all = |mc: &MonteCarlo| ((0..7).map(|i| mc.rms(i).powi(2)).sum::<f64>() / 7.0).sqrt();
+    let mc_clean = monte_carlo(runs, &clean, 40_000, false);
+    let mc_dirty = monte_carlo(runs, &dirty, 40_000, false);
+    let (c, d) = (rms_all(&mc_clean), rms_all(&mc_dirty));
+    println!(
+        "full model RMS parameter error: clean {:.4} arcsec, 5 % gross {:.4} arcsec, ratio {:.3}",
+        c * ARCSEC_PER_RAD,
+        d * ARCSEC_PER_RAD,
+        d / c
+    );
+    // Same seeds, same good frames: the gross frames are rejected, so the contaminated fit is
+    // the clean fit on 5 % fewer frames, about 2.5 % worse. The issue allows 10 %.
+    assert!(d / c < 1.10, "{}", d / c);
+
+    // Two-angle and paper estimators on their own (constant T) model.
+    // No roll in the truth: the paper's estimator cannot represent one, and its arccos would
+    // read a roll as d_alpha (a bias, not an outlier effect).
+    let (a, b, r) = (0.75 * DEG, 1.0 * DEG, 0.0);
+    let clean_t = Scenario::issue(constant_t_truth(a, b, r));
+    let dirty_t = Scenario {
+        outliers: 0.05,
+        ..clean_t
+    };
+    let (mut two_c, mut two_d, mut pap_c, mut pap_d) = (0.0, 0.0, 0.0, 0.0);
+    for run in 0..runs {
+        for (scenario, two, pap) in [
+            (&clean_t, &mut two_c, &mut pap_c),
+            (&dirty_t, &mut two_d, &mut pap_d),
+        ] {
+            let (frames, _) = simulate(scenario, 50_000 + run);
+            let e =
+                two_angle_estimate(&scenario.mounts, &frames, &TwoAngleParams::default()).unwrap();
+            *two += (e.d_alpha - a).powi(2) + (e.d_beta - b).powi(2);
+            let p = paper_estimate(&scenario.mounts, &frames, &PaperParams::default()).unwrap();
+            *pap += (p.misalignment.d_alpha - a).powi(2) + (p.misalignment.d_beta - b).powi(2);
+        }
+    }
+    let n = runs as f64;
+    let (two_c, two_d) = ((two_c / (2.0 * n)).sqrt(), (two_d / (2.0 * n)).sqrt());
+    let (pap_c, pap_d) = ((pap_c / (2.0 * n)).sqrt(), (pap_d / (2.0 * n)).sqrt());
+    println!(
+        "two-angle RMS error of d_alpha, d_beta: clean {:.4} arcsec, 5 % gross {:.4} arcsec, ratio {:.3}",
+        two_c * ARCSEC_PER_RAD,
+        two_d * ARCSEC_PER_RAD,
+        two_d / two_c
+    );
+    println!(
+        "paper RMS error of d_alpha, d_beta: clean {:.4} arcsec, 5 % gross {:.4} arcsec, ratio {:.3}",
+        pap_c * ARCSEC_PER_RAD,
+        pap_d * ARCSEC_PER_RAD,
+        pap_d / pap_c
+    );
+    // As for the full model: within 10 % of the clean accuracy.
+    assert!(two_d / two_c < 1.10, "{}", two_d / two_c);
+    // The paper's estimator is measured, not excused: its 3 degree filter passes the gross
+    // errors below 3 degrees and its 3-sigma filter, judged by a spread the outliers inflate,
+    // does not catch them all. Measured: 11.7 times worse (0.35 to 4.1 arcsec); assert at
+    // least 3 times, so that the finding stays visible.
+    assert!(pap_d / pap_c > 3.0, "{}", pap_d / pap_c);
+}
+
+#[test]
+fn gross_errors_are_reported_as_rejected() {
+    let s = Scenario {
+        outliers: 0.05,
+        no_solution: 0.1,
+        ..Scenario::issue(chain_truth())
+    };
+    let (frames, gross) = simulate(&s, 77);
+    let fit = fit_full_model(&s.mounts, &frames, &FullModelParams::default()).unwrap();
+    let rejected: Vec<usize> = fit
+        .down_weighted
+        .iter()
+        .filter(|d| matches!(d.reason, DownWeightReason::Rejected { .. }))
+        .map(|d| d.index)
+        .collect();
+    // Every gross error (1-5 degrees, i.e. over 100 sigma) is rejected, and nothing else is
+    // (a good frame beyond 6 sigma has probability 3e-7).
+    assert_eq!(rejected, gross);
+    let without = frames.iter().filter(|f| f.camera.is_none()).count();
+    assert_eq!(fit.frames_without_camera.len(), without);
+    assert!(without > 0);
+    assert_eq!(fit.residuals.len(), frames.len() - without);
+    assert_eq!(fit.frames_used, frames.len() - without - gross.len());
+    let two = two_angle_estimate(&s.mounts, &frames, &TwoAngleParams::default()).unwrap();
+    assert_eq!(two.frames_without_camera, without);
+}
