@@ -185,7 +185,7 @@ fn observations(truth: &ChainErrors, poses: &[(f64, f64)], seed: u64) -> Vec<Cal
         .iter()
         .enumerate()
         .map(|(i, &(outer, inner))| {
-            let tracker = Rotation::<Icrs, StarTracker>::from_unit_quaternion(
+            let tracker = Rotation::<Icrs, StarTracker>::from_quaternion_unchecked(
                 UnitQuaternion::from_scaled_axis(unit(&mut rng) * rng.random_range(0.0..3.0)),
             );
             let angles = GimbalAngles::new(outer, inner).unwrap();

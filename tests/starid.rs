@@ -82,7 +82,7 @@ fn real_sky_frames_are_identified_with_no_false_solution() {
         let frame = simulate(&index, &mut rng);
         let n = frame.stars.len();
         let truth_prior = Prior {
-            attitude: boresight_frames::Rotation::from_unit_quaternion(
+            attitude: boresight_frames::Rotation::from_quaternion_unchecked(
                 UnitQuaternion::from_scaled_axis(Vector3::new(0.02, -0.03, 0.01)) * frame.truth,
             ),
             radius_rad: 3f64.to_radians(),

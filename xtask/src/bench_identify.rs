@@ -2,30 +2,37 @@
 //! identification over seeded random frames, scenario by scenario (the Targets of the star
 //! identification issue; results in `docs/performance.md`).
 //!
-//! Frames are generated here from the bundled catalogue: a uniformly random attitude, the stars
-//! to the magnitude limit that fall on the image of a pinhole camera (whose true focal length
-//! may differ from the nominal one the solver uses), Gaussian centroid noise, optional dropped
-//! stars, Poisson false stars, magnitude noise (which reorders the brightness ranking), and an
+//! Frames come from the workspace's own pieces: a uniformly random attitude
+//! (`Rotation::uniform`), the centroid-level simulator of `boresight-detector` on a pinhole
+//! camera (whose true focal length may differ from the nominal one the solver uses) with
+//! Gaussian centroid noise, optional dropped stars, Poisson false stars and magnitude noise
+//! (which reorders the brightness ranking), the identification sky of `boresight-starid`, the
+//! centroids turned into measured stars by `boresight_detector::measured_stars`, and an
 //! optional prior: the truth turned by a random rotation of uniformly random angle in
 //! `[0, prior]`. Identification runs on one thread, each frame timed alone.
 //!
-//! A solution is correct when its boresight is within 36 arcsec and its rotation about the
-//! boresight within 0.1 degree of the truth; any other solution is false.
+//! A solution is judged by the workspace's one false-solution rule,
+//! `boresight_starid::SolutionCheck::CAMPAIGN` (boresight within 36 arcsec and rotation within
+//! 0.1 degree of the truth), the rule the campaigns and their reports use.
 
 use std::time::Instant;
 
 use anyhow::Context;
-use nalgebra::{UnitQuaternion, Vector3};
+use nalgebra::Vector3;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, Poisson, StandardNormal};
 
 use boresight_catalog::{Catalog, StarIndex};
-use boresight_detector::CameraModel;
-use boresight_frames::{ARCSEC_PER_RAD, Camera, Icrs, Rotation, UnitVector};
-use boresight_starid::{Database, MeasuredStar, Outcome, Prior, ReferenceStar, Solver};
+use boresight_detector::{
+    CameraModel, CentroidNoise, CentroidSimParams, CentroidSimulator, Photometry, SkyView,
+    measured_stars,
+};
+use boresight_frames::{Camera, Icrs, RAD_PER_DEG, Rotation};
+use boresight_starid::{
+    IdentificationSky, MeasuredStar, Outcome, Prior, SolutionCheck, SolutionErrors, Solver, Verdict,
+};
 
-use boresight_cli::identify::{build_database, measured_stars, solver_params};
+use boresight_cli::identify::{build_sky, solver_params};
 
 /// Flags of `cargo xtask bench-identify`.
 #[derive(Debug, clap::Args)]
@@ -136,84 +143,55 @@ fn scenarios() -> Vec<Scenario> {
 
 /// One simulated frame.
 struct Frame {
-    truth: UnitQuaternion<f64>,
+    truth: Rotation<Icrs, Camera>,
     centroids: Vec<[f64; 2]>,
     mags: Vec<f64>,
     /// HIP number of each centroid (0 for a false star).
     hips: Vec<u32>,
     /// Real (catalogue) stars among the centroids.
     real: usize,
-    prior: Option<UnitQuaternion<f64>>,
+    prior: Option<Rotation<Icrs, Camera>>,
 }
 
-fn random_rotation(rng: &mut ChaCha8Rng) -> UnitQuaternion<f64> {
-    loop {
-        let v: [f64; 4] = std::array::from_fn(|_| StandardNormal.sample(rng));
-        let n = v.iter().map(|x| x * x).sum::<f64>().sqrt();
-        if n > 1e-6 {
-            return UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
-                v[0] / n,
-                v[1] / n,
-                v[2] / n,
-                v[3] / n,
-            ));
-        }
-    }
-}
-
-fn simulate(
+/// The detector's centroid simulator for a scenario's true camera.
+fn simulator<'a>(
     s: &Scenario,
-    index: &StarIndex,
+    index: &'a StarIndex,
     true_camera: &CameraModel,
-    rng: &mut ChaCha8Rng,
-    cone: &mut Vec<usize>,
-) -> Frame {
-    let truth = random_rotation(rng);
-    let to_icrs = truth.inverse();
-    let boresight = UnitVector::<Icrs>::from_unit_unchecked(to_icrs * Vector3::z());
-    index.cone_into(&boresight, true_camera.corner_radius_rad() + 1e-3, cone);
-    let mut stars: Vec<([f64; 2], f64, u32)> = Vec::new();
-    let mut real = 0;
-    for &i in cone.iter() {
-        let star = &index.stars()[i];
-        let v = UnitVector::<Camera>::from_unit_unchecked(truth * star.direction.as_vector());
-        let Some(p) = true_camera.project_in_image(&v) else {
-            continue;
-        };
-        let nx: f64 = StandardNormal.sample(rng);
-        let ny: f64 = StandardNormal.sample(rng);
-        let nm: f64 = StandardNormal.sample(rng);
-        if s.drop_prob > 0.0 && rng.random::<f64>() < s.drop_prob {
-            continue;
-        }
-        let p = [p[0] + s.noise_px * nx, p[1] + s.noise_px * ny];
-        real += 1;
-        stars.push((p, star.v_mag + s.mag_sigma * nm, star.hip));
-    }
-    if s.false_stars > 0.0 {
-        let count = Poisson::new(s.false_stars)
-            .map(|d| d.sample(rng))
-            .unwrap_or(0.0) as usize;
-        let (w, h) = (
-            f64::from(true_camera.width_px()),
-            f64::from(true_camera.height_px()),
-        );
-        for _ in 0..count {
-            let p = [rng.random_range(0.0..w), rng.random_range(0.0..h)];
-            stars.push((p, rng.random_range(2.0..s.mag_limit), 0));
-        }
-    }
-    stars.sort_by(|a, b| a.1.total_cmp(&b.1));
+) -> anyhow::Result<CentroidSimulator<'a>> {
+    let params = CentroidSimParams {
+        noise: CentroidNoise::FixedPx(s.noise_px),
+        limiting_mag: s.mag_limit,
+        rolloff_mag: 0.0,
+        drop_probability: s.drop_prob,
+        false_stars_per_frame: s.false_stars,
+        false_star_mag: [2.0, s.mag_limit],
+        mag_sigma: s.mag_sigma,
+    };
+    let view = SkyView::new(*true_camera, Photometry::paper())?;
+    Ok(CentroidSimulator::new(view, index, params)?)
+}
+
+fn simulate(s: &Scenario, sim: &mut CentroidSimulator<'_>, rng: &mut ChaCha8Rng) -> Frame {
+    let truth = Rotation::<Icrs, Camera>::uniform(rng);
+    let frame = sim.simulate(&truth, rng);
+    let centroids: Vec<[f64; 2]> = frame.centroids.iter().map(|c| c.pixel).collect();
+    let mags: Vec<f64> = frame.centroids.iter().map(|c| c.mag).collect();
+    let hips: Vec<u32> = frame.centroids.iter().map(|c| c.hip.unwrap_or(0)).collect();
+    let real = frame.centroids.iter().filter(|c| c.hip.is_some()).count();
     let prior = s.prior_deg.map(|deg| {
-        let axis = random_rotation(rng) * Vector3::x();
-        let angle = rng.random_range(0.0..deg.to_radians());
-        UnitQuaternion::from_scaled_axis(axis * angle) * truth
+        let axis = Rotation::<Camera, Camera>::uniform(rng).quaternion() * Vector3::x();
+        let angle = rng.random_range(0.0..deg * RAD_PER_DEG);
+        // A rotation of the camera frame by a random angle about a random axis.
+        Rotation::<Camera, Camera>::from_rotation_vector(axis * angle)
+            .unwrap_or(Rotation::identity())
+            * truth
     });
     Frame {
         truth,
-        centroids: stars.iter().map(|s| s.0).collect(),
-        mags: stars.iter().map(|s| s.1).collect(),
-        hips: stars.iter().map(|s| s.2).collect(),
+        centroids,
+        mags,
+        hips,
         real,
         prior,
     }
@@ -246,14 +224,6 @@ impl Tally {
     }
 }
 
-/// Boresight error and rotation about the boresight (radians) of `solved` against `truth`.
-fn errors(solved: &UnitQuaternion<f64>, truth: &UnitQuaternion<f64>) -> (f64, f64) {
-    // Error rotation of the camera frame onto itself.
-    let e = solved * truth.inverse();
-    let v = e.scaled_axis();
-    (v.x.hypot(v.y), v.z.abs())
-}
-
 fn percentile(sorted: &[f64], p: f64) -> f64 {
     if sorted.is_empty() {
         return f64::NAN;
@@ -270,7 +240,7 @@ pub(crate) fn run(args: &Args) -> anyhow::Result<()> {
         "| scenario | frames | >=3 stars: correct | =3: correct | =4: correct | false (all) | ambiguous | median us | p99 us | max us |"
     );
     println!("|---|---|---|---|---|---|---|---|---|---|");
-    let mut built: Vec<(f64, f64, Database, Vec<ReferenceStar>)> = Vec::new();
+    let mut built: Vec<(f64, f64, IdentificationSky)> = Vec::new();
     for s in scenarios() {
         if args
             .only
@@ -282,11 +252,10 @@ pub(crate) fn run(args: &Args) -> anyhow::Result<()> {
         let camera = CameraModel::pinhole(1024, 1024, s.fov_deg)?;
         let true_camera = camera.with_focal_px(camera.focal_px() * (1.0 + s.focal_error))?;
         if !built.iter().any(|b| b.0 == s.fov_deg && b.1 == s.mag_limit) {
-            let stars = boresight_cli::identify::reference_stars(s.mag_limit, args.epoch_year)?;
-            let (db, _) = build_database(&stars, &camera, s.mag_limit)?;
-            built.push((s.fov_deg, s.mag_limit, db, stars));
+            let sky = build_sky(&camera, s.mag_limit, args.epoch_year)?;
+            built.push((s.fov_deg, s.mag_limit, sky));
         }
-        let Some((_, _, db, _)) = built
+        let Some((_, _, sky)) = built
             .iter()
             .find(|b| b.0 == s.fov_deg && b.1 == s.mag_limit)
         else {
@@ -300,13 +269,13 @@ pub(crate) fn run(args: &Args) -> anyhow::Result<()> {
                     .unwrap_or(boresight_starid::SolverParams::default().scale_sigma),
             )
         };
-        let mut solver = Solver::new(db, params)?;
+        let mut solver = Solver::new(sky.database(), params)?;
         // The scenario's seed depends on its name, not its position in the list.
         let name_hash = s.name.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
             (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3)
         });
         let mut rng = ChaCha8Rng::seed_from_u64(args.seed ^ name_hash);
-        let mut cone = Vec::new();
+        let mut sim = simulator(&s, &index, &true_camera)?;
         let mut measured: Vec<MeasuredStar> = Vec::new();
         let (mut ge3, mut eq3, mut eq4, mut all) = (
             Tally::default(),
@@ -318,33 +287,34 @@ pub(crate) fn run(args: &Args) -> anyhow::Result<()> {
         let mut fail_kinds = [0usize; 4];
         let mut imprecise = 0usize;
         for _ in 0..args.frames {
-            let frame = simulate(&s, &index, &true_camera, &mut rng, &mut cone);
+            let frame = simulate(&s, &mut sim, &mut rng);
             measured_stars(
                 &camera,
-                &frame.centroids,
-                Some(&frame.mags),
+                frame
+                    .centroids
+                    .iter()
+                    .zip(&frame.mags)
+                    .map(|(&c, &m)| (c, Some(m))),
                 s.noise_px,
                 &mut measured,
             );
-            let prior = frame.prior.map(|q| Prior {
-                attitude: Rotation::from_unit_quaternion(q),
-                radius_rad: s.prior_deg.unwrap_or(0.0).to_radians(),
+            let prior = frame.prior.map(|attitude| Prior {
+                attitude,
+                radius_rad: s.prior_deg.unwrap_or(0.0) * RAD_PER_DEG,
             });
             let start = Instant::now();
             let id = solver.identify(&measured, prior.as_ref())?;
             times.push(start.elapsed().as_secs_f64() * 1e6);
+            let check = SolutionCheck::CAMPAIGN;
             let (solved, correct) = match id.solution() {
-                Some(sol) => {
-                    let (bore, roll) = errors(sol.attitude.quaternion(), &frame.truth);
-                    (
-                        true,
-                        bore * ARCSEC_PER_RAD <= 36.0 && roll.to_degrees() <= 0.1,
-                    )
-                }
+                Some(sol) => (
+                    true,
+                    check.judge(&frame.truth, &sol.attitude) == Verdict::Correct,
+                ),
                 None => (false, false),
             };
             if let (Some(sol), false) = (id.solution(), correct) {
-                let (bore, roll) = errors(sol.attitude.quaternion(), &frame.truth);
+                let errors = SolutionErrors::between(&frame.truth, &sol.attitude);
                 let right_stars = sol.matched.iter().all(|m| frame.hips[m.measured] == m.hip);
                 if right_stars {
                     imprecise += 1;
@@ -357,7 +327,7 @@ pub(crate) fn run(args: &Args) -> anyhow::Result<()> {
                     eprintln!("    matched (centroid:hip/true hip): {}", pairs.join(" "));
                 }
                 eprintln!(
-                    "  {}: false solution ({}): {} real of {} centroids, {:?}, {} matched, p_false {:?}, boresight error {:.1} arcsec, roll error {:.3} deg",
+                    "  {}: false solution ({}): {} real of {} centroids, {:?}, {} matched, p_false {:?}, boresight error {:.1} arcsec, rotation error {:.1} arcsec",
                     s.name,
                     if right_stars {
                         "right stars, attitude off"
@@ -369,8 +339,8 @@ pub(crate) fn run(args: &Args) -> anyhow::Result<()> {
                     sol.basis,
                     sol.matched.len(),
                     sol.false_match_probability,
-                    bore * ARCSEC_PER_RAD,
-                    roll.to_degrees()
+                    errors.boresight_arcsec,
+                    errors.rotation_arcsec
                 );
             }
             let ambiguous = matches!(id.outcome, Outcome::Ambiguous { .. });

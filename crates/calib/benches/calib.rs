@@ -39,17 +39,17 @@ fn frames(n: usize) -> (Mounts, Vec<Observation>) {
     let mut out = Vec::with_capacity(n);
     for i in 0..n {
         let q = normal3([1.0; 3]);
-        let tracker_true = Rotation::from_unit_quaternion(UnitQuaternion::new_normalize(
+        let tracker_true = Rotation::from_quaternion_unchecked(UnitQuaternion::new_normalize(
             Quaternion::new(0.3, q.x, q.y, q.z),
         ));
         let phase = i as f64 * 0.618;
         let angles =
             GimbalAngles::new(1.5 * phase.sin(), 0.26 + 0.78 * (1.7 * phase).cos()).unwrap();
         let camera_true = truth.camera_attitude(&mounts, &tracker_true, &angles);
-        let tracker = Rotation::from_unit_quaternion(
+        let tracker = Rotation::from_quaternion_unchecked(
             UnitQuaternion::from_scaled_axis(normal3(trk)) * tracker_true.quaternion(),
         );
-        let camera = Rotation::from_unit_quaternion(
+        let camera = Rotation::from_quaternion_unchecked(
             UnitQuaternion::from_scaled_axis(normal3(cam)) * camera_true.quaternion(),
         );
         out.push(Observation {

@@ -666,7 +666,8 @@ fn an_inner_angle_that_never_varies_is_reported() {
 
 fn with_bad_tracker(q: nalgebra::Quaternion<f64>) -> Vec<Observation> {
     let (mut frames, _) = simulate(&noise_free(chain_truth(), 20), 11);
-    frames[5].tracker = Rotation::from_unit_quaternion(nalgebra::UnitQuaternion::new_unchecked(q));
+    frames[5].tracker =
+        Rotation::from_quaternion_unchecked(nalgebra::UnitQuaternion::new_unchecked(q));
     frames
 }
 
@@ -726,7 +727,7 @@ fn nan_and_non_unit_inputs_are_typed_errors() {
 
     let mut frames = base.clone();
     if let Some(c) = frames[5].camera.as_mut() {
-        c.attitude = Rotation::from_unit_quaternion(nalgebra::UnitQuaternion::new_unchecked(
+        c.attitude = Rotation::from_quaternion_unchecked(nalgebra::UnitQuaternion::new_unchecked(
             nalgebra::Quaternion::new(0.5, 0.5, 0.5, 0.6),
         ));
     }

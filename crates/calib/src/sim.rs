@@ -82,7 +82,7 @@ pub(crate) fn random_rotation<A: Frame, B: Frame>(rng: &mut ChaCha8Rng) -> Rotat
         rng.sample(StandardNormal),
         rng.sample(StandardNormal),
     );
-    Rotation::from_unit_quaternion(UnitQuaternion::new_normalize(q))
+    Rotation::from_quaternion_unchecked(UnitQuaternion::new_normalize(q))
 }
 
 fn gaussian(rng: &mut ChaCha8Rng, sigma: [f64; 3]) -> Vector3<f64> {
@@ -131,17 +131,17 @@ pub(crate) fn simulate(s: &Scenario, seed: u64) -> (Vec<Observation>, Vec<usize>
         } else {
             (Vector3::zeros(), Vector3::zeros())
         };
-        let tracker = Rotation::from_unit_quaternion(
+        let tracker = Rotation::from_quaternion_unchecked(
             UnitQuaternion::from_scaled_axis(dt) * tracker_true.quaternion(),
         );
-        let mut camera = Rotation::from_unit_quaternion(
+        let mut camera = Rotation::from_quaternion_unchecked(
             UnitQuaternion::from_scaled_axis(dc) * camera_true.quaternion(),
         );
         let solved = rng.random::<f64>() >= s.no_solution;
         if solved && rng.random::<f64>() < s.outliers {
             let axis = gaussian(&mut rng, [1.0; 3]).normalize();
             let angle = rng.random_range(s.outlier_angle.0..=s.outlier_angle.1);
-            camera = Rotation::from_unit_quaternion(
+            camera = Rotation::from_quaternion_unchecked(
                 UnitQuaternion::from_scaled_axis(axis * angle) * camera.quaternion(),
             );
             gross.push(i);

@@ -119,7 +119,7 @@ impl TwoAngleEstimate {
 
 /// `T = Rx(d_beta) Ry(d_alpha) Rz(roll)`.
 pub fn t_from_angles(d_alpha: f64, d_beta: f64, roll: f64) -> Rotation<NominalCamera, Camera> {
-    Rotation::from_unit_quaternion(about_x(d_beta) * about_y(d_alpha) * about_z(roll))
+    Rotation::from_quaternion_unchecked(about_x(d_beta) * about_y(d_alpha) * about_z(roll))
 }
 
 /// `(d_alpha, d_beta, roll)` of `T = Rx(d_beta) Ry(d_alpha) Rz(roll)`, exact for

@@ -55,5 +55,5 @@ pub use catalog::{Catalog, julian_year_tt};
 pub use error::CatalogError;
 pub use hipparcos::{HIPPARCOS_EPOCH_YEAR, HipMainLoad, SkippedEntry, parse_hip_main, parse_hip2};
 pub use index::StarIndex;
-pub use sky::{FieldCounts, field_counts, random_camera, random_direction, square_field_counts};
+pub use sky::{FieldCounts, field_counts, random_direction, square_field_counts};
 pub use star::{Motion, Source, Star};

@@ -82,27 +82,8 @@ fn tally(
     }
 }
 
-/// A camera attitude with its optical axis (+z) along a random direction and a random roll,
-/// uniform over rotations.
-pub fn random_camera(rng: &mut ChaCha8Rng) -> Rotation<Icrs, Camera> {
-    let z = *random_direction(rng).as_vector();
-    loop {
-        let r = *random_direction(rng).as_vector();
-        let x = r - z * z.dot(&r);
-        let norm = x.norm();
-        if norm > 1e-3 {
-            let x = x / norm;
-            let y = z.cross(&x);
-            let m = nalgebra::Matrix3::from_rows(&[x.transpose(), y.transpose(), z.transpose()]);
-            if let Ok(rotation) = Rotation::from_matrix(&m) {
-                return rotation;
-            }
-        }
-    }
-}
-
 /// As [`field_counts`] for a square pinhole field of half-width `half_width_rad` (a 5 degree
-/// square field has half-width 2.5 degrees) at random attitudes ([`random_camera`]).
+/// square field has half-width 2.5 degrees) at random attitudes (`Rotation::uniform`, uniform over rotations).
 pub fn square_field_counts(
     index: &StarIndex,
     half_width_rad: f64,
@@ -110,6 +91,11 @@ pub fn square_field_counts(
     seed: u64,
 ) -> FieldCounts {
     tally(index, half_width_rad, pointings, seed, |rng, out| {
-        index.field_into(&random_camera(rng), half_width_rad, half_width_rad, out);
+        index.field_into(
+            &Rotation::<Icrs, Camera>::uniform(rng),
+            half_width_rad,
+            half_width_rad,
+            out,
+        );
     })
 }

@@ -12,7 +12,6 @@
 //! chain (no misalignment) when there are too few of them. Solved frames take QUEST's attitude
 //! and sigmas; the final calibration runs on all rows.
 
-use std::collections::HashMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -21,14 +20,11 @@ use anyhow::{Context, bail};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use boresight_calib::CalibratedModel;
+use boresight_catalog::Catalog;
 use boresight_detector::frames_file::FramesFile;
-use boresight_frames::ARCSEC_PER_RAD;
-use boresight_frames::gimbal::GimbalAngles;
-use boresight_frames::misalignment::ChainErrors;
-use boresight_starid::{Prior, Solver, SolverParams};
 use boresight_telemetry::calibrate::{CalibrateParams, CalibrationRun, FrameFit, calibrate};
 use boresight_telemetry::calibration::{ModelKind, ObservableVerdict};
+use boresight_telemetry::identify::{Identified, IdentifyParams};
 use boresight_telemetry::system::System;
 use boresight_telemetry::telemetry::{Telemetry, read_telemetry};
 
@@ -97,17 +93,6 @@ pub(crate) fn read_rows(path: &Path, system: &System, skip: bool) -> anyhow::Res
     )?)
 }
 
-/// What `--frames` did.
-struct Identified {
-    file: String,
-    /// Rows without a camera solution that the frames file has.
-    tried: usize,
-    solved: usize,
-    /// Rows without a camera solution that the frames file lacks.
-    absent: usize,
-    prior: String,
-}
-
 pub fn run(args: &Args) -> anyhow::Result<()> {
     let started = Instant::now();
     let system = read_system(&args.system)?;
@@ -154,7 +139,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Identifies the stars of the rows without a camera solution that `path` has frames for.
+/// Identifies the stars of the rows without a camera solution that `path` has frames for
+/// (`boresight_telemetry::identify::identify_missing`; this reads the files).
 fn identify_missing(
     args: &Args,
     path: &Path,
@@ -165,97 +151,15 @@ fn identify_missing(
     let file_name = path.display().to_string();
     let text = std::fs::read_to_string(path).with_context(|| format!("reading {file_name}"))?;
     let frames = FramesFile::from_json_str(&text, &file_name)?;
-    let camera = frames
-        .camera()
-        .with_context(|| format!("{file_name}: camera"))?;
-    // A first calibration on the rows that have a camera solution gives the prior; without
-    // one, the nominal chain does (a misalignment of a degree or two: a wider cone).
-    let first = calibrate(
-        system,
-        telemetry,
-        &args.telemetry.display().to_string(),
-        params,
-    );
-    let (model, radius_deg, prior) = match &first {
-        Ok(run) => (
-            run.calibration.model,
-            args.prior_deg.unwrap_or(1.0),
-            format!(
-                "the {} calibration of the rows with a camera solution",
-                args.model.cli_name()
-            ),
-        ),
-        Err(_) => (
-            CalibratedModel {
-                mounts: system.mounts,
-                chain: ChainErrors::default(),
-            },
-            args.prior_deg.unwrap_or(3.0),
-            "the nominal chain (too few rows with a camera solution to calibrate first)".into(),
-        ),
+    let catalog = Catalog::bundled().context("loading the bundled catalogue")?;
+    let id_params = IdentifyParams {
+        prior_deg: args.prior_deg,
+        sigma_px: args.sigma_px,
+        mag_limit: args.mag_limit,
     };
-    let by_id: HashMap<u64, usize> = frames
-        .frames
-        .iter()
-        .enumerate()
-        .map(|(i, f)| (f.id, i))
-        .collect();
-    let missing: Vec<usize> = (0..telemetry.rows.len())
-        .filter(|&i| telemetry.rows[i].camera.is_none())
-        .collect();
-    let todo: Vec<(usize, usize)> = missing
-        .iter()
-        .filter_map(|&i| by_id.get(&telemetry.rows[i].frame_id).map(|&k| (i, k)))
-        .collect();
-    let mut identified = Identified {
-        file: file_name.clone(),
-        tried: todo.len(),
-        solved: 0,
-        absent: missing.len() - todo.len(),
-        prior: format!("{prior}, cone radius {radius_deg} deg"),
-    };
-    if todo.is_empty() {
-        return Ok(identified);
-    }
-    let epoch = frames.epoch_year.unwrap_or(2025.0);
-    let stars = crate::identify::reference_stars(args.mag_limit, epoch)?;
-    let (db, _) = crate::identify::build_database(&stars, &camera, args.mag_limit)?;
-    let mut solver = Solver::new(&db, SolverParams::default())?;
-    let mut measured = Vec::new();
-    for (row_index, frame_index) in todo {
-        let (Some(row), Some(frame)) = (
-            telemetry.rows.get_mut(row_index),
-            frames.frames.get(frame_index),
-        ) else {
-            continue;
-        };
-        let from_flux: Option<Vec<f64>> = frame
-            .flux
-            .as_ref()
-            .map(|f| f.iter().map(|&x| -2.5 * x.max(1e-30).log10()).collect());
-        crate::identify::measured_stars(
-            &camera,
-            &frame.centroids,
-            from_flux.as_deref(),
-            args.sigma_px,
-            &mut measured,
-        );
-        let angles = GimbalAngles::new(row.outer_deg.to_radians(), row.inner_deg.to_radians())
-            .unwrap_or(GimbalAngles::zero());
-        let prior = Prior {
-            attitude: model.predict_at(&row.tracker, &angles),
-            radius_rad: radius_deg.to_radians(),
-        };
-        let id = solver
-            .identify(&measured, Some(&prior))
-            .with_context(|| format!("{file_name}: frame id {}", frame.id))?;
-        if let Some(solution) = id.solution() {
-            identified.solved += 1;
-            row.camera = Some(solution.attitude);
-            row.camera_sigma_arcsec =
-                Some([0, 1, 2].map(|k| solution.covariance[(k, k)].sqrt() * ARCSEC_PER_RAD));
-        }
-    }
+    let identified = boresight_telemetry::identify::identify_missing(
+        system, telemetry, params, &frames, &file_name, &catalog, &id_params,
+    )?;
     eprintln!(
         "identified {} of {} frames from {file_name} ({} rows without a camera solution have no frame there)",
         identified.solved, identified.tried, identified.absent

@@ -12,12 +12,11 @@ use anyhow::Context;
 use serde::{Deserialize, Serialize};
 
 use boresight_catalog::Catalog;
-use boresight_detector::CameraModel;
 use boresight_detector::frames_file::FramesFile;
+use boresight_detector::{CameraModel, flux_magnitude, measured_stars};
 use boresight_frames::{Camera, Icrs, Rotation};
 use boresight_starid::{
-    Database, DatabaseParams, FieldOfView, Identification, MeasuredStar, Outcome, Prior,
-    ReferenceStar, Solver, SolverParams,
+    FieldOfView, Identification, IdentificationSky, Outcome, Prior, Solver, SolverParams,
 };
 
 /// Flags of `boresight identify`.
@@ -79,64 +78,32 @@ pub fn status(outcome: &Outcome) -> &'static str {
     }
 }
 
-/// The bundled catalogue at `epoch_year`, as the database takes it (stars to `mag_limit`).
-pub fn reference_stars(mag_limit: f64, epoch_year: f64) -> anyhow::Result<Vec<ReferenceStar>> {
-    let catalog = Catalog::bundled()
-        .context("loading the bundled catalogue")?
-        .filter_magnitude(mag_limit)
-        .propagate_to(epoch_year);
-    Ok(catalog.stars().iter().map(ReferenceStar::from).collect())
-}
-
-/// Builds the database for `camera` and prints its build time and size to stderr.
-pub fn build_database(
-    stars: &[ReferenceStar],
+/// The identification sky of `camera` from the bundled catalogue at `epoch_year` to
+/// `mag_limit` (`boresight_starid::IdentificationSky`), its build time and size printed to
+/// stderr.
+pub fn build_sky(
     camera: &CameraModel,
     mag_limit: f64,
-) -> anyhow::Result<(Database, f64)> {
-    let field = field_of(camera)?;
-    let start = Instant::now();
-    let db = Database::build(stars, DatabaseParams::new(field, mag_limit))
+    epoch_year: f64,
+) -> anyhow::Result<IdentificationSky> {
+    let catalog = Catalog::bundled().context("loading the bundled catalogue")?;
+    let field = FieldOfView::from_focal_px(
+        f64::from(camera.width_px()),
+        f64::from(camera.height_px()),
+        camera.focal_px(),
+    )?;
+    let sky = IdentificationSky::build(&catalog, epoch_year, mag_limit, field)
         .context("building the star-identification database")?;
-    let build_s = start.elapsed().as_secs_f64();
-    let stats = db.stats();
+    let stats = sky.database().stats();
     eprintln!(
         "database: {} stars to V {mag_limit}, {} pairs, {} triangles, {:.1} MB, built in {:.3} s",
         stats.stars,
         stats.pairs,
         stats.triangles,
         stats.heap_bytes as f64 / 1e6,
-        build_s
+        sky.build_seconds()
     );
-    Ok((db, build_s))
-}
-
-/// The field of view of a camera, as the identification sees it.
-pub(crate) fn field_of(camera: &CameraModel) -> anyhow::Result<FieldOfView> {
-    let f = camera.focal_px();
-    Ok(FieldOfView::from_tan_half(
-        f64::from(camera.width_px()) / 2.0 / f,
-        f64::from(camera.height_px()) / 2.0 / f,
-    )?)
-}
-
-/// Centroids (pixels) to measured directions, with the angular sigma and the magnitudes.
-pub fn measured_stars(
-    camera: &CameraModel,
-    centroids: &[[f64; 2]],
-    magnitudes: Option<&[f64]>,
-    sigma_px: f64,
-    out: &mut Vec<MeasuredStar>,
-) {
-    out.clear();
-    let sigma_rad = sigma_px / camera.focal_px();
-    for (i, &c) in centroids.iter().enumerate() {
-        out.push(MeasuredStar {
-            direction: camera.unproject(c),
-            sigma_rad,
-            magnitude: magnitudes.and_then(|m| m.get(i).copied()),
-        });
-    }
+    Ok(sky)
 }
 
 /// Solver parameters for a centroid noise and focal-length uncertainty.
@@ -166,9 +133,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let mags: Option<MagsFile> = serde_json::from_str(&text).ok();
     let camera = file.camera().with_context(|| format!("{name}: camera"))?;
     let epoch = args.epoch_year.or(file.epoch_year).unwrap_or(2025.0);
-    let stars = reference_stars(args.mag_limit, epoch)?;
-    let (db, _) = build_database(&stars, &camera, args.mag_limit)?;
-    let mut solver = Solver::new(&db, solver_params(args.scale_sigma))?;
+    let sky = build_sky(&camera, args.mag_limit, epoch)?;
+    let mut solver = Solver::new(sky.database(), solver_params(args.scale_sigma))?;
     let prior_rad = args.prior_deg.map(f64::to_radians);
 
     let mut lines = Vec::with_capacity(file.frames.len());
@@ -176,20 +142,26 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let mut solved = 0usize;
     for (index, frame) in file.frames.iter().enumerate() {
         // Magnitudes: the generator's `mags`, or instrumental ones from `flux`.
-        let from_flux: Option<Vec<f64>> = frame
-            .flux
-            .as_ref()
-            .map(|f| f.iter().map(|&x| -2.5 * x.max(1e-30).log10()).collect());
         let file_mags = mags
             .as_ref()
             .and_then(|m| m.frames.get(index))
             .and_then(|m| m.mags.as_ref())
             .filter(|m| m.len() == frame.centroids.len());
-        let magnitudes = file_mags.map(Vec::as_slice).or(from_flux.as_deref());
+        let magnitude = |i: usize| match file_mags {
+            Some(m) => m.get(i).copied(),
+            None => frame
+                .flux
+                .as_ref()
+                .and_then(|f| f.get(i).copied())
+                .and_then(flux_magnitude),
+        };
         measured_stars(
             &camera,
-            &frame.centroids,
-            magnitudes,
+            frame
+                .centroids
+                .iter()
+                .enumerate()
+                .map(|(i, &c)| (c, magnitude(i))),
             args.sigma_px,
             &mut measured,
         );

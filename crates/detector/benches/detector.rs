@@ -13,11 +13,11 @@
 use std::hint::black_box;
 
 use boresight_catalog::{Catalog, StarIndex};
-use boresight_detector::view::random_attitude;
 use boresight_detector::{
     CameraModel, CentroidNoise, CentroidSimParams, CentroidSimulator, ExtractParams, Extractor,
     GreyImage, Photometry, RenderStar, Renderer, Sensor, SkyView,
 };
+use boresight_frames::{Camera, Icrs, Rotation};
 use criterion::{Criterion, criterion_group, criterion_main};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -64,7 +64,9 @@ fn centroid_level(c: &mut Criterion) {
     let index = StarIndex::new(&catalog, 7.0);
     let view = SkyView::new(CameraModel::paper(), Photometry::paper()).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(1);
-    let attitudes: Vec<_> = (0..1024).map(|_| random_attitude(&mut rng)).collect();
+    let attitudes: Vec<_> = (0..1024)
+        .map(|_| Rotation::<Icrs, Camera>::uniform(&mut rng))
+        .collect();
     let mut group = c.benchmark_group("centroid_level");
     for (name, params) in [
         ("paper_fixed_0.1px", CentroidSimParams::paper()),

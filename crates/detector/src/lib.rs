@@ -37,6 +37,7 @@ pub mod centroid_sim;
 mod error;
 pub mod extract;
 pub mod frames_file;
+pub mod measured;
 pub mod photometry;
 mod raster;
 pub mod render;
@@ -49,6 +50,7 @@ pub use centroid_sim::{
 };
 pub use error::DetectorError;
 pub use extract::{Detection, ExtractParams, ExtractStats, Extractor};
+pub use measured::{flux_magnitude, measured_stars};
 pub use photometry::Photometry;
 pub use raster::{GreyImage, MAX_DECODE_BYTES, MAX_IMAGE_SIDE_PX};
 pub use render::{RenderStar, Renderer};

@@ -113,11 +113,8 @@ impl Photometry {
     /// The magnitude of a star giving `electrons` photo-electrons (the inverse of
     /// [`Photometry::electrons`]); infinite for zero or negative signal.
     pub fn magnitude(&self, electrons: f64) -> f64 {
-        if electrons > 0.0 {
-            -2.5 * (electrons / self.zero_mag_electrons()).log10()
-        } else {
-            f64::INFINITY
-        }
+        // The instrumental magnitude of the signal in units of a zero-magnitude star's.
+        crate::flux_magnitude(electrons / self.zero_mag_electrons()).unwrap_or(f64::INFINITY)
     }
 }
 

@@ -3,8 +3,6 @@
 
 use boresight_catalog::StarIndex;
 use boresight_frames::{Camera, Icrs, Rotation, UnitVector};
-use nalgebra::{Quaternion, UnitQuaternion};
-use rand::{Rng, RngExt};
 
 use crate::{CameraModel, DetectorError, Photometry};
 
@@ -100,52 +98,5 @@ impl SkyView {
         let (mut scratch, mut out) = (Vec::new(), Vec::new());
         self.stars_in_view_into(index, icrs_to_camera, max_v, &mut scratch, &mut out);
         out
-    }
-}
-
-/// A uniformly distributed random attitude (Shoemake's method: a uniform unit quaternion from
-/// three uniform numbers), from the caller's generator.
-pub fn random_attitude(rng: &mut impl Rng) -> Rotation<Icrs, Camera> {
-    let (u1, u2, u3): (f64, f64, f64) = (rng.random(), rng.random(), rng.random());
-    let tau = std::f64::consts::TAU;
-    let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
-    let q = Quaternion::new(
-        a * (tau * u2).sin(),
-        a * (tau * u2).cos(),
-        b * (tau * u3).sin(),
-        b * (tau * u3).cos(),
-    );
-    // Unit by construction: a^2 + b^2 = 1; normalising removes the rounding.
-    Rotation::from_unit_quaternion(UnitQuaternion::from_quaternion(q))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use rand::SeedableRng;
-    use rand_chacha::ChaCha8Rng;
-
-    #[test]
-    fn random_attitudes_are_uniform() {
-        // For uniform rotations the boresight is uniform on the sphere: each component has
-        // mean 0 and mean square 1/3. 20 000 draws: standard errors 0.004 and 0.002; 5 sigma.
-        let mut rng = ChaCha8Rng::seed_from_u64(12);
-        let n = 20_000;
-        let (mut mean, mut sq) = ([0.0; 3], [0.0; 3]);
-        let z = UnitVector::<Camera>::from_unit_unchecked(nalgebra::Vector3::z());
-        for _ in 0..n {
-            let att = random_attitude(&mut rng);
-            let b = att.inverse().apply(&z).to_array();
-            for k in 0..3 {
-                mean[k] += b[k] / f64::from(n);
-                sq[k] += b[k] * b[k] / f64::from(n);
-            }
-            // A unit quaternion to rounding.
-            assert!((att.quaternion().norm() - 1.0).abs() < 1e-12);
-        }
-        for k in 0..3 {
-            assert!(mean[k].abs() < 0.02, "{mean:?}");
-            assert!((sq[k] - 1.0 / 3.0).abs() < 0.01, "{sq:?}");
-        }
     }
 }

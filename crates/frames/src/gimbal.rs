@@ -66,12 +66,12 @@ impl GimbalAngles {
 
     /// `C3(alpha)`: the outer-frame rotation about y (eq 4).
     pub fn outer_rotation(&self) -> Rotation<GimbalBase, OuterFrame> {
-        Rotation::from_unit_quaternion(about_y(self.outer))
+        Rotation::tagged(about_y(self.outer))
     }
 
     /// `C4(beta)`: the inner-frame rotation about x (eq 5).
     pub fn inner_rotation(&self) -> Rotation<OuterFrame, InnerFrame> {
-        Rotation::from_unit_quaternion(about_x(self.inner))
+        Rotation::tagged(about_x(self.inner))
     }
 
     /// `C4 C3`: the gimbal base to the inner frame.
@@ -108,8 +108,8 @@ impl Mounts {
     /// Both mounts the identity (the paper's simulations).
     pub fn identity() -> Self {
         Self {
-            tracker_to_body: Rotation::from_unit_quaternion(UnitQuaternion::identity()),
-            body_to_gimbal_base: Rotation::from_unit_quaternion(UnitQuaternion::identity()),
+            tracker_to_body: Rotation::tagged(UnitQuaternion::identity()),
+            body_to_gimbal_base: Rotation::tagged(UnitQuaternion::identity()),
         }
     }
 
@@ -143,7 +143,7 @@ impl Mounts {
 /// The ideal camera mount: the nominal camera is the inner frame (the paper's chain has no
 /// camera mounting matrix; its misalignment `T` stands for it).
 pub fn nominal_camera_mount() -> Rotation<InnerFrame, NominalCamera> {
-    Rotation::from_unit_quaternion(UnitQuaternion::identity())
+    Rotation::tagged(UnitQuaternion::identity())
 }
 
 #[cfg(test)]

@@ -63,5 +63,36 @@ pub use frame::{
 pub use rotation::{Rotation, log_map};
 pub use vector::UnitVector;
 
-/// Arcseconds per radian, for converting at the boundaries.
+// The unit constants of the workspace. Each name says its direction (`X_PER_Y` turns a value
+// in Y into X by multiplication); degrees and arcseconds appear only at the boundaries.
+
+/// Arcseconds per radian: `radians * ARCSEC_PER_RAD` is arcseconds.
 pub const ARCSEC_PER_RAD: f64 = 180.0 * 3600.0 / std::f64::consts::PI;
+/// Radians per arcsecond: `arcsec * RAD_PER_ARCSEC` is radians.
+pub const RAD_PER_ARCSEC: f64 = std::f64::consts::PI / (180.0 * 3600.0);
+/// Degrees per radian: `radians * DEG_PER_RAD` is degrees (the factor of `f64::to_degrees`).
+pub const DEG_PER_RAD: f64 = 180.0 / std::f64::consts::PI;
+/// Radians per degree: `degrees * RAD_PER_DEG` is radians (the factor of `f64::to_radians`).
+pub const RAD_PER_DEG: f64 = std::f64::consts::PI / 180.0;
+/// Arcseconds per degree.
+pub const ARCSEC_PER_DEG: f64 = 3600.0;
+
+#[cfg(test)]
+mod unit_tests {
+    use super::*;
+
+    #[test]
+    fn unit_constants_are_what_std_uses_and_invert_each_other() {
+        // The same factors as the standard library's conversions, bit for bit.
+        for x in [1.0f64, 0.75, 1e-6, 123.456] {
+            assert_eq!(x * DEG_PER_RAD, x.to_degrees());
+            assert_eq!(x * RAD_PER_DEG, x.to_radians());
+        }
+        // Inverse pairs: products are 1 within 2 ulp.
+        assert!((DEG_PER_RAD * RAD_PER_DEG - 1.0).abs() < 4.5e-16);
+        assert!((ARCSEC_PER_RAD * RAD_PER_ARCSEC - 1.0).abs() < 4.5e-16);
+        assert!((ARCSEC_PER_RAD - ARCSEC_PER_DEG * DEG_PER_RAD).abs() < 1e-9);
+        // A degree is 3600 arcsec, a radian about 57.3 degrees.
+        assert!((DEG_PER_RAD - 57.295_779_513_082_32).abs() < 1e-12);
+    }
+}

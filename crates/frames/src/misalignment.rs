@@ -59,7 +59,7 @@ pub struct PaperMisalignment {
 impl PaperMisalignment {
     /// `T = R_in(d_beta) R_out(d_alpha)`, fixed in the camera frame: `A4 = T A3`.
     pub fn rotation(&self) -> Rotation<NominalCamera, Camera> {
-        Rotation::from_unit_quaternion(about_x(self.d_beta) * about_y(self.d_alpha))
+        Rotation::tagged(about_x(self.d_beta) * about_y(self.d_alpha))
     }
 
     /// The paper's eq 15 matrix, written out element by element.
@@ -159,9 +159,7 @@ impl ChainErrors {
         let b = UnitQuaternion::from_scaled_axis(self.base);
         let n = about_z(self.nonorthogonality);
         let m = UnitQuaternion::from_scaled_axis(self.mounting);
-        Rotation::from_unit_quaternion(
-            m * about_x(angles.inner()) * n * about_y(angles.outer()) * b,
-        )
+        Rotation::tagged(m * about_x(angles.inner()) * n * about_y(angles.outer()) * b)
     }
 
     /// The true camera attitude `A4` for a tracker attitude and encoder angles.

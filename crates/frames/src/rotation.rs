@@ -6,7 +6,7 @@ use std::ops::Mul;
 
 use nalgebra::{Matrix3, Quaternion, Rotation3, Unit, UnitQuaternion, Vector3};
 
-use crate::{Frame, FrameError, UnitVector};
+use crate::{Camera, Frame, FrameError, NominalCamera, UnitVector};
 
 /// Tolerance on the norm of a quaternion given as raw numbers.
 const QUATERNION_NORM_TOLERANCE: f64 = 1e-6;
@@ -67,7 +67,7 @@ impl<From: Frame, To: Frame> Rotation<From, To> {
                 tolerance: QUATERNION_NORM_TOLERANCE,
             });
         }
-        Ok(Self::from_unit_quaternion(UnitQuaternion::new_normalize(q)))
+        Ok(Self::tagged(UnitQuaternion::new_normalize(q)))
     }
 
     /// From a `[w, x, y, z]` array; see [`Rotation::from_quaternion_wxyz`].
@@ -93,9 +93,9 @@ impl<From: Frame, To: Frame> Rotation<From, To> {
             return Err(FrameError::Reflection { determinant });
         }
         let rotation = Rotation3::from_matrix_unchecked(*m);
-        Ok(Self::from_unit_quaternion(
-            UnitQuaternion::from_rotation_matrix(&rotation),
-        ))
+        Ok(Self::tagged(UnitQuaternion::from_rotation_matrix(
+            &rotation,
+        )))
     }
 
     /// The rotation by `angle` (radians, right hand) about `axis`, whose components are the
@@ -108,7 +108,7 @@ impl<From: Frame, To: Frame> Rotation<From, To> {
             return Err(FrameError::NotFinite { what: "angle" });
         }
         let axis = UnitVector::<From>::try_new(axis)?;
-        Ok(Self::from_unit_quaternion(UnitQuaternion::from_axis_angle(
+        Ok(Self::tagged(UnitQuaternion::from_axis_angle(
             &Unit::new_unchecked(*axis.as_vector()),
             angle,
         )))
@@ -122,19 +122,48 @@ impl<From: Frame, To: Frame> Rotation<From, To> {
                 what: "rotation vector",
             });
         }
-        Ok(Self::from_unit_quaternion(
-            UnitQuaternion::from_scaled_axis(v),
-        ))
+        Ok(Self::tagged(UnitQuaternion::from_scaled_axis(v)))
     }
 
-    /// From a nalgebra unit quaternion with `v_to = q * v_from`. The unit norm is the
-    /// caller's promise (nalgebra's type carries it); this is how algorithms that produce a
-    /// rotation (QUEST, least squares) hand it over.
-    pub fn from_unit_quaternion(q: UnitQuaternion<f64>) -> Self {
+    /// From a nalgebra unit quaternion with `v_to = q * v_from`, **unchecked in its frames**:
+    /// nalgebra's type carries the unit norm, but nothing checks that `q` maps `From` to `To`.
+    /// That is the caller's promise, so the name says so at every call site.
+    ///
+    /// For algorithms that produce a rotation from measurements (QUEST, least squares, a
+    /// simulator's truth) and hand it over; keep it rare. Raw numbers go through the checked
+    /// constructors ([`Rotation::from_quaternion_wxyz`], [`Rotation::from_matrix`], ...); a
+    /// relabelling of one frame as another goes through a named function such as
+    /// [`Rotation::assume_aligned_camera`].
+    pub fn from_quaternion_unchecked(q: UnitQuaternion<f64>) -> Self {
+        Self::tagged(q)
+    }
+
+    /// The crate's own tagging, where the frames follow from the algebra (composition,
+    /// inverse, the gimbal's encoder rotations).
+    pub(crate) fn tagged(q: UnitQuaternion<f64>) -> Self {
         Self {
             q,
             frames: PhantomData,
         }
+    }
+
+    /// A rotation drawn uniformly from all rotations (Haar measure), from the caller's
+    /// generator: Shoemake's method, a unit quaternion from three uniform numbers.
+    ///
+    /// The one random rotation of the workspace: campaign truths, random camera attitudes,
+    /// benches and sky statistics call it, so that a seed gives the same rotation everywhere.
+    /// It draws exactly three `f64` from `rng`.
+    pub fn uniform<R: rand::Rng + ?Sized>(rng: &mut R) -> Self {
+        use rand::RngExt;
+        let (u1, u2, u3): (f64, f64, f64) = (rng.random(), rng.random(), rng.random());
+        let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
+        let (t2, t3) = (std::f64::consts::TAU * u2, std::f64::consts::TAU * u3);
+        Self::tagged(UnitQuaternion::new_normalize(Quaternion::new(
+            b * t3.cos(),
+            a * t2.sin(),
+            a * t2.cos(),
+            b * t3.sin(),
+        )))
     }
 
     /// The quaternion, with `v_to = q * v_from`.
@@ -157,12 +186,12 @@ impl<From: Frame, To: Frame> Rotation<From, To> {
 
     /// The inverse rotation, `To -> From`.
     pub fn inverse(&self) -> Rotation<To, From> {
-        Rotation::from_unit_quaternion(self.q.inverse())
+        Rotation::tagged(self.q.inverse())
     }
 
     /// `self` followed by `next`: `next * self`.
     pub fn then<Next: Frame>(&self, next: &Rotation<To, Next>) -> Rotation<From, Next> {
-        Rotation::from_unit_quaternion(next.q * self.q)
+        Rotation::tagged(next.q * self.q)
     }
 
     /// The components in `To` of a direction given in `From`.
@@ -180,7 +209,7 @@ impl<From: Frame, To: Frame> Rotation<From, To> {
     /// The angle (radians, in `[0, pi]`) between two rotations of the same frames: the angle of
     /// `other * self^-1`.
     pub fn angle_to(&self, other: &Self) -> f64 {
-        Rotation::<To, To>::from_unit_quaternion(other.q * self.q.inverse()).angle()
+        Rotation::<To, To>::tagged(other.q * self.q.inverse()).angle()
     }
 
     /// The logarithm map: the rotation vector (unit axis times angle in `[0, pi]`, radians).
@@ -214,21 +243,48 @@ pub fn log_map(q: &UnitQuaternion<f64>) -> Vector3<f64> {
 impl<F: Frame> Rotation<F, F> {
     /// The identity rotation of a frame onto itself.
     pub fn identity() -> Self {
-        Self::from_unit_quaternion(UnitQuaternion::identity())
+        Self::tagged(UnitQuaternion::identity())
+    }
+}
+
+impl<F: Frame> Rotation<F, NominalCamera> {
+    /// The same numbers as a rotation to the true [`Camera`]: the nominal camera taken for the
+    /// camera, i.e. the misalignment `T` assumed to be the identity.
+    ///
+    /// Valid only where the misalignment is small against the tolerance of the use: a prior
+    /// cone for the identification (the cone radius must cover the misalignment, degrees at
+    /// most), or a first guess that a fit then refines. Never for a measured camera attitude.
+    ///
+    /// Without it, a nominal camera attitude does not stand for the camera:
+    ///
+    /// ```compile_fail
+    /// use boresight_frames::{Camera, Icrs, NominalCamera, Rotation};
+    /// let predicted = Rotation::<Icrs, NominalCamera>::from_axis_angle([0.0, 0.0, 1.0], 0.1).unwrap();
+    /// let camera: Rotation<Icrs, Camera> = predicted;
+    /// ```
+    ///
+    /// ```
+    /// use boresight_frames::{Camera, Icrs, NominalCamera, Rotation};
+    /// let predicted = Rotation::<Icrs, NominalCamera>::from_axis_angle([0.0, 0.0, 1.0], 0.1).unwrap();
+    /// let prior: Rotation<Icrs, Camera> = predicted.assume_aligned_camera();
+    /// assert_eq!(prior.to_wxyz(), predicted.to_wxyz());
+    /// ```
+    pub fn assume_aligned_camera(&self) -> Rotation<F, Camera> {
+        Rotation::tagged(self.q)
     }
 }
 
 impl<A: Frame, B: Frame, C: Frame> Mul<Rotation<A, B>> for Rotation<B, C> {
     type Output = Rotation<A, C>;
     fn mul(self, rhs: Rotation<A, B>) -> Rotation<A, C> {
-        Rotation::from_unit_quaternion(self.q * rhs.q)
+        Rotation::tagged(self.q * rhs.q)
     }
 }
 
 impl<A: Frame, B: Frame, C: Frame> Mul<&Rotation<A, B>> for &Rotation<B, C> {
     type Output = Rotation<A, C>;
     fn mul(self, rhs: &Rotation<A, B>) -> Rotation<A, C> {
-        Rotation::from_unit_quaternion(self.q * rhs.q)
+        Rotation::tagged(self.q * rhs.q)
     }
 }
 
@@ -302,9 +358,7 @@ mod tests {
                 w * w + x * x + y * y + z * z > 1e-3
             })
             .prop_map(|(w, x, y, z)| {
-                Rotation::from_unit_quaternion(UnitQuaternion::new_normalize(Quaternion::new(
-                    w, x, y, z,
-                )))
+                Rotation::tagged(UnitQuaternion::new_normalize(Quaternion::new(w, x, y, z)))
             })
     }
 
@@ -390,6 +444,79 @@ mod tests {
             R::from_axis_angle([0.0, 0.0, 1.0], f64::INFINITY),
             Err(FrameError::NotFinite { .. })
         ));
+    }
+
+    /// Kolmogorov-Smirnov distance of `samples` (sorted in place) against the CDF `cdf`.
+    fn ks_distance(samples: &mut [f64], cdf: impl Fn(f64) -> f64) -> f64 {
+        samples.sort_by(f64::total_cmp);
+        let n = samples.len() as f64;
+        samples
+            .iter()
+            .enumerate()
+            .map(|(i, &x)| {
+                let f = cdf(x);
+                (f - i as f64 / n).abs().max((f - (i + 1) as f64 / n).abs())
+            })
+            .fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn uniform_rotations_have_the_haar_angle_and_axis_distributions() {
+        use rand::SeedableRng;
+        // Under the Haar measure the rotation angle has density (1 - cos t) / pi on [0, pi],
+        // CDF (t - sin t) / pi, and the image of any fixed axis is uniform on the sphere (its
+        // z component uniform on [-1, 1]). 20 000 seeded draws; the KS critical distance at
+        // the 0.1 % level is 1.95 / sqrt(n) = 0.0138.
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2024);
+        let n = 20_000;
+        let critical = 1.95 / f64::from(n).sqrt();
+        let (mut angles, mut zs) = (Vec::new(), Vec::new());
+        let z = UnitVector::<Icrs>::try_new([0.0, 0.0, 1.0]).unwrap();
+        for _ in 0..n {
+            let r = Rotation::<Icrs, StarTracker>::uniform(&mut rng);
+            angles.push(r.angle());
+            zs.push(r.apply(&z).as_vector().z);
+        }
+        let d_angle = ks_distance(&mut angles, |t| (t - t.sin()) / std::f64::consts::PI);
+        let d_axis = ks_distance(&mut zs, |z| (z + 1.0) / 2.0);
+        assert!(d_angle < critical, "angle KS {d_angle} >= {critical}");
+        assert!(d_axis < critical, "axis KS {d_axis} >= {critical}");
+        // The test can fail: angles uniform on [0, pi] (a common wrong sampler) are far off.
+        let mut wrong: Vec<f64> = (0..n)
+            .map(|i| std::f64::consts::PI * (f64::from(i) + 0.5) / f64::from(n))
+            .collect();
+        assert!(
+            ks_distance(&mut wrong, |t| (t - t.sin()) / std::f64::consts::PI) > 10.0 * critical
+        );
+    }
+
+    #[test]
+    fn uniform_is_the_campaigns_shoemake_stream() {
+        use rand::{RngExt, SeedableRng};
+        // Pins the algorithm and its component order, which the seeded campaign outputs
+        // (frames.csv of the presets) depend on: three uniforms, then
+        // q = (sqrt(u1) cos 2pi u3, sqrt(1-u1) sin 2pi u2, sqrt(1-u1) cos 2pi u2, sqrt(u1) sin 2pi u3).
+        let mut a = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let mut b = a.clone();
+        let r = Rotation::<Icrs, StarTracker>::uniform(&mut a);
+        let (u1, u2, u3): (f64, f64, f64) = (b.random(), b.random(), b.random());
+        let tau = std::f64::consts::TAU;
+        let expected = [
+            u1.sqrt() * (tau * u3).cos(),
+            (1.0 - u1).sqrt() * (tau * u2).sin(),
+            (1.0 - u1).sqrt() * (tau * u2).cos(),
+            u1.sqrt() * (tau * u3).sin(),
+        ];
+        let q = r.quaternion().quaternion();
+        let got = [q.w, q.i, q.j, q.k];
+        for k in 0..4 {
+            assert!(
+                (got[k] - expected[k]).abs() < 1e-15,
+                "{got:?} vs {expected:?}"
+            );
+        }
+        // Exactly three draws: both generators are at the same place afterwards.
+        assert_eq!(a.random::<u64>(), b.random::<u64>());
     }
 
     #[test]

@@ -757,7 +757,7 @@ impl<'a> PlateSolver<'a> {
         let (ra, dec) = centre.to_lon_lat();
         let ra_deg = ra.to_degrees().rem_euclid(360.0);
         PlateFit {
-            attitude: Rotation::from_unit_quaternion(q),
+            attitude: Rotation::from_quaternion_unchecked(q),
             centre_ra_deg: ra_deg,
             centre_dec_deg: dec.to_degrees(),
             focal_px: f,

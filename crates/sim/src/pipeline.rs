@@ -5,20 +5,18 @@ use std::sync::Arc;
 use nalgebra::Vector3;
 
 use boresight_detector::{
-    CentroidNoise, CentroidSimParams, CentroidSimulator, Photometry, SkyView,
+    CentroidNoise, CentroidSimParams, CentroidSimulator, Photometry, SkyView, measured_stars,
 };
 use boresight_frames::gimbal::Mounts;
 use boresight_frames::misalignment::PaperMisalignment;
-use boresight_frames::{ARCSEC_PER_RAD, Camera, Icrs, NominalCamera, Rotation};
-use boresight_starid::{MeasuredStar, Outcome, Prior, Solver, SolverParams};
+use boresight_frames::{ARCSEC_PER_RAD, Camera, DEG_PER_RAD, Icrs, NominalCamera, Rotation};
+use boresight_starid::{MeasuredStar, Outcome, Prior, SolutionErrors, Solver, SolverParams};
 
 use crate::sky::{Sky, SkyKey};
 
 use crate::record::{CameraStatus, FrameRecord};
 use crate::scenario::{CameraAttitudeSource, Scenario};
 use crate::truth::{FrameTruth, InjectedTruth, frame_rng, frame_truth, mounts, small_rotation};
-
-const DEG: f64 = 180.0 / std::f64::consts::PI;
 
 /// Why a scenario could not be set up for running.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -187,7 +185,7 @@ impl Campaign {
         let measurement = match self.scenario.camera_attitude {
             CameraAttitudeSource::Known { noise_arcsec } => {
                 let e = small_rotation(&mut rng, &noise_arcsec);
-                let measured = Rotation::<Icrs, Camera>::from_unit_quaternion(
+                let measured = Rotation::<Icrs, Camera>::from_quaternion_unchecked(
                     e * *truth.camera_true.quaternion(),
                 );
                 let sigma =
@@ -206,9 +204,9 @@ impl Campaign {
                     .mounts
                     .predicted_camera(&truth.tracker_measured, &truth.encoders);
                 let prior = Prior {
-                    // The prediction stands for the camera: same numbers, the true frame's type.
-                    attitude: Rotation::from_unit_quaternion(*predicted.quaternion()),
-                    radius_rad: radius_deg.get() / DEG,
+                    // The prediction stands for the camera within the cone.
+                    attitude: predicted.assume_aligned_camera(),
+                    radius_rad: radius_deg.get() / DEG_PER_RAD,
                 };
                 self.identify(&truth, Some(&prior), &mut rng, scratch)
             }
@@ -243,15 +241,12 @@ impl Campaign {
             .centroid_sigma_px
             .get()
             .max(MIN_ID_SIGMA_PX);
-        let sigma_rad = sigma_px / camera.focal_px();
-        scratch.stars.clear();
-        scratch
-            .stars
-            .extend(frame.centroids.iter().map(|c| MeasuredStar {
-                direction: camera.unproject(c.pixel),
-                sigma_rad,
-                magnitude: Some(c.mag),
-            }));
+        measured_stars(
+            &camera,
+            frame.centroids.iter().map(|c| (c.pixel, Some(c.mag))),
+            sigma_px,
+            &mut scratch.stars,
+        );
         let centroids = scratch.stars.len() as u32;
         match solver.identify(&scratch.stars, prior) {
             Ok(id) => match id.outcome {
@@ -302,6 +297,8 @@ impl Campaign {
             (camera, sigma, paper, exact, t.rotation_vector().z)
         });
         let q = per_frame.map(|p| p.0.to_wxyz());
+        // The false-solution rule judges these (`FrameRecord::is_false_solution`).
+        let errors = per_frame.map(|p| SolutionErrors::between(&truth.camera_true, &p.0));
         FrameRecord {
             frame: truth.index,
             time_s: truth.time_s,
@@ -309,12 +306,12 @@ impl Campaign {
             tracker_qx: tx,
             tracker_qy: ty,
             tracker_qz: tz,
-            outer_deg: truth.encoders.outer() * DEG,
-            inner_deg: truth.encoders.inner() * DEG,
-            true_outer_deg: truth.gimbal_true.outer() * DEG,
-            true_inner_deg: truth.gimbal_true.inner() * DEG,
-            true_ra_deg: ra * DEG,
-            true_dec_deg: dec * DEG,
+            outer_deg: truth.encoders.outer() * DEG_PER_RAD,
+            inner_deg: truth.encoders.inner() * DEG_PER_RAD,
+            true_outer_deg: truth.gimbal_true.outer() * DEG_PER_RAD,
+            true_inner_deg: truth.gimbal_true.inner() * DEG_PER_RAD,
+            true_ra_deg: ra * DEG_PER_RAD,
+            true_dec_deg: dec * DEG_PER_RAD,
             status: m.status,
             stars_in_view: m.stars_in_view,
             centroids: m.centroids,
@@ -326,19 +323,14 @@ impl Campaign {
             camera_sigma_x_arcsec: per_frame.map(|p| p.1.x * ARCSEC_PER_RAD),
             camera_sigma_y_arcsec: per_frame.map(|p| p.1.y * ARCSEC_PER_RAD),
             camera_sigma_roll_arcsec: per_frame.map(|p| p.1.z * ARCSEC_PER_RAD),
-            camera_error_arcsec: per_frame
-                .map(|p| p.0.angle_to(&truth.camera_true) * ARCSEC_PER_RAD),
-            camera_boresight_error_arcsec: per_frame.map(|p| {
-                let z = boresight_frames::UnitVector::<Camera>::from_unit_unchecked(Vector3::z());
-                let measured = p.0.inverse().apply(&z);
-                measured.angle_to(&bore) * ARCSEC_PER_RAD
-            }),
-            injected_d_alpha_deg: injected.paper.map(|p| p.d_alpha * DEG),
-            injected_d_beta_deg: injected.paper.map(|p| p.d_beta * DEG),
-            paper_d_alpha_deg: per_frame.map(|p| p.2.d_alpha * DEG),
-            paper_d_beta_deg: per_frame.map(|p| p.2.d_beta * DEG),
-            exact_d_alpha_deg: per_frame.map(|p| p.3.d_alpha * DEG),
-            exact_d_beta_deg: per_frame.map(|p| p.3.d_beta * DEG),
+            camera_error_arcsec: errors.map(|e| e.rotation_arcsec),
+            camera_boresight_error_arcsec: errors.map(|e| e.boresight_arcsec),
+            injected_d_alpha_deg: injected.paper.map(|p| p.d_alpha * DEG_PER_RAD),
+            injected_d_beta_deg: injected.paper.map(|p| p.d_beta * DEG_PER_RAD),
+            paper_d_alpha_deg: per_frame.map(|p| p.2.d_alpha * DEG_PER_RAD),
+            paper_d_beta_deg: per_frame.map(|p| p.2.d_beta * DEG_PER_RAD),
+            exact_d_alpha_deg: per_frame.map(|p| p.3.d_alpha * DEG_PER_RAD),
+            exact_d_beta_deg: per_frame.map(|p| p.3.d_beta * DEG_PER_RAD),
             roll_arcsec: per_frame.map(|p| p.4 * ARCSEC_PER_RAD),
         }
     }

@@ -7,6 +7,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use boresight_starid::{SolutionCheck, SolutionErrors};
+
 /// The outcome of obtaining the camera attitude for one frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -31,10 +33,12 @@ impl CameraStatus {
     }
 }
 
-/// A solution whose boresight is further than this from the truth is false, arcsec.
-pub const FALSE_BORESIGHT_ARCSEC: f64 = 36.0;
-/// A solution whose rotation is further than this from the truth is false, arcsec (0.1 deg).
-pub const FALSE_ROTATION_ARCSEC: f64 = 360.0;
+/// A solution whose boresight is further than this from the truth is false, arcsec: the
+/// workspace's one rule, [`SolutionCheck::CAMPAIGN`].
+pub const FALSE_BORESIGHT_ARCSEC: f64 = SolutionCheck::CAMPAIGN.boresight_arcsec;
+/// A solution whose rotation is further than this from the truth is false, arcsec (0.1 deg):
+/// [`SolutionCheck::CAMPAIGN`].
+pub const FALSE_ROTATION_ARCSEC: f64 = SolutionCheck::CAMPAIGN.rotation_arcsec;
 
 /// One frame of a campaign, as written to `frames.csv`.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
@@ -106,11 +110,16 @@ pub struct FrameRecord {
 }
 
 impl FrameRecord {
-    /// Whether the frame has a camera attitude that is wrong by the identification issue's
-    /// rule: boresight more than 36 arcsec or rotation more than 0.1 degree from the truth.
+    /// Whether the frame has a camera attitude that is wrong by the workspace's rule,
+    /// [`SolutionCheck::CAMPAIGN`]: boresight more than 36 arcsec or rotation more than 0.1
+    /// degree from the truth. A row without the errors (no truth) is not judged false.
     pub fn is_false_solution(&self) -> bool {
         self.status.has_attitude()
-            && (self.camera_boresight_error_arcsec.unwrap_or(0.0) > FALSE_BORESIGHT_ARCSEC
-                || self.camera_error_arcsec.unwrap_or(0.0) > FALSE_ROTATION_ARCSEC)
+            && SolutionCheck::CAMPAIGN
+                .judge_errors(&SolutionErrors {
+                    boresight_arcsec: self.camera_boresight_error_arcsec.unwrap_or(0.0),
+                    rotation_arcsec: self.camera_error_arcsec.unwrap_or(0.0),
+                })
+                .is_false()
     }
 }

@@ -1,9 +1,10 @@
 //! The sky a campaign's camera sees: the catalogue index, the identification database and the
 //! camera model, built once and shared by every frame (and by campaigns with the same camera).
+//! The database comes from the workspace's one builder, [`IdentificationSky`].
 
 use boresight_catalog::{Catalog, StarIndex};
 use boresight_detector::{CameraModel, DetectorError};
-use boresight_starid::{Database, DatabaseParams, FieldOfView, ReferenceStar, StarIdError};
+use boresight_starid::{Database, FieldOfView, IdentificationSky, StarIdError};
 
 use crate::scenario::CameraSpec;
 
@@ -72,18 +73,10 @@ impl Sky {
             CameraModel::pinhole(to_u32(key.width_px), to_u32(key.height_px), key.fov_deg)?;
         let catalog = catalog.propagate_to(key.epoch_year);
         let index = StarIndex::new(&catalog, key.mag_limit + INDEX_MARGIN_MAG);
-        let reference: Vec<ReferenceStar> = index
-            .stars()
-            .iter()
-            .filter(|s| s.v_mag <= key.mag_limit)
-            .map(|s| ReferenceStar {
-                hip: s.hip,
-                direction: s.direction,
-                v_mag: s.v_mag,
-            })
-            .collect();
         let field = FieldOfView::pinhole(key.width_px as f64, key.height_px as f64, key.fov_deg)?;
-        let database = Database::build(&reference, DatabaseParams::new(field, key.mag_limit))?;
+        // The catalogue is at the key's epoch already: the builder uses it as it is.
+        let database = IdentificationSky::build(&catalog, key.epoch_year, key.mag_limit, field)?
+            .into_database();
         Ok(Self {
             key,
             index,

@@ -11,7 +11,7 @@ use boresight_calib::{
     covariance_from_sigmas,
 };
 use boresight_frames::gimbal::{GimbalAngles, Mounts};
-use boresight_frames::{ARCSEC_PER_RAD, Rotation};
+use boresight_frames::{ARCSEC_PER_RAD, DEG_PER_RAD, Rotation};
 use nalgebra::Matrix3;
 
 use crate::record::{CameraStatus, FrameRecord};
@@ -21,8 +21,6 @@ use crate::record::{CameraStatus, FrameRecord};
 pub const FALSE_SOLUTION_ARCSEC: f64 = crate::record::FALSE_BORESIGHT_ARCSEC;
 use crate::scenario::{EstimatorKind, Scenario, TruthSpec};
 use crate::truth::InjectedTruth;
-
-const DEG: f64 = 180.0 / std::f64::consts::PI;
 
 /// The smallest camera sigma used as a weight, arcsec: noise-free campaigns report zero, and a
 /// covariance must be positive definite.
@@ -200,7 +198,7 @@ pub fn observation(
     };
     let tracker = Rotation::from_wxyz([r.tracker_qw, r.tracker_qx, r.tracker_qy, r.tracker_qz])
         .map_err(|e| reject("tracker_qw..tracker_qz", &e))?;
-    let angles = GimbalAngles::new(r.outer_deg / DEG, r.inner_deg / DEG)
+    let angles = GimbalAngles::new(r.outer_deg / DEG_PER_RAD, r.inner_deg / DEG_PER_RAD)
         .map_err(|e| reject("outer_deg, inner_deg", &e))?;
     let camera = match (r.camera_qw, r.camera_qx, r.camera_qy, r.camera_qz) {
         (Some(w), Some(x), Some(y), Some(z)) if r.status.has_attitude() => {
@@ -404,7 +402,9 @@ impl SummaryBuilder {
     pub fn finish(self, scenario: &Scenario) -> Summary {
         let injected = InjectedTruth::for_frame(&scenario.truth, 0, 1);
         let injected_deg = match scenario.truth {
-            TruthSpec::Paper { .. } => injected.paper.map(|p| (p.d_alpha * DEG, p.d_beta * DEG)),
+            TruthSpec::Paper { .. } => injected
+                .paper
+                .map(|p| (p.d_alpha * DEG_PER_RAD, p.d_beta * DEG_PER_RAD)),
             _ => None,
         };
         let k =
@@ -426,20 +426,20 @@ impl SummaryBuilder {
                     match result {
                         Ok(e) => {
                             paper = Some(PaperSummary {
-                                d_alpha_deg: e.misalignment.d_alpha * DEG,
-                                d_beta_deg: e.misalignment.d_beta * DEG,
+                                d_alpha_deg: e.misalignment.d_alpha * DEG_PER_RAD,
+                                d_beta_deg: e.misalignment.d_beta * DEG_PER_RAD,
                                 k1_signed: k(
-                                    e.misalignment.d_alpha * DEG,
+                                    e.misalignment.d_alpha * DEG_PER_RAD,
                                     injected_deg.map(|i| i.0),
                                 ),
                                 k2_signed: k(
-                                    e.misalignment.d_beta * DEG,
+                                    e.misalignment.d_beta * DEG_PER_RAD,
                                     injected_deg.map(|i| i.1),
                                 ),
-                                sigma1_deg: e.sigma_alpha * DEG,
-                                sigma2_deg: e.sigma_beta * DEG,
-                                standard_error1_deg: e.standard_error_alpha * DEG,
-                                standard_error2_deg: e.standard_error_beta * DEG,
+                                sigma1_deg: e.sigma_alpha * DEG_PER_RAD,
+                                sigma2_deg: e.sigma_beta * DEG_PER_RAD,
+                                standard_error1_deg: e.standard_error_alpha * DEG_PER_RAD,
+                                standard_error2_deg: e.standard_error_beta * DEG_PER_RAD,
                                 kept: e.kept as u64,
                                 dropped_first: e.dropped_first as u64,
                                 dropped_second: e.dropped_second as u64,
@@ -458,12 +458,12 @@ impl SummaryBuilder {
                         Ok(e) => {
                             let s = e.sigmas();
                             two_angle = Some(TwoAngleSummary {
-                                d_alpha_deg: e.d_alpha * DEG,
-                                d_beta_deg: e.d_beta * DEG,
+                                d_alpha_deg: e.d_alpha * DEG_PER_RAD,
+                                d_beta_deg: e.d_beta * DEG_PER_RAD,
                                 roll_arcsec: e.roll * ARCSEC_PER_RAD,
                                 sigma_arcsec: s.map(|v| v * ARCSEC_PER_RAD),
-                                k1_signed: k(e.d_alpha * DEG, injected_deg.map(|i| i.0)),
-                                k2_signed: k(e.d_beta * DEG, injected_deg.map(|i| i.1)),
+                                k1_signed: k(e.d_alpha * DEG_PER_RAD, injected_deg.map(|i| i.0)),
+                                k2_signed: k(e.d_beta * DEG_PER_RAD, injected_deg.map(|i| i.1)),
                                 frames_used: e.frames_used as u64,
                                 down_weighted: e.frames_down_weighted as u64,
                             })
@@ -644,8 +644,8 @@ mod tests {
         let direct =
             boresight_calib::paper_estimate(&mounts, &valid, &PaperParams::default()).unwrap();
         let paper = s.paper.unwrap();
-        assert_eq!(paper.d_alpha_deg, direct.misalignment.d_alpha * DEG);
-        assert_eq!(paper.d_beta_deg, direct.misalignment.d_beta * DEG);
+        assert_eq!(paper.d_alpha_deg, direct.misalignment.d_alpha * DEG_PER_RAD);
+        assert_eq!(paper.d_beta_deg, direct.misalignment.d_beta * DEG_PER_RAD);
         assert_eq!(paper.kept, direct.kept as u64);
     }
 

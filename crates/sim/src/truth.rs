@@ -12,13 +12,13 @@ use rand_distr::{Distribution, StandardNormal};
 
 use boresight_frames::gimbal::{GimbalAngles, Mounts};
 use boresight_frames::misalignment::{ChainErrors, EncoderOffsets, PaperMisalignment, TruthChain};
-use boresight_frames::{ARCSEC_PER_RAD, Camera, FrameError, Icrs, Rotation, StarTracker};
+use boresight_frames::{
+    ARCSEC_PER_RAD, Camera, FrameError, Icrs, RAD_PER_DEG, Rotation, StarTracker,
+};
 
 use crate::scenario::{
     AttitudeSchedule, AxisSigmas, GimbalNoise, GimbalSchedule, MountsSpec, Scenario, TruthSpec,
 };
-
-const DEG: f64 = std::f64::consts::PI / 180.0;
 
 /// The random stream of frame `frame` of a campaign with seed `campaign_seed`.
 pub fn frame_rng(campaign_seed: u64, frame: u64) -> ChaCha8Rng {
@@ -75,8 +75,8 @@ impl InjectedTruth {
                 d_alpha_deg,
                 d_beta_deg,
             } => Self::from_paper(PaperMisalignment {
-                d_alpha: d_alpha_deg.get() * DEG,
-                d_beta: d_beta_deg.get() * DEG,
+                d_alpha: d_alpha_deg.get() * RAD_PER_DEG,
+                d_beta: d_beta_deg.get() * RAD_PER_DEG,
             }),
             TruthSpec::PaperSweep {
                 d_alpha_deg,
@@ -87,7 +87,7 @@ impl InjectedTruth {
                 } else {
                     0.0
                 };
-                let at = |r: crate::scenario::DegRange| (r.min + (r.max - r.min) * f) * DEG;
+                let at = |r: crate::scenario::DegRange| (r.min + (r.max - r.min) * f) * RAD_PER_DEG;
                 Self::from_paper(PaperMisalignment {
                     d_alpha: at(d_alpha_deg),
                     d_beta: at(d_beta_deg),
@@ -154,19 +154,6 @@ fn pointing(lon: f64, lat: f64, roll: f64) -> UnitQuaternion<f64> {
     UnitQuaternion::from_axis_angle(&Vector3::z_axis(), roll) * base
 }
 
-/// A uniformly random rotation (Shoemake's method).
-fn random_rotation(rng: &mut impl Rng) -> UnitQuaternion<f64> {
-    let (u1, u2, u3): (f64, f64, f64) = (rng.random(), rng.random(), rng.random());
-    let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
-    let (t2, t3) = (std::f64::consts::TAU * u2, std::f64::consts::TAU * u3);
-    UnitQuaternion::new_normalize(nalgebra::Quaternion::new(
-        b * t3.cos(),
-        a * t2.sin(),
-        a * t2.cos(),
-        b * t3.sin(),
-    ))
-}
-
 /// A small rotation with independent Gaussian components of the given sigmas (arcsec).
 pub fn small_rotation(rng: &mut impl Rng, sigmas: &AxisSigmas) -> UnitQuaternion<f64> {
     let mut g = || -> f64 { StandardNormal.sample(rng) };
@@ -188,7 +175,7 @@ fn encoder_angles(schedule: &GimbalSchedule, index: u64, n: u64, rng: &mut impl 
         GimbalSchedule::Fixed {
             outer_deg,
             inner_deg,
-        } => (outer_deg.get() * DEG, inner_deg.get() * DEG),
+        } => (outer_deg.get() * RAD_PER_DEG, inner_deg.get() * RAD_PER_DEG),
         GimbalSchedule::Raster {
             outer_deg,
             outer_steps,
@@ -205,7 +192,10 @@ fn encoder_angles(schedule: &GimbalSchedule, index: u64, n: u64, rng: &mut impl 
                     r.min + (r.max - r.min) * i as f64 / (n - 1) as f64
                 }
             };
-            (at(outer_deg, io, no) * DEG, at(inner_deg, ii, ni) * DEG)
+            (
+                at(outer_deg, io, no) * RAD_PER_DEG,
+                at(inner_deg, ii, ni) * RAD_PER_DEG,
+            )
         }
         GimbalSchedule::SkyScan => {
             // Boresight in the base frame for (alpha, beta) is
@@ -220,8 +210,8 @@ fn encoder_angles(schedule: &GimbalSchedule, index: u64, n: u64, rng: &mut impl 
             outer_deg,
             inner_deg,
         } => (
-            uniform_in(rng, outer_deg.min, outer_deg.max) * DEG,
-            uniform_in(rng, inner_deg.min, inner_deg.max) * DEG,
+            uniform_in(rng, outer_deg.min, outer_deg.max) * RAD_PER_DEG,
+            uniform_in(rng, inner_deg.min, inner_deg.max) * RAD_PER_DEG,
         ),
     }
 }
@@ -234,15 +224,15 @@ fn gimbal_noise(noise: &GimbalNoise, rng: &mut impl Rng) -> (f64, f64) {
             outer_deg,
             inner_deg,
         } => (
-            outer_deg.get() * DEG * rng.random::<f64>(),
-            inner_deg.get() * DEG * rng.random::<f64>(),
+            outer_deg.get() * RAD_PER_DEG * rng.random::<f64>(),
+            inner_deg.get() * RAD_PER_DEG * rng.random::<f64>(),
         ),
         GimbalNoise::Symmetric {
             outer_deg,
             inner_deg,
         } => (
-            outer_deg.get() * DEG * rng.random_range(-1.0..=1.0),
-            inner_deg.get() * DEG * rng.random_range(-1.0..=1.0),
+            outer_deg.get() * RAD_PER_DEG * rng.random_range(-1.0..=1.0),
+            inner_deg.get() * RAD_PER_DEG * rng.random_range(-1.0..=1.0),
         ),
         GimbalNoise::Gaussian {
             outer_arcsec,
@@ -274,17 +264,17 @@ pub fn frame_truth(
             pitch_deg,
             roll_deg,
         } => {
-            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), roll_deg.get() * DEG)
-                * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), pitch_deg.get() * DEG)
-                * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), yaw_deg.get() * DEG)
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), roll_deg.get() * RAD_PER_DEG)
+                * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), pitch_deg.get() * RAD_PER_DEG)
+                * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), yaw_deg.get() * RAD_PER_DEG)
         }
         AttitudeSchedule::SkyScan { roll_deg } => {
             let (lon, lat) = fibonacci_point(index, n);
-            pointing(lon, lat, roll_deg.get() * DEG)
+            pointing(lon, lat, roll_deg.get() * RAD_PER_DEG)
         }
-        AttitudeSchedule::Random => random_rotation(rng),
+        AttitudeSchedule::Random => *Rotation::<Icrs, StarTracker>::uniform(rng).quaternion(),
     };
-    let tracker_true = Rotation::<Icrs, StarTracker>::from_unit_quaternion(tracker_q);
+    let tracker_true = Rotation::<Icrs, StarTracker>::from_quaternion_unchecked(tracker_q);
     let (outer, inner) = encoder_angles(&scenario.gimbal, index, n, rng);
     let (noise_outer, noise_inner) = gimbal_noise(&scenario.gimbal_noise, rng);
     // Finite by construction: schedule angles are checked finite degrees, noise is finite.
@@ -293,7 +283,7 @@ pub fn frame_truth(
         GimbalAngles::new(outer + noise_outer, inner + noise_inner).unwrap_or(encoders);
     let tracker_error = small_rotation(rng, &scenario.tracker_noise);
     // The error is a rotation of the tracker frame: measured = E * true.
-    let tracker_measured = Rotation::from_unit_quaternion(tracker_error * tracker_q);
+    let tracker_measured = Rotation::from_quaternion_unchecked(tracker_error * tracker_q);
     let camera_true = truth
         .chain
         .camera_attitude(mounts, &tracker_true, &gimbal_true);

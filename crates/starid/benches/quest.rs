@@ -20,7 +20,8 @@ fn scene(seed: u64, n: usize) -> Vec<Observation> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut normal = || rng.sample::<f64, _>(StandardNormal);
     let q = Quaternion::new(normal(), normal(), normal(), normal());
-    let truth = Rotation::<Icrs, Camera>::from_unit_quaternion(UnitQuaternion::new_normalize(q));
+    let truth =
+        Rotation::<Icrs, Camera>::from_quaternion_unchecked(UnitQuaternion::new_normalize(q));
     let sigma = 5.0 / ARCSEC_PER_RAD;
     let radius = 2.5 * PI / 180.0;
     (0..n)

@@ -627,7 +627,7 @@ impl Profile {
         if !covariance.iter().all(|c| c.is_finite()) {
             return Err(degenerate);
         }
-        let attitude = Rotation::<Icrs, Camera>::from_unit_quaternion(q);
+        let attitude = Rotation::<Icrs, Camera>::from_quaternion_unchecked(q);
         let mut weighted_chord_sq = 0.0;
         for o in observations {
             let predicted = attitude.apply(&o.reference);

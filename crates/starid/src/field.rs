@@ -40,6 +40,17 @@ impl FieldOfView {
         Self::from_tan_half(tan_half_x, tan_half_x * height_px / width_px)
     }
 
+    /// The field of a pinhole camera of `width_px x height_px` pixels with focal length
+    /// `focal_px` pixels: `tan_half = (W/2)/f, (H/2)/f`. The adapter where a camera model
+    /// (`boresight_detector::CameraModel`) or a fitted focal length is known.
+    pub fn from_focal_px(
+        width_px: f64,
+        height_px: f64,
+        focal_px: f64,
+    ) -> Result<Self, StarIdError> {
+        Self::from_tan_half(width_px / 2.0 / focal_px, height_px / 2.0 / focal_px)
+    }
+
     /// The field from the tangents of its half-angles (both finite, positive, below tan 60 deg).
     pub fn from_tan_half(tan_half_x: f64, tan_half_y: f64) -> Result<Self, StarIdError> {
         for (name, value) in [("tan_half_x", tan_half_x), ("tan_half_y", tan_half_y)] {

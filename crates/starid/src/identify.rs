@@ -435,7 +435,7 @@ impl<'db> Solver<'db> {
                     .iter()
                     .take(MAX_REPORTED_CANDIDATES)
                     .map(|h| Candidate {
-                        attitude: Rotation::from_unit_quaternion(h.attitude),
+                        attitude: Rotation::from_quaternion_unchecked(h.attitude),
                         matched: std::array::from_fn(|m| Match {
                             measured: h.measured[m],
                             catalog: h.catalog[m],
@@ -683,7 +683,7 @@ impl<'db> Solver<'db> {
         }
         let residual_rms_rad = (sum / self.matches.len() as f64).sqrt();
         Some(Solution {
-            attitude: Rotation::from_unit_quaternion(q),
+            attitude: Rotation::from_quaternion_unchecked(q),
             covariance,
             matched: self
                 .matches
@@ -798,7 +798,7 @@ fn ln_choose(n: usize, k: usize) -> f64 {
 mod tests {
     use super::*;
     use crate::{DatabaseParams, FieldOfView, ReferenceStar};
-    use rand::{RngExt, SeedableRng};
+    use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
     use rand_distr::{Distribution, StandardNormal};
 
@@ -818,12 +818,7 @@ mod tests {
     }
 
     fn random_attitude(rng: &mut ChaCha8Rng) -> UnitQuaternion<f64> {
-        let v = Vector3::new(
-            rng.random_range(-1.0..1.0),
-            rng.random_range(-1.0..1.0),
-            rng.random_range(-1.0..1.0),
-        );
-        UnitQuaternion::from_scaled_axis(v * 2.0)
+        *Rotation::<Icrs, Camera>::uniform(rng).quaternion()
     }
 
     /// The stars `truth` puts in the field, brightest first, with noise: (measured, hip).
@@ -985,7 +980,7 @@ mod tests {
         }
         // A prior cone around the true attitude (the copy is 1.5 rad away) also decides.
         let prior = Prior {
-            attitude: Rotation::from_unit_quaternion(
+            attitude: Rotation::from_quaternion_unchecked(
                 UnitQuaternion::from_scaled_axis(Vector3::new(0.02, 0.0, 0.0)) * base,
             ),
             radius_rad: 3f64.to_radians(),
@@ -994,7 +989,7 @@ mod tests {
         let sol = id.solution().expect("unique within the prior cone");
         assert!(sol.attitude.quaternion().angle_to(&base) < 1e-3);
         let far = Prior {
-            attitude: Rotation::from_unit_quaternion(twin),
+            attitude: Rotation::from_quaternion_unchecked(twin),
             radius_rad: 1f64.to_radians(),
         };
         let id = solver.identify(&measured, Some(&far)).unwrap();

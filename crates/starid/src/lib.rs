@@ -13,6 +13,10 @@
 //!   [`Identification`]: an [`Outcome`] (`Solved`, `TooFewStars`, `NoMatch`, `Ambiguous`) and
 //!   [`Diagnostics`]. A [`Solution`] carries the attitude `Rotation<Icrs, Camera>`, its
 //!   covariance, the matched stars and why it was accepted ([`Basis`]).
+//! - [`IdentificationSky`] and [`reference_stars`]: the one builder of the reference stars (a
+//!   catalogue at an epoch and magnitude limit) and the database for a field.
+//! - [`SolutionCheck`]: the one false-solution rule (boresight 36 arcsec, rotation 0.1 degree)
+//!   that campaigns, reports and benches judge solutions by.
 //! - [`attitude`]: QUEST (Shuster) with sequential rotations, its covariance, and the q-method.
 //!
 //! The algorithm, its tolerances, the false-match probability rule and the 3-star uniqueness
@@ -21,12 +25,15 @@
 #![deny(missing_docs)]
 
 pub mod attitude;
+mod check;
 mod database;
 mod error;
 mod field;
 mod identify;
+mod sky;
 mod solve;
 
+pub use check::{SolutionCheck, SolutionErrors, Verdict};
 pub use database::{
     DEFAULT_MAX_TRIANGLE_SIDE_RAD, Database, DatabaseParams, DatabaseStats, MAX_DATABASE_STARS,
     ReferenceStar, TriangleScratch,
@@ -37,3 +44,4 @@ pub use identify::{
     Basis, Candidate, Diagnostics, Identification, MAX_REPORTED_CANDIDATES, Match, MeasuredStar,
     Outcome, Prior, Solution, Solver, SolverParams,
 };
+pub use sky::{IdentificationSky, reference_stars};

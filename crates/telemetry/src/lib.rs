@@ -13,6 +13,9 @@
 //! - [`calibrate::calibrate`]: one of the three models fitted on the rows, with every frame
 //!   accounted for (used, down-weighted, rejected with the reason, without a camera solution)
 //!   and the per-frame residuals.
+//! - [`identify::identify_missing`]: the identify-then-calibrate step's identification of the
+//!   rows without a camera solution from their centroids, in the cone of a first calibration's
+//!   prediction.
 //! - [`calibration::Calibration`]: the calibration file (RON), written and read back with
 //!   errors that name file, line, column and field.
 //! - [`predict::predict`]: the camera attitude of any row from a calibration, and the
@@ -24,6 +27,7 @@
 
 pub mod calibrate;
 pub mod calibration;
+pub mod identify;
 pub mod predict;
 pub mod system;
 pub mod telemetry;

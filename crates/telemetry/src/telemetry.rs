@@ -341,7 +341,7 @@ impl Columns {
                 q[0], q[1], q[2], q[3],
             )))
         };
-        let tracker = Rotation::from_unit_quaternion(quaternion(2)?);
+        let tracker = Rotation::from_quaternion_unchecked(quaternion(2)?);
         let angle = |k: usize, (min, max): (f64, f64)| -> Result<f64, BadRow> {
             let a = number(k)?;
             if a < min || a > max {
@@ -365,7 +365,7 @@ impl Columns {
                 "the camera columns are all empty (no solution) or all numbers".into(),
             ));
         } else {
-            Some(Rotation::from_unit_quaternion(quaternion(8)?))
+            Some(Rotation::from_quaternion_unchecked(quaternion(8)?))
         };
         let (mut tracker_sigma_arcsec, mut camera_sigma_arcsec) = (None, None);
         if let Some(s) = self.sigmas {

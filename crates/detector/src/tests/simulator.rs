@@ -5,7 +5,6 @@ use boresight_frames::{Camera, Icrs, Rotation, UnitVector};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::view::random_attitude;
 use crate::{
     CameraModel, CentroidNoise, CentroidSimParams, CentroidSimulator, Photometry, Sensor, SkyView,
 };
@@ -23,7 +22,7 @@ fn stars_in_view_match_brute_force() {
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     let mut total = 0;
     for _ in 0..300 {
-        let att = random_attitude(&mut rng);
+        let att = Rotation::<Icrs, Camera>::uniform(&mut rng);
         let seen = view.stars_in_view(&index, &att, 6.5);
         // Oracle: project every catalogue star.
         let brute: Vec<u32> = index
@@ -62,7 +61,7 @@ fn fixed_noise_statistics_and_ordering() {
     let mut rng = ChaCha8Rng::seed_from_u64(9);
     let (mut sum2, mut n) = (0.0, 0usize);
     for _ in 0..2000 {
-        let att = random_attitude(&mut rng);
+        let att = Rotation::<Icrs, Camera>::uniform(&mut rng);
         let frame = sim.simulate(&att, &mut rng);
         // Only noise pushing a star off the image can lose one here.
         assert!(frame.centroids.len() <= frame.in_view);
@@ -104,7 +103,7 @@ fn roll_off_drops_false_stars_and_mag_noise() {
     let (mut bright_in, mut bright_kept) = (0usize, 0usize);
     let mut reordered = 0;
     for _ in 0..frames {
-        let att = random_attitude(&mut rng);
+        let att = Rotation::<Icrs, Camera>::uniform(&mut rng);
         // Bright stars (V < 5.5, detection probability 1 - 3e-7) in view, for the drop rate.
         bright_in += view_bright(&sim, &index, &att);
         let frame = sim.simulate(&att, &mut rng);
@@ -161,7 +160,7 @@ fn detection_probability_follows_the_roll_off() {
     // distribution nearly flat across 0.2 mag).
     let (mut seen, mut detected) = (0usize, 0usize);
     for _ in 0..6000 {
-        let att = random_attitude(&mut rng);
+        let att = Rotation::<Icrs, Camera>::uniform(&mut rng);
         let band: Vec<u32> = view
             .stars_in_view(&index, &att, 6.6)
             .iter()
@@ -211,7 +210,7 @@ fn same_seed_same_frames() {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         (0..50)
             .map(|_| {
-                let att = random_attitude(&mut rng);
+                let att = Rotation::<Icrs, Camera>::uniform(&mut rng);
                 sim.simulate(&att, &mut rng).clone()
             })
             .collect::<Vec<_>>()
@@ -232,7 +231,7 @@ fn frames_file_round_trip() {
     let mut rng = ChaCha8Rng::seed_from_u64(8);
     let frames: Vec<_> = (0..20)
         .map(|id| {
-            let att = random_attitude(&mut rng);
+            let att = Rotation::<Icrs, Camera>::uniform(&mut rng);
             sim.simulate(&att, &mut rng)
                 .to_frame_entry(id, Some(att.to_wxyz()))
         })

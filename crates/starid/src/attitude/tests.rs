@@ -8,21 +8,14 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 use std::f64::consts::PI;
 
-const ARCSEC: f64 = 1.0 / ARCSEC_PER_RAD;
+const ARCSEC: f64 = boresight_frames::RAD_PER_ARCSEC;
 /// Radius of a 5 degree field, radians.
 const NARROW_RADIUS: f64 = 2.5 * PI / 180.0;
 /// Radius of a wide field (stars over a large part of the sky), radians.
 const WIDE_RADIUS: f64 = 60.0 * PI / 180.0;
 
 fn random_rotation(rng: &mut ChaCha8Rng) -> Rotation<Icrs, Camera> {
-    // Four Gaussians normalised: uniform on the rotation group.
-    let q = Quaternion::new(
-        rng.sample::<f64, _>(StandardNormal),
-        rng.sample(StandardNormal),
-        rng.sample(StandardNormal),
-        rng.sample(StandardNormal),
-    );
-    Rotation::from_unit_quaternion(UnitQuaternion::new_normalize(q))
+    Rotation::uniform(rng)
 }
 
 fn random_axis(rng: &mut ChaCha8Rng) -> Vector3<f64> {
