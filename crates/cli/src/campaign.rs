@@ -183,7 +183,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                     for_each_frame(&frames, each)
                 })?;
             }
-            summaries.push(format!("{line}  ({})", timing.line()));
+            summaries.push(crate::report::table_entry(&line, &timing));
             finished.push(dir.clone());
         } else {
             crate::report::write_timing(&dir, &timing)?;
@@ -436,6 +436,6 @@ pub fn merge(args: &MergeArgs) -> anyhow::Result<()> {
     };
     crate::report::write_timing(&args.out, &timing)?;
     println!("{}", crate::report::summary_header());
-    println!("{line}  ({})", timing.line());
+    println!("{}", crate::report::table_entry(&line, &timing));
     Ok(())
 }

@@ -14,7 +14,6 @@ pub mod catalog;
 pub mod centroids;
 mod export;
 pub mod identify;
-mod plots;
 pub mod predict;
 mod progress;
 mod report;
