@@ -23,8 +23,8 @@ use boresight_detector::frames_file::FramesFile;
 use boresight_frames::ARCSEC_PER_RAD;
 use boresight_frames::gimbal::GimbalAngles;
 use boresight_frames::misalignment::ChainErrors;
-use boresight_starid::{Prior, Solver, SolverParams};
 use boresight_report::{IdentifiedFrames, calibration_outputs, calibration_summary};
+use boresight_starid::{Prior, Solver, SolverParams};
 use boresight_telemetry::calibrate::{CalibrateParams, calibrate};
 use boresight_telemetry::calibration::ModelKind;
 use boresight_telemetry::system::System;
@@ -121,7 +121,11 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     });
     let ron_path = out.join("calibration.ron");
     atomic::write(&ron_path, run.calibration.to_ron().as_bytes())?;
-    let outputs = calibration_outputs(&run, &args.system.display().to_string(), identified.as_ref())?;
+    let outputs = calibration_outputs(
+        &run,
+        &args.system.display().to_string(),
+        identified.as_ref(),
+    )?;
     for f in &outputs.files {
         atomic::write(&out.join(&f.name), &f.bytes)?;
     }

@@ -79,9 +79,6 @@ pub(crate) fn write_outputs(
     outputs.write(dir, scenario)
 }
 
-    ))
-}
-
 /// How long a campaign took: `OUT/<name>/timing.json`, the one output that is not
 /// deterministic (it differs from run to run, between `--threads`, shards and resumes, which is
 /// why it is not in `summary.json`).
@@ -145,7 +142,10 @@ pub(crate) fn write_reproduction(doc: &Path, campaign_dirs: &[PathBuf]) -> anyho
             serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
         summaries.push(s);
     }
-    atomic::write(doc, boresight_report::reproduction_text(&summaries).as_bytes())
+    atomic::write(
+        doc,
+        boresight_report::reproduction_text(&summaries).as_bytes(),
+    )
 }
 
 #[cfg(test)]
