@@ -384,8 +384,9 @@ fn estimates_table(o: &mut String, s: &Summary) {
     } else {
         let _ = writeln!(
             o,
-            "\n### Every estimator that ran\n\nArcseconds; 1-sigma as above (for the full model \
-             from the fit's covariance); z = (estimate - injected) / 1-sigma.\n"
+            "\n### Every estimator that ran\n\nArcseconds; 1-sigma: for the paper's estimator the \
+             standard error of the mean, for the others the formal sigma of the fit; z = \
+             (estimate - injected) / 1-sigma.\n"
         );
         for r in &results {
             let _ = write!(
