@@ -213,6 +213,7 @@ mod tests {
         let _ = std::fs::remove_dir_all(&dir);
     }
 
+    #[test]
     fn streaming_frames_csv_gives_the_outputs_of_the_rows_in_memory() {
         // 2,500 frames: three blocks, the last one partial. Rows with identification outcomes
         // and one that is not an observation (a zero tracker quaternion).

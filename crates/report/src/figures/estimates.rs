@@ -43,8 +43,6 @@ fn padded_range(values: impl Iterator<Item = f64>, lines: &[f64], headroom: f64)
     (lo, hi + headroom * (hi - lo))
 }
 
-/// Decimals for tick labels over a range of width `span`.
-
 /// The per-frame estimates of each angle against frame number, top `d_alpha`, bottom `d_beta`.
 /// The per-frame values of the paper's extraction and its estimate are drawn only when the
 /// paper's estimator ran, the exact (atan2) ones and the two-angle estimate only when the
