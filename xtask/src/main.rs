@@ -1,13 +1,16 @@
 //! `cargo xtask <command>`: the developer tasks of boresight (matklad's xtask pattern).
 //!
 //! The user commands are the `boresight` binary (`crates/cli`); `cargo xtask campaign` is the
-//! README's main job and calls the same operation, `boresight_cli::campaign::run`.
+//! README's main job and calls the same operation, `boresight_cli::campaign::run`, with the same
+//! defaults (outputs under `./boresight-out/campaign/`); `cargo xtask reproduce` alone rewrites
+//! `docs/reproduction.md`.
 
 #![allow(clippy::print_stdout, clippy::print_stderr)]
 
 mod bench_identify;
 mod catalog;
 mod ci;
+mod reproduce;
 
 use clap::{Parser, Subcommand};
 
@@ -23,6 +26,8 @@ struct Cli {
 enum Command {
     /// The README's main job: `boresight campaign` (every bundled preset, or the scenarios given).
     Campaign(boresight_cli::campaign::Args),
+    /// Run every preset and regenerate docs/reproduction.md (the only command that writes it).
+    Reproduce(reproduce::Args),
     /// Star-identification figures over seeded random frames (success, false, time).
     BenchIdentify(bench_identify::Args),
     /// Build the bundled star catalogue from its raw sources.
@@ -37,6 +42,7 @@ fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Campaign(args) => boresight_cli::campaign::run(&args),
+        Command::Reproduce(args) => reproduce::run(&args),
         Command::BenchIdentify(args) => bench_identify::run(&args),
         Command::Catalog(args) => catalog::run(&args),
         Command::Ci(args) => ci::ci(&args),

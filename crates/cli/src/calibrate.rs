@@ -3,8 +3,10 @@
 //!
 //! The work is `boresight_telemetry::calibrate::calibrate`; this command reads the files,
 //! optionally identifies the stars of frames without a camera solution (`--frames`), and writes
-//! `DIR/calibration.ron`, `DIR/report.md` and the plots `residuals_time`, `residuals_outer`,
-//! `residuals_inner` and `residuals_histogram` (SVG and PNG), every file atomically.
+//! `DIR/calibration.ron`, the same content as `DIR/calibration.json`, `DIR/report.md` and the
+//! plots `residuals_time`, `residuals_outer`, `residuals_inner` and `residuals_histogram` (SVG
+//! and PNG), every file atomically. `DIR` is `--out`, or `./boresight-out/calibrate/<stem>/`
+//! (`crate::output`).
 //!
 //! With `--frames FRAMES.json`, rows whose camera columns are empty and whose `frame_id` is a
 //! frame of the file are identified with the predicted camera attitude as the prior cone: the
@@ -32,14 +34,19 @@ use boresight_telemetry::calibration::{ModelKind, ObservableVerdict};
 use boresight_telemetry::system::System;
 use boresight_telemetry::telemetry::{Telemetry, read_telemetry};
 
-use crate::atomic;
 use crate::plots::{
     AXIS_DESC_SIZE, BLUE_C, CAPTION_SIZE, DrawResult, Figure, GREEN_C, LABEL_SIZE, ORANGE_C, Plots,
     RED_C, TITLE_SIZE, decimals, draw_legend, stride, text, write_figure,
 };
+use crate::{atomic, output};
 
 /// Flags of `boresight calibrate`.
 #[derive(Debug, clap::Args)]
+#[command(after_help = "\
+Examples:
+  boresight calibrate --system system.ron --telemetry train.csv
+  boresight calibrate --system system.ron --telemetry train.csv --model two-angle --out cal/
+  boresight calibrate --system system.ron --telemetry partial.csv --frames frames.json")]
 pub struct Args {
     /// The system file (RON): mounts, encoder ranges, default sigmas.
     #[arg(long)]
@@ -51,9 +58,12 @@ pub struct Args {
     /// paper (the paper's estimator as published).
     #[arg(long, default_value = "full", value_parser = parse_model)]
     model: ModelKind,
-    /// Output folder. Default: target/calibrate/<telemetry file stem>.
+    /// Output folder. Default: ./boresight-out/calibrate/<telemetry file stem>.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Write over an output folder that is not empty.
+    #[arg(long)]
+    force: bool,
     /// Skip malformed rows (each is listed in the report and counted) instead of stopping.
     #[arg(long)]
     skip_bad_rows: bool,
@@ -108,8 +118,34 @@ struct Identified {
     prior: String,
 }
 
+/// The files `boresight calibrate` writes into its folder (the plots are checked by name too).
+const WRITES: &[&str] = &[
+    "calibration.ron",
+    "calibration.json",
+    "report.md",
+    "residuals_time.svg",
+    "residuals_time.png",
+    "residuals_outer.svg",
+    "residuals_outer.png",
+    "residuals_inner.svg",
+    "residuals_inner.png",
+    "residuals_histogram.svg",
+    "residuals_histogram.png",
+];
+
 pub fn run(args: &Args) -> anyhow::Result<()> {
     let started = Instant::now();
+    let inputs = output::Inputs::new()
+        .with("--system", &args.system)
+        .with("--telemetry", &args.telemetry)
+        .with_opt("--frames", args.frames.as_deref());
+    let out = output::dir(
+        args.out.as_deref(),
+        || output::default_dir("calibrate", &output::stem_of(&args.telemetry, "telemetry")),
+        &inputs,
+        args.force,
+        WRITES,
+    )?;
     let system = read_system(&args.system)?;
     let mut telemetry = read_rows(&args.telemetry, &system, args.skip_bad_rows)?;
     let name = args.telemetry.display().to_string();
@@ -126,18 +162,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     };
     let run = calibrate(&system, &telemetry, &name, &params)?;
     let elapsed = started.elapsed().as_secs_f64();
-    let out = args.out.clone().unwrap_or_else(|| {
-        let stem = args
-            .telemetry
-            .file_stem()
-            .map_or("telemetry".into(), |s| s.to_string_lossy().into_owned());
-        crate::campaign::workspace_root()
-            .join("target")
-            .join("calibrate")
-            .join(stem)
-    });
     let ron_path = out.join("calibration.ron");
     atomic::write(&ron_path, run.calibration.to_ron().as_bytes())?;
+    let json_path = out.join("calibration.json");
+    atomic::write(&json_path, run.calibration.to_json().as_bytes())?;
     let plots = write_residual_plots(&out, &run, args.model)?;
     let report = report(args, &run, &plots, identified.as_ref());
     atomic::write(&out.join("report.md"), report.as_bytes())?;
@@ -147,8 +175,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     print!("{}", summary(&run, elapsed));
     let written = plots.files.iter().filter(|f| f.svg && f.png).count();
     println!(
-        "wrote {}, {}, {written} plots (SVG and PNG)",
+        "wrote {}, {}, {}, {written} plots (SVG and PNG)",
         ron_path.display(),
+        json_path.display(),
         out.join("report.md").display()
     );
     Ok(())

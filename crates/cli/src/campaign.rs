@@ -26,19 +26,30 @@ use boresight_sim::scenario::{FrameCount, Scenario};
 use boresight_sim::sky::{Sky, SkyKey};
 use std::sync::Arc;
 
-use crate::atomic;
+use crate::{atomic, output};
 
 /// Frames per block: the unit of parallel work, of resumption and of sharding.
 pub(crate) const BLOCK: u64 = 1024;
 
 /// Flags of `boresight campaign`.
 #[derive(Debug, clap::Args)]
+#[command(after_help = CAMPAIGN_EXAMPLES)]
 pub struct Args {
-    /// Scenario files (RON). Without any, every bundled preset runs.
+    /// Scenarios: RON files, or names of bundled presets (`paper-3.3.1`, `beyond.ron`; a path
+    /// that exists wins). Without any, every bundled preset runs.
+    #[arg(value_name = "SCENARIO")]
     files: Vec<PathBuf>,
-    /// Output folder (one sub-folder per campaign). Default: target/campaign.
-    #[arg(long)]
+    /// List the bundled presets (name and a one-line description) and exit.
+    #[arg(long, exclusive = true)]
+    list: bool,
+    /// Output folder: each campaign goes to OUT/<scenario name>/. Default:
+    /// ./boresight-out/campaign.
+    #[arg(long, value_name = "OUT")]
     out: Option<PathBuf>,
+    /// Write over a campaign folder that is not empty (its blocks and frames.csv are removed
+    /// first), and over an --export-telemetry folder.
+    #[arg(long, conflicts_with = "resume")]
+    force: bool,
     /// Worker threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
@@ -48,27 +59,60 @@ pub struct Args {
     /// Override the seed.
     #[arg(long)]
     seed: Option<u64>,
-    /// Keep finished blocks of an interrupted run and do only the rest.
+    /// Keep finished blocks of an interrupted run in the campaign folder and do only the rest.
     #[arg(long)]
     resume: bool,
     /// Run only shard I of N (`I/N`, 0-based): the blocks k with k % N == I.
     #[arg(long, value_parser = parse_shard)]
     shard: Option<(u64, u64)>,
-    /// Also write the frames as telemetry into DIR: system.ron, telemetry.csv, truth.ron (one
-    /// scenario, not with --shard).
+    /// Also write the frames as telemetry into DIR: system.ron, telemetry.csv, truth.ron and
+    /// truth.json (one scenario, not with --shard).
     #[arg(long, value_name = "DIR")]
     export_telemetry: Option<PathBuf>,
 }
 
+const CAMPAIGN_EXAMPLES: &str = "\
+Examples:
+  boresight campaign --list                 # the bundled presets
+  boresight campaign paper-3.3.1            # into ./boresight-out/campaign/paper-3.3.1/
+  boresight campaign my.ron --out runs/ --threads 2
+  boresight campaign beyond --frames 1000000 --seed 9
+  boresight campaign beyond --frames 1000000 --seed 9 --resume   # finish an interrupted run
+  boresight campaign beyond --shard 3/8 --out s3/   # then: boresight merge s*/beyond --out merged/beyond
+  boresight campaign my.ron --export-telemetry export/";
+
+impl Args {
+    /// Every bundled preset, as they are (their own frames and seeds), into `out`, writing over
+    /// earlier outputs there, or resuming them: what `cargo xtask reproduce` runs.
+    pub fn every_preset(out: PathBuf, threads: Option<usize>, resume: bool) -> Self {
+        Self {
+            files: Vec::new(),
+            list: false,
+            out: Some(out),
+            force: !resume,
+            threads,
+            frames: None,
+            seed: None,
+            resume,
+            shard: None,
+            export_telemetry: None,
+        }
+    }
+}
+
 /// Flags of `boresight merge`.
 #[derive(Debug, clap::Args)]
+#[command(after_help = "Example:\n  boresight merge shards/*/beyond --out merged/beyond")]
 pub struct MergeArgs {
     /// Shard output folders of one campaign (each holds `scenario.ron` and `blocks/`).
     #[arg(required = true)]
     dirs: Vec<PathBuf>,
-    /// Where to write the merged campaign.
+    /// Where to write the merged campaign. Default: ./boresight-out/campaign/<scenario name>.
     #[arg(long)]
-    out: PathBuf,
+    out: Option<PathBuf>,
+    /// Write over an output folder that is not empty.
+    #[arg(long)]
+    force: bool,
 }
 
 fn parse_shard(s: &str) -> Result<(u64, u64), String> {
@@ -87,48 +131,125 @@ fn parse_shard(s: &str) -> Result<(u64, u64), String> {
     Ok((i, n))
 }
 
-/// The workspace root (this crate is `crates/cli`, two levels below it).
-pub(crate) fn workspace_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .ancestors()
-        .nth(2)
-        .map_or_else(|| PathBuf::from("."), Path::to_path_buf)
+/// Where a scenario comes from: a file, or a bundled preset.
+struct Source {
+    /// The path given, when it names a file.
+    file: Option<PathBuf>,
+    /// The scenario.
+    scenario: Scenario,
 }
 
-/// The scenarios to run: the given files, or every preset.
-fn scenarios(args: &Args) -> anyhow::Result<Vec<Scenario>> {
+/// Reads the scenario named by `arg`: the file when `arg` exists, else the preset of that name.
+fn resolve(arg: &Path) -> anyhow::Result<Source> {
+    if arg.exists() {
+        let name = arg.display().to_string();
+        let text = fs::read_to_string(arg).with_context(|| format!("reading scenario {name}"))?;
+        return Ok(Source {
+            file: Some(arg.to_path_buf()),
+            scenario: Scenario::parse(&text, &name)?,
+        });
+    }
+    let name = arg.to_string_lossy();
+    match boresight_sim::preset(&name) {
+        Some(text) => Ok(Source {
+            file: None,
+            scenario: Scenario::parse(text, &format!("preset {name}"))?,
+        }),
+        None => bail!(
+            "scenario {name}: no such file, and no preset of that name (presets: {}; \
+             boresight campaign --list describes them)",
+            boresight_sim::preset_names().collect::<Vec<_>>().join(", ")
+        ),
+    }
+}
+
+/// The scenarios to run: the given files or presets, or every preset.
+fn scenarios(args: &Args) -> anyhow::Result<Vec<Source>> {
     let mut out = Vec::new();
     if args.files.is_empty() {
         for (name, text) in boresight_sim::PRESETS {
-            out.push(Scenario::parse(text, &format!("preset {name}"))?);
+            out.push(Source {
+                file: None,
+                scenario: Scenario::parse(text, &format!("preset {name}"))?,
+            });
         }
     } else {
         for file in &args.files {
-            let text = fs::read_to_string(file)
-                .with_context(|| format!("reading scenario {}", file.display()))?;
-            out.push(Scenario::parse(&text, &file.display().to_string())?);
+            out.push(resolve(file)?);
         }
     }
     for s in &mut out {
         if let Some(frames) = args.frames {
-            s.frames = FrameCount::new(frames).map_err(|e| anyhow::anyhow!("--frames: {e}"))?;
+            s.scenario.frames =
+                FrameCount::new(frames).map_err(|e| anyhow::anyhow!("--frames: {e}"))?;
         }
         if let Some(seed) = args.seed {
-            s.seed = seed;
+            s.scenario.seed = seed;
         }
     }
     Ok(out)
 }
 
+/// `boresight campaign --list`: every preset's name and one-line description.
+fn list() {
+    let width = boresight_sim::preset_names()
+        .map(str::len)
+        .max()
+        .unwrap_or(0);
+    for (file, text) in boresight_sim::PRESETS {
+        let name = file.strip_suffix(".ron").unwrap_or(file);
+        println!(
+            "{name:<width$}  {}",
+            boresight_sim::preset_description(text)
+        );
+    }
+}
+
+/// The files a campaign writes at the top of its folder (checked against the inputs).
+const CAMPAIGN_FILES: &[&str] = &["scenario.ron", "frames.csv", "summary.json", "report.md"];
+
+/// The files `--export-telemetry` writes.
+const EXPORT_FILES: &[&str] = &["system.ron", "telemetry.csv", "truth.ron", "truth.json"];
+
+/// `boresight campaign`.
 pub fn run(args: &Args) -> anyhow::Result<()> {
-    let scenarios = scenarios(args)?;
-    if args.export_telemetry.is_some() && (scenarios.len() != 1 || args.shard.is_some()) {
-        bail!("--export-telemetry takes exactly one scenario file and no --shard");
+    run_campaigns(args).map(|_| ())
+}
+
+/// Runs the campaigns of `args`; returns the folders of those that finished (not shards).
+pub fn run_campaigns(args: &Args) -> anyhow::Result<Vec<PathBuf>> {
+    if args.list {
+        list();
+        return Ok(Vec::new());
+    }
+    let sources = scenarios(args)?;
+    if args.export_telemetry.is_some() && (sources.len() != 1 || args.shard.is_some()) {
+        bail!("--export-telemetry takes exactly one scenario and no --shard");
     }
     let out_root = args
         .out
         .clone()
-        .unwrap_or_else(|| workspace_root().join("target").join("campaign"));
+        .unwrap_or_else(|| Path::new(output::DEFAULT_ROOT).join("campaign"));
+    // Every output folder is checked before any frame runs.
+    let inputs = sources
+        .iter()
+        .filter_map(|s| s.file.as_deref())
+        .fold(output::Inputs::new(), |i, f| i.with("scenario", f));
+    let existing = output::Existing::from_force(args.force || args.resume);
+    for s in &sources {
+        let dir = out_root.join(s.scenario.name.as_str());
+        output::check_dir(
+            &dir,
+            &inputs,
+            existing,
+            "--force or --resume",
+            CAMPAIGN_FILES,
+        )?;
+    }
+    if let Some(export) = &args.export_telemetry {
+        output::check_dir(export, &inputs, existing, "--force", EXPORT_FILES)?;
+    }
+    let scenarios: Vec<Scenario> = sources.into_iter().map(|s| s.scenario).collect();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(args.threads.unwrap_or(0))
         .build()
@@ -193,12 +314,6 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             );
         }
     }
-    if args.files.is_empty() && args.shard.is_none() {
-        // Every preset ran: regenerate the paper-versus-ours table.
-        let doc = workspace_root().join("docs").join("reproduction.md");
-        crate::report::write_reproduction(&doc, &finished)?;
-        eprintln!("rewrote {}", doc.display());
-    }
     if !summaries.is_empty() {
         println!("{}", crate::report::summary_header());
         for s in summaries {
@@ -206,7 +321,13 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         }
         println!("outputs: {}", out_root.display());
     }
-    Ok(())
+    Ok(finished)
+}
+
+/// Rewrites `doc` (`docs/reproduction.md`) from the summaries in the finished campaign
+/// folders: what `cargo xtask reproduce` ends with.
+pub fn write_reproduction(doc: &Path, campaign_dirs: &[PathBuf]) -> anyhow::Result<()> {
+    crate::report::write_reproduction(doc, campaign_dirs)
 }
 
 /// Builds a sky (catalogue index and identification database), loading the bundled
@@ -408,7 +529,20 @@ pub fn merge(args: &MergeArgs) -> anyhow::Result<()> {
     }
     let text = scenario_text.context("no shard folders")?;
     let scenario = Scenario::parse(&text, "scenario.ron")?;
-    atomic::write(&args.out.join("scenario.ron"), text.as_bytes())?;
+    let inputs = args
+        .dirs
+        .iter()
+        .fold(output::Inputs::new(), |i, d| i.with("shard folder", d));
+    let out = output::dir(
+        args.out.as_deref(),
+        || output::default_dir("campaign", scenario.name.as_str()),
+        &inputs,
+        args.force,
+        CAMPAIGN_FILES,
+    )?;
+    // Blocks of an earlier run in a folder written over (--force) are not this campaign's.
+    let _ = fs::remove_dir_all(out.join("blocks"));
+    atomic::write(&out.join("scenario.ron"), text.as_bytes())?;
     for dir in &args.dirs {
         let blocks = dir.join("blocks");
         for entry in
@@ -419,12 +553,12 @@ pub fn merge(args: &MergeArgs) -> anyhow::Result<()> {
             if name.to_string_lossy().ends_with(".csv") && !name.to_string_lossy().starts_with('.')
             {
                 let bytes = fs::read(entry.path())?;
-                atomic::write(&args.out.join("blocks").join(&name), &bytes)?;
+                atomic::write(&out.join("blocks").join(&name), &bytes)?;
             }
         }
     }
     let finalize_started = Instant::now();
-    let line = finalize(&args.out, &scenario)?;
+    let line = finalize(&out, &scenario)?;
     let timing = crate::report::Timing {
         campaign: scenario.name.as_str().to_owned(),
         threads: 1,
@@ -434,7 +568,7 @@ pub fn merge(args: &MergeArgs) -> anyhow::Result<()> {
         frames_per_s: None,
         finalize_s: Some(finalize_started.elapsed().as_secs_f64()),
     };
-    crate::report::write_timing(&args.out, &timing)?;
+    crate::report::write_timing(&out, &timing)?;
     println!("{}", crate::report::summary_header());
     println!("{line}  ({})", timing.line());
     Ok(())

@@ -17,6 +17,9 @@ pub struct Args {
     /// Where to write FRAMES.json (default: standard output).
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Write over an existing --out file.
+    #[arg(long)]
+    force: bool,
     /// Horizontal field of view written into the file, degrees (the image does not say; the
     /// default is that of the real test images in ../shared/real-sky).
     #[arg(long, default_value_t = 11.42)]
@@ -33,6 +36,13 @@ pub struct Args {
 }
 
 pub fn run(args: &Args) -> Result<()> {
+    if let Some(out) = &args.out {
+        let inputs = args
+            .images
+            .iter()
+            .fold(crate::output::Inputs::new(), |i, p| i.with("IMAGE", p));
+        crate::output::check_file(out, &inputs, args.force)?;
+    }
     let params = ExtractParams {
         threshold_sigma: args.threshold_sigma,
         window_sigma_px: args.window_sigma_px,
@@ -96,8 +106,7 @@ pub fn run(args: &Args) -> Result<()> {
     file.validate("--fov-deg/images")?;
     let text = file.to_json_string();
     match &args.out {
-        Some(path) => std::fs::write(path, text + "\n")
-            .with_context(|| format!("writing {}", path.display()))?,
+        Some(path) => crate::atomic::write(path, (text + "\n").as_bytes())?,
         None => println!("{text}"),
     }
     Ok(())

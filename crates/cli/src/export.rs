@@ -1,12 +1,13 @@
 //! `boresight campaign SCENARIO.ron --export-telemetry DIR`: a campaign's frames as telemetry.
 //!
-//! Writes `DIR/system.ron`, `DIR/telemetry.csv` and `DIR/truth.ron` in the formats of
+//! Writes `DIR/system.ron`, `DIR/telemetry.csv`, `DIR/truth.ron` and `DIR/truth.json` (the same
+//! truth) in the formats of
 //! `boresight-telemetry` (the conversion is `boresight_sim::export`), so that
 //! `boresight calibrate --system DIR/system.ron --telemetry DIR/telemetry.csv` runs on them.
 //!
 //! The frames stream: each row of `frames.csv` is converted and appended to temporary files
 //! beside the targets as it is read, and no row is held, so memory does not grow with the
-//! number of frames. Once every row is written, `truth.ron` and then `telemetry.csv` are
+//! number of frames. Once every row is written, `truth.json`, `truth.ron` and then `telemetry.csv` are
 //! renamed into place, and `system.ron` (whose encoder ranges are known only after the last row)
 //! is written last; an existing `system.ron` is removed first. A killed export therefore never
 //! leaves a truncated file under a final name, and a folder with a `system.ron` holds a complete
@@ -18,7 +19,7 @@ use std::path::Path;
 
 use anyhow::{Context, bail};
 
-use boresight_sim::export::{Exporter, TruthWriter};
+use boresight_sim::export::{Exporter, TruthJsonWriter, TruthWriter};
 use boresight_sim::pipeline::Campaign;
 use boresight_sim::record::FrameRecord;
 use boresight_sim::scenario::Scenario;
@@ -33,7 +34,7 @@ const BUFFER: usize = 1 << 20;
 fn comment(s: &Scenario) -> String {
     format!(
         "Synthetic telemetry of campaign `{}` (seed {}, {} frames), written by \
-         boresight campaign --export-telemetry.\nThe truth is in truth.ron beside this file.",
+         boresight campaign --export-telemetry.\nThe truth is in truth.ron and truth.json beside this file.",
         s.name.as_str(),
         s.seed,
         s.frames.get()
@@ -61,44 +62,52 @@ pub(crate) fn export_telemetry(
     let mut with_camera = 0u64;
     atomic::write_with(&dir.join("telemetry.csv"), |telemetry_file| {
         atomic::write_with(&dir.join("truth.ron"), |truth_file| {
-            let mut telemetry = TelemetryWriter::new(
-                BufWriter::with_capacity(BUFFER, &mut *telemetry_file),
-                &comment,
-                // What write_telemetry decides from the rows: every exported row has tracker
-                // sigmas.
-                expected > 0,
-            )?;
-            let mut truth = TruthWriter::new(
-                BufWriter::with_capacity(BUFFER, &mut *truth_file),
-                exporter.truth(Vec::new()),
-            )?;
-            let mut failed: Option<anyhow::Error> = None;
-            let read = frames(&mut |r| {
-                if failed.is_some() {
-                    return;
+            atomic::write_with(&dir.join("truth.json"), |json_file| {
+                let mut telemetry = TelemetryWriter::new(
+                    BufWriter::with_capacity(BUFFER, &mut *telemetry_file),
+                    &comment,
+                    // What write_telemetry decides from the rows: every exported row has tracker
+                    // sigmas.
+                    expected > 0,
+                )?;
+                let mut truth = TruthWriter::new(
+                    BufWriter::with_capacity(BUFFER, &mut *truth_file),
+                    exporter.truth(Vec::new()),
+                )?;
+                let mut json = TruthJsonWriter::new(
+                    BufWriter::with_capacity(BUFFER, &mut *json_file),
+                    exporter.truth(Vec::new()),
+                )?;
+                let mut failed: Option<anyhow::Error> = None;
+                let read = frames(&mut |r| {
+                    if failed.is_some() {
+                        return;
+                    }
+                    let mut step = || -> anyhow::Result<()> {
+                        let (row, frame) = exporter.push(r)?;
+                        with_camera += u64::from(row.camera.is_some());
+                        telemetry.write_row(&row)?;
+                        truth.push(&frame)?;
+                        json.push(&frame)?;
+                        Ok(())
+                    };
+                    failed = step().err();
+                })?;
+                if let Some(e) = failed {
+                    return Err(e);
                 }
-                let mut step = || -> anyhow::Result<()> {
-                    let (row, frame) = exporter.push(r)?;
-                    with_camera += u64::from(row.camera.is_some());
-                    telemetry.write_row(&row)?;
-                    truth.push(&frame)?;
-                    Ok(())
-                };
-                failed = step().err();
-            })?;
-            if let Some(e) = failed {
-                return Err(e);
-            }
-            if read != expected || exporter.rows() != expected {
-                bail!(
-                    "{} frame records read, {} exported, expected {expected}",
-                    read,
-                    exporter.rows()
-                );
-            }
-            telemetry.finish()?;
-            truth.finish()?;
-            Ok(())
+                if read != expected || exporter.rows() != expected {
+                    bail!(
+                        "{} frame records read, {} exported, expected {expected}",
+                        read,
+                        exporter.rows()
+                    );
+                }
+                telemetry.finish()?;
+                truth.finish()?;
+                json.finish()?;
+                Ok(())
+            })
         })
     })?;
     atomic::write(&system_path, exporter.system().to_ron().as_bytes())?;
@@ -165,7 +174,11 @@ mod tests {
             write_telemetry(&e.rows, &comment(c.scenario()))
         );
         assert_eq!(read("truth.ron"), e.truth.to_ron());
-        assert_eq!(names(&dir), ["system.ron", "telemetry.csv", "truth.ron"]);
+        assert_eq!(read("truth.json"), e.truth.to_json());
+        assert_eq!(
+            names(&dir),
+            ["system.ron", "telemetry.csv", "truth.json", "truth.ron"]
+        );
         fs::remove_dir_all(&dir).unwrap();
     }
 
@@ -181,6 +194,7 @@ mod tests {
         export_telemetry(&c, &dir, all).unwrap();
         fs::remove_file(dir.join("telemetry.csv")).unwrap();
         fs::remove_file(dir.join("truth.ron")).unwrap();
+        fs::remove_file(dir.join("truth.json")).unwrap();
         // Fewer rows than the scenario's frames (a truncated frames.csv).
         let e = export_telemetry(&c, &dir, |each| {
             records[..25].iter().for_each(each);

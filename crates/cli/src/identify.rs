@@ -26,9 +26,12 @@ pub struct Args {
     /// The frames to identify (FRAMES.json).
     #[arg(long)]
     frames: PathBuf,
-    /// Where to write one JSON line per frame (stdout when absent).
+    /// Where to write one JSON line per frame (standard output when absent).
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Write over an existing --out file.
+    #[arg(long)]
+    force: bool,
     /// Faintest catalogue V magnitude in the database.
     #[arg(long, default_value_t = 6.5)]
     mag_limit: f64,
@@ -160,6 +163,10 @@ pub(crate) fn matched_pairs(id: &Identification) -> Vec<[u64; 2]> {
 }
 
 pub fn run(args: &Args) -> anyhow::Result<()> {
+    if let Some(out) = &args.out {
+        let inputs = crate::output::Inputs::new().with("--frames", &args.frames);
+        crate::output::check_file(out, &inputs, args.force)?;
+    }
     let name = args.frames.display().to_string();
     let text = std::fs::read_to_string(&args.frames).with_context(|| format!("reading {name}"))?;
     let file = FramesFile::from_json_str(&text, &name)?;

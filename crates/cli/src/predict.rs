@@ -1,9 +1,11 @@
 //! `boresight predict`: the camera attitude of every telemetry row from a calibration.
 //!
-//! Reads `calibration.ron`, the system file (whose mounts must be those of the calibration)
+//! Reads the calibration (`calibration.ron` or `calibration.json`, told apart by extension or
+//! by the first character), the system file (whose mounts must be those of the calibration)
 //! and the telemetry rows (tracker attitude and encoder angles; the camera columns are
 //! ignored), and writes `frame_id, camera_qw, camera_qx, camera_qy, camera_qz` atomically
-//! (`boresight_telemetry::predict`).
+//! (`boresight_telemetry::predict`) to `--out`, or to
+//! `./boresight-out/predict/<telemetry stem>/predictions.csv`.
 
 use std::path::PathBuf;
 
@@ -12,13 +14,18 @@ use anyhow::Context;
 use boresight_telemetry::calibration::Calibration;
 use boresight_telemetry::predict::{predict, write_predictions};
 
-use crate::atomic;
 use crate::calibrate::{read_rows, read_system};
+use crate::{atomic, output};
 
 /// Flags of `boresight predict`.
 #[derive(Debug, clap::Args)]
+#[command(after_help = "\
+Examples:
+  boresight predict --calibration cal/calibration.ron --system system.ron --telemetry holdout.csv
+  boresight predict --calibration cal/calibration.json --system system.ron \\
+                    --telemetry rows.csv --out pred.csv")]
 pub struct Args {
-    /// The calibration (`calibration.ron` written by `boresight calibrate`).
+    /// The calibration written by `boresight calibrate`: calibration.ron or calibration.json.
     #[arg(long)]
     calibration: PathBuf,
     /// The system file the calibration was made with.
@@ -27,19 +34,32 @@ pub struct Args {
     /// The rows to predict (telemetry CSV; camera columns may be empty).
     #[arg(long)]
     telemetry: PathBuf,
-    /// Where to write the predictions (CSV).
+    /// Where to write the predictions (a CSV file). Default:
+    /// ./boresight-out/predict/<telemetry file stem>/predictions.csv.
     #[arg(long)]
-    out: PathBuf,
+    out: Option<PathBuf>,
+    /// Write over an existing predictions file.
+    #[arg(long)]
+    force: bool,
     /// Skip malformed rows (each is listed on stderr and counted) instead of stopping.
     #[arg(long)]
     skip_bad_rows: bool,
 }
 
 pub fn run(args: &Args) -> anyhow::Result<()> {
+    let inputs = output::Inputs::new()
+        .with("--calibration", &args.calibration)
+        .with("--system", &args.system)
+        .with("--telemetry", &args.telemetry);
+    let out = args.out.clone().unwrap_or_else(|| {
+        output::default_dir("predict", &output::stem_of(&args.telemetry, "telemetry"))
+            .join("predictions.csv")
+    });
+    output::check_file(&out, &inputs, args.force)?;
     let cal_name = args.calibration.display().to_string();
     let text = std::fs::read_to_string(&args.calibration)
         .with_context(|| format!("reading {cal_name}"))?;
-    let calibration = Calibration::parse(&text, &cal_name)?;
+    let calibration = Calibration::parse_any(&text, &cal_name)?;
     let system = read_system(&args.system)?;
     let telemetry = read_rows(&args.telemetry, &system, args.skip_bad_rows)?;
     for bad in &telemetry.skipped {
@@ -52,13 +72,13 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         &args.system.display().to_string(),
         &telemetry.rows,
     )?;
-    atomic::write(&args.out, write_predictions(&predictions).as_bytes())?;
+    atomic::write(&out, write_predictions(&predictions).as_bytes())?;
     println!(
         "predicted {} camera attitudes with the {} model of {cal_name} ({} bad rows skipped): {}",
         predictions.len(),
         calibration.file.model.cli_name(),
         telemetry.skipped.len(),
-        args.out.display()
+        out.display()
     );
     Ok(())
 }

@@ -38,6 +38,9 @@ pub struct Args {
     /// Where to write SOLUTION.json (standard output when absent).
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Write over an existing --out file.
+    #[arg(long)]
+    force: bool,
     /// Epoch of the observation (Julian year), for the catalogue's proper motions.
     #[arg(long, default_value_t = 2025.0)]
     epoch_year: f64,
@@ -139,6 +142,10 @@ fn fov_search(args: &Args) -> anyhow::Result<FovSearch> {
 }
 
 pub fn run(args: &Args) -> anyhow::Result<()> {
+    if let Some(out) = &args.out {
+        let inputs = crate::output::Inputs::new().with("IMAGE", &args.image);
+        crate::output::check_file(out, &inputs, args.force)?;
+    }
     let name = args.image.display().to_string();
     let fov = fov_search(args)?;
     if args.repeat == 0 {

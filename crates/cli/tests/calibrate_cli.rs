@@ -290,3 +290,341 @@ fn export_calibrate_predict_and_errors() {
     ]);
     let _ = fs::remove_dir_all(&dir);
 }
+
+fn boresight_in(cwd: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_boresight"))
+        .args(args)
+        .current_dir(cwd)
+        .stdin(Stdio::null())
+        .output()
+        .unwrap()
+}
+
+/// Data rows of a telemetry file: the lines after the header that are not comments.
+fn data_rows(text: &str) -> Vec<&str> {
+    let mut lines = text.lines().skip_while(|l| !l.starts_with("time_s"));
+    lines.next();
+    lines
+        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
+        .collect()
+}
+
+/// The output policy on calibrate and predict, and JSON beside RON: calibration.json gives
+/// byte-identical predictions, truth.json holds the truth of truth.ron.
+#[test]
+fn output_folders_force_inputs_and_json_beside_ron() {
+    let dir = scratch("policy");
+    let export = export_campaign(&dir);
+    let (system, telemetry) = (export.join("system.ron"), export.join("telemetry.csv"));
+    // truth.json: the same truth as truth.ron.
+    let ron = boresight_sim::export::TruthFile::parse(
+        &fs::read_to_string(export.join("truth.ron")).unwrap(),
+        "truth.ron",
+    )
+    .unwrap();
+    let json = boresight_sim::export::TruthFile::parse_json(
+        &fs::read_to_string(export.join("truth.json")).unwrap(),
+        "truth.json",
+    )
+    .unwrap();
+    assert_eq!(ron, json);
+    assert_eq!(json.frames.len(), 400);
+    // Default output: under the current folder, named by the telemetry's stem.
+    let args = [
+        "calibrate",
+        "--system",
+        s(&system),
+        "--telemetry",
+        s(&telemetry),
+    ];
+    let run = boresight_in(&dir, &args);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let cal = dir.join("boresight-out/calibrate/telemetry");
+    for file in ["calibration.ron", "calibration.json", "report.md"] {
+        assert!(cal.join(file).exists(), "{file}");
+    }
+    // Again: refused (exit code 1, the folder named), and --force writes over it.
+    let again = boresight_in(&dir, &args);
+    assert_eq!(again.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&again.stderr);
+    assert!(
+        err.contains("boresight-out/calibrate/telemetry") && err.contains("--force"),
+        "{err}"
+    );
+    let mut forced = args.to_vec();
+    forced.push("--force");
+    let run = boresight_in(&dir, &forced);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    // The JSON calibration is the RON one.
+    let from_ron = boresight_telemetry::calibration::Calibration::parse(
+        &fs::read_to_string(cal.join("calibration.ron")).unwrap(),
+        "calibration.ron",
+    )
+    .unwrap();
+    let from_json = boresight_telemetry::calibration::Calibration::parse_json(
+        &fs::read_to_string(cal.join("calibration.json")).unwrap(),
+        "calibration.json",
+    )
+    .unwrap();
+    assert_eq!(from_ron, from_json);
+    // predict reads either, and gives the same bytes; its default file is under the cwd.
+    let predict = |calibration: &Path, out: Option<&Path>| {
+        let mut a = vec![
+            "predict",
+            "--calibration",
+            s(calibration),
+            "--system",
+            s(&system),
+            "--telemetry",
+            s(&telemetry),
+        ];
+        if let Some(out) = out {
+            a.extend(["--out", s(out)]);
+        }
+        boresight_in(&dir, &a)
+    };
+    assert!(predict(&cal.join("calibration.ron"), None).status.success());
+    let by_default = dir.join("boresight-out/predict/telemetry/predictions.csv");
+    let with_ron = fs::read(&by_default).unwrap();
+    // A calibration without an extension it knows: sniffed.
+    let sniffed = dir.join("calibration-copy");
+    fs::copy(cal.join("calibration.json"), &sniffed).unwrap();
+    for (k, calibration) in [cal.join("calibration.json"), sniffed].iter().enumerate() {
+        let out = dir.join(format!("pred-{k}.csv"));
+        let run = predict(calibration, Some(&out));
+        assert!(
+            run.status.success(),
+            "{}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+        assert!(
+            fs::read(&out).unwrap() == with_ron,
+            "{}",
+            calibration.display()
+        );
+    }
+    // An existing predictions file is refused without --force.
+    let run = predict(&cal.join("calibration.ron"), None);
+    assert_eq!(run.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&run.stderr).contains("exists"));
+    // --out onto an input: refused whatever the flags, naming both; the input unchanged.
+    let before = fs::read(&telemetry).unwrap();
+    for out in [telemetry.clone(), export.join(".").join("telemetry.csv")] {
+        let run = boresight_in(
+            &dir,
+            &[
+                "predict",
+                "--calibration",
+                s(&cal.join("calibration.ron")),
+                "--system",
+                s(&system),
+                "--telemetry",
+                s(&telemetry),
+                "--out",
+                s(&out),
+                "--force",
+            ],
+        );
+        assert_eq!(run.status.code(), Some(1));
+        let err = String::from_utf8_lossy(&run.stderr);
+        assert!(
+            err.contains("is the input") && err.contains("--telemetry"),
+            "{err}"
+        );
+    }
+    let run = boresight_in(
+        &dir,
+        &[
+            "split",
+            "--telemetry",
+            s(&telemetry),
+            "--seed",
+            "1",
+            "--out",
+            s(&telemetry),
+            "--force",
+        ],
+    );
+    assert_eq!(run.status.code(), Some(1));
+    assert!(
+        fs::read(&telemetry).unwrap() == before,
+        "an input was changed"
+    );
+    let _ = fs::remove_dir_all(&dir);
+}
+
+/// split, calibrate on the training rows, predict the held-out rows, evaluate against the
+/// truth: the split partitions the rows, and evaluate's RMS is that of a direct computation.
+#[test]
+fn split_calibrate_predict_evaluate() {
+    use nalgebra::{Quaternion, UnitQuaternion};
+
+    let dir = scratch("split");
+    let export = export_campaign(&dir);
+    let (system, telemetry) = (export.join("system.ron"), export.join("telemetry.csv"));
+    let text = fs::read_to_string(&telemetry).unwrap();
+    let split = |seed: &str, out: &Path| {
+        ok(&[
+            "split",
+            "--telemetry",
+            s(&telemetry),
+            "--holdout-fraction",
+            "0.2",
+            "--seed",
+            seed,
+            "--out",
+            s(out),
+        ])
+    };
+    let (a, b, c) = (dir.join("a"), dir.join("b"), dir.join("c"));
+    split("5", &a);
+    split("5", &b);
+    split("6", &c);
+    let read = |d: &Path, f: &str| fs::read_to_string(d.join(f)).unwrap();
+    // Deterministic by seed, different for another seed.
+    assert_eq!(read(&a, "holdout.csv"), read(&b, "holdout.csv"));
+    assert_eq!(read(&a, "train.csv"), read(&b, "train.csv"));
+    assert_ne!(read(&a, "holdout.csv"), read(&c, "holdout.csv"));
+    let (train, hold) = (read(&a, "train.csv"), read(&a, "holdout.csv"));
+    let (train_rows, hold_rows) = (data_rows(&train), data_rows(&hold));
+    // Every row in exactly one file, each file in the original order.
+    let all = data_rows(&text);
+    assert_eq!(train_rows.len() + hold_rows.len(), all.len());
+    let mut merged: Vec<&str> = Vec::new();
+    let (mut i, mut j) = (0, 0);
+    for row in &all {
+        if train_rows.get(i) == Some(row) {
+            i += 1;
+        } else {
+            assert_eq!(hold_rows.get(j), Some(row), "row out of order or missing");
+            j += 1;
+        }
+        merged.push(row);
+    }
+    assert_eq!((i, j), (train_rows.len(), hold_rows.len()));
+    // Same header and comment lines.
+    let head = |t: &str| t.lines().take_while(|l| !l.starts_with("time_s")).count() + 1;
+    assert_eq!(
+        train.lines().take(head(&text)).collect::<Vec<_>>(),
+        text.lines().take(head(&text)).collect::<Vec<_>>()
+    );
+    assert_eq!(
+        hold.lines().take(head(&text)).collect::<Vec<_>>(),
+        text.lines().take(head(&text)).collect::<Vec<_>>()
+    );
+    // Binomial(400, 0.2): mean 80, sd 8; within 4 sd (48..=112), which a fair draw misses with
+    // probability 6e-5 (and this seed is fixed).
+    assert!((48..=112).contains(&hold_rows.len()), "{}", hold_rows.len());
+
+    ok(&[
+        "calibrate",
+        "--system",
+        s(&system),
+        "--telemetry",
+        s(&a.join("train.csv")),
+        "--out",
+        s(&dir.join("cal")),
+    ]);
+    let pred = dir.join("pred.csv");
+    ok(&[
+        "predict",
+        "--calibration",
+        s(&dir.join("cal/calibration.json")),
+        "--system",
+        s(&system),
+        "--telemetry",
+        s(&a.join("holdout.csv")),
+        "--out",
+        s(&pred),
+    ]);
+    let eval = dir.join("eval");
+    let summary = ok(&[
+        "evaluate",
+        "--predictions",
+        s(&pred),
+        "--truth",
+        s(&export.join("truth.json")),
+        "--out",
+        s(&eval),
+    ]);
+    assert!(summary.contains("boresight error RMS"), "{summary}");
+    let ev: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(eval.join("evaluation.json")).unwrap()).unwrap();
+    // Direct computation: join by frame_id, rotation vector of predicted * ideal^-1.
+    let truth = boresight_sim::export::TruthFile::parse(
+        &fs::read_to_string(export.join("truth.ron")).unwrap(),
+        "truth.ron",
+    )
+    .unwrap();
+    let q = |w: f64, x: f64, y: f64, z: f64| {
+        UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z))
+    };
+    let (mut sx, mut sy, mut sz, mut n) = (0.0, 0.0, 0.0, 0.0);
+    for line in fs::read_to_string(&pred).unwrap().lines().skip(1) {
+        let c: Vec<f64> = line.split(',').map(|v| v.parse().unwrap()).collect();
+        let t = truth
+            .frames
+            .iter()
+            .find(|f| f.frame_id == c[0] as u64)
+            .unwrap();
+        let (w, x, y, z) = t.camera_ideal;
+        let v = (q(c[1], c[2], c[3], c[4]) * q(w, x, y, z).inverse()).scaled_axis()
+            * (180.0 * 3600.0 / std::f64::consts::PI);
+        sx += v.x * v.x;
+        sy += v.y * v.y;
+        sz += v.z * v.z;
+        n += 1.0;
+    }
+    assert_eq!(n as usize, hold_rows.len());
+    let got = |k: &str| ev[k].as_f64().unwrap();
+    // 1e-9 relative: the same rotation vectors through different roundings.
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * b.abs().max(1e-3);
+    assert!(
+        close(got("boresight_rms_arcsec"), ((sx + sy) / n).sqrt()),
+        "{ev}"
+    );
+    assert!(close(got("roll_rms_arcsec"), (sz / n).sqrt()), "{ev}");
+    assert!(
+        close(ev["rms_arcsec"][0].as_f64().unwrap(), (sx / n).sqrt()),
+        "{ev}"
+    );
+    assert!(
+        close(ev["rms_arcsec"][1].as_f64().unwrap(), (sy / n).sqrt()),
+        "{ev}"
+    );
+    // Every truth row is accounted for: scored, or never predicted (the training rows).
+    assert_eq!(ev["scored"].as_u64().unwrap() as usize, hold_rows.len());
+    assert_eq!(
+        ev["never_predicted"].as_array().unwrap().len(),
+        train_rows.len()
+    );
+    assert_eq!(ev["without_truth"].as_array().unwrap().len(), 0);
+    assert_eq!(ev["worst"].as_array().unwrap().len(), 10);
+    // A sensible calibration: 400 frames with a 2 arcsec tracker, boresight error within 10.
+    assert!(got("boresight_rms_arcsec") < 10.0, "{ev}");
+    // The same truth as RON gives the same evaluation.json but for the file name.
+    let eval_ron = dir.join("eval-ron");
+    ok(&[
+        "evaluate",
+        "--predictions",
+        s(&pred),
+        "--truth",
+        s(&export.join("truth.ron")),
+        "--out",
+        s(&eval_ron),
+    ]);
+    let ev_ron: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(eval_ron.join("evaluation.json")).unwrap())
+            .unwrap();
+    assert_eq!(ev["rms_arcsec"], ev_ron["rms_arcsec"]);
+    assert_eq!(ev["worst"], ev_ron["worst"]);
+    let _ = fs::remove_dir_all(&dir);
+}

@@ -24,6 +24,10 @@
 //! converts one record at a time and [`TruthWriter`] (with
 //! [`boresight_telemetry::telemetry::TelemetryWriter`]) writes the files as the rows come, in
 //! the same bytes, holding no row.
+//!
+//! The truth is also written as JSON (`truth.json`, [`TruthFile::to_json`]: the same fields,
+//! tuples as arrays, `null` for no paper angles), streamed by [`TruthJsonWriter`] in the bytes of
+//! [`TruthFile::to_json`]; [`TruthFile::parse_any`] reads either format.
 
 use std::io::{self, Write};
 
@@ -123,15 +127,64 @@ pub struct TruthFile {
     pub frames: Vec<TruthFrame>,
 }
 
+/// Why a truth file could not be read.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{source_name}:{line}:{column}: {message}")]
+pub struct TruthFileError {
+    /// The file.
+    pub source_name: String,
+    /// 1-based line.
+    pub line: usize,
+    /// 1-based column.
+    pub column: usize,
+    /// What was wrong (the field, and what was expected).
+    pub message: String,
+}
+
 impl TruthFile {
-    /// Parses a truth file; errors name the source, line and column.
+    /// Parses a truth file (RON); errors name the source, line and column.
     pub fn parse(text: &str, source_name: &str) -> Result<Self, String> {
-        ron::Options::default().from_str(text).map_err(|e| {
-            format!(
-                "{source_name}:{}:{}: {}",
-                e.span.start.line, e.span.start.col, e.code
-            )
+        Self::parse_ron(text, source_name).map_err(|e| e.to_string())
+    }
+
+    /// Parses a truth file written as RON ([`TruthFile::to_ron`]).
+    pub fn parse_ron(text: &str, source_name: &str) -> Result<Self, TruthFileError> {
+        ron::Options::default()
+            .from_str(text)
+            .map_err(|e| TruthFileError {
+                source_name: source_name.to_owned(),
+                line: e.span.start.line,
+                column: e.span.start.col,
+                message: e.code.to_string(),
+            })
+    }
+
+    /// Parses a truth file written as JSON ([`TruthFile::to_json`]); errors name the source,
+    /// line, column and field (serde's message names the field).
+    pub fn parse_json(text: &str, source_name: &str) -> Result<Self, TruthFileError> {
+        serde_json::from_str(text).map_err(|e| TruthFileError {
+            source_name: source_name.to_owned(),
+            line: e.line(),
+            column: e.column(),
+            message: e.to_string(),
         })
+    }
+
+    /// Parses a truth file in either format: by the extension (`.json`, `.ron`), else JSON
+    /// when the text starts with `{`.
+    pub fn parse_any(text: &str, source_name: &str) -> Result<Self, TruthFileError> {
+        if boresight_telemetry::calibration::is_json(text, source_name) {
+            Self::parse_json(text, source_name)
+        } else {
+            Self::parse_ron(text, source_name)
+        }
+    }
+
+    /// The file as JSON ([`TruthJsonWriter`] writes the same text frame by frame).
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self)
+            .map(|t| t + "\n")
+            .unwrap_or_else(|e| format!("{{\"error\": \"could not write the truth: {e}\"}}\n"))
     }
 
     /// The file's text ([`TruthWriter`] writes the same text frame by frame).
@@ -359,6 +412,43 @@ pub struct TruthWriter<W: Write> {
     text: String,
 }
 
+/// The frame the streaming writers lay a file out with.
+const PLACEHOLDER: TruthFrame = TruthFrame {
+    frame_id: 0,
+    camera_true: (1.0, 0.0, 0.0, 0.0),
+    camera_ideal: (1.0, 0.0, 0.0, 0.0),
+};
+
+/// The text before and after the frames, as `serialize` writes `header` (whose frames are
+/// left empty): the file with one [`PLACEHOLDER`] frame is `before + element + after`, checked
+/// against the file with two, `before + element + separator + element + after`.
+fn around_frames(
+    header: &mut TruthFile,
+    element: &str,
+    separator: &str,
+    format: &str,
+    serialize: impl Fn(&TruthFile) -> io::Result<String>,
+) -> io::Result<(String, String)> {
+    header.frames = vec![PLACEHOLDER];
+    let one = serialize(header)?;
+    header.frames = vec![PLACEHOLDER; 2];
+    let two = serialize(header)?;
+    header.frames = Vec::new();
+    let at = one
+        .find(element)
+        .filter(|&at| {
+            let (before, after) = (&one[..at], &one[at + element.len()..]);
+            two == format!("{before}{element}{separator}{element}{after}")
+        })
+        .ok_or_else(|| {
+            io::Error::other(format!(
+                "{format} lays out the list of truth frames differently than expected; \
+                 the truth cannot be streamed"
+            ))
+        })?;
+    Ok((one[..at].to_owned(), one[at + element.len()..].to_owned()))
+}
+
 fn ron_error(e: ron::Error) -> io::Error {
     io::Error::other(format!("writing the truth as RON: {e}"))
 }
@@ -384,34 +474,15 @@ impl<W: Write> TruthWriter<W> {
     /// the first frame.
     pub fn new(out: W, mut header: TruthFile) -> io::Result<Self> {
         let config = PrettyConfig::default();
-        let placeholder = TruthFrame {
-            frame_id: 0,
-            camera_true: (1.0, 0.0, 0.0, 0.0),
-            camera_ideal: (1.0, 0.0, 0.0, 0.0),
-        };
         let mut element = String::new();
-        frame_text(&placeholder, &config, &mut element)?;
-        header.frames = vec![placeholder];
-        let one = ron::ser::to_string_pretty(&header, config.clone()).map_err(ron_error)?;
-        header.frames = vec![placeholder; 2];
-        let two = ron::ser::to_string_pretty(&header, config.clone()).map_err(ron_error)?;
-        header.frames = Vec::new();
-        let split = one
-            .find(&element)
-            .filter(|&at| {
-                let (before, after) = (&one[..at], &one[at + element.len()..]);
-                two == format!("{before}{element}{element}{after}")
-            })
-            .ok_or_else(|| {
-                io::Error::other(
-                    "ron lays out the list of truth frames differently than expected; \
-                     the truth cannot be streamed",
-                )
-            })?;
+        frame_text(&PLACEHOLDER, &config, &mut element)?;
+        let (before, after) = around_frames(&mut header, &element, "", "ron", |h| {
+            ron::ser::to_string_pretty(h, config.clone()).map_err(ron_error)
+        })?;
         Ok(Self {
             out,
-            before: one[..split].to_owned(),
-            after: one[split + element.len()..].to_owned(),
+            before,
+            after,
             header,
             config,
             frames: 0,
@@ -442,6 +513,82 @@ impl<W: Write> TruthWriter<W> {
             let text =
                 ron::ser::to_string_pretty(&self.header, self.config.clone()).map_err(ron_error)?;
             self.out.write_all(text.as_bytes())?;
+        } else {
+            self.out.write_all(self.after.as_bytes())?;
+        }
+        self.out.flush()?;
+        Ok(self.out)
+    }
+}
+
+/// Writes `truth.json` one frame at a time, in exactly the text of [`TruthFile::to_json`] for
+/// the same header and frames, holding no frame.
+///
+/// As [`TruthWriter`]: the text around the frames is serde_json's pretty text of the header with
+/// one placeholder frame, split at that frame; each frame is its pretty text alone indented two
+/// levels, preceded by a new line (and by `,` after the first). [`TruthJsonWriter::new`] checks
+/// this against the serializer with one and two placeholder frames.
+#[derive(Debug)]
+pub struct TruthJsonWriter<W: Write> {
+    out: W,
+    header: TruthFile,
+    before: String,
+    after: String,
+    frames: u64,
+    text: String,
+}
+
+/// The JSON pretty text of one frame as an element of `frames`: a new line, then the frame's
+/// lines indented by two levels (four spaces).
+fn frame_json(frame: &TruthFrame, out: &mut String) -> io::Result<()> {
+    let alone = serde_json::to_string_pretty(frame).map_err(io::Error::other)?;
+    for line in alone.split('\n') {
+        out.push('\n');
+        out.push_str("    ");
+        out.push_str(line);
+    }
+    Ok(())
+}
+
+impl<W: Write> TruthJsonWriter<W> {
+    /// Starts a truth file with `header` (its frames are ignored). Nothing is written before
+    /// the first frame.
+    pub fn new(out: W, mut header: TruthFile) -> io::Result<Self> {
+        let mut element = String::new();
+        frame_json(&PLACEHOLDER, &mut element)?;
+        let (before, after) = around_frames(&mut header, &element, ",", "serde_json", |h| {
+            serde_json::to_string_pretty(h)
+                .map(|t| t + "\n")
+                .map_err(io::Error::other)
+        })?;
+        Ok(Self {
+            out,
+            before,
+            after,
+            header,
+            frames: 0,
+            text: String::new(),
+        })
+    }
+
+    /// Writes one frame.
+    pub fn push(&mut self, frame: &TruthFrame) -> io::Result<()> {
+        self.text.clear();
+        if self.frames == 0 {
+            self.text.push_str(&self.before);
+        } else {
+            self.text.push(',');
+        }
+        frame_json(frame, &mut self.text)?;
+        self.out.write_all(self.text.as_bytes())?;
+        self.frames += 1;
+        Ok(())
+    }
+
+    /// Writes the end of the file, flushes the output and hands it back.
+    pub fn finish(mut self) -> io::Result<W> {
+        if self.frames == 0 {
+            self.out.write_all(self.header.to_json().as_bytes())?;
         } else {
             self.out.write_all(self.after.as_bytes())?;
         }
@@ -559,6 +706,37 @@ mod tests {
             // The header is more than the frames: the paper angles are in it.
             assert!(e.truth.paper.is_some() && truth.contains("d_alpha_deg"));
         }
+    }
+
+    #[test]
+    fn the_json_truth_streams_in_the_serializer_bytes_and_reads_back_as_the_ron_one() {
+        let (c, records) = preset_campaign("paper-3.2.ron", 40);
+        let e = export(&c, &records).unwrap();
+        for n in [0, 1, 2, 40] {
+            let mut w = TruthJsonWriter::new(Vec::new(), e.truth.clone()).unwrap();
+            for f in &e.truth.frames[..n] {
+                w.push(f).unwrap();
+            }
+            let text = String::from_utf8(w.finish().unwrap()).unwrap();
+            let mut file = e.truth.clone();
+            file.frames.truncate(n);
+            assert_eq!(text, file.to_json(), "{n} frames");
+            // Shortest round-trip floats: the same values as the RON file's, bit for bit.
+            let from_json = TruthFile::parse_any(&text, "truth.json").unwrap();
+            let from_ron = TruthFile::parse_any(&file.to_ron(), "truth.ron").unwrap();
+            assert_eq!(from_json, from_ron, "{n} frames");
+            assert_eq!(from_json, file, "{n} frames");
+            assert_eq!(TruthFile::parse_any(&text, "truth").unwrap(), file);
+        }
+        // Errors name the file, the line and the field.
+        let text = e.truth.to_json().replacen("\"seed\": ", "\"seed\": -", 1);
+        let err = TruthFile::parse_json(&text, "t.json").unwrap_err();
+        let line = 1 + text.lines().position(|l| l.contains("\"seed\"")).unwrap();
+        assert_eq!(err.line, line, "{err}");
+        assert!(err.to_string().starts_with("t.json:"), "{err}");
+        let text = e.truth.to_json().replacen("\"seed\"", "\"sead\"", 1);
+        let err = TruthFile::parse_json(&text, "t.json").unwrap_err();
+        assert!(err.message.contains("sead"), "{err}");
     }
 
     #[test]

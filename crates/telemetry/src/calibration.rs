@@ -35,6 +35,12 @@
 //! the line and column of the text), then values (finite numbers, unit quaternions within
 //! 1e-6, correlations square, matching the parameters and within [-1, 1], counts consistent),
 //! each error naming the file, line, column and field.
+//!
+//! The same content is also written as JSON ([`Calibration::to_json`]: the fields above by the
+//! same names, tuples as arrays, `None` as `null`, the enums as strings such as `"Full"`), for
+//! Python and MATLAB. [`Calibration::parse_json`] checks it exactly as the RON reader does, and
+//! [`Calibration::parse_any`] reads either, by the file's extension or, without one it knows,
+//! by the first character that is not white space (`{` for JSON).
 
 use serde::{Deserialize, Serialize};
 
@@ -570,12 +576,73 @@ impl Calibration {
         Self::new(file, source_name, text)
     }
 
+    /// Parses and checks a calibration file written as JSON ([`Calibration::to_json`]), with
+    /// the checks of [`Calibration::parse`]; errors name the file, line, column and field.
+    pub fn parse_json(text: &str, source_name: &str) -> Result<Self, CalibrationError> {
+        let file: CalibrationFile = serde_json::from_str(text).map_err(|e| CalibrationError {
+            source_name: source_name.to_owned(),
+            line: e.line(),
+            column: e.column(),
+            message: e.to_string(),
+        })?;
+        let json_text = json_keys_as_ron(text);
+        Self::new(file, source_name, &json_text)
+    }
+
+    /// Parses a calibration file in either format: JSON when `source_name` ends in `.json`,
+    /// RON when it ends in `.ron`, otherwise JSON when the text starts with `{`.
+    pub fn parse_any(text: &str, source_name: &str) -> Result<Self, CalibrationError> {
+        if is_json(text, source_name) {
+            Self::parse_json(text, source_name)
+        } else {
+            Self::parse(text, source_name)
+        }
+    }
+
+    /// The calibration as JSON text (the content of [`Calibration::to_ron`]), which
+    /// [`Calibration::parse_json`] reads back to the same value.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(&self.file)
+            .map(|t| t + "\n")
+            .unwrap_or_else(|e| {
+                format!("{{\"error\": \"could not write the calibration: {e}\"}}\n")
+            })
+    }
+
     /// The calibration as a file's text, which [`Calibration::parse`] reads back to the same
     /// value.
     pub fn to_ron(&self) -> String {
         ron::ser::to_string_pretty(&self.file, ron::ser::PrettyConfig::default())
             .unwrap_or_else(|e| format!("/* could not write the calibration: {e} */"))
     }
+}
+
+/// Whether a file is JSON: by its extension (`.json`, `.ron`), else by its first character
+/// that is not white space (`{`).
+pub fn is_json(text: &str, source_name: &str) -> bool {
+    let lower = source_name.to_ascii_lowercase();
+    if lower.ends_with(".json") {
+        true
+    } else if lower.ends_with(".ron") {
+        false
+    } else {
+        text.trim_start().starts_with('{')
+    }
+}
+
+/// JSON text with each line's leading `"key"` unquoted, so that the field finder of the RON
+/// reader (a line starting with the field's name) finds the same lines in JSON.
+fn json_keys_as_ron(text: &str) -> String {
+    text.lines()
+        .map(|l| {
+            let t = l.trim_start();
+            match t.strip_prefix('"').and_then(|r| r.split_once('"')) {
+                Some((key, rest)) => format!("{key}{rest}"),
+                None => t.to_owned(),
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
 }
 
 #[cfg(test)]
@@ -592,6 +659,64 @@ mod tests {
         let again = Calibration::parse(&c.to_ron(), "again.ron").unwrap();
         // Shortest round-trip float formatting: the values come back bit for bit.
         assert_eq!(c, again);
+    }
+
+    #[test]
+    fn json_round_trips_to_the_same_calibration_as_ron() {
+        let c = sample();
+        let from_ron = Calibration::parse(&c.to_ron(), "c.ron").unwrap();
+        let json = from_ron.to_json();
+        let from_json = Calibration::parse_json(&json, "c.json").unwrap();
+        // Shortest round-trip float formatting in both: bit for bit.
+        assert_eq!(from_json, c);
+        assert_eq!(Calibration::parse_any(&json, "c.json").unwrap(), c);
+        assert_eq!(Calibration::parse_any(&json, "calibration").unwrap(), c);
+        assert_eq!(
+            Calibration::parse_any(&c.to_ron(), "calibration").unwrap(),
+            c
+        );
+        // The same content: every field of the file is in the JSON, by the same name.
+        for field in [
+            "format_version",
+            "observable",
+            "skipped_rows",
+            "down_weighted",
+        ] {
+            assert!(json.contains(&format!("\"{field}\"")), "{field}");
+        }
+    }
+
+    #[test]
+    fn json_errors_name_line_and_field() {
+        let text = sample().to_json();
+        // A syntax error: serde_json's line and column.
+        let bad = text.replacen("\"format_version\": 1", "\"format_version\": one", 1);
+        let e = Calibration::parse_json(&bad, "c.json").unwrap_err();
+        assert_eq!(e.line, 2, "{e}");
+        assert!(e.to_string().starts_with("c.json:2:"), "{e}");
+        // A value error: the line of the field, as in RON.
+        let bad = text.replacen(
+            "\"body_to_gimbal_base\": [\n    0.5,",
+            "\"body_to_gimbal_base\": [\n    0.9,",
+            1,
+        );
+        assert_ne!(bad, text, "{text}");
+        let e = Calibration::parse_json(&bad, "c.json").unwrap_err();
+        let line = 1 + text
+            .lines()
+            .position(|l| l.contains("\"body_to_gimbal_base\""))
+            .unwrap();
+        assert_eq!(e.line, line, "{e}");
+        assert!(
+            e.message.contains("body_to_gimbal_base") && e.message.contains("norm"),
+            "{e}"
+        );
+        // An unknown field.
+        let bad = text.replacen("  \"telemetry\":", "  \"colour\": 3,\n  \"telemetry\":", 1);
+        let e = Calibration::parse_json(&bad, "c.json").unwrap_err();
+        assert!(e.message.contains("colour"), "{e}");
+        // A RON file named .json is a JSON error, not a silent misread.
+        assert!(Calibration::parse_any(&sample().to_ron(), "c.json").is_err());
     }
 
     #[test]

@@ -17,6 +17,10 @@
 //!   errors that name file, line, column and field.
 //! - [`predict::predict`]: the camera attitude of any row from a calibration, and the
 //!   predictions CSV.
+//! - [`split::split_telemetry`]: a telemetry file into training and held-out rows (seeded, or
+//!   by time), both in the file's own format.
+//! - [`evaluate::evaluate`]: predictions scored against true attitudes, joined by `frame_id`:
+//!   boresight and roll error RMS, per axis, the worst rows, and the rows that did not join.
 //!
 //! Nothing here opens a file: readers take `impl Read` or text and a source name for messages.
 
@@ -24,6 +28,8 @@
 
 pub mod calibrate;
 pub mod calibration;
+pub mod evaluate;
 pub mod predict;
+pub mod split;
 pub mod system;
 pub mod telemetry;

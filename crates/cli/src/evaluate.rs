@@ -1,0 +1,278 @@
+//! `boresight evaluate`: predictions scored against a campaign's truth.
+//!
+//! Reads the predictions (`boresight predict`) and the truth (`truth.json` or `truth.ron` of
+//! `boresight campaign --export-telemetry`), joins them by `frame_id` and scores them
+//! (`boresight_telemetry::evaluate`): boresight and roll error RMS, RMS per camera axis, the
+//! worst rows, and the rows that did not join (counted and listed, never dropped). Prints a
+//! summary and writes `evaluation.json` and the plot `errors` (SVG and PNG) into `--out`, or
+//! `./boresight-out/evaluate/<predictions stem>/`.
+//!
+//! The truth attitude is `camera_ideal` (the truth chain at the row's measured tracker attitude
+//! and encoders: what a perfect calibration predicts) unless `--against true` asks for
+//! `camera_true` (which adds the tracker's and gimbal's own noise).
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+use anyhow::Context;
+use serde::Serialize;
+
+use boresight_frames::Rotation;
+use boresight_sim::export::TruthFile;
+use boresight_telemetry::evaluate::{Evaluation, TruthAttitude, evaluate};
+use boresight_telemetry::predict::read_predictions;
+
+use crate::plots::{Plots, write_figure};
+use crate::{atomic, output};
+
+/// Flags of `boresight evaluate`.
+#[derive(Debug, clap::Args)]
+#[command(after_help = "\
+Examples:
+  boresight evaluate --predictions pred.csv --truth export/truth.json
+  boresight evaluate --predictions pred.csv --truth export/truth.ron --against true --worst 20")]
+pub struct Args {
+    /// The predictions CSV (`boresight predict`).
+    #[arg(long)]
+    predictions: PathBuf,
+    /// The truth: truth.json or truth.ron (`boresight campaign --export-telemetry`).
+    #[arg(long)]
+    truth: PathBuf,
+    /// Which true attitude: `ideal` (what a perfect calibration predicts from the row) or
+    /// `true` (the true camera, with the tracker's and gimbal's noise).
+    #[arg(long, default_value = "ideal", value_parser = ["ideal", "true"])]
+    against: String,
+    /// How many of the worst rows (largest boresight error) to list.
+    #[arg(long, default_value_t = 10)]
+    worst: usize,
+    /// Output folder for evaluation.json and the plot. Default:
+    /// ./boresight-out/evaluate/<predictions file stem>.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Write over an output folder that is not empty.
+    #[arg(long)]
+    force: bool,
+}
+
+/// `evaluation.json`: the inputs, then the scores.
+#[derive(Debug, Serialize)]
+struct EvaluationFile<'a> {
+    predictions_file: String,
+    truth_file: String,
+    scenario: &'a str,
+    against: &'a str,
+    #[serde(flatten)]
+    evaluation: &'a Evaluation,
+}
+
+pub fn run(args: &Args) -> anyhow::Result<()> {
+    let inputs = output::Inputs::new()
+        .with("--predictions", &args.predictions)
+        .with("--truth", &args.truth);
+    let out = output::dir(
+        args.out.as_deref(),
+        || {
+            output::default_dir(
+                "evaluate",
+                &output::stem_of(&args.predictions, "predictions"),
+            )
+        },
+        &inputs,
+        args.force,
+        &["evaluation.json", "errors.svg", "errors.png"],
+    )?;
+    let pred_name = args.predictions.display().to_string();
+    let file =
+        std::fs::File::open(&args.predictions).with_context(|| format!("opening {pred_name}"))?;
+    let predictions = read_predictions(std::io::BufReader::new(file), &pred_name)?;
+    let truth_name = args.truth.display().to_string();
+    let text =
+        std::fs::read_to_string(&args.truth).with_context(|| format!("reading {truth_name}"))?;
+    let truth = TruthFile::parse_any(&text, &truth_name)?;
+    let ideal = args.against == "ideal";
+    let attitudes = truth
+        .frames
+        .iter()
+        .map(|f| {
+            let (w, x, y, z) = if ideal { f.camera_ideal } else { f.camera_true };
+            Ok(TruthAttitude {
+                frame_id: f.frame_id,
+                camera: Rotation::from_wxyz([w, x, y, z]).with_context(|| {
+                    format!(
+                        "{truth_name}: frame_id {}: camera_{}",
+                        f.frame_id, args.against
+                    )
+                })?,
+            })
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let ev = evaluate(&predictions, &attitudes, args.worst)
+        .with_context(|| format!("{pred_name} against {truth_name}"))?;
+    let json = serde_json::to_string_pretty(&EvaluationFile {
+        predictions_file: pred_name.clone(),
+        truth_file: truth_name.clone(),
+        scenario: &truth.scenario,
+        against: &args.against,
+        evaluation: &ev,
+    })? + "\n";
+    atomic::write(&out.join("evaluation.json"), json.as_bytes())?;
+    let mut plots = Plots::default();
+    write_figure(&out, &figure::Errors { rows: &ev.rows }, &mut plots)?;
+    for w in &plots.warnings {
+        eprintln!("{w}");
+    }
+    print!("{}", summary(&ev, &pred_name, &truth_name, &args.against));
+    println!("wrote {}", out.join("evaluation.json").display());
+    Ok(())
+}
+
+/// The text summary printed on stdout.
+fn summary(ev: &Evaluation, predictions: &str, truth: &str, against: &str) -> String {
+    let mut o = String::new();
+    let _ = writeln!(
+        o,
+        "evaluated {predictions} against {truth} (camera_{against}): {} of {} predictions \
+         scored; {} without a truth row; {} of {} truth rows never predicted",
+        ev.scored,
+        ev.predictions,
+        ev.without_truth.len(),
+        ev.never_predicted.len(),
+        ev.truth_rows
+    );
+    let r = ev.rms_arcsec;
+    let _ = writeln!(
+        o,
+        "  boresight error RMS {:.3} arcsec (max {:.3}); roll error RMS {:.3} arcsec (max {:.3})",
+        ev.boresight_rms_arcsec, ev.boresight_max_arcsec, ev.roll_rms_arcsec, ev.roll_max_arcsec
+    );
+    let _ = writeln!(
+        o,
+        "  RMS per camera axis (x, y, roll): {:.3}, {:.3}, {:.3} arcsec",
+        r.0, r.1, r.2
+    );
+    if !ev.worst.is_empty() {
+        let _ = writeln!(o, "  worst rows (frame_id: boresight, roll arcsec):");
+        for w in &ev.worst {
+            let _ = writeln!(
+                o,
+                "    {}: {:.3}, {:.3}",
+                w.frame_id, w.boresight_arcsec, w.error_arcsec.2
+            );
+        }
+    }
+    if !ev.without_truth.is_empty() {
+        let shown: Vec<String> = ev
+            .without_truth
+            .iter()
+            .take(10)
+            .map(u64::to_string)
+            .collect();
+        let _ = writeln!(
+            o,
+            "  predictions without a truth row (frame_id): {}{}",
+            shown.join(", "),
+            if ev.without_truth.len() > 10 {
+                ", ... (all in evaluation.json)"
+            } else {
+                ""
+            }
+        );
+    }
+    o
+}
+
+// ----- the plot: self-contained, so that it can move to the report crate -----------------------
+
+/// The `errors` figure: boresight and roll error of every scored row against its row number.
+mod figure {
+    use plotters::coord::Shift;
+    use plotters::prelude::*;
+
+    use boresight_telemetry::evaluate::RowError;
+
+    use crate::plots::{
+        AXIS_DESC_SIZE, BLUE_C, CAPTION_SIZE, DrawResult, Figure, LABEL_SIZE, ORANGE_C, TITLE_SIZE,
+        decimals, stride, text,
+    };
+
+    /// Boresight error (top) and roll error (bottom) against the row in the predictions file.
+    pub(super) struct Errors<'a> {
+        pub(super) rows: &'a [RowError],
+    }
+
+    impl Figure for Errors<'_> {
+        fn stem(&self) -> &'static str {
+            "errors"
+        }
+        fn size(&self) -> (u32, u32) {
+            (1200, 800)
+        }
+        fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
+            root.fill(&WHITE)?;
+            let step = stride(self.rows.len());
+            let thinned = if step > 1 {
+                format!(" (1 row in {step} shown)")
+            } else {
+                String::new()
+            };
+            let root = root.titled(
+                &format!("Prediction error against row{thinned}"),
+                text(TITLE_SIZE),
+            )?;
+            let xmax = self.rows.last().map_or(1, |r| r.row + 1) as f64;
+            let panels: [(&str, fn(&RowError) -> f64, RGBColor); 2] = [
+                (
+                    "boresight error sqrt(x² + y²)",
+                    |r| r.boresight_arcsec,
+                    BLUE_C,
+                ),
+                (
+                    "roll error (about the optical axis)",
+                    |r| r.error_arcsec.2,
+                    ORANGE_C,
+                ),
+            ];
+            for (panel, (caption, value, colour)) in root.split_evenly((2, 1)).iter().zip(panels) {
+                let (mut lo, mut hi) = (0.0f64, 0.0f64);
+                for r in self.rows {
+                    let v = value(r);
+                    if v.is_finite() {
+                        lo = lo.min(v);
+                        hi = hi.max(v);
+                    }
+                }
+                if hi - lo <= 0.0 {
+                    hi = lo + 1.0;
+                }
+                let pad = 0.05 * (hi - lo);
+                let mut chart = ChartBuilder::on(panel)
+                    .caption(caption, text(CAPTION_SIZE))
+                    .margin(10)
+                    .margin_right(30)
+                    .x_label_area_size(45)
+                    .y_label_area_size(90)
+                    .build_cartesian_2d(0.0..xmax, (lo - pad)..(hi + pad))?;
+                let dec = decimals(hi - lo);
+                chart
+                    .configure_mesh()
+                    .x_desc("row in the predictions file")
+                    .y_desc("error (arcsec)")
+                    .axis_desc_style(text(AXIS_DESC_SIZE))
+                    .label_style(text(LABEL_SIZE))
+                    .y_label_formatter(&|y| format!("{y:.dec$}"))
+                    .light_line_style(WHITE.mix(0.0))
+                    .bold_line_style(BLACK.mix(0.08))
+                    .draw()?;
+                chart.draw_series(
+                    self.rows
+                        .iter()
+                        .step_by(step)
+                        .map(|r| (r.row as f64, value(r)))
+                        .filter(|(_, y)| y.is_finite())
+                        .map(|p| Circle::new(p, 2, colour.mix(0.7).filled())),
+                )?;
+            }
+            Ok(())
+        }
+    }
+}
