@@ -185,7 +185,8 @@ mod tests {
         let (mut preds, mut truth, mut injected) = (Vec::new(), Vec::new(), Vec::new());
         for k in 0..n {
             let q = [0, 1, 2, 3].map(|_| rng.random_range(-1.0..1.0));
-            let t = Rotation::<Icrs, Camera>::from_wxyz(q).unwrap();
+            let norm = q.iter().map(|v: &f64| v * v).sum::<f64>().sqrt();
+            let t = Rotation::<Icrs, Camera>::from_wxyz(q.map(|v| v / norm)).unwrap();
             // Errors up to 100 arcsec per axis.
             let e = [0, 1, 2].map(|_| rng.random_range(-100.0..100.0));
             let err =
