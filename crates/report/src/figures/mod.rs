@@ -1,6 +1,7 @@
 //! Every figure, one module each. Each is a [`crate::Figure`]: rendered to SVG text or PNG bytes
 //! with [`crate::render_svg`] / [`crate::render_png`], never written here.
 
+mod errors;
 mod estimates;
 mod identification;
 mod parameters;
@@ -8,6 +9,7 @@ mod residuals;
 mod sky;
 mod sweep_k;
 
+pub use errors::PredictionErrors;
 pub use estimates::Estimates;
 pub use identification::Identification;
 pub use parameters::ParametersFigure;
@@ -47,6 +49,13 @@ pub const PLOT_GUIDE: &[(&str, &str, &str)] = &[
         "Bars (right axis): frames with that many catalogue stars in the field. Lines (left \
          axis): the fraction of those frames that were solved, and that were solved wrongly. \
          Frames with fewer than 3 stars cannot be solved lost in space.",
+    ),
+    (
+        "errors",
+        "Prediction error against row (boresight evaluate)",
+        "Top: each scored prediction's boresight error, the angle between the predicted and the \
+         true optical axis; bottom: its roll error about the optical axis (arcsec), against the \
+         row of the predictions file.",
     ),
     (
         "parameters",
