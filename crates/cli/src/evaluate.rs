@@ -22,8 +22,8 @@ use boresight_sim::export::TruthFile;
 use boresight_telemetry::evaluate::{Evaluation, TruthAttitude, evaluate};
 use boresight_telemetry::predict::read_predictions;
 
-use boresight_report::figures::PredictionErrors;
 use crate::{atomic, output};
+use boresight_report::figures::PredictionErrors;
 
 /// Flags of `boresight evaluate`.
 #[derive(Debug, clap::Args)]

@@ -46,8 +46,7 @@ mod section;
 mod text;
 
 pub use calibration::{
-    CalibrationReport, CalibrationReportError, calibration_outputs,
-    calibration_summary,
+    CalibrationReport, CalibrationReportError, calibration_outputs, calibration_summary,
 };
 pub use campaign::{
     CampaignError, CampaignOutputs, CampaignReport, OutputFile, summary_header, summary_line,

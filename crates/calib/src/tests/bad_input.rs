@@ -41,7 +41,8 @@ fn too_few_frames_is_a_typed_error() {
 
 fn with_bad_tracker(q: nalgebra::Quaternion<f64>) -> Vec<Observation> {
     let (mut frames, _) = simulate(&noise_free(chain_truth(), 20), 11);
-    frames[5].tracker = Rotation::from_quaternion_unchecked(nalgebra::UnitQuaternion::new_unchecked(q));
+    frames[5].tracker =
+        Rotation::from_quaternion_unchecked(nalgebra::UnitQuaternion::new_unchecked(q));
     frames
 }
 

@@ -11,6 +11,9 @@ use crate::figure::{
     decimals, stride, text,
 };
 
+/// One panel: its caption, the value it draws of a row, its colour.
+type Panel = (&'static str, fn(&RowError) -> f64, RGBColor);
+
 /// Boresight error (top) and roll error (bottom) against the row in the predictions file.
 #[derive(Debug, Clone, Copy)]
 pub struct PredictionErrors<'a> {
@@ -38,7 +41,7 @@ impl Figure for PredictionErrors<'_> {
             text(TITLE_SIZE),
         )?;
         let xmax = self.rows.last().map_or(1, |r| r.row + 1) as f64;
-        let panels: [(&str, fn(&RowError) -> f64, RGBColor); 2] = [
+        let panels: [Panel; 2] = [
             (
                 "boresight error sqrt(x² + y²)",
                 |r| r.boresight_arcsec,
