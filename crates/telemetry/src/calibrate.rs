@@ -1,7 +1,7 @@
 //! Calibrating a telemetry file: the estimators of `boresight-calib` on the rows, and the
 //! calibration file with its per-frame residuals.
 //!
-//! [`calibrate`] is what `cargo xtask calibrate` runs (the command adds only file IO, the
+//! [`calibrate`] is what `boresight calibrate` runs (the command adds only file IO, the
 //! report and the plots). It turns the rows into `boresight_calib::Observation`s (rows without
 //! sigma columns take the system file's), runs the chosen estimator, and writes every frame
 //! into the account: used, down-weighted (with its weight), rejected (with the reason), or

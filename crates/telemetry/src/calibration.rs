@@ -1,4 +1,4 @@
-//! The calibration file (RON): what `cargo xtask calibrate` writes and `cargo xtask predict`
+//! The calibration file (RON): what `boresight calibrate` writes and `boresight predict`
 //! reads back.
 //!
 //! ```text

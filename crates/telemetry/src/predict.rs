@@ -1,4 +1,4 @@
-//! Predicting camera attitudes from a calibration: what `cargo xtask predict` runs.
+//! Predicting camera attitudes from a calibration: what `boresight predict` runs.
 //!
 //! For each telemetry row (tracker attitude and encoder angles; the camera columns are
 //! ignored) the calibrated model gives `A4 = M C4(beta) N C3(alpha) B C2 C1 A0`. The output

@@ -1,6 +1,6 @@
 //! Calibrating telemetry end to end: a campaign exported as telemetry (the formats a user
-//! brings), calibrated and predicted with the library calls `cargo xtask calibrate` and
-//! `cargo xtask predict` make, and compared with the truth.
+//! brings), calibrated and predicted with the library calls `boresight calibrate` and
+//! `boresight predict` make, and compared with the truth.
 //!
 //! The prediction error of a held-out row is measured against the truth chain at the row's own
 //! measured tracker attitude and encoder readings (`camera_ideal` of `truth.ron`): that is what
