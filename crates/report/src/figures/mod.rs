@@ -51,13 +51,6 @@ pub const PLOT_GUIDE: &[(&str, &str, &str)] = &[
          Frames with fewer than 3 stars cannot be solved lost in space.",
     ),
     (
-        "errors",
-        "Prediction error against row (boresight evaluate)",
-        "Top: each scored prediction's boresight error, the angle between the predicted and the \
-         true optical axis; bottom: its roll error about the optical axis (arcsec), against the \
-         row of the predictions file.",
-    ),
-    (
         "parameters",
         "Every estimator's parameters against the injected truth",
         "One panel per estimator that ran: each parameter's estimate minus the injected value \
