@@ -257,10 +257,7 @@ mod tests {
     use crate::reproduction::reproduction_text;
 
     fn preset(name: &str, frames: u64) -> Scenario {
-        let (_, text) = boresight_sim::PRESETS
-            .iter()
-            .find(|(file, _)| *file == format!("{name}.ron"))
-            .unwrap();
+        let text = boresight_sim::preset(name).unwrap();
         let mut s = Scenario::parse(text, name).unwrap();
         s.frames = FrameCount::new(frames).unwrap();
         s

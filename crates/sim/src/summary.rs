@@ -565,10 +565,7 @@ mod tests {
     use crate::scenario::FrameCount;
 
     fn preset(name: &str, frames: u64) -> Scenario {
-        let (_, text) = crate::PRESETS
-            .iter()
-            .find(|(file, _)| *file == format!("{name}.ron"))
-            .unwrap();
+        let text = crate::preset(name).unwrap();
         let mut s = Scenario::parse(text, name).unwrap();
         s.frames = FrameCount::new(frames).unwrap();
         s
