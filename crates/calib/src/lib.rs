@@ -56,6 +56,7 @@
 mod error;
 mod full;
 mod model;
+pub mod noise;
 mod observation;
 mod paper;
 mod robust;
@@ -69,6 +70,7 @@ pub use full::{
     ObservableCombination, UnobservableCombination, Verdict, fit_full_model,
 };
 pub use model::CalibratedModel;
+pub use noise::{CovarianceMethod, NoiseComponents, NoiseModel, NoiseReport};
 pub use observation::{
     CameraSolution, Observation, ObservationSink, covariance_from_sigmas, validate,
 };

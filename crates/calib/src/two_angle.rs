@@ -25,9 +25,13 @@ use serde::{Deserialize, Serialize};
 
 use bytemuck::{Pod, Zeroable};
 
+use crate::noise::{
+    ComponentSums, CovarianceMethod, FrameNoise, MAX_COMPONENT_ITERATIONS, NoiseComponents,
+    NoiseModel, NoiseReport, Sandwich, sandwich_overrules, sigma_ratios,
+};
 use crate::robust::{median_by_passes, median_of_store, scale_of_squared_median, total_order_key};
 use crate::so3::{about_x, about_y, about_z};
-use crate::store::{CHUNK, Intake, PerFrame, Storage};
+use crate::store::{CHUNK, Intake, PerFrame, Storage, Store};
 use crate::{
     CalibError, CalibratedModel, CameraSolution, DownWeighted, Observation, ObservationSink,
     RobustParams,
@@ -48,6 +52,10 @@ pub struct TwoAngleParams {
     pub reweight_iterations: usize,
     /// Convergence: largest change of an angle between iterations, radians. Default 1e-13.
     pub tolerance: f64,
+    /// The residuals' noise model (default: variance components estimated with the fit,
+    /// see [`crate::noise`]).
+    #[serde(default)]
+    pub noise: NoiseModel,
 }
 
 impl Default for TwoAngleParams {
@@ -57,6 +65,7 @@ impl Default for TwoAngleParams {
             max_iterations: 100,
             reweight_iterations: 20,
             tolerance: 1e-13,
+            noise: NoiseModel::default(),
         }
     }
 }
@@ -70,12 +79,15 @@ pub struct TwoAngleEstimate {
     pub d_beta: f64,
     /// Rotation about the optical axis z, radians.
     pub roll: f64,
-    /// Covariance of `(d_alpha, d_beta, roll)`, rad^2: the inverse of the summed weights,
-    /// times `max(1, variance_factor)`.
+    /// Covariance of `(d_alpha, d_beta, roll)`, rad^2: the inverse of the summed weights
+    /// under the estimated noise components (or the sandwich covariance, or for
+    /// [`NoiseModel::Stated`] times `max(1, variance_factor)`; see `noise.method`).
     pub covariance: Matrix3<f64>,
     /// `sum(w d^2) / (3 n - 3)` over the weighted frames: about 1 when the covariances
-    /// describe the spread. Above 1 it inflates the covariance.
+    /// describe the spread (by construction, near 1 with the estimated components).
     pub variance_factor: f64,
+    /// The noise model: components found, covariance used, the sandwich check.
+    pub noise: NoiseReport,
     /// The robust scale at the solution (see [`crate::RobustParams`]).
     pub robust_scale: f64,
     /// All frames given.
@@ -172,15 +184,63 @@ fn sym_quad(s: &Sym3, v: &[f64; 3]) -> f64 {
         + 2.0 * (s[3] * v[0] * v[1] + s[4] * v[0] * v[2] + s[5] * v[1] * v[2])
 }
 
-/// One frame prepared: its angles, their weight matrix `W`, and `W theta`.
+/// One frame prepared: its angles, the Jacobian `K` of the angles (row-major), and its noise
+/// design (stated camera and tracker covariances in camera components, jitter axes).
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]
 #[repr(C)]
 struct Prepared {
     index: u64,
     frame_id: u64,
     theta: [f64; 3],
-    weight: Sym3,
-    weighted_theta: [f64; 3],
+    k: [f64; 9],
+    camera: Sym3,
+    tracker: Sym3,
+    outer: [f64; 3],
+    inner: [f64; 3],
+}
+
+impl Prepared {
+    fn k(&self) -> Matrix3<f64> {
+        Matrix3::from_row_slice(&self.k)
+    }
+
+    fn noise(&self) -> FrameNoise {
+        FrameNoise {
+            camera: unpack(&self.camera),
+            tracker: unpack(&self.tracker),
+            outer: Vector3::from(self.outer),
+            inner: Vector3::from(self.inner),
+        }
+    }
+
+    /// The weight of the angles under the components, `K^T C^-1 K`; `None` when singular.
+    fn weight(&self, c: &NoiseComponents) -> Option<Sym3> {
+        let info = c.covariance(&self.noise()).try_inverse()?;
+        let k = self.k();
+        Some(pack(&(k.transpose() * info * k)))
+    }
+}
+
+/// The frames' weights under one set of components, a chunk at a time.
+fn weights_of(
+    chunk: &[Prepared],
+    c: &NoiseComponents,
+    out: &mut Vec<Sym3>,
+) -> Result<(), CalibError> {
+    out.clear();
+    for f in chunk {
+        out.push(f.weight(c).ok_or_else(|| singular(f))?);
+    }
+    Ok(())
+}
+
+fn singular(f: &Prepared) -> CalibError {
+    CalibError::InvalidObservation {
+        index: f.index as usize,
+        frame_id: f.frame_id,
+        field: "camera.cov",
+        problem: "combined camera, tracker and jitter covariance is singular".to_owned(),
+    }
 }
 
 /// The two-angle estimator's input, given one observation at a time: each is validated and
@@ -233,84 +293,57 @@ impl TwoAngleInput {
                 })
             })?;
         }
-        let mut theta = Vector3::from(start);
-        // Squared Mahalanobis distances: the scale is the square root of their median and the
-        // weights compare them with squared thresholds, so a square root is taken only for the
-        // few frames beyond the Huber threshold (a 10,000-frame pass of `sqrt` is 5 % of the
-        // estimator's time). `distances` holds them at the last reweighting; the weights are
-        // recomputed from them, a chunk at a time, in every pass.
-        let distance_sq = |f: &Prepared, theta: &Vector3<f64>| {
-            let e = [
-                f.theta[0] - theta.x,
-                f.theta[1] - theta.y,
-                f.theta[2] - theta.z,
-            ];
-            sym_quad(&f.weight, &e).max(0.0)
-        };
         let mut distances = self.storage.store::<f64>("two-angle distances");
-        if params.reweight_iterations == 0 {
-            // Never reweighted: distance 0, weight 1, for every frame.
-            distances.push_zeros(usable)?;
-        }
-        let mut buffer = Vec::with_capacity(CHUNK);
-        let mut iterations = 0;
-        let mut last_step = f64::INFINITY;
-        let (mut info, mut scale) = (Matrix3::zeros(), 1.0);
-        while iterations < params.max_iterations {
-            iterations += 1;
-            if iterations <= params.reweight_iterations {
-                distances.clear()?;
-                let mut chunks = frames.chunks()?;
-                while let Some(chunk) = chunks.next_chunk()? {
-                    buffer.clear();
-                    buffer.extend(chunk.iter().map(|f| distance_sq(f, &theta)));
-                    distances.extend_from_slice(&buffer)?;
-                }
-                let median_sq = median_of_store(&mut distances, limit, &mut scratch)?;
-                scale = scale_of_squared_median(median_sq);
-            }
-            let weigh = params.robust.squared_weigher(scale);
-            let mut info_packed: Sym3 = [0.0; 6];
-            let mut rhs = [0.0; 3];
-            let (mut fc, mut dc) = (frames.chunks()?, distances.chunks()?);
-            while let (Some(fs), Some(ds)) = (fc.next_chunk()?, dc.next_chunk()?) {
-                buffer.clear();
-                buffer.extend(ds.iter().map(|&q| weigh.weight(q)));
-                // No branch on `w > 0`: a rejected frame adds exact zeros, and the loop
-                // vectorises.
-                for (f, &w) in fs.iter().zip(&buffer) {
-                    for (sum, x) in info_packed.iter_mut().zip(&f.weight) {
-                        *sum += w * x;
-                    }
-                    for (sum, x) in rhs.iter_mut().zip(&f.weighted_theta) {
-                        *sum += w * x;
-                    }
-                }
-            }
-            info = unpack(&info_packed);
-            let rhs = Vector3::from(rhs);
-            let Some(chol) = info.cholesky() else {
-                return Err(CalibError::TooFewAfterFiltering {
-                    estimator: ESTIMATOR,
-                    usable,
-                    kept: 0,
-                    needed: 1,
-                });
-            };
-            let next = chol.solve(&rhs);
-            last_step = (next - theta).amax();
-            theta = next;
-            if last_step < params.tolerance {
+        let mut components = NoiseComponents::STATED;
+        let mut held = Vec::new();
+        let mut jitter_standard_error = [None, None];
+        let mut converged = params.noise == NoiseModel::Stated;
+        let mut rounds = 0;
+        let mut located = Located {
+            theta: Vector3::from(start),
+            scale: 1.0,
+            info: Matrix3::zeros(),
+            iterations: 0,
+        };
+        loop {
+            rounds += 1;
+            located = locate(
+                frames,
+                &mut distances,
+                &mut scratch,
+                limit,
+                params,
+                &components,
+                located.theta,
+            )?;
+            if converged || rounds >= MAX_COMPONENT_ITERATIONS {
                 break;
             }
+            // Helmert's step from the residuals of the frames with a weight.
+            let weigh = params.robust.squared_weigher(located.scale);
+            let mut sums = ComponentSums::new();
+            let (mut fc, mut dc) = (frames.chunks()?, distances.chunks()?);
+            while let (Some(fs), Some(ds)) = (fc.next_chunk()?, dc.next_chunk()?) {
+                for (f, &q) in fs.iter().zip(ds) {
+                    if weigh.weight(q) > 0.0 {
+                        let e = f.k() * (Vector3::from(f.theta) - located.theta);
+                        sums.add(&f.noise(), &components, &e)
+                            .ok_or_else(|| singular(f))?;
+                    }
+                }
+            }
+            let (next, next_held) = sums.solve(3);
+            jitter_standard_error = sums.jitter_standard_errors(&next);
+            converged = ComponentSums::converged(&components, &next);
+            components = next;
+            held = next_held;
         }
-        if last_step >= params.tolerance {
-            return Err(CalibError::NoConvergence {
-                estimator: ESTIMATOR,
-                iterations,
-                last_step,
-            });
-        }
+        let Located {
+            theta,
+            scale,
+            info,
+            iterations,
+        } = located;
         // Final bookkeeping at the solution, with the weights of the last solve; a frame's
         // reported distance is the one its weight comes from.
         let weigh = params.robust.squared_weigher(scale);
@@ -318,13 +351,22 @@ impl TwoAngleInput {
         let mut used = 0usize;
         let mut down_weighted = Vec::new();
         let mut frames_down_weighted = 0;
+        let mut sandwich = Sandwich::<3>::new();
+        let mut weights = Vec::with_capacity(CHUNK);
         let (mut fc, mut dc) = (frames.chunks()?, distances.chunks()?);
         while let (Some(fs), Some(ds)) = (fc.next_chunk()?, dc.next_chunk()?) {
-            for (f, &q) in fs.iter().zip(ds) {
+            weights_of(fs, &components, &mut weights)?;
+            for ((f, &q), wm) in fs.iter().zip(ds).zip(&weights) {
                 let w = weigh.weight(q);
                 if w > 0.0 {
                     used += 1;
-                    chi2 += w * distance_sq(f, &theta);
+                    let e = [
+                        f.theta[0] - theta.x,
+                        f.theta[1] - theta.y,
+                        f.theta[2] - theta.z,
+                    ];
+                    chi2 += w * sym_quad(wm, &e).max(0.0);
+                    sandwich.add(&(Vector3::from(sym_mul(wm, &e)) * w));
                 }
                 if let Some(reason) = params.robust.reason_for_weight(q.sqrt(), scale, w) {
                     frames_down_weighted += 1;
@@ -340,16 +382,37 @@ impl TwoAngleInput {
         }
         let dof = (3 * used).saturating_sub(3).max(1);
         let variance_factor = chi2 / dof as f64;
-        let covariance = info
+        let model_cov = info
             .try_inverse()
-            .unwrap_or(Matrix3::from_element(f64::NAN))
-            * variance_factor.max(1.0);
+            .unwrap_or(Matrix3::from_element(f64::NAN));
+        let sandwich_cov = sandwich.covariance(&model_cov);
+        let sandwich_ratio = sigma_ratios(&model_cov, &sandwich_cov, &[true; 3]);
+        let (method, covariance) = match params.noise {
+            NoiseModel::Stated => (
+                CovarianceMethod::StatedScaled,
+                model_cov * variance_factor.max(1.0),
+            ),
+            NoiseModel::Components if sandwich_overrules(&sandwich_ratio, used) => {
+                (CovarianceMethod::Sandwich, sandwich_cov)
+            }
+            NoiseModel::Components => (CovarianceMethod::Components, model_cov),
+        };
         Ok(TwoAngleEstimate {
             d_alpha: theta.x,
             d_beta: theta.y,
             roll: theta.z,
             covariance,
             variance_factor,
+            noise: NoiseReport {
+                model: params.noise,
+                components,
+                method,
+                iterations: rounds,
+                converged,
+                held,
+                jitter_standard_error,
+                sandwich_ratio,
+            },
             robust_scale: scale,
             frames_total: total,
             frames_without_camera: total - usable,
@@ -359,6 +422,119 @@ impl TwoAngleInput {
             iterations,
         })
     }
+}
+
+/// Where the location's iteration ended at fixed noise components.
+struct Located {
+    theta: Vector3<f64>,
+    scale: f64,
+    /// The summed weights of the last solve.
+    info: Matrix3<f64>,
+    iterations: usize,
+}
+
+/// The robust weighted location at fixed noise components, from `start`.
+fn locate(
+    frames: &mut Store<Prepared>,
+    distances: &mut Store<f64>,
+    scratch: &mut Vec<i64>,
+    limit: usize,
+    params: &TwoAngleParams,
+    components: &NoiseComponents,
+    start: Vector3<f64>,
+) -> Result<Located, CalibError> {
+    let usable = frames.len();
+    let mut theta = start;
+    // Squared Mahalanobis distances: the scale is the square root of their median and the
+    // weights compare them with squared thresholds, so a square root is taken only for the
+    // few frames beyond the Huber threshold. `distances` holds them at the last reweighting;
+    // the weights are recomputed from them, a chunk at a time, in every pass.
+    let distance_sq = |f: &Prepared, w: &Sym3, theta: &Vector3<f64>| {
+        let e = [
+            f.theta[0] - theta.x,
+            f.theta[1] - theta.y,
+            f.theta[2] - theta.z,
+        ];
+        sym_quad(w, &e).max(0.0)
+    };
+    distances.clear()?;
+    if params.reweight_iterations == 0 {
+        // Never reweighted: distance 0, weight 1, for every frame.
+        distances.push_zeros(usable)?;
+    }
+    let mut buffer = Vec::with_capacity(CHUNK);
+    let mut weights = Vec::with_capacity(CHUNK);
+    let mut iterations = 0;
+    let mut last_step = f64::INFINITY;
+    let (mut info, mut scale) = (Matrix3::zeros(), 1.0);
+    while iterations < params.max_iterations {
+        iterations += 1;
+        if iterations <= params.reweight_iterations {
+            distances.clear()?;
+            let mut chunks = frames.chunks()?;
+            while let Some(chunk) = chunks.next_chunk()? {
+                weights_of(chunk, components, &mut weights)?;
+                buffer.clear();
+                buffer.extend(
+                    chunk
+                        .iter()
+                        .zip(&weights)
+                        .map(|(f, w)| distance_sq(f, w, &theta)),
+                );
+                distances.extend_from_slice(&buffer)?;
+            }
+            let median_sq = median_of_store(distances, limit, scratch)?;
+            scale = scale_of_squared_median(median_sq);
+        }
+        let weigh = params.robust.squared_weigher(scale);
+        let mut info_packed: Sym3 = [0.0; 6];
+        let mut rhs = [0.0; 3];
+        let (mut fc, mut dc) = (frames.chunks()?, distances.chunks()?);
+        while let (Some(fs), Some(ds)) = (fc.next_chunk()?, dc.next_chunk()?) {
+            weights_of(fs, components, &mut weights)?;
+            buffer.clear();
+            buffer.extend(ds.iter().map(|&q| weigh.weight(q)));
+            // No branch on `w > 0`: a rejected frame adds exact zeros.
+            for ((f, &w), wm) in fs.iter().zip(&buffer).zip(&weights) {
+                let wt = sym_mul(wm, &f.theta);
+                for (sum, x) in info_packed.iter_mut().zip(wm) {
+                    *sum += w * x;
+                }
+                for (sum, x) in rhs.iter_mut().zip(&wt) {
+                    *sum += w * x;
+                }
+            }
+        }
+        info = unpack(&info_packed);
+        let rhs = Vector3::from(rhs);
+        let Some(chol) = info.cholesky() else {
+            return Err(CalibError::TooFewAfterFiltering {
+                estimator: ESTIMATOR,
+                usable,
+                kept: 0,
+                needed: 1,
+            });
+        };
+        let next = chol.solve(&rhs);
+        last_step = (next - theta).amax();
+        theta = next;
+        if last_step < params.tolerance {
+            break;
+        }
+    }
+    if last_step >= params.tolerance {
+        return Err(CalibError::NoConvergence {
+            estimator: ESTIMATOR,
+            iterations,
+            last_step,
+        });
+    }
+    Ok(Located {
+        theta,
+        scale,
+        info,
+        iterations,
+    })
 }
 
 /// Reduces one observation with a camera solution to its angles and their weight.
@@ -376,15 +552,15 @@ fn prepare(
     let tm = t.to_rotation_matrix().into_inner();
     let theta = angles_of_matrix(&tm);
     let r = (a4 * a0.inverse()).to_rotation_matrix().into_inner();
-    let cov = camera.cov + r * o.tracker_cov * r.transpose();
-    let Some(info) = cov.try_inverse() else {
+    let tracker = r * o.tracker_cov * r.transpose();
+    if (camera.cov + tracker).try_inverse().is_none() {
         return Err(CalibError::InvalidObservation {
             index,
             frame_id: o.frame_id,
             field: "camera.cov",
             problem: "combined camera and tracker covariance is singular".to_owned(),
         });
-    };
+    }
     // sin and cos of d_alpha and d_beta straight from T (no trigonometry):
     // T13 = sin a, hypot(T11, T12) = cos a, -T23 = sin b cos a, T33 = cos b cos a.
     // Elements of a rotation matrix are bounded: a plain square root cannot overflow.
@@ -398,13 +574,20 @@ fn prepare(
         (0.0, 1.0)
     };
     let k = Matrix3::new(0.0, 1.0, sa, cb, 0.0, -sb * ca, sb, 0.0, cb * ca);
-    let weight = pack(&(k.transpose() * info * k));
+    // Jitter axes in camera components: outer `T C4(beta) e_y`, inner `T e_x`.
+    let outer = tm * (about_x(o.angles.inner()) * Vector3::y());
+    let inner = tm * Vector3::x();
+    let mut k_rows = [0.0; 9];
+    k_rows.copy_from_slice(k.transpose().as_slice());
     Ok(Prepared {
         index: index as u64,
         frame_id: o.frame_id,
         theta,
-        weighted_theta: sym_mul(&weight, &theta),
-        weight,
+        k: k_rows,
+        camera: pack(&camera.cov),
+        tracker: pack(&tracker),
+        outer: outer.into(),
+        inner: inner.into(),
     })
 }
 

@@ -8,11 +8,14 @@ use nalgebra::{SMatrix, Vector3};
 
 use super::observability::{diagnose, name_null_space, name_observable};
 use super::qr::StackedR;
-use super::residual::{Chain, Frame, covariance_failure, evaluate};
+use super::residual::{Chain, Design, Frame, covariance_failure, evaluate};
 use super::solver::{Solver, rank_of};
 use super::{
     FrameResidual, FullModelFit, FullModelParams, NULL_COMPONENT_TOLERANCE, ObservabilityReport, P,
     Vec7, Verdict,
+};
+use crate::noise::{
+    CovarianceMethod, NoiseModel, NoiseReport, Sandwich, sandwich_overrules, sigma_ratios,
 };
 use crate::store::{PerFrame, Store};
 use crate::{CalibError, CalibratedModel, DownWeighted};
@@ -25,6 +28,10 @@ pub(super) struct Solution {
     pub(super) frames_total: usize,
     pub(super) frames_with_camera: usize,
     pub(super) frames_without_camera: Vec<u64>,
+    /// The parameters the noise design was evaluated at.
+    pub(super) design_p: Vec7,
+    /// The noise components the fit used (its `method` and `sandwich_ratio` are set here).
+    pub(super) noise: NoiseReport,
 }
 
 pub(super) fn finish(
@@ -43,8 +50,15 @@ pub(super) fn finish(
         frames_total,
         frames_with_camera,
         frames_without_camera,
+        design_p,
+        mut noise,
     } = at;
-    let chain = Chain::new(&p);
+    let design = Design {
+        noise: noise.components,
+        p: design_p,
+    };
+    let chain = Chain::new(&p, &design);
+    let mut meat = Sandwich::<P>::new();
     let mut stacked = StackedR::new();
     let mut residuals = Vec::new();
     let mut down_weighted = Vec::new();
@@ -84,6 +98,7 @@ pub(super) fn finish(
             if w > 0.0 {
                 used += 1;
                 chi2 += w * d * d;
+                meat.add(&(e.jw.transpose() * e.rw * w));
                 sum_sq += e.r.component_mul(&e.r);
                 let (a, b) = (f.alpha, f.beta);
                 outer = (outer.0.min(a), outer.1.max(a));
@@ -95,21 +110,32 @@ pub(super) fn finish(
     let rank = rank_of(&sv, params.rank_tolerance);
     let dof = (3 * used).saturating_sub(rank).max(1);
     let variance_factor = chi2 / dof as f64;
-    let inflation = variance_factor.max(1.0);
     let rms = [0, 1, 2].map(|k| (sum_sq[k] / used.max(1) as f64).sqrt() * ARCSEC_PER_RAD);
 
     // Pseudo-inverse covariance over the observable subspace.
-    let mut cov = SMatrix::<f64, 7, 7>::zeros();
+    let mut model_cov = SMatrix::<f64, 7, 7>::zeros();
     for (k, s) in sv.iter().enumerate().take(rank) {
         let vk = v.column(k);
-        cov += vk * vk.transpose() / (s * s);
+        model_cov += vk * vk.transpose() / (s * s);
     }
-    cov *= inflation;
     let mut estimable = [true; 7];
     for (i, e) in estimable.iter_mut().enumerate() {
         let null: f64 = (rank..P).map(|k| v[(i, k)] * v[(i, k)]).sum();
         *e = null.sqrt() < NULL_COMPONENT_TOLERANCE;
     }
+    let sandwich_cov = meat.covariance(&model_cov);
+    noise.sandwich_ratio = sigma_ratios(&model_cov, &sandwich_cov, &estimable);
+    let (method, cov) = match params.noise {
+        NoiseModel::Stated => (
+            CovarianceMethod::StatedScaled,
+            model_cov * variance_factor.max(1.0),
+        ),
+        NoiseModel::Components if sandwich_overrules(&noise.sandwich_ratio, used) => {
+            (CovarianceMethod::Sandwich, sandwich_cov)
+        }
+        NoiseModel::Components => (CovarianceMethod::Components, model_cov),
+    };
+    noise.method = method;
     let sigmas = [0, 1, 2, 3, 4, 5, 6].map(|i| estimable[i].then(|| cov[(i, i)].sqrt()));
     let full = rank == P;
     let covariance =
@@ -163,6 +189,7 @@ pub(super) fn finish(
         covariance,
         correlations,
         variance_factor,
+        noise,
         robust_scale: scale,
         rms_residual_arcsec: rms,
         residuals,

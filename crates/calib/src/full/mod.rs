@@ -44,8 +44,13 @@
 //!
 //! # Uncertainty
 //!
-//! The covariance is `V S^-2 V^T` from the SVD of `A` at the solution, times
-//! `max(1, variance_factor)` (never more confident than the residuals allow). It is returned
+//! Each frame's covariance `C_i` also carries the gimbal jitter that the encoders do not see,
+//! and the sensors' stated covariances are scaled: the variance components of
+//! [`crate::noise`] are estimated from the residuals, alternating with the fit to a fixed
+//! point. The covariance is then `V S^-2 V^T` from the SVD of `A` at the solution, checked
+//! against the sandwich covariance (which replaces it when they disagree, see
+//! [`crate::noise`]); with [`NoiseModel::Stated`](crate::NoiseModel::Stated) it is instead
+//! the stated covariances' times `max(1, variance_factor)`. It is returned
 //! only when all seven parameters are observable; otherwise the observable parameters get a
 //! standard deviation and the others `None`, and [`ObservabilityReport::unobservable`] names
 //! the combinations that the data cannot see.

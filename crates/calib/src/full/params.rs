@@ -3,6 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::RobustParams;
+use crate::noise::NoiseModel;
 use boresight_frames::misalignment::ChainErrors;
 
 /// Tuning of the full-model fit.
@@ -25,6 +26,10 @@ pub struct FullModelParams {
     pub rank_tolerance: f64,
     /// The starting point (default: no misalignment).
     pub initial: ChainErrors,
+    /// The residuals' noise model (default: variance components estimated with the fit,
+    /// see [`crate::noise`]).
+    #[serde(default)]
+    pub noise: NoiseModel,
 }
 
 impl Default for FullModelParams {
@@ -36,6 +41,7 @@ impl Default for FullModelParams {
             tolerance: 1e-12,
             rank_tolerance: 1e-6,
             initial: ChainErrors::default(),
+            noise: NoiseModel::default(),
         }
     }
 }

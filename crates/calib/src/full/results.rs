@@ -101,8 +101,11 @@ pub struct FullModelFit {
     /// Correlation coefficients, only when all parameters are observable.
     pub correlations: Option<[[f64; 7]; 7]>,
     /// `sum(w d^2) / (3 n - rank)` over the weighted frames: about 1 when the covariances
-    /// describe the spread. Above 1 it inflates the covariance.
+    /// describe the spread (by construction, near 1 with the estimated components; for
+    /// [`NoiseModel::Stated`](crate::NoiseModel::Stated), above 1 it inflates the covariance).
     pub variance_factor: f64,
+    /// The noise model: components found, covariance used, the sandwich check.
+    pub noise: crate::NoiseReport,
     /// The robust scale at the solution.
     pub robust_scale: f64,
     /// RMS residual per camera axis over the frames with a non-zero weight, arcseconds.

@@ -171,8 +171,14 @@ fn no_reweighting_keeps_every_frame_at_full_weight() {
     assert_eq!(fit.frames_down_weighted, 0);
     assert!(fit.residuals.iter().all(|r| r.weight == 1.0));
     assert_eq!(fit.frames_used, frames.len());
-    // The gross errors pull the unweighted fit: its variance factor is far above 1.
-    assert!(fit.variance_factor > 100.0, "{}", fit.variance_factor);
+    // The gross errors pull the unweighted fit, and the noise components grow to take them:
+    // the sensors' factors far above 1 (the variance factor is then near 1 by construction).
+    let c = fit.noise.components;
+    assert!(
+        c.camera_factor.max(c.tracker_factor) > 100.0,
+        "{c:?}, variance factor {}",
+        fit.variance_factor
+    );
     let two = two_angle_estimate(
         &s.mounts,
         &frames,
@@ -184,5 +190,10 @@ fn no_reweighting_keeps_every_frame_at_full_weight() {
     .unwrap();
     assert_eq!(two.frames_down_weighted, 0);
     assert_eq!(two.frames_used, frames.len());
-    assert!(two.variance_factor > 100.0, "{}", two.variance_factor);
+    let c = two.noise.components;
+    assert!(
+        c.camera_factor.max(c.tracker_factor) > 100.0,
+        "{c:?}, variance factor {}",
+        two.variance_factor
+    );
 }

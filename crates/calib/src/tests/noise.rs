@@ -13,6 +13,8 @@ pub(super) struct MonteCarlo {
     boresight: Vec<f64>,
     /// The fits' variance factors.
     variance_factors: Vec<f64>,
+    /// The fits' noise reports.
+    noise: Vec<crate::NoiseReport>,
 }
 
 pub(super) fn monte_carlo(
@@ -20,6 +22,7 @@ pub(super) fn monte_carlo(
     scenario: &Scenario,
     seed: u64,
     zero_tracker_cov: bool,
+    noise: NoiseModel,
 ) -> MonteCarlo {
     let truth = scenario.truth.fold().to_parameters();
     let mut mc = MonteCarlo {
@@ -27,6 +30,7 @@ pub(super) fn monte_carlo(
         sigmas: Vec::new(),
         boresight: Vec::new(),
         variance_factors: Vec::new(),
+        noise: Vec::new(),
     };
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed);
     for run in 0..runs {
@@ -36,7 +40,12 @@ pub(super) fn monte_carlo(
                 f.tracker_cov = nalgebra::Matrix3::zeros();
             }
         }
-        let fit = fit_full_model(&scenario.mounts, &frames, &FullModelParams::default()).unwrap();
+        let params = FullModelParams {
+            noise,
+            ..FullModelParams::default()
+        };
+        let fit = fit_full_model(&scenario.mounts, &frames, &params).unwrap();
+        mc.noise.push(fit.noise.clone());
         let p = fit.chain().to_parameters();
         mc.errors
             .push([0, 1, 2, 3, 4, 5, 6].map(|i| p[i] - truth[i]));
@@ -95,7 +104,7 @@ impl MonteCarlo {
     }
 }
 
-fn check_monte_carlo(mc: &MonteCarlo, spread_tolerance: f64) {
+fn check_monte_carlo(mc: &MonteCarlo, spread_tolerance: f64, boresight_arcsec: f64) {
     let n = mc.errors.len() as f64;
     for (i, name) in ChainErrors::PARAMETER_NAMES.iter().enumerate() {
         let se = mc.std(i) / n.sqrt();
@@ -113,9 +122,9 @@ fn check_monte_carlo(mc: &MonteCarlo, spread_tolerance: f64) {
             "{name}: empirical/predicted {ratio}"
         );
     }
-    // Held-out boresight prediction under 1 arcsec RMS (the issue's target).
+    // Held-out boresight prediction RMS under the bound.
     assert!(
-        mc.boresight_rms() * ARCSEC_PER_RAD < 1.0,
+        mc.boresight_rms() * ARCSEC_PER_RAD < boresight_arcsec,
         "{}",
         mc.boresight_rms() * ARCSEC_PER_RAD
     );
@@ -126,16 +135,47 @@ fn full_model_with_noise_is_unbiased_and_honest_200_runs() {
     // The issue's check; about 1 s at the test profile's opt-level 2, so not marked slow.
     // 200 runs: relative standard error of a sample std is 1/sqrt(398) = 5 %; the issue's
     // 15 % is 3 standard errors.
-    let mc = monte_carlo(200, &Scenario::issue(chain_truth()), 20_000, false);
+    let mc = monte_carlo(
+        200,
+        &Scenario::issue(chain_truth()),
+        20_000,
+        false,
+        NoiseModel::Components,
+    );
     mc.report("full model, 200 runs");
-    check_monte_carlo(&mc, 0.15);
+    // Held-out boresight under 1 arcsec RMS (the issue's target).
+    check_monte_carlo(&mc, 0.15, 1.0);
+    // The sensors state their noise right: factors near 1, no jitter found, the model's
+    // covariance kept (the sandwich agrees).
+    let mean = |f: fn(&crate::NoiseReport) -> f64| {
+        mc.noise.iter().map(f).sum::<f64>() / mc.noise.len() as f64
+    };
+    let camera = mean(|n| n.components.camera_factor);
+    let tracker = mean(|n| n.components.tracker_factor);
+    println!("mean factors: camera {camera:.3}, tracker {tracker:.3}");
+    assert!((camera - 1.0).abs() < 0.05 && (tracker - 1.0).abs() < 0.05);
+    let sandwich = mc
+        .noise
+        .iter()
+        .filter(|n| n.method == CovarianceMethod::Sandwich)
+        .count();
+    assert!(
+        sandwich <= 10,
+        "{sandwich} of 200 runs overruled by the sandwich"
+    );
 }
 
 #[test]
 fn ignoring_the_tracker_covariance_is_too_optimistic() {
     // The same data, but the frames claim a perfect tracker: the weights are then the camera's
     // alone and the predicted sigmas are several times too small.
-    let mc = monte_carlo(30, &Scenario::issue(chain_truth()), 30_000, true);
+    let mc = monte_carlo(
+        30,
+        &Scenario::issue(chain_truth()),
+        30_000,
+        true,
+        NoiseModel::Stated,
+    );
     mc.report("full model, tracker covariance ignored");
     // The formal covariance (before the variance-factor inflation) is too optimistic overall:
     // a mean variance factor of k means sigmas sqrt(k) times too small. Measured: 45.8
@@ -149,4 +189,90 @@ fn ignoring_the_tracker_covariance_is_too_optimistic() {
     let ratios: Vec<f64> = (0..7).map(|i| mc.std(i) / mc.predicted(i)).collect();
     println!("empirical/predicted with the tracker ignored: {ratios:.2?}");
     assert!(ratios.iter().any(|r| (r - 1.0).abs() > 0.3), "{ratios:?}");
+}
+
+#[test]
+fn with_the_tracker_ignored_the_noise_components_restore_honest_sigmas() {
+    // The same mis-stated data as above, with the default noise model: the camera factor and
+    // the jitter components, whose axes span the camera's, take the tracker's error and the
+    // sigmas are honest again (the sandwich agrees, so it is not needed). 100 runs: a sample
+    // std's relative standard error is 7 %; 0.25 is 3.5 of them.
+    let mc = monte_carlo(
+        100,
+        &Scenario::issue(chain_truth()),
+        30_000,
+        true,
+        NoiseModel::Components,
+    );
+    mc.report("full model, tracker covariance ignored, variance components");
+    let sandwich = mc
+        .noise
+        .iter()
+        .filter(|n| n.method == CovarianceMethod::Sandwich)
+        .count();
+    println!("sandwich used in {sandwich} of 100 runs");
+    let ratios: Vec<f64> = (0..7).map(|i| mc.std(i) / mc.predicted(i)).collect();
+    println!("empirical/predicted: {ratios:.3?}");
+    assert!(ratios.iter().all(|r| (r - 1.0).abs() < 0.25), "{ratios:?}");
+}
+
+/// The issue's scenario with Gaussian gimbal jitter that the encoders do not see, outer 20,
+/// inner 6 arcsec.
+fn jittery() -> Scenario {
+    Scenario {
+        angle_jitter: (20.0 * ARCSEC, 6.0 * ARCSEC),
+        ..Scenario::issue(chain_truth())
+    }
+}
+
+#[test]
+fn gimbal_jitter_is_estimated_per_axis_and_the_sigmas_stay_honest() {
+    // 200 runs of 500 frames: the sigmas within 15 % of the scatter (3 standard errors), the
+    // jitter found within 4 standard errors of the truth on average.
+    let mc = monte_carlo(200, &jittery(), 40_000, false, NoiseModel::Components);
+    mc.report("full model, anisotropic gimbal jitter, variance components");
+    // The jitter's parameter errors are larger than the sensors': about 1.4 arcsec RMS on
+    // the held-out grid.
+    check_monte_carlo(&mc, 0.15, 3.0);
+    let n = mc.noise.len() as f64;
+    for (axis, truth) in [(0, 20.0), (1, 6.0)] {
+        let found: Vec<f64> = mc
+            .noise
+            .iter()
+            .map(|r| {
+                let c = r.components;
+                [c.outer_jitter, c.inner_jitter][axis] * ARCSEC_PER_RAD
+            })
+            .collect();
+        let mean = found.iter().sum::<f64>() / n;
+        let sd = (found.iter().map(|f| (f - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+        println!("jitter axis {axis}: found {mean:.3} +- {sd:.3} arcsec (truth {truth})");
+        assert!(
+            (mean - truth).abs() < 4.0 * sd / n.sqrt() + 0.02 * truth,
+            "{mean} vs {truth}"
+        );
+        // The reported standard error describes the run-to-run scatter (within 30 %).
+        let se = mc
+            .noise
+            .iter()
+            .filter_map(|r| r.jitter_standard_error[axis])
+            .sum::<f64>()
+            / n
+            * ARCSEC_PER_RAD;
+        assert!(
+            (se / sd - 1.0).abs() < 0.3,
+            "axis {axis}: se {se} vs scatter {sd}"
+        );
+    }
+}
+
+#[test]
+fn gimbal_jitter_under_the_stated_model_is_dishonest() {
+    // The same data with the stated covariances and one variance factor: the anisotropic
+    // jitter is spread evenly over the axes and some sigma is more than 15 % off.
+    let mc = monte_carlo(200, &jittery(), 40_000, false, NoiseModel::Stated);
+    mc.report("full model, anisotropic gimbal jitter, stated covariances");
+    let ratios: Vec<f64> = (0..7).map(|i| mc.std(i) / mc.predicted(i)).collect();
+    println!("empirical/predicted under the stated model: {ratios:.3?}");
+    assert!(ratios.iter().any(|r| (r - 1.0).abs() > 0.15), "{ratios:?}");
 }

@@ -123,7 +123,12 @@ fn two_angle_estimator_recovers_its_own_model_with_roll() {
     assert!((est.d_alpha - a).abs() < 1e-9, "{est:?}");
     assert!((est.d_beta - b).abs() < 1e-9);
     assert!((est.roll - r).abs() < 1e-9);
-    assert!(est.down_weighted.is_empty());
+    assert!(
+        est.down_weighted.is_empty(),
+        "{:?} {:?}",
+        est.noise,
+        est.down_weighted
+    );
 }
 
 #[test]

@@ -14,8 +14,8 @@ fn robust_estimators_keep_their_accuracy_with_five_percent_gross_errors() {
         ..clean
     };
     let rms_all = |mc: &MonteCarlo| ((0..7).map(|i| mc.rms(i).powi(2)).sum::<f64>() / 7.0).sqrt();
-    let mc_clean = monte_carlo(runs, &clean, 40_000, false);
-    let mc_dirty = monte_carlo(runs, &dirty, 40_000, false);
+    let mc_clean = monte_carlo(runs, &clean, 40_000, false, NoiseModel::Components);
+    let mc_dirty = monte_carlo(runs, &dirty, 40_000, false, NoiseModel::Components);
     let (c, d) = (rms_all(&mc_clean), rms_all(&mc_dirty));
     println!(
         "full model RMS parameter error: clean {:.4} arcsec, 5 % gross {:.4} arcsec, ratio {:.3}",

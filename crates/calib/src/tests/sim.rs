@@ -40,6 +40,9 @@ pub(crate) struct Scenario {
     /// The paper's high-frequency gimbal noise (section 3.2): the true angles are the readings
     /// plus `U(0, 1)` times this, radians (not seen by the encoders).
     pub angle_noise_uniform: f64,
+    /// Zero-mean Gaussian gimbal jitter unseen by the encoders, `(outer, inner)` sigmas,
+    /// radians.
+    pub angle_jitter: (f64, f64),
 }
 
 /// The mounts used by the tests: the tracker's boresight 70 degrees from the body's z, so the
@@ -71,6 +74,7 @@ impl Scenario {
             outliers: 0.0,
             outlier_angle: (1.0 * DEG, 5.0 * DEG),
             angle_noise_uniform: 0.0,
+            angle_jitter: (0.0, 0.0),
         }
     }
 }
@@ -117,6 +121,12 @@ pub(crate) fn simulate(s: &Scenario, seed: u64) -> (Vec<Observation>, Vec<usize>
             GimbalAngles::new(
                 angles.outer() + s.angle_noise_uniform * rng.random::<f64>(),
                 angles.inner() + s.angle_noise_uniform * rng.random::<f64>(),
+            )
+            .unwrap_or_else(|_| unreachable!())
+        } else if s.angle_jitter != (0.0, 0.0) {
+            GimbalAngles::new(
+                angles.outer() + s.angle_jitter.0 * rng.sample::<f64, _>(StandardNormal),
+                angles.inner() + s.angle_jitter.1 * rng.sample::<f64, _>(StandardNormal),
             )
             .unwrap_or_else(|_| unreachable!())
         } else {
