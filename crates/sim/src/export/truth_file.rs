@@ -1,0 +1,135 @@
+//! The truth file (`truth.ron`, `truth.json`): its fields as serde reads and writes them, and
+//! its readers and in-memory writers.
+
+use serde::{Deserialize, Serialize};
+
+use boresight_telemetry::calibration::{ChainArcsec, Wxyz};
+
+/// The injected chain, arcsec, before folding.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InjectedChainArcsec {
+    /// Rotation vector of `B`, arcsec.
+    pub base_arcsec: (f64, f64, f64),
+    /// Non-orthogonality `gamma`, arcsec.
+    pub nonorthogonality_arcsec: f64,
+    /// Rotation vector of `M`, arcsec.
+    pub mounting_arcsec: (f64, f64, f64),
+    /// Encoder offsets `(outer, inner)`, arcsec.
+    pub encoder_offsets_arcsec: (f64, f64),
+}
+
+/// The paper's two angles, degrees.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PaperTruth {
+    /// `d_alpha`, degrees.
+    pub d_alpha_deg: f64,
+    /// `d_beta`, degrees.
+    pub d_beta_deg: f64,
+}
+
+/// The truth of one frame.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TruthFrame {
+    /// The row's `frame_id` (the frame index).
+    pub frame_id: u64,
+    /// The true camera attitude, ICRS to camera, `(w, x, y, z)`.
+    pub camera_true: Wxyz,
+    /// The truth chain at the row's measured tracker attitude and encoder readings.
+    pub camera_ideal: Wxyz,
+}
+
+/// `truth.ron`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TruthFile {
+    /// The scenario's name.
+    pub scenario: String,
+    /// The campaign seed.
+    pub seed: u64,
+    /// `C1`, `(w, x, y, z)`.
+    pub tracker_to_body: Wxyz,
+    /// `C2`, `(w, x, y, z)`.
+    pub body_to_gimbal_base: Wxyz,
+    /// Whether the injected misalignment changes from frame to frame (a paper sweep); the
+    /// chain and paper fields are then those of frame 0.
+    pub varies_per_frame: bool,
+    /// The injected chain.
+    pub chain: InjectedChainArcsec,
+    /// The identifiable chain (encoder offsets folded into `B` and `M`): what the full model
+    /// estimates.
+    pub folded_chain: ChainArcsec,
+    /// The paper's angles when the scenario injects the paper's model.
+    pub paper: Option<PaperTruth>,
+    /// One entry per exported row.
+    pub frames: Vec<TruthFrame>,
+}
+
+/// Why a truth file could not be read.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{source_name}:{line}:{column}: {message}")]
+pub struct TruthFileError {
+    /// The file.
+    pub source_name: String,
+    /// 1-based line.
+    pub line: usize,
+    /// 1-based column.
+    pub column: usize,
+    /// What was wrong (the field, and what was expected).
+    pub message: String,
+}
+
+impl TruthFile {
+    /// Parses a truth file (RON); errors name the source, line and column.
+    pub fn parse(text: &str, source_name: &str) -> Result<Self, String> {
+        Self::parse_ron(text, source_name).map_err(|e| e.to_string())
+    }
+
+    /// Parses a truth file written as RON ([`TruthFile::to_ron`]).
+    pub fn parse_ron(text: &str, source_name: &str) -> Result<Self, TruthFileError> {
+        ron::Options::default()
+            .from_str(text)
+            .map_err(|e| TruthFileError {
+                source_name: source_name.to_owned(),
+                line: e.span.start.line,
+                column: e.span.start.col,
+                message: e.code.to_string(),
+            })
+    }
+
+    /// Parses a truth file written as JSON ([`TruthFile::to_json`]); errors name the source,
+    /// line, column and field (serde's message names the field).
+    pub fn parse_json(text: &str, source_name: &str) -> Result<Self, TruthFileError> {
+        serde_json::from_str(text).map_err(|e| TruthFileError {
+            source_name: source_name.to_owned(),
+            line: e.line(),
+            column: e.column(),
+            message: e.to_string(),
+        })
+    }
+
+    /// Parses a truth file in either format: by the extension (`.json`, `.ron`), else JSON
+    /// when the text starts with `{`.
+    pub fn parse_any(text: &str, source_name: &str) -> Result<Self, TruthFileError> {
+        if boresight_telemetry::calibration::is_json(text, source_name) {
+            Self::parse_json(text, source_name)
+        } else {
+            Self::parse_ron(text, source_name)
+        }
+    }
+
+    /// The file as JSON ([`TruthJsonWriter`](super::TruthJsonWriter) writes the same text frame by frame).
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self)
+            .map(|t| t + "\n")
+            .unwrap_or_else(|e| format!("{{\"error\": \"could not write the truth: {e}\"}}\n"))
+    }
+
+    /// The file's text ([`TruthWriter`](super::TruthWriter) writes the same text frame by frame).
+    pub fn to_ron(&self) -> String {
+        ron::ser::to_string_pretty(self, ron::ser::PrettyConfig::default())
+            .unwrap_or_else(|e| format!("/* could not write the truth: {e} */"))
+    }
+}

@@ -1,0 +1,184 @@
+//! [`Calibration::new`]: every value of a calibration file checked (finite numbers, unit
+//! quaternions, correlations square and within [-1, 1], counts consistent), each error at the
+//! line of its field.
+
+use boresight_calib::CalibratedModel;
+use boresight_frames::gimbal::Mounts;
+use boresight_frames::{Body, GimbalBase, Rotation, StarTracker};
+
+use super::file::{CalibrationFile, FORMAT_VERSION, q4};
+use super::{Calibration, CalibrationError};
+use crate::system::line_of;
+
+/// Slack on the bounds of a correlation coefficient (rounding of `c_ij / sqrt(c_ii c_jj)`).
+const CORRELATION_SLACK: f64 = 1e-9;
+
+impl Calibration {
+    /// Checks a calibration file's content and builds its model.
+    pub fn new(
+        file: CalibrationFile,
+        source_name: &str,
+        text: &str,
+    ) -> Result<Self, CalibrationError> {
+        let fail = |field: &str, message: String| CalibrationError {
+            source_name: source_name.to_owned(),
+            line: line_of(text, field),
+            column: 1,
+            message: format!("{field}: {message}"),
+        };
+        if file.format_version != FORMAT_VERSION {
+            return Err(fail(
+                "format_version",
+                format!(
+                    "expected {FORMAT_VERSION}, found {} (written by another version)",
+                    file.format_version
+                ),
+            ));
+        }
+        let tracker_to_body = Rotation::<StarTracker, Body>::from_wxyz(q4(file.tracker_to_body))
+            .map_err(|e| fail("tracker_to_body", e.to_string()))?;
+        let body_to_gimbal_base =
+            Rotation::<Body, GimbalBase>::from_wxyz(q4(file.body_to_gimbal_base))
+                .map_err(|e| fail("body_to_gimbal_base", e.to_string()))?;
+        let chain = file.chain.to_array();
+        if !chain.iter().all(|v| v.is_finite()) {
+            return Err(fail(
+                "chain",
+                format!("expected finite angles in arcsec, found {chain:?}"),
+            ));
+        }
+        let n = file.parameters.len();
+        if n == 0 || n > 7 {
+            return Err(fail(
+                "parameters",
+                format!("expected 1 to 7 parameters, found {n}"),
+            ));
+        }
+        for p in &file.parameters {
+            let sigma_ok = p.sigma_arcsec.is_none_or(|s| s.is_finite() && s >= 0.0);
+            if !p.value_arcsec.is_finite() || !sigma_ok || p.name.is_empty() {
+                return Err(fail(
+                    "parameters",
+                    format!(
+                        "parameter `{}`: expected a name, a finite value and a finite sigma >= 0, found {} +- {:?}",
+                        p.name, p.value_arcsec, p.sigma_arcsec
+                    ),
+                ));
+            }
+        }
+        if let Some(c) = &file.correlations {
+            let square = c.len() == n && c.iter().all(|row| row.len() == n);
+            if !square {
+                return Err(fail(
+                    "correlations",
+                    format!("expected a {n} x {n} matrix (one row and column per parameter)"),
+                ));
+            }
+            let bound = 1.0 + CORRELATION_SLACK;
+            if let Some(v) = c
+                .iter()
+                .flatten()
+                .find(|v| !(v.is_finite() && v.abs() <= bound))
+            {
+                return Err(fail(
+                    "correlations",
+                    format!("expected coefficients within [-1, 1], found {v}"),
+                ));
+            }
+        }
+        let o = &file.observability;
+        if o.rank > n {
+            return Err(fail(
+                "observability",
+                format!("rank {} exceeds the {n} parameters", o.rank),
+            ));
+        }
+        if let Some(c) = o.condition_number
+            && !(c.is_finite() && c >= 1.0)
+        {
+            return Err(fail(
+                "condition_number",
+                format!("expected a finite number >= 1, found {c}"),
+            ));
+        }
+        if let Some(u) = o
+            .unobservable
+            .iter()
+            .find(|u| u.coefficients.len() != n || !u.coefficients.iter().all(|v| v.is_finite()))
+        {
+            return Err(fail(
+                "unobservable",
+                format!(
+                    "`{}`: expected {n} finite coefficients, found {:?}",
+                    u.description, u.coefficients
+                ),
+            ));
+        }
+        if let Some(c) = o.observable.iter().find(|c| {
+            c.coefficients.len() != n
+                || !c.coefficients.iter().all(|v| v.is_finite())
+                || !(c.sigma_arcsec.is_finite() && c.sigma_arcsec >= 0.0)
+        }) {
+            return Err(fail(
+                "observable",
+                format!(
+                    "`{}`: expected {n} finite coefficients and a finite sigma >= 0, found {:?}                      and {}",
+                    c.description, c.coefficients, c.sigma_arcsec
+                ),
+            ));
+        }
+        let r = &file.residuals;
+        let stats = [
+            r.rms_arcsec.0,
+            r.rms_arcsec.1,
+            r.rms_arcsec.2,
+            r.boresight_rms_arcsec,
+            r.boresight_max_arcsec,
+            r.variance_factor.unwrap_or(0.0),
+        ];
+        if !stats.iter().all(|v| v.is_finite() && *v >= 0.0) {
+            return Err(fail(
+                "residuals",
+                format!("expected finite statistics >= 0, found {stats:?}"),
+            ));
+        }
+        let f = &file.frames;
+        if f.with_camera > f.rows || f.used > f.with_camera {
+            return Err(fail(
+                "frames",
+                format!(
+                    "expected used ({}) <= with_camera ({}) <= rows ({})",
+                    f.used, f.with_camera, f.rows
+                ),
+            ));
+        }
+        if f.without_camera.len() != f.rows - f.with_camera {
+            return Err(fail(
+                "without_camera",
+                format!(
+                    "{} frame ids listed, expected rows - with_camera = {}",
+                    f.without_camera.len(),
+                    f.rows - f.with_camera
+                ),
+            ));
+        }
+        if f.rejected.len() > f.with_camera - f.used {
+            return Err(fail(
+                "rejected",
+                format!(
+                    "{} frames listed, at most with_camera - used = {}",
+                    f.rejected.len(),
+                    f.with_camera - f.used
+                ),
+            ));
+        }
+        let model = CalibratedModel {
+            mounts: Mounts {
+                tracker_to_body,
+                body_to_gimbal_base,
+            },
+            chain: file.chain.to_chain(),
+        };
+        Ok(Self { file, model })
+    }
+}

@@ -1,0 +1,248 @@
+//! The calibration file's content, field by field, as serde reads and writes it (RON and
+//! JSON), and the conversions of its quaternions and chain to and from the frames' types.
+
+use serde::{Deserialize, Serialize};
+
+use boresight_frames::ARCSEC_PER_RAD;
+use boresight_frames::gimbal::Mounts;
+use boresight_frames::misalignment::ChainErrors;
+
+/// The format version this crate writes and reads.
+pub const FORMAT_VERSION: u32 = 1;
+
+/// Which model a calibration estimated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum ModelKind {
+    /// The full physical chain: base misalignment (3), non-orthogonality (1), mounting (3).
+    Full,
+    /// The paper's constant `T` done right: `d_alpha`, `d_beta` and the roll, weighted, robust.
+    TwoAngle,
+    /// The paper's estimator as published: `d_alpha`, `d_beta` by arccos / arcsin and means.
+    Paper,
+}
+
+impl ModelKind {
+    /// The name used on the command line (`full`, `two-angle`, `paper`).
+    pub fn cli_name(self) -> &'static str {
+        match self {
+            Self::Full => "full",
+            Self::TwoAngle => "two-angle",
+            Self::Paper => "paper",
+        }
+    }
+
+    /// The model of a command-line name.
+    pub fn from_cli_name(name: &str) -> Option<Self> {
+        [Self::Full, Self::TwoAngle, Self::Paper]
+            .into_iter()
+            .find(|k| k.cli_name() == name)
+    }
+}
+
+/// The chain errors of the model that predicts, arcseconds.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ChainArcsec {
+    /// Rotation vector of the base misalignment `B`, arcsec.
+    pub base_arcsec: (f64, f64, f64),
+    /// Non-orthogonality `gamma`, arcsec.
+    pub nonorthogonality_arcsec: f64,
+    /// Rotation vector of the camera mounting `M`, arcsec.
+    pub mounting_arcsec: (f64, f64, f64),
+}
+
+impl ChainArcsec {
+    /// From chain errors in radians.
+    pub fn from_chain(chain: &ChainErrors) -> Self {
+        let p = chain.to_parameters().map(|v| v * ARCSEC_PER_RAD);
+        Self {
+            base_arcsec: (p[0], p[1], p[2]),
+            nonorthogonality_arcsec: p[3],
+            mounting_arcsec: (p[4], p[5], p[6]),
+        }
+    }
+
+    /// `[b_x, b_y, b_z, gamma, m_x, m_y, m_z]`, arcsec.
+    pub fn to_array(&self) -> [f64; 7] {
+        let (b, m) = (self.base_arcsec, self.mounting_arcsec);
+        [b.0, b.1, b.2, self.nonorthogonality_arcsec, m.0, m.1, m.2]
+    }
+
+    /// The chain errors in radians.
+    pub fn to_chain(&self) -> ChainErrors {
+        ChainErrors::from_parameters(&self.to_array().map(|v| v / ARCSEC_PER_RAD))
+    }
+}
+
+/// One estimated parameter.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Parameter {
+    /// Its name (`base_x` ... for the full model, `d_alpha`, `d_beta`, `roll` otherwise).
+    pub name: String,
+    /// Estimate, arcsec.
+    pub value_arcsec: f64,
+    /// 1-sigma, arcsec; `None` when the poses do not determine it.
+    pub sigma_arcsec: Option<f64>,
+}
+
+/// Whether the poses determine the model's parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ObservableVerdict {
+    /// Every parameter is observable.
+    Full,
+    /// Some combinations are not; they are named in `unobservable`.
+    Deficient,
+}
+
+/// A parameter combination the poses cannot see.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Unobservable {
+    /// The combination written out, e.g. `base_x - mounting_x`.
+    pub description: String,
+    /// Coefficients over the parameters, in their order.
+    pub coefficients: Vec<f64>,
+}
+
+/// A parameter combination the poses do determine, for a `Deficient` verdict.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Observable {
+    /// The combination written out, e.g. `base_x + 1.0000 mounting_x`.
+    pub description: String,
+    /// Coefficients over the parameters, in their order.
+    pub coefficients: Vec<f64>,
+    /// Its 1-sigma, arcsec.
+    pub sigma_arcsec: f64,
+}
+
+/// The observability of the calibration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Observability {
+    /// The verdict.
+    pub verdict: ObservableVerdict,
+    /// Rank of the weighted Jacobian (the number of parameters for the constant-`T` models).
+    pub rank: usize,
+    /// Largest over smallest kept singular value (full model only).
+    pub condition_number: Option<f64>,
+    /// The unobservable combinations (empty for a `Full` verdict).
+    pub unobservable: Vec<Unobservable>,
+    /// For a `Deficient` verdict, the combinations the poses do determine, with their sigmas
+    /// (absent from the file when empty, and for a `Full` verdict: the parameters themselves
+    /// are).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub observable: Vec<Observable>,
+    /// A plain statement of the situation.
+    pub diagnosis: String,
+}
+
+/// Residual statistics over the frames used, arcsec.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ResidualStats {
+    /// RMS of `log(A4 (model A4)^-1)` per camera axis `(x, y, roll)` over the used frames.
+    pub rms_arcsec: (f64, f64, f64),
+    /// RMS of the cross-axis (boresight) residual `sqrt(x^2 + y^2)` over the used frames.
+    pub boresight_rms_arcsec: f64,
+    /// Largest boresight residual over the used frames.
+    pub boresight_max_arcsec: f64,
+    /// `sum(w d^2) / dof`: about 1 when the telemetry's sigmas describe the spread (`None`
+    /// for the paper's estimator, which uses no sigmas).
+    pub variance_factor: Option<f64>,
+}
+
+/// A frame that counted for less than a full weight, or not at all.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FrameNote {
+    /// The frame's `frame_id`.
+    pub frame_id: u64,
+    /// Its line in the telemetry file.
+    pub line: u64,
+    /// Why.
+    pub reason: String,
+}
+
+/// What happened to the telemetry's frames.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FrameAccount {
+    /// Good rows read (skipped rows are in `skipped_rows`).
+    pub rows: usize,
+    /// Rows with a camera solution.
+    pub with_camera: usize,
+    /// Frames that counted in the estimate (with a weight > 0).
+    pub used: usize,
+    /// `frame_id`s of the rows without a camera solution (counted, not used).
+    pub without_camera: Vec<u64>,
+    /// Frames rejected (weight 0), with the reason.
+    pub rejected: Vec<FrameNote>,
+    /// Frames used with less than a full weight, with the reason.
+    pub down_weighted: Vec<FrameNote>,
+}
+
+/// A telemetry row skipped by `--skip-bad-rows`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SkippedRow {
+    /// Line in the telemetry file.
+    pub line: u64,
+    /// The column (empty when the row as a whole was wrong).
+    pub column: String,
+    /// The value as written.
+    pub value: String,
+    /// Why.
+    pub reason: String,
+}
+
+/// The calibration file as written.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CalibrationFile {
+    /// [`FORMAT_VERSION`].
+    pub format_version: u32,
+    /// The model estimated.
+    pub model: ModelKind,
+    /// The telemetry file's name.
+    pub telemetry: String,
+    /// `C1` of the system file, `(w, x, y, z)`.
+    pub tracker_to_body: (f64, f64, f64, f64),
+    /// `C2` of the system file, `(w, x, y, z)`.
+    pub body_to_gimbal_base: (f64, f64, f64, f64),
+    /// The chain the prediction uses.
+    pub chain: ChainArcsec,
+    /// The estimated parameters of the model kind.
+    pub parameters: Vec<Parameter>,
+    /// Correlation coefficients in the order of `parameters` (`None` when some parameter is
+    /// not estimable).
+    pub correlations: Option<Vec<Vec<f64>>>,
+    /// Observability.
+    pub observability: Observability,
+    /// Residual statistics.
+    pub residuals: ResidualStats,
+    /// The frames: used, rejected, down-weighted, without a camera solution.
+    pub frames: FrameAccount,
+    /// Rows skipped as bad, with their reasons.
+    pub skipped_rows: Vec<SkippedRow>,
+}
+
+pub(super) fn q4((w, x, y, z): (f64, f64, f64, f64)) -> [f64; 4] {
+    [w, x, y, z]
+}
+
+fn tuple4(q: [f64; 4]) -> (f64, f64, f64, f64) {
+    (q[0], q[1], q[2], q[3])
+}
+
+/// A quaternion as a file writes it, `(w, x, y, z)`.
+pub type Wxyz = (f64, f64, f64, f64);
+
+/// `(tracker_to_body, body_to_gimbal_base)` of the mounts, as the calibration file writes them.
+pub fn mounts_wxyz(mounts: &Mounts) -> (Wxyz, Wxyz) {
+    (
+        tuple4(mounts.tracker_to_body.to_wxyz()),
+        tuple4(mounts.body_to_gimbal_base.to_wxyz()),
+    )
+}
