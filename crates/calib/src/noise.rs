@@ -39,9 +39,13 @@
 //!
 //! The sandwich covariance `H^-1 (sum_i g_i g_i^T) H^-1`, with `g_i` frame `i`'s weighted
 //! gradient, holds whatever the noise (for independent frames). Its ratio to the model
-//! covariance's sigmas is reported; where a sigma ratio leaves [`SANDWICH_AGREEMENT`] on at
-//! least [`SANDWICH_MIN_FRAMES`] frames, the noise model does not describe the data and the
-//! sandwich covariance is the one reported ([`CovarianceMethod::Sandwich`]).
+//! covariance's sigmas is reported; where a sigma ratio is further from 1 than
+//! [`sandwich_tolerance`] (4 of the sandwich's own relative standard errors, `sqrt(2 / n)`,
+//! and at least 10 %) on at least [`SANDWICH_MIN_FRAMES`] frames, the noise model does not
+//! describe the data and the sandwich covariance is the one reported
+//! ([`CovarianceMethod::Sandwich`]). That happens, for example, when the residuals carry
+//! second-order terms of a large jitter (products of the two axes' jitter, which the
+//! components take as independent noise across the optical axis although they are not).
 
 use nalgebra::{Matrix3, Matrix4, SMatrix, SVector, Vector3, Vector4};
 use serde::{Deserialize, Serialize};
@@ -53,11 +57,19 @@ pub const MAX_COMPONENT_ITERATIONS: usize = 30;
 /// Relative change of every component's standard deviation below which the components have
 /// converged.
 pub const COMPONENT_TOLERANCE: f64 = 1e-4;
-/// The range of sandwich-to-model sigma ratios taken as agreement.
-pub const SANDWICH_AGREEMENT: (f64, f64) = (0.75, 1.33);
-/// Frames needed before the sandwich may overrule the model (its variances scatter by about
-/// `sqrt(2 / n)`).
+/// The sandwich's sigmas scatter by about `sqrt(2 / n)` (relative) over `n` frames: a ratio
+/// further than this many of those from 1 (and at least [`SANDWICH_MIN_TOLERANCE`]) is a
+/// disagreement.
+pub const SANDWICH_AGREEMENT_SIGMAS: f64 = 4.0;
+/// The smallest relative disagreement that overrules the model, however many frames.
+pub const SANDWICH_MIN_TOLERANCE: f64 = 0.1;
+/// Frames needed before the sandwich may overrule the model.
 pub const SANDWICH_MIN_FRAMES: usize = 200;
+
+/// The relative tolerance of the sandwich check over `frames` frames.
+pub fn sandwich_tolerance(frames: usize) -> f64 {
+    (SANDWICH_AGREEMENT_SIGMAS * (2.0 / frames.max(1) as f64).sqrt()).max(SANDWICH_MIN_TOLERANCE)
+}
 
 /// How the residuals' noise is modelled.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -380,11 +392,12 @@ pub(crate) fn sigma_ratios<const P: usize>(
 
 /// Whether the sandwich overrules the model: enough frames and some ratio out of agreement.
 pub(crate) fn sandwich_overrules(ratios: &[Option<f64>], frames: usize) -> bool {
+    let tolerance = sandwich_tolerance(frames);
     frames >= SANDWICH_MIN_FRAMES
         && ratios
             .iter()
             .flatten()
-            .any(|&r| !(SANDWICH_AGREEMENT.0..=SANDWICH_AGREEMENT.1).contains(&r))
+            .any(|&r| (r - 1.0).abs() > tolerance)
 }
 
 #[cfg(test)]

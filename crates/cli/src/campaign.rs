@@ -132,15 +132,15 @@ fn parse_shard(s: &str) -> Result<(u64, u64), String> {
 }
 
 /// Where a scenario comes from: a file, or a bundled preset.
-struct Source {
+pub(crate) struct Source {
     /// The path given, when it names a file.
-    file: Option<PathBuf>,
+    pub(crate) file: Option<PathBuf>,
     /// The scenario.
-    scenario: Scenario,
+    pub(crate) scenario: Scenario,
 }
 
 /// Reads the scenario named by `arg`: the file when `arg` exists, else the preset of that name.
-fn resolve(arg: &Path) -> anyhow::Result<Source> {
+pub(crate) fn resolve(arg: &Path) -> anyhow::Result<Source> {
     if arg.exists() {
         let name = arg.display().to_string();
         let text = fs::read_to_string(arg).with_context(|| format!("reading scenario {name}"))?;
@@ -332,7 +332,10 @@ pub fn write_reproduction(doc: &Path, campaign_dirs: &[PathBuf]) -> anyhow::Resu
 
 /// Builds a sky (catalogue index and identification database), loading the bundled
 /// catalogue on first use.
-fn build_sky(catalog: &mut Option<boresight_catalog::Catalog>, key: SkyKey) -> anyhow::Result<Sky> {
+pub(crate) fn build_sky(
+    catalog: &mut Option<boresight_catalog::Catalog>,
+    key: SkyKey,
+) -> anyhow::Result<Sky> {
     if catalog.is_none() {
         *catalog =
             Some(boresight_catalog::Catalog::bundled().context("loading the bundled catalogue")?);

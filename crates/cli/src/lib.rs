@@ -15,6 +15,7 @@ pub mod centroids;
 pub mod evaluate;
 mod export;
 pub mod identify;
+pub mod monte_carlo;
 mod output;
 pub mod predict;
 mod progress;

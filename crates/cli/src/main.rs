@@ -3,7 +3,8 @@
 #![allow(clippy::print_stderr)]
 
 use boresight_cli::{
-    calibrate, campaign, catalog, centroids, evaluate, identify, predict, solve_image, split,
+    calibrate, campaign, catalog, centroids, evaluate, identify, monte_carlo, predict, solve_image,
+    split,
 };
 use clap::{Parser, Subcommand};
 
@@ -44,6 +45,8 @@ enum Command {
     Campaign(campaign::Args),
     /// Merge the shard folders of one campaign into the output of a single run.
     Merge(campaign::MergeArgs),
+    /// Rerun a campaign's calibration over independent seeds: are the reported sigmas honest?
+    MonteCarlo(monte_carlo::Args),
     /// Calibrate a telemetry file: calibration.ron and .json, report.md and residual plots.
     Calibrate(calibrate::Args),
     /// Predict the camera attitude of telemetry rows from a calibration.
@@ -67,6 +70,7 @@ fn main() -> std::process::ExitCode {
     let result = match cli.command {
         Command::Campaign(args) => campaign::run(&args),
         Command::Merge(args) => campaign::merge(&args),
+        Command::MonteCarlo(args) => monte_carlo::run(&args),
         Command::Calibrate(args) => calibrate::run(&args),
         Command::Predict(args) => predict::run(&args),
         Command::Split(args) => split::run(&args),

@@ -239,7 +239,12 @@ pub fn summary_line(summary: &Summary) -> String {
         summary.with_attitude,
         summary.false_solutions,
         fmt_pair(summary.paper.map(|p| (p.d_alpha_deg, p.d_beta_deg))),
-        fmt_pair(summary.two_angle.map(|p| (p.d_alpha_deg, p.d_beta_deg))),
+        fmt_pair(
+            summary
+                .two_angle
+                .as_ref()
+                .map(|p| (p.d_alpha_deg, p.d_beta_deg))
+        ),
         k
     )
 }

@@ -38,6 +38,7 @@ mod campaign;
 mod campaign_report;
 mod figure;
 pub mod figures;
+mod monte_carlo;
 mod paper;
 mod reproduction;
 mod result;
@@ -57,6 +58,7 @@ pub use figure::{
     LABEL_SIZE, MAX_POINTS, ORANGE_C, PURPLE_C, RED_C, RenderError, Rendered, TITLE_SIZE, decimals,
     draw_legend, register_bundled_font, render, render_png, render_svg, stride, text,
 };
+pub use monte_carlo::{HONEST_COVERAGE, monte_carlo_report, sigma_verdict};
 pub use paper::{Metric, PAPER, PaperFigure, PaperSection, paper_section};
 pub use reproduction::{COMPARISON_HEADER, comparison_row, reproduction_text};
 pub use result::{Estimator, EstimatorResult, ParameterEstimate};

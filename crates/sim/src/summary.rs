@@ -15,7 +15,7 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
-use boresight_calib::Storage;
+use boresight_calib::{NoiseReport, Storage};
 use boresight_frames::gimbal::Mounts;
 
 use crate::record::FrameRecord;
@@ -66,7 +66,7 @@ pub struct PaperSummary {
 }
 
 /// The two-angle estimator (with roll) against the truth.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TwoAngleSummary {
     /// Estimated `d_alpha`, degrees.
     pub d_alpha_deg: f64,
@@ -76,6 +76,13 @@ pub struct TwoAngleSummary {
     pub roll_arcsec: f64,
     /// 1-sigma of `(d_alpha, d_beta, roll)`, arcsec.
     pub sigma_arcsec: [f64; 3],
+    /// Covariance of `(d_alpha, d_beta, roll)`, arcsec^2 (absent from older summaries).
+    #[serde(default)]
+    pub covariance_arcsec2: Option<[[f64; 3]; 3]>,
+    /// The noise model found: sensor factors, gimbal jitter, the covariance used (absent
+    /// from older summaries).
+    #[serde(default)]
+    pub noise: Option<NoiseReport>,
     /// Signed K of `d_alpha` against the paper truth.
     pub k1_signed: Option<f64>,
     /// Signed K of `d_beta` against the paper truth.
@@ -95,6 +102,13 @@ pub struct FullSummary {
     pub estimate_arcsec: [f64; 7],
     /// 1-sigma, arcsec; `None` where the parameter is not observable.
     pub sigma_arcsec: [Option<f64>; 7],
+    /// Covariance, arcsec^2, when all parameters are observable (absent from older
+    /// summaries).
+    #[serde(default)]
+    pub covariance_arcsec2: Option<[[f64; 7]; 7]>,
+    /// The noise model found (absent from older summaries).
+    #[serde(default)]
+    pub noise: Option<NoiseReport>,
     /// The injected (folded) truth, arcsec, for a chain truth.
     pub truth_arcsec: Option<[f64; 7]>,
     /// Observability verdict and rank.

@@ -68,7 +68,10 @@ impl<'a> Estimates<'a> {
         rows: &'a PlotRows,
     ) -> Self {
         let paper_estimate = summary.paper.map(|p| (p.d_alpha_deg, p.d_beta_deg));
-        let two_angle_estimate = summary.two_angle.map(|p| (p.d_alpha_deg, p.d_beta_deg));
+        let two_angle_estimate = summary
+            .two_angle
+            .as_ref()
+            .map(|p| (p.d_alpha_deg, p.d_beta_deg));
         Self {
             name,
             rows,

@@ -6,6 +6,7 @@ mod estimates;
 mod identification;
 mod parameters;
 mod residuals;
+mod sigma_check;
 mod sky;
 mod sweep_k;
 
@@ -14,6 +15,7 @@ pub use estimates::Estimates;
 pub use identification::Identification;
 pub use parameters::ParametersFigure;
 pub use residuals::{Against, Histogram};
+pub use sigma_check::{HONEST_BAND, SigmaCheck};
 pub use sky::SkyMap;
 pub use sweep_k::SweepK;
 

@@ -232,6 +232,12 @@ impl SummaryBuilder {
                                 d_beta_deg: e.d_beta * DEG_PER_RAD,
                                 roll_arcsec: e.roll * ARCSEC_PER_RAD,
                                 sigma_arcsec: s.map(|v| v * ARCSEC_PER_RAD),
+                                covariance_arcsec2: Some([0, 1, 2].map(|i| {
+                                    [0, 1, 2].map(|j| {
+                                        e.covariance[(i, j)] * ARCSEC_PER_RAD * ARCSEC_PER_RAD
+                                    })
+                                })),
+                                noise: Some(e.noise.clone()),
                                 k1_signed: k(e.d_alpha * DEG_PER_RAD, injected_deg.map(|i| i.0)),
                                 k2_signed: k(e.d_beta * DEG_PER_RAD, injected_deg.map(|i| i.1)),
                                 frames_used: e.frames_used as u64,
@@ -256,6 +262,10 @@ impl SummaryBuilder {
                                 names: f.names.clone(),
                                 estimate_arcsec: f.chain().to_parameters().map(a),
                                 sigma_arcsec: f.sigmas.map(|s| s.map(a)),
+                                covariance_arcsec2: f
+                                    .covariance
+                                    .map(|c| c.map(|row| row.map(|v| v * a(1.0) * a(1.0)))),
+                                noise: Some(f.noise.clone()),
                                 truth_arcsec,
                                 rank: f.observability.rank,
                                 rms_residual_arcsec: f.rms_residual_arcsec,
