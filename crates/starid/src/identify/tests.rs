@@ -1,0 +1,261 @@
+//! Identification of synthetic frames: lost in space, mirrored, three-star uniqueness, bad
+//! input, and the binomial tail against direct sums.
+
+use nalgebra::{UnitQuaternion, Vector3};
+
+use super::probability::binomial_tail;
+use super::*;
+use crate::{Database, StarIdError};
+use crate::{DatabaseParams, FieldOfView, ReferenceStar};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+const SIGMA: f64 = 5e-6; // 1 arcsec: about 0.1 px of a 5 degree, 1024 px camera
+
+fn field() -> FieldOfView {
+    FieldOfView::pinhole(1024.0, 1024.0, 8.0).unwrap()
+}
+
+/// A synthetic sky: `n` uniformly random stars, magnitudes uniform in [1, 6.5].
+fn sky(n: usize, seed: u64) -> Vec<ReferenceStar> {
+    crate::database::tests::random_sky(n, seed)
+}
+
+fn database(stars: &[ReferenceStar]) -> Database {
+    Database::build(stars, DatabaseParams::new(field(), 6.5)).unwrap()
+}
+
+fn random_attitude(rng: &mut ChaCha8Rng) -> UnitQuaternion<f64> {
+    *Rotation::<Icrs, Camera>::uniform(rng).quaternion()
+}
+
+/// The stars `truth` puts in the field, brightest first, with noise: (measured, hip).
+fn observe(
+    stars: &[ReferenceStar],
+    truth: &UnitQuaternion<f64>,
+    rng: &mut ChaCha8Rng,
+    mirror: bool,
+) -> (Vec<MeasuredStar>, Vec<u32>) {
+    let mut seen: Vec<(f64, MeasuredStar, u32)> = Vec::new();
+    for s in stars {
+        let mut v = truth * s.direction.as_vector();
+        if !field().contains(&v) {
+            continue;
+        }
+        if mirror {
+            v.x = -v.x;
+        }
+        let nx: f64 = StandardNormal.sample(rng);
+        let ny: f64 = StandardNormal.sample(rng);
+        let noisy = Vector3::new(v.x / v.z + SIGMA * nx, v.y / v.z + SIGMA * ny, 1.0).normalize();
+        seen.push((
+            s.v_mag,
+            MeasuredStar {
+                direction: UnitVector::from_unit_unchecked(noisy),
+                sigma_rad: SIGMA,
+                magnitude: Some(s.v_mag),
+            },
+            s.hip,
+        ));
+    }
+    seen.sort_by(|a, b| a.0.total_cmp(&b.0));
+    (
+        seen.iter().map(|s| s.1).collect(),
+        seen.iter().map(|s| s.2).collect(),
+    )
+}
+
+#[test]
+fn lost_in_space_frames_are_identified_with_the_right_stars() {
+    let stars = sky(4000, 1);
+    let db = database(&stars);
+    let mut solver = Solver::new(&db, SolverParams::default()).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let mut solved = 0;
+    let mut tried = 0;
+    for _ in 0..300 {
+        let truth = random_attitude(&mut rng);
+        let (measured, hips) = observe(&stars, &truth, &mut rng, false);
+        if measured.len() < 4 {
+            continue;
+        }
+        tried += 1;
+        let id = solver.identify(&measured, None).unwrap();
+        let Some(sol) = id.solution() else { continue };
+        solved += 1;
+        for m in &sol.matched {
+            assert_eq!(hips[m.measured], m.hip, "wrong star matched");
+        }
+        // 1 arcsec stars over a field of several degrees: the attitude is good to a few
+        // arcsec across and better than 0.05 deg in roll; 1e-3 rad bounds both.
+        assert!(sol.attitude.quaternion().angle_to(&truth) < 1e-3);
+        // The covariance is consistent with the error: within 6 sigma on the worst axis.
+        let err = (sol.attitude.quaternion() * truth.inverse()).scaled_axis();
+        let chi2 = err.dot(&(sol.covariance.try_inverse().unwrap() * err));
+        assert!(
+            chi2 < 36.0,
+            "attitude error {chi2} sigma^2 off its covariance"
+        );
+    }
+    assert!(
+        tried > 100,
+        "the synthetic sky must give enough frames ({tried})"
+    );
+    // Noise-free geometry apart from 1 arcsec noise: every frame with 4 or more stars
+    // is identified (the chi-square gates miss a true triangle with probability 1e-4).
+    assert!(solved * 100 >= tried * 99, "{solved} of {tried} identified");
+}
+
+#[test]
+fn a_mirrored_frame_is_never_solved() {
+    let stars = sky(4000, 1);
+    let db = database(&stars);
+    let params = SolverParams {
+        magnitude_tolerance: None,
+        ..SolverParams::default()
+    };
+    let mut solver = Solver::new(&db, params).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let mut frames = 0;
+    for _ in 0..200 {
+        let truth = random_attitude(&mut rng);
+        let (measured, _) = observe(&stars, &truth, &mut rng, true);
+        if measured.len() < 3 {
+            continue;
+        }
+        frames += 1;
+        let id = solver.identify(&measured, None).unwrap();
+        // A mirror image matches no real sky (the handedness check rejects the true
+        // triangles): a solution would be a false one.
+        assert!(
+            id.solution().is_none(),
+            "mirrored frame solved: {:?}",
+            id.diagnostics
+        );
+    }
+    assert!(frames > 100);
+}
+
+/// A sky with one triangle copied (rotated) elsewhere: its 3-star frame is ambiguous.
+fn twin_sky() -> (Vec<ReferenceStar>, UnitQuaternion<f64>, UnitQuaternion<f64>) {
+    let base = UnitQuaternion::from_scaled_axis(Vector3::new(0.3, -1.1, 0.4));
+    // Turning the sky (right factor) puts the copy 1.5 rad away.
+    let twin = base * UnitQuaternion::from_scaled_axis(Vector3::new(1.5, 0.0, 0.0));
+    let local = [[0.0, 0.0], [0.03, 0.01], [-0.01, 0.025]];
+    let mut stars = Vec::new();
+    for (k, q) in [base, twin].iter().enumerate() {
+        for (i, p) in local.iter().enumerate() {
+            let cam = Vector3::new(p[0], p[1], 1.0).normalize();
+            stars.push(ReferenceStar {
+                hip: (10 * k + i + 1) as u32,
+                direction: UnitVector::from_unit_unchecked(q.inverse() * cam),
+                v_mag: if k == 0 {
+                    3.0 + i as f64
+                } else {
+                    [5.0, 3.0, 4.0][i]
+                },
+            });
+        }
+    }
+    (stars, base, twin)
+}
+
+#[test]
+fn three_star_frames_are_solved_only_when_unique() {
+    let (stars, base, twin) = twin_sky();
+    let db = database(&stars);
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let (mut measured, hips) = observe(&stars, &base, &mut rng, false);
+    assert_eq!(measured.len(), 3);
+    // Without magnitudes the two copies are indistinguishable: ambiguous, never a guess.
+    for m in &mut measured {
+        m.magnitude = None;
+    }
+    let mut solver = Solver::new(&db, SolverParams::default()).unwrap();
+    let id = solver.identify(&measured, None).unwrap();
+    let Outcome::Ambiguous { candidates } = &id.outcome else {
+        panic!("expected ambiguous, got {:?}", id.outcome);
+    };
+    assert_eq!(candidates.len(), 2);
+    // The copy's pairwise magnitude differences are off by 3 mag: the check leaves one.
+    let (with_mags, _) = observe(&stars, &base, &mut rng, false);
+    let id = solver.identify(&with_mags, None).unwrap();
+    let sol = id.solution().expect("unique with magnitudes");
+    assert_eq!(sol.basis, Basis::UniqueTriangle);
+    for m in &sol.matched {
+        assert_eq!(hips[m.measured], m.hip);
+    }
+    // A prior cone around the true attitude (the copy is 1.5 rad away) also decides.
+    let prior = Prior {
+        attitude: Rotation::from_quaternion_unchecked(
+            UnitQuaternion::from_scaled_axis(Vector3::new(0.02, 0.0, 0.0)) * base,
+        ),
+        radius_rad: 3f64.to_radians(),
+    };
+    let id = solver.identify(&measured, Some(&prior)).unwrap();
+    let sol = id.solution().expect("unique within the prior cone");
+    assert!(sol.attitude.quaternion().angle_to(&base) < 1e-3);
+    let far = Prior {
+        attitude: Rotation::from_quaternion_unchecked(twin),
+        radius_rad: 1f64.to_radians(),
+    };
+    let id = solver.identify(&measured, Some(&far)).unwrap();
+    let sol = id.solution().expect("the copy, inside its own cone");
+    assert!(sol.attitude.quaternion().angle_to(&twin) < 1e-3);
+}
+
+#[test]
+fn too_few_stars_and_bad_input() {
+    let stars = sky(500, 3);
+    let db = database(&stars);
+    let mut solver = Solver::new(&db, SolverParams::default()).unwrap();
+    let star = MeasuredStar {
+        direction: UnitVector::from_unit_unchecked(Vector3::z()),
+        sigma_rad: SIGMA,
+        magnitude: None,
+    };
+    let id = solver.identify(&[star, star], None).unwrap();
+    assert_eq!(id.outcome, Outcome::TooFewStars { stars: 2 });
+    let bad = MeasuredStar {
+        sigma_rad: -1.0,
+        ..star
+    };
+    assert!(matches!(
+        solver.identify(&[star, bad, star], None),
+        Err(StarIdError::BadMeasurement { index: 1, .. })
+    ));
+    let nan = MeasuredStar {
+        magnitude: Some(f64::NAN),
+        ..star
+    };
+    assert!(solver.identify(&[nan, star, star], None).is_err());
+    let params = SolverParams {
+        triangle_gate_chi2: 0.0,
+        ..SolverParams::default()
+    };
+    assert!(Solver::new(&db, params).is_err());
+}
+
+#[test]
+fn binomial_tail_matches_direct_sums() {
+    // Direct sums of C(n,i) p^i q^(n-i); tolerance 1e-12 relative (rounding of ~20 terms).
+    let choose = |n: u64, k: u64| (0..k).fold(1.0, |acc, i| acc * (n - i) as f64 / (i + 1) as f64);
+    for &(n, k, p) in &[
+        (5usize, 1usize, 0.1f64),
+        (10, 3, 0.02),
+        (20, 20, 0.5),
+        (7, 0, 0.3),
+        (12, 4, 1e-6),
+    ] {
+        let direct: f64 = (k..=n)
+            .map(|i| choose(n as u64, i as u64) * p.powi(i as i32) * (1.0 - p).powi((n - i) as i32))
+            .sum();
+        let tail = binomial_tail(n, k, p);
+        assert!(
+            (tail - direct).abs() <= 1e-12 * direct.max(1e-300),
+            "{n} {k} {p}: {tail} vs {direct}"
+        );
+    }
+    assert_eq!(binomial_tail(3, 4, 0.5), 0.0);
+}
