@@ -1,8 +1,12 @@
 //! The four real night-sky images of `../shared/real-sky/` against the independent plate
 //! solutions in its `reference.json`, and synthetic centroid lists.
 
+use std::collections::HashMap;
+
 use super::*;
 use boresight_catalog::Catalog;
+use boresight_detector::GreyImage;
+use boresight_frames::{ARCSEC_PER_RAD, Icrs, UnitVector};
 
 /// The epoch of the real images (2019-07-29), Julian year.
 const EPOCH: f64 = 2019.574;

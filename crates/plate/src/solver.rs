@@ -1,0 +1,165 @@
+//! [`PlateSolver`]: one plate solve after another against a [`PlateSky`], reusing its buffers:
+//! extraction, identification over the trial focal lengths, then the fit (`fit.rs`).
+
+use std::time::Instant;
+
+use boresight_detector::{ExtractParams, Extractor, GreyImage, flux_magnitude, measured_stars};
+use boresight_starid::{MeasuredStar, Outcome, Solver, SolverParams};
+
+use crate::fit::{fit, rematch, report};
+use crate::{Centroid, PlateError, PlateSky, PlateSolution, PlateStatus, StageTimes};
+
+/// Solves plates against one [`PlateSky`], reusing its buffers. One per thread.
+#[derive(Debug)]
+pub struct PlateSolver<'a> {
+    sky: &'a PlateSky,
+    extractor: Extractor,
+    solver: Solver<'a>,
+    centroids: Vec<Centroid>,
+    measured: Vec<MeasuredStar>,
+    cone: Vec<usize>,
+}
+
+impl<'a> PlateSolver<'a> {
+    /// A solver for `sky`.
+    pub fn new(sky: &'a PlateSky) -> Result<Self, PlateError> {
+        let params = SolverParams {
+            scale_sigma: sky.scale_sigma,
+            ..SolverParams::default()
+        };
+        let extract = ExtractParams {
+            max_detections: sky.params.max_stars,
+            ..sky.params.extract
+        };
+        Ok(Self {
+            sky,
+            extractor: Extractor::new(extract),
+            solver: Solver::new(sky.database(), params)?,
+            centroids: Vec::new(),
+            measured: Vec::new(),
+            cone: Vec::new(),
+        })
+    }
+
+    /// Extracts the centroids of `image` and solves them. `source_name` names the image in
+    /// errors.
+    pub fn solve_image(
+        &mut self,
+        image: &GreyImage,
+        source_name: &str,
+    ) -> Result<PlateSolution, PlateError> {
+        let p = &self.sky.params;
+        if (image.width(), image.height()) != (p.width_px, p.height_px) {
+            return Err(PlateError::WrongImageSize {
+                source_name: source_name.to_owned(),
+                width: image.width(),
+                height: image.height(),
+                expected_width: p.width_px,
+                expected_height: p.height_px,
+            });
+        }
+        let start = Instant::now();
+        let detections = self.extractor.extract(image);
+        let mut centroids = std::mem::take(&mut self.centroids);
+        centroids.clear();
+        centroids.extend(detections.iter().map(Centroid::from));
+        let extract_s = start.elapsed().as_secs_f64();
+        let result = self.solve_centroids(&centroids);
+        self.centroids = centroids;
+        let mut solution = result?;
+        solution.times.extract_s = extract_s;
+        Ok(solution)
+    }
+
+    /// Solves a centroid list (brightest first). Centroids with a non-finite coordinate or
+    /// flux are dropped; at most `max_stars` are used. Never panics; the time is bounded by
+    /// the number of trials times the identification's own bound (`docs/starid.md`).
+    pub fn solve_centroids(&mut self, centroids: &[Centroid]) -> Result<PlateSolution, PlateError> {
+        let p = self.sky.params;
+        let start = Instant::now();
+        // The usable centroids, with their index in the input.
+        let usable: Vec<usize> = centroids
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| {
+                c.x.is_finite() && c.y.is_finite() && c.flux.is_none_or(f64::is_finite)
+            })
+            .map(|(i, _)| i)
+            .take(p.max_stars)
+            .collect();
+        let mut solution = PlateSolution {
+            status: PlateStatus::TooFewStars,
+            fit: None,
+            centroids: centroids.len(),
+            used: usable.len(),
+            trials_tried: 0,
+            times: StageTimes::default(),
+        };
+        if usable.len() < 3 {
+            solution.times.identify_s = start.elapsed().as_secs_f64();
+            return Ok(solution);
+        }
+        let mut status = PlateStatus::NoMatch;
+        let mut found = None;
+        for &f in self.sky.trials() {
+            solution.trials_tried += 1;
+            let camera = self.sky.camera(f)?;
+            let stars = usable.iter().take(p.id_stars).filter_map(|&i| {
+                let c = centroids.get(i)?;
+                let magnitude = c.flux.filter(|_| p.use_flux).and_then(flux_magnitude);
+                Some(([c.x, c.y], magnitude))
+            });
+            measured_stars(&camera, stars, p.sigma_px, &mut self.measured);
+            let id = self.solver.identify(&self.measured, None)?;
+            match id.outcome {
+                Outcome::Solved(s) => {
+                    found = Some((f, s));
+                    break;
+                }
+                Outcome::Ambiguous { .. } => status = PlateStatus::Ambiguous,
+                Outcome::TooFewStars { .. } | Outcome::NoMatch => {}
+            }
+        }
+        solution.times.identify_s = start.elapsed().as_secs_f64();
+        let Some((trial_f, id_solution)) = found else {
+            solution.status = status;
+            return Ok(solution);
+        };
+        let start = Instant::now();
+        // Pairs (centroid index in `centroids`, index star) from the identification.
+        let mut pairs: Vec<(usize, usize)> = id_solution
+            .matched
+            .iter()
+            .filter_map(|m| {
+                let c = *usable.get(m.measured)?;
+                Some((c, self.sky.index_of(m.hip)?))
+            })
+            .collect();
+        let identified = pairs.len();
+        let mut attitude = id_solution.attitude;
+        let mut f = trial_f;
+        if let Some((a1, f1)) = fit(self.sky, centroids, &pairs, attitude, f) {
+            (attitude, f) = (a1, f1);
+        }
+        for _ in 0..3 {
+            let rematched = rematch(self.sky, centroids, &usable, &attitude, f, &mut self.cone);
+            if rematched.len() < 3 {
+                break;
+            }
+            let Some((a1, f1)) = fit(self.sky, centroids, &rematched, attitude, f) else {
+                break;
+            };
+            let same = rematched == pairs;
+            (pairs, attitude, f) = (rematched, a1, f1);
+            if same {
+                break;
+            }
+        }
+        solution.fit = Some(report(
+            self.sky, centroids, &pairs, attitude, f, trial_f, identified,
+        )?);
+        solution.status = PlateStatus::Solved;
+        solution.times.fit_s = start.elapsed().as_secs_f64();
+        Ok(solution)
+    }
+}
