@@ -37,7 +37,6 @@ mod truth_writer;
 pub use truth_file::{InjectedChainArcsec, PaperTruth, TruthFile, TruthFileError, TruthFrame};
 pub use truth_writer::{TruthJsonWriter, TruthWriter};
 
-use boresight_frames::ARCSEC_PER_RAD;
 use boresight_frames::gimbal::{GimbalAngles, Mounts};
 use boresight_frames::{FrameError, Rotation};
 use boresight_telemetry::calibration::{ChainArcsec, mounts_wxyz};
@@ -232,7 +231,6 @@ impl<'a> Exporter<'a> {
         let scenario = self.campaign.scenario();
         let injected = self.campaign.truth(0);
         let c = injected.chain;
-        let arc = |v: f64| v * ARCSEC_PER_RAD;
         let (tracker_to_body, body_to_gimbal_base) = mounts_wxyz(&self.mounts);
         TruthFile {
             scenario: scenario.name.as_str().to_owned(),
@@ -240,20 +238,7 @@ impl<'a> Exporter<'a> {
             tracker_to_body,
             body_to_gimbal_base,
             varies_per_frame: matches!(scenario.truth, TruthSpec::PaperSweep { .. }),
-            chain: InjectedChainArcsec {
-                base_arcsec: (
-                    arc(c.chain.base.x),
-                    arc(c.chain.base.y),
-                    arc(c.chain.base.z),
-                ),
-                nonorthogonality_arcsec: arc(c.chain.nonorthogonality),
-                mounting_arcsec: (
-                    arc(c.chain.mounting.x),
-                    arc(c.chain.mounting.y),
-                    arc(c.chain.mounting.z),
-                ),
-                encoder_offsets_arcsec: (arc(c.encoder.outer), arc(c.encoder.inner)),
-            },
+            chain: InjectedChainArcsec::from_truth(&c),
             folded_chain: ChainArcsec::from_chain(&c.fold()),
             paper: injected.paper.map(|p| PaperTruth {
                 d_alpha_deg: p.d_alpha.to_degrees(),

@@ -3,6 +3,7 @@
 
 use super::*;
 use crate::scenario::Scenario;
+use boresight_frames::ARCSEC_PER_RAD;
 use boresight_telemetry::telemetry::{TelemetryWriter, read_telemetry, write_telemetry};
 
 #[test]
@@ -180,4 +181,30 @@ fn the_truth_writer_writes_the_serializer_text_for_any_frame_count_and_value() {
         }
         .to_ron()
     );
+}
+
+#[test]
+fn the_injected_chain_is_written_with_its_four_fields_side_by_side() {
+    let c = InjectedChainArcsec {
+        chain: boresight_telemetry::calibration::ChainArcsec {
+            base_arcsec: (1.0, 2.0, 3.0),
+            nonorthogonality_arcsec: 4.0,
+            mounting_arcsec: (5.0, 6.0, 7.0),
+        },
+        encoder_offsets_arcsec: (8.0, 9.0),
+    };
+    // The layout of truth files before the chain was a `ChainArcsec` inside: one level.
+    let ron_text = ron::to_string(&c).unwrap();
+    assert!(ron_text.starts_with("(base_arcsec:"), "{ron_text}");
+    assert!(ron_text.contains("encoder_offsets_arcsec:"), "{ron_text}");
+    assert_eq!(ron::from_str::<InjectedChainArcsec>(&ron_text).unwrap(), c);
+    let json = serde_json::to_string(&c).unwrap();
+    assert!(json.starts_with("{\"base_arcsec\":"), "{json}");
+    assert_eq!(
+        serde_json::from_str::<InjectedChainArcsec>(&json).unwrap(),
+        c
+    );
+    // Unknown fields are refused, as before.
+    let extra = json.replacen('{', "{\"colour\":3,", 1);
+    assert!(serde_json::from_str::<InjectedChainArcsec>(&extra).is_err());
 }

@@ -3,20 +3,77 @@
 
 use serde::{Deserialize, Serialize};
 
+use boresight_frames::ARCSEC_PER_RAD;
+use boresight_frames::misalignment::TruthChain;
 use boresight_telemetry::calibration::{ChainArcsec, Wxyz};
 
-/// The injected chain, arcsec, before folding.
+/// The injected chain, arcsec, before folding: the seven chain errors of the calibration
+/// file's [`ChainArcsec`] (`B`, `gamma`, `M`) and the encoder offsets, which a calibration
+/// does not have (they fold into `B` and `M`, [`TruthFile::folded_chain`]).
+///
+/// Written with its four fields side by side (`base_arcsec`, `nonorthogonality_arcsec`,
+/// `mounting_arcsec`, `encoder_offsets_arcsec`), as truth files have always been.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(from = "InjectedChainLayout", into = "InjectedChainLayout")]
 pub struct InjectedChainArcsec {
-    /// Rotation vector of `B`, arcsec.
-    pub base_arcsec: (f64, f64, f64),
-    /// Non-orthogonality `gamma`, arcsec.
-    pub nonorthogonality_arcsec: f64,
-    /// Rotation vector of `M`, arcsec.
-    pub mounting_arcsec: (f64, f64, f64),
+    /// The chain errors, arcsec.
+    pub chain: ChainArcsec,
     /// Encoder offsets `(outer, inner)`, arcsec.
     pub encoder_offsets_arcsec: (f64, f64),
+}
+
+impl InjectedChainArcsec {
+    /// The injected chain in arcseconds.
+    pub fn from_truth(truth: &TruthChain) -> Self {
+        Self {
+            chain: ChainArcsec::from_chain(&truth.chain),
+            encoder_offsets_arcsec: (
+                truth.encoder.outer * ARCSEC_PER_RAD,
+                truth.encoder.inner * ARCSEC_PER_RAD,
+            ),
+        }
+    }
+}
+
+/// How a truth file lays out an [`InjectedChainArcsec`]: the chain's fields and the offsets
+/// at one level.
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct InjectedChainLayout {
+    base_arcsec: (f64, f64, f64),
+    nonorthogonality_arcsec: f64,
+    mounting_arcsec: (f64, f64, f64),
+    encoder_offsets_arcsec: (f64, f64),
+}
+
+impl From<InjectedChainLayout> for InjectedChainArcsec {
+    fn from(l: InjectedChainLayout) -> Self {
+        let chain = ChainArcsec {
+            base_arcsec: l.base_arcsec,
+            nonorthogonality_arcsec: l.nonorthogonality_arcsec,
+            mounting_arcsec: l.mounting_arcsec,
+        };
+        Self {
+            chain,
+            encoder_offsets_arcsec: l.encoder_offsets_arcsec,
+        }
+    }
+}
+
+impl From<InjectedChainArcsec> for InjectedChainLayout {
+    fn from(c: InjectedChainArcsec) -> Self {
+        let ChainArcsec {
+            base_arcsec,
+            nonorthogonality_arcsec,
+            mounting_arcsec,
+        } = c.chain;
+        Self {
+            base_arcsec,
+            nonorthogonality_arcsec,
+            mounting_arcsec,
+            encoder_offsets_arcsec: c.encoder_offsets_arcsec,
+        }
+    }
 }
 
 /// The paper's two angles, degrees.
