@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 
 use boresight_catalog::Catalog;
 use boresight_detector::frames_file::FramesFile;
-use boresight_detector::{CameraModel, flux_magnitude, measured_stars};
+use boresight_detector::{CameraModel, measured_stars};
 use boresight_frames::{Camera, Icrs, Rotation};
 use boresight_starid::{
     FieldOfView, Identification, IdentificationSky, Outcome, Prior, Solver, SolverParams,
@@ -156,11 +156,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             .filter(|m| m.len() == frame.centroids.len());
         let magnitude = |i: usize| match file_mags {
             Some(m) => m.get(i).copied(),
-            None => frame
-                .flux
-                .as_ref()
-                .and_then(|f| f.get(i).copied())
-                .and_then(flux_magnitude),
+            None => frame.flux_magnitude(i),
         };
         measured_stars(
             &camera,

@@ -57,6 +57,18 @@ pub struct FrameEntry {
     pub truth: Option<serde_json::Value>,
 }
 
+impl FrameEntry {
+    /// The instrumental magnitude of centroid `i` from its flux ([`crate::flux_magnitude`]):
+    /// `None` when the frame has no fluxes, no flux at `i`, or one that is not finite and
+    /// positive.
+    pub fn flux_magnitude(&self, i: usize) -> Option<f64> {
+        self.flux
+            .as_ref()
+            .and_then(|f| f.get(i).copied())
+            .and_then(crate::flux_magnitude)
+    }
+}
+
 /// Why a FRAMES.json text was refused.
 #[derive(Debug, Error)]
 #[non_exhaustive]

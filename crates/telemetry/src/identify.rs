@@ -14,7 +14,7 @@ use std::collections::HashMap;
 use boresight_calib::CalibratedModel;
 use boresight_catalog::Catalog;
 use boresight_detector::frames_file::FramesFile;
-use boresight_detector::{DetectorError, flux_magnitude, measured_stars};
+use boresight_detector::{DetectorError, measured_stars};
 use boresight_frames::gimbal::GimbalAngles;
 use boresight_frames::misalignment::ChainErrors;
 use boresight_frames::{ARCSEC_PER_RAD, RAD_PER_DEG};
@@ -172,20 +172,13 @@ pub fn identify_missing(
         ) else {
             continue;
         };
-        let flux = |i: usize| {
-            frame
-                .flux
-                .as_ref()
-                .and_then(|f| f.get(i).copied())
-                .and_then(flux_magnitude)
-        };
         measured_stars(
             &camera,
             frame
                 .centroids
                 .iter()
                 .enumerate()
-                .map(|(i, &c)| (c, flux(i))),
+                .map(|(i, &c)| (c, frame.flux_magnitude(i))),
             params.sigma_px,
             &mut measured,
         );
