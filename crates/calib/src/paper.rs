@@ -16,10 +16,14 @@
 //!    mean `sigma / sqrt(n)` is given too.
 //!
 //! The flaws, kept on purpose (see `docs/calibration.md`): `arccos` loses the sign of
-//! `d_alpha` and amplifies noise near zero; `T(1,1)` also shrinks with any roll error, which
-//! it reads as `d_alpha`; roll is not estimated; frames are not weighted by their
-//! covariances; a constant `T` cannot represent encoder offsets once the gimbal moves; and the
-//! mean does not remove a biased (e.g. uniform `U(0,1)`) noise.
+//! `d_alpha` and amplifies noise near zero; `T(1,1)` also shrinks with any roll error
+//! (`T(1,1) = cos(d_alpha) cos(roll)` exactly for a roll applied first), which it reads as
+//! `d_alpha`; roll is not estimated; frames are not weighted by their covariances; a constant
+//! `T` cannot represent an outer encoder offset once the inner angle moves (an inner offset it
+//! always can; and there `arccos T(1,1)` stays exact where `atan2` follows `d_alpha cos beta`);
+//! and the mean returns static offset plus the mean of the gimbal noise (e.g. uniform
+//! `U(0,1)`), unable to separate the two: the paper's 3.2 and 3.3.2 inputs are stated as such
+//! means.
 
 use boresight_frames::gimbal::Mounts;
 use boresight_frames::misalignment::{ChainErrors, PaperMisalignment};

@@ -8,6 +8,11 @@
 //! arccos loses the sign of `d_alpha` and is ill-conditioned near zero. The exact extraction
 //! ([`PaperMisalignment::extract_exact`]) is `d_alpha = atan2(T(1,3), T(1,1))`,
 //! `d_beta = atan2(T(3,2), T(2,2))`, exact for any `T` of the model's form and sign-preserving.
+//! Neither is exact everywhere: off the model's form the two are biased in different places.
+//! A roll `r` applied first gives `T(1,1) = cos(d_alpha) cos(r)` exactly, which arccos reads
+//! as about `sqrt(d_alpha^2 + r^2)`; an outer encoder offset seen with the inner angle moving
+//! keeps `arccos T(1,1)` exact and takes `atan2(T(1,3), T(1,1))` to about `d_alpha cos beta`
+//! (below, "Which encoder offsets a constant `T` reproduces").
 //!
 //! # The physical model ([`ChainErrors`])
 //!
@@ -33,13 +38,23 @@
 //! z component (`gamma`) is new. So the identifiable parameters from camera attitude data are
 //! the seven of [`ChainErrors`]: `b` (3), `gamma` (1), `m` (3), provided the poses vary in both
 //! encoder angles. With a fixed gimbal only the product `M C4 N C3 B` is observable (3
-//! combinations); with only the outer angle moving, `gamma` and the x and z components of `m`
-//! mix with those of `B`. The calibration's observability report names these cases.
+//! combinations). With only the outer angle moving (inner fixed at `beta0`), two combinations
+//! are unobservable: `b_y` (a `B` about y commutes with `C3(alpha)`, so it moves into `M` about
+//! `C4(beta0) e_y`) and `gamma` (`N` sits between the fixed `C4(beta0)` and `C3`, so it moves
+//! into `M` about `C4(beta0) e_z`), each against `m_y` and `m_z`; `m_x`, `b_x` and `b_z` stay
+//! observable, since a rotation about x or z does not commute with `C3`. The calibration's
+//! observability report names these cases (test
+//! `with_only_the_outer_angle_moving_b_y_and_gamma_trade_against_m_y_and_m_z` in calib).
 //!
 //! The paper's `T` is the special case `B = I`, `gamma = 0`, `M = T` (the nominal camera is the
-//! inner frame), so [`ChainErrors::from_paper`] embeds it. A constant `T` does not reproduce an
-//! encoder offset once the gimbal moves: an outer offset `e` seen at inner angle `beta` differs
-//! from the `T` fitted at zero by the angle `2 acos(cos^2(e/2) + sin^2(e/2) cos beta)`.
+//! inner frame), so [`ChainErrors::from_paper`] embeds it. Which encoder offsets a
+//! constant `T` reproduces: an inner offset `e_in` always (`C4(beta + e_in) = C4(e_in)
+//! C4(beta)`, so `T = C4(e_in)` at every pose); an outer offset `e` whenever the inner angle is
+//! zero, whatever the outer angle (`T = C4(beta) C3(e) C4(-beta)`). At inner angle `beta` that
+//! `T` differs from the one at zero by the angle `2 acos(cos^2(e/2) + sin^2(e/2) cos beta)`, and
+//! its first row is `(cos e, -sin e sin beta, sin e cos beta)`: `arccos T(1,1) = |e|` at every
+//! pose, exact but for the sign, while `atan2(T(1,3), T(1,1))` follows `e cos beta` (test
+//! `an_outer_encoder_offset_is_exact_under_arccos_and_follows_cos_b_under_atan2` in calib).
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};

@@ -8,6 +8,7 @@ mod noise;
 mod noise_free;
 mod observability;
 mod outliers;
+mod paper_reading;
 mod sim;
 mod surface;
 

@@ -73,14 +73,16 @@ fn paper_estimator_loses_the_sign_of_d_alpha() {
 }
 
 #[test]
-fn the_mean_does_not_remove_the_papers_uniform_gimbal_noise() {
-    // Section 3.2: offsets 0.80, 1.05 degrees, gimbal noise 0.1 deg x U(0,1) on each angle,
-    // gimbal at zero. The noise has mean 0.05 degree, and the mean estimate keeps it.
+fn the_mean_returns_static_offset_plus_noise_mean_as_the_papers_3_2_inputs_state() {
+    // Section 3.2 read as written: inputs 0.80, 1.05 degrees "(mean)", gimbal noise
+    // 0.1 deg x U(0,1) on each angle (mean 0.05 degree), gimbal at zero. So static offsets of
+    // 0.75, 1.00 degrees, and the mean estimate returns static + noise mean = 0.80, 1.05: the
+    // paper's figures. The estimator cannot tell the noise's mean from the static offset.
     let truth = TruthChain {
         chain: ChainErrors::default(),
         encoder: EncoderOffsets {
-            outer: 0.80 * DEG,
-            inner: 1.05 * DEG,
+            outer: 0.75 * DEG,
+            inner: 1.00 * DEG,
         },
     };
     let s = Scenario {
@@ -91,19 +93,24 @@ fn the_mean_does_not_remove_the_papers_uniform_gimbal_noise() {
     };
     let (frames, _) = simulate(&s, 21);
     let est = paper_estimate(&s.mounts, &frames, &PaperParams::default()).unwrap();
-    let bias_alpha = est.misalignment.d_alpha - 0.80 * DEG;
-    let bias_beta = est.misalignment.d_beta - 1.05 * DEG;
+    let (alpha, beta) = (
+        est.misalignment.d_alpha / DEG,
+        est.misalignment.d_beta / DEG,
+    );
     println!(
-        "paper 3.2: biases {:.4}, {:.4} deg; standard errors {:.5}, {:.5} deg",
-        bias_alpha / DEG,
-        bias_beta / DEG,
+        "paper 3.2: static 0.75, 1.00 deg; estimates {alpha:.5}, {beta:.5} deg (static + noise \
+         mean {:+.5}, {:+.5}); standard errors {:.5}, {:.5} deg",
+        alpha - 0.75,
+        beta - 1.00,
         est.standard_error_alpha / DEG,
         est.standard_error_beta / DEG
     );
-    // The uniform noise's mean, 0.05 degree, within 5 standard errors of the mean
+    // The paper's inputs, 0.80 and 1.05, within 5 standard errors of the mean
     // (0.1 deg / sqrt(12 * 2000) = 6.5e-4 deg each).
-    assert!((bias_alpha - 0.05 * DEG).abs() < 5.0 * est.standard_error_alpha);
-    assert!((bias_beta - 0.05 * DEG).abs() < 5.0 * est.standard_error_beta);
+    assert!((alpha - 0.80).abs() < 5.0 * est.standard_error_alpha / DEG);
+    assert!((beta - 1.05).abs() < 5.0 * est.standard_error_beta / DEG);
+    // And not the static offsets: 0.05 degree is 77 standard errors.
+    assert!((alpha - 0.75).abs() > 0.04 && (beta - 1.00).abs() > 0.04);
     // The sample sigma of U(0, 0.1 deg) is 0.1 / sqrt(12) = 0.0289 deg (10 % tolerance for the
     // 2000-sample estimate and the few frames the filters drop).
     assert!(
