@@ -544,14 +544,19 @@ mod tests {
                 p.section
             );
         }
-        // 3.2 ran: its mean rows carry our numbers and, the noise having mean 0.05 deg, the
-        // paper's estimate misses the paper's 0.80 by about 0.05 (> tolerance 0.005).
+        // 3.2 ran: the preset injects static 0.75 deg and the noise's mean adds 0.05, so the
+        // paper's estimator returns the paper's input 0.80 "(mean)": over 200 frames its
+        // standard error is 0.0289 / sqrt(200) = 0.002 deg, inside the 0.005 tolerance.
         let row = doc
             .lines()
             .find(|l| l.starts_with("| 3.2 | `paper-3.2` (200) | mean d_alpha"))
             .unwrap_or_else(|| panic!("{doc}"));
-        assert!(row.contains("| no (tolerance"), "{row}");
-        assert!(row.contains("mean 0.05 deg"), "{row}");
+        assert!(row.contains("| yes (within 5.0e-3) |"), "{row}");
+        // The notes show the static offsets and the noise's mean that make the inputs.
+        assert!(
+            doc.contains("The campaign injects static offsets 0.750 and 1.000 deg; the noise's mean adds 0.050 and 0.050 deg."),
+            "{doc}"
+        );
         assert!(
             doc.contains("| 3.3.1 | `paper-3.3.1` (not run) | pointings with 3+ stars | 144 |"),
             "{doc}"

@@ -10,7 +10,7 @@ use boresight_sim::scenario::{
 use boresight_sim::summary::Summary;
 
 use crate::paper::paper_section;
-use crate::reproduction::{COMPARISON_HEADER, comparison_row, three_plus};
+use crate::reproduction::{COMPARISON_HEADER, comparison_row, inputs_note, three_plus};
 use crate::result::EstimatorResult;
 use crate::section::parameters_table;
 use crate::text::{fmt_k, pct, squash};
@@ -339,6 +339,9 @@ pub fn campaign_report(
                 }
                 if !p.note.is_empty() {
                     let _ = writeln!(o, "\n{}", squash(p.note));
+                }
+                if let Some(n) = inputs_note(p, s) {
+                    let _ = writeln!(o, "\n{n}");
                 }
             }
             None => {
