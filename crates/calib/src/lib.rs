@@ -63,6 +63,7 @@ mod robust;
 mod so3;
 mod store;
 mod two_angle;
+mod uncertainty;
 
 pub use error::CalibError;
 pub use full::{
@@ -81,8 +82,9 @@ pub use robust::{DownWeightReason, DownWeighted, RobustParams};
 pub use store::{PerFrame, Storage};
 pub use two_angle::{
     TwoAngleEstimate, TwoAngleInput, TwoAngleParams, angles_from_t, t_from_angles,
-    two_angle_estimate,
+    two_angle_estimate, two_angle_jacobian,
 };
+pub use uncertainty::{ParameterCovariance, PredictionCovariance, PredictionUncertainty};
 
 #[cfg(test)]
 mod tests;

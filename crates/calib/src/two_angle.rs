@@ -129,6 +129,19 @@ impl TwoAngleEstimate {
     }
 }
 
+/// The Jacobian `K` of `T = Rx(d_beta) Ry(d_alpha) Rz(roll)`: a change `(da, db, droll)` of
+/// the angles turns `T` by `K (da, db, droll)` (camera components, on the left). Its columns
+/// are the axes `Rx(b) e_y`, `e_x` and `Rx(b) Ry(a) e_z`; it does not depend on the roll.
+pub fn two_angle_jacobian(d_alpha: f64, d_beta: f64) -> Matrix3<f64> {
+    let (sa, ca) = d_alpha.sin_cos();
+    let (sb, cb) = d_beta.sin_cos();
+    jacobian_of(sa, ca, sb, cb)
+}
+
+fn jacobian_of(sa: f64, ca: f64, sb: f64, cb: f64) -> Matrix3<f64> {
+    Matrix3::new(0.0, 1.0, sa, cb, 0.0, -sb * ca, sb, 0.0, cb * ca)
+}
+
 /// `T = Rx(d_beta) Ry(d_alpha) Rz(roll)`.
 pub fn t_from_angles(d_alpha: f64, d_beta: f64, roll: f64) -> Rotation<NominalCamera, Camera> {
     Rotation::from_quaternion_unchecked(about_x(d_beta) * about_y(d_alpha) * about_z(roll))
@@ -573,7 +586,7 @@ fn prepare(
     } else {
         (0.0, 1.0)
     };
-    let k = Matrix3::new(0.0, 1.0, sa, cb, 0.0, -sb * ca, sb, 0.0, cb * ca);
+    let k = jacobian_of(sa, ca, sb, cb);
     // Jitter axes in camera components: outer `T C4(beta) e_y`, inner `T e_x`.
     let outer = tm * (about_x(o.angles.inner()) * Vector3::y());
     let inner = tm * Vector3::x();

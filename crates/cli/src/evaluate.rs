@@ -19,7 +19,7 @@ use serde::Serialize;
 
 use boresight_frames::Rotation;
 use boresight_sim::export::TruthFile;
-use boresight_telemetry::evaluate::{Evaluation, TruthAttitude, evaluate};
+use boresight_telemetry::evaluate::{Evaluation, TruthAttitude, TruthKind, evaluate};
 use boresight_telemetry::predict::read_predictions;
 
 use crate::{atomic, output};
@@ -106,7 +106,12 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             })
         })
         .collect::<anyhow::Result<Vec<_>>>()?;
-    let ev = evaluate(&predictions, &attitudes, args.worst)
+    let kind = if ideal {
+        TruthKind::PerfectCalibration
+    } else {
+        TruthKind::TrueCamera
+    };
+    let ev = evaluate(&predictions, &attitudes, kind, args.worst)
         .with_context(|| format!("{pred_name} against {truth_name}"))?;
     let json = serde_json::to_string_pretty(&EvaluationFile {
         predictions_file: pred_name.clone(),
@@ -154,6 +159,17 @@ fn summary(ev: &Evaluation, predictions: &str, truth: &str, against: &str) -> St
         o,
         "  RMS per camera axis (x, y, roll): {:.3}, {:.3}, {:.3} arcsec",
         r.0, r.1, r.2
+    );
+    let c = ev.sigma_calibration;
+    let ratio = |v: Option<f64>| v.map_or("no sigmas".to_owned(), |v| format!("{v:.3}"));
+    let _ = writeln!(
+        o,
+        "  RMS error / RMS sigma (1 when the sigmas are honest): boresight {} ({} rows), \
+         roll {} ({} rows)",
+        ratio(c.boresight_ratio),
+        c.boresight_rows,
+        ratio(c.roll_ratio),
+        c.roll_rows
     );
     if !ev.worst.is_empty() {
         let _ = writeln!(o, "  worst rows (frame_id: boresight, roll arcsec):");

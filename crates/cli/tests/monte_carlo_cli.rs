@@ -68,7 +68,12 @@ fn paper_3_2_sigmas_are_honest_and_a_resumed_run_is_the_same() {
     };
     let console = run(&out, "60", &[]);
     assert!(console.contains("two-angle"), "{console}");
-    for f in ["monte_carlo.json", "report.md", "draws.jsonl", "sigma_check.png"] {
+    for f in [
+        "monte_carlo.json",
+        "report.md",
+        "draws.jsonl",
+        "sigma_check.png",
+    ] {
         assert!(out.join(f).exists(), "{f}");
     }
     let v = stats(&out);

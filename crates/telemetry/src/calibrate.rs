@@ -18,7 +18,7 @@ use boresight_frames::gimbal::GimbalAngles;
 
 use crate::calibration::{
     Calibration, CalibrationFile, ChainArcsec, FORMAT_VERSION, FrameAccount, FrameNote, ModelKind,
-    Observability, Observable, ObservableVerdict, Parameter, ResidualStats, SkippedRow,
+    NoiseFound, Observability, Observable, ObservableVerdict, Parameter, ResidualStats, SkippedRow,
     Unobservable, mounts_wxyz,
 };
 use crate::system::System;
@@ -107,6 +107,8 @@ struct Estimate {
     /// Per-frame residuals when the estimator gives them (the full model), by observation
     /// index; others are computed from the model.
     residuals: Option<Vec<(usize, [f64; 3])>>,
+    /// The noise found.
+    noise: NoiseFound,
 }
 
 /// Calibrates the model of `params` on the telemetry rows; `source_name` names the file in
@@ -157,6 +159,7 @@ pub fn calibrate(
                 variance_factor: Some(e.variance_factor),
                 notes: robust_notes(&e.down_weighted, params.two_angle.robust.huber_k),
                 residuals: None,
+                noise: NoiseFound::from_report(&e.noise),
             }
         }
         ModelKind::Paper => {
@@ -199,6 +202,18 @@ pub fn calibrate(
                 variance_factor: None,
                 notes,
                 residuals: None,
+                // The paper's estimator weighs nothing: its per-frame angles' sample sigmas
+                // are the scatter of one frame, taken as the jitter (tracker included).
+                noise: NoiseFound {
+                    covariance: "per-frame scatter".into(),
+                    camera_factor: 0.0,
+                    tracker_factor: 0.0,
+                    outer_jitter_arcsec: e.sigma_alpha * ARCSEC_PER_RAD,
+                    inner_jitter_arcsec: e.sigma_beta * ARCSEC_PER_RAD,
+                    jitter_se_arcsec: (None, None),
+                    held: Vec::new(),
+                    sandwich_ratio: Vec::new(),
+                },
             }
         }
     };
@@ -260,6 +275,7 @@ fn full(fit: &boresight_calib::FullModelFit, params: &FullModelParams) -> Estima
                 .map(|r| (r.index, r.residual_arcsec))
                 .collect(),
         ),
+        noise: NoiseFound::from_report(&fit.noise),
     }
 }
 
@@ -451,6 +467,7 @@ fn finish(
                 reason: b.reason.clone(),
             })
             .collect(),
+        noise: Some(e.noise),
     };
     let calibration = Calibration::new(file, source_name, "")
         .map_err(|e| format!("the estimate is not a valid calibration: {}", e.message))?;

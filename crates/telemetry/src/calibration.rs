@@ -49,12 +49,14 @@ mod file;
 mod tests;
 
 pub use file::{
-    CalibrationFile, ChainArcsec, FORMAT_VERSION, FrameAccount, FrameNote, ModelKind,
+    CalibrationFile, ChainArcsec, FORMAT_VERSION, FrameAccount, FrameNote, ModelKind, NoiseFound,
     Observability, Observable, ObservableVerdict, Parameter, ResidualStats, SkippedRow,
     Unobservable, Wxyz, mounts_wxyz,
 };
 
-use boresight_calib::CalibratedModel;
+use boresight_calib::{
+    CalibratedModel, NoiseComponents, ParameterCovariance, PredictionUncertainty,
+};
 
 /// Why a calibration file was refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -161,4 +163,54 @@ fn json_keys_as_ron(text: &str) -> String {
         })
         .collect::<Vec<_>>()
         .join("\n")
+}
+
+impl Calibration {
+    /// What the calibration knows of its own uncertainty, for the predictions' sigmas: the
+    /// parameters' covariance (from their sigmas and correlations) and the noise it found
+    /// (the stated covariances and no jitter for a file without `noise`). `None` when some
+    /// parameter has no sigma (a deficient calibration: its predictions' uncertainty is not
+    /// known).
+    pub fn uncertainty(&self) -> Option<PredictionUncertainty> {
+        let f = &self.file;
+        let sigmas: Vec<f64> = f
+            .parameters
+            .iter()
+            .map(|p| p.sigma_arcsec.map(|s| s / boresight_frames::ARCSEC_PER_RAD))
+            .collect::<Option<_>>()?;
+        let corr = |i: usize, j: usize| {
+            if i == j {
+                1.0
+            } else {
+                f.correlations
+                    .as_ref()
+                    .and_then(|c| c.get(i)?.get(j).copied())
+                    .unwrap_or(0.0)
+            }
+        };
+        let cov = |i: usize, j: usize| sigmas[i] * sigmas[j] * corr(i, j);
+        let parameters = match (f.model, sigmas.len()) {
+            (ModelKind::Full, 7) => ParameterCovariance::Chain(Box::new(
+                [0, 1, 2, 3, 4, 5, 6].map(|i| [0, 1, 2, 3, 4, 5, 6].map(|j| cov(i, j))),
+            )),
+            (ModelKind::TwoAngle, 3) => ParameterCovariance::Angles {
+                covariance: [0, 1, 2].map(|i| [0, 1, 2].map(|j| cov(i, j))),
+                roll_known: true,
+            },
+            (ModelKind::Paper, 2) => ParameterCovariance::Angles {
+                covariance: [
+                    [cov(0, 0), cov(0, 1), 0.0],
+                    [cov(1, 0), cov(1, 1), 0.0],
+                    [0.0, 0.0, 0.0],
+                ],
+                roll_known: false,
+            },
+            _ => return None,
+        };
+        let noise = f
+            .noise
+            .as_ref()
+            .map_or(NoiseComponents::STATED, NoiseFound::components);
+        Some(PredictionUncertainty { parameters, noise })
+    }
 }

@@ -38,6 +38,51 @@ pub struct RowError {
     pub error_arcsec: (f64, f64, f64),
     /// `sqrt(x^2 + y^2)`, arcsec.
     pub boresight_arcsec: f64,
+    /// The prediction's boresight 1-sigma for this kind of truth, arcsec, when it has one.
+    pub boresight_sigma_arcsec: Option<f64>,
+    /// The prediction's roll 1-sigma for this kind of truth, arcsec, when it has one.
+    pub roll_sigma_arcsec: Option<f64>,
+}
+
+/// Whether the predictions' sigmas describe their errors: RMS error over RMS sigma (1 when
+/// honest), over the scored rows that have the sigma.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SigmaCalibration {
+    /// Rows with a boresight sigma.
+    pub boresight_rows: usize,
+    /// RMS(boresight error) / RMS(boresight sigma).
+    pub boresight_ratio: Option<f64>,
+    /// Rows with a roll sigma.
+    pub roll_rows: usize,
+    /// RMS(roll error) / RMS(roll sigma).
+    pub roll_ratio: Option<f64>,
+}
+
+impl SigmaCalibration {
+    fn of(rows: &[RowError]) -> Self {
+        let ratio = |pairs: Vec<(f64, f64)>| -> (usize, Option<f64>) {
+            let n = pairs.len();
+            let e: f64 = pairs.iter().map(|p| p.0 * p.0).sum();
+            let s: f64 = pairs.iter().map(|p| p.1 * p.1).sum();
+            (n, (n > 0 && s > 0.0).then(|| (e / s).sqrt()))
+        };
+        let (boresight_rows, boresight_ratio) = ratio(
+            rows.iter()
+                .filter_map(|r| Some((r.boresight_arcsec, r.boresight_sigma_arcsec?)))
+                .collect(),
+        );
+        let (roll_rows, roll_ratio) = ratio(
+            rows.iter()
+                .filter_map(|r| Some((r.error_arcsec.2, r.roll_sigma_arcsec?)))
+                .collect(),
+        );
+        Self {
+            boresight_rows,
+            boresight_ratio,
+            roll_rows,
+            roll_ratio,
+        }
+    }
 }
 
 /// The scores of a set of predictions.
@@ -59,6 +104,8 @@ pub struct Evaluation {
     pub boresight_max_arcsec: f64,
     /// Largest absolute roll error, arcsec.
     pub roll_max_arcsec: f64,
+    /// Whether the predictions' sigmas describe their errors.
+    pub sigma_calibration: SigmaCalibration,
     /// The rows of largest boresight error, largest first (ties: in row order).
     pub worst: Vec<RowError>,
     /// `frame_id`s of the predictions without a truth row, in row order.
@@ -94,10 +141,21 @@ pub enum EvaluateError {
     },
 }
 
-/// Scores `predictions` against `truth`, keeping the `worst` rows of largest boresight error.
+/// Which sigmas of the predictions describe an error against the truth given.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TruthKind {
+    /// The true camera: the total sigmas (parameters, tracker, jitter).
+    TrueCamera,
+    /// What a perfect calibration predicts from the same row: the calibration's part alone.
+    PerfectCalibration,
+}
+
+/// Scores `predictions` against `truth` (of kind `kind`), keeping the `worst` rows of
+/// largest boresight error.
 pub fn evaluate(
     predictions: &[Prediction],
     truth: &[TruthAttitude],
+    kind: TruthKind,
     worst: usize,
 ) -> Result<Evaluation, EvaluateError> {
     let mut by_id: HashMap<u64, usize> = HashMap::with_capacity(truth.len());
@@ -117,7 +175,7 @@ pub fn evaluate(
             continue;
         };
         predicted[k] = true;
-        rows.push(row_error(row, p, &truth[k]));
+        rows.push(row_error(row, p, &truth[k], kind));
     }
     if rows.is_empty() {
         return Err(EvaluateError::NothingToScore {
@@ -151,6 +209,7 @@ pub fn evaluate(
             .iter()
             .map(|r| r.error_arcsec.2.abs())
             .fold(0.0, f64::max),
+        sigma_calibration: SigmaCalibration::of(&rows),
         worst: order.iter().take(worst).map(|&i| rows[i]).collect(),
         without_truth,
         never_predicted: truth
@@ -163,13 +222,21 @@ pub fn evaluate(
     })
 }
 
-fn row_error(row: usize, p: &Prediction, t: &TruthAttitude) -> RowError {
+fn row_error(row: usize, p: &Prediction, t: &TruthAttitude, kind: TruthKind) -> RowError {
     let v = (p.camera * t.camera.inverse()).rotation_vector() * ARCSEC_PER_RAD;
     RowError {
         row,
         frame_id: p.frame_id,
         error_arcsec: (v.x, v.y, v.z),
         boresight_arcsec: v.x.hypot(v.y),
+        boresight_sigma_arcsec: match kind {
+            TruthKind::TrueCamera => p.boresight_sigma_arcsec,
+            TruthKind::PerfectCalibration => p.model_boresight_sigma_arcsec,
+        },
+        roll_sigma_arcsec: match kind {
+            TruthKind::TrueCamera => p.roll_sigma_arcsec,
+            TruthKind::PerfectCalibration => p.model_roll_sigma_arcsec,
+        },
     }
 }
 
@@ -195,6 +262,10 @@ mod tests {
             preds.push(Prediction {
                 frame_id: 10 + k as u64,
                 camera: err * t,
+                boresight_sigma_arcsec: None,
+                roll_sigma_arcsec: None,
+                model_boresight_sigma_arcsec: None,
+                model_roll_sigma_arcsec: None,
             });
             truth.push(TruthAttitude {
                 frame_id: 10 + k as u64,
@@ -208,7 +279,7 @@ mod tests {
     #[test]
     fn the_scores_are_those_of_a_direct_computation() {
         let (preds, truth, injected) = case(300, 5);
-        let ev = evaluate(&preds, &truth, 5).unwrap();
+        let ev = evaluate(&preds, &truth, TruthKind::TrueCamera, 5).unwrap();
         assert_eq!((ev.predictions, ev.truth_rows, ev.scored), (300, 300, 300));
         // Oracle: nalgebra's quaternions directly, the sums written out.
         let (mut sx, mut sy, mut sz, mut sb) = (0.0, 0.0, 0.0, 0.0);
@@ -257,28 +328,30 @@ mod tests {
         preds.truncate(30);
         let stray = Prediction {
             frame_id: 999,
-            camera: preds[0].camera,
+            ..preds[0]
         };
         preds.insert(3, stray);
         preds.push(Prediction {
             frame_id: 1000,
             ..stray
         });
-        let ev = evaluate(&preds, &truth, 3).unwrap();
+        let ev = evaluate(&preds, &truth, TruthKind::TrueCamera, 3).unwrap();
         assert_eq!(ev.scored, 30);
         assert_eq!(ev.without_truth, [999, 1000]);
         assert_eq!(ev.never_predicted, (40..60).collect::<Vec<u64>>());
+        assert_eq!(ev.sigma_calibration.boresight_rows, 0);
+        assert_eq!(ev.sigma_calibration.boresight_ratio, None);
         // Rows are numbered in the predictions file, the stray one included.
         assert_eq!(ev.rows[3].row, 4);
         // Errors: a duplicate truth frame, nothing in common.
         let mut dup = truth.clone();
         dup.push(truth[7]);
         assert_eq!(
-            evaluate(&preds, &dup, 3).unwrap_err(),
+            evaluate(&preds, &dup, TruthKind::TrueCamera, 3).unwrap_err(),
             EvaluateError::DuplicateTruth { frame_id: 17 }
         );
         assert!(matches!(
-            evaluate(&[stray], &truth, 3).unwrap_err(),
+            evaluate(&[stray], &truth, TruthKind::TrueCamera, 3).unwrap_err(),
             EvaluateError::NothingToScore {
                 predictions: 1,
                 truth_rows: 50

@@ -2,11 +2,20 @@
 //!
 //! For each telemetry row (tracker attitude and encoder angles; the camera columns are
 //! ignored) the calibrated model gives `A4 = M C4(beta) N C3(alpha) B C2 C1 A0`. The output
-//! CSV has the columns `frame_id, camera_qw, camera_qx, camera_qy, camera_qz`: the predicted
-//! ICRS to camera attitude, scalar first with `w >= 0`, `v_camera = R(q) v_icrs`.
+//! CSV has the columns `frame_id, camera_qw, camera_qx, camera_qy, camera_qz,
+//! boresight_sigma_arcsec, roll_sigma_arcsec, model_boresight_sigma_arcsec,
+//! model_roll_sigma_arcsec`: the predicted ICRS to camera attitude, scalar first with
+//! `w >= 0`, `v_camera = R(q) v_icrs`; the 1-sigma of its error against the true camera
+//! across the optical axis (`sqrt(var_x + var_y)`) and about it, from the calibration's
+//! parameter covariance, the row's tracker covariance and the gimbal jitter the calibration
+//! found ([`boresight_calib::PredictionUncertainty`]); and the calibration's part of those
+//! alone (the error against what a perfect calibration predicts from the same row). A sigma
+//! is empty when it is not known (a deficient calibration; the roll of the paper's model,
+//! which does not estimate it).
 
 use std::io::Read;
 
+use boresight_calib::covariance_from_sigmas;
 use boresight_frames::gimbal::GimbalAngles;
 use boresight_frames::{ARCSEC_PER_RAD, Camera, Icrs, Rotation};
 
@@ -19,13 +28,20 @@ use crate::telemetry::TelemetryRow;
 pub const MOUNT_TOLERANCE_RAD: f64 = 1e-8;
 
 /// The header of a predictions file.
-pub const PREDICTION_COLUMNS: [&str; 5] = [
+pub const PREDICTION_COLUMNS: [&str; 9] = [
     "frame_id",
     "camera_qw",
     "camera_qx",
     "camera_qy",
     "camera_qz",
+    "boresight_sigma_arcsec",
+    "roll_sigma_arcsec",
+    "model_boresight_sigma_arcsec",
+    "model_roll_sigma_arcsec",
 ];
+
+/// The columns of a predictions file without sigmas (as written before they were added).
+const ATTITUDE_COLUMNS: usize = 5;
 
 /// One predicted camera attitude.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -34,6 +50,14 @@ pub struct Prediction {
     pub frame_id: u64,
     /// The predicted camera attitude.
     pub camera: Rotation<Icrs, Camera>,
+    /// 1-sigma of its error across the optical axis, arcsec, when known.
+    pub boresight_sigma_arcsec: Option<f64>,
+    /// 1-sigma of its roll error, arcsec, when known.
+    pub roll_sigma_arcsec: Option<f64>,
+    /// The calibration's part of the boresight 1-sigma, arcsec, when known.
+    pub model_boresight_sigma_arcsec: Option<f64>,
+    /// The calibration's part of the roll 1-sigma, arcsec, when known.
+    pub model_roll_sigma_arcsec: Option<f64>,
 }
 
 /// Why predictions could not be made or read.
@@ -96,15 +120,35 @@ pub fn predict(
             });
         }
     }
+    let uncertainty = calibration.uncertainty();
     Ok(rows
         .iter()
         .map(|r| {
             // Finite: checked when the row was read.
             let angles = GimbalAngles::new(r.outer_deg.to_radians(), r.inner_deg.to_radians())
                 .unwrap_or(GimbalAngles::zero());
+            let tracker_cov = covariance_from_sigmas(
+                r.tracker_sigma_arcsec
+                    .unwrap_or(system.tracker_sigma_arcsec)
+                    .map(|s| s / ARCSEC_PER_RAD),
+            );
+            let sigma = uncertainty.as_ref().map(|u| {
+                calibration
+                    .model
+                    .prediction_covariance(u, &tracker_cov, &angles)
+            });
             Prediction {
                 frame_id: r.frame_id,
                 camera: calibration.model.predict_at(&r.tracker, &angles),
+                boresight_sigma_arcsec: sigma.map(|c| c.boresight_sigma() * ARCSEC_PER_RAD),
+                roll_sigma_arcsec: sigma
+                    .and_then(|c| c.roll_sigma())
+                    .map(|s| s * ARCSEC_PER_RAD),
+                model_boresight_sigma_arcsec: sigma
+                    .map(|c| c.model_boresight_sigma() * ARCSEC_PER_RAD),
+                model_roll_sigma_arcsec: sigma
+                    .and_then(|c| c.model_roll_sigma())
+                    .map(|s| s * ARCSEC_PER_RAD),
             }
         })
         .collect())
@@ -116,9 +160,18 @@ pub fn write_predictions(predictions: &[Prediction]) -> String {
     out.push('\n');
     for p in predictions {
         let q = p.camera.to_wxyz();
+        let opt = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
         out.push_str(&format!(
-            "{},{},{},{},{}\n",
-            p.frame_id, q[0], q[1], q[2], q[3]
+            "{},{},{},{},{},{},{},{},{}\n",
+            p.frame_id,
+            q[0],
+            q[1],
+            q[2],
+            q[3],
+            opt(p.boresight_sigma_arcsec),
+            opt(p.roll_sigma_arcsec),
+            opt(p.model_boresight_sigma_arcsec),
+            opt(p.model_roll_sigma_arcsec)
         ));
     }
     out
@@ -138,10 +191,18 @@ pub fn read_predictions(
         .trim(csv::Trim::All)
         .from_reader(reader);
     let header = csv.headers().map_err(|e| fail(1, e.to_string()))?.clone();
-    if header.iter().ne(PREDICTION_COLUMNS) {
+    let with_sigmas = header.iter().eq(PREDICTION_COLUMNS);
+    if !with_sigmas
+        && header
+            .iter()
+            .ne(PREDICTION_COLUMNS[..ATTITUDE_COLUMNS].iter().copied())
+    {
         return Err(fail(
             1,
-            format!("expected the header {}", PREDICTION_COLUMNS.join(",")),
+            format!(
+                "expected the header {} (the four sigma columns may be absent)",
+                PREDICTION_COLUMNS.join(",")
+            ),
         ));
     }
     let mut out = Vec::new();
@@ -167,7 +228,30 @@ pub fn read_predictions(
             })?;
         }
         let camera = Rotation::from_wxyz(q).map_err(|e| fail(line, e.to_string()))?;
-        out.push(Prediction { frame_id, camera });
+        let sigma = |k: usize| -> Result<Option<f64>, PredictError> {
+            let v = cell(k);
+            if !with_sigmas || v.is_empty() {
+                return Ok(None);
+            }
+            match v.parse::<f64>() {
+                Ok(s) if s.is_finite() && s >= 0.0 => Ok(Some(s)),
+                _ => Err(fail(
+                    line,
+                    format!(
+                        "{} `{v}`: expected a non-negative number or nothing",
+                        PREDICTION_COLUMNS[k]
+                    ),
+                )),
+            }
+        };
+        out.push(Prediction {
+            frame_id,
+            camera,
+            boresight_sigma_arcsec: sigma(5)?,
+            roll_sigma_arcsec: sigma(6)?,
+            model_boresight_sigma_arcsec: sigma(7)?,
+            model_roll_sigma_arcsec: sigma(8)?,
+        });
     }
     Ok(out)
 }

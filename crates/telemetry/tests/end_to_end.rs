@@ -25,6 +25,7 @@ use boresight_sim::scenario::{FrameCount, Scenario};
 use boresight_sim::sky::Sky;
 use boresight_telemetry::calibrate::{CalibrateParams, CalibrationRun, calibrate};
 use boresight_telemetry::calibration::{Calibration, ModelKind, ObservableVerdict};
+use boresight_telemetry::evaluate::{TruthAttitude, TruthKind, evaluate};
 use boresight_telemetry::predict::{Prediction, predict, read_predictions, write_predictions};
 use boresight_telemetry::system::System;
 use boresight_telemetry::telemetry::{
@@ -201,6 +202,25 @@ fn full_model_predicts_held_out_poses_to_the_issue_targets() {
     // The issue's targets.
     assert!(bore < 1.5, "boresight RMS {bore} arcsec");
     assert!(roll < 10.0, "roll RMS {roll} arcsec");
+    // The per-row sigmas describe the errors against the true camera (there the tracker's
+    // own noise dominates, independently per row): RMS error / RMS sigma within 0.8 to 1.25
+    // (the uncertainty issue's band; 600 rows measure it to about 3 %).
+    let truth: Vec<TruthAttitude> = e
+        .truth
+        .frames
+        .iter()
+        .map(|t| TruthAttitude {
+            frame_id: t.frame_id,
+            camera: wxyz(t.camera_true),
+        })
+        .collect();
+    let ev = evaluate(&predictions, &truth, TruthKind::TrueCamera, 0).unwrap();
+    let c = ev.sigma_calibration;
+    eprintln!("against the true camera, RMS error / RMS sigma: {c:?}");
+    assert_eq!(c.boresight_rows, predictions.len());
+    for ratio in [c.boresight_ratio.unwrap(), c.roll_ratio.unwrap()] {
+        assert!((0.8..=1.25).contains(&ratio), "{c:?}");
+    }
     // Every injected gross error (1 to 10 degrees, thousands of sigmas) is rejected.
     let rejected: Vec<u64> = run
         .calibration

@@ -78,6 +78,16 @@ impl Calibration {
                 value: "abc".into(),
                 reason: "expected a number".into(),
             }],
+            noise: Some(NoiseFound {
+                covariance: "components".into(),
+                camera_factor: 1.02,
+                tracker_factor: 0.97,
+                outer_jitter_arcsec: 3.5,
+                inner_jitter_arcsec: 0.0,
+                jitter_se_arcsec: (Some(0.4), None),
+                held: vec!["inner jitter".into()],
+                sandwich_ratio: vec![Some(1.01); 7],
+            }),
         };
         Calibration::new(file, "example.ron", "")
     }

@@ -226,6 +226,73 @@ pub struct CalibrationFile {
     pub frames: FrameAccount,
     /// Rows skipped as bad, with their reasons.
     pub skipped_rows: Vec<SkippedRow>,
+    /// The noise the calibration found, which the predictions' sigmas use (absent from files
+    /// of earlier versions: the predictions then have the parameters' and the tracker's part
+    /// only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub noise: Option<NoiseFound>,
+}
+
+/// The noise a calibration found (see `boresight_calib::noise`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NoiseFound {
+    /// Which covariance the parameters' sigmas are: `components` (the estimated noise model),
+    /// `sandwich` (the noise model did not describe the residuals), `stated-scaled` (the
+    /// stated covariances times `max(1, variance_factor)`), or `per-frame scatter` (the
+    /// paper's estimator: the sample sigmas of its per-frame angles).
+    pub covariance: String,
+    /// Factor on the stated camera covariance.
+    pub camera_factor: f64,
+    /// Factor on the stated tracker covariance.
+    pub tracker_factor: f64,
+    /// Outer-axis gimbal jitter unseen by the encoders, 1-sigma, arcsec.
+    pub outer_jitter_arcsec: f64,
+    /// Inner-axis gimbal jitter, 1-sigma, arcsec.
+    pub inner_jitter_arcsec: f64,
+    /// Standard errors of the two jitters, arcsec, when estimated.
+    pub jitter_se_arcsec: (Option<f64>, Option<f64>),
+    /// Components held at zero (no design or a negative estimate).
+    pub held: Vec<String>,
+    /// Per parameter, the sandwich sigma over the noise model's.
+    pub sandwich_ratio: Vec<Option<f64>>,
+}
+
+impl NoiseFound {
+    /// The file's form of an estimator's noise report.
+    pub fn from_report(n: &boresight_calib::NoiseReport) -> Self {
+        use boresight_calib::CovarianceMethod;
+        let a = |v: f64| v * boresight_frames::ARCSEC_PER_RAD;
+        Self {
+            covariance: match n.method {
+                CovarianceMethod::Components => "components",
+                CovarianceMethod::Sandwich => "sandwich",
+                CovarianceMethod::StatedScaled => "stated-scaled",
+            }
+            .to_owned(),
+            camera_factor: n.components.camera_factor,
+            tracker_factor: n.components.tracker_factor,
+            outer_jitter_arcsec: a(n.components.outer_jitter),
+            inner_jitter_arcsec: a(n.components.inner_jitter),
+            jitter_se_arcsec: (
+                n.jitter_standard_error[0].map(a),
+                n.jitter_standard_error[1].map(a),
+            ),
+            held: n.held.clone(),
+            sandwich_ratio: n.sandwich_ratio.clone(),
+        }
+    }
+
+    /// The components, radians.
+    pub fn components(&self) -> boresight_calib::NoiseComponents {
+        let r = |v: f64| v / boresight_frames::ARCSEC_PER_RAD;
+        boresight_calib::NoiseComponents {
+            camera_factor: self.camera_factor,
+            tracker_factor: self.tracker_factor,
+            outer_jitter: r(self.outer_jitter_arcsec),
+            inner_jitter: r(self.inner_jitter_arcsec),
+        }
+    }
 }
 
 pub(super) fn q4((w, x, y, z): (f64, f64, f64, f64)) -> [f64; 4] {
