@@ -184,7 +184,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         .build()
         .context("starting the thread pool")?;
     let due: Vec<u64> = (0..args.runs).filter(|k| !done.contains(k)).collect();
-    let progress = crate::progress::Progress::new(&name, args.runs);
+    let progress = crate::progress::Progress::counting(&name, args.runs, "runs");
     progress.set(done.len() as u64);
     let batch = (pool.current_num_threads() * 4).max(1);
     let mut errors: Vec<(u64, String)> = Vec::new();

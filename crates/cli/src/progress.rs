@@ -11,6 +11,8 @@ const LINE_INTERVAL: Duration = Duration::from_secs(5);
 
 pub(crate) struct Progress {
     name: String,
+    /// What is counted (`frames`, `runs`).
+    unit: &'static str,
     total: u64,
     started: Instant,
     bar: Option<ProgressBar>,
@@ -19,12 +21,17 @@ pub(crate) struct Progress {
 
 impl Progress {
     pub(crate) fn new(name: &str, total: u64) -> Self {
+        Self::counting(name, total, "frames")
+    }
+
+    /// A progress of `total` things called `unit`.
+    pub(crate) fn counting(name: &str, total: u64, unit: &'static str) -> Self {
         let bar = std::io::stderr().is_terminal().then(|| {
             let bar = ProgressBar::new(total);
             bar.set_style(
-                ProgressStyle::with_template(
-                    "{msg:>14} [{bar:40}] {pos}/{len} frames  {per_sec}  eta {eta}",
-                )
+                ProgressStyle::with_template(&format!(
+                    "{{msg:>14}} [{{bar:40}}] {{pos}}/{{len}} {unit}  {{per_sec}}  eta {{eta}}"
+                ))
                 .unwrap_or_else(|_| ProgressStyle::default_bar())
                 .progress_chars("=> "),
             );
@@ -33,6 +40,7 @@ impl Progress {
         });
         Self {
             name: name.to_owned(),
+            unit,
             total,
             started: Instant::now(),
             bar,
@@ -55,8 +63,10 @@ impl Progress {
             let rate = done as f64 / secs.max(1e-9);
             let eta = (self.total.saturating_sub(done)) as f64 / rate.max(1e-9);
             eprintln!(
-                "{}: {done}/{} frames, {rate:.0} frames/s, eta {eta:.0} s",
-                self.name, self.total
+                "{}: {done}/{} {unit}, {rate:.1} {unit}/s, eta {eta:.0} s",
+                self.name,
+                self.total,
+                unit = self.unit
             );
         }
     }

@@ -204,7 +204,7 @@ fn full_model_predicts_held_out_poses_to_the_issue_targets() {
     assert!(roll < 10.0, "roll RMS {roll} arcsec");
     // The per-row sigmas describe the errors against the true camera (there the tracker's
     // own noise dominates, independently per row): RMS error / RMS sigma within 0.8 to 1.25
-    // (the uncertainty issue's band; 600 rows measure it to about 3 %).
+    // (the uncertainty issue's band; 200 rows measure it to about 5 %; measured 1.09, 1.07).
     let truth: Vec<TruthAttitude> = e
         .truth
         .frames
