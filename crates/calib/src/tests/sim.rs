@@ -3,7 +3,7 @@
 use boresight_frames::gimbal::{GimbalAngles, Mounts};
 use boresight_frames::misalignment::TruthChain;
 use boresight_frames::{ARCSEC_PER_RAD, Frame, Rotation};
-use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use nalgebra::{UnitQuaternion, Vector3};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
@@ -79,14 +79,9 @@ impl Scenario {
     }
 }
 
+/// A uniform random rotation: the workspace's one ([`Rotation::uniform`]).
 pub(crate) fn random_rotation<A: Frame, B: Frame>(rng: &mut ChaCha8Rng) -> Rotation<A, B> {
-    let q = Quaternion::new(
-        rng.sample::<f64, _>(StandardNormal),
-        rng.sample(StandardNormal),
-        rng.sample(StandardNormal),
-        rng.sample(StandardNormal),
-    );
-    Rotation::from_quaternion_unchecked(UnitQuaternion::new_normalize(q))
+    Rotation::uniform(rng)
 }
 
 fn gaussian(rng: &mut ChaCha8Rng, sigma: [f64; 3]) -> Vector3<f64> {

@@ -19,5 +19,15 @@ fn results_round_trip_through_ron_and_are_send_sync() {
     assert_eq!(back.sigmas, fit.sigmas);
     let obs_text = ron::to_string(&frames[0]).unwrap();
     let obs_back: Observation = ron::from_str(&obs_text).unwrap();
-    assert_eq!(obs_back, frames[0]);
+    // The numbers come back exactly; a quaternion is normalised again on reading, which may
+    // move its last bit: the attitudes agree to 1e-15 rad, everything else exactly.
+    let o = &frames[0];
+    assert!(obs_back.tracker.angle_to(&o.tracker) < 1e-15);
+    let (cb, co) = (obs_back.camera.unwrap(), o.camera.unwrap());
+    assert!(cb.attitude.angle_to(&co.attitude) < 1e-15);
+    assert_eq!(cb.cov, co.cov);
+    assert_eq!(
+        (obs_back.time_s, obs_back.frame_id, obs_back.tracker_cov, obs_back.angles),
+        (o.time_s, o.frame_id, o.tracker_cov, o.angles)
+    );
 }
