@@ -27,7 +27,12 @@ fn results_round_trip_through_ron_and_are_send_sync() {
     assert!(cb.attitude.angle_to(&co.attitude) < 1e-15);
     assert_eq!(cb.cov, co.cov);
     assert_eq!(
-        (obs_back.time_s, obs_back.frame_id, obs_back.tracker_cov, obs_back.angles),
+        (
+            obs_back.time_s,
+            obs_back.frame_id,
+            obs_back.tracker_cov,
+            obs_back.angles
+        ),
         (o.time_s, o.frame_id, o.tracker_cov, o.angles)
     );
 }
