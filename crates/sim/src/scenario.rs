@@ -377,7 +377,8 @@ pub enum GimbalNoise {
         /// Inner amplitude, degrees.
         inner_deg: NonNegative,
     },
-    /// The paper's 3.3.2 form: `amplitude x U(-1, 1)` (zero mean).
+    /// `amplitude x U(-1, 1)` (zero mean). Not the paper's 3.3.2 form: read as written (its
+    /// inputs are means), 3.3.2 is `Uniform` on 3.3.1's offsets (see `docs/reproduction.md`).
     Symmetric {
         /// Outer amplitude, degrees.
         outer_deg: NonNegative,
