@@ -307,6 +307,7 @@ impl TwoAngleInput {
             })?;
         }
         let mut distances = self.storage.store::<f64>("two-angle distances");
+        let mut weight_store = self.storage.store::<Sym3>("two-angle weights");
         let mut components = NoiseComponents::STATED;
         let mut held = Vec::new();
         let mut jitter_standard_error = [None, None];
@@ -323,6 +324,7 @@ impl TwoAngleInput {
             located = locate(
                 frames,
                 &mut distances,
+                &mut weight_store,
                 &mut scratch,
                 limit,
                 params,
@@ -447,9 +449,11 @@ struct Located {
 }
 
 /// The robust weighted location at fixed noise components, from `start`.
+#[allow(clippy::too_many_arguments)]
 fn locate(
     frames: &mut Store<Prepared>,
     distances: &mut Store<f64>,
+    weight_store: &mut Store<Sym3>,
     scratch: &mut Vec<i64>,
     limit: usize,
     params: &TwoAngleParams,
@@ -476,7 +480,15 @@ fn locate(
         distances.push_zeros(usable)?;
     }
     let mut buffer = Vec::with_capacity(CHUNK);
+    // The frames' weights under these components, computed once (a 3x3 inverse each) and
+    // read in every pass.
     let mut weights = Vec::with_capacity(CHUNK);
+    weight_store.clear()?;
+    let mut chunks = frames.chunks()?;
+    while let Some(chunk) = chunks.next_chunk()? {
+        weights_of(chunk, components, &mut weights)?;
+        weight_store.extend_from_slice(&weights)?;
+    }
     let mut iterations = 0;
     let mut last_step = f64::INFINITY;
     let (mut info, mut scale) = (Matrix3::zeros(), 1.0);
@@ -484,14 +496,13 @@ fn locate(
         iterations += 1;
         if iterations <= params.reweight_iterations {
             distances.clear()?;
-            let mut chunks = frames.chunks()?;
-            while let Some(chunk) = chunks.next_chunk()? {
-                weights_of(chunk, components, &mut weights)?;
+            let (mut fc, mut wc) = (frames.chunks()?, weight_store.chunks()?);
+            while let (Some(chunk), Some(weights)) = (fc.next_chunk()?, wc.next_chunk()?) {
                 buffer.clear();
                 buffer.extend(
                     chunk
                         .iter()
-                        .zip(&weights)
+                        .zip(weights)
                         .map(|(f, w)| distance_sq(f, w, &theta)),
                 );
                 distances.extend_from_slice(&buffer)?;
@@ -502,13 +513,18 @@ fn locate(
         let weigh = params.robust.squared_weigher(scale);
         let mut info_packed: Sym3 = [0.0; 6];
         let mut rhs = [0.0; 3];
-        let (mut fc, mut dc) = (frames.chunks()?, distances.chunks()?);
-        while let (Some(fs), Some(ds)) = (fc.next_chunk()?, dc.next_chunk()?) {
-            weights_of(fs, components, &mut weights)?;
+        let (mut fc, mut dc, mut wc) = (
+            frames.chunks()?,
+            distances.chunks()?,
+            weight_store.chunks()?,
+        );
+        while let (Some(fs), Some(ds), Some(ws)) =
+            (fc.next_chunk()?, dc.next_chunk()?, wc.next_chunk()?)
+        {
             buffer.clear();
             buffer.extend(ds.iter().map(|&q| weigh.weight(q)));
             // No branch on `w > 0`: a rejected frame adds exact zeros.
-            for ((f, &w), wm) in fs.iter().zip(&buffer).zip(&weights) {
+            for ((f, &w), wm) in fs.iter().zip(&buffer).zip(ws) {
                 let wt = sym_mul(wm, &f.theta);
                 for (sum, x) in info_packed.iter_mut().zip(wm) {
                     *sum += w * x;
