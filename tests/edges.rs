@@ -191,6 +191,7 @@ fn observations(truth: &ChainErrors, poses: &[(f64, f64)], seed: u64) -> Vec<Cal
             let angles = GimbalAngles::new(outer, inner).unwrap();
             let camera = truth.camera_attitude(&mounts, &tracker, &angles);
             CalibObservation {
+                motion: None,
                 time_s: i as f64,
                 frame_id: i as u64,
                 tracker,

@@ -53,6 +53,7 @@ fn frames(n: usize) -> (Mounts, Vec<Observation>) {
             UnitQuaternion::from_scaled_axis(normal3(cam)) * camera_true.quaternion(),
         );
         out.push(Observation {
+            motion: None,
             time_s: i as f64,
             frame_id: i as u64,
             tracker,

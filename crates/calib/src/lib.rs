@@ -42,6 +42,7 @@
 //!     frames.push(Observation {
 //!         time_s: t, frame_id: i, tracker, tracker_cov: sigma, angles,
 //!         camera: Some(boresight_calib::CameraSolution { attitude: camera, cov: sigma }),
+//!         motion: None,
 //!     });
 //! }
 //! let fit = fit_full_model(&mounts, &frames, &FullModelParams::default())?;
@@ -73,7 +74,7 @@ pub use full::{
 pub use model::CalibratedModel;
 pub use noise::{CovarianceMethod, NoiseComponents, NoiseModel, NoiseReport};
 pub use observation::{
-    CameraSolution, Observation, ObservationSink, covariance_from_sigmas, validate,
+    CameraSolution, Motion, Observation, ObservationSink, covariance_from_sigmas, validate,
 };
 pub use paper::{
     PaperEstimate, PaperFigures, PaperFrame, PaperInput, PaperParams, PaperVerdict, paper_estimate,

@@ -10,7 +10,7 @@
 
 use boresight_frames::gimbal::GimbalAngles;
 use boresight_frames::{Camera, Icrs, Rotation, StarTracker};
-use nalgebra::{Matrix3, UnitQuaternion};
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::CalibError;
@@ -44,6 +44,28 @@ pub struct Observation {
     pub angles: GimbalAngles,
     /// The camera's solution, or `None` when it did not solve (the frame is counted).
     pub camera: Option<CameraSolution>,
+    /// How the tracker and the gimbal were moving at `time_s`, when known (from the sensor
+    /// streams): what lets a model with a camera time offset see that offset. `None` for a
+    /// frame of the one-row-per-frame file, which carries no rates.
+    #[serde(default)]
+    pub motion: Option<Motion>,
+}
+
+/// The rates of a frame's inputs at its time, so that an estimator can move the frame by a
+/// small time offset `dt` to first order.
+///
+/// With `omega` the tracker's body angular velocity (tracker axes) the tracker attitude
+/// moves as `A0(t + dt) = exp(-[omega dt]) A0(t)` (the ICRS-to-tracker rotation turns the
+/// other way to the body), and the encoder angles as `alpha(t + dt) = alpha(t) + outer_rate
+/// dt`, `beta(t + dt) = beta(t) + inner_rate dt`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Motion {
+    /// The tracker's body angular velocity, rad/s, in tracker components.
+    pub tracker_rate: Vector3<f64>,
+    /// The outer encoder's rate, rad/s.
+    pub outer_rate: f64,
+    /// The inner encoder's rate, rad/s.
+    pub inner_rate: f64,
 }
 
 /// An estimator's input, fed one observation at a time ([`PaperInput`](crate::PaperInput),
@@ -139,6 +161,24 @@ impl Observation {
                     self.angles.inner()
                 ),
             ));
+        }
+        if let Some(m) = &self.motion {
+            let finite = m.tracker_rate.iter().all(|x| x.is_finite())
+                && m.outer_rate.is_finite()
+                && m.inner_rate.is_finite();
+            if !finite {
+                return Err(fail(
+                    "motion",
+                    format!(
+                        "rates ({}, {}, {}; {}, {}) are not finite",
+                        m.tracker_rate.x,
+                        m.tracker_rate.y,
+                        m.tracker_rate.z,
+                        m.outer_rate,
+                        m.inner_rate
+                    ),
+                ));
+            }
         }
         if let Some(camera) = &self.camera {
             check_quaternion(camera.attitude.quaternion())

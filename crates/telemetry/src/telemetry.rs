@@ -421,6 +421,7 @@ pub fn observations(rows: &[TelemetryRow], system: &System) -> Vec<Observation> 
                     .unwrap_or(system.camera_sigma_arcsec))),
             });
             Observation {
+                motion: None,
                 time_s: r.time_s,
                 frame_id: r.frame_id,
                 tracker: r.tracker,

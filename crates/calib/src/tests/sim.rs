@@ -152,6 +152,7 @@ pub(crate) fn simulate(s: &Scenario, seed: u64) -> (Vec<Observation>, Vec<usize>
             gross.push(i);
         }
         out.push(Observation {
+            motion: None,
             time_s: i as f64,
             frame_id: 1000 + i as u64,
             tracker,

@@ -66,6 +66,7 @@ pub fn observation(
         _ => None,
     };
     Ok(Observation {
+        motion: None,
         time_s: r.time_s,
         frame_id: r.frame,
         tracker,
