@@ -49,6 +49,7 @@
 
 #![deny(missing_docs)]
 
+pub mod aberration;
 mod error;
 mod frame;
 pub mod gimbal;

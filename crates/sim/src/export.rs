@@ -223,6 +223,7 @@ impl<'a> Exporter<'a> {
             inner_range_deg: self.inner,
             tracker_sigma_arcsec: self.tracker_sigma,
             camera_sigma_arcsec: self.camera_sigma,
+            streams: Default::default(),
         }
     }
 

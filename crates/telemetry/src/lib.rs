@@ -37,3 +37,4 @@ pub mod predict;
 pub mod split;
 pub mod system;
 pub mod telemetry;
+pub mod time;

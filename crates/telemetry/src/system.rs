@@ -9,17 +9,39 @@
 //!     inner_range_deg: (-180.0, 180.0),
 //!     tracker_sigma_arcsec: (5.0, 5.0, 40.0),
 //!     camera_sigma_arcsec: (2.0, 2.0, 30.0),
+//!     // optional, for the sensor streams (`crate::streams`), with these defaults:
+//!     epoch: None,                          // Some("2026-03-01T00:00:00 UTC")
+//!     tracker_aberration: Corrected,        // or Uncorrected
+//!     camera_aberration: Corrected,
+//!     tracker_boresight: (0.0, 0.0, 1.0),   // the sensor's boresight axis, its own components
+//!     camera_boresight: (0.0, 0.0, 1.0),
+//!     stream_gap_factor: 3.0,               // longest interpolated gap / median interval
+//!     orbit_period_s: None,                 // Some(5400.0): for harmonic terms in orbit phase
+//!     orbit_phase_epoch: None,              // Some("2026-03-01T00:10:00 UTC"): phase 0
 //! )
 //! ```
 //!
 //! Quaternions are scalar first, `v_to = R(q) v_from`, norm within 1e-6 of 1. The encoder
 //! ranges bound the angles a telemetry row may carry. The sigmas (1 sigma per axis, roll last)
 //! weight the frames of a telemetry file that has no sigma columns.
+//!
+//! `epoch` (a time tag, `crate::time`) is the zero of the streams' plain-number times and of
+//! every internal time; without it the first time tag read is. `*_aberration` says whether a
+//! sensor's attitude output already removes stellar aberration (`Corrected`: its attitude is
+//! geometric) or not (`Uncorrected`: corrected here from the velocity stream, about the
+//! sensor's `*_boresight`, `boresight_frames::aberration`). `stream_gap_factor` (1.5 to 100)
+//! times a stream's median sampling interval is the longest gap interpolated over.
+//! `orbit_period_s` (60 s to 1e8 s) and `orbit_phase_epoch` (phase 0; default the epoch) give
+//! the orbit phase of harmonic terms.
 
 use serde::{Deserialize, Serialize};
 
 use boresight_frames::gimbal::Mounts;
 use boresight_frames::{Body, FrameError, GimbalBase, Rotation, StarTracker};
+use hifitime::Epoch;
+use nalgebra::Vector3;
+
+use crate::time::{elapsed_s, parse_time_tag};
 
 /// Why a system file was refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -36,7 +58,7 @@ pub struct SystemError {
 }
 
 /// The system file as written.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SystemFile {
     /// `C1`: star tracker to body, `(w, x, y, z)`.
@@ -55,6 +77,100 @@ pub struct SystemFile {
     /// Camera 1-sigma `(x, y, roll)`, arcsec, for rows without sigma columns.
     #[serde(default = "default_camera_sigma")]
     pub camera_sigma_arcsec: (f64, f64, f64),
+    /// The zero of internal times and of plain-number stream times (a time tag).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub epoch: Option<String>,
+    /// Whether the tracker's attitudes already remove stellar aberration.
+    #[serde(default)]
+    pub tracker_aberration: AberrationOutput,
+    /// Whether the camera's attitudes already remove stellar aberration.
+    #[serde(default)]
+    pub camera_aberration: AberrationOutput,
+    /// The tracker's boresight axis, tracker components.
+    #[serde(default = "default_boresight")]
+    pub tracker_boresight: (f64, f64, f64),
+    /// The camera's boresight axis, camera components.
+    #[serde(default = "default_boresight")]
+    pub camera_boresight: (f64, f64, f64),
+    /// Longest interpolated gap of a stream, in its median sampling intervals.
+    #[serde(default = "default_gap_factor")]
+    pub stream_gap_factor: f64,
+    /// The orbit period, seconds, for terms harmonic in orbit phase.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub orbit_period_s: Option<f64>,
+    /// The instant of orbit phase 0 (a time tag); default the epoch.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub orbit_phase_epoch: Option<String>,
+}
+
+/// Whether a sensor's attitude output removes stellar aberration.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum AberrationOutput {
+    /// The attitude is geometric (aberration removed by the sensor), used as it is.
+    #[default]
+    Corrected,
+    /// The attitude is apparent; corrected here when a velocity stream is given.
+    Uncorrected,
+}
+
+/// The system file's settings for the sensor streams, checked.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StreamSettings {
+    /// The epoch of internal times, when the file gives one.
+    pub epoch: Option<Epoch>,
+    /// Tracker output.
+    pub tracker_aberration: AberrationOutput,
+    /// Camera output.
+    pub camera_aberration: AberrationOutput,
+    /// The tracker's boresight, tracker components, unit.
+    pub tracker_boresight: Vector3<f64>,
+    /// The camera's boresight, camera components, unit.
+    pub camera_boresight: Vector3<f64>,
+    /// Longest interpolated gap / median interval.
+    pub gap_factor: f64,
+    /// Orbit period, seconds.
+    pub orbit_period_s: Option<f64>,
+    /// Phase 0 of the orbit (default: the epoch).
+    pub orbit_phase_epoch: Option<Epoch>,
+}
+
+impl Default for StreamSettings {
+    fn default() -> Self {
+        Self {
+            epoch: None,
+            tracker_aberration: AberrationOutput::Corrected,
+            camera_aberration: AberrationOutput::Corrected,
+            tracker_boresight: Vector3::z(),
+            camera_boresight: Vector3::z(),
+            gap_factor: DEFAULT_GAP_FACTOR,
+            orbit_period_s: None,
+            orbit_phase_epoch: None,
+        }
+    }
+}
+
+impl StreamSettings {
+    /// The orbit phase (radians in `[0, 2 pi)`) at `t`, when the file gives a period; the
+    /// phase reference defaults to `epoch` (the timeline's).
+    pub fn orbit_phase(&self, t: Epoch, epoch: Epoch) -> Option<f64> {
+        let period = self.orbit_period_s?;
+        let zero = self.orbit_phase_epoch.unwrap_or(epoch);
+        Some((elapsed_s(zero, t) / period).rem_euclid(1.0) * std::f64::consts::TAU)
+    }
+}
+
+/// The default of `stream_gap_factor`.
+pub const DEFAULT_GAP_FACTOR: f64 = 3.0;
+/// The accepted range of `stream_gap_factor`.
+pub const GAP_FACTOR_RANGE: (f64, f64) = (1.5, 100.0);
+/// The accepted range of `orbit_period_s`.
+pub const ORBIT_PERIOD_RANGE_S: (f64, f64) = (60.0, 1e8);
+
+fn default_boresight() -> (f64, f64, f64) {
+    (0.0, 0.0, 1.0)
+}
+fn default_gap_factor() -> f64 {
+    DEFAULT_GAP_FACTOR
 }
 
 fn default_range() -> (f64, f64) {
@@ -80,6 +196,8 @@ pub struct System {
     pub tracker_sigma_arcsec: [f64; 3],
     /// Default camera sigmas, arcsec.
     pub camera_sigma_arcsec: [f64; 3],
+    /// The settings of the sensor streams (epoch, aberration, gaps, orbit).
+    pub streams: StreamSettings,
 }
 
 fn wxyz(q: (f64, f64, f64, f64)) -> [f64; 4] {
@@ -130,7 +248,9 @@ impl System {
                 ))
             }
         };
+        let streams = stream_settings(&file, &fail)?;
         Ok(Self {
+            streams,
             mounts: Mounts {
                 tracker_to_body,
                 body_to_gimbal_base,
@@ -147,7 +267,18 @@ impl System {
         let q = |r: [f64; 4]| (r[0], r[1], r[2], r[3]);
         let t = self.tracker_sigma_arcsec;
         let c = self.camera_sigma_arcsec;
+        let st = &self.streams;
+        let v = |v: Vector3<f64>| (v.x, v.y, v.z);
+        let tag = |e: Option<Epoch>| e.map(|e| format!("{} TAI", tai_iso(e)));
         let file = SystemFile {
+            epoch: tag(st.epoch),
+            tracker_aberration: st.tracker_aberration,
+            camera_aberration: st.camera_aberration,
+            tracker_boresight: v(st.tracker_boresight),
+            camera_boresight: v(st.camera_boresight),
+            stream_gap_factor: st.gap_factor,
+            orbit_period_s: st.orbit_period_s,
+            orbit_phase_epoch: tag(st.orbit_phase_epoch),
             tracker_to_body: q(self.mounts.tracker_to_body.to_wxyz()),
             body_to_gimbal_base: q(self.mounts.body_to_gimbal_base.to_wxyz()),
             outer_range_deg: self.outer_range_deg,
@@ -158,6 +289,70 @@ impl System {
         ron::ser::to_string_pretty(&file, ron::ser::PrettyConfig::default())
             .unwrap_or_else(|e| format!("/* could not write the system file: {e} */"))
     }
+}
+
+/// An epoch in TAI as `YYYY-MM-DDTHH:MM:SS.fffffffff` (nanoseconds: what a time tag holds).
+fn tai_iso(e: Epoch) -> String {
+    let (y, mo, d, h, mi, s, ns) = e.to_gregorian(hifitime::TimeScale::TAI);
+    format!("{y:04}-{mo:02}-{d:02}T{h:02}:{mi:02}:{s:02}.{ns:09}")
+}
+
+/// The stream settings of a parsed file, checked.
+fn stream_settings(
+    file: &SystemFile,
+    fail: &dyn Fn(&str, String) -> SystemError,
+) -> Result<StreamSettings, SystemError> {
+    let tag = |field: &str, t: &Option<String>| -> Result<Option<Epoch>, SystemError> {
+        t.as_deref()
+            .map(|t| parse_time_tag(t).map_err(|e| fail(field, format!("`{t}`: {e}"))))
+            .transpose()
+    };
+    let axis = |field: &str, (x, y, z): (f64, f64, f64)| -> Result<Vector3<f64>, SystemError> {
+        let v = Vector3::new(x, y, z);
+        let n = v.norm();
+        if n.is_finite() && (n - 1.0).abs() <= 1e-3 {
+            Ok(v / n)
+        } else {
+            Err(fail(
+                field,
+                format!("expected a unit axis (norm within 1e-3 of 1), found ({x}, {y}, {z})"),
+            ))
+        }
+    };
+    let (lo, hi) = GAP_FACTOR_RANGE;
+    if !(file.stream_gap_factor >= lo && file.stream_gap_factor <= hi) {
+        return Err(fail(
+            "stream_gap_factor",
+            format!("expected {lo} to {hi}, found {}", file.stream_gap_factor),
+        ));
+    }
+    if let Some(p) = file.orbit_period_s {
+        let (lo, hi) = ORBIT_PERIOD_RANGE_S;
+        if !(p >= lo && p <= hi) {
+            return Err(fail(
+                "orbit_period_s",
+                format!("expected {lo} to {hi} seconds, found {p}"),
+            ));
+        }
+    }
+    let epoch = tag("epoch", &file.epoch)?;
+    let orbit_phase_epoch = tag("orbit_phase_epoch", &file.orbit_phase_epoch)?;
+    if orbit_phase_epoch.is_some() && file.orbit_period_s.is_none() {
+        return Err(fail(
+            "orbit_phase_epoch",
+            "given without orbit_period_s".to_owned(),
+        ));
+    }
+    Ok(StreamSettings {
+        epoch,
+        tracker_aberration: file.tracker_aberration,
+        camera_aberration: file.camera_aberration,
+        tracker_boresight: axis("tracker_boresight", file.tracker_boresight)?,
+        camera_boresight: axis("camera_boresight", file.camera_boresight)?,
+        gap_factor: file.stream_gap_factor,
+        orbit_period_s: file.orbit_period_s,
+        orbit_phase_epoch,
+    })
 }
 
 /// The 1-based line where `field` first appears, or 0.
@@ -194,6 +389,62 @@ mod tests {
         assert!(e.message.contains("body_to_gimbal_base"), "{e}");
         let text = "(\n  tracker_to_body: (1.0, 0.0, 0.0, 0.0),\n  body_to_gimbal_base: (1.0, 0.0, 0.0, 0.0),\n  colour: 3,\n)";
         let e = System::parse(text, "s.ron").unwrap_err();
+        assert_eq!(e.line, 4, "{e}");
+    }
+
+    const MOUNTS: &str = "(\n  tracker_to_body: (1.0, 0.0, 0.0, 0.0),\n  body_to_gimbal_base: (1.0, 0.0, 0.0, 0.0),\n";
+
+    #[test]
+    fn stream_settings_parse_check_and_round_trip() {
+        let text = format!(
+            "{MOUNTS}  epoch: Some(\"2026-03-01T00:00:00 UTC\"),\n  tracker_aberration: Uncorrected,\n  \
+             camera_boresight: (0.0, 1.0, 0.0),\n  orbit_period_s: Some(5400.0),\n  \
+             orbit_phase_epoch: Some(\"2026-03-01T00:22:30 UTC\"),\n)"
+        );
+        let s = System::parse(&text, "s.ron").unwrap();
+        let st = &s.streams;
+        assert_eq!(st.tracker_aberration, AberrationOutput::Uncorrected);
+        assert_eq!(st.camera_aberration, AberrationOutput::Corrected);
+        assert_eq!(st.camera_boresight, Vector3::y());
+        let epoch = st.epoch.unwrap();
+        // A quarter period before phase 0's reference: phase 3 pi / 2.
+        let phase = st.orbit_phase(epoch, epoch).unwrap();
+        assert!(
+            (phase - 1.5 * std::f64::consts::PI).abs() < 1e-12,
+            "{phase}"
+        );
+        let again = System::parse(&s.to_ron(), "again.ron").unwrap();
+        assert_eq!(s, again);
+        // Old files: the defaults.
+        let old = System::parse(&format!("{MOUNTS})"), "old.ron").unwrap();
+        assert_eq!(old.streams, StreamSettings::default());
+    }
+
+    #[test]
+    fn stream_settings_out_of_range_name_line_and_field() {
+        for (line, needle) in [
+            (
+                "  epoch: Some(\"2026-03-01T00:00:00\"),",
+                "missing time scale",
+            ),
+            (
+                "  epoch: Some(\"2026-03-01T00:00:00 UT1\"),",
+                "unknown time scale",
+            ),
+            ("  stream_gap_factor: 0.5,", "stream_gap_factor"),
+            ("  orbit_period_s: Some(-1.0),", "orbit_period_s"),
+            ("  tracker_boresight: (0.0, 0.0, 2.0),", "unit axis"),
+            (
+                "  orbit_phase_epoch: Some(\"2026-03-01T00:00:00 TAI\"),",
+                "without orbit_period_s",
+            ),
+        ] {
+            let e = System::parse(&format!("{MOUNTS}{line}\n)"), "s.ron").unwrap_err();
+            assert_eq!(e.line, 4, "{e}");
+            assert!(e.message.contains(needle), "{e}");
+        }
+        let e =
+            System::parse(&format!("{MOUNTS}  camera_aberration: Maybe,\n)"), "s.ron").unwrap_err();
         assert_eq!(e.line, 4, "{e}");
     }
 }
