@@ -51,6 +51,14 @@ pub enum CalibError {
         /// Which argument.
         what: &'static str,
     },
+    /// A setting (not an observation) is out of its range.
+    #[error("{what}: {problem}")]
+    InvalidParameter {
+        /// Which setting.
+        what: &'static str,
+        /// What is wrong with it.
+        problem: String,
+    },
     /// The iteration did not converge.
     #[error(
         "{estimator}: no convergence after {iterations} iterations (last step {last_step:e} rad)"

@@ -63,6 +63,7 @@ mod paper;
 mod robust;
 mod so3;
 mod store;
+pub mod terms;
 mod two_angle;
 mod uncertainty;
 
@@ -81,6 +82,7 @@ pub use paper::{
 };
 pub use robust::{DownWeightReason, DownWeighted, RobustParams};
 pub use store::{PerFrame, Storage};
+pub use terms::{Breathing, ModelTerms, ParameterUnit, TermValues};
 pub use two_angle::{
     TwoAngleEstimate, TwoAngleInput, TwoAngleParams, angles_from_t, t_from_angles,
     two_angle_estimate, two_angle_jacobian,

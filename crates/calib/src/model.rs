@@ -6,22 +6,39 @@ use boresight_frames::misalignment::ChainErrors;
 use boresight_frames::{Camera, Icrs, Rotation, StarTracker};
 use serde::{Deserialize, Serialize};
 
-use crate::CalibError;
+use crate::{CalibError, ModelTerms, Motion, TermValues};
 
-/// The mounts `C1`, `C2` and the chain errors: `A4 = M C4(beta) N C3(alpha) B C2 C1 A0`.
+/// The mounts `C1`, `C2`, the chain errors and the optional terms:
+/// `A4 = M C4(beta) N C3(alpha) B C2 C1 A0` (with the terms of [`crate::terms`]).
 ///
 /// Every estimator of this crate produces one: the paper's and the two-angle estimators as a
 /// constant `T` in the camera frame (`B = I`, `gamma = 0`, `M = T`), the full model with all
-/// seven parameters.
+/// seven parameters and the terms it was asked for.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct CalibratedModel {
     /// The known mounting rotations.
     pub mounts: Mounts,
-    /// The estimated chain errors.
+    /// The estimated chain errors (the orbit average when the model breathes).
     pub chain: ChainErrors,
+    /// Which optional terms the model has (none for the paper's and two-angle models).
+    #[serde(default)]
+    pub terms: ModelTerms,
+    /// Their values (zero where a term is not in the model).
+    #[serde(default)]
+    pub values: TermValues,
 }
 
 impl CalibratedModel {
+    /// A model of the chain alone (no optional terms).
+    pub fn chain_only(mounts: Mounts, chain: ChainErrors) -> Self {
+        Self {
+            mounts,
+            chain,
+            terms: ModelTerms::default(),
+            values: TermValues::default(),
+        }
+    }
+
     /// The predicted camera attitude for a tracker attitude and the encoder angles `alpha`
     /// (outer) and `beta` (inner), radians. Refuses non-finite angles.
     pub fn predict(
@@ -36,12 +53,62 @@ impl CalibratedModel {
         Ok(self.predict_at(tracker, &angles))
     }
 
-    /// As [`CalibratedModel::predict`], for angles already checked.
+    /// As [`CalibratedModel::predict`], for angles already checked. The encoder terms are
+    /// applied; a breathing chain is taken at its orbit average (use
+    /// [`CalibratedModel::predict_true`] with the time).
     pub fn predict_at(
         &self,
         tracker: &Rotation<Icrs, StarTracker>,
         angles: &GimbalAngles,
     ) -> Rotation<Icrs, Camera> {
-        self.chain.camera_attitude(&self.mounts, tracker, angles)
+        self.chain
+            .camera_attitude(&self.mounts, tracker, &self.corrected(angles))
+    }
+
+    /// The camera's true attitude at the instant of `tracker` and `angles` (both read at
+    /// that instant on the encoders' clock), at frame time `time_s`: the encoder terms
+    /// applied and the chain at its orbit phase. The camera's own time offset does not enter:
+    /// this is where the camera points, not what it would report.
+    pub fn predict_true(
+        &self,
+        tracker: &Rotation<Icrs, StarTracker>,
+        angles: &GimbalAngles,
+        time_s: f64,
+    ) -> Rotation<Icrs, Camera> {
+        let chain = self.values.chain_at(&self.chain, &self.terms, time_s);
+        chain.camera_attitude(&self.mounts, tracker, &self.corrected(angles))
+    }
+
+    /// What the camera reports for a frame it stamps `time_s`, from the tracker and encoders
+    /// read at that stamp and their `motion`: [`CalibratedModel::predict_true`] moved by the
+    /// time offsets, to first order as in the fit (without motion, no move).
+    pub fn predict_stamped(
+        &self,
+        tracker: &Rotation<Icrs, StarTracker>,
+        angles: &GimbalAngles,
+        time_s: f64,
+        motion: Option<&Motion>,
+    ) -> Rotation<Icrs, Camera> {
+        let Some(m) = motion else {
+            return self.predict_true(tracker, angles, time_s);
+        };
+        let (s_c, s_t) = self.values.shifts();
+        let (alpha, beta) = crate::terms::shifted_angles(angles.outer(), angles.inner(), m, s_c);
+        let turn =
+            Rotation::<StarTracker, StarTracker>::from_rotation_vector(-m.tracker_rate * s_t);
+        let moved = match (GimbalAngles::new(alpha, beta), turn) {
+            (Ok(a), Ok(turn)) => (a, turn * *tracker),
+            _ => (*angles, *tracker),
+        };
+        self.predict_true(&moved.1, &moved.0, time_s)
+    }
+
+    /// The encoder readings with the scale and once-per-revolution terms applied.
+    fn corrected(&self, angles: &GimbalAngles) -> GimbalAngles {
+        if self.values.encoder_scale == [0.0; 2] && self.values.once_per_rev == [0.0; 4] {
+            return *angles;
+        }
+        let (a, b) = self.values.corrected_angles(angles.outer(), angles.inner());
+        GimbalAngles::new(a, b).unwrap_or(*angles)
     }
 }

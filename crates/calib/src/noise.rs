@@ -47,7 +47,7 @@
 //! second-order terms of a large jitter (products of the two axes' jitter, which the
 //! components take as independent noise across the optical axis although they are not).
 
-use nalgebra::{Matrix3, Matrix4, SMatrix, SVector, Vector3, Vector4};
+use nalgebra::{DMatrix, Matrix3, Matrix4, Vector3, Vector4};
 use serde::{Deserialize, Serialize};
 
 /// The smallest sensor factor: 1e-4 (a sensor a hundred times better than it states).
@@ -351,38 +351,43 @@ impl ComponentSums {
     }
 }
 
-/// The sandwich "meat", `sum_i g_i g_i^T`, for `P` parameters.
+/// The sandwich "meat", `sum_i g_i g_i^T`, over the parameters.
 #[derive(Debug, Clone)]
-pub(crate) struct Sandwich<const P: usize> {
-    meat: SMatrix<f64, P, P>,
+pub(crate) struct Sandwich {
+    meat: DMatrix<f64>,
 }
 
-impl<const P: usize> Sandwich<P> {
-    pub(crate) fn new() -> Self {
+impl Sandwich {
+    pub(crate) fn new(parameters: usize) -> Self {
         Self {
-            meat: SMatrix::zeros(),
+            meat: DMatrix::zeros(parameters, parameters),
         }
     }
 
     /// Adds a frame's weighted gradient `g_i`.
-    pub(crate) fn add(&mut self, g: &SVector<f64, P>) {
-        self.meat += g * g.transpose();
+    pub(crate) fn add(&mut self, g: &[f64]) {
+        let n = g.len();
+        for j in 0..n {
+            for i in 0..n {
+                self.meat[(i, j)] += g[i] * g[j];
+            }
+        }
     }
 
     /// `H^-1 meat H^-1` for the (pseudo-)inverse normal matrix `h_inv`.
-    pub(crate) fn covariance(&self, h_inv: &SMatrix<f64, P, P>) -> SMatrix<f64, P, P> {
-        h_inv * self.meat * h_inv
+    pub(crate) fn covariance(&self, h_inv: &DMatrix<f64>) -> DMatrix<f64> {
+        h_inv * &self.meat * h_inv
     }
 }
 
 /// Sandwich over model sigma per parameter, from the two covariances' diagonals; `None` where
 /// the model variance is not positive.
-pub(crate) fn sigma_ratios<const P: usize>(
-    model: &SMatrix<f64, P, P>,
-    sandwich: &SMatrix<f64, P, P>,
-    estimable: &[bool; P],
+pub(crate) fn sigma_ratios(
+    model: &DMatrix<f64>,
+    sandwich: &DMatrix<f64>,
+    estimable: &[bool],
 ) -> Vec<Option<f64>> {
-    (0..P)
+    (0..model.nrows())
         .map(|i| {
             (estimable[i] && model[(i, i)] > 0.0)
                 .then(|| (sandwich[(i, i)].max(0.0) / model[(i, i)]).sqrt())

@@ -156,10 +156,7 @@ impl PaperEstimate {
     /// The estimate as a model: `A4 = T A3` with the mean angles (the sign of `d_alpha` as
     /// the paper's `arccos` gives it, i.e. never negative).
     pub fn model(&self, mounts: &Mounts) -> CalibratedModel {
-        CalibratedModel {
-            mounts: *mounts,
-            chain: ChainErrors::from_paper(&self.misalignment),
-        }
+        CalibratedModel::chain_only(*mounts, ChainErrors::from_paper(&self.misalignment))
     }
 }
 

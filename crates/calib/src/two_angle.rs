@@ -120,6 +120,8 @@ impl TwoAngleEstimate {
     pub fn model(&self, mounts: &Mounts) -> CalibratedModel {
         CalibratedModel {
             mounts: *mounts,
+            terms: Default::default(),
+            values: Default::default(),
             chain: ChainErrors {
                 base: Vector3::zeros(),
                 nonorthogonality: 0.0,
@@ -366,7 +368,7 @@ impl TwoAngleInput {
         let mut used = 0usize;
         let mut down_weighted = Vec::new();
         let mut frames_down_weighted = 0;
-        let mut sandwich = Sandwich::<3>::new();
+        let mut sandwich = Sandwich::new(3);
         let mut weights = Vec::with_capacity(CHUNK);
         let (mut fc, mut dc) = (frames.chunks()?, distances.chunks()?);
         while let (Some(fs), Some(ds)) = (fc.next_chunk()?, dc.next_chunk()?) {
@@ -381,7 +383,7 @@ impl TwoAngleInput {
                         f.theta[2] - theta.z,
                     ];
                     chi2 += w * sym_quad(wm, &e).max(0.0);
-                    sandwich.add(&(Vector3::from(sym_mul(wm, &e)) * w));
+                    sandwich.add(&sym_mul(wm, &e).map(|x| x * w));
                 }
                 if let Some(reason) = params.robust.reason_for_weight(q.sqrt(), scale, w) {
                     frames_down_weighted += 1;
@@ -400,8 +402,11 @@ impl TwoAngleInput {
         let model_cov = info
             .try_inverse()
             .unwrap_or(Matrix3::from_element(f64::NAN));
-        let sandwich_cov = sandwich.covariance(&model_cov);
-        let sandwich_ratio = sigma_ratios(&model_cov, &sandwich_cov, &[true; 3]);
+        let dynamic = |m: &Matrix3<f64>| nalgebra::DMatrix::from_column_slice(3, 3, m.as_slice());
+        let sandwich_cov =
+            Matrix3::from_column_slice(sandwich.covariance(&dynamic(&model_cov)).as_slice());
+        let sandwich_ratio =
+            sigma_ratios(&dynamic(&model_cov), &dynamic(&sandwich_cov), &[true; 3]);
         let (method, covariance) = match params.noise {
             NoiseModel::Stated => (
                 CovarianceMethod::StatedScaled,

@@ -200,6 +200,8 @@ mod tests {
         };
         let model = CalibratedModel {
             mounts,
+            terms: Default::default(),
+            values: Default::default(),
             chain: ChainErrors::from_parameters(&truth),
         };
         let u = PredictionUncertainty {
@@ -224,6 +226,8 @@ mod tests {
             let p: [f64; 7] = std::array::from_fn(|i| truth[i] + e[i]);
             let estimated = CalibratedModel {
                 mounts,
+                terms: Default::default(),
+                values: Default::default(),
                 chain: ChainErrors::from_parameters(&p),
             };
             let dt = Vector3::new(
@@ -270,6 +274,8 @@ mod tests {
         let t = crate::t_from_angles(0.8f64.to_radians(), 1.05f64.to_radians(), 0.0);
         let model = CalibratedModel {
             mounts: Mounts::identity(),
+            terms: Default::default(),
+            values: Default::default(),
             chain: ChainErrors {
                 base: Vector3::zeros(),
                 nonorthogonality: 0.0,

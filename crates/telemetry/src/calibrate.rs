@@ -225,7 +225,7 @@ fn full(fit: &boresight_calib::FullModelFit, params: &FullModelParams) -> Estima
         .names
         .iter()
         .zip(fit.chain().to_parameters())
-        .zip(fit.sigmas)
+        .zip(fit.chain_sigmas())
         .map(|((name, value), sigma)| Parameter {
             name: name.clone(),
             value_arcsec: value * ARCSEC_PER_RAD,
@@ -263,8 +263,9 @@ fn full(fit: &boresight_calib::FullModelFit, params: &FullModelParams) -> Estima
         model: fit.model,
         parameters,
         correlations: fit
-            .correlations
-            .map(|c| c.iter().map(|row| row.to_vec()).collect())
+            .chain_covariance()
+            .and(fit.correlations.as_ref())
+            .map(|c| c.iter().map(|row| row[..7].to_vec()).take(7).collect())
             .filter(|c: &Vec<Vec<f64>>| c.iter().flatten().all(|v| v.is_finite())),
         observability,
         variance_factor: Some(fit.variance_factor),

@@ -123,6 +123,8 @@ pub fn identify_missing(
         ),
         Err(_) => (
             CalibratedModel {
+                terms: Default::default(),
+                values: Default::default(),
                 mounts: system.mounts,
                 chain: ChainErrors::default(),
             },

@@ -4,32 +4,36 @@
 use boresight_frames::ARCSEC_PER_RAD;
 use boresight_frames::gimbal::Mounts;
 use boresight_frames::misalignment::ChainErrors;
-use nalgebra::{SMatrix, Vector3};
+use nalgebra::Vector3;
 
+use super::gauss_newton::Normal;
 use super::observability::{diagnose, name_null_space, name_observable};
 use super::qr::StackedR;
 use super::residual::{Chain, Design, Frame, covariance_failure, evaluate};
-use super::solver::{Solver, rank_of};
+use super::solver::{Solver, column_scales, rank_of};
 use super::{
-    FrameResidual, FullModelFit, FullModelParams, NULL_COMPONENT_TOLERANCE, ObservabilityReport, P,
-    Vec7, Verdict,
+    CHAIN, FrameResidual, FullModelFit, FullModelParams, Jac, NULL_COMPONENT_TOLERANCE,
+    ObservabilityReport, Params, Square, Verdict,
 };
 use crate::noise::{
     CovarianceMethod, NoiseModel, NoiseReport, Sandwich, sandwich_overrules, sigma_ratios,
 };
 use crate::store::{PerFrame, Store};
+use crate::terms::Layout;
 use crate::{CalibError, CalibratedModel, DownWeighted};
 
 /// Where the iteration ended.
 pub(super) struct Solution {
-    pub(super) p: Vec7,
+    pub(super) p: Params,
     pub(super) scale: f64,
     pub(super) iterations: usize,
     pub(super) frames_total: usize,
     pub(super) frames_with_camera: usize,
     pub(super) frames_without_camera: Vec<u64>,
     /// The parameters the noise design was evaluated at.
-    pub(super) design_p: Vec7,
+    pub(super) design_p: Params,
+    /// Where each parameter sits.
+    pub(super) layout: Layout,
     /// The noise components the fit used (its `method` and `sandwich_ratio` are set here).
     pub(super) noise: NoiseReport,
 }
@@ -51,15 +55,20 @@ pub(super) fn finish(
         frames_with_camera,
         frames_without_camera,
         design_p,
+        layout,
         mut noise,
     } = at;
+    let n = layout.n;
     let design = Design {
         noise: noise.components,
         p: design_p,
     };
-    let chain = Chain::new(&p, &design);
-    let mut meat = Sandwich::<P>::new();
-    let mut stacked = StackedR::new();
+    let chain = Chain::new(&p, &design, &layout);
+    let mut meat = Sandwich::new(n);
+    let mut stacked = StackedR::new(n);
+    // The normal matrix's diagonal gives the columns' scales of the decomposition.
+    let mut normal = Normal::new(n);
+    let mut jw = Jac::zeros(n);
     let mut residuals = Vec::new();
     let mut down_weighted = Vec::new();
     let mut frames_down_weighted = 0;
@@ -71,10 +80,10 @@ pub(super) fn finish(
     let (mut fc, mut dc) = (frames.chunks()?, distances.chunks()?);
     while let (Some(fs), Some(ds)) = (fc.next_chunk()?, dc.next_chunk()?) {
         for (f, &weighing_distance) in fs.iter().zip(ds) {
-            let e = evaluate(f, &chain, true).ok_or_else(|| covariance_failure(f))?;
+            let e = evaluate(f, &chain, Some(&mut jw)).ok_or_else(|| covariance_failure(f))?;
             let w = params.robust.weight(weighing_distance, scale);
             let d = e.rw.norm();
-            stacked.push(&(e.jw * w.sqrt()));
+            stacked.push(&(&jw * w.sqrt()));
             if per_frame == PerFrame::Keep {
                 residuals.push(FrameResidual {
                     index: f.index as usize,
@@ -98,7 +107,8 @@ pub(super) fn finish(
             if w > 0.0 {
                 used += 1;
                 chi2 += w * d * d;
-                meat.add(&(e.jw.transpose() * e.rw * w));
+                meat.add((jw.transpose() * e.rw * w).as_slice());
+                normal.add(e.rw.as_slice(), jw.as_slice(), w);
                 sum_sq += e.r.component_mul(&e.r);
                 let (a, b) = (f.alpha, f.beta);
                 outer = (outer.0.min(a), outer.1.max(a));
@@ -106,29 +116,31 @@ pub(super) fn finish(
             }
         }
     }
-    let (sv, v) = solver.decompose(&stacked.finish())?;
+    let columns = column_scales(&normal.normal);
+    let (sv, v) = solver.decompose(&stacked.finish(), &columns)?;
     let rank = rank_of(&sv, params.rank_tolerance);
     let dof = (3 * used).saturating_sub(rank).max(1);
     let variance_factor = chi2 / dof as f64;
     let rms = [0, 1, 2].map(|k| (sum_sq[k] / used.max(1) as f64).sqrt() * ARCSEC_PER_RAD);
 
-    // Pseudo-inverse covariance over the observable subspace.
-    let mut model_cov = SMatrix::<f64, 7, 7>::zeros();
+    // Pseudo-inverse covariance over the observable subspace, back in the parameters' units.
+    let mut model_cov = Square::zeros(n, n);
     for (k, s) in sv.iter().enumerate().take(rank) {
-        let vk = v.column(k);
-        model_cov += vk * vk.transpose() / (s * s);
+        let vk = v.column(k).component_mul(&columns);
+        model_cov += &vk * vk.transpose() / (s * s);
     }
-    let mut estimable = [true; 7];
-    for (i, e) in estimable.iter_mut().enumerate() {
-        let null: f64 = (rank..P).map(|k| v[(i, k)] * v[(i, k)]).sum();
-        *e = null.sqrt() < NULL_COMPONENT_TOLERANCE;
-    }
+    let estimable: Vec<bool> = (0..n)
+        .map(|i| {
+            let null: f64 = (rank..n).map(|k| v[(i, k)] * v[(i, k)]).sum();
+            null.sqrt() < NULL_COMPONENT_TOLERANCE
+        })
+        .collect();
     let sandwich_cov = meat.covariance(&model_cov);
     noise.sandwich_ratio = sigma_ratios(&model_cov, &sandwich_cov, &estimable);
     let (method, cov) = match params.noise {
         NoiseModel::Stated => (
             CovarianceMethod::StatedScaled,
-            model_cov * variance_factor.max(1.0),
+            &model_cov * variance_factor.max(1.0),
         ),
         NoiseModel::Components if sandwich_overrules(&noise.sandwich_ratio, used) => {
             (CovarianceMethod::Sandwich, sandwich_cov)
@@ -136,38 +148,51 @@ pub(super) fn finish(
         NoiseModel::Components => (CovarianceMethod::Components, model_cov),
     };
     noise.method = method;
-    let sigmas = [0, 1, 2, 3, 4, 5, 6].map(|i| estimable[i].then(|| cov[(i, i)].sqrt()));
-    let full = rank == P;
-    let covariance =
-        full.then(|| [0, 1, 2, 3, 4, 5, 6].map(|i| [0, 1, 2, 3, 4, 5, 6].map(|j| cov[(i, j)])));
+    let sigmas: Vec<Option<f64>> = (0..n)
+        .map(|i| estimable[i].then(|| cov[(i, i)].sqrt()))
+        .collect();
+    let full = rank == n;
+    let covariance = full.then(|| {
+        (0..n)
+            .map(|i| (0..n).map(|j| cov[(i, j)]).collect())
+            .collect()
+    });
     let correlations = full.then(|| {
-        [0, 1, 2, 3, 4, 5, 6].map(|i| {
-            [0, 1, 2, 3, 4, 5, 6].map(|j| cov[(i, j)] / (cov[(i, i)] * cov[(j, j)]).sqrt())
-        })
+        (0..n)
+            .map(|i| {
+                (0..n)
+                    .map(|j| cov[(i, j)] / (cov[(i, i)] * cov[(j, j)]).sqrt())
+                    .collect()
+            })
+            .collect()
     });
 
     let top = sv[0];
-    let relative = sv.map(|s| if top > 0.0 { s / top } else { 0.0 });
+    let relative = sv
+        .iter()
+        .map(|s| if top > 0.0 { s / top } else { 0.0 })
+        .collect();
     let outer_span = (outer.1 - outer.0).max(0.0);
     let inner_span = (inner.1 - inner.0).max(0.0);
-    let unobservable = name_null_space(&v, rank);
-    let observable = name_observable(&v, rank, &cov);
-    let diagnosis = diagnose(rank, outer_span, inner_span);
+    let names = params.terms.names();
+    let unobservable = name_null_space(&v, rank, &names);
+    let observable = name_observable(&v, rank, &columns, &cov, &names);
+    let diagnosis = diagnose(rank, n, outer_span, inner_span);
     let observability = ObservabilityReport {
         verdict: if full {
             Verdict::Full
         } else {
             Verdict::Deficient
         },
-        singular_values: sv,
-        relative_singular_values: relative,
-        rank_tolerance: params.rank_tolerance,
-        rank,
         condition_number: if rank > 0 {
             top / sv[rank - 1]
         } else {
             f64::INFINITY
         },
+        singular_values: sv,
+        relative_singular_values: relative,
+        rank_tolerance: params.rank_tolerance,
+        rank,
         outer_span,
         inner_span,
         unobservable,
@@ -175,16 +200,17 @@ pub(super) fn finish(
         estimable,
         diagnosis,
     };
-    let chain = ChainErrors::from_parameters(&[p[0], p[1], p[2], p[3], p[4], p[5], p[6]]);
+    let mut chain_p = [0.0; CHAIN];
+    chain_p.copy_from_slice(&p.as_slice()[..CHAIN]);
     Ok(FullModelFit {
         model: CalibratedModel {
             mounts: *mounts,
-            chain,
+            chain: ChainErrors::from_parameters(&chain_p),
+            terms: params.terms,
+            values: layout.values(p.as_slice()),
         },
-        names: ChainErrors::PARAMETER_NAMES
-            .iter()
-            .map(|s| (*s).to_owned())
-            .collect(),
+        names,
+        units: params.terms.units(),
         sigmas,
         covariance,
         correlations,

@@ -2,18 +2,19 @@
 //! normal equations (from a cache of the evaluations when it fits in memory), the step and its
 //! halving.
 
-use nalgebra::{SMatrix, Vector3};
+use nalgebra::Vector3;
 
 use super::covariance::{Solution, finish};
 use super::residual::{Chain, Design, Frame, covariance_failure, evaluate};
 use super::solver::Solver;
-use super::{ESTIMATOR, FullModelFit, FullModelInput, FullModelParams, Jac, P, Vec7};
+use super::{ESTIMATOR, FullModelFit, FullModelInput, FullModelParams, Jac, Params, Square};
 use crate::noise::{
     ComponentSums, CovarianceMethod, MAX_COMPONENT_ITERATIONS, NoiseComponents, NoiseModel,
     NoiseReport,
 };
 use crate::robust::{median_of_store, scale_of_median};
 use crate::store::{PerFrame, Store};
+use crate::terms::{Layout, TermValues};
 use crate::{CalibError, RobustParams};
 
 /// Weighted cost at `p`, the weights of the distances in `distances` under `scale`; `None`
@@ -21,19 +22,20 @@ use crate::{CalibError, RobustParams};
 fn cost(
     frames: &mut Store<Frame>,
     distances: &mut Store<f64>,
-    p: &Vec7,
+    p: &Params,
     design: &Design,
+    layout: &Layout,
     robust: &RobustParams,
     scale: f64,
 ) -> Result<Option<f64>, CalibError> {
-    let chain = Chain::new(p, design);
+    let chain = Chain::new(p, design, layout);
     let mut total = 0.0;
     let (mut fc, mut dc) = (frames.chunks()?, distances.chunks()?);
     while let (Some(fs), Some(ds)) = (fc.next_chunk()?, dc.next_chunk()?) {
         for (f, &d) in fs.iter().zip(ds) {
             let w = robust.weight(d, scale);
             if w > 0.0 {
-                match evaluate(f, &chain, false) {
+                match evaluate(f, &chain, None) {
                     Some(e) => total += w * e.rw.norm_squared(),
                     None => return Ok(None),
                 }
@@ -42,35 +44,64 @@ fn cost(
     }
     Ok(Some(total))
 }
-/// A frame's whitened residual and Jacobian, kept from the distance pass for the normal
-/// equations when every frame's fits in the storage's memory (192 bytes a frame): one
-/// evaluation per reweighting iteration instead of two.
-struct Cached {
-    rw: Vector3<f64>,
-    jw: Jac,
+/// The frames' whitened residuals and Jacobians, kept from the distance pass for the normal
+/// equations when every frame's fits in the storage's memory (`8 (3 + 3 n)` bytes a frame
+/// for `n` parameters): one evaluation per reweighting iteration instead of two.
+struct Cache {
+    /// Per frame: `rw` then `jw` column-major.
+    data: Vec<f64>,
+    stride: usize,
+}
+
+impl Cache {
+    fn new(parameters: usize) -> Self {
+        Self {
+            data: Vec::new(),
+            stride: 3 + 3 * parameters,
+        }
+    }
+
+    /// Bytes a frame takes.
+    fn frame_bytes(parameters: usize) -> usize {
+        8 * (3 + 3 * parameters)
+    }
+
+    fn push(&mut self, rw: &Vector3<f64>, jw: &Jac) {
+        self.data.extend_from_slice(rw.as_slice());
+        self.data.extend_from_slice(jw.as_slice());
+    }
+
+    /// The `k`-th frame's `rw` and `jw` columns.
+    fn frames(&self) -> impl Iterator<Item = (&[f64], &[f64])> {
+        self.data.chunks_exact(self.stride).map(|c| c.split_at(3))
+    }
 }
 
 /// Replaces `distances` by the frames' Mahalanobis distances at `p` and returns their robust
 /// scale (see [`crate::RobustParams`]). With a `cache`, each frame's evaluation (Jacobian
 /// included) is kept in it for [`normal_from_cache`].
+#[allow(clippy::too_many_arguments)]
 fn reweigh(
     frames: &mut Store<Frame>,
     distances: &mut Store<f64>,
-    mut cache: Option<&mut Vec<Cached>>,
-    p: &Vec7,
+    mut cache: Option<&mut Cache>,
+    p: &Params,
     design: &Design,
+    layout: &Layout,
     limit: usize,
     scratch: &mut Vec<i64>,
 ) -> Result<f64, CalibError> {
-    let chain = Chain::new(p, design);
+    let chain = Chain::new(p, design, layout);
     distances.clear()?;
     if let Some(cache) = cache.as_deref_mut() {
-        cache.clear();
+        cache.data.clear();
     }
+    let mut jw = Jac::zeros(layout.n);
     frames.for_each(|f| {
-        let e = evaluate(f, &chain, cache.is_some()).ok_or_else(|| covariance_failure(f))?;
+        let want = cache.is_some().then_some(&mut jw);
+        let e = evaluate(f, &chain, want).ok_or_else(|| covariance_failure(f))?;
         if let Some(cache) = cache.as_deref_mut() {
-            cache.push(Cached { rw: e.rw, jw: e.jw });
+            cache.push(&e.rw, &jw);
         }
         distances.push(e.rw.norm())
     })?;
@@ -78,51 +109,71 @@ fn reweigh(
 }
 
 /// The sums of one pass at fixed weights: normal matrix, gradient, cost.
-struct Normal {
-    gradient: Vec7,
-    normal: SMatrix<f64, 7, 7>,
+pub(super) struct Normal {
+    pub(super) gradient: Params,
+    /// The upper triangle is accumulated; [`Normal::finish`] mirrors it.
+    pub(super) normal: Square,
     cost: f64,
     any_weight: bool,
 }
 
 impl Normal {
-    fn new() -> Self {
+    pub(super) fn new(parameters: usize) -> Self {
         Self {
-            gradient: Vec7::zeros(),
-            normal: SMatrix::<f64, 7, 7>::zeros(),
+            gradient: Params::zeros(parameters),
+            normal: Square::zeros(parameters, parameters),
             cost: 0.0,
             any_weight: false,
         }
     }
 
-    fn add(&mut self, rw: &Vector3<f64>, jw: &Jac, w: f64) {
+    /// Adds a frame: `rw` its whitened residual, `jw` its whitened Jacobian column-major
+    /// (3 x n), `w` its weight.
+    pub(super) fn add(&mut self, rw: &[f64], jw: &[f64], w: f64) {
         if w > 0.0 {
             self.any_weight = true;
-            self.gradient += jw.transpose() * rw * w;
-            self.normal += jw.transpose() * jw * w;
-            self.cost += w * rw.norm_squared();
+            let n = self.gradient.len();
+            for i in 0..n {
+                let ci = &jw[3 * i..3 * i + 3];
+                self.gradient[i] += w * (ci[0] * rw[0] + ci[1] * rw[1] + ci[2] * rw[2]);
+                for j in i..n {
+                    let cj = &jw[3 * j..3 * j + 3];
+                    self.normal[(i, j)] += w * (ci[0] * cj[0] + ci[1] * cj[1] + ci[2] * cj[2]);
+                }
+            }
+            self.cost += w * (rw[0] * rw[0] + rw[1] * rw[1] + rw[2] * rw[2]);
         }
+    }
+
+    /// The sums complete: the normal matrix made symmetric.
+    fn finish(mut self) -> Self {
+        let n = self.gradient.len();
+        for i in 0..n {
+            for j in 0..i {
+                self.normal[(i, j)] = self.normal[(j, i)];
+            }
+        }
+        self
     }
 }
 
 /// [`normal_equations`] from the evaluations [`reweigh`] cached at the same `p`.
 fn normal_from_cache(
-    cache: &[Cached],
+    cache: &Cache,
     distances: &mut Store<f64>,
+    parameters: usize,
     robust: &RobustParams,
     scale: f64,
 ) -> Result<Normal, CalibError> {
-    let mut n = Normal::new();
-    let mut next = 0;
+    let mut n = Normal::new(parameters);
+    let mut evaluated = cache.frames();
     distances.for_each_chunk(|ds| {
-        let evaluated = cache.get(next..next + ds.len()).unwrap_or(&[]);
-        next += ds.len();
-        for (e, &d) in evaluated.iter().zip(ds) {
-            n.add(&e.rw, &e.jw, robust.weight(d, scale));
+        for (&d, (rw, jw)) in ds.iter().zip(evaluated.by_ref()) {
+            n.add(rw, jw, robust.weight(d, scale));
         }
         Ok(())
     })?;
-    Ok(n)
+    Ok(n.finish())
 }
 
 /// One pass of the normal equations at `p`, each frame weighted by its distance in
@@ -130,28 +181,30 @@ fn normal_from_cache(
 fn normal_equations(
     frames: &mut Store<Frame>,
     distances: &mut Store<f64>,
-    p: &Vec7,
+    p: &Params,
     design: &Design,
+    layout: &Layout,
     robust: &RobustParams,
     scale: f64,
 ) -> Result<Normal, CalibError> {
-    let chain = Chain::new(p, design);
-    let mut n = Normal::new();
+    let chain = Chain::new(p, design, layout);
+    let mut n = Normal::new(layout.n);
+    let mut jw = Jac::zeros(layout.n);
     let (mut fc, mut dc) = (frames.chunks()?, distances.chunks()?);
     while let (Some(fs), Some(ds)) = (fc.next_chunk()?, dc.next_chunk()?) {
         for (f, &d) in fs.iter().zip(ds) {
-            let e = evaluate(f, &chain, true).ok_or_else(|| covariance_failure(f))?;
-            n.add(&e.rw, &e.jw, robust.weight(d, scale));
+            let e = evaluate(f, &chain, Some(&mut jw)).ok_or_else(|| covariance_failure(f))?;
+            n.add(e.rw.as_slice(), jw.as_slice(), robust.weight(d, scale));
         }
     }
-    Ok(n)
+    Ok(n.finish())
 }
 
 impl FullModelInput {
-    /// Fits the full model to the observations given. Needs at least 7 with a camera
-    /// solution (as many as parameters, so that every parameter has redundancy and the robust
-    /// weights mean something); fewer poses than that in diversity give a `Deficient`
-    /// verdict, not an error. With [`PerFrame::CountOnly`] the residuals, down-weighted
+    /// Fits the full model to the observations given. Needs at least as many with a camera
+    /// solution as parameters (7 and those of [`FullModelParams::terms`]), so that every
+    /// parameter has redundancy and the robust weights mean something; fewer poses than that
+    /// in diversity give a `Deficient` verdict, not an error. With [`PerFrame::CountOnly`] the residuals, down-weighted
     /// frames and frames without a camera are counted, not listed.
     pub fn fit(
         mut self,
@@ -159,7 +212,10 @@ impl FullModelInput {
         per_frame: PerFrame,
     ) -> Result<FullModelFit, CalibError> {
         params.robust.check()?;
-        let initial = params.initial.to_parameters();
+        params.terms.check()?;
+        let layout = params.terms.layout();
+        let initial = layout.pack(&params.initial.to_parameters(), &TermValues::default());
+        let n = layout.n;
         if !(params.tolerance.is_finite()
             && params.rank_tolerance.is_finite()
             && initial.iter().all(|x| x.is_finite()))
@@ -169,11 +225,11 @@ impl FullModelInput {
             });
         }
         let usable = self.intake.frames.len();
-        if usable < P {
+        if usable < n {
             return Err(CalibError::TooFewFrames {
                 estimator: ESTIMATOR,
                 usable,
-                needed: P,
+                needed: n,
             });
         }
         let limit = self.storage.selection_limit();
@@ -182,19 +238,19 @@ impl FullModelInput {
         // Each frame's distance at the last reweighting: its weight is a function of it and
         // of the scale, until the weights freeze.
         let mut distances = self.storage.store::<f64>("full-model distances");
-        let mut solver = Solver::new();
+        let mut solver = Solver::new(n);
         let mut scratch = Vec::new();
         let cache_fits = self
             .storage
-            .holds(usable.saturating_mul(std::mem::size_of::<Cached>()));
+            .holds(usable.saturating_mul(Cache::frame_bytes(n)));
         let mut state = Iterate {
-            p: Vec7::from_row_slice(&initial),
+            p: Params::from_vec(initial),
             scale: 1.0,
             iterations: 0,
         };
         let mut design = Design {
             noise: NoiseComponents::STATED,
-            p: state.p,
+            p: state.p.clone(),
         };
         let mut held = Vec::new();
         let mut converged;
@@ -207,31 +263,32 @@ impl FullModelInput {
                 &mut distances,
                 state.p,
                 &design,
+                &layout,
                 params,
                 cache_fits,
                 limit,
                 &mut scratch,
                 &mut solver,
             )?;
-            let moved = (state.p - design.p).amax();
+            let moved = (&state.p - &design.p).amax();
             let next = match params.noise {
                 NoiseModel::Stated => design.noise,
                 NoiseModel::Components => {
                     // Helmert's step from the residuals of the frames with a weight.
-                    let chain = Chain::new(&state.p, &design);
+                    let chain = Chain::new(&state.p, &design, &layout);
                     let mut sums = ComponentSums::new();
                     let (mut fc, mut dc) = (frames.chunks()?, distances.chunks()?);
                     while let (Some(fs), Some(ds)) = (fc.next_chunk()?, dc.next_chunk()?) {
                         for (f, &d) in fs.iter().zip(ds) {
                             if params.robust.weight(d, state.scale) > 0.0 {
-                                let e = evaluate(f, &chain, false)
+                                let e = evaluate(f, &chain, None)
                                     .ok_or_else(|| covariance_failure(f))?;
                                 sums.add(&e.noise, &design.noise, &e.r)
                                     .ok_or_else(|| covariance_failure(f))?;
                             }
                         }
                     }
-                    let (next, next_held) = sums.solve(P);
+                    let (next, next_held) = sums.solve(n);
                     held = next_held;
                     jitter_standard_error = sums.jitter_standard_errors(&next);
                     next
@@ -243,7 +300,7 @@ impl FullModelInput {
             }
             design = Design {
                 noise: next,
-                p: state.p,
+                p: state.p.clone(),
             };
         }
         let frames_without_camera = match per_frame {
@@ -262,6 +319,7 @@ impl FullModelInput {
             scale: state.scale,
             iterations: state.iterations,
             design_p: design.p,
+            layout,
             noise: NoiseReport {
                 model: params.noise,
                 components: design.noise,
@@ -294,7 +352,7 @@ const DESIGN_TOLERANCE: f64 = 1e-9;
 
 /// Where one Gauss-Newton run ended.
 struct Iterate {
-    p: Vec7,
+    p: Params,
     scale: f64,
     iterations: usize,
 }
@@ -305,8 +363,9 @@ struct Iterate {
 fn gauss_newton(
     frames: &mut Store<Frame>,
     distances: &mut Store<f64>,
-    mut p: Vec7,
+    mut p: Params,
     design: &Design,
+    layout: &Layout,
     params: &FullModelParams,
     cache_fits: bool,
     limit: usize,
@@ -322,27 +381,29 @@ fn gauss_newton(
     let mut iterations = 0;
     let mut last_step = f64::INFINITY;
     let mut scale = 1.0;
-    let mut cache = Vec::new();
+    let mut cache = Cache::new(layout.n);
     while iterations < params.max_iterations {
         iterations += 1;
         // The weights are recomputed in the first `reweight_iterations` iterations, and
         // then stay those of the last of them.
         let state = if iterations > params.reweight_iterations {
-            normal_equations(frames, distances, &p, design, &params.robust, scale)?
+            normal_equations(frames, distances, &p, design, layout, &params.robust, scale)?
         } else if cache_fits {
             let cached = Some(&mut cache);
-            scale = reweigh(frames, distances, cached, &p, design, limit, scratch)?;
-            normal_from_cache(&cache, distances, &params.robust, scale)?
+            scale = reweigh(
+                frames, distances, cached, &p, design, layout, limit, scratch,
+            )?;
+            normal_from_cache(&cache, distances, layout.n, &params.robust, scale)?
         } else {
-            scale = reweigh(frames, distances, None, &p, design, limit, scratch)?;
-            normal_equations(frames, distances, &p, design, &params.robust, scale)?
+            scale = reweigh(frames, distances, None, &p, design, layout, limit, scratch)?;
+            normal_equations(frames, distances, &p, design, layout, &params.robust, scale)?
         };
         if !state.any_weight {
             return Err(CalibError::TooFewAfterFiltering {
                 estimator: ESTIMATOR,
                 usable,
                 kept: 0,
-                needed: P,
+                needed: layout.n,
             });
         }
         let mut step = solver.step(&state.normal, &state.gradient, params.rank_tolerance)?;
@@ -353,8 +414,9 @@ fn gauss_newton(
                 match cost(
                     frames,
                     distances,
-                    &(p + step),
+                    &(&p + &step),
                     design,
+                    layout,
                     &params.robust,
                     scale,
                 )? {
@@ -366,8 +428,8 @@ fn gauss_newton(
                 }
             }
         }
-        p += step;
         last_step = step.amax();
+        p += step;
         if last_step < params.tolerance {
             break;
         }
@@ -382,7 +444,7 @@ fn gauss_newton(
     drop(cache);
     // Converged before the weights froze: they are recomputed at the solution.
     if iterations < params.reweight_iterations {
-        scale = reweigh(frames, distances, None, &p, design, limit, scratch)?;
+        scale = reweigh(frames, distances, None, &p, design, layout, limit, scratch)?;
     }
     Ok(Iterate {
         p,

@@ -2,7 +2,7 @@
 //! ([`fit_full_model`]).
 
 use boresight_frames::gimbal::Mounts;
-use nalgebra::{Matrix3, UnitQuaternion};
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
 use super::residual::Frame;
 use super::{FullModelFit, FullModelParams};
@@ -10,7 +10,8 @@ use crate::so3::{about_x, about_y};
 use crate::store::{Intake, PerFrame, Storage, Store};
 use crate::{CalibError, Observation, ObservationSink};
 
-/// (312 bytes a frame with a camera solution, 8 for the id of one without) in a [`Storage`];
+/// The full model's input, given one observation at a time: each is validated and prepared
+/// (352 bytes a frame with a camera solution, 8 for the id of one without) in a [`Storage`];
 /// the fit then makes its passes over those. [`fit_full_model`] is this on a slice, in memory.
 #[derive(Debug)]
 pub struct FullModelInput {
@@ -57,6 +58,11 @@ impl ObservationSink for FullModelInput {
                 a4: *camera.attitude.quaternion(),
                 cov_camera: camera.cov,
                 cov_tracker_base: c21m * o.tracker_cov * c21m.transpose(),
+                omega_base: o
+                    .motion
+                    .map_or_else(Vector3::zeros, |m| c21m * m.tracker_rate),
+                alpha_rate: o.motion.map_or(0.0, |m| m.outer_rate),
+                beta_rate: o.motion.map_or(0.0, |m| m.inner_rate),
             }))
         })
     }

@@ -65,8 +65,7 @@ mod residual;
 mod results;
 mod solver;
 
-use boresight_frames::misalignment::ChainErrors;
-use nalgebra::{SMatrix, SVector};
+use nalgebra::{DMatrix, DVector, Matrix3xX};
 
 pub use input::{FullModelInput, fit_full_model};
 pub use params::FullModelParams;
@@ -76,10 +75,14 @@ pub use results::{
 };
 
 const ESTIMATOR: &str = "full model";
-/// Number of parameters.
-const P: usize = ChainErrors::PARAMETERS;
+/// Number of chain parameters (the optional terms of [`crate::ModelTerms`] follow them).
+const CHAIN: usize = 7;
 /// A parameter belongs to the null space when its component there exceeds this.
 const NULL_COMPONENT_TOLERANCE: f64 = 1e-6;
 
-type Jac = SMatrix<f64, 3, P>;
-type Vec7 = SVector<f64, P>;
+/// A frame's (whitened) Jacobian, 3 x parameters.
+type Jac = Matrix3xX<f64>;
+/// A parameter vector.
+type Params = DVector<f64>;
+/// A parameters x parameters matrix.
+type Square = DMatrix<f64>;

@@ -1,45 +1,62 @@
 //! Naming what the poses do and do not determine: the diagnosis, and readable bases of the
 //! unobservable and observable combinations.
 
-use boresight_frames::misalignment::ChainErrors;
-use nalgebra::SMatrix;
+use super::{CHAIN, ObservableCombination, Params, Square, UnobservableCombination};
 
-use super::{ObservableCombination, P, UnobservableCombination, Vec7};
-
-pub(super) fn diagnose(rank: usize, outer_span: f64, inner_span: f64) -> String {
+pub(super) fn diagnose(rank: usize, n: usize, outer_span: f64, inner_span: f64) -> String {
     // A span below a microradian is no motion at all for this purpose.
     let still = |s: f64| s < 1e-6;
-    if rank == P {
-        "all seven parameters are observable".to_owned()
+    if rank == n {
+        if n == CHAIN {
+            "all seven parameters are observable".to_owned()
+        } else {
+            format!("all {n} parameters are observable")
+        }
+    } else if rank >= CHAIN && n > CHAIN {
+        format!(
+            "some of the optional terms are not determined by these poses, rates and times \
+             (rank {rank} of {n}); see the unobservable combinations"
+        )
     } else if still(outer_span) && still(inner_span) {
         format!(
             "the gimbal did not move: only the product M C4 N C3 B at the one pose is observable \
-             (rank {rank} of 7)"
+             (rank {rank} of {n})"
         )
     } else if still(inner_span) {
         format!(
             "the inner angle did not vary: the non-orthogonality and mounting mix with the base \
-             misalignment (rank {rank} of 7)"
+             misalignment (rank {rank} of {n})"
         )
     } else if still(outer_span) {
         format!(
             "the outer angle did not vary: the base misalignment mixes with the \
-             non-orthogonality and mounting (rank {rank} of 7)"
+             non-orthogonality and mounting (rank {rank} of {n})"
         )
     } else {
-        format!("the poses are not diverse enough (rank {rank} of 7)")
+        format!("the poses are not diverse enough (rank {rank} of {n})")
     }
 }
 
-/// A readable basis of the null space: the reduced row echelon form of the null vectors.
-pub(super) fn name_null_space(v: &SMatrix<f64, 7, 7>, rank: usize) -> Vec<UnobservableCombination> {
-    readable_basis((rank..P).map(|c| v.column(c).into()).collect())
-        .into_iter()
-        .map(|c| UnobservableCombination {
-            coefficients: c,
-            description: describe(&c),
-        })
-        .collect()
+/// A readable basis of the null space: the reduced row echelon form of the null vectors
+/// (in the scaled columns of the decomposition), over parameters named `names`.
+pub(super) fn name_null_space(
+    v: &Square,
+    rank: usize,
+    names: &[String],
+) -> Vec<UnobservableCombination> {
+    let n = v.nrows();
+    readable_basis(
+        (rank..n)
+            .map(|c| v.column(c).iter().copied().collect())
+            .collect(),
+        n,
+    )
+    .into_iter()
+    .map(|c| UnobservableCombination {
+        description: describe(&c, names),
+        coefficients: c,
+    })
+    .collect()
 }
 
 /// For a deficient verdict, a readable basis of what the poses do determine (the span of the
@@ -47,29 +64,38 @@ pub(super) fn name_null_space(v: &SMatrix<f64, 7, 7>, rank: usize) -> Vec<Unobse
 /// (the pseudo-inverse covariance: a combination in that span has one estimate whatever the
 /// unobservable part).
 pub(super) fn name_observable(
-    v: &SMatrix<f64, 7, 7>,
+    v: &Square,
     rank: usize,
-    cov: &SMatrix<f64, 7, 7>,
+    columns: &Params,
+    cov: &Square,
+    names: &[String],
 ) -> Vec<ObservableCombination> {
-    if rank == P {
+    let n = v.nrows();
+    if rank == n {
         return Vec::new();
     }
-    readable_basis((0..rank).map(|c| v.column(c).into()).collect())
-        .into_iter()
-        .map(|c| {
-            let cv = Vec7::from(c);
-            ObservableCombination {
-                coefficients: c,
-                description: describe(&c),
-                sigma: (cv.dot(&(cov * cv))).max(0.0).sqrt(),
-            }
-        })
-        .collect()
+    readable_basis(
+        (0..rank)
+            .map(|c| v.column(c).iter().copied().collect())
+            .collect(),
+        n,
+    )
+    .into_iter()
+    .map(|c| {
+        // The combination `c . x_scaled` is `(c / columns) . x` in the parameters' units.
+        let cv = Params::from_fn(n, |i, _| c[i] / columns[i]);
+        ObservableCombination {
+            description: describe(&c, names),
+            sigma: (cv.dot(&(cov * &cv))).max(0.0).sqrt(),
+            coefficients: c,
+        }
+    })
+    .collect()
 }
 
 /// A readable basis of the span of `rows`: their reduced row echelon form, with leading 1s on
 /// pivot parameters in parameter order.
-fn readable_basis(mut rows: Vec<[f64; 7]>) -> Vec<[f64; 7]> {
+fn readable_basis(mut rows: Vec<Vec<f64>>, n: usize) -> Vec<Vec<f64>> {
     let k = rows.len();
     if k == 0 {
         return Vec::new();
@@ -78,7 +104,7 @@ fn readable_basis(mut rows: Vec<[f64; 7]>) -> Vec<[f64; 7]> {
     // columns, the earliest column holding an entry at least half the largest one. Earliest
     // keeps the names led by the base and non-orthogonality parameters; "at least half" bounds
     // every coefficient by 2, so that a tiny pivot cannot blow a name up.
-    let mut used = [false; P];
+    let mut used = vec![false; n];
     let mut pivots = Vec::with_capacity(k);
     for step in 0..k {
         let mut largest = 0.0f64;
@@ -92,7 +118,7 @@ fn readable_basis(mut rows: Vec<[f64; 7]>) -> Vec<[f64; 7]> {
         if largest < 1e-9 {
             break;
         }
-        let Some((r, col)) = (0..P).filter(|&c| !used[c]).find_map(|c| {
+        let Some((r, col)) = (0..n).filter(|&c| !used[c]).find_map(|c| {
             (step..k)
                 .find(|&r| rows[r][c].abs() >= 0.5 * largest)
                 .map(|r| (r, c))
@@ -104,11 +130,11 @@ fn readable_basis(mut rows: Vec<[f64; 7]>) -> Vec<[f64; 7]> {
         for x in rows[step].iter_mut() {
             *x /= pv;
         }
-        let pivot = rows[step];
+        let pivot = rows[step].clone();
         for (other, row) in rows.iter_mut().enumerate() {
             if other != step {
                 let f = row[col];
-                for (x, pv) in row.iter_mut().zip(pivot) {
+                for (x, pv) in row.iter_mut().zip(&pivot) {
                     *x -= f * pv;
                 }
             }
@@ -118,8 +144,8 @@ fn readable_basis(mut rows: Vec<[f64; 7]>) -> Vec<[f64; 7]> {
     }
     // In parameter order of the pivots.
     let mut order: Vec<usize> = (0..rows.len()).collect();
-    order.sort_by_key(|&r| pivots.get(r).copied().unwrap_or(P));
-    let rows: Vec<[f64; 7]> = order.into_iter().map(|r| rows[r]).collect();
+    order.sort_by_key(|&r| pivots.get(r).copied().unwrap_or(n));
+    let rows: Vec<Vec<f64>> = order.into_iter().map(|r| rows[r].clone()).collect();
     rows.into_iter()
         .map(|mut c| {
             for x in c.iter_mut() {
@@ -133,9 +159,9 @@ fn readable_basis(mut rows: Vec<[f64; 7]>) -> Vec<[f64; 7]> {
         .collect()
 }
 
-fn describe(c: &[f64; 7]) -> String {
+fn describe(c: &[f64], names: &[String]) -> String {
     let mut out = String::new();
-    for (x, name) in c.iter().zip(ChainErrors::PARAMETER_NAMES) {
+    for (x, name) in c.iter().zip(names) {
         // Below the four printed decimals: left out of the text (kept in the coefficients).
         if x.abs() < 5e-5 {
             continue;

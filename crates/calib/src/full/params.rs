@@ -2,8 +2,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::RobustParams;
 use crate::noise::NoiseModel;
+use crate::{ModelTerms, RobustParams};
 use boresight_frames::misalignment::ChainErrors;
 
 /// Tuning of the full-model fit.
@@ -30,6 +30,9 @@ pub struct FullModelParams {
     /// see [`crate::noise`]).
     #[serde(default)]
     pub noise: NoiseModel,
+    /// The optional terms estimated with the chain (default: none; they start at zero).
+    #[serde(default)]
+    pub terms: ModelTerms,
 }
 
 impl Default for FullModelParams {
@@ -42,6 +45,7 @@ impl Default for FullModelParams {
             rank_tolerance: 1e-6,
             initial: ChainErrors::default(),
             noise: NoiseModel::default(),
+            terms: ModelTerms::default(),
         }
     }
 }

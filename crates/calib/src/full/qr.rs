@@ -6,16 +6,18 @@ use faer::linalg::qr::no_pivoting::factor::{
 };
 use faer::{Mat, Par};
 
-use super::{Jac, P};
+use super::Jac;
 use crate::store::CHUNK;
 
-/// The triangular factor `R` (7x7) of the stacked, whitened and weighted Jacobian `A`
-/// (3N x 7), accumulated chunk by chunk: `[R; A_chunk] = Q R'` (Householder QR), so that
+/// The triangular factor `R` (n x n) of the stacked, whitened and weighted Jacobian `A`
+/// (3N x n), accumulated chunk by chunk: `[R; A_chunk] = Q R'` (Householder QR), so that
 /// `A^T A = R^T R` and `A` has the singular values and right singular vectors of `R`, with
 /// the stability of a decomposition of `A` itself (no squaring of its condition number) in
 /// the memory of one chunk.
 pub(super) struct StackedR {
-    /// `R` in its first 7 rows, then room for a chunk of rows.
+    /// Parameters.
+    n: usize,
+    /// `R` in its first `n` rows, then room for a chunk of rows.
     work: Mat<f64>,
     q_coeff: Mat<f64>,
     buffer: MemBuffer,
@@ -24,15 +26,16 @@ pub(super) struct StackedR {
 }
 
 impl StackedR {
-    pub(super) fn new() -> Self {
-        let rows = P + 3 * CHUNK;
-        let block = recommended_block_size::<f64>(rows, P);
+    pub(super) fn new(n: usize) -> Self {
+        let rows = n + 3 * CHUNK;
+        let block = recommended_block_size::<f64>(rows, n);
         Self {
-            work: Mat::zeros(rows, P),
-            q_coeff: Mat::zeros(block, P),
+            n,
+            work: Mat::zeros(rows, n),
+            q_coeff: Mat::zeros(block, n),
             buffer: MemBuffer::new(qr_in_place_scratch::<f64>(
                 rows,
-                P,
+                n,
                 block,
                 Par::Seq,
                 Default::default(),
@@ -43,12 +46,13 @@ impl StackedR {
 
     /// Appends the three rows of a frame's `sqrt(w) L^-1 dr/dp`.
     pub(super) fn push(&mut self, rows: &Jac) {
-        if P + self.rows + 3 > self.work.nrows() {
+        let n = self.n;
+        if n + self.rows + 3 > self.work.nrows() {
             self.reduce();
         }
         for row in 0..3 {
-            for col in 0..P {
-                self.work[(P + self.rows + row, col)] = rows[(row, col)];
+            for col in 0..n {
+                self.work[(n + self.rows + row, col)] = rows[(row, col)];
             }
         }
         self.rows += 3;
@@ -61,14 +65,14 @@ impl StackedR {
         }
         let stack = MemStack::new(&mut self.buffer);
         qr_in_place(
-            self.work.as_mut().get_mut(..P + self.rows, ..),
+            self.work.as_mut().get_mut(..self.n + self.rows, ..),
             self.q_coeff.as_mut(),
             Par::Seq,
             stack,
             Default::default(),
         );
-        // The upper triangle of the first 7 rows is the new R.
-        for i in 0..P {
+        // The upper triangle of the first `n` rows is the new R.
+        for i in 0..self.n {
             for j in 0..i {
                 self.work[(i, j)] = 0.0;
             }
@@ -79,7 +83,7 @@ impl StackedR {
     /// The final `R`.
     pub(super) fn finish(mut self) -> Mat<f64> {
         self.reduce();
-        self.work.as_ref().get(..P, ..).to_owned()
+        self.work.as_ref().get(..self.n, ..).to_owned()
     }
 }
 
@@ -87,6 +91,7 @@ impl StackedR {
 mod tests {
     use super::*;
     use crate::full::solver::Solver;
+    use crate::full::{CHAIN as P, Params};
     use nalgebra::DMatrix;
     use rand::{RngExt, SeedableRng};
 
@@ -99,14 +104,16 @@ mod tests {
         let frames = 2 * CHUNK + 321;
         let scales = [1e6, 1e6, 3e5, 2e3, 1e6, 1e6, 3e5];
         let mut whole = DMatrix::<f64>::zeros(3 * frames, P);
-        let mut stacked = StackedR::new();
+        let mut stacked = StackedR::new(P);
         for i in 0..frames {
-            let j = Jac::from_fn(|_, c| scales[c] * (rng.random::<f64>() - 0.5));
+            let j = Jac::from_fn(P, |_, c| scales[c] * (rng.random::<f64>() - 0.5));
             whole.view_mut((3 * i, 0), (3, P)).copy_from(&j);
             stacked.push(&j);
         }
         let r = stacked.finish();
-        let (sv, _) = Solver::new().decompose(&r).unwrap();
+        let (sv, _) = Solver::new(P)
+            .decompose(&r, &Params::from_element(P, 1.0))
+            .unwrap();
         let mut oracle: Vec<f64> = whole.singular_values().iter().copied().collect();
         oracle.sort_by(|a, b| b.total_cmp(a));
         for (k, (a, b)) in sv.iter().zip(&oracle).enumerate() {

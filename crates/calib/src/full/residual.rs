@@ -5,10 +5,11 @@
 use bytemuck::{Pod, Zeroable};
 use nalgebra::{Cholesky, Matrix3, UnitQuaternion, Vector3};
 
-use super::{Jac, Vec7};
+use super::{CHAIN, Jac, Params};
 use crate::CalibError;
 use crate::noise::{FrameNoise, NoiseComponents};
-use crate::so3::{about_z, inverse_right_jacobian, left_jacobian, log};
+use crate::so3::{about_x, about_y, about_z, inverse_right_jacobian, left_jacobian, log};
+use crate::terms::{Layout, TermValues, encoder_error, harmonic_factors};
 
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]
 #[repr(C)]
@@ -27,81 +28,124 @@ pub(super) struct Frame {
     pub(super) cov_camera: Matrix3<f64>,
     /// The tracker covariance in gimbal-base components, `C21 C_trk C21^T`.
     pub(super) cov_tracker_base: Matrix3<f64>,
+    /// The tracker's body rate in gimbal-base components, `C21 omega`, rad/s (zero without
+    /// motion).
+    pub(super) omega_base: Vector3<f64>,
+    /// Encoder rates, rad/s (zero without motion).
+    pub(super) alpha_rate: f64,
+    pub(super) beta_rate: f64,
 }
 
 /// The noise model a Gauss-Newton run weighs with: the components, and the parameters at
 /// which the frames' noise design (the tracker covariance mapped into the camera, the jitter
 /// axes) is evaluated. Fixed during a run, so that each run is a least-squares problem with
 /// fixed weights; the fit moves it between runs.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub(super) struct Design {
     pub(super) noise: NoiseComponents,
-    pub(super) p: Vec7,
+    pub(super) p: Params,
 }
 
-/// The parameter-dependent rotations, shared by all frames.
-pub(super) struct Chain {
+/// The rotations of seven chain parameters and their left Jacobians.
+struct Rotations {
     b: UnitQuaternion<f64>,
     n: UnitQuaternion<f64>,
     m: UnitQuaternion<f64>,
     jl_b: Matrix3<f64>,
     jl_m: Matrix3<f64>,
+}
+
+impl Rotations {
+    fn new(p: &[f64]) -> Self {
+        let b = Vector3::new(p[0], p[1], p[2]);
+        let m = Vector3::new(p[4], p[5], p[6]);
+        Self {
+            b: UnitQuaternion::from_scaled_axis(b),
+            n: about_z(p[3]),
+            m: UnitQuaternion::from_scaled_axis(m),
+            jl_b: left_jacobian(&b),
+            jl_m: left_jacobian(&m),
+        }
+    }
+}
+
+/// The parameter-dependent part of the model, shared by all frames.
+pub(super) struct Chain {
+    layout: Layout,
+    p: Vec<f64>,
+    values: TermValues,
+    /// The chain's rotations when they do not depend on the frame's time.
+    fixed: Option<Rotations>,
     noise: NoiseComponents,
     design_b: UnitQuaternion<f64>,
     design_n: UnitQuaternion<f64>,
     design_m: UnitQuaternion<f64>,
 }
 
-fn rotations(
-    p: &Vec7,
-) -> (
-    UnitQuaternion<f64>,
-    UnitQuaternion<f64>,
-    UnitQuaternion<f64>,
-) {
-    (
-        UnitQuaternion::from_scaled_axis(Vector3::new(p[0], p[1], p[2])),
-        about_z(p[3]),
-        UnitQuaternion::from_scaled_axis(Vector3::new(p[4], p[5], p[6])),
-    )
-}
-
 impl Chain {
-    /// The rotations of `p`, weighed with `design`.
-    pub(super) fn new(p: &Vec7, design: &Design) -> Self {
-        let (b, n, m) = rotations(p);
-        let (design_b, design_n, design_m) = rotations(&design.p);
+    /// The model at `p` (laid out by `layout`), weighed with `design`.
+    pub(super) fn new(p: &Params, design: &Design, layout: &Layout) -> Self {
+        let p: Vec<f64> = p.iter().copied().collect();
+        let design_rotations = Rotations::new(&design.p.as_slice()[..CHAIN]);
         Self {
-            b,
-            n,
-            m,
-            jl_b: left_jacobian(&Vector3::new(p[0], p[1], p[2])),
-            jl_m: left_jacobian(&Vector3::new(p[4], p[5], p[6])),
+            layout: *layout,
+            values: layout.values(&p),
+            fixed: layout
+                .breathing
+                .is_none()
+                .then(|| Rotations::new(&p[..CHAIN])),
+            p,
             noise: design.noise,
-            design_b,
-            design_n,
-            design_m,
+            design_b: design_rotations.b,
+            design_n: design_rotations.n,
+            design_m: design_rotations.m,
         }
     }
 }
 
-/// A frame evaluated at a parameter vector: whitened residual and Jacobian.
+/// A frame evaluated at a parameter vector: its residual, whitened residual and noise design.
 pub(super) struct Evaluated {
     /// Raw residual, radians (camera components).
     pub(super) r: Vector3<f64>,
     /// `L^-1 r`.
     pub(super) rw: Vector3<f64>,
-    /// `L^-1 dr/dp`, when asked for.
-    pub(super) jw: Jac,
     /// The frame's noise design at `p` (for the variance components).
     pub(super) noise: FrameNoise,
 }
 
-pub(super) fn evaluate(f: &Frame, c: &Chain, jacobian: bool) -> Option<Evaluated> {
-    let mc4 = c.m * f.c4;
-    let p = mc4 * c.n * f.c3;
-    let g = p * c.b;
-    let e = f.a4 * (g * f.a2).inverse();
+/// Evaluates frame `f` under `c`; with `jacobian`, also writes `L^-1 dr/dp` into it (3 x
+/// parameters). `None` when the frame's covariance is not positive definite.
+pub(super) fn evaluate(f: &Frame, c: &Chain, jacobian: Option<&mut Jac>) -> Option<Evaluated> {
+    let at_time;
+    let rot = match &c.fixed {
+        Some(r) => r,
+        None => {
+            at_time = Rotations::new(&c.layout.chain_at(&c.p, f.time_s));
+            &at_time
+        }
+    };
+    let v = &c.values;
+    let (s_c, s_t) = v.shifts();
+    let [ko, ki] = v.encoder_scale;
+    let [ao, bo, ai, bi] = v.once_per_rev;
+    let alpha = f.alpha + f.alpha_rate * s_c + encoder_error(ko, ao, bo, f.alpha);
+    let beta = f.beta + f.beta_rate * s_c + encoder_error(ki, ai, bi, f.beta);
+    let c3 = if alpha == f.alpha {
+        f.c3
+    } else {
+        about_y(alpha)
+    };
+    let c4 = if beta == f.beta { f.c4 } else { about_x(beta) };
+    let a2 = if s_t == 0.0 {
+        f.a2
+    } else {
+        UnitQuaternion::from_scaled_axis(-f.omega_base * s_t) * f.a2
+    };
+    let mc4 = rot.m * c4;
+    let mc4n = mc4 * rot.n;
+    let pn = mc4n * c3;
+    let g = pn * rot.b;
+    let e = f.a4 * (g * a2).inverse();
     let r = log(&e);
     // The noise design at the design parameters: jitter on the outer angle turns the camera
     // about `M C4 N e_y`, on the inner about `M e_x` (see `crate::noise`).
@@ -119,24 +163,75 @@ pub(super) fn evaluate(f: &Frame, c: &Chain, jacobian: bool) -> Option<Evaluated
     let chol = Cholesky::new(cov)?;
     let l = chol.l();
     let rw = l.solve_lower_triangular(&r)?;
-    let jw = if jacobian {
-        let jri = -inverse_right_jacobian(&r);
-        let rp = p.to_rotation_matrix().into_inner();
-        let mut j = Jac::zeros();
-        j.fixed_view_mut::<3, 3>(0, 0)
-            .copy_from(&(jri * rp * c.jl_b));
-        j.fixed_view_mut::<3, 1>(0, 3)
-            .copy_from(&(jri * (mc4 * Vector3::z())));
-        j.fixed_view_mut::<3, 3>(0, 4).copy_from(&(jri * c.jl_m));
-        l.solve_lower_triangular(&j)?
-    } else {
-        Jac::zeros()
-    };
-    Some(Evaluated { r, rw, jw, noise })
+    if let Some(j) = jacobian {
+        jacobian_into(j, f, c, rot, &r, [&pn, &mc4, &mc4n, &g]);
+        if !l.solve_lower_triangular_mut(j) {
+            return None;
+        }
+    }
+    Some(Evaluated { r, rw, noise })
 }
 
-/// The full model's input, given one observation at a time: each is validated and prepared
-/// (312 bytes a frame with a camera solution, 8 for the id of one without) in a [`Storage`];
+/// `dr/dp` of the module's documentation and [`crate::terms`]: each column is `-J_r^-1(r) w`
+/// for the left perturbation `w` of the predicted camera that the parameter makes.
+fn jacobian_into(
+    j: &mut Jac,
+    f: &Frame,
+    c: &Chain,
+    rot: &Rotations,
+    r: &Vector3<f64>,
+    [pn, mc4, mc4n, g]: [&UnitQuaternion<f64>; 4],
+) {
+    let layout = &c.layout;
+    if j.ncols() != layout.n {
+        *j = Jac::zeros(layout.n);
+    }
+    let jri = -inverse_right_jacobian(r);
+    let rp = pn.to_rotation_matrix().into_inner();
+    j.fixed_view_mut::<3, 3>(0, 0)
+        .copy_from(&(jri * rp * rot.jl_b));
+    j.fixed_view_mut::<3, 1>(0, 3)
+        .copy_from(&(jri * (mc4 * Vector3::z())));
+    j.fixed_view_mut::<3, 3>(0, 4).copy_from(&(jri * rot.jl_m));
+    // An encoder angle's change turns the camera about these axes.
+    let w_outer = jri * (mc4n * Vector3::y());
+    let w_inner = jri * (rot.m * Vector3::x());
+    let mut set = |col: usize, w: Vector3<f64>| j.fixed_view_mut::<3, 1>(0, col).copy_from(&w);
+    if let Some(i) = layout.scale {
+        set(i, w_outer * f.alpha);
+        set(i + 1, w_inner * f.beta);
+    }
+    if let Some(i) = layout.once_per_rev {
+        let (so, co) = f.alpha.sin_cos();
+        let (si, ci) = f.beta.sin_cos();
+        set(i, w_outer * co);
+        set(i + 1, w_outer * so);
+        set(i + 2, w_inner * ci);
+        set(i + 3, w_inner * si);
+    }
+    // The tracker turning by `-omega s` turns the predicted camera by `-R_G omega s`.
+    let w_tracker = jri * (g * f.omega_base);
+    if let Some(i) = layout.camera_dt {
+        set(
+            i,
+            w_outer * f.alpha_rate + w_inner * f.beta_rate - w_tracker,
+        );
+    }
+    if let Some(i) = layout.tracker_dt {
+        set(i, w_tracker);
+    }
+    if let Some((start, b)) = &layout.breathing {
+        let factors = harmonic_factors(b, f.time_s);
+        for (row, fr) in factors.iter().enumerate().take(2 * b.harmonics) {
+            for k in 0..CHAIN {
+                let col = j.column(k) * *fr;
+                j.column_mut(start + CHAIN * row + k).copy_from(&col);
+            }
+        }
+    }
+}
+
+/// The error of a frame whose combined covariance is not positive definite.
 pub(super) fn covariance_failure(f: &Frame) -> CalibError {
     CalibError::InvalidObservation {
         index: f.index as usize,

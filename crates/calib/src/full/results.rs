@@ -4,7 +4,7 @@
 use boresight_frames::misalignment::ChainErrors;
 use serde::{Deserialize, Serialize};
 
-use crate::{CalibratedModel, DownWeighted};
+use crate::{CalibratedModel, DownWeighted, ParameterUnit};
 
 /// One frame's residual at the solution.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -26,9 +26,12 @@ pub struct FrameResidual {
 /// A parameter combination the data cannot see.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct UnobservableCombination {
-    /// Coefficients over `[b_x, b_y, b_z, gamma, m_x, m_y, m_z]`, with a leading 1 on the
-    /// combination's pivot parameter (reduced row echelon form of the null-space basis).
-    pub coefficients: [f64; 7],
+    /// Coefficients over the parameters (`[b_x, b_y, b_z, gamma, m_x, m_y, m_z]` and the
+    /// terms', in [`FullModelFit::names`] order), with a leading 1 on the combination's pivot
+    /// parameter (reduced row echelon form of the null-space basis). A term in other units
+    /// than radians is counted in the unit of its column scaled to the chain's (see the
+    /// observability report).
+    pub coefficients: Vec<f64>,
     /// The combination written out, e.g. `base_x - mounting_x`.
     pub description: String,
 }
@@ -36,9 +39,9 @@ pub struct UnobservableCombination {
 /// A parameter combination the data determine, when not every parameter is observable.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ObservableCombination {
-    /// Coefficients over `[b_x, b_y, b_z, gamma, m_x, m_y, m_z]`, with a leading 1 on the
-    /// combination's pivot parameter (reduced row echelon form of the observable subspace).
-    pub coefficients: [f64; 7],
+    /// Coefficients over the parameters, as [`UnobservableCombination::coefficients`] (reduced
+    /// row echelon form of the observable subspace).
+    pub coefficients: Vec<f64>,
     /// The combination written out, e.g. `base_x + 0.9998 mounting_x`.
     pub description: String,
     /// Its standard deviation, radians (the combination of the estimate is determined whatever
@@ -46,10 +49,10 @@ pub struct ObservableCombination {
     pub sigma: f64,
 }
 
-/// Whether the poses determine all seven parameters.
+/// Whether the data determine every parameter.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Verdict {
-    /// All seven parameters are observable.
+    /// Every parameter is observable.
     Full,
     /// Some combinations are unobservable; see the report.
     Deficient,
@@ -60,10 +63,11 @@ pub enum Verdict {
 pub struct ObservabilityReport {
     /// The verdict.
     pub verdict: Verdict,
-    /// Singular values of the whitened, weighted Jacobian, largest first (1/rad).
-    pub singular_values: [f64; 7],
+    /// Singular values of the whitened, weighted Jacobian, largest first (1/rad; the columns
+    /// of terms in other units are first scaled to the chain columns' RMS norm).
+    pub singular_values: Vec<f64>,
     /// The same, divided by the largest.
-    pub relative_singular_values: [f64; 7],
+    pub relative_singular_values: Vec<f64>,
     /// The relative threshold applied.
     pub rank_tolerance: f64,
     /// Number of singular values above the threshold.
@@ -80,7 +84,7 @@ pub struct ObservabilityReport {
     /// their sigmas (empty when the verdict is `Full`: the parameters themselves are).
     pub observable: Vec<ObservableCombination>,
     /// Which parameters are estimable on their own (no component in the null space).
-    pub estimable: [bool; 7],
+    pub estimable: Vec<bool>,
     /// A plain statement of the situation.
     pub diagnosis: String,
 }
@@ -88,18 +92,22 @@ pub struct ObservabilityReport {
 /// The result of the full-model fit.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FullModelFit {
-    /// The calibrated model (mounts and estimated chain). For a deficient verdict the
+    /// The calibrated model (mounts, estimated chain and terms). For a deficient verdict the
     /// unobservable combinations keep their starting values (minimum-norm solution); the model
     /// then predicts well only near the poses it was fitted on.
     pub model: CalibratedModel,
-    /// Parameter names, in order.
+    /// Parameter names, in order: the seven chain parameters, then the terms'.
     pub names: Vec<String>,
-    /// Standard deviations, radians; `None` for a parameter that is not estimable.
-    pub sigmas: [Option<f64>; 7],
-    /// Covariance (rad^2, row-major), only when all parameters are observable.
-    pub covariance: Option<[[f64; 7]; 7]>,
+    /// Each parameter's unit.
+    pub units: Vec<ParameterUnit>,
+    /// Standard deviations in the parameters' units; `None` for a parameter that is not
+    /// estimable.
+    pub sigmas: Vec<Option<f64>>,
+    /// Covariance (row-major, in the parameters' units), only when all parameters are
+    /// observable.
+    pub covariance: Option<Vec<Vec<f64>>>,
     /// Correlation coefficients, only when all parameters are observable.
-    pub correlations: Option<[[f64; 7]; 7]>,
+    pub correlations: Option<Vec<Vec<f64>>>,
     /// `sum(w d^2) / (3 n - rank)` over the weighted frames: about 1 when the covariances
     /// describe the spread (by construction, near 1 with the estimated components; for
     /// [`NoiseModel::Stated`](crate::NoiseModel::Stated), above 1 it inflates the covariance).
@@ -138,5 +146,16 @@ impl FullModelFit {
     /// The estimated chain errors.
     pub fn chain(&self) -> &ChainErrors {
         &self.model.chain
+    }
+
+    /// The seven chain parameters' standard deviations, radians.
+    pub fn chain_sigmas(&self) -> [Option<f64>; 7] {
+        std::array::from_fn(|i| self.sigmas.get(i).copied().flatten())
+    }
+
+    /// The chain parameters' covariance block (rad^2), when every parameter is observable.
+    pub fn chain_covariance(&self) -> Option<[[f64; 7]; 7]> {
+        let c = self.covariance.as_ref()?;
+        Some(std::array::from_fn(|i| std::array::from_fn(|j| c[i][j])))
     }
 }

@@ -1,17 +1,23 @@
-//! The 7x7 decompositions: the truncated Gauss-Newton step from the eigendecomposition of the
-//! normal matrix, the SVD of the stacked Jacobian's triangular factor, and the rank.
+//! The decompositions of the small parameter-sized problems: the truncated Gauss-Newton step
+//! from the eigendecomposition of the normal matrix, the SVD of the stacked Jacobian's
+//! triangular factor, and the rank.
+//!
+//! The optional terms are in other units than the chain's radians (seconds, ratios), so their
+//! columns are first scaled to the chain columns' mean norm ([`column_scales`]): the rank
+//! tolerance then means the same whatever the units, and the seven-parameter model is
+//! unchanged (its scales are all 1).
 
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::evd::{ComputeEigenvectors, self_adjoint_evd, self_adjoint_evd_scratch};
 use faer::linalg::svd::{ComputeSvdVectors, svd, svd_scratch};
 use faer::{Mat, Par};
-use nalgebra::SMatrix;
 
-use super::{ESTIMATOR, P, Vec7};
+use super::{CHAIN, ESTIMATOR, Params, Square};
 use crate::CalibError;
 
-/// Workspace for the 7x7 decompositions, reused across iterations.
+/// Workspace for the decompositions, reused across iterations.
 pub(super) struct Solver {
+    n: usize,
     s: faer::diag::Diag<f64>,
     v: Mat<f64>,
     buffer: MemBuffer,
@@ -19,42 +25,63 @@ pub(super) struct Solver {
     eig_buffer: MemBuffer,
 }
 
+/// Per parameter, the factor its column is multiplied by before a decomposition: 1 for the
+/// chain parameters, and for a term the ratio of the chain columns' RMS norm to its own (1
+/// for a column of zeros), from the diagonal of the normal matrix `h`.
+pub(super) fn column_scales(h: &Square) -> Params {
+    let n = h.nrows();
+    let chain = (0..CHAIN.min(n)).map(|i| h[(i, i)]).sum::<f64>() / CHAIN.min(n).max(1) as f64;
+    Params::from_fn(n, |i, _| {
+        let d = h[(i, i)];
+        if i < CHAIN || d.is_nan() || d <= 0.0 || chain.is_nan() || chain <= 0.0 {
+            1.0
+        } else {
+            (chain / d).sqrt()
+        }
+    })
+}
+
 impl Solver {
-    pub(super) fn new() -> Self {
+    pub(super) fn new(n: usize) -> Self {
         let req = svd_scratch::<f64>(
-            P,
-            P,
+            n,
+            n,
             ComputeSvdVectors::No,
             ComputeSvdVectors::Thin,
             Par::Seq,
             Default::default(),
         );
         let eig_req = self_adjoint_evd_scratch::<f64>(
-            P,
+            n,
             ComputeEigenvectors::Yes,
             Par::Seq,
             Default::default(),
         );
         Self {
-            s: faer::diag::Diag::zeros(P),
-            v: Mat::zeros(P, P),
+            n,
+            s: faer::diag::Diag::zeros(n),
+            v: Mat::zeros(n, n),
             buffer: MemBuffer::new(req),
-            h: Mat::zeros(P, P),
+            h: Mat::zeros(n, n),
             eig_buffer: MemBuffer::new(eig_req),
         }
     }
-    /// The truncated Gauss-Newton step `-H^+ g` from the eigendecomposition of the 7x7
-    /// normal matrix `H = A^T A`, dropping eigenvalues below `tolerance^2` of the largest
-    /// (the same directions as singular values of `A` below `tolerance`).
+
+    /// The truncated Gauss-Newton step `-H^+ g` from the eigendecomposition of the normal
+    /// matrix `H = A^T A` (columns scaled by [`column_scales`]), dropping eigenvalues below
+    /// `tolerance^2` of the largest (the same directions as singular values of `A` below
+    /// `tolerance`).
     pub(super) fn step(
         &mut self,
-        h: &SMatrix<f64, 7, 7>,
-        g: &Vec7,
+        h: &Square,
+        g: &Params,
         tolerance: f64,
-    ) -> Result<Vec7, CalibError> {
-        for i in 0..P {
-            for j in 0..P {
-                self.h[(i, j)] = h[(i, j)];
+    ) -> Result<Params, CalibError> {
+        let n = self.n;
+        let d = column_scales(h);
+        for i in 0..n {
+            for j in 0..n {
+                self.h[(i, j)] = h[(i, j)] * d[i] * d[j];
             }
         }
         let stack = MemStack::new(&mut self.eig_buffer);
@@ -71,30 +98,35 @@ impl Solver {
         })?;
         let eig = self.s.column_vector();
         // Ascending order: the largest is last.
-        let top = eig[P - 1];
-        let mut step = Vec7::zeros();
+        let top = eig[n - 1];
+        let mut step = Params::zeros(n);
         if top.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
             return Ok(step);
         }
-        for k in 0..P {
+        let gd = g.component_mul(&d);
+        for k in 0..n {
             let lambda = eig[k];
             if lambda > tolerance * tolerance * top {
-                let vk = Vec7::from_fn(|i, _| self.v[(i, k)]);
-                step -= vk * (vk.dot(g) / lambda);
+                let vk = Params::from_fn(n, |i, _| self.v[(i, k)]);
+                step -= &vk * (vk.dot(&gd) / lambda);
             }
         }
-        Ok(step)
+        Ok(step.component_mul(&d))
     }
 
-    /// Singular values (descending) and right singular vectors (columns) of `r`: those of
-    /// the stacked Jacobian whose triangular factor it is.
+    /// Singular values (descending) and right singular vectors (columns) of `r` with its
+    /// columns multiplied by `d`: those of the stacked, scaled Jacobian whose triangular
+    /// factor `r` is.
     pub(super) fn decompose(
         &mut self,
         r: &Mat<f64>,
-    ) -> Result<([f64; 7], SMatrix<f64, 7, 7>), CalibError> {
+        d: &Params,
+    ) -> Result<(Vec<f64>, Square), CalibError> {
+        let n = self.n;
+        let scaled = Mat::from_fn(r.nrows(), n, |i, j| r[(i, j)] * d[j]);
         let stack = MemStack::new(&mut self.buffer);
         svd(
-            r.as_ref(),
+            scaled.as_ref(),
             self.s.as_mut(),
             None,
             Some(self.v.as_mut()),
@@ -105,18 +137,17 @@ impl Solver {
         .map_err(|_| CalibError::Decomposition {
             estimator: ESTIMATOR,
         })?;
-        let mut sv = [0.0; 7];
         let col = self.s.column_vector();
-        for (k, x) in sv.iter_mut().enumerate() {
-            *x = col[k];
-        }
-        let v = SMatrix::<f64, 7, 7>::from_fn(|i, j| self.v[(i, j)]);
+        let sv = (0..n).map(|k| col[k]).collect();
+        let v = Square::from_fn(n, n, |i, j| self.v[(i, j)]);
         Ok((sv, v))
     }
 }
 
-pub(super) fn rank_of(sv: &[f64; 7], tolerance: f64) -> usize {
-    let top = sv[0];
+pub(super) fn rank_of(sv: &[f64], tolerance: f64) -> usize {
+    let Some(&top) = sv.first() else {
+        return 0;
+    };
     if top.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
         return 0;
     }

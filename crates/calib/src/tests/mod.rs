@@ -58,7 +58,7 @@ fn noise_free(truth: TruthChain, frames: usize) -> Scenario {
     }
 }
 
-fn max_abs_diff(a: &[f64; 7], b: &[f64; 7]) -> f64 {
+fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
     a.iter()
         .zip(b)
         .map(|(x, y)| (x - y).abs())

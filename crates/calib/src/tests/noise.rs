@@ -49,7 +49,7 @@ pub(super) fn monte_carlo(
         let p = fit.chain().to_parameters();
         mc.errors
             .push([0, 1, 2, 3, 4, 5, 6].map(|i| p[i] - truth[i]));
-        mc.sigmas.push(fit.sigmas.map(|s| s.unwrap()));
+        mc.sigmas.push(fit.chain_sigmas().map(|s| s.unwrap()));
         mc.variance_factors.push(fit.variance_factor);
         if run == 0 {
             let c = fit.correlations.unwrap();

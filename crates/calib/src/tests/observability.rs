@@ -89,7 +89,7 @@ fn a_fixed_gimbal_names_the_observable_combinations_with_honest_sigmas() {
     let runs = 60;
     let mut values: Vec<Vec<f64>> = vec![Vec::new(); 3];
     let mut sigmas: Vec<Vec<f64>> = vec![Vec::new(); 3];
-    let mut first: Option<Vec<[f64; 7]>> = None;
+    let mut first: Option<Vec<Vec<f64>>> = None;
     for run in 0..runs {
         let (frames, _) = simulate(&s, 60_000 + run);
         let fit = fit_full_model(&s.mounts, &frames, &FullModelParams::default()).unwrap();
@@ -97,7 +97,11 @@ fn a_fixed_gimbal_names_the_observable_combinations_with_honest_sigmas() {
         assert_eq!(obs.rank, 3);
         assert_eq!(obs.observable.len(), 3);
         let p = fit.chain().to_parameters();
-        let combos: Vec<[f64; 7]> = obs.observable.iter().map(|c| c.coefficients).collect();
+        let combos: Vec<Vec<f64>> = obs
+            .observable
+            .iter()
+            .map(|c| c.coefficients.clone())
+            .collect();
         // Nearly the same subspace every run (it depends on the pose, and through the
         // Jacobians a little on the estimate): the same basis to 1e-4, the printed decimals.
         let reference = first.get_or_insert_with(|| combos.clone());

@@ -261,9 +261,9 @@ impl SummaryBuilder {
                             full = Some(FullSummary {
                                 names: f.names.clone(),
                                 estimate_arcsec: f.chain().to_parameters().map(a),
-                                sigma_arcsec: f.sigmas.map(|s| s.map(a)),
+                                sigma_arcsec: f.chain_sigmas().map(|s| s.map(a)),
                                 covariance_arcsec2: f
-                                    .covariance
+                                    .chain_covariance()
                                     .map(|c| c.map(|row| row.map(|v| v * a(1.0) * a(1.0)))),
                                 noise: Some(f.noise.clone()),
                                 truth_arcsec,

@@ -173,6 +173,8 @@ impl Calibration {
             ));
         }
         let model = CalibratedModel {
+            terms: Default::default(),
+            values: Default::default(),
             mounts: Mounts {
                 tracker_to_body,
                 body_to_gimbal_base,
