@@ -10,11 +10,11 @@
 //! arcseconds.
 
 use boresight_calib::{
-    CalibError, CalibratedModel, DownWeightReason, DownWeighted, FullModelParams, PaperParams,
-    PaperVerdict, TwoAngleParams, Verdict, fit_full_model, paper_estimate, two_angle_estimate,
+    CalibError, CalibratedModel, DownWeightReason, DownWeighted, FullModelParams, Observation,
+    PaperParams, PaperVerdict, TwoAngleParams, Verdict, fit_full_model, paper_estimate,
+    two_angle_estimate,
 };
 use boresight_frames::ARCSEC_PER_RAD;
-use boresight_frames::gimbal::GimbalAngles;
 
 use crate::calibration::{
     Calibration, CalibrationFile, ChainArcsec, FORMAT_VERSION, FrameAccount, FrameNote, ModelKind,
@@ -22,7 +22,7 @@ use crate::calibration::{
     Unobservable, mounts_wxyz,
 };
 use crate::system::System;
-use crate::telemetry::{Telemetry, observations};
+use crate::telemetry::{BadRow, Telemetry, observations};
 
 /// Which model to fit, and the estimators' tuning.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -119,8 +119,29 @@ pub fn calibrate(
     source_name: &str,
     params: &CalibrateParams,
 ) -> Result<CalibrationRun, CalibrateError> {
-    let rows = &telemetry.rows;
-    let obs = observations(rows, system);
+    let obs = observations(&telemetry.rows, system);
+    let lines: Vec<u64> = telemetry.rows.iter().map(|r| r.line).collect();
+    calibrate_observations(
+        system,
+        &obs,
+        &lines,
+        &telemetry.skipped,
+        source_name,
+        params,
+    )
+}
+
+/// Calibrates the model of `params` on observations (from any source: the telemetry rows, or
+/// the sensor streams, `crate::streams`); `lines[i]` is the file line of `obs[i]` (for the
+/// frame account), `skipped` the rows the reader skipped.
+pub fn calibrate_observations(
+    system: &System,
+    obs: &[Observation],
+    lines: &[u64],
+    skipped: &[BadRow],
+    source_name: &str,
+    params: &CalibrateParams,
+) -> Result<CalibrationRun, CalibrateError> {
     let fail = |message: String| CalibrateError {
         source_name: source_name.to_owned(),
         model: params.model.cli_name(),
@@ -135,7 +156,7 @@ pub fn calibrate(
                 problem,
             } => fail(format!(
                 "line {} (frame_id {frame_id}): {field}: {problem}",
-                rows.get(*index).map_or(0, |r| r.line)
+                lines.get(*index).copied().unwrap_or(0)
             )),
             _ => fail(e.to_string()),
         }
@@ -143,11 +164,11 @@ pub fn calibrate(
     let mounts = &system.mounts;
     let estimate = match params.model {
         ModelKind::Full => full(
-            &fit_full_model(mounts, &obs, &params.full).map_err(calib_error)?,
+            &fit_full_model(mounts, obs, &params.full).map_err(calib_error)?,
             &params.full,
         ),
         ModelKind::TwoAngle => {
-            let e = two_angle_estimate(mounts, &obs, &params.two_angle).map_err(calib_error)?;
+            let e = two_angle_estimate(mounts, obs, &params.two_angle).map_err(calib_error)?;
             let sigmas = e.sigmas();
             let values = [e.d_alpha, e.d_beta, e.roll];
             let cov = [0, 1, 2].map(|i| [0, 1, 2].map(|j| e.covariance[(i, j)]));
@@ -163,7 +184,7 @@ pub fn calibrate(
             }
         }
         ModelKind::Paper => {
-            let e = paper_estimate(mounts, &obs, &params.paper).map_err(calib_error)?;
+            let e = paper_estimate(mounts, obs, &params.paper).map_err(calib_error)?;
             let kept: Vec<(f64, f64)> = e
                 .per_frame
                 .iter()
@@ -217,7 +238,16 @@ pub fn calibrate(
             }
         }
     };
-    finish(system, telemetry, source_name, params.model, estimate).map_err(fail)
+    finish(
+        system,
+        obs,
+        lines,
+        skipped,
+        source_name,
+        params.model,
+        estimate,
+    )
+    .map_err(fail)
 }
 
 fn full(fit: &boresight_calib::FullModelFit, params: &FullModelParams) -> Estimate {
@@ -364,12 +394,14 @@ fn robust_notes(down: &[DownWeighted], huber_k: f64) -> Vec<(usize, f64, String)
 /// The common bookkeeping: residuals, the frame account, the file.
 fn finish(
     system: &System,
-    telemetry: &Telemetry,
+    rows: &[Observation],
+    lines: &[u64],
+    skipped: &[BadRow],
     source_name: &str,
     kind: ModelKind,
     e: Estimate,
 ) -> Result<CalibrationRun, String> {
-    let rows = &telemetry.rows;
+    let line = |i: usize| lines.get(i).copied().unwrap_or(0);
     let mut weights = vec![1.0; rows.len()];
     for n in &e.notes {
         if let Some(w) = weights.get_mut(n.0) {
@@ -384,21 +416,20 @@ fn finish(
     }
     let mut frames = Vec::new();
     for (index, (row, given)) in rows.iter().zip(given).enumerate() {
-        let Some(camera) = row.camera else { continue };
+        let Some(camera) = row.camera.map(|c| c.attitude) else {
+            continue;
+        };
         let residual_arcsec = given.unwrap_or_else(|| {
-            let angles = GimbalAngles::new(row.outer_deg.to_radians(), row.inner_deg.to_radians())
-                // Finite: checked when read.
-                .unwrap_or(GimbalAngles::zero());
-            let predicted = e.model.predict_at(&row.tracker, &angles);
+            let predicted = e.model.predict_at(&row.tracker, &row.angles);
             let v = (camera * predicted.inverse()).rotation_vector() * ARCSEC_PER_RAD;
             [v.x, v.y, v.z]
         });
         frames.push(FrameFit {
             frame_id: row.frame_id,
-            line: row.line,
+            line: line(index),
             time_s: row.time_s,
-            outer_deg: row.outer_deg,
-            inner_deg: row.inner_deg,
+            outer_deg: row.angles.outer().to_degrees(),
+            inner_deg: row.angles.inner().to_degrees(),
             residual_arcsec,
             weight: weights.get(index).copied().unwrap_or(1.0),
         });
@@ -420,7 +451,7 @@ fn finish(
     };
     let note = |index: usize, reason: &str| FrameNote {
         frame_id: rows.get(index).map_or(0, |r| r.frame_id),
-        line: rows.get(index).map_or(0, |r| r.line),
+        line: line(index),
         reason: reason.to_owned(),
     };
     let mut notes = e.notes.clone();
@@ -458,8 +489,7 @@ fn finish(
         observability: e.observability,
         residuals,
         frames: account,
-        skipped_rows: telemetry
-            .skipped
+        skipped_rows: skipped
             .iter()
             .map(|b| SkippedRow {
                 line: b.line,

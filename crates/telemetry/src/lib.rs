@@ -35,6 +35,7 @@ pub mod evaluate;
 pub mod identify;
 pub mod predict;
 pub mod split;
+pub mod streams;
 pub mod system;
 pub mod telemetry;
 pub mod time;

@@ -1,0 +1,933 @@
+//! Sensor streams on their own clocks: tracker, encoders, camera and velocity files, read into
+//! compact columns and interpolated to each camera instant.
+//!
+//! # Files (CSV, the conventions of the telemetry CSV)
+//!
+//! - tracker: `time, qw, qx, qy, qz` (ICRS to tracker), optional all three
+//!   `tracker_sigma_x_arcsec, tracker_sigma_y_arcsec, tracker_sigma_roll_arcsec`;
+//! - encoders: `time, outer_deg, inner_deg`;
+//! - camera: `time, exposure_s, qw, qx, qy, qz` (ICRS to camera; the four empty for a frame
+//!   without a solution), optional `frame_id` (default: the row's index among the data rows,
+//!   from 0), optional either the six `camera_cov_xx_arcsec2, camera_cov_xy_arcsec2,
+//!   camera_cov_xz_arcsec2, camera_cov_yy_arcsec2, camera_cov_yz_arcsec2,
+//!   camera_cov_zz_arcsec2` (camera axes, roll about the boresight last) or the three
+//!   `camera_sigma_x_arcsec, camera_sigma_y_arcsec, camera_sigma_roll_arcsec`;
+//! - velocity: `time, vx_km_s, vy_km_s, vz_km_s`, the observer's velocity relative to the
+//!   solar-system barycentre, ICRS components;
+//! - query times (`predict --times`): `time`, optional `frame_id`.
+//!
+//! A time is a time tag or seconds since the system file's epoch ([`crate::time`]). Within a
+//! stream times increase strictly. A row is refused, naming file, line, column and value, for
+//! what the telemetry CSV refuses and for: a time that goes backwards or repeats, an unknown or
+//! missing time scale, a negative exposure or one longer than the gap since the previous frame,
+//! a velocity above [`MAX_SPEED_KM_S`]; with `skip_bad_rows` it is listed instead. Streams
+//! whose time spans do not overlap the camera's (or the queries') are an error naming both.
+//!
+//! # Inside
+//!
+//! Each stream is a struct of arrays of `f64` (times as [`Seconds`] since the timeline's epoch),
+//! read record by record into one reused buffer: 10^7 encoder rows take 240 MB. The camera
+//! instant of a frame is its stamp (mid-exposure as the camera stamps it) plus the camera
+//! offset the caller gives. Tracker attitudes and encoder angles are interpolated there
+//! ([`interp`]); a bracketing gap longer than `stream_gap_factor` (system file, default 3)
+//! times the stream's median interval, or an instant outside a stream, skips the frame with
+//! its [`SkipReason`]. With a velocity stream, a sensor whose output is `Uncorrected` is
+//! corrected for aberration (`boresight_frames::aberration::correct_attitude`), so every
+//! attitude given to the estimators is geometric.
+
+pub mod interp;
+mod table;
+#[cfg(test)]
+mod tests;
+
+use std::fmt;
+use std::io::Read;
+
+use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
+
+use boresight_calib::{CameraSolution, Motion, Observation, covariance_from_sigmas};
+use boresight_frames::aberration::{SPEED_OF_LIGHT_KM_S, correct_attitude};
+use boresight_frames::gimbal::GimbalAngles;
+use boresight_frames::{
+    ARCSEC_PER_RAD, Camera, Icrs, RAD_PER_DEG, Rotation, StarTracker, UnitVector,
+};
+
+use crate::system::{AberrationOutput, System};
+use crate::telemetry::{BadRow, QUATERNION_NORM_TOLERANCE, TelemetryError};
+use crate::time::{Seconds, Timeline};
+use interp::Miss;
+use table::{Row, Schema, read_table};
+
+pub use table::MAX_LINE_BYTES;
+
+/// The fastest accepted observer velocity, km/s (Earth's orbit is 30, a low orbit adds 8).
+pub const MAX_SPEED_KM_S: f64 = 100.0;
+
+/// Why stream files were refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum StreamError {
+    /// A file's header or row (see [`TelemetryError`]).
+    #[error(transparent)]
+    Read(#[from] TelemetryError),
+    /// A stream has fewer than two good rows.
+    #[error("{source_name}: {rows} good rows: a stream needs at least two to interpolate")]
+    TooShort {
+        /// The file.
+        source_name: String,
+        /// Its good rows.
+        rows: usize,
+    },
+    /// Two streams' time spans do not overlap.
+    #[error(
+        "{a} (lines {a_lines:?}, {a_span:?} s) and {b} (lines {b_lines:?}, {b_span:?} s): \
+         column `time`: the streams do not overlap"
+    )]
+    NoOverlap {
+        /// The camera (or query) file.
+        a: String,
+        /// Its first and last data line.
+        a_lines: (u64, u64),
+        /// Its time span, seconds since the epoch.
+        a_span: (f64, f64),
+        /// The other file.
+        b: String,
+        /// Its first and last data line.
+        b_lines: (u64, u64),
+        /// Its time span.
+        b_span: (f64, f64),
+    },
+}
+
+/// The times of one stream and what belongs to them all.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StreamTimes {
+    /// The file.
+    pub source_name: String,
+    /// Sample times, seconds since the epoch, strictly increasing.
+    pub times: Vec<f64>,
+    /// First and last data line of the good rows.
+    pub lines: (u64, u64),
+    /// The median sampling interval, seconds.
+    pub median_interval_s: f64,
+    /// The longest gap interpolated over, seconds.
+    pub max_gap_s: f64,
+    /// Rows skipped with `skip_bad_rows`.
+    pub skipped: Vec<BadRow>,
+}
+
+impl StreamTimes {
+    fn new(source_name: &str) -> Self {
+        Self {
+            source_name: source_name.to_owned(),
+            times: Vec::new(),
+            lines: (0, 0),
+            median_interval_s: 0.0,
+            max_gap_s: 0.0,
+            skipped: Vec::new(),
+        }
+    }
+
+    /// Checks that `t` follows the last time.
+    fn check(&self, row: &Row<'_>, k: usize, t: Seconds) -> Result<(), BadRow> {
+        if let Some(&last) = self.times.last()
+            && t.0 <= last
+        {
+            let text = row.text(k)?.unwrap_or("");
+            let what = if t.0 == last {
+                "repeated time"
+            } else {
+                "time goes backwards"
+            };
+            return Err(row.bad(
+                row.name(k),
+                text,
+                format!("{what} (previous row: {last} s since the epoch)"),
+            ));
+        }
+        Ok(())
+    }
+
+    fn push(&mut self, line: u64, t: Seconds) {
+        if self.times.is_empty() {
+            self.lines.0 = line;
+        }
+        self.lines.1 = line;
+        self.times.push(t.0);
+    }
+
+    /// Sets the median interval (from at most 100,001 evenly spaced intervals) and the gap
+    /// limit; refuses fewer than two rows.
+    fn finish(&mut self, gap_factor: f64) -> Result<(), StreamError> {
+        let n = self.times.len();
+        if n < 2 {
+            return Err(StreamError::TooShort {
+                source_name: self.source_name.clone(),
+                rows: n,
+            });
+        }
+        let step = ((n - 1) / 100_001).max(1);
+        let mut gaps: Vec<f64> = (0..n - 1)
+            .step_by(step)
+            .map(|i| self.times[i + 1] - self.times[i])
+            .collect();
+        let mid = gaps.len() / 2;
+        let (_, median, _) = gaps.select_nth_unstable_by(mid, f64::total_cmp);
+        self.median_interval_s = *median;
+        self.max_gap_s = gap_factor * *median;
+        Ok(())
+    }
+
+    /// The time span.
+    pub fn span(&self) -> (f64, f64) {
+        (
+            self.times.first().copied().unwrap_or(f64::NAN),
+            self.times.last().copied().unwrap_or(f64::NAN),
+        )
+    }
+
+    fn overlaps(&self, other: &StreamTimes) -> Result<(), StreamError> {
+        let (a, b) = (self.span(), other.span());
+        if a.1 < b.0 || b.1 < a.0 {
+            return Err(StreamError::NoOverlap {
+                a: self.source_name.clone(),
+                a_lines: self.lines,
+                a_span: a,
+                b: other.source_name.clone(),
+                b_lines: other.lines,
+                b_span: b,
+            });
+        }
+        Ok(())
+    }
+}
+
+/// The tracker stream.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrackerStream {
+    /// Times.
+    pub times: StreamTimes,
+    /// ICRS to tracker, one per time.
+    pub attitudes: Vec<UnitQuaternion<f64>>,
+    /// Sigmas `(x, y, roll)`, arcsec, when the file has them.
+    pub sigmas_arcsec: Option<Vec<[f64; 3]>>,
+}
+
+/// The encoder stream.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EncoderStream {
+    /// Times.
+    pub times: StreamTimes,
+    /// Outer angles, radians.
+    pub outer: Vec<f64>,
+    /// Inner angles, radians.
+    pub inner: Vec<f64>,
+}
+
+/// The camera stream.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CameraStream {
+    /// Stamps.
+    pub times: StreamTimes,
+    /// Exposures, seconds.
+    pub exposure_s: Vec<f64>,
+    /// Data line of each frame.
+    pub lines: Vec<u64>,
+    /// Frame ids.
+    pub frame_ids: Vec<u64>,
+    /// The camera's own solution (ICRS to camera) and its covariance (camera axes, rad^2).
+    pub solutions: Vec<Option<CameraFix>>,
+}
+
+/// A camera frame's own solution: ICRS to camera, and its covariance (camera axes, rad^2)
+/// when the file gives one.
+pub type CameraFix = (UnitQuaternion<f64>, Option<Matrix3<f64>>);
+
+/// The velocity stream.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VelocityStream {
+    /// Times.
+    pub times: StreamTimes,
+    /// Velocity components `x, y, z`, km/s, ICRS.
+    pub velocity_km_s: [Vec<f64>; 3],
+}
+
+/// Query instants (`predict --times`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct QueryTimes {
+    /// Times (strictly increasing is not required of queries; they keep the file's order).
+    pub times: Vec<f64>,
+    /// The `time` cell as written.
+    pub text: Vec<String>,
+    /// The frame ids, when the file has the column.
+    pub frame_ids: Option<Vec<u64>>,
+    /// Data line of each query.
+    pub lines: Vec<u64>,
+    /// Rows skipped with `skip_bad_rows`.
+    pub skipped: Vec<BadRow>,
+}
+
+/// A quaternion from four schema columns from `first`, renormalised within the tolerance.
+fn quaternion(row: &Row<'_>, first: usize) -> Result<UnitQuaternion<f64>, BadRow> {
+    let q = [
+        row.number(first)?,
+        row.number(first + 1)?,
+        row.number(first + 2)?,
+        row.number(first + 3)?,
+    ];
+    let raw = Quaternion::new(q[0], q[1], q[2], q[3]);
+    let norm = raw.norm();
+    if (norm - 1.0).abs() > QUATERNION_NORM_TOLERANCE {
+        return Err(row.bad(
+            "qw..qz",
+            &format!("({}, {}, {}, {})", q[0], q[1], q[2], q[3]),
+            format!(
+                "quaternion norm {norm} differs from 1 by more than {QUATERNION_NORM_TOLERANCE}"
+            ),
+        ));
+    }
+    Ok(UnitQuaternion::new_normalize(raw))
+}
+
+/// Positive sigmas from three schema columns from `first`.
+fn sigmas(row: &Row<'_>, first: usize) -> Result<[f64; 3], BadRow> {
+    let mut s = [0.0; 3];
+    for (k, slot) in s.iter_mut().enumerate() {
+        let x = row.number(first + k)?;
+        if x <= 0.0 {
+            let v = row.text(first + k)?.unwrap_or("");
+            return Err(row.bad(row.name(first + k), v, "expected a sigma > 0 arcsec"));
+        }
+        *slot = x;
+    }
+    Ok(s)
+}
+
+const TRACKER: Schema = Schema {
+    required: &["time", "qw", "qx", "qy", "qz"],
+    optional: &[
+        "tracker_sigma_x_arcsec",
+        "tracker_sigma_y_arcsec",
+        "tracker_sigma_roll_arcsec",
+    ],
+    groups: &[&[
+        "tracker_sigma_x_arcsec",
+        "tracker_sigma_y_arcsec",
+        "tracker_sigma_roll_arcsec",
+    ]],
+    exclusive: &[],
+};
+
+/// Reads a tracker stream.
+pub fn read_tracker(
+    reader: impl Read,
+    source_name: &str,
+    system: &System,
+    timeline: &mut Timeline,
+    skip_bad_rows: bool,
+) -> Result<TrackerStream, StreamError> {
+    let mut s = TrackerStream {
+        times: StreamTimes::new(source_name),
+        attitudes: Vec::new(),
+        sigmas_arcsec: None,
+    };
+    let mut sig = Vec::new();
+    let mut with_sigmas = false;
+    let skipped = read_table(reader, source_name, &TRACKER, skip_bad_rows, |row| {
+        let t = row.time(0, timeline)?;
+        s.times.check(row, 0, t)?;
+        let q = quaternion(row, 1)?;
+        with_sigmas = row.has(5);
+        if with_sigmas {
+            sig.push(sigmas(row, 5)?);
+        }
+        s.times.push(row.line, t);
+        s.attitudes.push(q);
+        Ok(())
+    })?;
+    s.times.skipped = skipped;
+    s.times.finish(system.streams.gap_factor)?;
+    s.sigmas_arcsec = with_sigmas.then_some(sig);
+    Ok(s)
+}
+
+const ENCODERS: Schema = Schema {
+    required: &["time", "outer_deg", "inner_deg"],
+    optional: &[],
+    groups: &[],
+    exclusive: &[],
+};
+
+/// Reads an encoder stream (angles within the system file's encoder ranges).
+pub fn read_encoders(
+    reader: impl Read,
+    source_name: &str,
+    system: &System,
+    timeline: &mut Timeline,
+    skip_bad_rows: bool,
+) -> Result<EncoderStream, StreamError> {
+    let mut s = EncoderStream {
+        times: StreamTimes::new(source_name),
+        outer: Vec::new(),
+        inner: Vec::new(),
+    };
+    let skipped = read_table(reader, source_name, &ENCODERS, skip_bad_rows, |row| {
+        let t = row.time(0, timeline)?;
+        s.times.check(row, 0, t)?;
+        let angle = |k: usize, (min, max): (f64, f64)| -> Result<f64, BadRow> {
+            let a = row.number(k)?;
+            if a < min || a > max {
+                let v = row.text(k)?.unwrap_or("");
+                return Err(row.bad(
+                    row.name(k),
+                    v,
+                    format!("outside the encoder range [{min}, {max}] degrees of the system file"),
+                ));
+            }
+            Ok(a * RAD_PER_DEG)
+        };
+        let outer = angle(1, system.outer_range_deg)?;
+        let inner = angle(2, system.inner_range_deg)?;
+        s.times.push(row.line, t);
+        s.outer.push(outer);
+        s.inner.push(inner);
+        Ok(())
+    })?;
+    s.times.skipped = skipped;
+    s.times.finish(system.streams.gap_factor)?;
+    Ok(s)
+}
+
+const COV: [&str; 6] = [
+    "camera_cov_xx_arcsec2",
+    "camera_cov_xy_arcsec2",
+    "camera_cov_xz_arcsec2",
+    "camera_cov_yy_arcsec2",
+    "camera_cov_yz_arcsec2",
+    "camera_cov_zz_arcsec2",
+];
+const CAMERA_SIGMAS: [&str; 3] = [
+    "camera_sigma_x_arcsec",
+    "camera_sigma_y_arcsec",
+    "camera_sigma_roll_arcsec",
+];
+const CAMERA: Schema = Schema {
+    required: &["time", "exposure_s", "qw", "qx", "qy", "qz"],
+    optional: &[
+        "frame_id",
+        "camera_cov_xx_arcsec2",
+        "camera_cov_xy_arcsec2",
+        "camera_cov_xz_arcsec2",
+        "camera_cov_yy_arcsec2",
+        "camera_cov_yz_arcsec2",
+        "camera_cov_zz_arcsec2",
+        "camera_sigma_x_arcsec",
+        "camera_sigma_y_arcsec",
+        "camera_sigma_roll_arcsec",
+    ],
+    groups: &[&COV, &CAMERA_SIGMAS],
+    exclusive: &[(0, 1)],
+};
+
+/// Reads a camera stream.
+pub fn read_camera(
+    reader: impl Read,
+    source_name: &str,
+    system: &System,
+    timeline: &mut Timeline,
+    skip_bad_rows: bool,
+) -> Result<CameraStream, StreamError> {
+    let mut s = CameraStream {
+        times: StreamTimes::new(source_name),
+        exposure_s: Vec::new(),
+        lines: Vec::new(),
+        frame_ids: Vec::new(),
+        solutions: Vec::new(),
+    };
+    let mut index = 0u64;
+    let rad2 = 1.0 / (ARCSEC_PER_RAD * ARCSEC_PER_RAD);
+    let skipped = read_table(reader, source_name, &CAMERA, skip_bad_rows, |row| {
+        let ordinal = index;
+        index += 1;
+        let t = row.time(0, timeline)?;
+        s.times.check(row, 0, t)?;
+        let exposure = row.number(1)?;
+        if exposure < 0.0 {
+            let v = row.text(1)?.unwrap_or("");
+            return Err(row.bad("exposure_s", v, "expected an exposure >= 0 seconds"));
+        }
+        if let Some(&last) = s.times.times.last()
+            && exposure > t.0 - last
+        {
+            let v = row.text(1)?.unwrap_or("");
+            return Err(row.bad(
+                "exposure_s",
+                v,
+                format!(
+                    "the exposure is longer than the {} s since the previous frame",
+                    t.0 - last
+                ),
+            ));
+        }
+        let frame_id = match row.text(6)? {
+            Some(text) => text
+                .parse::<u64>()
+                .map_err(|_| row.bad("frame_id", text, "expected a non-negative integer"))?,
+            None => ordinal,
+        };
+        let cells: Vec<&str> = (2..6)
+            .map(|k| row.text(k).map(|c| c.unwrap_or("")))
+            .collect::<Result<_, _>>()?;
+        let solution = if cells.iter().all(|c| c.is_empty()) {
+            None
+        } else if cells.iter().any(|c| c.is_empty()) {
+            return Err(row.bad(
+                "qw..qz",
+                &cells.join(","),
+                "the camera columns are all empty (no solution) or all numbers",
+            ));
+        } else {
+            let q = quaternion(row, 2)?;
+            let cov = if row.has(7) {
+                let c: Vec<f64> = (7..13).map(|k| row.number(k)).collect::<Result<_, _>>()?;
+                let m = Matrix3::new(c[0], c[1], c[2], c[1], c[3], c[4], c[2], c[4], c[5]) * rad2;
+                let minors = (
+                    m[(0, 0)],
+                    m.fixed_view::<2, 2>(0, 0).determinant(),
+                    m.determinant(),
+                );
+                if !(minors.0 > 0.0 && minors.1 > 0.0 && minors.2 > 0.0) {
+                    return Err(row.bad(
+                        "camera_cov_xx_arcsec2..camera_cov_zz_arcsec2",
+                        &format!("{c:?}"),
+                        "expected a positive definite covariance",
+                    ));
+                }
+                Some(m)
+            } else if row.has(13) {
+                let sg = sigmas(row, 13)?;
+                Some(covariance_from_sigmas(sg.map(|v| v / ARCSEC_PER_RAD)))
+            } else {
+                None
+            };
+            Some((q, cov))
+        };
+        s.times.push(row.line, t);
+        s.exposure_s.push(exposure);
+        s.lines.push(row.line);
+        s.frame_ids.push(frame_id);
+        s.solutions.push(solution);
+        Ok(())
+    })?;
+    s.times.skipped = skipped;
+    if s.times.times.is_empty() {
+        return Err(StreamError::TooShort {
+            source_name: source_name.to_owned(),
+            rows: 0,
+        });
+    }
+    if s.times.times.len() >= 2 {
+        s.times.finish(system.streams.gap_factor)?;
+    }
+    Ok(s)
+}
+
+const VELOCITY: Schema = Schema {
+    required: &["time", "vx_km_s", "vy_km_s", "vz_km_s"],
+    optional: &[],
+    groups: &[],
+    exclusive: &[],
+};
+
+/// Reads a velocity stream.
+pub fn read_velocity(
+    reader: impl Read,
+    source_name: &str,
+    system: &System,
+    timeline: &mut Timeline,
+    skip_bad_rows: bool,
+) -> Result<VelocityStream, StreamError> {
+    let mut s = VelocityStream {
+        times: StreamTimes::new(source_name),
+        velocity_km_s: [Vec::new(), Vec::new(), Vec::new()],
+    };
+    let skipped = read_table(reader, source_name, &VELOCITY, skip_bad_rows, |row| {
+        let t = row.time(0, timeline)?;
+        s.times.check(row, 0, t)?;
+        let v = Vector3::new(row.number(1)?, row.number(2)?, row.number(3)?);
+        if v.norm() > MAX_SPEED_KM_S {
+            return Err(row.bad(
+                "vx_km_s..vz_km_s",
+                &format!("({}, {}, {})", v.x, v.y, v.z),
+                format!(
+                    "a speed of {} km/s is above {MAX_SPEED_KM_S} km/s: expected the velocity \
+                     relative to the solar-system barycentre in km/s",
+                    v.norm()
+                ),
+            ));
+        }
+        s.times.push(row.line, t);
+        for (c, x) in s.velocity_km_s.iter_mut().zip([v.x, v.y, v.z]) {
+            c.push(x);
+        }
+        Ok(())
+    })?;
+    s.times.skipped = skipped;
+    s.times.finish(system.streams.gap_factor)?;
+    Ok(s)
+}
+
+const QUERIES: Schema = Schema {
+    required: &["time"],
+    optional: &["frame_id"],
+    groups: &[],
+    exclusive: &[],
+};
+
+/// Reads query times (`predict --times`).
+pub fn read_query_times(
+    reader: impl Read,
+    source_name: &str,
+    timeline: &mut Timeline,
+    skip_bad_rows: bool,
+) -> Result<QueryTimes, StreamError> {
+    let mut q = QueryTimes {
+        times: Vec::new(),
+        text: Vec::new(),
+        frame_ids: None,
+        lines: Vec::new(),
+        skipped: Vec::new(),
+    };
+    let mut ids = Vec::new();
+    let mut with_ids = false;
+    let skipped = read_table(reader, source_name, &QUERIES, skip_bad_rows, |row| {
+        let t = row.time(0, timeline)?;
+        with_ids = row.has(1);
+        if let Some(text) = row.text(1)? {
+            ids.push(
+                text.parse::<u64>()
+                    .map_err(|_| row.bad("frame_id", text, "expected a non-negative integer"))?,
+            );
+        }
+        q.times.push(t.0);
+        q.text.push(row.text(0)?.unwrap_or("").to_owned());
+        q.lines.push(row.line);
+        Ok(())
+    })?;
+    q.skipped = skipped;
+    q.frame_ids = with_ids.then_some(ids);
+    Ok(q)
+}
+
+/// Which stream an instant missed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StreamKind {
+    /// The tracker.
+    Tracker,
+    /// The encoders.
+    Encoders,
+    /// The velocity.
+    Velocity,
+}
+
+impl fmt::Display for StreamKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Self::Tracker => "tracker",
+            Self::Encoders => "encoder",
+            Self::Velocity => "velocity",
+        })
+    }
+}
+
+/// Why a frame was skipped.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SkipReason {
+    /// The stream that could not be interpolated.
+    pub stream: StreamKind,
+    /// How it missed.
+    pub miss: Miss,
+}
+
+impl fmt::Display for SkipReason {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.miss {
+            Miss::Outside { first_s, last_s } => write!(
+                f,
+                "outside the {} stream ({first_s} s to {last_s} s): no extrapolation",
+                self.stream
+            ),
+            Miss::Gap { gap_s, limit_s } => write!(
+                f,
+                "in a {gap_s} s gap of the {} stream (limit {limit_s} s)",
+                self.stream
+            ),
+        }
+    }
+}
+
+/// A skipped frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrameSkip {
+    /// The frame id (or query index).
+    pub frame_id: u64,
+    /// Its line in the camera (or query) file.
+    pub line: u64,
+    /// Why.
+    pub reason: SkipReason,
+}
+
+/// Whether aberration was applied, for the calibration and report to say.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AberrationApplied {
+    /// No velocity stream: attitudes used as reported, no aberration correction.
+    Off,
+    /// A velocity stream: the sensors whose output is `Uncorrected` were corrected.
+    On {
+        /// The tracker's attitudes were corrected here.
+        tracker_corrected: bool,
+        /// The camera's attitudes were corrected here.
+        camera_corrected: bool,
+    },
+}
+
+impl fmt::Display for AberrationApplied {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Off => f.write_str("off (no velocity stream): attitudes used as reported"),
+            Self::On {
+                tracker_corrected,
+                camera_corrected,
+            } => {
+                let say = |c: bool| {
+                    if c {
+                        "corrected here"
+                    } else {
+                        "as reported (already corrected)"
+                    }
+                };
+                write!(
+                    f,
+                    "on: tracker {}, camera {}",
+                    say(*tracker_corrected),
+                    say(*camera_corrected)
+                )
+            }
+        }
+    }
+}
+
+/// The tracker and gimbal at one instant, interpolated.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sample {
+    /// The tracker's geometric attitude (aberration corrected when it was `Uncorrected` and a
+    /// velocity stream is given).
+    pub tracker: Rotation<Icrs, StarTracker>,
+    /// Its covariance (tracker axes, rad^2): the nearest earlier sample's sigmas, or the
+    /// system's.
+    pub tracker_cov: Matrix3<f64>,
+    /// The encoder angles.
+    pub angles: GimbalAngles,
+    /// The rates.
+    pub motion: Motion,
+    /// The observer velocity over c, ICRS, when a velocity stream is given.
+    pub beta: Option<Vector3<f64>>,
+}
+
+/// The observations of a camera stream.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StreamObservations {
+    /// One per frame not skipped, in file order.
+    pub observations: Vec<Observation>,
+    /// The camera file line of each.
+    pub lines: Vec<u64>,
+    /// The frames skipped, with their reasons.
+    pub skipped: Vec<FrameSkip>,
+    /// Whether aberration was applied.
+    pub aberration: AberrationApplied,
+}
+
+impl StreamObservations {
+    /// The skipped frames counted by reason: `(stream, gap?)` -> count, as
+    /// `[(tracker outside, tracker gap), (encoders ...), (velocity ...)]`.
+    pub fn skip_counts(&self) -> [(usize, usize); 3] {
+        let mut c = [(0, 0); 3];
+        for s in &self.skipped {
+            let k = match s.reason.stream {
+                StreamKind::Tracker => 0,
+                StreamKind::Encoders => 1,
+                StreamKind::Velocity => 2,
+            };
+            match s.reason.miss {
+                Miss::Outside { .. } => c[k].0 += 1,
+                Miss::Gap { .. } => c[k].1 += 1,
+            }
+        }
+        c
+    }
+}
+
+/// The tracker, encoder and optional velocity streams, ready to interpolate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Streams {
+    /// The tracker.
+    pub tracker: TrackerStream,
+    /// The encoders.
+    pub encoders: EncoderStream,
+    /// The velocity, when given.
+    pub velocity: Option<VelocityStream>,
+}
+
+impl Streams {
+    /// Checks that tracker and encoders overlap each other (and the velocity, when given).
+    pub fn new(
+        tracker: TrackerStream,
+        encoders: EncoderStream,
+        velocity: Option<VelocityStream>,
+    ) -> Result<Self, StreamError> {
+        tracker.times.overlaps(&encoders.times)?;
+        if let Some(v) = &velocity {
+            tracker.times.overlaps(&v.times)?;
+        }
+        Ok(Self {
+            tracker,
+            encoders,
+            velocity,
+        })
+    }
+
+    /// Whether aberration is applied with this system.
+    pub fn aberration(&self, system: &System) -> AberrationApplied {
+        if self.velocity.is_none() {
+            return AberrationApplied::Off;
+        }
+        AberrationApplied::On {
+            tracker_corrected: system.streams.tracker_aberration == AberrationOutput::Uncorrected,
+            camera_corrected: system.streams.camera_aberration == AberrationOutput::Uncorrected,
+        }
+    }
+
+    /// Checks that a camera (or query) span overlaps every stream.
+    pub fn check_overlap(&self, other: &StreamTimes) -> Result<(), StreamError> {
+        other.overlaps(&self.tracker.times)?;
+        other.overlaps(&self.encoders.times)?;
+        if let Some(v) = &self.velocity {
+            other.overlaps(&v.times)?;
+        }
+        Ok(())
+    }
+
+    /// The tracker and gimbal at `t` (seconds since the epoch).
+    pub fn sample(&self, system: &System, t: f64) -> Result<Sample, SkipReason> {
+        let tr = &self.tracker;
+        let miss = |stream| move |miss| SkipReason { stream, miss };
+        let (q, rate) = interp::attitude(&tr.times.times, &tr.attitudes, t, tr.times.max_gap_s)
+            .map_err(miss(StreamKind::Tracker))?;
+        let en = &self.encoders;
+        let (outer, outer_rate) = interp::angle(&en.times.times, &en.outer, t, en.times.max_gap_s)
+            .map_err(miss(StreamKind::Encoders))?;
+        let (inner, inner_rate) = interp::angle(&en.times.times, &en.inner, t, en.times.max_gap_s)
+            .map_err(miss(StreamKind::Encoders))?;
+        let beta = match &self.velocity {
+            None => None,
+            Some(v) => {
+                let limit = v.times.max_gap_s;
+                let mut b = Vector3::zeros();
+                for k in 0..3 {
+                    b[k] = interp::scalar(&v.times.times, &v.velocity_km_s[k], t, limit)
+                        .map_err(miss(StreamKind::Velocity))?
+                        .0;
+                }
+                Some(b / SPEED_OF_LIGHT_KM_S)
+            }
+        };
+        let mut tracker = Rotation::from_quaternion_unchecked(q);
+        if let Some(b) = &beta
+            && system.streams.tracker_aberration == AberrationOutput::Uncorrected
+        {
+            let axis = UnitVector::from_unit_unchecked(system.streams.tracker_boresight);
+            tracker = correct_attitude(&tracker, &axis, b);
+        }
+        let i = tr
+            .times
+            .times
+            .partition_point(|&x| x <= t)
+            .saturating_sub(1);
+        let sig = tr
+            .sigmas_arcsec
+            .as_ref()
+            .and_then(|s| s.get(i).copied())
+            .unwrap_or(system.tracker_sigma_arcsec);
+        Ok(Sample {
+            tracker,
+            tracker_cov: covariance_from_sigmas(sig.map(|v| v / ARCSEC_PER_RAD)),
+            // Interpolated from finite angles: finite.
+            angles: GimbalAngles::new(outer, inner).unwrap_or(GimbalAngles::zero()),
+            motion: Motion {
+                tracker_rate: rate,
+                outer_rate,
+                inner_rate,
+            },
+            beta,
+        })
+    }
+
+    /// One observation per camera frame at its stamp plus `camera_offset_s` (true
+    /// mid-exposure = stamp + offset), with the frames that could not be interpolated skipped
+    /// and listed.
+    pub fn observations(
+        &self,
+        system: &System,
+        camera: &CameraStream,
+        camera_offset_s: f64,
+    ) -> StreamObservations {
+        let mut out = StreamObservations {
+            observations: Vec::with_capacity(camera.times.times.len()),
+            lines: Vec::with_capacity(camera.times.times.len()),
+            skipped: Vec::new(),
+            aberration: self.aberration(system),
+        };
+        let camera_axis = UnitVector::from_unit_unchecked(system.streams.camera_boresight);
+        for (k, &stamp) in camera.times.times.iter().enumerate() {
+            let t = stamp + camera_offset_s;
+            let sample = match self.sample(system, t) {
+                Ok(s) => s,
+                Err(reason) => {
+                    out.skipped.push(FrameSkip {
+                        frame_id: camera.frame_ids[k],
+                        line: camera.lines[k],
+                        reason,
+                    });
+                    continue;
+                }
+            };
+            let camera_solution = camera.solutions[k].map(|(q, cov)| {
+                let mut attitude: Rotation<Icrs, Camera> = Rotation::from_quaternion_unchecked(q);
+                if let Some(b) = &sample.beta
+                    && system.streams.camera_aberration == AberrationOutput::Uncorrected
+                {
+                    attitude = correct_attitude(&attitude, &camera_axis, b);
+                }
+                CameraSolution {
+                    attitude,
+                    cov: cov.unwrap_or_else(|| {
+                        covariance_from_sigmas(
+                            system.camera_sigma_arcsec.map(|v| v / ARCSEC_PER_RAD),
+                        )
+                    }),
+                }
+            });
+            out.observations.push(Observation {
+                time_s: t,
+                frame_id: camera.frame_ids[k],
+                tracker: sample.tracker,
+                tracker_cov: sample.tracker_cov,
+                angles: sample.angles,
+                camera: camera_solution,
+                motion: Some(sample.motion),
+            });
+            out.lines.push(camera.lines[k]);
+        }
+        out
+    }
+}

@@ -1,0 +1,630 @@
+//! The streams: interpolation error on analytic motion, rates against finite differences,
+//! a synthetic data set calibrated back to its truth, and every bad-input rule.
+
+use std::fmt::Write as _;
+
+use hifitime::{Duration, Epoch, TimeScale};
+use nalgebra::{UnitQuaternion, Vector3};
+
+use boresight_frames::aberration::{SPEED_OF_LIGHT_KM_S, aberrate, unaberrate};
+use boresight_frames::gimbal::{GimbalAngles, Mounts};
+use boresight_frames::misalignment::{ChainErrors, EncoderOffsets, TruthChain};
+use boresight_frames::{
+    ARCSEC_PER_RAD, Body, Camera, GimbalBase, Icrs, RAD_PER_ARCSEC, Rotation, StarTracker,
+};
+
+use super::*;
+use crate::calibrate::{CalibrateParams, calibrate_observations};
+use crate::calibration::ModelKind;
+use crate::time::parse_time_tag;
+
+/// A smooth scan: the tracker turning about a wandering axis at up to about 1 deg/s.
+fn truth_tracker(t: f64) -> UnitQuaternion<f64> {
+    let w = 0.06;
+    let phi = Vector3::new(
+        0.3 * (w * t).sin() + 0.002 * t,
+        0.2 * (0.7 * w * t + 0.4).sin(),
+        0.1 * (1.3 * w * t).cos() + 0.001 * t,
+    );
+    UnitQuaternion::from_scaled_axis(phi) * UnitQuaternion::from_euler_angles(0.3, -1.1, 2.0)
+}
+
+/// Gimbal scans at up to about 1 deg/s.
+fn truth_angles(t: f64) -> (f64, f64) {
+    let tau = std::f64::consts::TAU;
+    (
+        60f64.to_radians() * (tau * t / 400.0).sin(),
+        40f64.to_radians() * (tau * t / 250.0 + 1.0).sin(),
+    )
+}
+
+/// The body rate of the analytic truth by a central difference (step 1e-4 s; its error,
+/// ~ rate''' h^2 / 6, is below 1e-12 rad/s here).
+fn truth_rate(t: f64) -> Vector3<f64> {
+    let h = 1e-4;
+    -(truth_tracker(t + h) * truth_tracker(t - h).inverse()).scaled_axis() / (2.0 * h)
+}
+
+#[test]
+fn cubic_attitude_error_on_a_smooth_scan() {
+    // 10 Hz samples of the scan; 2,000 instants between them. Cubic (four samples in the
+    // chart of the left one) against slerp (two).
+    let times: Vec<f64> = (0..2_000).map(|k| k as f64 * 0.1).collect();
+    let qs: Vec<_> = times.iter().map(|&t| truth_tracker(t)).collect();
+    let (mut cubic, mut slerp, mut rate_err, mut rate_max) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    for k in 0..2_000 {
+        let t = 1.0 + k as f64 * 0.0987;
+        let (q, w) = interp::attitude(&times, &qs, t, 0.3).unwrap();
+        cubic = cubic.max(q.angle_to(&truth_tracker(t)));
+        let i = (t / 0.1).floor() as usize;
+        let s = qs[i].slerp(&qs[i + 1], (t - times[i]) / 0.1);
+        slerp = slerp.max(s.angle_to(&truth_tracker(t)));
+        rate_err = rate_err.max((w - truth_rate(t)).norm());
+        rate_max = rate_max.max(truth_rate(t).norm());
+    }
+    let (c, s) = (cubic * ARCSEC_PER_RAD, slerp * ARCSEC_PER_RAD);
+    println!(
+        "10 Hz attitude, peak rate {:.3} deg/s: cubic max error {c:.2e} arcsec, slerp {s:.2e} \
+         arcsec; rate error {rate_err:.2e} rad/s",
+        rate_max.to_degrees()
+    );
+    // Measured: cubic 2.6e-6 arcsec, slerp 0.32 arcsec (peak rate 1.2 deg/s).
+    assert!(c < 1e-3, "cubic {c}");
+    assert!(
+        s > 100.0 * c,
+        "slerp {s} should be far worse than cubic {c}"
+    );
+    // The rate: against the truth's central difference, to 1e-8 rad/s (2 mas/s).
+    assert!(rate_err < 1e-8, "{rate_err}");
+}
+
+#[test]
+fn rates_are_the_derivatives_of_the_interpolants() {
+    // Whatever the samples, the rate returned is the derivative of the attitude returned: a
+    // central difference of the interpolant (step 1e-5 s, inside one interval) agrees to
+    // 1e-9 rad/s. Likewise the encoder angles.
+    let times: Vec<f64> = (0..50)
+        .map(|k| k as f64 * 0.1 + 0.01 * (k as f64).sin())
+        .collect();
+    let qs: Vec<_> = times.iter().map(|&t| truth_tracker(3.0 * t)).collect();
+    let angles: Vec<f64> = times.iter().map(|&t| truth_angles(40.0 * t).0).collect();
+    for k in 0..200 {
+        let t = 0.05 + k as f64 * 0.0231;
+        let h = 1e-5;
+        let (q, w) = interp::attitude(&times, &qs, t, 1.0).unwrap();
+        let (qp, _) = interp::attitude(&times, &qs, t + h, 1.0).unwrap();
+        let (qm, _) = interp::attitude(&times, &qs, t - h, 1.0).unwrap();
+        let fd = -(qp * qm.inverse()).scaled_axis() / (2.0 * h);
+        // An interval boundary between t - h and t + h changes the polynomial: skip those.
+        let crosses = times.iter().any(|&x| (x - t).abs() < 2.0 * h);
+        if !crosses {
+            assert!((fd - w).norm() < 1e-8, "t {t}: {fd} vs {w}");
+        }
+        let _ = q;
+        let (_, r) = interp::angle(&times, &angles, t, 1.0).unwrap();
+        let (ap, _) = interp::angle(&times, &angles, t + h, 1.0).unwrap();
+        let (am, _) = interp::angle(&times, &angles, t - h, 1.0).unwrap();
+        if !crosses {
+            assert!(((ap - am) / (2.0 * h) - r).abs() < 1e-7, "t {t}");
+        }
+    }
+}
+
+#[test]
+fn encoder_error_on_a_scan_and_the_wrap() {
+    // 100 Hz encoder samples of the 1 deg/s scans: cubic error and linear error.
+    let times: Vec<f64> = (0..20_000).map(|k| k as f64 * 0.01).collect();
+    let outer: Vec<f64> = times.iter().map(|&t| truth_angles(t).0).collect();
+    let (mut cubic, mut linear) = (0.0f64, 0.0f64);
+    for k in 0..5_000 {
+        let t = 1.0 + k as f64 * 0.0371;
+        let (a, _) = interp::angle(&times, &outer, t, 0.03).unwrap();
+        cubic = cubic.max((a - truth_angles(t).0).abs());
+        let i = (t / 0.01).floor() as usize;
+        let f = (t - times[i]) / 0.01;
+        linear = linear.max((outer[i] * (1.0 - f) + outer[i + 1] * f - truth_angles(t).0).abs());
+    }
+    let (c, l) = (cubic * ARCSEC_PER_RAD, linear * ARCSEC_PER_RAD);
+    println!("100 Hz encoders: cubic max error {c:.2e} arcsec, linear {l:.2e} arcsec");
+    assert!(c < 1e-5 && l < 2e-3, "cubic {c}, linear {l}");
+    // Across +-180 degrees: 179.9, -179.9 at 0 and 1 s; the middle is 180.
+    let wrap = [179.9f64.to_radians(), (-179.9f64).to_radians()];
+    let (a, r) = interp::angle(&[0.0, 1.0], &wrap, 0.5, 2.0).unwrap();
+    assert!(
+        (a.abs() - std::f64::consts::PI).abs() < 1e-12,
+        "{}",
+        a.to_degrees()
+    );
+    assert!((r - 0.2f64.to_radians()).abs() < 1e-12);
+}
+
+// ---- a synthetic data set ------------------------------------------------------------------
+
+const EPOCH: &str = "2026-03-01T00:00:00 UTC";
+
+fn tag(e: Epoch, scale: TimeScale) -> String {
+    let (y, mo, d, h, mi, s, ns) = e.to_gregorian(scale);
+    let name = match scale {
+        TimeScale::UTC => "UTC",
+        TimeScale::TAI => "TAI",
+        TimeScale::TT => "TT",
+        _ => "GPST",
+    };
+    format!("{y:04}-{mo:02}-{d:02}T{h:02}:{mi:02}:{s:02}.{ns:09} {name}")
+}
+
+fn at(t: f64) -> Epoch {
+    parse_time_tag(EPOCH).unwrap().to_time_scale(TimeScale::TAI) + Duration::from_seconds(t)
+}
+
+fn mounts() -> Mounts {
+    Mounts {
+        tracker_to_body: Rotation::<StarTracker, Body>::from_axis_angle([0.2, 1.0, 0.1], 0.7)
+            .unwrap(),
+        body_to_gimbal_base: Rotation::<Body, GimbalBase>::from_axis_angle([1.0, -0.3, 0.2], 1.9)
+            .unwrap(),
+    }
+}
+
+fn chain() -> TruthChain {
+    TruthChain {
+        chain: ChainErrors {
+            base: Vector3::new(40.0, -25.0, 60.0) * RAD_PER_ARCSEC,
+            nonorthogonality: 15.0 * RAD_PER_ARCSEC,
+            mounting: Vector3::new(-30.0, 50.0, 80.0) * RAD_PER_ARCSEC,
+        },
+        encoder: EncoderOffsets {
+            outer: 0.0,
+            inner: 0.0,
+        },
+    }
+}
+
+fn system(extra: &str) -> System {
+    let q = |r: [f64; 4]| format!("({}, {}, {}, {})", r[0], r[1], r[2], r[3]);
+    let m = mounts();
+    System::parse(
+        &format!(
+            "(tracker_to_body: {}, body_to_gimbal_base: {}, epoch: Some(\"{EPOCH}\"), {extra})",
+            q(m.tracker_to_body.to_wxyz()),
+            q(m.body_to_gimbal_base.to_wxyz())
+        ),
+        "system.ron",
+    )
+    .unwrap()
+}
+
+/// The files of a data set: tracker at 10 Hz in GPST tags, encoders at 100 Hz in seconds since
+/// the epoch, camera at 0.5 Hz with 30 ms exposure in UTC tags, stamped `latency_s` early
+/// (true mid-exposure = stamp + latency), the camera the truth chain at the true instant.
+struct DataSet {
+    tracker: String,
+    encoders: String,
+    camera: String,
+}
+
+fn data_set(
+    seconds: f64,
+    latency_s: f64,
+    tracker_of: impl Fn(f64) -> UnitQuaternion<f64>,
+) -> DataSet {
+    let (mounts, chain) = (mounts(), chain());
+    let mut tracker = String::from("# tracker\ntime,qw,qx,qy,qz\n");
+    let mut t = -5.0;
+    while t <= seconds + 5.0 {
+        let q = tracker_of(t);
+        let _ = writeln!(
+            tracker,
+            "{},{},{},{},{}",
+            tag(at(t), TimeScale::GPST),
+            q.w,
+            q.i,
+            q.j,
+            q.k
+        );
+        t += 0.1;
+    }
+    let mut encoders = String::from("inner_deg,time,outer_deg\n");
+    for k in -500..=((seconds + 5.0) * 100.0) as i64 {
+        let t = k as f64 * 0.01;
+        let (a, b) = truth_angles(t);
+        let _ = writeln!(encoders, "{},{t},{}", b.to_degrees(), a.to_degrees());
+    }
+    let mut camera = String::from("time,exposure_s,qw,qx,qy,qz\n");
+    let mut k = 0;
+    loop {
+        let stamp = k as f64 * 2.0 + 0.013;
+        if stamp > seconds {
+            break;
+        }
+        let true_t = stamp + latency_s;
+        let a0: Rotation<Icrs, StarTracker> =
+            Rotation::from_quaternion_unchecked(truth_tracker(true_t));
+        let (a, b) = truth_angles(true_t);
+        let cam = chain.camera_attitude(&mounts, &a0, &GimbalAngles::new(a, b).unwrap());
+        let q = cam.to_wxyz();
+        let _ = writeln!(
+            camera,
+            "{},0.03,{},{},{},{}",
+            tag(at(stamp), TimeScale::UTC),
+            q[0],
+            q[1],
+            q[2],
+            q[3]
+        );
+        k += 1;
+    }
+    DataSet {
+        tracker,
+        encoders,
+        camera,
+    }
+}
+
+fn read(data: &DataSet, system: &System) -> (Streams, CameraStream) {
+    let mut timeline = Timeline::at(system.streams.epoch.unwrap());
+    let camera = read_camera(
+        data.camera.as_bytes(),
+        "C.csv",
+        system,
+        &mut timeline,
+        false,
+    )
+    .unwrap();
+    let tracker = read_tracker(
+        data.tracker.as_bytes(),
+        "T.csv",
+        system,
+        &mut timeline,
+        false,
+    )
+    .unwrap();
+    let encoders = read_encoders(
+        data.encoders.as_bytes(),
+        "E.csv",
+        system,
+        &mut timeline,
+        false,
+    )
+    .unwrap();
+    let streams = Streams::new(tracker, encoders, None).unwrap();
+    streams.check_overlap(&camera.times).unwrap();
+    (streams, camera)
+}
+
+#[test]
+fn streams_calibrate_back_to_the_truth_and_see_the_latency() {
+    let system = system("");
+    let latency = 0.025;
+    let data = data_set(1_000.0, latency, truth_tracker);
+    let (streams, camera) = read(&data, &system);
+    assert_eq!(camera.times.times.len(), 500);
+    // Times in three scales and forms meet on one timeline: the camera's first stamp.
+    assert!(
+        (camera.times.times[0] - 0.013).abs() < 1e-6,
+        "{}",
+        camera.times.times[0]
+    );
+    assert!((streams.tracker.times.times[0] + 5.0).abs() < 1e-6);
+    assert!((streams.tracker.times.median_interval_s - 0.1).abs() < 1e-6);
+    let params = CalibrateParams::new(ModelKind::Full);
+    let fit = |offset: f64| {
+        let o = streams.observations(&system, &camera, offset);
+        assert!(o.skipped.is_empty(), "{:?}", o.skipped.first());
+        assert_eq!(o.aberration, AberrationApplied::Off);
+        let run = calibrate_observations(&system, &o.observations, &o.lines, &[], "C.csv", &params)
+            .unwrap();
+        (o, run)
+    };
+    let (o, run) = fit(latency);
+    // The rates at a frame: the truth's.
+    let first = &o.observations[0];
+    let m = first.motion.unwrap();
+    assert!((m.tracker_rate - truth_rate(first.time_s)).norm() < 1e-8);
+    let truth_outer_rate =
+        (truth_angles(first.time_s + 1e-5).0 - truth_angles(first.time_s - 1e-5).0) / 2e-5;
+    assert!((m.outer_rate - truth_outer_rate).abs() < 1e-8);
+    // The chain: recovered to 1e-3 arcsec (interpolation error is 1e-5 arcsec).
+    let truth = chain().fold().to_parameters();
+    let got = run.calibration.model.chain.to_parameters();
+    for (t, g) in truth.iter().zip(got) {
+        assert!(
+            (t - g).abs() * ARCSEC_PER_RAD < 1e-3,
+            "{:?} vs {:?}",
+            truth,
+            got
+        );
+    }
+    assert!(run.calibration.file.residuals.boresight_rms_arcsec < 1e-3);
+    // With the latency ignored, the 1 deg/s motion over 25 ms leaves tens of arcsec.
+    let (_, wrong) = fit(0.0);
+    let rms = wrong.calibration.file.residuals.boresight_rms_arcsec;
+    assert!(rms > 5.0, "{rms}");
+}
+
+#[test]
+fn frames_in_gaps_and_outside_are_skipped_with_their_reason() {
+    let system = system("");
+    let mut data = data_set(100.0, 0.0, truth_tracker);
+    // Remove 2 s of tracker rows around t = 50 (the frame stamped 50.013).
+    let lines: Vec<&str> = data.tracker.lines().collect();
+    let kept: Vec<&str> = lines
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| !(2 + 540..2 + 560).contains(i))
+        .map(|(_, l)| *l)
+        .collect();
+    data.tracker = kept.join("\n");
+    // And a camera frame after the encoders end.
+    let extra = format!("{},0.03,1,0,0,0\n", tag(at(140.0), TimeScale::UTC));
+    data.camera.push_str(&extra);
+    let (streams, camera) = read(&data, &system);
+    let o = streams.observations(&system, &camera, 0.0);
+    let reasons: Vec<String> = o.skipped.iter().map(|s| s.reason.to_string()).collect();
+    assert_eq!(o.skipped.len(), 2, "{reasons:?}");
+    assert!(
+        reasons[0].contains("gap of the tracker stream"),
+        "{reasons:?}"
+    );
+    assert!(
+        reasons[1].contains("outside the tracker stream"),
+        "{reasons:?}"
+    );
+    assert_eq!(o.skip_counts()[0], (1, 1));
+    assert_eq!(o.observations.len() + 2, camera.times.times.len());
+}
+
+#[test]
+fn an_uncorrected_tracker_is_corrected_from_the_velocity_stream() {
+    // The tracker reports the apparent attitude: its boresight direction is the natural
+    // direction of the star seen there. With the velocity stream and `Uncorrected`, the
+    // observation's tracker is the geometric one again (to 1e-6 arcsec).
+    let system = system("tracker_aberration: Uncorrected");
+    let v = Vector3::new(-12.0, 25.0, 9.5);
+    let beta = v / SPEED_OF_LIGHT_KM_S;
+    let apparent = |t: f64| {
+        let a = truth_tracker(t);
+        let b = a.inverse() * Vector3::z();
+        let n = unaberrate(&b, &beta);
+        assert!((aberrate(&n, &beta) - b).norm() < 1e-15);
+        a * UnitQuaternion::rotation_between(&n, &b).unwrap()
+    };
+    let data = data_set(100.0, 0.0, apparent);
+    let mut timeline = Timeline::at(system.streams.epoch.unwrap());
+    let camera = read_camera(
+        data.camera.as_bytes(),
+        "C.csv",
+        &system,
+        &mut timeline,
+        false,
+    )
+    .unwrap();
+    let tracker = read_tracker(
+        data.tracker.as_bytes(),
+        "T.csv",
+        &system,
+        &mut timeline,
+        false,
+    )
+    .unwrap();
+    let encoders = read_encoders(
+        data.encoders.as_bytes(),
+        "E.csv",
+        &system,
+        &mut timeline,
+        false,
+    )
+    .unwrap();
+    let velocity_text = format!(
+        "time,vx_km_s,vy_km_s,vz_km_s\n-10,{0},{1},{2}\n50,{0},{1},{2}\n200,{0},{1},{2}\n",
+        v.x, v.y, v.z
+    );
+    let velocity = read_velocity(
+        velocity_text.as_bytes(),
+        "V.csv",
+        &system,
+        &mut timeline,
+        false,
+    )
+    .unwrap();
+    let streams = Streams::new(tracker, encoders, Some(velocity)).unwrap();
+    let o = streams.observations(&system, &camera, 0.0);
+    assert_eq!(
+        o.aberration,
+        AberrationApplied::On {
+            tracker_corrected: true,
+            camera_corrected: false
+        }
+    );
+    for ob in &o.observations {
+        let truth = truth_tracker(ob.time_s);
+        let err = ob.tracker.quaternion().angle_to(&truth) * ARCSEC_PER_RAD;
+        assert!(err < 1e-4, "{err}");
+        let raw = apparent(ob.time_s).angle_to(&truth) * ARCSEC_PER_RAD;
+        assert!(raw > 1.0, "{raw}");
+    }
+}
+
+// ---- bad input -----------------------------------------------------------------------------
+
+#[track_caller]
+fn bad_row(result: Result<impl std::fmt::Debug, StreamError>) -> BadRow {
+    match result {
+        Err(StreamError::Read(TelemetryError::Row(b))) => b,
+        other => panic!("expected a bad row, got {other:?}"),
+    }
+}
+
+#[track_caller]
+fn check(b: &BadRow, file: &str, line: u64, column: &str, reason: &str) {
+    assert_eq!(
+        (b.source_name.as_str(), b.line, b.column.as_str()),
+        (file, line, column),
+        "{b}"
+    );
+    assert!(b.reason.contains(reason), "{b}");
+    assert!(
+        b.to_string()
+            .starts_with(&format!("{file}:{line}: column `{column}`")),
+        "{b}"
+    );
+}
+
+#[test]
+fn every_bad_input_rule_names_file_line_and_column() {
+    let system = system("");
+    let tl = || Timeline::at(system.streams.epoch.unwrap());
+    let tracker = |text: &str| read_tracker(text.as_bytes(), "T.csv", &system, &mut tl(), false);
+    let head = "time,qw,qx,qy,qz\n";
+    // Backwards and repeated.
+    let b = bad_row(tracker(&format!(
+        "{head}1,1,0,0,0\n2,1,0,0,0\n1.5,1,0,0,0\n"
+    )));
+    check(&b, "T.csv", 4, "time", "time goes backwards");
+    let b = bad_row(tracker(&format!("{head}# c\n1,1,0,0,0\n1,1,0,0,0\n")));
+    check(&b, "T.csv", 4, "time", "repeated time");
+    // Unknown and missing scale.
+    let b = bad_row(tracker(&format!("{head}2026-03-01T00:00:01 UT1,1,0,0,0\n")));
+    check(&b, "T.csv", 2, "time", "unknown time scale `UT1`");
+    let b = bad_row(tracker(&format!("{head}2026-03-01T00:00:01,1,0,0,0\n")));
+    check(&b, "T.csv", 2, "time", "missing time scale");
+    // Velocity above 100 km/s.
+    let v = read_velocity(
+        "time,vx_km_s,vy_km_s,vz_km_s\n0,30,0,0\n1,0,150,0\n".as_bytes(),
+        "V.csv",
+        &system,
+        &mut tl(),
+        false,
+    );
+    check(
+        &bad_row(v),
+        "V.csv",
+        3,
+        "vx_km_s..vz_km_s",
+        "above 100 km/s",
+    );
+    // Exposure negative, and longer than the gap between frames.
+    let camera = |text: &str| read_camera(text.as_bytes(), "C.csv", &system, &mut tl(), false);
+    let head = "time,exposure_s,qw,qx,qy,qz\n";
+    let b = bad_row(camera(&format!("{head}0,-0.01,1,0,0,0\n")));
+    check(&b, "C.csv", 2, "exposure_s", "exposure >= 0");
+    let b = bad_row(camera(&format!("{head}0,0.03,1,0,0,0\n2,2.5,1,0,0,0\n")));
+    check(
+        &b,
+        "C.csv",
+        3,
+        "exposure_s",
+        "longer than the 2 s since the previous frame",
+    );
+    // Encoders outside the range; a non-number.
+    let b = bad_row(read_encoders(
+        "time,outer_deg,inner_deg\n0,0,0\n1,0,200\n".as_bytes(),
+        "E.csv",
+        &system,
+        &mut tl(),
+        false,
+    ));
+    check(&b, "E.csv", 3, "inner_deg", "outside the encoder range");
+    // Seconds since the epoch without an epoch.
+    let no_epoch = System::parse(
+        "(tracker_to_body: (1.0, 0.0, 0.0, 0.0), body_to_gimbal_base: (1.0, 0.0, 0.0, 0.0))",
+        "s.ron",
+    )
+    .unwrap();
+    let b = bad_row(read_tracker(
+        "time,qw,qx,qy,qz\n1.5,1,0,0,0\n".as_bytes(),
+        "T.csv",
+        &no_epoch,
+        &mut Timeline::from_first_tag(),
+        false,
+    ));
+    check(&b, "T.csv", 2, "time", "need an `epoch`");
+    // Streams that do not overlap.
+    let t = read_tracker(
+        "time,qw,qx,qy,qz\n0,1,0,0,0\n10,1,0,0,0\n".as_bytes(),
+        "T.csv",
+        &system,
+        &mut tl(),
+        false,
+    )
+    .unwrap();
+    let e = read_encoders(
+        "time,outer_deg,inner_deg\n20,0,0\n30,0,0\n".as_bytes(),
+        "E.csv",
+        &system,
+        &mut tl(),
+        false,
+    )
+    .unwrap();
+    let err = Streams::new(t, e, None).unwrap_err();
+    let text = err.to_string();
+    assert!(
+        text.contains("T.csv (lines (2, 3)")
+            && text.contains("E.csv (lines (2, 3)")
+            && text.contains("do not overlap"),
+        "{text}"
+    );
+    // Header rules: sigma or covariance columns, not both; groups complete.
+    let e = camera("time,exposure_s,qw,qx,qy,qz,camera_sigma_x_arcsec\n").unwrap_err();
+    assert!(
+        e.to_string().contains("C.csv:1: header: the columns"),
+        "{e}"
+    );
+    // Skipping: the bad rows are listed, the good ones kept.
+    let s = read_tracker(
+        "time,qw,qx,qy,qz\n1,1,0,0,0\n0.5,1,0,0,0\n2,1,0,0\n3,1,0,0,0\n".as_bytes(),
+        "T.csv",
+        &system,
+        &mut tl(),
+        true,
+    )
+    .unwrap();
+    assert_eq!(s.times.times, vec![1.0, 3.0]);
+    let lines: Vec<u64> = s.times.skipped.iter().map(|b| b.line).collect();
+    assert_eq!(lines, vec![3, 4]);
+}
+
+#[test]
+fn a_line_longer_than_the_bound_is_refused_without_reading_it_whole() {
+    let system = system("");
+    let text = format!(
+        "time,qw,qx,qy,qz\n0,1,0,0,0\n1,{}\n",
+        "1".repeat(MAX_LINE_BYTES + 10)
+    );
+    let mut timeline = Timeline::at(system.streams.epoch.unwrap());
+    let e = read_tracker(text.as_bytes(), "T.csv", &system, &mut timeline, false).unwrap_err();
+    assert!(e.to_string().contains("longer than"), "{e}");
+}
+
+#[test]
+fn camera_covariance_columns_are_read_in_camera_axes() {
+    let system = system("");
+    let text = "time,exposure_s,qw,qx,qy,qz,camera_cov_xx_arcsec2,camera_cov_xy_arcsec2,camera_cov_xz_arcsec2,camera_cov_yy_arcsec2,camera_cov_yz_arcsec2,camera_cov_zz_arcsec2,frame_id\n\
+0,0.03,1,0,0,0,4,1,0,9,0,900,17\n\
+2,0.03,,,,,,,,,,,18\n\
+4,0.03,1,0,0,0,4,5,0,4,0,900,19\n";
+    let b = bad_row(read_camera(
+        text.as_bytes(),
+        "C.csv",
+        &system,
+        &mut Timeline::at(system.streams.epoch.unwrap()),
+        false,
+    ));
+    assert_eq!(b.line, 4, "{b}");
+    assert!(b.reason.contains("positive definite"), "{b}");
+    let c = read_camera(
+        text.as_bytes(),
+        "C.csv",
+        &system,
+        &mut Timeline::at(system.streams.epoch.unwrap()),
+        true,
+    )
+    .unwrap();
+    assert_eq!(c.frame_ids, vec![17, 18]);
+    let (_, cov) = c.solutions[0].unwrap();
+    let cov = cov.unwrap() * ARCSEC_PER_RAD * ARCSEC_PER_RAD;
+    assert!((cov[(0, 1)] - 1.0).abs() < 1e-9 && (cov[(1, 0)] - 1.0).abs() < 1e-9);
+    assert!((cov[(2, 2)] - 900.0).abs() < 1e-9);
+    assert!(c.solutions[1].is_none());
+    let _: Rotation<Icrs, Camera> = Rotation::from_quaternion_unchecked(c.solutions[0].unwrap().0);
+}
