@@ -65,23 +65,26 @@ impl CalibratedModel {
             .camera_attitude(&self.mounts, tracker, &self.corrected(angles))
     }
 
-    /// The camera's true attitude at the instant of `tracker` and `angles` (both read at
-    /// that instant on the encoders' clock), at frame time `time_s`: the encoder terms
-    /// applied and the chain at its orbit phase. The camera's own time offset does not enter:
-    /// this is where the camera points, not what it would report.
+    /// The camera's true attitude at instant `time_s` (frame time, the encoders' clock), from
+    /// the encoders read at that instant and the tracker read at that stamp, with their
+    /// `motion`: the encoder terms applied, the chain at its orbit phase, and the tracker
+    /// moved back by its time offset (to first order; without motion it is not moved). The
+    /// camera's own time offset does not enter: this is where the camera points, not what it
+    /// would report.
     pub fn predict_true(
         &self,
         tracker: &Rotation<Icrs, StarTracker>,
         angles: &GimbalAngles,
         time_s: f64,
+        motion: Option<&Motion>,
     ) -> Rotation<Icrs, Camera> {
-        let chain = self.values.chain_at(&self.chain, &self.terms, time_s);
-        chain.camera_attitude(&self.mounts, tracker, &self.corrected(angles))
+        let s_t = -self.values.tracker_time_offset_s;
+        self.predict_shifted(tracker, angles, time_s, motion, 0.0, s_t)
     }
 
     /// What the camera reports for a frame it stamps `time_s`, from the tracker and encoders
-    /// read at that stamp and their `motion`: [`CalibratedModel::predict_true`] moved by the
-    /// time offsets, to first order as in the fit (without motion, no move).
+    /// read at that stamp and their `motion`: as [`CalibratedModel::predict_true`], with the
+    /// inputs moved by the camera's time offset too (the model of the fit).
     pub fn predict_stamped(
         &self,
         tracker: &Rotation<Icrs, StarTracker>,
@@ -89,18 +92,37 @@ impl CalibratedModel {
         time_s: f64,
         motion: Option<&Motion>,
     ) -> Rotation<Icrs, Camera> {
-        let Some(m) = motion else {
-            return self.predict_true(tracker, angles, time_s);
-        };
         let (s_c, s_t) = self.values.shifts();
-        let (alpha, beta) = crate::terms::shifted_angles(angles.outer(), angles.inner(), m, s_c);
-        let turn =
-            Rotation::<StarTracker, StarTracker>::from_rotation_vector(-m.tracker_rate * s_t);
-        let moved = match (GimbalAngles::new(alpha, beta), turn) {
-            (Ok(a), Ok(turn)) => (a, turn * *tracker),
-            _ => (*angles, *tracker),
+        self.predict_shifted(tracker, angles, time_s, motion, s_c, s_t)
+    }
+
+    /// The model with the encoders moved by `s_c` and the tracker by `s_t` seconds, to first
+    /// order in the rates of `motion`.
+    fn predict_shifted(
+        &self,
+        tracker: &Rotation<Icrs, StarTracker>,
+        angles: &GimbalAngles,
+        time_s: f64,
+        motion: Option<&Motion>,
+        s_c: f64,
+        s_t: f64,
+    ) -> Rotation<Icrs, Camera> {
+        let (angles, tracker) = match motion {
+            Some(m) => {
+                let (alpha, beta) =
+                    crate::terms::shifted_angles(angles.outer(), angles.inner(), m, s_c);
+                let turn = Rotation::<StarTracker, StarTracker>::from_rotation_vector(
+                    -m.tracker_rate * s_t,
+                );
+                match (GimbalAngles::new(alpha, beta), turn) {
+                    (Ok(a), Ok(turn)) => (a, turn * *tracker),
+                    _ => (*angles, *tracker),
+                }
+            }
+            None => (*angles, *tracker),
         };
-        self.predict_true(&moved.1, &moved.0, time_s)
+        let chain = self.values.chain_at(&self.chain, &self.terms, time_s);
+        chain.camera_attitude(&self.mounts, &tracker, &self.corrected(&angles))
     }
 
     /// The encoder readings with the scale and once-per-revolution terms applied.

@@ -241,3 +241,101 @@ pub(super) fn covariance_failure(f: &Frame) -> CalibError {
             .to_owned(),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::terms::{Breathing, ModelTerms};
+    use rand::{RngExt, SeedableRng};
+
+    fn random_quaternion(rng: &mut rand_chacha::ChaCha8Rng) -> UnitQuaternion<f64> {
+        let v = Vector3::from_fn(|_, _| rng.random::<f64>() - 0.5) * 4.0;
+        UnitQuaternion::from_scaled_axis(v)
+    }
+
+    /// Every column of the whitened Jacobian, chain and terms, against central differences
+    /// of the whitened residual (the noise design fixed, as in a Gauss-Newton run), on random
+    /// frames and parameters: agreement to 1e-6 of the column's size.
+    #[test]
+    fn every_jacobian_column_matches_finite_differences() {
+        let terms = ModelTerms {
+            encoder_scale: true,
+            encoder_once_per_rev: true,
+            camera_time_offset: true,
+            tracker_time_offset: true,
+            breathing: Some(Breathing {
+                period_s: 5400.0,
+                phase_epoch_s: 100.0,
+                harmonics: 2,
+            }),
+        };
+        let layout = terms.layout();
+        let units = terms.units();
+        let n = layout.n;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        for _ in 0..20 {
+            let (alpha, beta) = (
+                rng.random::<f64>() * 6.0 - 3.0,
+                rng.random::<f64>() * 3.0 - 1.5,
+            );
+            let a2 = random_quaternion(&mut rng);
+            let a4 = UnitQuaternion::from_scaled_axis(Vector3::new(0.01, -0.02, 0.015))
+                * about_x(beta)
+                * about_y(alpha)
+                * a2;
+            let f = Frame {
+                index: 0,
+                frame_id: 0,
+                time_s: rng.random::<f64>() * 20_000.0,
+                a2,
+                alpha,
+                beta,
+                c3: about_y(alpha),
+                c4: about_x(beta),
+                a4,
+                cov_camera: Matrix3::from_diagonal(&Vector3::new(1e-11, 2e-11, 1e-9)),
+                cov_tracker_base: Matrix3::from_diagonal(&Vector3::new(3e-11, 1e-11, 5e-10)),
+                omega_base: Vector3::from_fn(|_, _| rng.random::<f64>() - 0.5) * 0.02,
+                alpha_rate: rng.random::<f64>() * 0.04 - 0.02,
+                beta_rate: rng.random::<f64>() * 0.04 - 0.02,
+            };
+            let p = Params::from_fn(n, |i, _| {
+                let scale = match units[i] {
+                    crate::ParameterUnit::Radian => 1e-3,
+                    crate::ParameterUnit::Second => 0.05,
+                    crate::ParameterUnit::Ratio => 1e-4,
+                };
+                scale * (rng.random::<f64>() - 0.5)
+            });
+            let design = Design {
+                noise: NoiseComponents::STATED,
+                p: Params::zeros(n),
+            };
+            let mut jw = Jac::zeros(n);
+            evaluate(&f, &Chain::new(&p, &design, &layout), Some(&mut jw)).unwrap();
+            for k in 0..n {
+                let h = match units[k] {
+                    crate::ParameterUnit::Radian => 1e-6,
+                    crate::ParameterUnit::Second => 1e-4,
+                    crate::ParameterUnit::Ratio => 1e-6,
+                };
+                let at = |d: f64| {
+                    let mut q = p.clone();
+                    q[k] += d;
+                    evaluate(&f, &Chain::new(&q, &design, &layout), None)
+                        .unwrap()
+                        .rw
+                };
+                let fd = (at(h) - at(-h)) / (2.0 * h);
+                let col = jw.column(k);
+                let size = col.norm().max(1e-3 * jw.norm() / (n as f64).sqrt());
+                assert!(
+                    (fd - col).norm() <= 1e-6 * size,
+                    "column {k} ({}): analytic {:?}, differences {fd:?}",
+                    terms.names()[k],
+                    col.iter().collect::<Vec<_>>()
+                );
+            }
+        }
+    }
+}

@@ -11,6 +11,7 @@ mod outliers;
 mod paper_reading;
 mod sim;
 mod surface;
+mod terms;
 
 use boresight_frames::gimbal::GimbalAngles;
 use boresight_frames::misalignment::{ChainErrors, EncoderOffsets, PaperMisalignment, TruthChain};
