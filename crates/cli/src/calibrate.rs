@@ -22,7 +22,7 @@ use anyhow::Context;
 use boresight_catalog::Catalog;
 use boresight_detector::frames_file::FramesFile;
 use boresight_report::{calibration_outputs, calibration_summary};
-use boresight_telemetry::calibrate::{CalibrateParams, calibrate};
+use boresight_telemetry::calibrate::{CalibrateParams, calibrate, model_terms};
 use boresight_telemetry::calibration::ModelKind;
 use boresight_telemetry::identify::{Identified, IdentifyParams};
 use boresight_telemetry::system::System;
@@ -71,6 +71,11 @@ pub struct Args {
     /// Faintest catalogue V magnitude for the identification database.
     #[arg(long, default_value_t = 6.5)]
     mag_limit: f64,
+    /// Optional terms of the full model, comma-separated: encoder-scale, once-per-rev,
+    /// camera-offset, tracker-offset (these two need the sensor streams' rates), breathing or
+    /// breathing2 (harmonics in orbit phase; need `orbit_period_s` in the system file).
+    #[arg(long, value_delimiter = ',')]
+    terms: Vec<String>,
 }
 
 pub(crate) fn parse_model(s: &str) -> Result<ModelKind, String> {
@@ -130,7 +135,17 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let system = read_system(&args.system)?;
     let mut telemetry = read_rows(&args.telemetry, &system, args.skip_bad_rows)?;
     let name = args.telemetry.display().to_string();
-    let params = CalibrateParams::new(args.model);
+    let mut params = CalibrateParams::new(args.model);
+    if !args.terms.is_empty() {
+        if args.model != ModelKind::Full {
+            anyhow::bail!(
+                "--terms: only the full model has optional terms (--model {})",
+                args.model.cli_name()
+            );
+        }
+        params.full.terms =
+            model_terms(&args.terms, &system).map_err(|e| anyhow::anyhow!("--terms: {e}"))?;
+    }
     let identified = match &args.frames {
         Some(path) => Some(identify_missing(
             args,

@@ -109,6 +109,16 @@ pub fn calibration_summary(run: &CalibrationRun, elapsed: f64) -> String {
             fmt_sigma(p.sigma_arcsec)
         );
     }
+    for p in f.terms.iter().flat_map(|t| &t.parameters) {
+        let _ = writeln!(
+            o,
+            "  {:<18} {:>12.3} {:<6} 1-sigma {}",
+            p.name,
+            p.value,
+            p.unit,
+            fmt_sigma(p.sigma)
+        );
+    }
     let obs = &f.observability;
     let _ = writeln!(
         o,
@@ -118,7 +128,7 @@ pub fn calibration_summary(run: &CalibrationRun, elapsed: f64) -> String {
             ObservableVerdict::Deficient => "DEFICIENT",
         },
         obs.rank,
-        f.parameters.len(),
+        f.parameters.len() + f.terms.as_ref().map_or(0, |t| t.parameters.len()),
         if obs.unobservable.is_empty() {
             String::new()
         } else {
@@ -187,6 +197,24 @@ fn report(
         }
     );
     parameters_table(&mut o, result);
+    if let Some(t) = &f.terms {
+        let _ = writeln!(
+            o,
+            "\nThe optional terms estimated with the chain (`docs/calibration.md`, \"Optional \
+             terms\"):\n\n| term | estimate | 1-sigma | unit |\n|---|---:|---:|---|"
+        );
+        for p in &t.parameters {
+            let _ = writeln!(
+                o,
+                "| {} | {:.4} | {} | {} |",
+                p.name,
+                p.value,
+                p.sigma
+                    .map_or("not determined".to_owned(), |s| format!("{s:.4}")),
+                p.unit
+            );
+        }
+    }
     let c = &f.chain;
     let _ = writeln!(
         o,

@@ -10,16 +10,16 @@
 //! arcseconds.
 
 use boresight_calib::{
-    CalibError, CalibratedModel, DownWeightReason, DownWeighted, FullModelParams, Observation,
-    PaperParams, PaperVerdict, TwoAngleParams, Verdict, fit_full_model, paper_estimate,
-    two_angle_estimate,
+    Breathing, CalibError, CalibratedModel, DownWeightReason, DownWeighted, FullModelParams,
+    ModelTerms, Observation, PaperParams, PaperVerdict, TwoAngleParams, Verdict, fit_full_model,
+    paper_estimate, two_angle_estimate,
 };
 use boresight_frames::ARCSEC_PER_RAD;
 
 use crate::calibration::{
     Calibration, CalibrationFile, ChainArcsec, FORMAT_VERSION, FrameAccount, FrameNote, ModelKind,
     NoiseFound, Observability, Observable, ObservableVerdict, Parameter, ResidualStats, SkippedRow,
-    Unobservable, mounts_wxyz,
+    TermsFound, Unobservable, mounts_wxyz,
 };
 use crate::system::System;
 use crate::telemetry::{BadRow, Telemetry, observations};
@@ -53,6 +53,69 @@ impl Default for CalibrateParams {
     fn default() -> Self {
         Self::new(ModelKind::Full)
     }
+}
+
+/// The command-line names of the full model's optional terms (`--terms`), in the order of
+/// the model's parameters: encoder scale factors, once-per-revolution encoder errors, the
+/// camera's and the tracker's time offsets, and the chain's first (`breathing`) or first and
+/// second (`breathing2`) harmonics in orbit phase.
+pub const TERM_NAMES: [&str; 6] = [
+    "encoder-scale",
+    "once-per-rev",
+    "camera-offset",
+    "tracker-offset",
+    "breathing",
+    "breathing2",
+];
+
+/// The optional terms of the names `names` (see [`TERM_NAMES`]). The breathing terms take
+/// their period from the system file's `orbit_period_s` and their phase zero from its
+/// `orbit_phase_epoch` (default: the epoch of the frames' times); the error names what is
+/// missing or unknown.
+pub fn model_terms(names: &[String], system: &System) -> Result<ModelTerms, String> {
+    let mut terms = ModelTerms::default();
+    for name in names {
+        match name.as_str() {
+            "encoder-scale" => terms.encoder_scale = true,
+            "once-per-rev" => terms.encoder_once_per_rev = true,
+            "camera-offset" => terms.camera_time_offset = true,
+            "tracker-offset" => terms.tracker_time_offset = true,
+            "breathing" | "breathing2" => {
+                let settings = &system.streams;
+                let period_s = settings.orbit_period_s.ok_or_else(|| {
+                    format!("the {name} terms need `orbit_period_s` in the system file")
+                })?;
+                let phase_epoch_s = match (settings.orbit_phase_epoch, settings.epoch) {
+                    (Some(zero), Some(epoch)) => crate::time::elapsed_s(epoch, zero),
+                    (Some(_), None) => {
+                        return Err(format!(
+                            "the {name} terms: `orbit_phase_epoch` needs the system file's \
+                             `epoch`, the zero of the frames' times"
+                        ));
+                    }
+                    (None, _) => 0.0,
+                };
+                let harmonics = if name == "breathing2" { 2 } else { 1 };
+                let harmonics = terms
+                    .breathing
+                    .map_or(harmonics, |b| b.harmonics.max(harmonics));
+                terms.breathing = Some(Breathing {
+                    period_s,
+                    phase_epoch_s,
+                    harmonics,
+                });
+            }
+            other => {
+                let shown: String = other.chars().take(40).collect();
+                return Err(format!(
+                    "unknown term `{shown}`: expected one of {}",
+                    TERM_NAMES.join(", ")
+                ));
+            }
+        }
+    }
+    terms.check().map_err(|e| e.to_string())?;
+    Ok(terms)
 }
 
 /// One frame with a camera solution, at the solution.
@@ -109,6 +172,8 @@ struct Estimate {
     residuals: Option<Vec<(usize, [f64; 3])>>,
     /// The noise found.
     noise: NoiseFound,
+    /// The full model's optional terms, when it had any.
+    terms: Option<TermsFound>,
 }
 
 /// Calibrates the model of `params` on the telemetry rows; `source_name` names the file in
@@ -181,6 +246,7 @@ pub fn calibrate_observations(
                 notes: robust_notes(&e.down_weighted, params.two_angle.robust.huber_k),
                 residuals: None,
                 noise: NoiseFound::from_report(&e.noise),
+                terms: None,
             }
         }
         ModelKind::Paper => {
@@ -235,6 +301,7 @@ pub fn calibrate_observations(
                     held: Vec::new(),
                     sandwich_ratio: Vec::new(),
                 },
+                terms: None,
             }
         }
     };
@@ -307,6 +374,7 @@ fn full(fit: &boresight_calib::FullModelFit, params: &FullModelParams) -> Estima
                 .collect(),
         ),
         noise: NoiseFound::from_report(&fit.noise),
+        terms: TermsFound::from_fit(fit),
     }
 }
 
@@ -499,6 +567,7 @@ fn finish(
             })
             .collect(),
         noise: Some(e.noise),
+        terms: e.terms,
     };
     let calibration = Calibration::new(file, source_name, "")
         .map_err(|e| format!("the estimate is not a valid calibration: {}", e.message))?;

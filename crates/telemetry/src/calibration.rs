@@ -51,7 +51,7 @@ mod tests;
 pub use file::{
     CalibrationFile, ChainArcsec, FORMAT_VERSION, FrameAccount, FrameNote, ModelKind, NoiseFound,
     Observability, Observable, ObservableVerdict, Parameter, ResidualStats, SkippedRow,
-    Unobservable, Wxyz, mounts_wxyz,
+    TermParameter, TermsFound, Unobservable, Wxyz, mounts_wxyz,
 };
 
 use boresight_calib::{

@@ -139,7 +139,9 @@ pub fn predict(
             });
             Prediction {
                 frame_id: r.frame_id,
-                camera: calibration.model.predict_at(&r.tracker, &angles),
+                camera: calibration
+                    .model
+                    .predict_true(&r.tracker, &angles, r.time_s, None),
                 boresight_sigma_arcsec: sigma.map(|c| c.boresight_sigma() * ARCSEC_PER_RAD),
                 roll_sigma_arcsec: sigma
                     .and_then(|c| c.roll_sigma())

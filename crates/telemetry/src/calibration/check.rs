@@ -6,7 +6,7 @@ use boresight_calib::CalibratedModel;
 use boresight_frames::gimbal::Mounts;
 use boresight_frames::{Body, GimbalBase, Rotation, StarTracker};
 
-use super::file::{CalibrationFile, FORMAT_VERSION, q4};
+use super::file::{CalibrationFile, FORMAT_VERSION, ModelKind, q4};
 use super::{Calibration, CalibrationError};
 use crate::system::line_of;
 
@@ -87,6 +87,8 @@ impl Calibration {
             }
         }
         let o = &file.observability;
+        // The observability is over every parameter: the model's and its terms'.
+        let n = n + file.terms.as_ref().map_or(0, |t| t.parameters.len());
         if o.rank > n {
             return Err(fail(
                 "observability",
@@ -172,9 +174,22 @@ impl Calibration {
                 ),
             ));
         }
+        let (terms, values) = match &file.terms {
+            None => (Default::default(), Default::default()),
+            Some(_) if file.model != ModelKind::Full => {
+                return Err(fail(
+                    "terms",
+                    format!(
+                        "only a full-model calibration has optional terms, this one is {}",
+                        file.model.cli_name()
+                    ),
+                ));
+            }
+            Some(t) => (t.model, t.values().map_err(|m| fail("terms", m))?),
+        };
         let model = CalibratedModel {
-            terms: Default::default(),
-            values: Default::default(),
+            terms,
+            values,
             mounts: Mounts {
                 tracker_to_body,
                 body_to_gimbal_base,

@@ -88,6 +88,7 @@ impl Calibration {
                 held: vec!["inner jitter".into()],
                 sandwich_ratio: vec![Some(1.01); 7],
             }),
+            terms: None,
         };
         Calibration::new(file, "example.ron", "")
     }

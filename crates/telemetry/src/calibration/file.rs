@@ -3,6 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use boresight_calib::{FullModelFit, ModelTerms, TermValues};
 use boresight_frames::ARCSEC_PER_RAD;
 use boresight_frames::gimbal::Mounts;
 use boresight_frames::misalignment::ChainErrors;
@@ -231,6 +232,165 @@ pub struct CalibrationFile {
     /// only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub noise: Option<NoiseFound>,
+    /// The full model's optional terms, when it estimated any (absent otherwise, and from
+    /// files of earlier versions).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub terms: Option<TermsFound>,
+}
+
+/// The optional terms a full-model calibration estimated (see `boresight_calib::terms`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TermsFound {
+    /// Which terms, with the breathing's period and phase (seconds of the frames' times).
+    pub model: ModelTerms,
+    /// Each term's estimate, in the order of the model's names after the seven chain
+    /// parameters.
+    pub parameters: Vec<TermParameter>,
+}
+
+/// One estimated term, in its reported unit (`arcsec`, `ms` or `ppm`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TermParameter {
+    /// Its name, e.g. `camera_time_offset`, `outer_scale`, `mounting_z_cos1`.
+    pub name: String,
+    /// The unit of `value` and `sigma`.
+    pub unit: String,
+    /// The estimate.
+    pub value: f64,
+    /// 1-sigma; `None` when the data do not determine it.
+    pub sigma: Option<f64>,
+}
+
+impl TermsFound {
+    /// The terms of a full-model fit, `None` when it had none.
+    pub fn from_fit(fit: &FullModelFit) -> Option<Self> {
+        let model = fit.model.terms;
+        if model.parameters() == ChainErrors::PARAMETERS {
+            return None;
+        }
+        let values = term_vector(&model, &fit.model.values);
+        let parameters = fit
+            .names
+            .iter()
+            .zip(&fit.units)
+            .zip(&fit.sigmas)
+            .skip(ChainErrors::PARAMETERS)
+            .zip(values)
+            .map(|(((name, unit), sigma), value)| {
+                let (factor, unit) = unit.report();
+                TermParameter {
+                    name: name.clone(),
+                    unit: unit.to_owned(),
+                    value: value * factor,
+                    sigma: sigma.map(|s| s * factor).filter(|s| s.is_finite()),
+                }
+            })
+            .collect();
+        Some(Self { model, parameters })
+    }
+
+    /// The terms' values, checked against the model's names and units; the error says which
+    /// parameter is wrong.
+    pub fn values(&self) -> Result<TermValues, String> {
+        self.model.check().map_err(|e| e.to_string())?;
+        let names = self.model.names();
+        let units = self.model.units();
+        let expected = &names[ChainErrors::PARAMETERS..];
+        if self.parameters.len() != expected.len() {
+            return Err(format!(
+                "expected {} term parameters ({}), found {}",
+                expected.len(),
+                expected.join(", "),
+                self.parameters.len()
+            ));
+        }
+        let mut raw = Vec::with_capacity(expected.len());
+        for ((p, name), unit) in self
+            .parameters
+            .iter()
+            .zip(expected)
+            .zip(&units[ChainErrors::PARAMETERS..])
+        {
+            let (factor, unit) = unit.report();
+            if &p.name != name || p.unit != unit {
+                return Err(format!(
+                    "expected `{name}` in {unit}, found `{}` in {}",
+                    short(&p.name),
+                    short(&p.unit)
+                ));
+            }
+            let sigma_ok = p.sigma.is_none_or(|s| s.is_finite() && s >= 0.0);
+            if !p.value.is_finite() || !sigma_ok {
+                return Err(format!(
+                    "`{name}`: value {} and sigma {:?} must be finite (sigma not negative)",
+                    p.value, p.sigma
+                ));
+            }
+            raw.push(p.value / factor);
+        }
+        Ok(values_of(&self.model, &raw))
+    }
+}
+
+/// At most 40 characters of a value from a file, for a message.
+fn short(s: &str) -> String {
+    let mut out: String = s.chars().take(40).collect();
+    if out.len() < s.len() {
+        out.push_str("...");
+    }
+    out
+}
+
+/// The terms' values in the order of their names (after the chain).
+fn term_vector(model: &ModelTerms, v: &TermValues) -> Vec<f64> {
+    let mut out = Vec::new();
+    if model.encoder_scale {
+        out.extend(v.encoder_scale);
+    }
+    if model.encoder_once_per_rev {
+        out.extend(v.once_per_rev);
+    }
+    if model.camera_time_offset {
+        out.push(v.camera_time_offset_s);
+    }
+    if model.tracker_time_offset {
+        out.push(v.tracker_time_offset_s);
+    }
+    if let Some(b) = &model.breathing {
+        for row in v.breathing.iter().take(2 * b.harmonics) {
+            out.extend(row);
+        }
+    }
+    out
+}
+
+/// The inverse of [`term_vector`].
+fn values_of(model: &ModelTerms, raw: &[f64]) -> TermValues {
+    let mut v = TermValues::default();
+    let mut it = raw.iter().copied();
+    let mut next = || it.next().unwrap_or(0.0);
+    if model.encoder_scale {
+        v.encoder_scale = [next(), next()];
+    }
+    if model.encoder_once_per_rev {
+        v.once_per_rev = [next(), next(), next(), next()];
+    }
+    if model.camera_time_offset {
+        v.camera_time_offset_s = next();
+    }
+    if model.tracker_time_offset {
+        v.tracker_time_offset_s = next();
+    }
+    if let Some(b) = &model.breathing {
+        for row in v.breathing.iter_mut().take(2 * b.harmonics) {
+            for x in row.iter_mut() {
+                *x = next();
+            }
+        }
+    }
+    v
 }
 
 /// The noise a calibration found (see `boresight_calib::noise`).

@@ -126,3 +126,140 @@ fn errors_name_line_column_and_field() {
     let c = Calibration::parse(&without, "c.ron").unwrap();
     assert!(c.file.observability.observable.is_empty());
 }
+
+/// A full-model calibration with optional terms: the terms found on simulated frames (an
+/// outer encoder scale of 200 ppm and a once-per-revolution error on the inner axis, the
+/// truth applied to the encoder readings here, apart from the model's code), written to RON
+/// and JSON, read back bit for bit, and predicting with the terms: the held-out poses' error
+/// is far below what the same chain without the terms gives.
+#[test]
+fn a_calibration_with_terms_round_trips_and_predicts_with_them() {
+    use crate::calibrate::{CalibrateParams, calibrate_observations, model_terms};
+    use boresight_calib::{CameraSolution, Observation, covariance_from_sigmas};
+    use boresight_frames::gimbal::GimbalAngles;
+    use boresight_frames::misalignment::ChainErrors;
+    use boresight_frames::{ARCSEC_PER_RAD, Icrs, Rotation, StarTracker};
+    use rand::SeedableRng;
+
+    let system = crate::system::System::parse(
+        "(tracker_to_body: (1, 0, 0, 0), body_to_gimbal_base: (0.9659258, 0, 0, 0.2588190))",
+        "system.ron",
+    )
+    .unwrap();
+    let a = 1.0 / ARCSEC_PER_RAD;
+    let chain =
+        ChainErrors::from_parameters(&[20.0, -10.0, 5.0, 8.0, -12.0, 30.0, 15.0].map(|x| x * a));
+    let true_angles = |outer: f64, inner: f64| {
+        GimbalAngles::new(
+            outer * (1.0 + 200e-6),
+            inner + 6.0 * a * inner.cos() - 4.0 * a * inner.sin(),
+        )
+        .unwrap()
+    };
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+    let sigma = covariance_from_sigmas([0.5 * a, 0.5 * a, 5.0 * a]);
+    let poses = |rng: &mut rand_chacha::ChaCha8Rng,
+                 n: usize|
+     -> Vec<(Rotation<Icrs, StarTracker>, GimbalAngles)> {
+        use rand::RngExt;
+        (0..n)
+            .map(|_| {
+                let outer = (rng.random::<f64>() * 2.0 - 1.0) * 3.0;
+                let inner = (rng.random::<f64>() * 2.0 - 1.0) * 1.4;
+                (
+                    Rotation::uniform(rng),
+                    GimbalAngles::new(outer, inner).unwrap(),
+                )
+            })
+            .collect()
+    };
+    let obs: Vec<Observation> = poses(&mut rng, 600)
+        .into_iter()
+        .enumerate()
+        .map(|(i, (tracker, angles))| Observation {
+            time_s: i as f64,
+            frame_id: i as u64,
+            tracker,
+            tracker_cov: sigma,
+            angles,
+            camera: Some(CameraSolution {
+                attitude: chain.camera_attitude(
+                    &system.mounts,
+                    &tracker,
+                    &true_angles(angles.outer(), angles.inner()),
+                ),
+                cov: sigma,
+            }),
+            motion: None,
+        })
+        .collect();
+    let lines: Vec<u64> = (2..).take(obs.len()).collect();
+    let mut params = CalibrateParams::default();
+    params.full.terms =
+        model_terms(&["encoder-scale".into(), "once-per-rev".into()], &system).unwrap();
+    let run = calibrate_observations(&system, &obs, &lines, &[], "sim", &params).unwrap();
+    let c = run.calibration;
+    let terms = c.file.terms.as_ref().expect("the terms are in the file");
+    let by_name = |n: &str| terms.parameters.iter().find(|p| p.name == n).unwrap();
+    assert_eq!(by_name("outer_scale").unit, "ppm");
+    assert!(
+        (by_name("outer_scale").value - 200.0).abs() < 0.01,
+        "{:?}",
+        by_name("outer_scale")
+    );
+    assert!((by_name("inner_cos").value - 6.0).abs() < 0.01);
+    assert!((by_name("inner_sin").value + 4.0).abs() < 0.01);
+    assert!(by_name("inner_scale").value.abs() < 0.01);
+
+    let from_ron = Calibration::parse(&c.to_ron(), "c.ron").unwrap();
+    assert_eq!(from_ron, c);
+    assert_eq!(Calibration::parse_json(&c.to_json(), "c.json").unwrap(), c);
+
+    // Held-out poses: the model with its terms against the truth, and without them.
+    let plain = boresight_calib::CalibratedModel::chain_only(c.model.mounts, c.model.chain);
+    let (mut worst, mut worst_plain) = (0.0f64, 0.0f64);
+    for (tracker, angles) in poses(&mut rng, 200) {
+        let truth = chain.camera_attitude(
+            &system.mounts,
+            &tracker,
+            &true_angles(angles.outer(), angles.inner()),
+        );
+        worst = worst.max(
+            from_ron
+                .model
+                .predict_true(&tracker, &angles, 0.0, None)
+                .angle_to(&truth),
+        );
+        worst_plain = worst_plain.max(plain.predict_at(&tracker, &angles).angle_to(&truth));
+    }
+    assert!(
+        worst < 0.01 * a,
+        "with the terms: {} arcsec",
+        worst * ARCSEC_PER_RAD
+    );
+    assert!(
+        worst_plain > 10.0 * a,
+        "without: {} arcsec",
+        worst_plain * ARCSEC_PER_RAD
+    );
+
+    // A hand-edited term is refused, naming the field and its line.
+    let edited = c.to_ron().replacen("\"outer_scale\"", "\"outer_scal\"", 1);
+    let e = Calibration::parse(&edited, "edited.ron").unwrap_err();
+    assert!(
+        e.message.contains("terms") && e.message.contains("outer_scale"),
+        "{e}"
+    );
+    assert!(e.line > 1, "{e}");
+    // So is a breathing term without its period.
+    assert!(
+        model_terms(&["breathing".into()], &system)
+            .unwrap_err()
+            .contains("orbit_period_s")
+    );
+    assert!(
+        model_terms(&["wobble".into()], &system)
+            .unwrap_err()
+            .contains("unknown term")
+    );
+}
