@@ -16,19 +16,23 @@
 //! not in it.
 
 use boresight_frames::gimbal::GimbalAngles;
-use boresight_frames::{Camera, NominalCamera, Rotation};
+use boresight_frames::misalignment::ChainErrors;
+use boresight_frames::{Camera, Icrs, NominalCamera, Rotation, StarTracker};
 use nalgebra::{Matrix3, SMatrix, UnitQuaternion, Vector3};
 
 use crate::noise::{FrameNoise, NoiseComponents};
 use crate::so3::{about_x, about_y, about_z, left_jacobian};
 use crate::two_angle::two_angle_jacobian;
-use crate::{CalibratedModel, angles_from_t};
+use crate::{CalibratedModel, ParameterUnit, angles_from_t};
 
 /// The covariance of a calibration's parameters, in its model's parameterisation, radians^2.
 #[derive(Debug, Clone, PartialEq)]
 pub enum ParameterCovariance {
     /// The full model's seven chain parameters.
     Chain(Box<[[f64; 7]; 7]>),
+    /// The full model's chain parameters and optional terms, in the order of the model's
+    /// `terms.names()` and in the parameters' units (radians, seconds, ratios).
+    ChainAndTerms(Vec<Vec<f64>>),
     /// A constant `T`'s `(d_alpha, d_beta, roll)`; `roll_known` is false for the paper's
     /// estimator, which does not estimate the roll (its roll variance is then unknown, not 0).
     Angles {
@@ -90,13 +94,15 @@ impl PredictionCovariance {
 }
 
 impl CalibratedModel {
-    /// The covariance of [`CalibratedModel::predict_at`] at `angles`, for a tracker attitude
-    /// with covariance `tracker_cov` (tracker components, rad^2), under `u`.
+    /// The covariance of [`CalibratedModel::predict_true`] at `angles` and frame time
+    /// `time_s` (without motion), for a tracker attitude with covariance `tracker_cov`
+    /// (tracker components, rad^2), under `u`.
     pub fn prediction_covariance(
         &self,
         u: &PredictionUncertainty,
         tracker_cov: &Matrix3<f64>,
         angles: &GimbalAngles,
+        time_s: f64,
     ) -> PredictionCovariance {
         let p = self.chain.to_parameters();
         let bv = Vector3::new(p[0], p[1], p[2]);
@@ -112,17 +118,28 @@ impl CalibratedModel {
         let c21 =
             self.mounts.body_to_gimbal_base.quaternion() * self.mounts.tracker_to_body.quaternion();
         let g = (mc4 * n * c3 * b * c21).to_rotation_matrix().into_inner();
+        let mut j = SMatrix::<f64, 3, 7>::zeros();
+        j.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&(pm * left_jacobian(&bv)));
+        j.fixed_view_mut::<3, 1>(0, 3)
+            .copy_from(&(mc4 * Vector3::z()));
+        j.fixed_view_mut::<3, 3>(0, 4)
+            .copy_from(&left_jacobian(&mv));
         let (parameters, roll_known) = match &u.parameters {
             ParameterCovariance::Chain(c) => {
-                let mut j = SMatrix::<f64, 3, 7>::zeros();
-                j.fixed_view_mut::<3, 3>(0, 0)
-                    .copy_from(&(pm * left_jacobian(&bv)));
-                j.fixed_view_mut::<3, 1>(0, 3)
-                    .copy_from(&(mc4 * Vector3::z()));
-                j.fixed_view_mut::<3, 3>(0, 4)
-                    .copy_from(&left_jacobian(&mv));
                 let s = SMatrix::<f64, 7, 7>::from_fn(|r, s| c[r][s]);
                 (j * s * j.transpose(), true)
+            }
+            ParameterCovariance::ChainAndTerms(c) => {
+                let full = self.with_term_columns(&j, angles, time_s);
+                let n = full.ncols();
+                let s = nalgebra::DMatrix::from_fn(n, n, |r, k| {
+                    c.get(r).and_then(|row| row.get(k)).copied().unwrap_or(0.0)
+                });
+                (
+                    Matrix3::from_iterator((&full * s * full.transpose()).iter().copied()),
+                    true,
+                )
             }
             &ParameterCovariance::Angles {
                 covariance,
@@ -153,6 +170,48 @@ impl CalibratedModel {
             model: parameters,
             roll_known,
         }
+    }
+
+    /// The chain's Jacobian `j` (camera perturbation per parameter) extended by the terms'
+    /// columns, by central differences of [`CalibratedModel::predict_true`] itself (the
+    /// perturbation of the camera does not depend on the tracker attitude, taken as the
+    /// identity): for a time offset without motion the column is zero, the true camera at an
+    /// instant not depending on the clocks.
+    fn with_term_columns(
+        &self,
+        j: &SMatrix<f64, 3, 7>,
+        angles: &GimbalAngles,
+        time_s: f64,
+    ) -> nalgebra::Matrix3xX<f64> {
+        let layout = self.terms.layout();
+        let units = self.terms.units();
+        let p = layout.pack(&self.chain.to_parameters(), &self.values);
+        let mut full = nalgebra::Matrix3xX::zeros(layout.n);
+        full.fixed_view_mut::<3, 7>(0, 0).copy_from(j);
+        let tracker =
+            Rotation::<Icrs, StarTracker>::from_quaternion_unchecked(UnitQuaternion::identity());
+        let at = |q: &[f64]| {
+            let mut chain = [0.0; 7];
+            chain.copy_from_slice(&q[..7]);
+            let model = CalibratedModel {
+                chain: ChainErrors::from_parameters(&chain),
+                values: layout.values(q),
+                ..*self
+            };
+            model.predict_true(&tracker, angles, time_s, None)
+        };
+        for k in 7..layout.n {
+            let h = match units[k] {
+                ParameterUnit::Radian | ParameterUnit::Ratio => 1e-6,
+                ParameterUnit::Second => 1e-3,
+            };
+            let (mut up, mut down) = (p.clone(), p.clone());
+            up[k] += h;
+            down[k] -= h;
+            let w = (at(&up) * at(&down).inverse()).rotation_vector() / (2.0 * h);
+            full.fixed_view_mut::<3, 1>(0, k).copy_from(&w);
+        }
+        full
     }
 }
 
@@ -212,7 +271,7 @@ mod tests {
         };
         let angles = GimbalAngles::new(0.7, -0.3).unwrap();
         let analytic = model
-            .prediction_covariance(&u, &tracker_cov, &angles)
+            .prediction_covariance(&u, &tracker_cov, &angles, 0.0)
             .covariance;
         let tracker_true =
             Rotation::<Icrs, StarTracker>::from_axis_angle([0.3, -1.0, 0.5], 2.0).unwrap();
@@ -298,9 +357,107 @@ mod tests {
                 ..NoiseComponents::STATED
             },
         };
-        let c = model.prediction_covariance(&paper, &Matrix3::zeros(), &GimbalAngles::zero());
+        let c = model.prediction_covariance(&paper, &Matrix3::zeros(), &GimbalAngles::zero(), 0.0);
         assert_eq!(c.roll_sigma(), None);
         // Both angles move the boresight at first order: sqrt(2) s, to the cosines.
         assert!((c.boresight_sigma() / (2.0f64.sqrt() * s) - 1.0).abs() < 1e-3);
+    }
+
+    /// With optional terms, the parameters' part of the prediction covariance against a
+    /// brute-force one: chain and terms (encoder scales, once-per-revolution, first harmonics)
+    /// drawn jointly from a correlated covariance, each prediction of `predict_true` compared
+    /// with that of the mean; 20,000 draws (a variance to 1 %), tolerance 5 % on each axis.
+    #[test]
+    fn prediction_covariance_with_terms_matches_brute_force() {
+        use crate::{Breathing, ModelTerms, TermValues};
+        let mut rng = ChaCha8Rng::seed_from_u64(12);
+        let terms = ModelTerms {
+            encoder_scale: true,
+            encoder_once_per_rev: true,
+            breathing: Some(Breathing {
+                period_s: 5400.0,
+                phase_epoch_s: 0.0,
+                harmonics: 1,
+            }),
+            ..ModelTerms::default()
+        };
+        let layout = terms.layout();
+        let n = layout.n;
+        let units = terms.units();
+        // Standard deviations of a few arcsec, 30 ppm for the scales, correlated through L.
+        let unit_sigma = |i: usize| match units[i] {
+            ParameterUnit::Ratio => 30e-6,
+            _ => (2.0 + (i % 5) as f64) * AS,
+        };
+        let l = nalgebra::DMatrix::from_fn(n, n, |r, c| match r.cmp(&c) {
+            std::cmp::Ordering::Equal => unit_sigma(r),
+            std::cmp::Ordering::Greater if r < c + 3 => 0.5 * unit_sigma(r),
+            _ => 0.0,
+        });
+        let sigma_p = &l * l.transpose();
+        let chain = [100.0, -80.0, 200.0, 45.0, -300.0, 150.0, 600.0].map(|v| v * AS);
+        let mut values = TermValues {
+            encoder_scale: [50e-6, -20e-6],
+            ..TermValues::default()
+        };
+        values.breathing[0][6] = 5.0 * AS;
+        let model = CalibratedModel {
+            mounts: Mounts::identity(),
+            chain: ChainErrors::from_parameters(&chain),
+            terms,
+            values,
+        };
+        let u = PredictionUncertainty {
+            parameters: ParameterCovariance::ChainAndTerms(
+                (0..n)
+                    .map(|r| (0..n).map(|c| sigma_p[(r, c)]).collect())
+                    .collect(),
+            ),
+            noise: NoiseComponents::STATED,
+        };
+        let angles = GimbalAngles::new(1.9, -0.6).unwrap();
+        let time_s = 1234.0;
+        let analytic = model
+            .prediction_covariance(&u, &Matrix3::zeros(), &angles, time_s)
+            .model;
+        let tracker =
+            Rotation::<Icrs, StarTracker>::from_axis_angle([0.3, -1.0, 0.5], 2.0).unwrap();
+        let mean = model.predict_true(&tracker, &angles, time_s, None);
+        let p0 = layout.pack(&chain, &values);
+        let draws = 20_000;
+        let mut empirical = Matrix3::zeros();
+        for _ in 0..draws {
+            let z = nalgebra::DVector::from_fn(n, |_, _| gauss(&mut rng));
+            let e = &l * z;
+            let p: Vec<f64> = (0..n).map(|i| p0[i] + e[i]).collect();
+            let mut c = [0.0; 7];
+            c.copy_from_slice(&p[..7]);
+            let drawn = CalibratedModel {
+                chain: ChainErrors::from_parameters(&c),
+                values: layout.values(&p),
+                ..model
+            };
+            let d = (drawn.predict_true(&tracker, &angles, time_s, None) * mean.inverse())
+                .rotation_vector();
+            empirical += d * d.transpose() / draws as f64;
+        }
+        for k in 0..3 {
+            let (a, b) = (analytic[(k, k)], empirical[(k, k)]);
+            assert!(
+                (a - b).abs() <= 0.05 * b,
+                "axis {k}: analytic {a:e}, brute force {b:e}"
+            );
+        }
+        // The terms matter here: without them the same draws' chain part alone is smaller.
+        let chain_only = PredictionUncertainty {
+            parameters: ParameterCovariance::Chain(Box::new(std::array::from_fn(|r| {
+                std::array::from_fn(|c| sigma_p[(r, c)])
+            }))),
+            noise: NoiseComponents::STATED,
+        };
+        let partial = model
+            .prediction_covariance(&chain_only, &Matrix3::zeros(), &angles, time_s)
+            .model;
+        assert!(partial.trace() < 0.9 * empirical.trace());
     }
 }

@@ -189,6 +189,33 @@ impl Calibration {
             }
         };
         let cov = |i: usize, j: usize| sigmas[i] * sigmas[j] * corr(i, j);
+        if let Some(t) = &f.terms {
+            // Chain and terms: each sigma back in its parameter's unit.
+            let mut all = sigmas.clone();
+            for (p, unit) in t.parameters.iter().zip(&t.model.units()[7..]) {
+                all.push(p.sigma? / unit.report().0);
+            }
+            let c = t.correlations.as_ref()?;
+            let n = all.len();
+            let covariance = (0..n)
+                .map(|i| {
+                    (0..n)
+                        .map(|j| {
+                            let r = c.get(i).and_then(|row| row.get(j)).copied();
+                            all[i] * all[j] * r.unwrap_or(0.0)
+                        })
+                        .collect()
+                })
+                .collect();
+            let noise = f
+                .noise
+                .as_ref()
+                .map_or(NoiseComponents::STATED, NoiseFound::components);
+            return Some(PredictionUncertainty {
+                parameters: ParameterCovariance::ChainAndTerms(covariance),
+                noise,
+            });
+        }
         let parameters = match (f.model, sigmas.len()) {
             (ModelKind::Full, 7) => ParameterCovariance::Chain(Box::new(
                 [0, 1, 2, 3, 4, 5, 6].map(|i| [0, 1, 2, 3, 4, 5, 6].map(|j| cov(i, j))),

@@ -135,7 +135,7 @@ pub fn predict(
             let sigma = uncertainty.as_ref().map(|u| {
                 calibration
                     .model
-                    .prediction_covariance(u, &tracker_cov, &angles)
+                    .prediction_covariance(u, &tracker_cov, &angles, r.time_s)
             });
             Prediction {
                 frame_id: r.frame_id,

@@ -247,6 +247,10 @@ pub struct TermsFound {
     /// Each term's estimate, in the order of the model's names after the seven chain
     /// parameters.
     pub parameters: Vec<TermParameter>,
+    /// Correlation coefficients over every parameter, the chain's then the terms' (`None`
+    /// when some parameter is not estimable).
+    #[serde(default)]
+    pub correlations: Option<Vec<Vec<f64>>>,
 }
 
 /// One estimated term, in its reported unit (`arcsec`, `ms` or `ppm`).
@@ -288,7 +292,15 @@ impl TermsFound {
                 }
             })
             .collect();
-        Some(Self { model, parameters })
+        let correlations = fit
+            .correlations
+            .clone()
+            .filter(|c| c.iter().flatten().all(|v| v.is_finite()));
+        Some(Self {
+            model,
+            parameters,
+            correlations,
+        })
     }
 
     /// The terms' values, checked against the model's names and units; the error says which
@@ -305,6 +317,23 @@ impl TermsFound {
                 expected.join(", "),
                 self.parameters.len()
             ));
+        }
+        if let Some(c) = &self.correlations {
+            let n = names.len();
+            let square = c.len() == n && c.iter().all(|row| row.len() == n);
+            if !square
+                || !c
+                    .iter()
+                    .flatten()
+                    .all(|v| v.is_finite() && v.abs() <= 1.0 + 1e-9)
+            {
+                return Err(format!(
+                    "correlations: expected a {n} x {n} matrix of coefficients within [-1, 1]"
+                ));
+            }
+            if (0..n).any(|i| (0..i).any(|j| (c[i][j] - c[j][i]).abs() > 1e-9)) {
+                return Err("correlations: the matrix is not symmetric".to_owned());
+            }
         }
         let mut raw = Vec::with_capacity(expected.len());
         for ((p, name), unit) in self
