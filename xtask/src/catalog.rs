@@ -6,9 +6,6 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, bail};
 use boresight_catalog::{build_bundle, parse_d3_stars, parse_hip2, write_bundled_csv};
 
-/// Where the bundled catalogue lives, relative to the workspace root.
-const BUNDLED: &str = "catalogs/hipparcos-v7.5.csv";
-
 /// Flags of `cargo xtask catalog`.
 #[derive(Debug, clap::Args)]
 pub(crate) struct Args {
@@ -30,9 +27,10 @@ enum Sub {
         /// Magnitude limit (Johnson V).
         #[arg(long, default_value_t = 7.5)]
         max_v: f64,
-        /// Output file (default: the bundled catalogue in the workspace).
+        /// Output file (required: to rebuild the bundled catalogue, name it,
+        /// `--out catalogs/hipparcos-v7.5.csv`).
         #[arg(long)]
-        out: Option<PathBuf>,
+        out: PathBuf,
         /// Build twice and fail unless both runs give the same bytes.
         #[arg(long)]
         check_deterministic: bool,
@@ -59,10 +57,23 @@ pub(crate) fn run(args: &Args) -> anyhow::Result<()> {
                     text.len()
                 );
             }
-            let out = out
-                .clone()
-                .unwrap_or_else(|| workspace_root().join(BUNDLED));
-            std::fs::write(&out, &text).with_context(|| format!("writing {}", out.display()))?;
+            // The output replaces a file only as a whole, and never an input.
+            for input in [hip2, d3] {
+                let same = |p: &Path| p.canonicalize().ok();
+                if same(out).is_some() && same(out) == same(input) {
+                    bail!("--out {} is an input; choose another --out", out.display());
+                }
+            }
+            let dir = match out.parent() {
+                Some(d) if !d.as_os_str().is_empty() => d,
+                _ => Path::new("."),
+            };
+            let mut tmp = tempfile::NamedTempFile::new_in(dir)
+                .with_context(|| format!("creating a temporary file in {}", dir.display()))?;
+            std::io::Write::write_all(&mut tmp, text.as_bytes())
+                .with_context(|| format!("writing {}", out.display()))?;
+            tmp.persist(out)
+                .with_context(|| format!("writing {}", out.display()))?;
             println!("wrote {} ({} bytes)", out.display(), text.len());
             Ok(())
         }
@@ -86,6 +97,12 @@ fn build(hip2_path: &Path, d3_path: &Path, max_v: f64) -> anyhow::Result<String>
     let hip2 = parse_hip2(&hip2_text, &hip2_name)?;
     let d3 = parse_d3_stars(&d3_text, &d3_name)?;
     let bundle = build_bundle(&hip2, &d3, max_v)?;
+    if bundle.catalog.is_empty() {
+        bail!(
+            "no star brighter than V {max_v} in {hip2_name} and {d3_name}: they are empty or not \
+             the catalogue files; nothing written"
+        );
+    }
     eprintln!(
         "{} stars: {} from {hip2_name}, {} of {} missing ones from {d3_name}; {} {hip2_name} stars without V",
         bundle.catalog.len(),
@@ -104,9 +121,21 @@ fn build(hip2_path: &Path, d3_path: &Path, max_v: f64) -> anyhow::Result<String>
     ))
 }
 
-fn workspace_root() -> PathBuf {
-    // xtask's manifest dir is <root>/xtask.
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .map_or_else(|| PathBuf::from("."), Path::to_path_buf)
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Empty inputs give no star: refused, never a 0-star catalogue.
+    #[test]
+    fn empty_inputs_are_refused() {
+        let dir = std::env::temp_dir().join(format!("xtask-catalog-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("{e}"));
+        let (hip2, d3) = (dir.join("hip2.dat"), dir.join("stars.json"));
+        std::fs::write(&hip2, "").unwrap_or_else(|e| panic!("{e}"));
+        std::fs::write(&d3, r#"{"type":"FeatureCollection","features":[]}"#)
+            .unwrap_or_else(|e| panic!("{e}"));
+        let e = build(&hip2, &d3, 7.5).err().map(|e| e.to_string());
+        assert!(e.is_some(), "a 0-star catalogue was built");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

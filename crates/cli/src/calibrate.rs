@@ -57,19 +57,25 @@ pub struct Args {
     /// Skip malformed rows (each is listed in the report and counted) instead of stopping.
     #[arg(long)]
     skip_bad_rows: bool,
+    /// With --skip-bad-rows: the largest share of rows that may be skipped (default 0.1).
+    #[arg(long, default_value_t = 0.1, value_parser = crate::flags::Range::closed(0.0, 1.0).parser())]
+    max_skipped_fraction: f64,
+    /// Write the calibration and exit 0 even when the fit is implausible (exit code 3 otherwise).
+    #[arg(long)]
+    accept_poor_fit: bool,
     /// Centroids (FRAMES.json) for rows without a camera solution: identify their stars with
     /// the predicted attitude as the prior cone.
     #[arg(long)]
     frames: Option<PathBuf>,
     /// Prior cone radius for `--frames`, degrees. Default: 1 around a first calibration's
     /// prediction, 3 around the nominal chain's.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::flags::PRIOR_DEG.parser())]
     prior_deg: Option<f64>,
     /// One-axis centroid noise of the FRAMES.json centroids, pixels.
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = 0.1, value_parser = crate::flags::SIGMA_PX.parser())]
     sigma_px: f64,
     /// Faintest catalogue V magnitude for the identification database.
-    #[arg(long, default_value_t = 6.5)]
+    #[arg(long, default_value_t = 6.5, value_parser = crate::flags::MAG_LIMIT.parser())]
     mag_limit: f64,
     /// Optional terms of the full model, comma-separated: encoder-scale, once-per-rev,
     /// camera-offset, tracker-offset (these two need the sensor streams' rates), breathing or
@@ -86,14 +92,14 @@ pub(crate) fn parse_model(s: &str) -> Result<ModelKind, String> {
 /// Reads and checks a system file.
 pub(crate) fn read_system(path: &Path) -> anyhow::Result<System> {
     let name = path.display().to_string();
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading {name}"))?;
+    let text = crate::input::read_text(path, crate::input::SYSTEM)?;
     Ok(System::parse(&text, &name)?)
 }
 
 /// Reads a telemetry file.
 pub(crate) fn read_rows(path: &Path, system: &System, skip: bool) -> anyhow::Result<Telemetry> {
     let name = path.display().to_string();
-    let file = std::fs::File::open(path).with_context(|| format!("opening {name}"))?;
+    let file = crate::input::open(path)?;
     Ok(read_telemetry(
         std::io::BufReader::new(file),
         &name,
@@ -125,13 +131,14 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         .with("--system", &args.system)
         .with("--telemetry", &args.telemetry)
         .with_opt("--frames", args.frames.as_deref());
-    let out = output::dir(
+    let folder = output::folder(
         args.out.as_deref(),
         || output::default_dir("calibrate", &output::stem_of(&args.telemetry, "telemetry")),
         &inputs,
         args.force,
         WRITES,
     )?;
+    let folder_shown = folder.shown().to_path_buf();
     let system = read_system(&args.system)?;
     let mut telemetry = read_rows(&args.telemetry, &system, args.skip_bad_rows)?;
     let name = args.telemetry.display().to_string();
@@ -156,12 +163,18 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         )?),
         None => None,
     };
+    crate::gate::check_skipped(&telemetry, &name, args.max_skipped_fraction)?;
     let run = calibrate(&system, &telemetry, &name, &params)?;
     let elapsed = started.elapsed().as_secs_f64();
-    let ron_path = out.join("calibration.ron");
-    atomic::write(&ron_path, run.calibration.to_ron().as_bytes())?;
-    let json_path = out.join("calibration.json");
-    atomic::write(&json_path, run.calibration.to_json().as_bytes())?;
+    let out = folder.path();
+    atomic::write(
+        &out.join("calibration.ron"),
+        run.calibration.to_ron().as_bytes(),
+    )?;
+    atomic::write(
+        &out.join("calibration.json"),
+        run.calibration.to_json().as_bytes(),
+    )?;
     let outputs = calibration_outputs(
         &run,
         &args.system.display().to_string(),
@@ -170,17 +183,21 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     for f in &outputs.files {
         atomic::write(&out.join(&f.name), &f.bytes)?;
     }
+    folder.commit()?;
     for w in &outputs.warnings {
         eprintln!("{w}");
     }
     print!("{}", calibration_summary(&run, elapsed));
     let written = outputs.plots_written;
+    let out = folder_shown;
     println!(
         "wrote {}, {}, {}, {written} plots (SVG and PNG)",
-        ron_path.display(),
-        json_path.display(),
+        out.join("calibration.ron").display(),
+        out.join("calibration.json").display(),
         out.join("report.md").display()
     );
+    let refit = (&system, &telemetry, name.as_str(), &params);
+    crate::gate::check_fit(&run.calibration.file, Some(refit), args.accept_poor_fit)?;
     Ok(())
 }
 
@@ -194,7 +211,7 @@ fn identify_missing(
     params: &CalibrateParams,
 ) -> anyhow::Result<Identified> {
     let file_name = path.display().to_string();
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading {file_name}"))?;
+    let text = crate::input::read_text(path, crate::input::FRAMES)?;
     let frames = FramesFile::from_json_str(&text, &file_name)?;
     let catalog = Catalog::bundled().context("loading the bundled catalogue")?;
     let id_params = IdentifyParams {

@@ -29,7 +29,7 @@ use std::sync::Arc;
 use crate::{atomic, output};
 
 /// Frames per block: the unit of parallel work, of resumption and of sharding.
-pub(crate) const BLOCK: u64 = 1024;
+pub(crate) use crate::blocks::{BLOCK, block_path};
 
 /// Flags of `boresight campaign`.
 #[derive(Debug, clap::Args)]
@@ -51,7 +51,7 @@ pub struct Args {
     #[arg(long, conflicts_with = "resume")]
     force: bool,
     /// Worker threads (default: all cores).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::flags::count_usize(1, crate::flags::MAX_THREADS))]
     threads: Option<usize>,
     /// Override the number of frames.
     #[arg(long)]
@@ -143,7 +143,7 @@ pub(crate) struct Source {
 pub(crate) fn resolve(arg: &Path) -> anyhow::Result<Source> {
     if arg.exists() {
         let name = arg.display().to_string();
-        let text = fs::read_to_string(arg).with_context(|| format!("reading scenario {name}"))?;
+        let text = crate::input::read_text(arg, crate::input::SCENARIO)?;
         return Ok(Source {
             file: Some(arg.to_path_buf()),
             scenario: Scenario::parse(&text, &name)?,
@@ -281,6 +281,8 @@ pub fn run_campaigns(args: &Args) -> anyhow::Result<Vec<PathBuf>> {
             None
         };
         let campaign = Campaign::new(scenario, sky).with_context(|| format!("campaign {name}"))?;
+        // One run per campaign folder at a time.
+        let _lock = crate::folder::lock(&dir)?;
         let started = Instant::now();
         let frames_run = pool.install(|| run_blocks(&campaign, &dir, args.resume, args.shard))?;
         let elapsed = started.elapsed().as_secs_f64();
@@ -356,10 +358,6 @@ pub(crate) fn build_sky(
     Ok(sky)
 }
 
-pub(crate) fn block_path(dir: &Path, block: u64) -> PathBuf {
-    dir.join("blocks").join(format!("{block:010}.csv"))
-}
-
 /// Runs the blocks of one campaign that are due (this shard's, not already done); returns how
 /// many frames ran.
 fn run_blocks(
@@ -374,8 +372,7 @@ fn run_blocks(
     let manifest = dir.join("scenario.ron");
     let text = scenario.to_ron();
     if manifest.exists() {
-        let old = fs::read_to_string(&manifest)
-            .with_context(|| format!("reading {}", manifest.display()))?;
+        let old = crate::input::read_text(&manifest, crate::input::SCENARIO)?;
         if resume && old != text {
             bail!(
                 "{}: --resume with a different scenario than the run in this folder; \
@@ -386,14 +383,34 @@ fn run_blocks(
     }
     if !resume {
         let _ = fs::remove_dir_all(dir.join("blocks"));
-        let _ = fs::remove_file(dir.join("frames.csv"));
     }
+    // A frames.csv beside blocks being rerun would not be theirs.
+    let _ = fs::remove_file(dir.join("frames.csv"));
     atomic::write(&manifest, text.as_bytes())?;
+    let cleaned = crate::blocks::clean_temporaries(dir)?;
+    if cleaned > 0 {
+        eprintln!(
+            "{}: removed {cleaned} temporary block files of an interrupted run",
+            dir.display()
+        );
+    }
     let (shard_index, shard_count) = shard.unwrap_or((0, 1));
-    let due: Vec<u64> = (0..blocks)
-        .filter(|k| k % shard_count == shard_index)
-        .filter(|&k| !(resume && block_path(dir, k).exists()))
-        .collect();
+    let mut due = Vec::new();
+    for k in (0..blocks).filter(|k| k % shard_count == shard_index) {
+        if !resume {
+            due.push(k);
+            continue;
+        }
+        match crate::blocks::check(dir, k, frames)? {
+            None => {}
+            Some(why) => {
+                if why != "missing" {
+                    eprintln!("{}: {why}; running it again", block_path(dir, k).display());
+                }
+                due.push(k);
+            }
+        }
+    }
     let due_frames: u64 = due.iter().map(|&k| (frames - k * BLOCK).min(BLOCK)).sum();
     let progress = crate::progress::Progress::new(scenario.name.as_str(), due_frames);
     let done = AtomicU64::new(0);
@@ -410,7 +427,7 @@ fn run_blocks(
                 writer.serialize(campaign.run_frame(i, scratch))?;
             }
             let bytes = writer.into_inner().context("buffering block")?;
-            atomic::write(&block_path(dir, k), &bytes)?;
+            crate::blocks::write(dir, k, frames, &bytes)?;
             let n = done.fetch_add(end - start, Ordering::Relaxed) + (end - start);
             progress.set(n);
             Ok(())
@@ -447,15 +464,19 @@ const ESTIMATOR_STORE_BYTES: usize = 32 << 20;
 pub(crate) fn finalize(dir: &Path, scenario: &Scenario) -> anyhow::Result<String> {
     let frames = scenario.frames.get();
     let blocks = frames.div_ceil(BLOCK);
-    let missing: Vec<u64> = (0..blocks)
-        .filter(|&k| !block_path(dir, k).exists())
-        .collect();
-    if !missing.is_empty() {
+    let mut bad = Vec::new();
+    for k in 0..blocks {
+        if let Some(why) = crate::blocks::check(dir, k, frames)? {
+            bad.push((k, why));
+        }
+    }
+    if let Some((k, why)) = bad.first() {
         bail!(
-            "{}: {} of {blocks} blocks missing (first: {}); run the missing shards or --resume",
+            "{}: {} of {blocks} blocks missing or damaged (first: {}: {why}); run the missing \
+             shards or --resume",
             dir.display(),
-            missing.len(),
-            missing[0]
+            bad.len(),
+            block_path(dir, *k).display()
         );
     }
     let header = header()?;
@@ -516,8 +537,7 @@ pub fn merge(args: &MergeArgs) -> anyhow::Result<()> {
     let mut scenario_text: Option<String> = None;
     for dir in &args.dirs {
         let path = dir.join("scenario.ron");
-        let text =
-            fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+        let text = crate::input::read_text(&path, crate::input::SCENARIO)?;
         match &scenario_text {
             None => scenario_text = Some(text),
             Some(first) if *first != text => {
@@ -546,18 +566,37 @@ pub fn merge(args: &MergeArgs) -> anyhow::Result<()> {
     // Blocks of an earlier run in a folder written over (--force) are not this campaign's.
     let _ = fs::remove_dir_all(out.join("blocks"));
     atomic::write(&out.join("scenario.ron"), text.as_bytes())?;
+    let _lock = crate::folder::lock(&out)?;
+    // Each block (rows and checksum) from the shard that has it; a block two shards give with
+    // different bytes is refused by name, and `finalize` refuses a damaged or missing one.
+    // (The first shard's path, and the length and CRC-32 of its bytes: no block is held.)
+    let mut from: std::collections::BTreeMap<String, (PathBuf, usize, u32)> = Default::default();
     for dir in &args.dirs {
         let blocks = dir.join("blocks");
         for entry in
             fs::read_dir(&blocks).with_context(|| format!("reading {}", blocks.display()))?
         {
             let entry = entry?;
-            let name = entry.file_name();
-            if name.to_string_lossy().ends_with(".csv") && !name.to_string_lossy().starts_with('.')
-            {
-                let bytes = fs::read(entry.path())?;
-                atomic::write(&out.join("blocks").join(&name), &bytes)?;
+            let name = entry.file_name().to_string_lossy().into_owned();
+            let ours = name.ends_with(".csv") || name.ends_with(".sum");
+            if !ours || name.starts_with('.') {
+                continue;
             }
+            let bytes = fs::read(entry.path())?;
+            let id = (bytes.len(), crc32fast::hash(&bytes));
+            if let Some((first, len, crc)) = from.get(&name) {
+                if (*len, *crc) != id {
+                    bail!(
+                        "block {name} is in {} and in {} with different contents; remove the \
+                         wrong one",
+                        first.display(),
+                        entry.path().display()
+                    );
+                }
+                continue;
+            }
+            atomic::write(&out.join("blocks").join(&name), &bytes)?;
+            from.insert(name, (entry.path(), id.0, id.1));
         }
     }
     let finalize_started = Instant::now();

@@ -20,19 +20,19 @@ enum Sub {
     /// circular field at seeded random pointings.
     Info {
         /// Magnitude limit (Johnson V).
-        #[arg(long, default_value_t = 6.5)]
+        #[arg(long, default_value_t = 6.5, value_parser = crate::flags::MAG_LIMIT.parser())]
         mag: f64,
         /// Field diameter, degrees (a circular field of radius fov/2).
-        #[arg(long, default_value_t = 5.0)]
+        #[arg(long, default_value_t = 5.0, value_parser = crate::flags::Range::above(0.0, 180.0).parser())]
         fov_deg: f64,
         /// Number of random pointings.
-        #[arg(long, default_value_t = 20_000)]
+        #[arg(long, default_value_t = 20_000, value_parser = crate::flags::count_usize(1, 10_000_000))]
         pointings: usize,
         /// Seed of the pointings (ChaCha8).
         #[arg(long, default_value_t = 2026)]
         seed: u64,
         /// Epoch of the sky, Julian year.
-        #[arg(long, default_value_t = 2000.0)]
+        #[arg(long, default_value_t = 2000.0, value_parser = crate::flags::EPOCH_YEAR.parser())]
         epoch: f64,
     },
 }

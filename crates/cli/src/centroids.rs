@@ -4,7 +4,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use boresight_detector::frames_file::{FrameEntry, FramesFile};
 use boresight_detector::{ExtractParams, Extractor, GreyImage};
 
@@ -22,27 +22,29 @@ pub struct Args {
     force: bool,
     /// Horizontal field of view written into the file, degrees (the image does not say; the
     /// default is that of the real test images in ../shared/real-sky).
-    #[arg(long, default_value_t = 11.42)]
+    #[arg(long, default_value_t = 11.42, value_parser = crate::flags::FOV_DEG.parser())]
     fov_deg: f64,
     /// Detection threshold, noise sigmas above the background.
-    #[arg(long, default_value_t = ExtractParams::default().threshold_sigma)]
+    #[arg(long, default_value_t = ExtractParams::default().threshold_sigma,
+          value_parser = crate::flags::THRESHOLD_SIGMA.parser())]
     threshold_sigma: f64,
     /// Keep at most this many centroids per image (the brightest).
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = 100, value_parser = crate::flags::count_usize(1, 100_000))]
     max_stars: usize,
     /// Centroid window sigma, pixels (default: estimated from each image's stars).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::flags::WINDOW_SIGMA_PX.parser())]
     window_sigma_px: Option<f64>,
 }
 
 pub fn run(args: &Args) -> Result<()> {
-    if let Some(out) = &args.out {
-        let inputs = args
-            .images
-            .iter()
-            .fold(crate::output::Inputs::new(), |i, p| i.with("IMAGE", p));
-        crate::output::check_file(out, &inputs, args.force)?;
-    }
+    let inputs = args
+        .images
+        .iter()
+        .fold(crate::output::Inputs::new(), |i, p| i.with("IMAGE", p));
+    let out = match &args.out {
+        Some(path) => Some(crate::output::file(path, &inputs, args.force)?),
+        None => None,
+    };
     let params = ExtractParams {
         threshold_sigma: args.threshold_sigma,
         window_sigma_px: args.window_sigma_px,
@@ -54,7 +56,7 @@ pub fn run(args: &Args) -> Result<()> {
     let mut size: Option<(u32, u32)> = None;
     for (id, path) in args.images.iter().enumerate() {
         let name = path.display().to_string();
-        let bytes = std::fs::read(path).with_context(|| format!("reading {name}"))?;
+        let bytes = crate::input::read_bytes(path, crate::input::IMAGE)?;
         let image = GreyImage::decode(&bytes, &name)?;
         let this = (image.width(), image.height());
         match size {
@@ -105,8 +107,11 @@ pub fn run(args: &Args) -> Result<()> {
     // Refuse to write what the reader would refuse (a bad --fov-deg, say).
     file.validate("--fov-deg/images")?;
     let text = file.to_json_string();
-    match &args.out {
-        Some(path) => crate::atomic::write(path, (text + "\n").as_bytes())?,
+    match out {
+        Some(mut pending) => {
+            std::io::Write::write_all(pending.file(), (text + "\n").as_bytes())?;
+            pending.commit()?;
+        }
         None => println!("{text}"),
     }
     Ok(())

@@ -69,7 +69,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let inputs = output::Inputs::new()
         .with("--predictions", &args.predictions)
         .with("--truth", &args.truth);
-    let out = output::dir(
+    let folder = output::folder(
         args.out.as_deref(),
         || {
             output::default_dir(
@@ -82,12 +82,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         &["evaluation.json", "errors.svg", "errors.png"],
     )?;
     let pred_name = args.predictions.display().to_string();
-    let file =
-        std::fs::File::open(&args.predictions).with_context(|| format!("opening {pred_name}"))?;
+    let file = crate::input::open(&args.predictions)?;
     let predictions = read_predictions(std::io::BufReader::new(file), &pred_name)?;
     let truth_name = args.truth.display().to_string();
-    let text =
-        std::fs::read_to_string(&args.truth).with_context(|| format!("reading {truth_name}"))?;
+    let text = crate::input::read_text(&args.truth, crate::input::TRUTH)?;
     let truth = TruthFile::parse_any(&text, &truth_name)?;
     let ideal = args.against == "ideal";
     let attitudes = truth
@@ -120,6 +118,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         against: &args.against,
         evaluation: &ev,
     })? + "\n";
+    let out = folder.path();
     atomic::write(&out.join("evaluation.json"), json.as_bytes())?;
     let figure = boresight_report::render(&PredictionErrors { rows: &ev.rows });
     if let Some(svg) = &figure.svg {
@@ -128,11 +127,13 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     if let Some(png) = &figure.png {
         atomic::write(&out.join(format!("{}.png", figure.stem)), png)?;
     }
+    let shown = folder.shown().to_path_buf();
+    folder.commit()?;
     for w in &figure.warnings {
         eprintln!("{w}");
     }
     print!("{}", summary(&ev, &pred_name, &truth_name, &args.against));
-    println!("wrote {}", out.join("evaluation.json").display());
+    println!("wrote {}", shown.join("evaluation.json").display());
     Ok(())
 }
 

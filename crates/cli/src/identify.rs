@@ -32,19 +32,20 @@ pub struct Args {
     #[arg(long)]
     force: bool,
     /// Faintest catalogue V magnitude in the database.
-    #[arg(long, default_value_t = 6.5)]
+    #[arg(long, default_value_t = 6.5, value_parser = crate::flags::MAG_LIMIT.parser())]
     mag_limit: f64,
     /// Epoch of the observations (Julian year); overrides the file's `epoch_year`.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::flags::EPOCH_YEAR.parser())]
     epoch_year: Option<f64>,
     /// Use each frame's `prior_q` with this cone radius, degrees (lost in space when absent).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::flags::PRIOR_DEG.parser())]
     prior_deg: Option<f64>,
     /// One-axis centroid noise, pixels (sets the triangle and match tolerances).
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = 0.1, value_parser = crate::flags::SIGMA_PX.parser())]
     sigma_px: f64,
     /// Relative uncertainty of the focal length (widens the triangle tolerance).
-    #[arg(long, default_value_t = SolverParams::default().scale_sigma)]
+    #[arg(long, default_value_t = SolverParams::default().scale_sigma,
+          value_parser = crate::flags::SCALE_SIGMA.parser())]
     scale_sigma: f64,
 }
 
@@ -130,12 +131,13 @@ pub(crate) fn matched_pairs(id: &Identification) -> Vec<[u64; 2]> {
 }
 
 pub fn run(args: &Args) -> anyhow::Result<()> {
-    if let Some(out) = &args.out {
-        let inputs = crate::output::Inputs::new().with("--frames", &args.frames);
-        crate::output::check_file(out, &inputs, args.force)?;
-    }
+    let inputs = crate::output::Inputs::new().with("--frames", &args.frames);
+    let out = match &args.out {
+        Some(path) => Some(crate::output::file(path, &inputs, args.force)?),
+        None => None,
+    };
     let name = args.frames.display().to_string();
-    let text = std::fs::read_to_string(&args.frames).with_context(|| format!("reading {name}"))?;
+    let text = crate::input::read_text(&args.frames, crate::input::FRAMES)?;
     let file = FramesFile::from_json_str(&text, &name)?;
     let mags: Option<MagsFile> = serde_json::from_str(&text).ok();
     let camera = file.camera().with_context(|| format!("{name}: camera"))?;
@@ -199,12 +201,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         serde_json::to_writer(&mut buf, line)?;
         buf.push(b'\n');
     }
-    match &args.out {
-        Some(path) => {
-            let tmp = path.with_extension("jsonl.tmp");
-            std::fs::write(&tmp, &buf).with_context(|| format!("writing {}", tmp.display()))?;
-            std::fs::rename(&tmp, path)
-                .with_context(|| format!("renaming to {}", path.display()))?;
+    match out {
+        Some(mut pending) => {
+            pending.file().write_all(&buf)?;
+            pending.commit()?;
         }
         None => std::io::stdout().write_all(&buf)?,
     }

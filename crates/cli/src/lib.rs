@@ -8,13 +8,18 @@
 #![allow(clippy::print_stdout, clippy::print_stderr)]
 
 mod atomic;
+mod blocks;
 pub mod calibrate;
 pub mod campaign;
 pub mod catalog;
 pub mod centroids;
 pub mod evaluate;
 mod export;
+mod flags;
+mod folder;
+pub mod gate;
 pub mod identify;
+mod input;
 pub mod monte_carlo;
 mod output;
 pub mod predict;

@@ -17,7 +17,8 @@ output that is one of the inputs is always refused. identify, centroids and solv
 standard output without --out.
 
 Exit codes: 0 success; 1 error (the message is on standard error); 2 usage error (a bad flag or
-value, reported by the argument parser).
+value, reported by the argument parser); 3 implausible fit or calibration (calibrate, predict:
+the diagnosis names the likely convention mistake; --accept-poor-fit to accept it).
 
 Examples:
   boresight campaign --list
@@ -84,7 +85,14 @@ fn main() -> std::process::ExitCode {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(error) => {
             eprintln!("error: {error:#}");
-            std::process::ExitCode::FAILURE
+            if error
+                .downcast_ref::<boresight_cli::gate::PoorFit>()
+                .is_some()
+            {
+                std::process::ExitCode::from(boresight_cli::gate::POOR_FIT_EXIT_CODE)
+            } else {
+                std::process::ExitCode::FAILURE
+            }
         }
     }
 }

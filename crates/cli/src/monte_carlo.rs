@@ -7,7 +7,6 @@
 //! `--resume` does only the rest.
 
 use std::collections::BTreeSet;
-use std::fs;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -29,7 +28,7 @@ pub struct Args {
     #[arg(value_name = "SCENARIO")]
     scenario: PathBuf,
     /// Independent runs (seeds).
-    #[arg(long, default_value_t = 200)]
+    #[arg(long, default_value_t = 200, value_parser = crate::flags::count(1, 1_000_000))]
     runs: u64,
     /// Override the number of frames of each run.
     #[arg(long)]
@@ -47,7 +46,7 @@ pub struct Args {
     #[arg(long)]
     resume: bool,
     /// Worker threads (default: all cores).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::flags::count_usize(1, crate::flags::MAX_THREADS))]
     threads: Option<usize>,
 }
 
@@ -88,7 +87,7 @@ fn read_draws(path: &Path) -> anyhow::Result<Vec<Draw>> {
     if !path.exists() {
         return Ok(Vec::new());
     }
-    let text = fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let text = crate::input::read_text(path, crate::input::STATE)?;
     text.lines()
         .enumerate()
         .filter(|(_, l)| !l.trim().is_empty())
@@ -146,8 +145,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let manifest = dir.join("scenario.ron");
     let text = format!("// runs: {}\n{}", args.runs, scenario.to_ron());
     if args.resume && manifest.exists() {
-        let old = fs::read_to_string(&manifest)
-            .with_context(|| format!("reading {}", manifest.display()))?;
+        let old = crate::input::read_text(&manifest, crate::input::SCENARIO)?;
         if old != text {
             bail!(
                 "{}: --resume with a different scenario or number of runs than the run in \
@@ -160,7 +158,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let done_path = dir.join("runs_done.json");
     let (mut draws, mut done) = if args.resume {
         let done: BTreeSet<u64> = if done_path.exists() {
-            serde_json::from_str(&fs::read_to_string(&done_path)?)
+            serde_json::from_str(&crate::input::read_text(&done_path, crate::input::STATE)?)
                 .with_context(|| format!("{}: not a list of runs", done_path.display()))?
         } else {
             BTreeSet::new()

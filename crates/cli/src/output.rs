@@ -8,7 +8,11 @@
 //! - An output that is one of the command's inputs is refused whatever the flags
 //!   ([`OutputError::IsInput`]): paths are compared after canonicalisation, so `./a.csv` and
 //!   `a.csv` (or a symbolic link to it) are the same file. Inside an output folder, each file
-//!   the command writes is compared with the inputs too.
+//!   the command writes is compared with the inputs too, and so is the file identity (device
+//!   and inode) of an existing output, so that a hard link to an input is caught as well.
+//! - Every file is written by [`crate::atomic`] (a unique temporary file beside it, renamed;
+//!   symbolic links written through, devices and FIFOs refused), and every output folder of a
+//!   one-shot command by [`crate::folder::Folder`] (written whole, renamed into place, locked).
 
 use std::path::{Path, PathBuf};
 
@@ -112,13 +116,16 @@ impl Inputs {
         }
     }
 
-    /// Refuses `output` when it is one of the inputs (compared canonicalised).
+    /// Refuses `output` when it is one of the inputs (compared canonicalised, and by device
+    /// and inode when both exist).
     pub(crate) fn check(&self, output: &Path) -> Result<(), OutputError> {
         let Some(out) = canonical(output) else {
             return Ok(());
         };
+        let out_id = identity(output);
         for (flag, input) in &self.paths {
-            if canonical(input).as_deref() == Some(out.as_path()) {
+            let same_id = out_id.is_some() && identity(input) == out_id;
+            if same_id || canonical(input).as_deref() == Some(out.as_path()) {
                 return Err(OutputError::IsInput {
                     output: output.to_path_buf(),
                     input: input.clone(),
@@ -128,6 +135,12 @@ impl Inputs {
         }
         Ok(())
     }
+}
+
+/// The device and inode of the file at `path` (links followed), if it exists.
+fn identity(path: &Path) -> Option<(u64, u64)> {
+    use std::os::unix::fs::MetadataExt;
+    std::fs::metadata(path).ok().map(|m| (m.dev(), m.ino()))
 }
 
 /// `path` canonicalised; for a path that does not exist yet, its nearest existing ancestor
@@ -192,6 +205,32 @@ pub(crate) fn dir(
     let dir = out.map_or_else(default, Path::to_path_buf);
     check_dir(&dir, inputs, Existing::from_force(force), "--force", writes)?;
     Ok(dir)
+}
+
+/// The output folder of a one-shot command, checked as [`dir`], locked and staged
+/// ([`crate::folder::Folder`]): the command writes into [`crate::folder::Folder::path`] and
+/// commits at the end.
+pub(crate) fn folder(
+    out: Option<&Path>,
+    default: impl FnOnce() -> PathBuf,
+    inputs: &Inputs,
+    force: bool,
+    writes: &[&str],
+) -> anyhow::Result<crate::folder::Folder> {
+    let dir = dir(out, default, inputs, force, writes)?;
+    crate::folder::Folder::begin(&dir, writes)
+}
+
+/// An output file, checked ([`check_file`]) and opened for writing at once
+/// ([`crate::atomic::Pending`]), so that a missing or unwritable folder is found before the
+/// work; the command commits it at the end.
+pub(crate) fn file(
+    path: &Path,
+    inputs: &Inputs,
+    force: bool,
+) -> anyhow::Result<crate::atomic::Pending> {
+    check_file(path, inputs, force)?;
+    crate::atomic::Pending::new(path)
 }
 
 /// Checks an output file: not an input, and absent unless `force`.

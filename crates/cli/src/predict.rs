@@ -9,13 +9,11 @@
 
 use std::path::PathBuf;
 
-use anyhow::Context;
-
 use boresight_telemetry::calibration::Calibration;
 use boresight_telemetry::predict::{predict, write_predictions};
 
 use crate::calibrate::{read_rows, read_system};
-use crate::{atomic, output};
+use crate::output;
 
 /// Flags of `boresight predict`.
 #[derive(Debug, clap::Args)]
@@ -44,6 +42,12 @@ pub struct Args {
     /// Skip malformed rows (each is listed on stderr and counted) instead of stopping.
     #[arg(long)]
     skip_bad_rows: bool,
+    /// With --skip-bad-rows: the largest share of rows that may be skipped (default 0.1).
+    #[arg(long, default_value_t = 0.1, value_parser = crate::flags::Range::closed(0.0, 1.0).parser())]
+    max_skipped_fraction: f64,
+    /// Predict even from an implausible or rank-deficient calibration (exit code 3 otherwise).
+    #[arg(long)]
+    accept_poor_fit: bool,
 }
 
 pub fn run(args: &Args) -> anyhow::Result<()> {
@@ -55,16 +59,15 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         output::default_dir("predict", &output::stem_of(&args.telemetry, "telemetry"))
             .join("predictions.csv")
     });
-    output::check_file(&out, &inputs, args.force)?;
+    let mut pending = output::file(&out, &inputs, args.force)?;
     let cal_name = args.calibration.display().to_string();
-    let text = std::fs::read_to_string(&args.calibration)
-        .with_context(|| format!("reading {cal_name}"))?;
+    let text = crate::input::read_text(&args.calibration, crate::input::CALIBRATION)?;
     let calibration = Calibration::parse_any(&text, &cal_name)?;
+    crate::gate::check_calibration(&calibration.file, &cal_name, args.accept_poor_fit)?;
     let system = read_system(&args.system)?;
     let telemetry = read_rows(&args.telemetry, &system, args.skip_bad_rows)?;
-    for bad in &telemetry.skipped {
-        eprintln!("skipped {bad}");
-    }
+    let name = args.telemetry.display().to_string();
+    crate::gate::check_skipped(&telemetry, &name, args.max_skipped_fraction)?;
     let predictions = predict(
         &calibration,
         &cal_name,
@@ -72,7 +75,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         &args.system.display().to_string(),
         &telemetry.rows,
     )?;
-    atomic::write(&out, write_predictions(&predictions).as_bytes())?;
+    std::io::Write::write_all(pending.file(), write_predictions(&predictions).as_bytes())?;
+    pending.commit()?;
     println!(
         "predicted {} camera attitudes with the {} model of {cal_name} ({} bad rows skipped): {}",
         predictions.len(),

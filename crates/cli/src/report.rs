@@ -242,11 +242,8 @@ mod tests {
             for r in block {
                 w.serialize(r).unwrap();
             }
-            atomic::write(
-                &crate::campaign::block_path(&disk, k as u64),
-                &w.into_inner().unwrap(),
-            )
-            .unwrap();
+            let frames = records.len() as u64;
+            crate::blocks::write(&disk, k as u64, frames, &w.into_inner().unwrap()).unwrap();
         }
         let line = crate::campaign::finalize(&disk, &scenario).unwrap();
         // The summary of the rows held in memory, serialised as the campaign does.

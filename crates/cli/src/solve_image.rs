@@ -24,16 +24,16 @@ pub struct Args {
     /// Horizontal field of view, degrees, if roughly known; searched within
     /// `--fov-tolerance`. Without it, fields from `--fov-min-deg` to `--fov-max-deg` are
     /// searched.
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_negative_numbers = true, value_parser = crate::flags::FOV_DEG.parser())]
     fov_deg: Option<f64>,
     /// Relative tolerance of `--fov-deg` (0.1: from F/1.1 to 1.1 F; 0: exactly F).
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = 0.1, value_parser = crate::flags::FOV_TOLERANCE.parser())]
     fov_tolerance: f64,
     /// Narrowest field searched without `--fov-deg`, degrees.
-    #[arg(long, default_value_t = 5.0)]
+    #[arg(long, default_value_t = 5.0, value_parser = crate::flags::FOV_DEG.parser())]
     fov_min_deg: f64,
     /// Widest field searched without `--fov-deg`, degrees.
-    #[arg(long, default_value_t = 20.0)]
+    #[arg(long, default_value_t = 20.0, value_parser = crate::flags::FOV_DEG.parser())]
     fov_max_deg: f64,
     /// Where to write SOLUTION.json (standard output when absent).
     #[arg(long)]
@@ -42,19 +42,19 @@ pub struct Args {
     #[arg(long)]
     force: bool,
     /// Epoch of the observation (Julian year), for the catalogue's proper motions.
-    #[arg(long, default_value_t = 2025.0)]
+    #[arg(long, default_value_t = 2025.0, value_parser = crate::flags::EPOCH_YEAR.parser())]
     epoch_year: f64,
     /// Faintest V magnitude in the identification database.
-    #[arg(long, default_value_t = 6.5)]
+    #[arg(long, default_value_t = 6.5, value_parser = crate::flags::MAG_LIMIT.parser())]
     mag_limit: f64,
     /// Faintest V magnitude matched in the final fit.
-    #[arg(long, default_value_t = 7.5)]
+    #[arg(long, default_value_t = 7.5, value_parser = crate::flags::MAG_LIMIT.parser())]
     match_mag_limit: f64,
     /// One-axis centroid noise, pixels.
-    #[arg(long, default_value_t = 0.15)]
+    #[arg(long, default_value_t = 0.15, value_parser = crate::flags::SIGMA_PX.parser())]
     sigma_px: f64,
     /// Solve the image this many times (database warm) and print the time figures.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = crate::flags::count_usize(1, 1000))]
     repeat: usize,
 }
 
@@ -142,16 +142,17 @@ fn fov_search(args: &Args) -> anyhow::Result<FovSearch> {
 }
 
 pub fn run(args: &Args) -> anyhow::Result<()> {
-    if let Some(out) = &args.out {
-        let inputs = crate::output::Inputs::new().with("IMAGE", &args.image);
-        crate::output::check_file(out, &inputs, args.force)?;
-    }
+    let inputs = crate::output::Inputs::new().with("IMAGE", &args.image);
+    let pending = match &args.out {
+        Some(path) => Some(crate::output::file(path, &inputs, args.force)?),
+        None => None,
+    };
     let name = args.image.display().to_string();
     let fov = fov_search(args)?;
     if args.repeat == 0 {
         anyhow::bail!("--repeat 0: expected at least 1");
     }
-    let bytes = std::fs::read(&args.image).with_context(|| format!("reading {name}"))?;
+    let bytes = crate::input::read_bytes(&args.image, crate::input::IMAGE)?;
     let start = Instant::now();
     let image = GreyImage::decode(&bytes, &name)?;
     let decode_ms = start.elapsed().as_secs_f64() * 1e3;
@@ -242,8 +243,11 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         out.matched.len()
     );
     let text = serde_json::to_string_pretty(&out)? + "\n";
-    match &args.out {
-        Some(path) => crate::atomic::write(path, text.as_bytes())?,
+    match pending {
+        Some(mut pending) => {
+            std::io::Write::write_all(pending.file(), text.as_bytes())?;
+            pending.commit()?;
+        }
         None => print!("{text}"),
     }
     if fit.is_none() {

@@ -7,8 +7,6 @@
 
 use std::path::PathBuf;
 
-use anyhow::Context;
-
 use boresight_telemetry::split::{SplitRule, split_telemetry};
 
 use crate::{atomic, output};
@@ -44,7 +42,7 @@ pub struct Args {
 
 pub fn run(args: &Args) -> anyhow::Result<()> {
     let inputs = output::Inputs::new().with("--telemetry", &args.telemetry);
-    let out = output::dir(
+    let folder = output::folder(
         args.out.as_deref(),
         || output::default_dir("split", &output::stem_of(&args.telemetry, "telemetry")),
         &inputs,
@@ -52,8 +50,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         &["train.csv", "holdout.csv"],
     )?;
     let name = args.telemetry.display().to_string();
-    let text =
-        std::fs::read_to_string(&args.telemetry).with_context(|| format!("reading {name}"))?;
+    let text = crate::input::read_lines_text(&args.telemetry, crate::input::TELEMETRY_TEXT)?;
     let rule = match args.seed {
         Some(seed) if !args.by_time => SplitRule::Random {
             holdout_fraction: args.holdout_fraction,
@@ -64,9 +61,12 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         },
     };
     let split = split_telemetry(&text, &name, rule)?;
-    let (train, holdout) = (out.join("train.csv"), out.join("holdout.csv"));
-    atomic::write(&train, split.train.as_bytes())?;
-    atomic::write(&holdout, split.holdout.as_bytes())?;
+    let out = folder.path();
+    atomic::write(&out.join("train.csv"), split.train.as_bytes())?;
+    atomic::write(&out.join("holdout.csv"), split.holdout.as_bytes())?;
+    let shown = folder.shown().to_path_buf();
+    folder.commit()?;
+    let (train, holdout) = (shown.join("train.csv"), shown.join("holdout.csv"));
     let how = match (rule, split.split_time_s) {
         (SplitRule::Random { seed, .. }, _) => format!("seed {seed}"),
         (SplitRule::ByTime { .. }, Some(t)) => format!("by time, held out: time_s >= {t}"),

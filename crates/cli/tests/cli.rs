@@ -114,7 +114,10 @@ fn solve_image_on_garbage_and_bad_flags() {
     let e = fails(&["solve-image", file.to_str().unwrap(), "--fov-deg", "abc"]);
     assert!(e.contains("--fov-deg"), "{e}");
     let e = fails(&["solve-image", file.to_str().unwrap(), "--fov-deg", "-5"]);
-    assert!(e.contains("--fov-deg -5") && e.contains("expected"), "{e}");
+    assert!(
+        e.contains("--fov-deg") && e.contains("expected a finite number in (0, 120)"),
+        "{e}"
+    );
     let e = fails(&["no-such-command"]);
     assert!(e.contains("no-such-command"), "{e}");
 }

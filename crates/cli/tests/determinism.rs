@@ -171,8 +171,13 @@ fn a_killed_and_resumed_campaign_equals_an_uninterrupted_one() {
     let count = |dir: &Path| -> usize {
         fs::read_dir(dir).map_or(0, |d| {
             d.filter(|e| {
-                let e = e.as_ref().unwrap();
-                !e.file_name().to_string_lossy().starts_with('.')
+                let name = e
+                    .as_ref()
+                    .unwrap()
+                    .file_name()
+                    .to_string_lossy()
+                    .into_owned();
+                !name.starts_with('.') && name.ends_with(".csv")
             })
             .count()
         })
@@ -207,7 +212,8 @@ fn a_killed_and_resumed_campaign_equals_an_uninterrupted_one() {
     let mut kept = BTreeMap::new();
     for entry in fs::read_dir(&blocks).unwrap() {
         let path = entry.unwrap().path();
-        if !path.file_name().unwrap().to_string_lossy().starts_with('.') {
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        if !name.starts_with('.') && name.ends_with(".csv") {
             let text = fs::read_to_string(&path).unwrap();
             assert_eq!(
                 text.lines().count(),

@@ -208,10 +208,13 @@ impl Extractor {
                 self.samples.clear();
                 let (x0, y0) = (cx * c, cy * c);
                 let (x1, y1) = ((x0 + c).min(w), (y0 + c).min(h));
-                for y in (y0 + stride / 2..y1).step_by(stride) {
+                // A cell at the image's right or bottom edge can be narrower than the
+                // sampling offset (a 1 px cell of a 65 px wide image): the offsets are
+                // clamped into the cell, so every cell has at least one sample.
+                let (sx0, sy0) = ((x0 + stride / 2).min(x1 - 1), (y0 + stride / 2).min(y1 - 1));
+                for y in (sy0..y1).step_by(stride) {
                     let row = &px[y * w..y * w + w];
-                    self.samples
-                        .extend(row[x0 + stride / 2..x1].iter().step_by(stride));
+                    self.samples.extend(row[sx0..x1].iter().step_by(stride));
                 }
                 if self.samples.is_empty() {
                     self.samples.push(px[y0 * w + x0]);
@@ -499,7 +502,11 @@ impl Extractor {
                 2.0 * sy / s0
             };
             c = [c[0] + step_x, c[1] + step_y];
-            if (c[0] - g.cog[0]).hypot(c[1] - g.cog[1]) > limit {
+            // A windowed centroid that left the image (a star cut by the edge of a 2 px high
+            // image) is not a measurement: keep the centre of gravity, which lies inside.
+            let inside = (0.0..=f64::from(image.width())).contains(&c[0])
+                && (0.0..=f64::from(image.height())).contains(&c[1]);
+            if !inside || (c[0] - g.cog[0]).hypot(c[1] - g.cog[1]) > limit {
                 break;
             }
             if step_x.hypot(step_y) < 1e-6 {
@@ -633,6 +640,73 @@ mod tests {
             ex.stats()
         );
         assert!((ex.stats().noise - 2.05).abs() < 0.15, "{:?}", ex.stats());
+    }
+
+    /// A noisy background with a bright blob centred at `(cx, cy)` (possibly off the image).
+    fn blob_image(w: u32, h: u32, cx: f64, cy: f64) -> GreyImage {
+        let mut px = Vec::with_capacity(w as usize * h as usize);
+        for y in 0..h {
+            for x in 0..w {
+                let (dx, dy) = (f64::from(x) + 0.5 - cx, f64::from(y) + 0.5 - cy);
+                let star = 3000.0 * (-(dx * dx + dy * dy) / 2.0).exp();
+                // A fixed pseudo-random pattern of 0..7 ADU: a background with a spread.
+                let noise = (x.wrapping_mul(2_654_435_761) ^ y.wrapping_mul(40_503)) % 7;
+                px.push((100.0 + f64::from(noise) + star) as u16);
+            }
+        }
+        GreyImage::from_pixels(w, h, 16, px).unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    /// Every size of 1..=300 on one side (the other 1, 2, 3, 64 or 65), and 2^k - 1, 2^k,
+    /// 2^k + 1 up to the decoder's 16,384 px: no panic, and every centroid inside the image.
+    #[test]
+    fn every_image_size_gives_centroids_inside_the_image() {
+        let mut sizes: Vec<(u32, u32)> = Vec::new();
+        for a in 1..=300 {
+            for b in [1, 2, 3, 64, 65] {
+                sizes.push((a, b));
+                sizes.push((b, a));
+            }
+        }
+        for k in 1..=14 {
+            for a in [(1u32 << k) - 1, 1 << k, (1 << k) + 1] {
+                sizes.push((a, 3));
+                sizes.push((3, a));
+            }
+        }
+        let mut ex = Extractor::new(ExtractParams::default());
+        for (w, h) in sizes {
+            // The blob near the bottom-right corner, where the narrowest background cell is.
+            let img = blob_image(w, h, f64::from(w) - 0.7, f64::from(h) - 0.4);
+            for d in ex.extract(&img) {
+                assert!(
+                    (0.0..=f64::from(w)).contains(&d.x) && (0.0..=f64::from(h)).contains(&d.y),
+                    "{w} x {h}: {d:?}"
+                );
+            }
+        }
+    }
+
+    /// The case (`centroids` wrote y = -0.016 on a 100 x 2 image): images of
+    /// uniform random pixels, where the background-subtracted values are as often negative as
+    /// positive and Newton's method can walk off the image.
+    #[test]
+    fn centroids_of_random_small_images_stay_inside() {
+        use rand::RngExt;
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let mut ex = Extractor::new(ExtractParams::default());
+        for i in 0..4000 {
+            let (w, h) = [(100, 2), (2, 100), (65, 3), (5, 5)][i % 4];
+            let top: u16 = [255, 4095, 65535][i % 3];
+            let px = (0..w * h).map(|_| rng.random_range(0..=top)).collect();
+            let img = GreyImage::from_pixels(w, h, 16, px).unwrap_or_else(|e| panic!("{e}"));
+            for d in ex.extract(&img) {
+                assert!(
+                    (0.0..=f64::from(w)).contains(&d.x) && (0.0..=f64::from(h)).contains(&d.y),
+                    "case {i}, {w} x {h}: {d:?}"
+                );
+            }
+        }
     }
 
     #[test]

@@ -152,7 +152,7 @@ const QUATERNION_NORM_TOLERANCE: f64 = 1e-6;
 impl FramesFile {
     /// Parses and validates FRAMES.json text; `source_name` (a file name) is used in errors.
     ///
-    /// Checks: `fov_deg` in `(0, 180)`, `width_px` and `height_px` > 0, `epoch_year` in
+    /// Checks: `fov_deg` in `(0, 120)`, `width_px` and `height_px` > 0, `epoch_year` in
     /// `[1000, 3000]`, every centroid on the image (`0 <= x <= W`, `0 <= y <= H`), `flux` (if
     /// given) of the same length as `centroids` and finite, `prior_q` (if given) of unit
     /// norm within 1e-6.
@@ -165,7 +165,10 @@ impl FramesFile {
             let mut message = full.strip_suffix(&suffix).unwrap_or(&full).to_owned();
             // serde_json names a missing or unknown field but not the field of a bad value:
             // name the key the value belongs to.
-            if !message.contains("field")
+            // Text after the end of the document belongs to no field.
+            if message.starts_with("trailing") {
+                message = format!("{message} after the end of the JSON document");
+            } else if !message.contains("field")
                 && let Some(key) = key_before(text, e.line(), e.column())
             {
                 message = format!("field `{key}`: {message}");
@@ -195,11 +198,13 @@ impl FramesFile {
             value,
             expected,
         };
-        if !(self.fov_deg.is_finite() && self.fov_deg > 0.0 && self.fov_deg < 180.0) {
+        // Identification builds its database for fields narrower than 120 degrees
+        // (`boresight_starid::FieldOfView`): a wider one is refused here, by its name.
+        if !(self.fov_deg.is_finite() && self.fov_deg > 0.0 && self.fov_deg < 120.0) {
             return Err(header(
                 "fov_deg",
                 self.fov_deg,
-                "a horizontal field of view in (0, 180) degrees",
+                "a horizontal field of view in (0, 120) degrees",
             ));
         }
         if self.width_px == 0 {
@@ -333,6 +338,16 @@ mod tests {
         assert!(missing.to_string().contains("frames"), "{missing}");
     }
 
+    /// Text after the document is blamed on itself, not on the last field written.
+    #[test]
+    fn trailing_garbage_is_named_as_such() {
+        let e = FramesFile::from_json_str(&format!("{GOOD} x"), "t.json")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("after the end of the JSON document"), "{e}");
+        assert!(!e.contains("field `"), "{e}");
+    }
+
     #[test]
     fn bad_values_are_named() {
         let cases = [
@@ -355,6 +370,12 @@ mod tests {
             ),
             (GOOD.replace("[80.0, 900.5]", "[80.0, 1900.5]"), "centroids"),
             (GOOD.replace("2025.0", "20250.0"), "epoch_year"),
+            // 120 to 180 degrees: refused up front by name (it failed late, naming an
+            // internal parameter of the identification).
+            (
+                GOOD.replace("\"fov_deg\": 5.0", "\"fov_deg\": 150.0"),
+                "fov_deg",
+            ),
         ];
         for (text, field) in cases {
             let e = FramesFile::from_json_str(&text, "bad.json").unwrap_err();

@@ -43,6 +43,9 @@ pub enum SetupError {
         /// What is wrong.
         message: String,
     },
+    /// A value outside its range (`scenario::ranges`), for a scenario not read from a file.
+    #[error(transparent)]
+    Range(#[from] crate::scenario::ScenarioError),
 }
 
 /// The camera's measurement of one frame.
@@ -97,6 +100,7 @@ impl Campaign {
     /// Resolves a scenario. `sky` is required when the scenario identifies stars, and must
     /// have been built for [`Campaign::sky_key`].
     pub fn new(scenario: Scenario, sky: Option<Arc<Sky>>) -> Result<Self, SetupError> {
+        scenario.check_ranges("", scenario.name.as_str())?;
         let mounts = mounts(&scenario.mounts)
             .map_err(|(field, source)| SetupError::Mount { field, source })?;
         let c = scenario.camera;

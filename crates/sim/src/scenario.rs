@@ -21,6 +21,8 @@
 
 use serde::{Deserialize, Serialize};
 
+mod ranges;
+
 /// A campaign: the schedules, the noise, the camera, the injected truth, how the camera
 /// attitude is obtained, the estimators, the number of frames and the seed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -136,6 +138,7 @@ impl Scenario {
                     message,
                 }
             })
+            .and_then(|s| s.check_ranges(text, source_name).map(|()| s))
     }
 
     /// The scenario as RON text that [`Scenario::parse`] reads back to the same value.

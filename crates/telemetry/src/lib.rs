@@ -24,6 +24,8 @@
 //!   by time), both in the file's own format.
 //! - [`evaluate::evaluate`]: predictions scored against true attitudes, joined by `frame_id`:
 //!   boresight and roll error RMS, per axis, the worst rows, and the rows that did not join.
+//! - [`plausibility`]: is a fit believable, and if not, which convention mistake explains it.
+//! - [`limits`]: the longest line any reader accepts and the longest value echoed back.
 //!
 //! Nothing here opens a file: readers take `impl Read` or text and a source name for messages.
 
@@ -33,6 +35,8 @@ pub mod calibrate;
 pub mod calibration;
 pub mod evaluate;
 pub mod identify;
+pub mod limits;
+pub mod plausibility;
 pub mod predict;
 pub mod split;
 pub mod streams;

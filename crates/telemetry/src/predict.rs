@@ -191,7 +191,7 @@ pub fn read_predictions(
     };
     let mut csv = csv::ReaderBuilder::new()
         .trim(csv::Trim::All)
-        .from_reader(reader);
+        .from_reader(crate::limits::LineLimited::new(reader));
     let header = csv.headers().map_err(|e| fail(1, e.to_string()))?.clone();
     let with_sigmas = header.iter().eq(PREDICTION_COLUMNS);
     if !with_sigmas
@@ -213,9 +213,10 @@ pub fn read_predictions(
             record.map_err(|e| fail(e.position().map_or(0, |p| p.line()), e.to_string()))?;
         let line = record.position().map_or(0, |p| p.line());
         let cell = |i: usize| record.get(i).unwrap_or("");
+        let echo = |i: usize| crate::limits::echo(cell(i));
         let frame_id: u64 = cell(0)
             .parse()
-            .map_err(|_| fail(line, format!("frame_id `{}`: expected an integer", cell(0))))?;
+            .map_err(|_| fail(line, format!("frame_id `{}`: expected an integer", echo(0))))?;
         let mut q = [0.0; 4];
         for (k, slot) in q.iter_mut().enumerate() {
             *slot = cell(k + 1).parse().map_err(|_| {
@@ -224,7 +225,7 @@ pub fn read_predictions(
                     format!(
                         "{} `{}`: expected a number",
                         PREDICTION_COLUMNS[k + 1],
-                        cell(k + 1)
+                        echo(k + 1)
                     ),
                 )
             })?;
@@ -240,8 +241,9 @@ pub fn read_predictions(
                 _ => Err(fail(
                     line,
                     format!(
-                        "{} `{v}`: expected a non-negative number or nothing",
-                        PREDICTION_COLUMNS[k]
+                        "{} `{}`: expected a non-negative number or nothing",
+                        PREDICTION_COLUMNS[k],
+                        echo(k)
                     ),
                 )),
             }

@@ -24,7 +24,7 @@ use boresight_calib::{CameraSolution, Observation, covariance_from_sigmas};
 use boresight_frames::gimbal::GimbalAngles;
 use boresight_frames::{ARCSEC_PER_RAD, Camera, Icrs, Rotation, StarTracker};
 
-use crate::system::System;
+use crate::{limits::LineLimited, limits::echo, system::System};
 
 /// Largest accepted `| |q| - 1 |` of a telemetry quaternion.
 pub const QUATERNION_NORM_TOLERANCE: f64 = 1e-3;
@@ -153,7 +153,7 @@ pub fn read_telemetry(
         .flexible(true)
         .trim(csv::Trim::All)
         .has_headers(false)
-        .from_reader(reader);
+        .from_reader(LineLimited::new(reader));
     let mut records = csv.records();
     let unreadable = |e: csv::Error| TelemetryError::Unreadable {
         source_name: source_name.to_owned(),
@@ -184,6 +184,7 @@ pub fn read_telemetry(
     for record in records {
         let record = match record {
             Ok(r) => r,
+            Err(e) if e.is_io_error() => return Err(unreadable(e)), // read errors end the file
             Err(e) => {
                 let line = e.position().map_or(0, |p| p.line());
                 let bad = BadRow {
@@ -227,14 +228,15 @@ impl Columns {
         for (i, name) in names.iter().enumerate() {
             if !REQUIRED.contains(name) && !SIGMAS.contains(name) {
                 return Err(format!(
-                    "unknown column `{name}` (column {}); expected the columns {} and optionally {}",
+                    "unknown column `{}` (column {}); expected the columns {} and optionally {}",
+                    echo(name),
                     i + 1,
                     REQUIRED.join(", "),
                     SIGMAS.join(", ")
                 ));
             }
             if names[..i].contains(name) {
-                return Err(format!("column `{name}` appears twice"));
+                return Err(format!("column `{}` appears twice", echo(name)));
             }
         }
         let find = |name: &str| names.iter().position(|n| *n == name);
@@ -274,7 +276,7 @@ impl Columns {
             source_name: source_name.to_owned(),
             line,
             column: column.to_owned(),
-            value: value.to_owned(),
+            value: echo(value),
             reason,
         };
         if record.len() != self.count {

@@ -13,6 +13,15 @@ use crate::attitude::Observation;
 use crate::database::{Database, TriangleScratch, separation};
 use crate::solve::solve;
 
+/// The most catalogue triangles one measured triangle's query may return before it is skipped:
+/// a query this unselective (a tolerance widened by a huge centroid sigma or focal-length
+/// uncertainty) cannot identify anything, and gating its candidates would cost seconds.
+pub(crate) const MAX_CANDIDATES_PER_QUERY: usize = 4096;
+
+/// The most catalogue triangles gated per frame, over all its queries: the frame's work
+/// budget (about 6 correspondences and a few microseconds each).
+pub(crate) const MAX_CANDIDATES_PER_FRAME: u32 = 32_768;
+
 #[derive(Debug, Clone, Copy)]
 struct Hypothesis {
     attitude: UnitQuaternion<f64>,
@@ -179,13 +188,26 @@ impl<'db> Solver<'db> {
                     }
                     self.candidates.clear();
                     let candidates = &mut self.candidates;
+                    let mut overflow = false;
                     self.db.visit_triangles_near(
                         tri.sorted,
                         tri.half_width,
                         &mut self.tree,
-                        |id| candidates.push(id),
+                        |id| {
+                            if candidates.len() < MAX_CANDIDATES_PER_QUERY {
+                                candidates.push(id);
+                            } else {
+                                overflow = true;
+                            }
+                        },
                     );
+                    if overflow {
+                        continue;
+                    }
                     diagnostics.tree_candidates += self.candidates.len() as u32;
+                    if diagnostics.tree_candidates > MAX_CANDIDATES_PER_FRAME {
+                        break 'search;
+                    }
                     for c in 0..self.candidates.len() {
                         let id = self.candidates[c];
                         let cat = self.db.triangle_vertices(id);

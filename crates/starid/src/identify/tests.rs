@@ -259,3 +259,37 @@ fn binomial_tail_matches_direct_sums() {
     }
     assert_eq!(binomial_tail(3, 4, 0.5), 0.0);
 }
+
+/// The per-frame work budget (issue 15): a centroid sigma so large that every triangle query
+/// returns much of the database (`--sigma-px 1e300` took 50 s a frame, `--scale-sigma 0.1`
+/// 16 s) gates at most `MAX_CANDIDATES_PER_FRAME` catalogue triangles (plus the last query's),
+/// and holds at most `MAX_CANDIDATES_PER_QUERY` of them at a time; the frame still gets a status.
+#[test]
+fn an_unselective_tolerance_stays_within_the_frame_budget() {
+    use super::solver::{MAX_CANDIDATES_PER_FRAME, MAX_CANDIDATES_PER_QUERY};
+    let stars = sky(4000, 1);
+    let db = database(&stars);
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let truth = random_attitude(&mut rng);
+    let (mut measured, _) = observe(&stars, &truth, &mut rng, false);
+    assert!(measured.len() >= 4, "{}", measured.len());
+    for scale_sigma in [SolverParams::default().scale_sigma, 0.1] {
+        let params = SolverParams {
+            scale_sigma,
+            ..SolverParams::default()
+        };
+        let mut solver = Solver::new(&db, params).unwrap();
+        for sigma in [SIGMA, 1e-3, 1e-2, 1.0, 1e300] {
+            for m in &mut measured {
+                m.sigma_rad = sigma;
+            }
+            let id = solver.identify(&measured, None).unwrap();
+            let budget = MAX_CANDIDATES_PER_FRAME as usize + MAX_CANDIDATES_PER_QUERY;
+            assert!(
+                (id.diagnostics.tree_candidates as usize) <= budget,
+                "sigma {sigma}, scale {scale_sigma}: {:?}",
+                id.diagnostics
+            );
+        }
+    }
+}

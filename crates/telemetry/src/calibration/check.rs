@@ -187,6 +187,9 @@ impl Calibration {
             }
             Some(t) => (t.model, t.values().map_err(|m| fail("terms", m))?),
         };
+        if let Err((field, message)) = consistent(&file) {
+            return Err(fail(field, message));
+        }
         let model = CalibratedModel {
             terms,
             values,
@@ -198,4 +201,70 @@ impl Calibration {
         };
         Ok(Self { file, model })
     }
+}
+
+/// How far a written value may differ from the one it must equal, arcsec (the files write
+/// 17 significant digits; this is rounding of the conversions only).
+const CONSISTENCY_ARCSEC: f64 = 1e-6;
+
+/// The checks across fields that a hand edit can break: the full model's `chain` is its seven
+/// `parameters` in order; a constant-`T` model (paper, two-angle) has no base misalignment and
+/// no non-orthogonality (its `T` is the mounting); the correlation matrix is symmetric with a
+/// unit diagonal.
+fn consistent(file: &CalibrationFile) -> Result<(), (&'static str, String)> {
+    let chain = file.chain.to_array();
+    match file.model {
+        ModelKind::Full => {
+            let values: Vec<f64> = file.parameters.iter().map(|p| p.value_arcsec).collect();
+            let differs = values.len() != 7
+                || values
+                    .iter()
+                    .zip(chain)
+                    .any(|(p, c)| (p - c).abs() > CONSISTENCY_ARCSEC * (1.0 + c.abs()));
+            if differs {
+                return Err((
+                    "chain",
+                    format!(
+                        "the full model's chain {chain:?} differs from its parameters {values:?}: \
+                         the file was edited or damaged"
+                    ),
+                ));
+            }
+        }
+        ModelKind::TwoAngle | ModelKind::Paper => {
+            if chain[..4].iter().any(|v| v.abs() > CONSISTENCY_ARCSEC) {
+                return Err((
+                    "chain",
+                    format!(
+                        "a {} model has no base misalignment or non-orthogonality, found {:?}: \
+                         the file was edited or damaged",
+                        file.model.cli_name(),
+                        &chain[..4]
+                    ),
+                ));
+            }
+        }
+    }
+    if let Some(c) = &file.correlations {
+        for (i, row) in c.iter().enumerate() {
+            if (row[i] - 1.0).abs() > CORRELATION_SLACK {
+                return Err((
+                    "correlations",
+                    format!("diagonal {i} is {}, expected 1", row[i]),
+                ));
+            }
+            for (j, v) in row.iter().enumerate() {
+                if (v - c[j][i]).abs() > CORRELATION_SLACK {
+                    return Err((
+                        "correlations",
+                        format!(
+                            "not symmetric: [{i}][{j}] = {v} but [{j}][{i}] = {}",
+                            c[j][i]
+                        ),
+                    ));
+                }
+            }
+        }
+    }
+    Ok(())
 }

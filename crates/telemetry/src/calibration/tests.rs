@@ -262,4 +262,27 @@ fn a_calibration_with_terms_round_trips_and_predicts_with_them() {
             .unwrap_err()
             .contains("unknown term")
     );
+
+/// Hand edits that leave every field valid but the file inconsistent (issue 15): a chain that
+/// disagrees with the parameters, model `Paper` with a base misalignment, an asymmetric
+/// correlation matrix. Each is refused naming the field.
+#[test]
+fn an_internally_inconsistent_file_is_refused() {
+    let check = |c: &Calibration, field: &str| {
+        let e = Calibration::parse(&c.to_ron(), "c.ron").unwrap_err();
+        assert!(e.message.starts_with(field), "{field}: {e}");
+    };
+    let good = sample();
+    assert_eq!(good.file.model, ModelKind::Full);
+    let mut c = good.clone();
+    c.file.chain.base_arcsec.0 += 10.0;
+    check(&c, "chain");
+    let mut c = good.clone();
+    c.file.model = ModelKind::Paper;
+    check(&c, "chain");
+    let mut c = good.clone();
+    let corr = c.file.correlations.as_mut().unwrap();
+    corr[0][1] = 0.25;
+    corr[1][0] = -0.25;
+    check(&c, "correlations");
 }
