@@ -164,7 +164,15 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         None => None,
     };
     crate::gate::check_skipped(&telemetry, &name, args.max_skipped_fraction)?;
-    let run = calibrate(&system, &telemetry, &name, &params)?;
+    let run = match calibrate(&system, &telemetry, &name, &params) {
+        Ok(run) => run,
+        // A fit that fails (no convergence) on a file in the wrong convention: name it.
+        Err(e) => {
+            return Err(crate::gate::failed_fit(
+                e, &system, &telemetry, &name, &params,
+            ));
+        }
+    };
     let elapsed = started.elapsed().as_secs_f64();
     let out = folder.path();
     atomic::write(

@@ -62,6 +62,39 @@ pub(crate) fn check_fit(
     }
 }
 
+/// The error of a fit that failed: [`PoorFit`] naming the convention mistakes under which it
+/// succeeds and is plausible, when there are any; else the failure itself.
+pub(crate) fn failed_fit(
+    error: boresight_telemetry::calibrate::CalibrateError,
+    system: &System,
+    telemetry: &Telemetry,
+    name: &str,
+    params: &CalibrateParams,
+) -> anyhow::Error {
+    let found = diagnose(system, telemetry, name, params, &Gate::default());
+    // A fit that does not converge, or a paper estimator whose filters reject (nearly) every
+    // frame, is the fit of data that no misalignment explains: implausible, whatever the
+    // mistake.
+    let diverged = ["no convergence", "survived the outlier filters"]
+        .iter()
+        .any(|m| error.message.contains(m));
+    if found.is_empty() && !diverged {
+        return error.into();
+    }
+    let named: Vec<&str> = found.iter().map(|m| m.describe()).collect();
+    let why = match named.first() {
+        Some(first) => format!(
+            "The fit succeeds and is plausible if {}: most likely {first}",
+            named.join(", or if ")
+        ),
+        None => format!("Likely causes: {CAUSES}"),
+    };
+    PoorFit(format!(
+        "implausible fit: {error}. {why} (see docs/conventions.md)"
+    ))
+    .into()
+}
+
 /// Refuses to predict from a calibration whose fit was implausible or whose parameters were
 /// not all observable (rank below full: its predictions away from the calibration's poses are
 /// unconstrained), unless `accept`.

@@ -139,6 +139,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         "--force or --resume",
         FILES,
     )?;
+    // One run per folder at a time.
+    let _lock = crate::folder::lock(&dir)?;
     let reference = monte_carlo::estimand(&scenario).with_context(|| {
         format!("{name}: the truth changes from frame to frame; a Monte Carlo needs a constant one")
     })?;

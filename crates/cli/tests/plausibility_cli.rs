@@ -146,8 +146,8 @@ fn convention_mistakes_are_caught_and_named() {
                 let q = [
                     t.cos() * 0.6,
                     t.sin() * 0.6,
-                    (0.7 * t).cos() * 0.52915,
-                    (0.7 * t).sin() * 0.52915,
+                    (0.7 * t).cos() * 0.8,
+                    (0.7 * t).sin() * 0.8,
                 ];
                 quaternion(c, col, "camera", &|_| q);
             }),
@@ -209,9 +209,10 @@ fn convention_mistakes_are_caught_and_named() {
                 assert!(err.contains(named), "{name}: {named:?} not named:\n{err}");
             }
         }
-        // Accepted on request; predict then refuses the calibration unless told.
+        // Accepted on request (the two-angle model: a full fit on radians does not converge,
+        // so there is no fit to accept); predict then refuses the calibration unless told.
         let out_dir = format!("cal-{name}-accepted");
-        let out = calibrate(&out_dir, &["--accept-poor-fit"]);
+        let out = calibrate(&out_dir, &["--accept-poor-fit", "--model", "two-angle"]);
         assert!(out.status.success(), "{name}: {}", stderr(&out));
         let cal = format!("{out_dir}/calibration.ron");
         let predict = [

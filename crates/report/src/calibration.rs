@@ -439,11 +439,11 @@ mod tests {
         // No truth in a calibration: the parameters table has no injected or z column, and
         // the one parameter without a sigma says so.
         assert!(
-            report.contains("| parameter | value (arcsec) | 1-sigma (arcsec) |\n|---|---|---|\n| base_x | -20.0000 | 0.250 |"),
+            report.contains("| parameter | value (arcsec) | 1-sigma (arcsec) |\n|---|---|---|\n| base_x | 120.5000 | 0.250 |"),
             "{report}"
         );
         assert!(
-            report.contains("| nonorthogonality | 11.5000 | not estimable |"),
+            report.contains("| nonorthogonality | 45.0000 | not estimable |"),
             "{report}"
         );
         assert!(

@@ -29,6 +29,9 @@ pub struct Gate {
     pub max_boresight_rms_arcsec: f64,
     /// Fewest frames used.
     pub min_used: usize,
+    /// Largest parameter magnitude, arcsec (10 degrees: a misalignment, not a mistake; a
+    /// negated encoder angle fits the full chain with a mounting near 180 degrees).
+    pub max_parameter_arcsec: f64,
 }
 
 impl Default for Gate {
@@ -38,6 +41,7 @@ impl Default for Gate {
             max_rejected_fraction: 0.2,
             max_boresight_rms_arcsec: 360.0,
             min_used: 10,
+            max_parameter_arcsec: 36_000.0,
         }
     }
 }
@@ -71,6 +75,16 @@ pub fn assess(file: &CalibrationFile, gate: &Gate) -> Vec<String> {
         out.push(format!(
             "{} frames used (plausible: at least {})",
             file.frames.used, gate.min_used
+        ));
+    }
+    if let Some(p) = file
+        .parameters
+        .iter()
+        .find(|p| p.value_arcsec.is_nan() || p.value_arcsec.abs() > gate.max_parameter_arcsec)
+    {
+        out.push(format!(
+            "parameter {} = {:.0} arcsec (plausible: within +-{})",
+            p.name, p.value_arcsec, gate.max_parameter_arcsec
         ));
     }
     let rms = r.boresight_rms_arcsec;

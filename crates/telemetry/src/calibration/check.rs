@@ -207,8 +207,8 @@ impl Calibration {
 /// 17 significant digits; this is rounding of the conversions only).
 const CONSISTENCY_ARCSEC: f64 = 1e-6;
 
-/// The checks across fields that a hand edit can break: the full model's `chain` is its seven
-/// `parameters` in order; a constant-`T` model (paper, two-angle) has no base misalignment and
+/// The checks across fields that a hand edit can break: the full model's `chain` is its first
+/// seven `parameters` in order (optional terms follow them); a constant-`T` model (paper, two-angle) has no base misalignment and
 /// no non-orthogonality (its `T` is the mounting); the correlation matrix is symmetric with a
 /// unit diagonal.
 fn consistent(file: &CalibrationFile) -> Result<(), (&'static str, String)> {
@@ -216,7 +216,7 @@ fn consistent(file: &CalibrationFile) -> Result<(), (&'static str, String)> {
     match file.model {
         ModelKind::Full => {
             let values: Vec<f64> = file.parameters.iter().map(|p| p.value_arcsec).collect();
-            let differs = values.len() != 7
+            let differs = values.len() < 7
                 || values
                     .iter()
                     .zip(chain)

@@ -24,9 +24,11 @@ impl Calibration {
             parameters: ChainErrors::PARAMETER_NAMES
                 .iter()
                 .enumerate()
-                .map(|(i, name)| Parameter {
+                .zip([120.5, -80.25, 200.0, 45.0, -300.0, 150.0, 600.125])
+                .map(|((i, name), value_arcsec)| Parameter {
                     name: (*name).into(),
-                    value_arcsec: i as f64 * 10.5 - 20.0,
+                    // The chain's values: a full model's parameters are its chain.
+                    value_arcsec,
                     sigma_arcsec: (i != 3).then_some(0.25 + i as f64),
                 })
                 .collect(),
