@@ -262,6 +262,7 @@ fn a_calibration_with_terms_round_trips_and_predicts_with_them() {
             .unwrap_err()
             .contains("unknown term")
     );
+}
 
 /// Hand edits that leave every field valid but the file inconsistent (issue 15): a chain that
 /// disagrees with the parameters, model `Paper` with a base misalignment, an asymmetric
