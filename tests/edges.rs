@@ -4,12 +4,11 @@
 //! - the gimbal chain at inner angle +-90 degrees;
 //! - the full calibration model on nearly degenerate pose sets (a verdict, not a wrong answer);
 //! - star identification and plate solving of empty, tiny, duplicated, collinear, non-finite,
-//!   off-image and 10,000-point centroid lists (a status, never a panic, bounded time).
+//!   off-image and 10,000-point centroid lists (the documented status, never a panic, the
+//!   documented bounds on the work).
 
 // Test helpers outside #[test] functions: a failed unwrap is a failed test.
 #![allow(clippy::unwrap_used)]
-
-use std::time::Instant;
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use rand::{RngExt, SeedableRng};
@@ -23,7 +22,9 @@ use boresight_catalog::Catalog;
 use boresight_frames::gimbal::{GimbalAngles, Mounts};
 use boresight_frames::misalignment::ChainErrors;
 use boresight_frames::{Camera, Icrs, Rotation, StarTracker, UnitVector};
-use boresight_plate::{Centroid, FovSearch, PlateParams, PlateSky, PlateSolver, PlateStatus};
+use boresight_plate::{
+    Centroid, FovSearch, MAX_TRIALS, PlateParams, PlateSky, PlateSolver, PlateStatus,
+};
 use boresight_starid::attitude::{AttitudeError, AttitudeParams, Observation, quest, quest_with};
 use boresight_starid::{
     Database, DatabaseParams, FieldOfView, MeasuredStar, Outcome, ReferenceStar, Solver,
@@ -41,6 +42,11 @@ fn unit(rng: &mut ChaCha8Rng) -> Vector3<f64> {
             return v.normalize();
         }
     }
+}
+
+/// `truth` as the rotation it stands for.
+fn truth_rotation(truth: &UnitQuaternion<f64>) -> Rotation<Icrs, Camera> {
+    Rotation::from_quaternion_unchecked(*truth)
 }
 
 fn observation(r: Vector3<f64>, truth: &UnitQuaternion<f64>) -> Observation {
@@ -92,20 +98,44 @@ fn quest_with_two_nearly_parallel_vectors_is_exact_or_refuses() {
             for params in [&defaults, &permissive] {
                 match quest_with(&obs, params) {
                     Ok(s) => {
-                        // Documented f64 error ~1e-16 / spread^2 (attitude module docs); a
-                        // factor 100 of margin, capped at pi.
                         let err = s.attitude.quaternion().angle_to(&truth);
                         worst = worst.max(err * separation * separation);
-                        let bound = (1e-14 / (separation * separation)).min(3.2) + 1e-12;
-                        assert!(err < bound, "sep {separation:e}: error {err:e} > {bound:e}");
-                        // The covariance says how poorly the roll is known: its largest sigma
-                        // is at least sigma / separation (1e-5 / separation, within 2), where
-                        // the separation is resolved (above 1e-7 rad, see below).
-                        let max_var = s.covariance.symmetric_eigenvalues().max();
+                        // Whatever the separation, an answer is honest: its covariance is
+                        // positive definite and its error lies within it (Mahalanobis distance
+                        // under 5: a chi-square of 3 degrees of freedom at 25 has p = 1.6e-5;
+                        // noise-free data, so the error is the solver's own). Below 1e-7 rad
+                        // the answer may be off by radians, but only about the roll the pair
+                        // cannot fix, whose sigma is then above pi.
+                        let smallest = s.covariance.symmetric_eigenvalues().min();
                         assert!(
-                            separation <= 1e-7 || max_var.sqrt() > 0.5 * 1e-5 / separation,
-                            "sep {separation:e}"
+                            smallest > 0.0,
+                            "sep {separation:e}: covariance {smallest:e}"
                         );
+                        let error =
+                            (s.attitude * truth_rotation(&truth).inverse()).rotation_vector();
+                        let m2 = s
+                            .covariance
+                            .try_inverse()
+                            .map_or(f64::INFINITY, |info| error.dot(&(info * error)));
+                        assert!(
+                            m2 < 25.0,
+                            "sep {separation:e}: error {err:e} rad outside its covariance \
+                             (Mahalanobis^2 {m2:e})"
+                        );
+                        // Where the separation is resolved (above 1e-7 rad, see below): the
+                        // documented f64 error ~1e-16 / spread^2 (attitude module docs), a
+                        // factor 100 of margin, and the covariance says how poorly the roll
+                        // is known: its largest sigma is at least sigma / separation
+                        // (1e-5 / separation, within 2).
+                        if separation > 1e-7 {
+                            let bound = 1e-14 / (separation * separation) + 1e-12;
+                            assert!(err < bound, "sep {separation:e}: error {err:e} > {bound:e}");
+                            let max_var = s.covariance.symmetric_eigenvalues().max();
+                            assert!(
+                                max_var.sqrt() > 0.5 * 1e-5 / separation,
+                                "sep {separation:e}"
+                            );
+                        }
                     }
                     Err(AttitudeError::Degenerate { spread_rad, .. }) => {
                         // Refused exactly below the threshold (spread = separation for two
@@ -298,17 +328,10 @@ fn star(x: f64, y: f64, z: f64) -> MeasuredStar {
 }
 
 #[test]
-fn adversarial_centroid_lists_give_a_status_in_bounded_time() {
+fn adversarial_centroid_lists_give_the_documented_status() {
     let db = small_database();
     let mut solver = Solver::new(&db, SolverParams::default()).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(10_000);
-    let on_image = |rng: &mut ChaCha8Rng| {
-        star(
-            rng.random_range(-0.08..0.08),
-            rng.random_range(-0.08..0.08),
-            1.0,
-        )
-    };
     let random: Vec<MeasuredStar> = (0..10_000).map(|_| on_image(&mut rng)).collect();
     let p = star(0.01, 0.02, 1.0);
     let cases: Vec<(&str, Vec<MeasuredStar>)> = vec![
@@ -336,63 +359,130 @@ fn adversarial_centroid_lists_give_a_status_in_bounded_time() {
             (0..8).map(|k| star(1e6 + k as f64, -1e6, 1.0)).collect(),
         ),
         ("10,000 points", random.clone()),
-        (
-            "a real field then 9,990 random points",
-            real_field_then(&random, &db),
-        ),
     ];
     for (name, stars) in &cases {
-        let start = Instant::now();
         let id = solver.identify(stars, None).unwrap();
-        let ms = start.elapsed().as_secs_f64() * 1e3;
-        println!(
-            "{name}: {:?} in {ms:.2} ms, {:?}",
-            status(&id.outcome),
-            id.diagnostics
-        );
-        match (name, &id.outcome) {
-            (&"empty" | &"one" | &"two", Outcome::TooFewStars { .. }) => {}
-            (&"empty" | &"one" | &"two", other) => panic!("{name}: {other:?}"),
-            // Degenerate geometry never identifies.
-            (&"a real field then 9,990 random points", Outcome::Solved(_)) => {}
-            (&"a real field then 9,990 random points", other) => panic!("{name}: {other:?}"),
-            (_, Outcome::Solved(_)) if *name != "10,000 points" => panic!("{name} solved"),
-            _ => {}
-        }
-        // The documented bound: 56 triangles, 200 hypotheses, 200 stars (docs/starid.md).
-        assert!(id.diagnostics.triangles <= 56 && id.diagnostics.hypotheses <= 200);
+        println!("{name}: {:?}, {:?}", status(&id.outcome), id.diagnostics);
+        // docs/starid.md, "Bounds on hostile frames": fewer than three stars are
+        // `TooFewStars`; duplicated, collinear, off-field and behind-the-camera stars, and
+        // random points (no catalogue triangle within the tolerance), are `NoMatch`.
+        let expected = if stars.len() < 3 {
+            "too few stars"
+        } else {
+            "no match"
+        };
+        assert_eq!(status(&id.outcome), expected, "{name}");
+        check_bounds(&id.diagnostics);
     }
-    // Non-finite directions are refused with the star's index, not a panic.
-    for bad in [f64::NAN, f64::INFINITY] {
+
+    // A real field followed by 9,990 random points: solved, at the true attitude (the camera
+    // is aligned with ICRS), with the real stars matched to their own catalogue entries.
+    let (field, hips) = real_field();
+    let mut stars = field.clone();
+    stars.extend_from_slice(&random[..10_000 - field.len()]);
+    let id = solver.identify(&stars, None).unwrap();
+    check_bounds(&id.diagnostics);
+    let Outcome::Solved(solution) = &id.outcome else {
+        panic!("real field: {:?}", id.outcome)
+    };
+    // Noise-free directions (the database stores them to f64): the attitude is the identity
+    // to well below the 1e-5 rad star sigma; 1e-8 rad (2 milliarcsec).
+    let error = solution
+        .attitude
+        .angle_to(&Rotation::<Icrs, Camera>::from_wxyz([1.0, 0.0, 0.0, 0.0]).unwrap());
+    assert!(error < 1e-8, "real field: attitude error {error:e} rad");
+    // Every match is a real star with its own HIP (none of the random points), and at least
+    // the triangle and one verifying star.
+    assert!(solution.matched.len() >= 4, "{:?}", solution.matched);
+    for m in &solution.matched {
+        assert_eq!(hips.get(m.measured), Some(&m.hip), "{m:?}");
+    }
+
+    // Non-finite and non-unit directions are refused with the star's index, not a panic
+    // (the solver's unit tolerance is 1e-9).
+    for bad in [
+        Vector3::new(f64::NAN, 0.0, 1.0),
+        Vector3::new(f64::INFINITY, 0.0, 1.0),
+        Vector3::new(0.0, 0.0, 2.0),
+        Vector3::new(0.0, 0.0, 1.0 + 1e-6),
+        Vector3::zeros(),
+    ] {
         let mut stars = random[..5].to_vec();
-        stars[3].direction = UnitVector::from_unit_unchecked(Vector3::new(bad, 0.0, 1.0));
+        stars[3].direction = UnitVector::from_unit_unchecked(bad);
         match solver.identify(&stars, None) {
             Err(StarIdError::BadMeasurement { index: 3, .. }) => {}
-            other => panic!("{bad}: {other:?}"),
+            other => panic!("{bad:?}: {other:?}"),
         }
     }
 }
 
+/// The documented bound: 56 triangles, 200 hypotheses (docs/starid.md).
+#[track_caller]
+fn check_bounds(d: &boresight_starid::Diagnostics) {
+    assert!(d.triangles <= 56 && d.hypotheses <= 200, "{d:?}");
+}
+
+#[test]
+fn only_the_first_200_stars_are_looked_at() {
+    let db = small_database();
+    let mut solver = Solver::new(&db, SolverParams::default()).unwrap();
+    assert_eq!(SolverParams::default().max_stars, 200);
+    let mut rng = ChaCha8Rng::seed_from_u64(200);
+    let random: Vec<MeasuredStar> = (0..200).map(|_| on_image(&mut rng)).collect();
+    let nan = star(0.0, 0.0, 1.0);
+    let nan = MeasuredStar {
+        direction: UnitVector::from_unit_unchecked(Vector3::new(f64::NAN, 0.0, 1.0)),
+        ..nan
+    };
+    // A bad star at index 199 is checked and refused; at index 200 it is past the cap and
+    // ignored ("not even checked", docs/starid.md).
+    let mut stars = random.clone();
+    stars[199] = nan;
+    assert!(matches!(
+        solver.identify(&stars, None),
+        Err(StarIdError::BadMeasurement { index: 199, .. })
+    ));
+    let mut stars = random.clone();
+    stars.push(nan);
+    assert!(solver.identify(&stars, None).is_ok());
+    // The real field after 200 random points is never looked at: no match; the same field
+    // first is solved.
+    let (field, _) = real_field();
+    let mut stars = random.clone();
+    stars.extend_from_slice(&field);
+    let id = solver.identify(&stars, None).unwrap();
+    assert_eq!(status(&id.outcome), "no match");
+    let mut stars = field;
+    stars.extend_from_slice(&random[..196]);
+    let id = solver.identify(&stars, None).unwrap();
+    assert_eq!(status(&id.outcome), "solved");
+}
+
+/// A uniformly random point of the 9 x 9 degree image, as a direction.
+fn on_image(rng: &mut ChaCha8Rng) -> MeasuredStar {
+    star(
+        rng.random_range(-0.08..0.08),
+        rng.random_range(-0.08..0.08),
+        1.0,
+    )
+}
+
 /// The catalogue stars within 4 degrees of the pole direction (0, 0, 1) of ICRS, seen by a
-/// camera aligned with ICRS (noise-free), brightest first, then `noise` up to 10,000 points.
-fn real_field_then(noise: &[MeasuredStar], db: &Database) -> Vec<MeasuredStar> {
-    let _ = db;
+/// camera aligned with ICRS (noise-free), brightest first, with their HIP numbers.
+fn real_field() -> (Vec<MeasuredStar>, Vec<u32>) {
     let catalog = Catalog::bundled().unwrap().filter_magnitude(5.5);
-    let mut seen: Vec<(f64, MeasuredStar)> = catalog
+    let mut seen: Vec<(f64, u32, MeasuredStar)> = catalog
         .stars()
         .iter()
         .filter_map(|s| {
             let v = s.direction.as_vector();
             (v.z > 0.0 && v.x.abs() < 0.08 * v.z && v.y.abs() < 0.08 * v.z)
-                .then(|| (s.v_mag, star(v.x, v.y, v.z)))
+                .then(|| (s.v_mag, s.hip, star(v.x, v.y, v.z)))
         })
         .collect();
     seen.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let mut out: Vec<MeasuredStar> = seen.into_iter().map(|s| s.1).collect();
-    assert!(out.len() >= 4, "{} stars", out.len());
-    let fill = 10_000 - out.len();
-    out.extend_from_slice(&noise[..fill]);
-    out
+    assert!(seen.len() >= 4, "{} stars", seen.len());
+    seen.into_iter().map(|s| (s.2, s.1)).unzip()
 }
 
 fn status(outcome: &Outcome) -> &'static str {
@@ -445,21 +535,35 @@ fn plate_solver_gives_a_status_on_adversarial_centroids() {
         ("10,000 points", many),
     ];
     for (name, centroids) in &cases {
-        let start = Instant::now();
         let s = solver.solve_centroids(centroids).unwrap();
-        println!(
-            "{name}: {:?} after {} trials in {:.2} ms",
-            s.status,
-            s.trials_tried,
-            start.elapsed().as_secs_f64() * 1e3
-        );
+        println!("{name}: {:?} after {} trials", s.status, s.trials_tried);
         if matches!(*name, "empty" | "one" | "two" | "non-finite") {
             assert_eq!(s.status, PlateStatus::TooFewStars, "{name}");
         }
         if matches!(*name, "duplicates" | "collinear") {
             assert_ne!(s.status, PlateStatus::Solved, "{name}");
         }
-        // At most max_stars (100) centroids are used.
+        // At most max_stars (100) centroids are used, and no more trials than the sky holds.
         assert!(s.used <= 100);
+        assert!(s.trials_tried <= sky.trials().len());
     }
+
+    // A search whose steps would need ~3,650 trial scales (+-10 % in steps of 1e-4) holds
+    // MAX_TRIALS (400), all distinct and inside the searched range, and an unsolvable list
+    // tries no more than those.
+    assert_eq!(MAX_TRIALS, 400);
+    let mut params = PlateParams::new(1024, 768, FovSearch::around(11.42, 0.1));
+    params.fov_step = 1e-4;
+    params.id_mag_limit = 4.0;
+    params.match_mag_limit = 4.0;
+    let sky = PlateSky::new(&catalog, params).unwrap();
+    let trials = sky.trials();
+    assert_eq!(trials.len(), MAX_TRIALS);
+    let mut sorted = trials.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    sorted.dedup();
+    assert_eq!(sorted.len(), MAX_TRIALS);
+    let mut solver = PlateSolver::new(&sky).unwrap();
+    let s = solver.solve_centroids(&cases[cases.len() - 1].1).unwrap();
+    assert!(s.trials_tried <= MAX_TRIALS, "{}", s.trials_tried);
 }

@@ -20,13 +20,13 @@ use std::time::{Duration, Instant};
 use rand::{Rng, RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use boresight_catalog::{Catalog, parse_hip_main, parse_hip2};
-use boresight_detector::GreyImage;
+use boresight_catalog::{Catalog, parse_hip_main, parse_hip2, write_bundled_csv};
 use boresight_detector::frames_file::{FrameEntry, FramesFile};
+use boresight_detector::{GreyImage, MAX_DECODE_BYTES, MAX_IMAGE_SIDE_PX};
 use boresight_sim::scenario::Scenario;
 use boresight_telemetry::calibration::Calibration;
 use boresight_telemetry::system::System;
-use boresight_telemetry::telemetry::read_telemetry;
+use boresight_telemetry::telemetry::{read_telemetry, write_telemetry};
 
 /// Cases per reader (the issue asks for at least 10,000).
 const CASES: usize = 10_000;
@@ -150,8 +150,8 @@ fn fuzz(name: &str, base: &[u8], seed: u64, read: impl Fn(&[u8]) -> bool) -> Tal
         tally.slowest.as_secs_f64() * 1e3
     );
     assert_eq!(tally.panics, 0, "{name}: panics");
-    // No case may take a second (the largest valid inputs here parse in microseconds).
-    assert!(tally.slowest < Duration::from_secs(1), "{name}: {tally:?}");
+    // The slowest case is printed, not asserted: wall time on a shared machine is no test
+    // (a hang shows as the test never finishing).
     tally
 }
 
@@ -161,13 +161,36 @@ fn text(bytes: &[u8]) -> String {
     String::from_utf8_lossy(bytes).into_owned()
 }
 
-/// An error message names the source and says something.
+/// An error message names the source and where in it: `source:LINE` with a line of `text`
+/// (or the line after the last, for a file that ends too soon), or a field, column or header
+/// by name; and says something beyond that.
 #[track_caller]
-fn check_message(message: &str, source: &str) {
-    assert!(
-        message.contains(source),
-        "{message:?} does not name {source}"
-    );
+fn check_message(message: &str, source: &str, text: &str) {
+    let Some(at) = message.find(source) else {
+        panic!("{message:?} does not name {source}")
+    };
+    let after = &message[at + source.len()..];
+    let line: Option<usize> = after
+        .strip_prefix(':')
+        .map(|rest| {
+            rest.chars()
+                .take_while(char::is_ascii_digit)
+                .collect::<String>()
+        })
+        .and_then(|digits| digits.parse().ok());
+    match line {
+        Some(line) => assert!(
+            (1..=text.lines().count() + 1).contains(&line),
+            "{message:?}: line {line} of a {}-line file",
+            text.lines().count()
+        ),
+        None => assert!(
+            ["field", "column", "header"]
+                .iter()
+                .any(|w| after.contains(w)),
+            "{message:?} names neither a line nor a field"
+        ),
+    }
     assert!(message.len() > source.len() + 5, "{message:?}");
 }
 
@@ -182,16 +205,47 @@ fn hostile_bundled_csv() {
         .collect();
     assert!(Catalog::parse_bundled_csv(&base, "b.csv").is_ok());
     fuzz("bundled CSV", base.as_bytes(), 1, |b| {
-        match Catalog::parse_bundled_csv(&text(b), "b.csv") {
+        let t = text(b);
+        match Catalog::parse_bundled_csv(&t, "b.csv") {
             Ok(c) => {
                 // A valid catalogue: unit directions and finite magnitudes.
                 assert!(c.stars().iter().all(|s| {
                     (s.direction.as_vector().norm() - 1.0).abs() < 1e-9 && s.v_mag.is_finite()
                 }));
+                // It writes back and reads to the same catalogue at the writer's fixed
+                // precision (docs/reliability.md): 1e-8 degree in RA and Dec (1e-9 rad here),
+                // 0.01 mas/yr and mas, 0.01 mag, 0.001 in B-V; and one write is a fixed point.
+                let again = write_bundled_csv(&c, &[]);
+                let back = Catalog::parse_bundled_csv(&again, "again.csv").unwrap();
+                assert_eq!(write_bundled_csv(&back, &[]), again);
+                assert_eq!(back.len(), c.len());
+                for (a, s) in back.stars().iter().zip(c.stars()) {
+                    assert_eq!((a.hip, a.source), (s.hip, s.source));
+                    assert!(a.direction.angle_to(&s.direction) < 1e-9, "HIP {}", s.hip);
+                    assert!((a.v_mag - s.v_mag).abs() <= 0.005 + 1e-9, "HIP {}", s.hip);
+                    let near = |x: Option<f64>, y: Option<f64>, tol: f64| match (x, y) {
+                        (Some(x), Some(y)) => (x - y).abs() <= tol + 1e-9,
+                        (None, None) => true,
+                        _ => false,
+                    };
+                    assert!(near(a.b_v, s.b_v, 0.0005), "HIP {}", s.hip);
+                    let motion = |m: Option<boresight_catalog::Motion>| {
+                        m.map(|m| [m.pm_ra_cosdec_mas_yr, m.pm_dec_mas_yr, m.parallax_mas])
+                    };
+                    match (motion(a.motion), motion(s.motion)) {
+                        (Some(x), Some(y)) => assert!(
+                            x.iter().zip(y).all(|(p, q)| (p - q).abs() <= 0.005 + 1e-9),
+                            "HIP {}",
+                            s.hip
+                        ),
+                        (None, None) => {}
+                        _ => panic!("HIP {}: motion", s.hip),
+                    }
+                }
                 true
             }
             Err(e) => {
-                check_message(&e.to_string(), "b.csv");
+                check_message(&e.to_string(), "b.csv", &t);
                 false
             }
         }
@@ -210,13 +264,14 @@ const HIP2: &str = concat!(
 fn hostile_hip2() {
     assert_eq!(parse_hip2(HIP2, "hip2.dat").unwrap().len(), 3);
     fuzz("hip2.dat", HIP2.as_bytes(), 2, |b| {
-        match parse_hip2(&text(b), "hip2.dat") {
+        let t = text(b);
+        match parse_hip2(&t, "hip2.dat") {
             Ok(c) => {
                 assert!(c.stars().iter().all(|s| s.v_mag.is_finite()));
                 true
             }
             Err(e) => {
-                check_message(&e.to_string(), "hip2.dat");
+                check_message(&e.to_string(), "hip2.dat", &t);
                 false
             }
         }
@@ -255,21 +310,19 @@ fn hostile_hip_main() {
     let faint = hip_main_line(&[(9, "   123"), (42, " 9.50")]);
     let base = format!("{sirius}\n{faint}\n");
     assert!(parse_hip_main(&base, "hip_main.dat").is_ok());
-    fuzz(
-        "hip_main.dat",
-        base.as_bytes(),
-        3,
-        |b| match parse_hip_main(&text(b), "hip_main.dat") {
+    fuzz("hip_main.dat", base.as_bytes(), 3, |b| {
+        let t = text(b);
+        match parse_hip_main(&t, "hip_main.dat") {
             Ok(load) => {
                 assert!(load.catalog.stars().iter().all(|s| s.v_mag.is_finite()));
                 true
             }
             Err(e) => {
-                check_message(&e.to_string(), "hip_main.dat");
+                check_message(&e.to_string(), "hip_main.dat", &t);
                 false
             }
-        },
-    );
+        }
+    });
 }
 
 #[test]
@@ -286,7 +339,7 @@ fn hostile_scenario_ron() {
                 true
             }
             Err(e) => {
-                check_message(&e.to_string(), "s.ron");
+                check_message(&e.to_string(), "s.ron", &t);
                 assert!(e.line <= t.lines().count() + 1, "{e}");
                 false
             }
@@ -308,7 +361,7 @@ fn hostile_system_ron() {
                 true
             }
             Err(e) => {
-                check_message(&e.to_string(), "sys.ron");
+                check_message(&e.to_string(), "sys.ron", &t);
                 assert!(e.line <= t.lines().count() + 1, "{e}");
                 false
             }
@@ -330,7 +383,7 @@ fn hostile_calibration_ron() {
                 true
             }
             Err(e) => {
-                check_message(&e.to_string(), "cal.ron");
+                check_message(&e.to_string(), "cal.ron", &t);
                 assert!(e.line <= t.lines().count() + 1, "{e}");
                 false
             }
@@ -360,10 +413,32 @@ fn hostile_telemetry_csv() {
             match read_telemetry(b, "t.csv", &system, skip) {
                 Ok(t) => {
                     assert!(t.rows.iter().all(|r| r.outer_deg.is_finite()));
+                    // The rows write back and read (strictly) to the same rows: numbers
+                    // exactly, quaternions to their renormalisation on reading (1e-15 rad).
+                    let again = write_telemetry(&t.rows, "");
+                    let back =
+                        read_telemetry(again.as_bytes(), "again.csv", &system, false).unwrap();
+                    assert_eq!(back.rows.len(), t.rows.len());
+                    for (a, r) in back.rows.iter().zip(&t.rows) {
+                        assert_eq!(
+                            (a.frame_id, a.time_s, a.outer_deg, a.inner_deg),
+                            (r.frame_id, r.time_s, r.outer_deg, r.inner_deg)
+                        );
+                        assert_eq!(
+                            (a.tracker_sigma_arcsec, a.camera_sigma_arcsec),
+                            (r.tracker_sigma_arcsec, r.camera_sigma_arcsec)
+                        );
+                        assert!(a.tracker.angle_to(&r.tracker) < 1e-15);
+                        match (a.camera, r.camera) {
+                            (Some(x), Some(y)) => assert!(x.angle_to(&y) < 1e-15),
+                            (None, None) => {}
+                            other => panic!("camera {other:?}"),
+                        }
+                    }
                     true
                 }
                 Err(e) => {
-                    check_message(&e.to_string(), "t.csv");
+                    check_message(&e.to_string(), "t.csv", &String::from_utf8_lossy(b));
                     false
                 }
             }
@@ -399,15 +474,18 @@ fn hostile_frames_json() {
     let base = file.to_json_string();
     assert!(FramesFile::from_json_str(&base, "f.json").is_ok());
     fuzz("frames JSON", base.as_bytes(), 8, |b| {
-        match FramesFile::from_json_str(&text(b), "f.json") {
+        let t = text(b);
+        match FramesFile::from_json_str(&t, "f.json") {
             Ok(f) => {
-                // A file that reads is a valid one.
+                // A file that reads is a valid one, and writes back to the same value.
                 f.validate("again").unwrap();
                 assert!(f.camera().is_ok());
+                let again = FramesFile::from_json_str(&f.to_json_string(), "again.json");
+                assert_eq!(again.unwrap(), f);
                 true
             }
             Err(e) => {
-                check_message(&e.to_string(), "f.json");
+                check_message(&e.to_string(), "f.json", &t);
                 false
             }
         }
@@ -445,7 +523,12 @@ fn decode_case(b: &[u8], name: &str) -> bool {
             true
         }
         Err(e) => {
-            check_message(&e.to_string(), name);
+            // Binary formats: the message names the file (there is no line to name).
+            let message = e.to_string();
+            assert!(
+                message.contains(name) && message.len() > name.len() + 5,
+                "{message:?}"
+            );
             false
         }
     }
@@ -514,11 +597,9 @@ fn image_headers_claiming_huge_sizes_are_refused_without_allocating() {
     png[20..24].copy_from_slice(&1_000_000_000u32.to_be_bytes());
     let crc = crc32(&png[12..29]);
     png[29..33].copy_from_slice(&crc.to_be_bytes());
-    let start = Instant::now();
     let e = GreyImage::decode(&png, "bomb.png").unwrap_err().to_string();
-    assert!(e.contains("bomb.png"), "{e}");
-    // Refused by the limit before any pixel is read: well under a second.
-    assert!(start.elapsed() < Duration::from_secs(1));
+    // Refused by the limit before any pixel is read (the message says which).
+    assert!(e.contains("bomb.png") && e.contains("limit"), "{e}");
 
     // 20,000 x 20,000 8-bit: 400 MB, under the decoder's own default 512 MiB allocation limit
     // (and 800 MB more once widened to 16 bits): refused by MAX_IMAGE_SIDE_PX.
@@ -530,6 +611,23 @@ fn image_headers_claiming_huge_sizes_are_refused_without_allocating() {
     png[29..33].copy_from_slice(&crc.to_be_bytes());
     let e = GreyImage::decode(&png, "big.png").unwrap_err().to_string();
     assert!(e.contains("big.png") && e.contains("limit"), "{e}");
+
+    // 12,000 x 12,000 at 16 bits: under MAX_IMAGE_SIDE_PX on both sides, but 288 MB decoded,
+    // over MAX_DECODE_BYTES (128 MiB): refused by the byte limit. 4,000 x 4,000 at 16 bits
+    // (32 MB, under both) passes the limits and fails only on the missing data.
+    assert!(12_000 < MAX_IMAGE_SIDE_PX && 12_000u64 * 12_000 * 2 > MAX_DECODE_BYTES);
+    assert!(4_000u64 * 4_000 * 2 < MAX_DECODE_BYTES);
+    for (side, refused_by_limit) in [(12_000u32, true), (4_000, false)] {
+        let mut png = small_image().encode_png().unwrap();
+        png[16..20].copy_from_slice(&side.to_be_bytes());
+        png[20..24].copy_from_slice(&side.to_be_bytes());
+        assert_eq!(png[24], 16);
+        let crc = crc32(&png[12..29]);
+        png[29..33].copy_from_slice(&crc.to_be_bytes());
+        let e = GreyImage::decode(&png, "wide.png").unwrap_err().to_string();
+        assert!(e.contains("wide.png"), "{e}");
+        assert_eq!(e.contains("limit"), refused_by_limit, "{side} px: {e}");
+    }
 
     // TIFF: the ImageWidth and ImageLength tags set to 1e9 (their 32-bit values patched in
     // the first IFD).
@@ -550,10 +648,9 @@ fn image_headers_claiming_huge_sizes_are_refused_without_allocating() {
         }
     }
     assert_eq!(patched, 2);
-    let start = Instant::now();
     let e = GreyImage::decode(&tiff, "bomb.tiff")
         .unwrap_err()
         .to_string();
+    // (The TIFF decoder refuses it for sizes inconsistent with the strips, before the limit.)
     assert!(e.contains("bomb.tiff"), "{e}");
-    assert!(start.elapsed() < Duration::from_secs(1));
 }

@@ -76,6 +76,7 @@ fn step(args: &[&str]) -> anyhow::Result<(u64, u64)> {
 
 /// `cargo xtask test`: README's test command, the fast suite and the slow step.
 pub(crate) fn test(_args: &Args) -> anyhow::Result<()> {
+    real_sky_notice();
     let (mut passed, mut failed) = (0, 0);
     for args in TESTS {
         let (p, f) = step(args)?;
@@ -84,6 +85,21 @@ pub(crate) fn test(_args: &Args) -> anyhow::Result<()> {
     }
     println!("boresight: {passed} passed, {failed} failed");
     Ok(())
+}
+
+/// Says once, where it is seen, that the real-sky tests will skip: their images are neither in
+/// `BORESIGHT_REAL_SKY` nor in `../shared/real-sky` (the policy is in the detector crate's
+/// `src/tests/real_sky_dir.rs`; where the images are expected the tests fail instead).
+fn real_sky_notice() {
+    let default = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/real-sky");
+    let dir = std::env::var_os("BORESIGHT_REAL_SKY").map_or(default, std::path::PathBuf::from);
+    if !dir.join("reference.json").is_file() {
+        eprintln!(
+            "==> note: the real-sky tests are SKIPPED: {} has no reference.json (set \
+             BORESIGHT_REAL_SKY to the images' folder)",
+            dir.display()
+        );
+    }
 }
 
 /// `cargo xtask ci`: exactly what `.ci/run` runs.

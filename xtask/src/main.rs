@@ -10,6 +10,7 @@
 mod bench_identify;
 mod catalog;
 mod ci;
+mod mutants;
 mod reproduce;
 
 use clap::{Parser, Subcommand};
@@ -36,6 +37,8 @@ enum Command {
     Ci(ci::Args),
     /// Run the whole test suite: the fast tests, then the slow step.
     Test(ci::Args),
+    /// Mutation testing (cargo-mutants) of frames, calib and starid; slow, not in CI.
+    Mutants(mutants::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -47,6 +50,7 @@ fn main() -> std::process::ExitCode {
         Command::Catalog(args) => catalog::run(&args),
         Command::Ci(args) => ci::ci(&args),
         Command::Test(args) => ci::test(&args),
+        Command::Mutants(args) => mutants::run(&args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

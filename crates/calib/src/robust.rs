@@ -423,6 +423,36 @@ mod tests {
     }
 
     #[test]
+    fn median_chi3_is_the_median_of_the_chi_distribution_with_3_degrees_of_freedom() {
+        // The chi-3 density sqrt(2 / pi) r^2 exp(-r^2 / 2) integrated by Simpson's rule
+        // (2,000 panels: error ~1e-13) is 1/2 at the median; bisection to 1e-12, then the
+        // constant's 7 digits (5e-7).
+        let cdf = |m: f64| {
+            let density =
+                |r: f64| (2.0 / std::f64::consts::PI).sqrt() * r * r * (-r * r / 2.0).exp();
+            let panels = 2000;
+            let h = m / f64::from(panels);
+            let inner: f64 = (1..panels)
+                .map(|i| {
+                    let weight = if i % 2 == 1 { 4.0 } else { 2.0 };
+                    weight * density(f64::from(i) * h)
+                })
+                .sum();
+            (density(0.0) + inner + density(m)) * h / 3.0
+        };
+        let (mut lo, mut hi) = (0.0, 5.0);
+        while hi - lo > 1e-12 {
+            let mid = 0.5 * (lo + hi);
+            if cdf(mid) < 0.5 {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        assert!((MEDIAN_CHI3 - lo).abs() < 5e-7, "{MEDIAN_CHI3} vs {lo}");
+    }
+
+    #[test]
     fn scale_is_one_for_chi3_distances_and_grows_with_spread() {
         let scale = |d: &[f64]| {
             let mut keys: Vec<i64> = d.iter().map(|&x| total_order_key(x)).collect();

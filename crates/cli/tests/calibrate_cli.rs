@@ -8,6 +8,8 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 
+use nalgebra::{Quaternion, UnitQuaternion};
+
 /// A fast scenario: the full chain, the camera attitude known with a star camera's noise.
 const SCENARIO: &str = r#"(
     name: "cli-telemetry",
@@ -67,6 +69,35 @@ fn fails(args: &[&str]) -> String {
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
+}
+
+/// Per row of the predictions file `pred`, the rotation vector (camera frame, arcsec) of the
+/// predicted camera times the inverse of the truth file's ideal camera of the same frame.
+fn prediction_errors_arcsec(pred: &Path, truth: &Path) -> Vec<nalgebra::Vector3<f64>> {
+    let truth = boresight_sim::export::TruthFile::parse(
+        &fs::read_to_string(truth).unwrap(),
+        &truth.display().to_string(),
+    )
+    .unwrap();
+    let q = |w: f64, x: f64, y: f64, z: f64| {
+        UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z))
+    };
+    fs::read_to_string(pred)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|line| {
+            let c: Vec<f64> = line.split(',').map(|v| v.parse().unwrap()).collect();
+            let t = truth
+                .frames
+                .iter()
+                .find(|f| f.frame_id == c[0] as u64)
+                .unwrap();
+            let (w, x, y, z) = t.camera_ideal;
+            (q(c[1], c[2], c[3], c[4]) * q(w, x, y, z).inverse()).scaled_axis()
+                * (180.0 * 3600.0 / std::f64::consts::PI)
+        })
+        .collect()
 }
 
 /// Runs the scenario with `--export-telemetry`; returns the export folder.
@@ -235,6 +266,17 @@ fn export_calibrate_predict_and_errors() {
         .filter(|l| !l.starts_with('#'))
         .count();
     assert_eq!(fs::read_to_string(&pred).unwrap().lines().count(), rows);
+    // And the predictions are the truth: against each row's ideal camera (the injected chain
+    // at the row's own tracker and encoders, `truth.ron`), the boresight error is within 1.5
+    // arcsec RMS (400 frames with 2 arcsec tracker and camera noise calibrate the chain to
+    // about 0.4 arcsec) and no row is off by more than 3 arcsec.
+    let errors = prediction_errors_arcsec(&pred, &export.join("truth.ron"));
+    assert_eq!(errors.len(), rows - 1);
+    let boresight: Vec<f64> = errors.iter().map(|v| v.x.hypot(v.y)).collect();
+    let rms = (boresight.iter().map(|b| b * b).sum::<f64>() / boresight.len() as f64).sqrt();
+    let worst = boresight.iter().copied().fold(0.0, f64::max);
+    println!("predict against the truth: boresight RMS {rms:.3} arcsec, worst {worst:.3}");
+    assert!(rms < 1.5 && worst < 3.0, "RMS {rms} arcsec, worst {worst}");
 
     // A bad row: the error names file, line, column and value, in a few lines.
     let text = fs::read_to_string(&telemetry).unwrap();
@@ -465,8 +507,6 @@ fn output_folders_force_inputs_and_json_beside_ron() {
 /// truth: the split partitions the rows, and evaluate's RMS is that of a direct computation.
 #[test]
 fn split_calibrate_predict_evaluate() {
-    use nalgebra::{Quaternion, UnitQuaternion};
-
     let dir = scratch("split");
     let export = export_campaign(&dir);
     let (system, telemetry) = (export.join("system.ron"), export.join("telemetry.csv"));
@@ -559,25 +599,8 @@ fn split_calibrate_predict_evaluate() {
     let ev: serde_json::Value =
         serde_json::from_str(&fs::read_to_string(eval.join("evaluation.json")).unwrap()).unwrap();
     // Direct computation: join by frame_id, rotation vector of predicted * ideal^-1.
-    let truth = boresight_sim::export::TruthFile::parse(
-        &fs::read_to_string(export.join("truth.ron")).unwrap(),
-        "truth.ron",
-    )
-    .unwrap();
-    let q = |w: f64, x: f64, y: f64, z: f64| {
-        UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z))
-    };
     let (mut sx, mut sy, mut sz, mut n) = (0.0, 0.0, 0.0, 0.0);
-    for line in fs::read_to_string(&pred).unwrap().lines().skip(1) {
-        let c: Vec<f64> = line.split(',').map(|v| v.parse().unwrap()).collect();
-        let t = truth
-            .frames
-            .iter()
-            .find(|f| f.frame_id == c[0] as u64)
-            .unwrap();
-        let (w, x, y, z) = t.camera_ideal;
-        let v = (q(c[1], c[2], c[3], c[4]) * q(w, x, y, z).inverse()).scaled_axis()
-            * (180.0 * 3600.0 / std::f64::consts::PI);
+    for v in prediction_errors_arcsec(&pred, &export.join("truth.ron")) {
         sx += v.x * v.x;
         sy += v.y * v.y;
         sz += v.z * v.z;

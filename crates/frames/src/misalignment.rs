@@ -249,11 +249,44 @@ mod tests {
         }
 
         #[test]
-        fn exact_extraction_round_trips(a in -TEN_DEG..TEN_DEG, b in -TEN_DEG..TEN_DEG) {
+        fn exact_extraction_round_trips_at_all_angles(
+            a in -std::f64::consts::PI..std::f64::consts::PI,
+            b in -std::f64::consts::PI..std::f64::consts::PI,
+        ) {
+            // Documented exact at all angles: eq 15 has T(1,3), T(1,1) = sin a, cos a and
+            // T(3,2), T(2,2) = sin b, cos b, whatever the other angle. atan2 of elements rounded from the quaternion: 1e-14 rad, the difference
+            // taken modulo 2 pi (a = -pi and pi are the same angle).
             let t = PaperMisalignment { d_alpha: a, d_beta: b };
             let back = PaperMisalignment::extract_exact(&t.rotation());
-            // atan2 of exact elements: 1e-14 rad.
-            prop_assert!((back.d_alpha - a).abs() < 1e-14 && (back.d_beta - b).abs() < 1e-14);
+            let wrapped = |d: f64| (d + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+                - std::f64::consts::PI;
+            prop_assert!(wrapped(back.d_alpha - a).abs() < 1e-14, "d_alpha {} vs {a}", back.d_alpha);
+            prop_assert!(wrapped(back.d_beta - b).abs() < 1e-14, "d_beta {} vs {b}", back.d_beta);
+        }
+
+        /// The physical chain against its matrices written out (eqs 4-5 and the module
+        /// docs: `M C4(beta) N C3(alpha) B`), and the parameter vector's order.
+        #[test]
+        fn the_chain_is_its_matrices_and_its_parameters_round_trip(
+            p in proptest::array::uniform7(-0.05..0.05f64),
+            alpha in -3.0..3.0f64, beta in -1.5..1.5f64,
+        ) {
+            let chain = ChainErrors::from_parameters(&p);
+            prop_assert_eq!(chain.to_parameters(), p);
+            prop_assert_eq!(chain.base, Vector3::new(p[0], p[1], p[2]));
+            prop_assert_eq!(chain.nonorthogonality, p[3]);
+            prop_assert_eq!(chain.mounting, Vector3::new(p[4], p[5], p[6]));
+            let exp = |v: Vector3<f64>| *nalgebra::Rotation3::new(v).matrix();
+            let (sa, ca) = alpha.sin_cos();
+            let (sb, cb) = beta.sin_cos();
+            let (sg, cg) = p[3].sin_cos();
+            let c3 = Matrix3::new(ca, 0.0, sa, 0.0, 1.0, 0.0, -sa, 0.0, ca);
+            let c4 = Matrix3::new(1.0, 0.0, 0.0, 0.0, cb, -sb, 0.0, sb, cb);
+            let n = Matrix3::new(cg, -sg, 0.0, sg, cg, 0.0, 0.0, 0.0, 1.0);
+            let expected = exp(chain.mounting) * c4 * n * c3 * exp(chain.base);
+            let got = chain.base_to_camera(&GimbalAngles::new(alpha, beta).unwrap()).matrix();
+            // Products of five rotations: 1e-14 per element (seen ~1e-16).
+            prop_assert!((got - expected).abs().max() < 1e-14);
         }
 
         #[test]

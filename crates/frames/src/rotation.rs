@@ -362,6 +362,64 @@ mod tests {
             })
     }
 
+    #[test]
+    fn then_applies_self_first() {
+        // a.then(b) turns a vector by a, then by b: the product b * a, not a * b or b / a.
+        let a = Rotation::<Icrs, Body>::from_axis_angle([1.0, 0.0, 0.0], 0.4).unwrap();
+        let b = Rotation::<Body, StarTracker>::from_axis_angle([0.0, 1.0, 0.0], -1.1).unwrap();
+        let v = UnitVector::<Icrs>::from_lon_lat(0.3, 0.2);
+        let expected = b.apply(&a.apply(&v));
+        // Two quaternion products of unit quaternions: 1e-15 rad.
+        assert!(a.then(&b).apply(&v).angle_to(&expected) < 1e-15);
+        assert!(a.then(&b).angle_to(&(b * a)) < 1e-15);
+    }
+
+    #[test]
+    fn log_map_takes_either_sign_the_short_way_and_references_compose() {
+        // q and -q are one rotation: the same rotation vector, angle in [0, pi] (1e-14 rad).
+        let axis = Vector3::new(0.48, -0.6, 0.64);
+        let q = UnitQuaternion::from_scaled_axis(axis * 2.5);
+        let minus = UnitQuaternion::new_unchecked(-q.into_inner());
+        for r in [q, minus] {
+            assert!(
+                (log_map(&r) - axis * 2.5).norm() < 1e-14,
+                "{:?}",
+                log_map(&r)
+            );
+        }
+        // Products by reference are the products by value; equality is of the stored
+        // quaternion.
+        let a = Rotation::<Icrs, Body>::from_axis_angle([1.0, 0.0, 0.0], 0.4).unwrap();
+        let b = Rotation::<Body, StarTracker>::from_axis_angle([0.0, 1.0, 0.0], -1.1).unwrap();
+        assert_eq!(&b * &a, b * a);
+        assert!(
+            a == a
+                && a != a
+                    .then(&Rotation::<Body, Body>::from_axis_angle([0.0, 0.0, 1.0], 0.1).unwrap())
+        );
+    }
+
+    #[test]
+    fn to_wxyz_writes_w_non_negative_and_the_same_rotation() {
+        // Both signs of one quaternion: the written one has w >= 0 and the same components up
+        // to the common sign (exactly: a negation), and reads back to the same rotation.
+        let q = [0.3, -0.5, 0.7, 0.1];
+        let norm = q.iter().map(|c| c * c).sum::<f64>().sqrt();
+        let unit = q.map(|c| c / norm);
+        for sign in [1.0, -1.0] {
+            let r = Rotation::<Icrs, Body>::tagged(UnitQuaternion::new_unchecked(Quaternion::new(
+                sign * unit[0],
+                sign * unit[1],
+                sign * unit[2],
+                sign * unit[3],
+            )));
+            let w = r.to_wxyz();
+            assert!(w[0] > 0.0, "{w:?}");
+            assert_eq!(w, unit, "sign {sign}");
+            assert!(Rotation::<Icrs, Body>::from_wxyz(w).unwrap().angle_to(&r) < 1e-15);
+        }
+    }
+
     proptest! {
         #[test]
         fn composition_is_associative(

@@ -11,18 +11,11 @@ use boresight_frames::{ARCSEC_PER_RAD, Icrs, UnitVector};
 /// The epoch of the real images (2019-07-29), Julian year.
 const EPOCH: f64 = 2019.574;
 
-fn real_sky_dir() -> Option<std::path::PathBuf> {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/real-sky");
-    if dir.join("reference.json").is_file() {
-        Some(dir)
-    } else {
-        println!(
-            "skipped: {} has no reference.json (the real-sky images live outside the repo)",
-            dir.display()
-        );
-        None
-    }
-}
+/// The one real-sky policy (missing images fail where they are expected, else are reported
+/// skipped), detector's file.
+#[path = "../../detector/src/tests/real_sky_dir.rs"]
+mod real_sky_dir;
+use real_sky_dir::real_sky_dir;
 
 fn catalog() -> Catalog {
     Catalog::bundled().unwrap().propagate_to(EPOCH)

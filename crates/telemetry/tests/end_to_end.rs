@@ -349,6 +349,30 @@ fn calibration_does_not_depend_on_the_choice_of_mounts() {
         predict(&run.calibration, "c.ron", &system, "s.ron", &test.rows).unwrap()
     };
     let reference = fit(&e.system, train, test);
+    // The reference is itself right: against each held-out row's ideal camera (the truth
+    // chain at the row's tracker and encoders), the boresight error is within 1.5 arcsec RMS
+    // and 3 arcsec at worst (300 frames of 2 arcsec noise fit the chain to ~0.5 arcsec), so
+    // that the comparisons below compare good answers.
+    let boresight: Vec<f64> = reference
+        .iter()
+        .map(|p| {
+            let t = e
+                .truth
+                .frames
+                .iter()
+                .find(|f| f.frame_id == p.frame_id)
+                .unwrap();
+            let (w, x, y, z) = t.camera_ideal;
+            let ideal = Rotation::<Icrs, Camera>::from_wxyz([w, x, y, z]).unwrap();
+            let v = (p.camera * ideal.inverse()).rotation_vector() * ARCSEC_PER_RAD;
+            v.x.hypot(v.y)
+        })
+        .collect();
+    assert_eq!(boresight.len(), 100);
+    let rms = (boresight.iter().map(|b| b * b).sum::<f64>() / 100.0).sqrt();
+    let worst = boresight.iter().copied().fold(0.0, f64::max);
+    eprintln!("reference predictions: boresight RMS {rms:.3} arcsec, worst {worst:.3}");
+    assert!(rms < 1.5 && worst < 3.0, "RMS {rms} arcsec, worst {worst}");
 
     // (a) Another body frame: C1' = R C1, C2' = C2 R^-1 with a large R. Rows unchanged.
     let r = Rotation::<Body, Body>::from_axis_angle([0.3, -1.0, 0.6], 2.1).unwrap();

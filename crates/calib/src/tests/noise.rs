@@ -276,3 +276,44 @@ fn gimbal_jitter_under_the_stated_model_is_dishonest() {
     println!("empirical/predicted under the stated model: {ratios:.3?}");
     assert!(ratios.iter().any(|r| (r - 1.0).abs() > 0.15), "{ratios:?}");
 }
+
+#[test]
+fn two_angle_covariance_matches_the_monte_carlo_scatter_200_runs() {
+    // The two-angle estimator on its own model (a constant T with roll) under the issue's
+    // noise: over 200 seeded runs the scatter of (d_alpha, d_beta, roll) matches the
+    // covariance the estimator reports (and a calibration file carries). A sample std of 200
+    // has a relative standard error of 1/sqrt(398) = 5 %: 15 % is 3 of them; the mean error
+    // within 3 standard errors of zero (unbiased).
+    let (a, b, r) = (0.6 * DEG, -0.9 * DEG, 0.3 * DEG);
+    let s = Scenario {
+        frames: 300,
+        ..Scenario::issue(constant_t_truth(a, b, r))
+    };
+    let runs = 200;
+    let (mut errors, mut variances) = (Vec::new(), [0.0; 3]);
+    for run in 0..runs {
+        let (frames, _) = simulate(&s, 90_000 + run);
+        let est = two_angle_estimate(&s.mounts, &frames, &TwoAngleParams::default()).unwrap();
+        errors.push([est.d_alpha - a, est.d_beta - b, est.roll - r]);
+        for (k, v) in variances.iter_mut().enumerate() {
+            *v += est.covariance[(k, k)] / runs as f64;
+        }
+    }
+    let n = runs as f64;
+    for (k, name) in ["d_alpha", "d_beta", "roll"].iter().enumerate() {
+        let mean = errors.iter().map(|e| e[k]).sum::<f64>() / n;
+        let std = (errors.iter().map(|e| (e[k] - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+        let predicted = variances[k].sqrt();
+        println!(
+            "two-angle {name}: mean {:+.4} arcsec, scatter {:.4}, reported sigma {:.4}",
+            mean * ARCSEC_PER_RAD,
+            std * ARCSEC_PER_RAD,
+            predicted * ARCSEC_PER_RAD
+        );
+        assert!(
+            (std / predicted - 1.0).abs() < 0.15,
+            "{name}: {std:e} vs {predicted:e}"
+        );
+        assert!(mean.abs() < 3.0 * std / n.sqrt(), "{name}: mean {mean:e}");
+    }
+}

@@ -2,6 +2,7 @@
 //! and a constant `T` cannot follow a physical chain.
 
 use super::*;
+use rand::RngExt;
 
 #[test]
 fn paper_estimator_recovers_its_own_model_with_the_gimbal_scanning() {
@@ -105,10 +106,20 @@ fn the_mean_returns_static_offset_plus_noise_mean_as_the_papers_3_2_inputs_state
         est.standard_error_alpha / DEG,
         est.standard_error_beta / DEG
     );
-    // The paper's inputs, 0.80 and 1.05, within 5 standard errors of the mean
-    // (0.1 deg / sqrt(12 * 2000) = 6.5e-4 deg each).
-    assert!((alpha - 0.80).abs() < 5.0 * est.standard_error_alpha / DEG);
-    assert!((beta - 1.05).abs() < 5.0 * est.standard_error_beta / DEG);
+    // The paper's inputs, 0.80 and 1.05, within 5 standard errors of the mean, the standard
+    // error computed here from the noise, not taken from the estimator: the mean of 2000
+    // U(0, 0.1 deg) draws has 0.1 deg / sqrt(12 * 2000) = 6.45e-4 deg (5 of them: 3.2e-3 deg).
+    let standard_error = 0.1 / (12.0 * 2000.0f64).sqrt();
+    assert!((alpha - 0.80).abs() < 5.0 * standard_error, "{alpha}");
+    assert!((beta - 1.05).abs() < 5.0 * standard_error, "{beta}");
+    // The estimator's own standard errors agree with that figure (20 %: the few frames the
+    // filters drop and the sample sigma's own 1.6 % uncertainty).
+    for reported in [est.standard_error_alpha, est.standard_error_beta] {
+        assert!(
+            (reported / DEG / standard_error - 1.0).abs() < 0.2,
+            "{reported}"
+        );
+    }
     // And not the static offsets: 0.05 degree is 77 standard errors.
     assert!((alpha - 0.75).abs() > 0.04 && (beta - 1.00).abs() > 0.04);
     // The sample sigma of U(0, 0.1 deg) is 0.1 / sqrt(12) = 0.0289 deg (10 % tolerance for the
@@ -228,7 +239,10 @@ fn full_model_predicts_the_camera_attitude() {
     let mut rng = ChaCha8Rng::seed_from_u64(60);
     for _ in 0..20 {
         let tracker = random_rotation(&mut rng);
-        let (alpha, beta) = (1.1, -0.4);
+        // Every iteration a new pose over the scenario's range and beyond it (the chain
+        // model holds at every angle): with the gimbal fixed, the tracker attitude cancels
+        // out and the 20 checks would be one.
+        let (alpha, beta) = (rng.random_range(-2.5..2.5), rng.random_range(-1.2..1.2));
         let predicted = fit.model.predict(&tracker, alpha, beta).unwrap();
         let actual = truth.camera_attitude(
             &s.mounts,

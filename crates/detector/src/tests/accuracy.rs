@@ -4,7 +4,13 @@
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::{CentroidNoise, ExtractParams, Extractor, GreyImage, RenderStar, Renderer, Sensor};
+use boresight_catalog::{Catalog, Source, Star, StarIndex};
+use boresight_frames::{Camera, Icrs, Rotation, UnitVector};
+
+use crate::{
+    CameraModel, CentroidNoise, CentroidSimParams, CentroidSimulator, ExtractParams, Extractor,
+    GreyImage, Photometry, RenderStar, Renderer, Sensor, SkyView,
+};
 
 const SIZE: u32 = 40;
 
@@ -156,10 +162,46 @@ fn s_curve_bias_is_below_a_fiftieth_of_a_pixel() {
     assert!(bias < 0.02, "{bias}");
 }
 
+/// The centroid-level simulator's measured per-axis RMS error for one star of `electrons` at
+/// the image centre, over `trials` frames (the simulator's own output, not its formula).
+fn simulated_rms(noise: CentroidNoise, electrons: f64, trials: usize, seed: u64) -> f64 {
+    let photometry = Photometry::paper();
+    let star = Star {
+        hip: 1,
+        direction: UnitVector::<Icrs>::from_lon_lat(0.0, std::f64::consts::FRAC_PI_2),
+        v_mag: photometry.magnitude(electrons),
+        b_v: None,
+        motion: None,
+        source: Source::Hip2,
+    };
+    let catalog = Catalog::from_stars(vec![star], 2000.0).unwrap();
+    let index = StarIndex::new(&catalog, 30.0);
+    let view = SkyView::new(CameraModel::paper(), photometry).unwrap();
+    let params = CentroidSimParams {
+        noise,
+        limiting_mag: 25.0,
+        ..CentroidSimParams::paper()
+    };
+    let mut sim = CentroidSimulator::new(view, &index, params).unwrap();
+    // Camera +z on the star (ICRS +z): the identity attitude.
+    let attitude = Rotation::<Icrs, Camera>::from_wxyz([1.0, 0.0, 0.0, 0.0]).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut sum2 = 0.0;
+    for _ in 0..trials {
+        let frame = sim.simulate(&attitude, &mut rng);
+        assert_eq!(frame.centroids.len(), 1);
+        let c = &frame.centroids[0];
+        // The simulator was given the signal asked for (magnitude round trip, 1e-9).
+        assert!((c.electrons / electrons - 1.0).abs() < 1e-9);
+        sum2 += (c.pixel[0] - c.true_pixel[0]).powi(2) + (c.pixel[1] - c.true_pixel[1]).powi(2);
+    }
+    (sum2 / (2.0 * trials as f64)).sqrt()
+}
+
 #[test]
 fn centroid_level_sigma_matches_image_level_rms() {
-    // Same camera, same star: the centroid-level model's sigma (FromSensor) against the
-    // image-level RMS error, at four signals (SNR 8, 20, 80, 300).
+    // Same camera, same star: the centroid-level simulator's measured error (FromSensor)
+    // against the image-level RMS error, at four signals (SNR 8, 20, 80, 300).
     let sensor = unsaturated();
     let w = sensor.profile_variance_px2().sqrt();
     let model = CentroidNoise::FromSensor {
@@ -169,18 +211,13 @@ fn centroid_level_sigma_matches_image_level_rms() {
     for (k, snr) in [8.0, 20.0, 80.0, 300.0].into_iter().enumerate() {
         let n = sensor.electrons_for_snr(snr);
         let (rms, _) = rms_error(sensor, n, w, 3.0, 1200, 300 + k as u64);
-        let sigma = match model {
-            CentroidNoise::FromSensor {
-                sensor,
-                window_sigma_px,
-            } => sensor.centroid_sigma_px(n, window_sigma_px),
-            CentroidNoise::FixedPx(s) => s,
-        };
-        println!("SNR {snr}: centroid-level sigma {sigma:.4} px, image-level RMS {rms:.4} px");
-        // The target: within 20 %. 2400 axis samples: 1.4 % statistical error.
+        let simulated = simulated_rms(model, n, 2000, 400 + k as u64);
+        println!("SNR {snr}: centroid-level RMS {simulated:.4} px, image-level RMS {rms:.4} px");
+        // The target: within 20 %. 2400 and 4000 axis samples: 1.4 % and 1.1 %
+        // statistical error.
         assert!(
-            (sigma / rms - 1.0).abs() < 0.2,
-            "SNR {snr}: {sigma} vs {rms}"
+            (simulated / rms - 1.0).abs() < 0.2,
+            "SNR {snr}: {simulated} vs {rms}"
         );
     }
 }

@@ -4,4 +4,5 @@
 
 mod accuracy;
 mod real_sky;
+mod real_sky_dir;
 mod simulator;

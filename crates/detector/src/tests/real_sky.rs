@@ -1,22 +1,8 @@
 //! The four real night-sky images of `../shared/real-sky/` against the independent
 //! reference solution in its `reference.json`.
 
+use super::real_sky_dir::real_sky_dir;
 use crate::{ExtractParams, Extractor, GreyImage};
-
-/// The folder with the real images, next to the workspace (`../shared/real-sky`), or `None`
-/// (with the reason printed) when it is absent.
-pub(super) fn real_sky_dir() -> Option<std::path::PathBuf> {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/real-sky");
-    if dir.join("reference.json").is_file() {
-        Some(dir)
-    } else {
-        println!(
-            "skipped: {} has no reference.json (the real-sky images live outside the repo)",
-            dir.display()
-        );
-        None
-    }
-}
 
 #[test]
 fn finds_nine_tenths_of_the_reference_stars_within_one_pixel() {

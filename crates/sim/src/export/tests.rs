@@ -48,13 +48,51 @@ fn exported_rows_read_back_and_the_ideal_camera_is_the_truth_chain() {
         let q = t.camera_true;
         let true_camera = Rotation::from_wxyz([q.0, q.1, q.2, q.3]).unwrap();
         assert!(camera.angle_to(&true_camera) < 1e-9);
-        // The ideal camera differs from the true one by the tracker noise (2, 2, 15
-        // arcsec): within 100 arcsec, and not equal.
+        // The ideal camera is the injected chain at the row's measured tracker attitude and
+        // encoder readings, recomputed here from the truth file's numbers with explicit
+        // matrices: agreement to 1e-12 rad (products of a dozen rotations, ~1e-15 each).
         let q = t.camera_ideal;
         let ideal = Rotation::from_wxyz([q.0, q.1, q.2, q.3]).unwrap();
+        let expected = Rotation::from_matrix(&ideal_camera_matrix(&truth, row)).unwrap();
+        let d = ideal.angle_to(&expected);
+        assert!(d < 1e-12, "frame {}: {d:e} rad", t.frame_id);
+        // And it is not the true camera: they differ by the tracker noise (2, 2, 15 arcsec).
         let d = ideal.angle_to(&true_camera) * ARCSEC_PER_RAD;
-        assert!(d > 0.0 && d < 100.0, "{d}");
+        assert!(d > 0.1 && d < 100.0, "{d}");
     }
+}
+
+/// `M C4(beta + e_in) N C3(alpha + e_out) B C2 C1 A0` from the truth file's chain (arcsec) and
+/// mounts, with `A0` and the encoder angles of `row`: the paper's eqs 4-5 and
+/// `docs/conventions.md`, written out as matrices, independently of `frames`.
+fn ideal_camera_matrix(truth: &TruthFile, row: &TelemetryRow) -> nalgebra::Matrix3<f64> {
+    use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
+    let rad = |v: f64| v / ARCSEC_PER_RAD;
+    let c = &truth.chain;
+    let exp = |v: (f64, f64, f64)| {
+        Rotation3::new(Vector3::new(rad(v.0), rad(v.1), rad(v.2))).into_inner()
+    };
+    let about_y =
+        |a: f64| Matrix3::new(a.cos(), 0.0, a.sin(), 0.0, 1.0, 0.0, -a.sin(), 0.0, a.cos());
+    let about_x =
+        |a: f64| Matrix3::new(1.0, 0.0, 0.0, 0.0, a.cos(), -a.sin(), 0.0, a.sin(), a.cos());
+    let about_z =
+        |a: f64| Matrix3::new(a.cos(), -a.sin(), 0.0, a.sin(), a.cos(), 0.0, 0.0, 0.0, 1.0);
+    let of = |q: (f64, f64, f64, f64)| {
+        UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q.0, q.1, q.2, q.3))
+            .to_rotation_matrix()
+            .into_inner()
+    };
+    let alpha = row.outer_deg.to_radians() + rad(c.encoder_offsets_arcsec.0);
+    let beta = row.inner_deg.to_radians() + rad(c.encoder_offsets_arcsec.1);
+    exp(c.chain.mounting_arcsec)
+        * about_x(beta)
+        * about_z(rad(c.chain.nonorthogonality_arcsec))
+        * about_y(alpha)
+        * exp(c.chain.base_arcsec)
+        * of(truth.body_to_gimbal_base)
+        * of(truth.tracker_to_body)
+        * row.tracker.matrix()
 }
 
 fn preset_campaign(file: &str, frames: u64) -> (Campaign, Vec<FrameRecord>) {

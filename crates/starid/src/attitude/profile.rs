@@ -101,7 +101,10 @@ impl Profile {
             spread_rad: self.spread_rad,
             min_spread_rad: 0.0,
         };
-        let inverse = self.information.try_inverse().ok_or(degenerate)?;
+        // Cholesky, not a plain inverse: an information matrix that rounding has left
+        // indefinite (spreads below ~1e-8 rad) would give a covariance with negative
+        // variances, which no error can be checked against.
+        let inverse = self.information.cholesky().ok_or(degenerate)?.inverse();
         let scaled = inverse * (self.sigma_min * self.sigma_min / self.relative_sum);
         let covariance = (scaled + scaled.transpose()) * 0.5;
         if !covariance.iter().all(|c| c.is_finite()) {

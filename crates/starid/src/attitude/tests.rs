@@ -1,7 +1,10 @@
 //! Tests of QUEST against the q-method, simulated truth and a Monte Carlo covariance.
 
+mod oracle;
+
 use super::*;
 use boresight_frames::Rotation;
+use oracle::{q_method_oracle, svd_attitude};
 use proptest::prelude::*;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -92,22 +95,35 @@ fn scene(
     observe(rng, truth, &stars, &noise, &sigmas)
 }
 
-/// Both solvers succeed and agree within `tolerance` rad, or both refuse the geometry the same
-/// way. Returns the QUEST solution when there is one.
+/// Both solvers succeed and agree with the independent oracle ([`oracle`]: its own weights,
+/// `K`, eigensolver and covariance) within `tolerance` rad, or both refuse the geometry the
+/// same way. Returns the QUEST solution when there is one.
 #[track_caller]
 fn check_agreement(obs: &[Observation], tolerance: f64) -> Option<AttitudeSolution> {
     let by_quest = quest(obs);
     let by_q_method = q_method(obs);
     match (by_quest, by_q_method) {
         (Ok(a), Ok(b)) => {
-            let angle = a.attitude.angle_to(&b.attitude);
-            assert!(
-                angle < tolerance,
-                "QUEST and q-method differ by {angle:e} rad (tolerance {tolerance:e}); \
-                 QUEST {a:?}, q-method {b:?}"
-            );
-            // Same covariance formula on the same data.
-            assert!((a.covariance - b.covariance).abs().max() <= 1e-12 * b.covariance.abs().max());
+            let truth = q_method_oracle(obs).expect("accepted geometry, oracle refuses");
+            for (name, s) in [("QUEST", &a), ("q-method", &b)] {
+                let angle = s.attitude.angle_to(&truth.attitude);
+                assert!(
+                    angle < tolerance,
+                    "{name} and the oracle differ by {angle:e} rad (tolerance {tolerance:e}); \
+                     {name} {s:?}, oracle {truth:?}"
+                );
+                // The covariance summed and inverted here: the same matrix to rounding, which
+                // the inverse amplifies by the condition number (up to ~1e4 in a 5 degree
+                // field): 1e-10 of its largest element.
+                let scale = truth.covariance.abs().max();
+                assert!(
+                    (s.covariance - truth.covariance).abs().max() <= 1e-10 * scale,
+                    "{name} covariance {} vs oracle {}",
+                    s.covariance,
+                    truth.covariance
+                );
+                assert!((s.lambda_max - truth.lambda_max).abs() < 1e-12);
+            }
             Some(a)
         }
         (Err(AttitudeError::Degenerate { .. }), Err(AttitudeError::Degenerate { .. })) => None,
@@ -155,6 +171,24 @@ proptest! {
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(256))]
 
+    /// The oracle's `K` (and its sign of `z`) against Markley's SVD method, which needs no `K`:
+    /// noisy scenes of 2 to 30 stars, the same attitude to 1e-7 rad (a wrong `K` is off by the
+    /// attitude's own size; the two methods' rounding differs by up to ~1e-16 / gap, seen
+    /// 2e-9 rad for two close stars).
+    #[test]
+    fn the_oracle_agrees_with_the_svd_method(seed in any::<u64>(), n in 2usize..=30, wide in any::<bool>()) {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let truth = random_rotation(&mut rng);
+        let radius = if wide { WIDE_RADIUS } else { NARROW_RADIUS };
+        let obs = scene(&mut rng, &truth, n, radius, true);
+        if let Some(o) = q_method_oracle(&obs)
+            && o.covariance.symmetric_eigenvalues().max() < 1e-6
+        {
+            let angle = o.attitude.angle_to(&svd_attitude(&obs));
+            prop_assert!(angle < 1e-7, "{angle:e}");
+        }
+    }
+
     /// Wrong hypotheses (star identification solves them too): references and observations
     /// that do not belong together, so lambda_max is far below 1 and the eigen-gap can be
     /// anything. QUEST must still find the optimum: its lambda_max (the Rayleigh quotient of its
@@ -174,6 +208,11 @@ proptest! {
             (Ok(a), Ok(b)) => {
                 prop_assert!((a.lambda_max - b.lambda_max).abs() < 1e-12,
                              "lambda {} vs {}", a.lambda_max, b.lambda_max);
+                // And the independent oracle's (its own K and eigensolver).
+                if let Some(o) = q_method_oracle(&obs) {
+                    prop_assert!((a.lambda_max - o.lambda_max).abs() < 1e-12,
+                                 "lambda {} vs oracle {}", a.lambda_max, o.lambda_max);
+                }
                 // The loss from residuals agrees to the same relative precision.
                 prop_assert!((a.loss - b.loss).abs() <= 1e-9 * b.loss);
             }

@@ -1,0 +1,81 @@
+//! `cargo xtask mutants`: mutation testing with cargo-mutants on the crates whose tests
+//! `docs/testing.md` records (frames, calib, starid's `attitude` and `identify`). Slow (tens
+//! of minutes per crate on 2 cores), so not part of `cargo xtask ci`.
+//!
+//! It runs `cargo mutants` in its default copy mode (never `--in-place`: the tree being edited
+//! is not touched), one package at a time, with the scope and limits given here, and leaves
+//! the report in `target/mutants/<crate>/mutants.out/` (`caught.txt`, `missed.txt`,
+//! `unviable.txt`, `timeout.txt`). Needs `cargo install cargo-mutants --locked`.
+
+use std::process::Command;
+
+use anyhow::{Context, bail};
+
+/// Flags of `cargo xtask mutants`.
+#[derive(Debug, clap::Args)]
+pub(crate) struct Args {
+    /// The crates to mutate (the recorded set when none is given).
+    #[arg(long = "crate", value_parser = ["frames", "calib", "starid"])]
+    crates: Vec<String>,
+    /// Restrict to the source files matching these globs (cargo-mutants `--file`), in place
+    /// of the crate's recorded scope.
+    #[arg(long)]
+    file: Vec<String>,
+    /// Parallel builds (cargo-mutants `-j`): 1 on a shared 2-core machine.
+    #[arg(long, default_value_t = 1)]
+    jobs: u32,
+    /// Seconds a mutant's tests may run before it counts as a timeout.
+    #[arg(long, default_value_t = 300)]
+    timeout: u32,
+}
+
+/// The recorded scope: each crate with the files mutated (none: the whole crate).
+const SCOPE: &[(&str, &[&str])] = &[
+    ("frames", &[]),
+    ("calib", &[]),
+    (
+        "starid",
+        &[
+            "crates/starid/src/attitude.rs",
+            "crates/starid/src/attitude/*.rs",
+            "crates/starid/src/identify.rs",
+            "crates/starid/src/identify/*.rs",
+        ],
+    ),
+];
+
+/// `cargo xtask mutants`: one cargo-mutants run per crate.
+pub(crate) fn run(args: &Args) -> anyhow::Result<()> {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".to_owned());
+    let chosen: Vec<&(&str, &[&str])> = SCOPE
+        .iter()
+        .filter(|(name, _)| args.crates.is_empty() || args.crates.iter().any(|c| c == name))
+        .collect();
+    for (name, files) in chosen {
+        let mut command = Command::new(&cargo);
+        command.args(["mutants", "--package", &format!("boresight-{name}")]);
+        command.args(["--jobs", &args.jobs.to_string()]);
+        command.args(["--timeout", &args.timeout.to_string()]);
+        command.args(["--test-tool", "cargo", "--no-shuffle"]);
+        command.args(["--output", &format!("target/mutants/{name}")]);
+        let files: Vec<&str> = if args.file.is_empty() {
+            files.to_vec()
+        } else {
+            args.file.iter().map(String::as_str).collect()
+        };
+        for f in files {
+            command.args(["--file", f]);
+        }
+        eprintln!("==> {command:?}");
+        let status = command
+            .status()
+            .context("could not start cargo mutants (cargo install cargo-mutants --locked)")?;
+        // cargo-mutants exits 2 when mutants were missed, 3 on timeouts: the report says
+        // which; anything else is a failure to run.
+        match status.code() {
+            Some(0 | 2 | 3) => {}
+            _ => bail!("cargo mutants on {name} failed ({status})"),
+        }
+    }
+    Ok(())
+}
