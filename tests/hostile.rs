@@ -615,8 +615,10 @@ fn image_headers_claiming_huge_sizes_are_refused_without_allocating() {
     // 12,000 x 12,000 at 16 bits: under MAX_IMAGE_SIDE_PX on both sides, but 288 MB decoded,
     // over MAX_DECODE_BYTES (128 MiB): refused by the byte limit. 4,000 x 4,000 at 16 bits
     // (32 MB, under both) passes the limits and fails only on the missing data.
-    assert!(12_000 < MAX_IMAGE_SIDE_PX && 12_000u64 * 12_000 * 2 > MAX_DECODE_BYTES);
-    assert!(4_000u64 * 4_000 * 2 < MAX_DECODE_BYTES);
+    const {
+        assert!(12_000 < MAX_IMAGE_SIDE_PX && 12_000u64 * 12_000 * 2 > MAX_DECODE_BYTES);
+        assert!(4_000u64 * 4_000 * 2 < MAX_DECODE_BYTES);
+    }
     for (side, refused_by_limit) in [(12_000u32, true), (4_000, false)] {
         let mut png = small_image().encode_png().unwrap();
         png[16..20].copy_from_slice(&side.to_be_bytes());

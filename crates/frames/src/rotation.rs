@@ -391,7 +391,10 @@ mod tests {
         // quaternion.
         let a = Rotation::<Icrs, Body>::from_axis_angle([1.0, 0.0, 0.0], 0.4).unwrap();
         let b = Rotation::<Body, StarTracker>::from_axis_angle([0.0, 1.0, 0.0], -1.1).unwrap();
-        assert_eq!(&b * &a, b * a);
+        // The by-reference product is what is tested here.
+        #[allow(clippy::op_ref)]
+        let by_reference = &b * &a;
+        assert_eq!(by_reference, b * a);
         assert!(
             a == a
                 && a != a
