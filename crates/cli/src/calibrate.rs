@@ -22,12 +22,15 @@ use anyhow::Context;
 use boresight_catalog::Catalog;
 use boresight_detector::frames_file::FramesFile;
 use boresight_report::{calibration_outputs, calibration_summary};
-use boresight_telemetry::calibrate::{CalibrateParams, calibrate, model_terms};
+use boresight_telemetry::calibrate::{
+    CalibrateParams, calibrate, calibrate_observations, model_terms,
+};
 use boresight_telemetry::calibration::ModelKind;
 use boresight_telemetry::identify::{Identified, IdentifyParams};
 use boresight_telemetry::system::System;
 use boresight_telemetry::telemetry::{Telemetry, read_telemetry};
 
+use crate::streams::{StreamArgs, camera, read, timeline};
 use crate::{atomic, output};
 
 /// Flags of `boresight calibrate`.
@@ -41,9 +44,16 @@ pub struct Args {
     /// The system file (RON): mounts, encoder ranges, default sigmas.
     #[arg(long)]
     system: PathBuf,
-    /// The telemetry CSV.
-    #[arg(long)]
-    telemetry: PathBuf,
+    /// The telemetry CSV (one row per frame); or the sensor streams --tracker, --encoders,
+    /// --camera (and --velocity).
+    #[arg(long, required_unless_present = "camera")]
+    telemetry: Option<PathBuf>,
+    /// Camera stream CSV (`time, exposure_s, qw, qx, qy, qz`, optional frame_id, covariance or
+    /// sigma columns), with --tracker and --encoders, instead of --telemetry.
+    #[arg(long, requires = "tracker", conflicts_with_all = ["telemetry", "frames"])]
+    camera: Option<PathBuf>,
+    #[command(flatten)]
+    streams: StreamArgs,
     /// The model: full (the physical chain, 7 parameters), two-angle (constant T with roll),
     /// paper (the paper's estimator as published).
     #[arg(long, default_value = "full", value_parser = parse_model)]
@@ -127,21 +137,29 @@ const WRITES: &[&str] = &[
 
 pub fn run(args: &Args) -> anyhow::Result<()> {
     let started = Instant::now();
-    let inputs = output::Inputs::new()
+    let main_input = args
+        .telemetry
+        .as_deref()
+        .or(args.camera.as_deref())
+        .context("give --telemetry, or --tracker, --encoders and --camera")?;
+    let mut inputs = output::Inputs::new()
         .with("--system", &args.system)
-        .with("--telemetry", &args.telemetry)
+        .with_opt("--telemetry", args.telemetry.as_deref())
+        .with_opt("--camera", args.camera.as_deref())
         .with_opt("--frames", args.frames.as_deref());
+    for (flag, path) in args.streams.paths() {
+        inputs = inputs.with(flag, path);
+    }
     let folder = output::folder(
         args.out.as_deref(),
-        || output::default_dir("calibrate", &output::stem_of(&args.telemetry, "telemetry")),
+        || output::default_dir("calibrate", &output::stem_of(main_input, "telemetry")),
         &inputs,
         args.force,
         WRITES,
     )?;
     let folder_shown = folder.shown().to_path_buf();
     let system = read_system(&args.system)?;
-    let mut telemetry = read_rows(&args.telemetry, &system, args.skip_bad_rows)?;
-    let name = args.telemetry.display().to_string();
+    let name = main_input.display().to_string();
     let mut params = CalibrateParams::new(args.model);
     if !args.terms.is_empty() {
         if args.model != ModelKind::Full {
@@ -153,25 +171,61 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         params.full.terms =
             model_terms(&args.terms, &system).map_err(|e| anyhow::anyhow!("--terms: {e}"))?;
     }
-    let identified = match &args.frames {
-        Some(path) => Some(identify_missing(
-            args,
-            path,
-            &system,
-            &mut telemetry,
-            &params,
-        )?),
-        None => None,
-    };
-    crate::gate::check_skipped(&telemetry, &name, args.max_skipped_fraction)?;
-    let run = match calibrate(&system, &telemetry, &name, &params) {
-        Ok(run) => run,
-        // A fit that fails (no convergence) on a file in the wrong convention: name it.
-        Err(e) => {
-            return Err(crate::gate::failed_fit(
-                e, &system, &telemetry, &name, &params,
-            ));
+    let mut identified = None;
+    // The rows, kept for the plausibility gate's refit (the streams have none).
+    let mut rows: Option<Telemetry> = None;
+    let run = match (&args.telemetry, &args.camera) {
+        (Some(path), _) => {
+            let mut telemetry = read_rows(path, &system, args.skip_bad_rows)?;
+            if let Some(frames) = &args.frames {
+                identified = Some(identify_missing(
+                    args,
+                    frames,
+                    &system,
+                    &mut telemetry,
+                    &params,
+                )?);
+            }
+            crate::gate::check_skipped(&telemetry, &name, args.max_skipped_fraction)?;
+            let run = match calibrate(&system, &telemetry, &name, &params) {
+                Ok(run) => run,
+                // A fit that fails (no convergence) on a file in the wrong convention: name it.
+                Err(e) => {
+                    return Err(crate::gate::failed_fit(
+                        e, &system, &telemetry, &name, &params,
+                    ));
+                }
+            };
+            rows = Some(telemetry);
+            run
         }
+        (None, Some(camera_path)) => {
+            // The camera first: without an epoch in the system file, its first time tag is.
+            let mut timeline = timeline(&system);
+            let camera = camera(camera_path, &system, &mut timeline, args.skip_bad_rows)?;
+            let (streams, mut skipped) =
+                read(&args.streams, &system, &mut timeline, args.skip_bad_rows)?;
+            streams.check_overlap(&camera.times)?;
+            skipped.extend(camera.times.skipped.iter().cloned());
+            // Camera offset 0: the camera's time offset is the model's to estimate.
+            let o = streams.observations(&system, &camera, 0.0);
+            for s in &o.skipped {
+                eprintln!(
+                    "{name}:{}: frame {} skipped: {}",
+                    s.line, s.frame_id, s.reason
+                );
+            }
+            println!(
+                "{} camera frames: {} observations, {} skipped (outside or in a gap of a \
+                 stream); aberration {}",
+                camera.times.times.len(),
+                o.observations.len(),
+                o.skipped.len(),
+                o.aberration
+            );
+            calibrate_observations(&system, &o.observations, &o.lines, &skipped, &name, &params)?
+        }
+        (None, None) => anyhow::bail!("give --telemetry, or --tracker, --encoders and --camera"),
     };
     let elapsed = started.elapsed().as_secs_f64();
     let out = folder.path();
@@ -204,8 +258,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         out.join("calibration.json").display(),
         out.join("report.md").display()
     );
-    let refit = (&system, &telemetry, name.as_str(), &params);
-    crate::gate::check_fit(&run.calibration.file, Some(refit), args.accept_poor_fit)?;
+    let refit = rows.as_ref().map(|t| (&system, t, name.as_str(), &params));
+    crate::gate::check_fit(&run.calibration.file, refit, args.accept_poor_fit)?;
     Ok(())
 }
 

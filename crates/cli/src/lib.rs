@@ -27,3 +27,4 @@ mod progress;
 mod report;
 pub mod solve_image;
 pub mod split;
+mod streams;

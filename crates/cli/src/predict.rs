@@ -9,11 +9,16 @@
 
 use std::path::PathBuf;
 
+use anyhow::Context;
+
 use boresight_telemetry::calibration::Calibration;
-use boresight_telemetry::predict::{predict, write_predictions};
+use boresight_telemetry::predict::{
+    predict, predict_at_times, write_predictions, write_timed_predictions,
+};
 
 use crate::calibrate::{read_rows, read_system};
 use crate::output;
+use crate::streams::{StreamArgs, queries, read, timeline};
 
 /// Flags of `boresight predict`.
 #[derive(Debug, clap::Args)]
@@ -29,9 +34,16 @@ pub struct Args {
     /// The system file the calibration was made with.
     #[arg(long)]
     system: PathBuf,
-    /// The rows to predict (telemetry CSV; camera columns may be empty).
-    #[arg(long)]
-    telemetry: PathBuf,
+    /// The rows to predict (telemetry CSV; camera columns may be empty); or --times with the
+    /// sensor streams --tracker, --encoders (and --velocity).
+    #[arg(long, required_unless_present = "times")]
+    telemetry: Option<PathBuf>,
+    /// Query instants CSV (`time`, optional `frame_id`): one prediction per query, in order,
+    /// the camera's true attitude there from the streams interpolated at that instant.
+    #[arg(long, requires = "tracker", conflicts_with = "telemetry")]
+    times: Option<PathBuf>,
+    #[command(flatten)]
+    streams: StreamArgs,
     /// Where to write the predictions (a CSV file). Default:
     /// ./boresight-out/predict/<telemetry file stem>/predictions.csv.
     #[arg(long)]
@@ -51,12 +63,21 @@ pub struct Args {
 }
 
 pub fn run(args: &Args) -> anyhow::Result<()> {
-    let inputs = output::Inputs::new()
+    let main_input = args
+        .telemetry
+        .as_deref()
+        .or(args.times.as_deref())
+        .context("give --telemetry, or --times with --tracker and --encoders")?;
+    let mut inputs = output::Inputs::new()
         .with("--calibration", &args.calibration)
         .with("--system", &args.system)
-        .with("--telemetry", &args.telemetry);
+        .with_opt("--telemetry", args.telemetry.as_deref())
+        .with_opt("--times", args.times.as_deref());
+    for (flag, path) in args.streams.paths() {
+        inputs = inputs.with(flag, path);
+    }
     let out = args.out.clone().unwrap_or_else(|| {
-        output::default_dir("predict", &output::stem_of(&args.telemetry, "telemetry"))
+        output::default_dir("predict", &output::stem_of(main_input, "telemetry"))
             .join("predictions.csv")
     });
     let mut pending = output::file(&out, &inputs, args.force)?;
@@ -65,14 +86,56 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let calibration = Calibration::parse_any(&text, &cal_name)?;
     crate::gate::check_calibration(&calibration.file, &cal_name, args.accept_poor_fit)?;
     let system = read_system(&args.system)?;
-    let telemetry = read_rows(&args.telemetry, &system, args.skip_bad_rows)?;
-    let name = args.telemetry.display().to_string();
+    let system_name = args.system.display().to_string();
+    if let Some(times) = &args.times {
+        let mut timeline = timeline(&system);
+        let queries = queries(times, &mut timeline, args.skip_bad_rows)?;
+        let (streams, mut skipped) =
+            read(&args.streams, &system, &mut timeline, args.skip_bad_rows)?;
+        skipped.extend(queries.skipped.iter().cloned());
+        for bad in &skipped {
+            eprintln!("skipped {bad}");
+        }
+        let predictions = predict_at_times(
+            &calibration,
+            &cal_name,
+            &system,
+            &system_name,
+            &streams,
+            &queries,
+        )?;
+        let mut missed = 0;
+        for p in &predictions {
+            if let Err(reason) = &p.prediction {
+                missed += 1;
+                eprintln!("{}:{}: no prediction: {reason}", times.display(), p.line);
+            }
+        }
+        std::io::Write::write_all(
+            pending.file(),
+            write_timed_predictions(&predictions).as_bytes(),
+        )?;
+        pending.commit()?;
+        println!(
+            "predicted {} of {} query instants with the {} model of {cal_name} ({missed} outside \
+             or in a gap of a stream, {} bad rows skipped; aberration {}): {}",
+            predictions.len() - missed,
+            predictions.len(),
+            calibration.file.model.cli_name(),
+            skipped.len(),
+            streams.aberration(&system),
+            out.display()
+        );
+        return Ok(());
+    }
+    let telemetry = read_rows(main_input, &system, args.skip_bad_rows)?;
+    let name = main_input.display().to_string();
     crate::gate::check_skipped(&telemetry, &name, args.max_skipped_fraction)?;
     let predictions = predict(
         &calibration,
         &cal_name,
         &system,
-        &args.system.display().to_string(),
+        &system_name,
         &telemetry.rows,
     )?;
     std::io::Write::write_all(pending.file(), write_predictions(&predictions).as_bytes())?;

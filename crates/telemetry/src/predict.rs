@@ -19,7 +19,10 @@ use boresight_calib::covariance_from_sigmas;
 use boresight_frames::gimbal::GimbalAngles;
 use boresight_frames::{ARCSEC_PER_RAD, Camera, Icrs, Rotation};
 
+use nalgebra::Matrix3;
+
 use crate::calibration::Calibration;
+use crate::streams::{QueryTimes, SkipReason, Streams};
 use crate::system::System;
 use crate::telemetry::TelemetryRow;
 
@@ -100,6 +103,42 @@ pub fn predict(
     system_name: &str,
     rows: &[TelemetryRow],
 ) -> Result<Vec<Prediction>, PredictError> {
+    check_mounts(calibration, calibration_name, system, system_name)?;
+    let uncertainty = calibration.uncertainty();
+    Ok(rows
+        .iter()
+        .map(|r| {
+            // Finite: checked when the row was read.
+            let angles = GimbalAngles::new(r.outer_deg.to_radians(), r.inner_deg.to_radians())
+                .unwrap_or(GimbalAngles::zero());
+            let tracker_cov = covariance_from_sigmas(
+                r.tracker_sigma_arcsec
+                    .unwrap_or(system.tracker_sigma_arcsec)
+                    .map(|s| s / ARCSEC_PER_RAD),
+            );
+            let camera = calibration
+                .model
+                .predict_true(&r.tracker, &angles, r.time_s, None);
+            at_pose(
+                calibration,
+                uncertainty.as_ref(),
+                r.frame_id,
+                camera,
+                &tracker_cov,
+                &angles,
+                r.time_s,
+            )
+        })
+        .collect())
+}
+
+/// Refuses a system file whose mounts are not the calibration's.
+fn check_mounts(
+    calibration: &Calibration,
+    calibration_name: &str,
+    system: &System,
+    system_name: &str,
+) -> Result<(), PredictError> {
     let (a, b) = (&calibration.model.mounts, &system.mounts);
     for (mount, angle) in [
         (
@@ -120,40 +159,142 @@ pub fn predict(
             });
         }
     }
+    Ok(())
+}
+
+/// A prediction with its sigmas at a pose.
+fn at_pose(
+    calibration: &Calibration,
+    uncertainty: Option<&boresight_calib::PredictionUncertainty>,
+    frame_id: u64,
+    camera: Rotation<Icrs, Camera>,
+    tracker_cov: &Matrix3<f64>,
+    angles: &GimbalAngles,
+    time_s: f64,
+) -> Prediction {
+    let sigma = uncertainty.map(|u| {
+        calibration
+            .model
+            .prediction_covariance(u, tracker_cov, angles, time_s)
+    });
+    Prediction {
+        frame_id,
+        camera,
+        boresight_sigma_arcsec: sigma.map(|c| c.boresight_sigma() * ARCSEC_PER_RAD),
+        roll_sigma_arcsec: sigma
+            .and_then(|c| c.roll_sigma())
+            .map(|s| s * ARCSEC_PER_RAD),
+        model_boresight_sigma_arcsec: sigma.map(|c| c.model_boresight_sigma() * ARCSEC_PER_RAD),
+        model_roll_sigma_arcsec: sigma
+            .and_then(|c| c.model_roll_sigma())
+            .map(|s| s * ARCSEC_PER_RAD),
+    }
+}
+
+/// One query of `predict --times`: the prediction at its instant, or why there is none.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TimedPrediction {
+    /// The query's `time` cell as written.
+    pub time: String,
+    /// Its `frame_id`, when the query file has the column.
+    pub frame_id: Option<u64>,
+    /// Its line in the query file.
+    pub line: u64,
+    /// The prediction (its `frame_id` is the query's, or its index from 0), or the reason the
+    /// streams could not be interpolated there.
+    pub prediction: Result<Prediction, SkipReason>,
+}
+
+/// Predicts the camera's true geometric attitude at each query instant from the tracker and
+/// encoders interpolated there (aberration-corrected as the system file says, when a velocity
+/// stream is given), one per query in the query file's order.
+pub fn predict_at_times(
+    calibration: &Calibration,
+    calibration_name: &str,
+    system: &System,
+    system_name: &str,
+    streams: &Streams,
+    queries: &QueryTimes,
+) -> Result<Vec<TimedPrediction>, PredictError> {
+    check_mounts(calibration, calibration_name, system, system_name)?;
     let uncertainty = calibration.uncertainty();
-    Ok(rows
+    Ok(queries
+        .times
         .iter()
-        .map(|r| {
-            // Finite: checked when the row was read.
-            let angles = GimbalAngles::new(r.outer_deg.to_radians(), r.inner_deg.to_radians())
-                .unwrap_or(GimbalAngles::zero());
-            let tracker_cov = covariance_from_sigmas(
-                r.tracker_sigma_arcsec
-                    .unwrap_or(system.tracker_sigma_arcsec)
-                    .map(|s| s / ARCSEC_PER_RAD),
-            );
-            let sigma = uncertainty.as_ref().map(|u| {
-                calibration
-                    .model
-                    .prediction_covariance(u, &tracker_cov, &angles, r.time_s)
+        .enumerate()
+        .map(|(k, &t)| {
+            let frame_id = queries
+                .frame_ids
+                .as_ref()
+                .and_then(|ids| ids.get(k).copied());
+            let prediction = streams.sample(system, t).map(|s| {
+                let camera =
+                    calibration
+                        .model
+                        .predict_true(&s.tracker, &s.angles, t, Some(&s.motion));
+                at_pose(
+                    calibration,
+                    uncertainty.as_ref(),
+                    frame_id.unwrap_or(k as u64),
+                    camera,
+                    &s.tracker_cov,
+                    &s.angles,
+                    t,
+                )
             });
-            Prediction {
-                frame_id: r.frame_id,
-                camera: calibration
-                    .model
-                    .predict_true(&r.tracker, &angles, r.time_s, None),
-                boresight_sigma_arcsec: sigma.map(|c| c.boresight_sigma() * ARCSEC_PER_RAD),
-                roll_sigma_arcsec: sigma
-                    .and_then(|c| c.roll_sigma())
-                    .map(|s| s * ARCSEC_PER_RAD),
-                model_boresight_sigma_arcsec: sigma
-                    .map(|c| c.model_boresight_sigma() * ARCSEC_PER_RAD),
-                model_roll_sigma_arcsec: sigma
-                    .and_then(|c| c.model_roll_sigma())
-                    .map(|s| s * ARCSEC_PER_RAD),
+            TimedPrediction {
+                time: queries.text.get(k).cloned().unwrap_or_default(),
+                frame_id,
+                line: queries.lines.get(k).copied().unwrap_or(0),
+                prediction,
             }
         })
         .collect())
+}
+
+/// The predictions at query times as CSV: `time` (as given), `frame_id` when the queries have
+/// it, then the columns of [`write_predictions`] after `frame_id`; a query the streams do not
+/// cover has empty cells. A `time` with a comma or quote is quoted.
+pub fn write_timed_predictions(predictions: &[TimedPrediction]) -> String {
+    let with_ids = predictions.iter().any(|p| p.frame_id.is_some());
+    let mut out = String::from("time");
+    if with_ids {
+        out.push_str(",frame_id");
+    }
+    for c in &PREDICTION_COLUMNS[1..] {
+        out.push(',');
+        out.push_str(c);
+    }
+    out.push('\n');
+    let opt = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
+    for p in predictions {
+        if p.time.contains([',', '"', '\n']) {
+            out.push_str(&format!("\"{}\"", p.time.replace('"', "\"\"")));
+        } else {
+            out.push_str(&p.time);
+        }
+        if with_ids {
+            out.push_str(&format!(",{}", opt(p.frame_id.map(|v| v as f64))));
+        }
+        match &p.prediction {
+            Ok(p) => {
+                let q = p.camera.to_wxyz();
+                out.push_str(&format!(
+                    ",{},{},{},{},{},{},{},{}\n",
+                    q[0],
+                    q[1],
+                    q[2],
+                    q[3],
+                    opt(p.boresight_sigma_arcsec),
+                    opt(p.roll_sigma_arcsec),
+                    opt(p.model_boresight_sigma_arcsec),
+                    opt(p.model_roll_sigma_arcsec)
+                ));
+            }
+            Err(_) => out.push_str(",,,,,,,,\n"),
+        }
+    }
+    out
 }
 
 /// The predictions as CSV text, with a header.
