@@ -10,6 +10,11 @@
 //!   `boresight_calib::Observation`s.
 //! - [`telemetry::write_telemetry`] and [`telemetry::TelemetryWriter`] (row by row): the same
 //!   format out, for exporting synthetic telemetry.
+//! - [`time`]: time tags with their scale (`2026-03-01T12:00:00.125 UTC`) and the one
+//!   internal time, [`time::Seconds`] since a [`time::Timeline`]'s epoch.
+//! - [`streams`]: the sensor streams (tracker, encoders, camera, velocity, query times), each
+//!   on its own clock, interpolated to the camera's instants with their rates and corrected for
+//!   aberration into `boresight_calib::Observation`s ([`streams::Streams::observations`]).
 //! - [`calibrate::calibrate`]: one of the three models fitted on the rows, with every frame
 //!   accounted for (used, down-weighted, rejected with the reason, without a camera solution)
 //!   and the per-frame residuals.
