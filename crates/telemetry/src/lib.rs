@@ -38,6 +38,7 @@
 
 pub mod calibrate;
 pub mod calibration;
+pub mod ephemeris;
 pub mod evaluate;
 pub mod identify;
 pub mod limits;

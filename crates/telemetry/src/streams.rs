@@ -13,7 +13,9 @@
 //!   camera_cov_zz_arcsec2` (camera axes, roll about the boresight last) or the three
 //!   `camera_sigma_x_arcsec, camera_sigma_y_arcsec, camera_sigma_roll_arcsec`;
 //! - velocity: `time, vx_km_s, vy_km_s, vz_km_s`, the observer's velocity relative to the
-//!   solar-system barycentre, ICRS components;
+//!   solar-system barycentre, ICRS components (or to the Earth's centre with
+//!   `velocity_reference: Geocentric`: Earth's barycentric velocity, [`crate::ephemeris`], is
+//!   added at each row's time);
 //! - query times (`predict --times`): `time`, optional `frame_id`.
 //!
 //! A time is a time tag or seconds since the system file's epoch ([`crate::time`]). Within a
@@ -52,7 +54,8 @@ use boresight_frames::{
     ARCSEC_PER_RAD, Camera, Icrs, RAD_PER_DEG, Rotation, StarTracker, UnitVector,
 };
 
-use crate::system::{AberrationOutput, System};
+use crate::ephemeris::earth_barycentric_velocity_km_s;
+use crate::system::{AberrationOutput, System, VelocityReference};
 use crate::telemetry::{BadRow, QUATERNION_NORM_TOLERANCE, TelemetryError};
 use crate::time::{Seconds, Timeline};
 use interp::Miss;
@@ -554,7 +557,8 @@ pub fn read_velocity(
     let skipped = read_table(reader, source_name, &VELOCITY, skip_bad_rows, |row| {
         let t = row.time(0, timeline)?;
         s.times.check(row, 0, t)?;
-        let v = Vector3::new(row.number(1)?, row.number(2)?, row.number(3)?);
+        let given = Vector3::new(row.number(1)?, row.number(2)?, row.number(3)?);
+        let v = given;
         if v.norm() > MAX_SPEED_KM_S {
             return Err(row.bad(
                 "vx_km_s..vz_km_s",
@@ -566,6 +570,12 @@ pub fn read_velocity(
                 ),
             ));
         }
+        let v = match (system.streams.velocity_reference, timeline.epoch_at(t)) {
+            (VelocityReference::Geocentric, Some(epoch)) => {
+                given + earth_barycentric_velocity_km_s(epoch)
+            }
+            _ => given,
+        };
         s.times.push(row.line, t);
         for (c, x) in s.velocity_km_s.iter_mut().zip([v.x, v.y, v.z]) {
             c.push(x);

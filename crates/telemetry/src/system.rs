@@ -16,6 +16,7 @@
 //!     tracker_boresight: (0.0, 0.0, 1.0),   // the sensor's boresight axis, its own components
 //!     camera_boresight: (0.0, 0.0, 1.0),
 //!     stream_gap_factor: 3.0,               // longest interpolated gap / median interval
+//!     velocity_reference: Barycentric,      // or Geocentric: Earth's velocity is added
 //!     orbit_period_s: None,                 // Some(5400.0): for harmonic terms in orbit phase
 //!     orbit_phase_epoch: None,              // Some("2026-03-01T00:10:00 UTC"): phase 0
 //! )
@@ -95,6 +96,9 @@ pub struct SystemFile {
     /// Longest interpolated gap of a stream, in its median sampling intervals.
     #[serde(default = "default_gap_factor")]
     pub stream_gap_factor: f64,
+    /// What the velocity stream is relative to.
+    #[serde(default)]
+    pub velocity_reference: VelocityReference,
     /// The orbit period, seconds, for terms harmonic in orbit phase.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub orbit_period_s: Option<f64>,
@@ -113,6 +117,17 @@ pub enum AberrationOutput {
     Uncorrected,
 }
 
+/// What a velocity stream's velocities are relative to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum VelocityReference {
+    /// The solar-system barycentre: used as given.
+    #[default]
+    Barycentric,
+    /// The Earth's centre: Earth's barycentric velocity at each row's time is added
+    /// (`crate::ephemeris`).
+    Geocentric,
+}
+
 /// The system file's settings for the sensor streams, checked.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StreamSettings {
@@ -128,6 +143,8 @@ pub struct StreamSettings {
     pub camera_boresight: Vector3<f64>,
     /// Longest interpolated gap / median interval.
     pub gap_factor: f64,
+    /// What the velocity stream is relative to.
+    pub velocity_reference: VelocityReference,
     /// Orbit period, seconds.
     pub orbit_period_s: Option<f64>,
     /// Phase 0 of the orbit (default: the epoch).
@@ -143,6 +160,7 @@ impl Default for StreamSettings {
             tracker_boresight: Vector3::z(),
             camera_boresight: Vector3::z(),
             gap_factor: DEFAULT_GAP_FACTOR,
+            velocity_reference: VelocityReference::Barycentric,
             orbit_period_s: None,
             orbit_phase_epoch: None,
         }
@@ -277,6 +295,7 @@ impl System {
             tracker_boresight: v(st.tracker_boresight),
             camera_boresight: v(st.camera_boresight),
             stream_gap_factor: st.gap_factor,
+            velocity_reference: st.velocity_reference,
             orbit_period_s: st.orbit_period_s,
             orbit_phase_epoch: tag(st.orbit_phase_epoch),
             tracker_to_body: q(self.mounts.tracker_to_body.to_wxyz()),
@@ -350,6 +369,7 @@ fn stream_settings(
         tracker_boresight: axis("tracker_boresight", file.tracker_boresight)?,
         camera_boresight: axis("camera_boresight", file.camera_boresight)?,
         gap_factor: file.stream_gap_factor,
+        velocity_reference: file.velocity_reference,
         orbit_period_s: file.orbit_period_s,
         orbit_phase_epoch,
     })
@@ -398,7 +418,7 @@ mod tests {
     fn stream_settings_parse_check_and_round_trip() {
         let text = format!(
             "{MOUNTS}  epoch: Some(\"2026-03-01T00:00:00 UTC\"),\n  tracker_aberration: Uncorrected,\n  \
-             camera_boresight: (0.0, 1.0, 0.0),\n  orbit_period_s: Some(5400.0),\n  \
+             camera_boresight: (0.0, 1.0, 0.0),\n  velocity_reference: Geocentric,\n  orbit_period_s: Some(5400.0),\n  \
              orbit_phase_epoch: Some(\"2026-03-01T00:22:30 UTC\"),\n)"
         );
         let s = System::parse(&text, "s.ron").unwrap();
@@ -406,6 +426,7 @@ mod tests {
         assert_eq!(st.tracker_aberration, AberrationOutput::Uncorrected);
         assert_eq!(st.camera_aberration, AberrationOutput::Corrected);
         assert_eq!(st.camera_boresight, Vector3::y());
+        assert_eq!(st.velocity_reference, VelocityReference::Geocentric);
         let epoch = st.epoch.unwrap();
         // A quarter period before phase 0's reference: phase 3 pi / 2.
         let phase = st.orbit_phase(epoch, epoch).unwrap();

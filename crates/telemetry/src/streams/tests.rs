@@ -445,6 +445,29 @@ fn an_uncorrected_tracker_is_corrected_from_the_velocity_stream() {
     }
 }
 
+#[test]
+fn a_geocentric_velocity_gets_earth_s_added() {
+    let bary = system("");
+    let geo = system("velocity_reference: Geocentric");
+    let text = "time,vx_km_s,vy_km_s,vz_km_s\n0,1,2,3\n86400,1,2,3\n";
+    let read = |s: &System| {
+        read_velocity(
+            text.as_bytes(),
+            "V.csv",
+            s,
+            &mut Timeline::at(s.streams.epoch.unwrap()),
+            false,
+        )
+        .unwrap()
+    };
+    let (b, g) = (read(&bary), read(&geo));
+    let earth = crate::ephemeris::earth_barycentric_velocity_km_s(at(86_400.0));
+    for k in 0..3 {
+        assert_eq!(b.velocity_km_s[k][1], [1.0, 2.0, 3.0][k]);
+        assert!((g.velocity_km_s[k][1] - b.velocity_km_s[k][1] - earth[k]).abs() < 1e-12);
+    }
+}
+
 // ---- bad input -----------------------------------------------------------------------------
 
 #[track_caller]
