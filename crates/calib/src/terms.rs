@@ -347,6 +347,25 @@ impl TermValues {
         )
     }
 
+    /// The values of the terms of `terms`, in the order of their names after the seven chain
+    /// parameters (what a file lists).
+    pub fn to_vector(&self, terms: &ModelTerms) -> Vec<f64> {
+        terms
+            .layout()
+            .pack(&[0.0; 7], self)
+            .split_off(ChainErrors::PARAMETERS)
+    }
+
+    /// The inverse of [`TermValues::to_vector`] (missing values are zero, extra ones ignored).
+    pub fn from_vector(terms: &ModelTerms, values: &[f64]) -> Self {
+        let layout = terms.layout();
+        let mut p = vec![0.0; layout.n];
+        for (slot, v) in p[ChainErrors::PARAMETERS..].iter_mut().zip(values) {
+            *slot = *v;
+        }
+        layout.values(&p)
+    }
+
     /// Whether every value is finite.
     pub fn is_finite(&self) -> bool {
         self.encoder_scale

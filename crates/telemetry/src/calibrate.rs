@@ -106,9 +106,9 @@ pub fn model_terms(names: &[String], system: &System) -> Result<ModelTerms, Stri
                 });
             }
             other => {
-                let shown: String = other.chars().take(40).collect();
                 return Err(format!(
-                    "unknown term `{shown}`: expected one of {}",
+                    "unknown term `{}`: expected one of {}",
+                    crate::limits::echo(other),
                     TERM_NAMES.join(", ")
                 ));
             }

@@ -8,6 +8,8 @@ use boresight_frames::ARCSEC_PER_RAD;
 use boresight_frames::gimbal::Mounts;
 use boresight_frames::misalignment::ChainErrors;
 
+use crate::limits::echo;
+
 /// The format version this crate writes and reads.
 pub const FORMAT_VERSION: u32 = 1;
 
@@ -274,7 +276,7 @@ impl TermsFound {
         if model.parameters() == ChainErrors::PARAMETERS {
             return None;
         }
-        let values = term_vector(&model, &fit.model.values);
+        let values = fit.model.values.to_vector(&model);
         let parameters = fit
             .names
             .iter()
@@ -346,8 +348,8 @@ impl TermsFound {
             if &p.name != name || p.unit != unit {
                 return Err(format!(
                     "expected `{name}` in {unit}, found `{}` in {}",
-                    short(&p.name),
-                    short(&p.unit)
+                    echo(&p.name),
+                    echo(&p.unit)
                 ));
             }
             let sigma_ok = p.sigma.is_none_or(|s| s.is_finite() && s >= 0.0);
@@ -359,67 +361,8 @@ impl TermsFound {
             }
             raw.push(p.value / factor);
         }
-        Ok(values_of(&self.model, &raw))
+        Ok(TermValues::from_vector(&self.model, &raw))
     }
-}
-
-/// At most 40 characters of a value from a file, for a message.
-fn short(s: &str) -> String {
-    let mut out: String = s.chars().take(40).collect();
-    if out.len() < s.len() {
-        out.push_str("...");
-    }
-    out
-}
-
-/// The terms' values in the order of their names (after the chain).
-fn term_vector(model: &ModelTerms, v: &TermValues) -> Vec<f64> {
-    let mut out = Vec::new();
-    if model.encoder_scale {
-        out.extend(v.encoder_scale);
-    }
-    if model.encoder_once_per_rev {
-        out.extend(v.once_per_rev);
-    }
-    if model.camera_time_offset {
-        out.push(v.camera_time_offset_s);
-    }
-    if model.tracker_time_offset {
-        out.push(v.tracker_time_offset_s);
-    }
-    if let Some(b) = &model.breathing {
-        for row in v.breathing.iter().take(2 * b.harmonics) {
-            out.extend(row);
-        }
-    }
-    out
-}
-
-/// The inverse of [`term_vector`].
-fn values_of(model: &ModelTerms, raw: &[f64]) -> TermValues {
-    let mut v = TermValues::default();
-    let mut it = raw.iter().copied();
-    let mut next = || it.next().unwrap_or(0.0);
-    if model.encoder_scale {
-        v.encoder_scale = [next(), next()];
-    }
-    if model.encoder_once_per_rev {
-        v.once_per_rev = [next(), next(), next(), next()];
-    }
-    if model.camera_time_offset {
-        v.camera_time_offset_s = next();
-    }
-    if model.tracker_time_offset {
-        v.tracker_time_offset_s = next();
-    }
-    if let Some(b) = &model.breathing {
-        for row in v.breathing.iter_mut().take(2 * b.harmonics) {
-            for x in row.iter_mut() {
-                *x = next();
-            }
-        }
-    }
-    v
 }
 
 /// The noise a calibration found (see `boresight_calib::noise`).
