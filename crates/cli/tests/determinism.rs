@@ -177,7 +177,7 @@ fn a_killed_and_resumed_campaign_equals_an_uninterrupted_one() {
                     .file_name()
                     .to_string_lossy()
                     .into_owned();
-                !name.starts_with('.') && name.ends_with(".csv")
+                !name.starts_with('.') && name.ends_with(".sum")
             })
             .count()
         })
@@ -206,7 +206,9 @@ fn a_killed_and_resumed_campaign_equals_an_uninterrupted_one() {
         !root.join("killed/beyond/frames.csv").exists(),
         "a killed run must not leave frames.csv"
     );
-    // Every finished block is complete (atomic writes): 1,024 rows each.
+    // Every written block is complete (atomic writes): 1,024 rows each. A block is finished
+    // when its sum is written after its rows (blocks.rs); a kill between the two leaves rows
+    // without a sum, which --resume may redo, so only blocks with a sum must stay untouched.
     let first = blocks.join("0000000000.csv");
     let first_bytes = fs::read(&first).ok();
     let mut kept = BTreeMap::new();
@@ -221,6 +223,10 @@ fn a_killed_and_resumed_campaign_equals_an_uninterrupted_one() {
                 "{} is truncated",
                 path.display()
             );
+        }
+        if !name.starts_with('.') && name.ends_with(".sum") {
+            let path = path.with_extension("csv");
+            assert!(path.exists(), "a sum without its rows: {}", path.display());
             kept.insert(
                 path.clone(),
                 fs::metadata(&path).unwrap().modified().unwrap(),
