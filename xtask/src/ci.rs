@@ -76,6 +76,13 @@ fn step(args: &[&str]) -> anyhow::Result<(u64, u64)> {
 
 /// `cargo xtask test`: README's test command, the fast suite and the slow step.
 pub(crate) fn test(_args: &Args) -> anyhow::Result<()> {
+    let (passed, failed) = rust_tests()?;
+    println!("boresight: {passed} passed, {failed} failed");
+    Ok(())
+}
+
+/// The fast suite and the slow step; their (passed, failed) counts.
+fn rust_tests() -> anyhow::Result<(u64, u64)> {
     real_sky_notice();
     let (mut passed, mut failed) = (0, 0);
     for args in TESTS {
@@ -83,8 +90,7 @@ pub(crate) fn test(_args: &Args) -> anyhow::Result<()> {
         passed += p;
         failed += f;
     }
-    println!("boresight: {passed} passed, {failed} failed");
-    Ok(())
+    Ok((passed, failed))
 }
 
 /// Says once, where it is seen, that the real-sky tests will skip: their images are neither in
@@ -102,13 +108,126 @@ fn real_sky_notice() {
     }
 }
 
-/// `cargo xtask ci`: exactly what `.ci/run` runs.
-pub(crate) fn ci(args: &Args) -> anyhow::Result<()> {
+/// `cargo xtask ci`: exactly what `.ci/run` runs: the checks, README's test command, then the
+/// Python bindings' tests; the closing line counts both suites.
+pub(crate) fn ci(_args: &Args) -> anyhow::Result<()> {
     for check in CHECKS {
         step(check)?;
     }
     feature_drift()?;
-    test(args)
+    let (rust_passed, rust_failed) = rust_tests()?;
+    println!("rust: {rust_passed} passed, {rust_failed} failed");
+    let (py_passed, py_failed) = python()?;
+    println!(
+        "boresight: {} passed, {} failed",
+        rust_passed + py_passed,
+        rust_failed + py_failed
+    );
+    Ok(())
+}
+
+/// What the Python step installs from PyPI, and nothing else (the wheel's build backend is
+/// maturin from this list, not an isolated environment of its own).
+const PYTHON_PACKAGES: &[&str] = &["numpy==2.4.6", "pytest==9.2.0", "maturin==1.16.0"];
+
+/// The Python bindings' step: a virtual environment `target/python-venv` (made once, with
+/// `python3` or `$BORESIGHT_PYTHON`), [`PYTHON_PACKAGES`] into it, `pip install ./crates/python`
+/// (maturin, the workspace's release profile and target folder, so only the bindings and PyO3
+/// compile after the main job and the tests), then pytest on `crates/python/tests` with the
+/// tests' `boresight` binary. Prints pytest's summary and a `python: N passed, N failed` line.
+fn python() -> anyhow::Result<(u64, u64)> {
+    let started = std::time::Instant::now();
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .context("the workspace folder")?
+        .to_path_buf();
+    let venv = root.join("target").join("python-venv");
+    let bin = venv.join("bin");
+    // The environment's bin first: pip's build backend runs `maturin` from the PATH.
+    let path = std::env::join_paths(std::iter::once(bin.clone()).chain(std::env::split_paths(
+        &std::env::var_os("PATH").unwrap_or_default(),
+    )))
+    .context("the PATH with the virtual environment")?;
+    let run = |program: &std::path::Path, args: &[&str]| -> anyhow::Result<()> {
+        eprintln!("==> {} {}", program.display(), args.join(" "));
+        let status = Command::new(program)
+            .args(args)
+            .current_dir(&root)
+            .env("PATH", &path)
+            .env("PIP_DISABLE_PIP_VERSION_CHECK", "1")
+            .status()
+            .with_context(|| format!("could not start {}", program.display()))?;
+        if !status.success() {
+            bail!("{} {} failed ({status})", program.display(), args.join(" "));
+        }
+        Ok(())
+    };
+    if !bin.join("python").is_file() {
+        let python = std::env::var_os("BORESIGHT_PYTHON").unwrap_or_else(|| "python3".into());
+        let venv_arg = venv.to_string_lossy().into_owned();
+        run(std::path::Path::new(&python), &["-m", "venv", &venv_arg])?;
+    }
+    let pip = bin.join("pip");
+    let mut install = vec!["install", "--quiet"];
+    install.extend(PYTHON_PACKAGES);
+    run(&pip, &install)?;
+    run(
+        &pip,
+        &[
+            "install",
+            "--quiet",
+            "--no-build-isolation",
+            "--no-deps",
+            "--force-reinstall",
+            "./crates/python",
+        ],
+    )?;
+    let built_s = started.elapsed().as_secs_f64();
+    eprintln!("==> pytest crates/python/tests");
+    let out = Command::new(bin.join("python"))
+        .args([
+            "-m",
+            "pytest",
+            "crates/python/tests",
+            "-q",
+            "-p",
+            "no:cacheprovider",
+        ])
+        .current_dir(&root)
+        .env("BORESIGHT_BIN", root.join("target/release/boresight"))
+        .stdout(Stdio::piped())
+        .spawn()
+        .context("could not start pytest")?;
+    let (mut passed, mut failed) = (0u64, 0u64);
+    let mut child = out;
+    if let Some(stdout) = child.stdout.take() {
+        for line in BufReader::new(stdout).lines() {
+            let line = line.context("reading pytest output")?;
+            println!("{line}");
+            // pytest's closing line: `35 passed, 1 skipped in 20.1s` (or `2 failed, ...`).
+            if line.contains(" in ") && (line.contains("passed") || line.contains("failed")) {
+                let words: Vec<&str> = line.split_whitespace().collect();
+                for pair in words.windows(2) {
+                    let n = pair[0].trim_start_matches('=').parse::<u64>().unwrap_or(0);
+                    match pair[1].trim_end_matches(',') {
+                        "passed" => passed += n,
+                        "failed" | "error" | "errors" => failed += n,
+                        _ => {}
+                    }
+                }
+            }
+        }
+    }
+    let status = child.wait().context("waiting for pytest")?;
+    eprintln!(
+        "==> python step: wheel built and installed in {built_s:.0} s, the step took {:.0} s",
+        started.elapsed().as_secs_f64()
+    );
+    println!("python: {passed} passed, {failed} failed");
+    if !status.success() || passed == 0 {
+        bail!("the Python tests failed ({status}, {passed} passed)");
+    }
+    Ok((passed, failed))
 }
 
 /// The packages and features of a `cargo tree -e features` listing: one entry per

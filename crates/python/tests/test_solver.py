@@ -1,0 +1,146 @@
+"""Solver: identification of fields simulated here in NumPy (truth known), its statuses,
+priors, errors, and identify_many against identify."""
+
+import threading
+
+import numpy as np
+import pytest
+
+import boresight
+from conftest import fields, quat_angle_arcsec, quat_to_matrix
+
+FOV, W, H = 10.0, 1024, 1024
+
+
+def boresight_error_arcsec(a, b):
+    """Angle between the camera +z axes (in ICRS) of two attitudes, arcsec."""
+    za, zb = quat_to_matrix(a)[2], quat_to_matrix(b)[2]
+    return float(np.degrees(np.arccos(min(1.0, za @ zb))) * 3600)
+
+
+@pytest.fixture(scope="module")
+def solver():
+    return boresight.Solver(FOV, W, H, mag_limit=6.5, sigma_px=0.1)
+
+
+@pytest.fixture(scope="module")
+def frames():
+    return fields(8, fov_deg=FOV, width=W, height=H, mag_limit=6.0, sigma_px=0.1, seed=7)
+
+
+def test_identify_recovers_the_attitude_and_the_stars(solver, frames):
+    for f in frames:
+        r = solver.identify(f.centroids)
+        assert r.status == "solved" and r.solved and r.reason is None
+        # 0.1 px noise at 35 arcsec/px over >= 6 stars: the boresight to a few arcsec (20 is
+        # 4x that), the roll about it to tens (120 is still 30x below a false match's error,
+        # the 0.1 deg of SolutionCheck).
+        assert boresight_error_arcsec(r.quaternion, f.q) < 20.0
+        assert quat_angle_arcsec(r.quaternion, f.q) < 120.0
+        assert r.quaternion[0] >= 0  # scalar first, w >= 0
+        m = r.matched
+        assert m.dtype == np.int64 and m.shape[1] == 2 and len(m) >= 3
+        np.testing.assert_array_equal(m[:, 1], f.hip[m[:, 0]])
+
+
+def test_covariance_contains_the_error(solver, frames):
+    for f in frames:
+        r = solver.identify(f.centroids)
+        c = r.covariance
+        assert c.shape == (3, 3)
+        np.testing.assert_allclose(c, c.T, rtol=0, atol=1e-20)
+        assert np.all(np.linalg.eigvalsh(c) > 0)
+        # The error as a small rotation in the camera frame: M_err = M_est M_true^T.
+        e = quat_to_matrix(r.quaternion) @ quat_to_matrix(f.q).T
+        phi = 0.5 * np.array([e[2, 1] - e[1, 2], e[0, 2] - e[2, 0], e[1, 0] - e[0, 1]])
+        # Mahalanobis^2 of a 3-D Gaussian exceeds 25 with probability 1.5e-5.
+        assert phi @ np.linalg.solve(c, phi) < 25.0
+
+
+def test_flux_and_prior(solver, frames):
+    f = frames[0]
+    with_flux = solver.identify(f.centroids, flux=f.flux)
+    assert with_flux.solved
+    assert boresight_error_arcsec(with_flux.quaternion, f.q) < 20.0
+    near = solver.identify(f.centroids, prior=(f.q, 1.0))
+    assert near.solved and boresight_error_arcsec(near.quaternion, f.q) < 20.0
+    # A prior 30 degrees away with a 1 degree cone excludes the true attitude.
+    turn = np.array([np.cos(np.radians(15)), np.sin(np.radians(15)), 0.0, 0.0])
+    w1, x1, y1, z1 = turn
+    w2, x2, y2, z2 = f.q
+    far = np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                    w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+    refused = solver.identify(f.centroids, prior=(far, 1.0))
+    assert not refused.solved and refused.reason
+
+
+def test_statuses_of_frames_that_cannot_be_solved(solver):
+    two = solver.identify([[100.0, 100.0], [500.0, 600.0]])
+    assert two.status == "too_few_stars" and two.quaternion is None and two.covariance is None
+    assert "2 stars" in two.reason
+    assert two.matched.shape == (0, 2)
+    rng = np.random.default_rng(3)
+    noise = solver.identify(rng.uniform(0, 1024, size=(12, 2)))
+    assert noise.status in ("no_match", "ambiguous") and noise.reason
+
+
+def test_bad_input_is_an_exception_not_a_crash(solver):
+    with pytest.raises(boresight.BoresightError, match=r"centroids: expected an array of shape \(n, 2\)"):
+        solver.identify(np.zeros((5, 3)))
+    with pytest.raises(boresight.BoresightError, match="flux: 2 values for 3 centroids"):
+        solver.identify(np.zeros((3, 2)), flux=[1.0, 2.0])
+    with pytest.raises(boresight.BoresightError, match="prior"):
+        solver.identify(np.zeros((3, 2)), prior=([1.0, 0, 0, 0], -1.0))
+    with pytest.raises(boresight.BoresightError, match="prior quaternion"):
+        solver.identify(np.zeros((3, 2)), prior=([2.0, 0, 0, 0], 1.0))
+    with pytest.raises(boresight.BoresightError):
+        solver.identify([[np.nan, 1.0], [2.0, 3.0], [4.0, 5.0]])
+    with pytest.raises(boresight.BoresightError):
+        boresight.Solver(0.0, 1024, 1024)
+    with pytest.raises(boresight.BoresightError, match="sigma_px"):
+        boresight.Solver(10.0, 1024, 1024, sigma_px=-1.0)
+
+
+@pytest.mark.parametrize("threads", [None, 1, 2])
+def test_identify_many_equals_identify(solver, frames, threads):
+    inputs = [f.centroids for f in frames] + [np.zeros((2, 2))]
+    fluxes = [f.flux for f in frames] + [None]
+    many = solver.identify_many(inputs, fluxes=fluxes, threads=threads)
+    assert len(many) == len(inputs)
+    for x, flux, r in zip(inputs, fluxes, many):
+        one = solver.identify(x, flux=flux)
+        assert r.status == one.status
+        if one.solved:
+            np.testing.assert_array_equal(r.quaternion, one.quaternion)
+            np.testing.assert_array_equal(r.matched, one.matched)
+
+
+def test_identify_many_errors_name_the_frame(solver, frames):
+    with pytest.raises(boresight.BoresightError, match="fluxes: 1 entries for 2 frames"):
+        solver.identify_many([frames[0].centroids, frames[1].centroids], fluxes=[None])
+    with pytest.raises(boresight.BoresightError, match="frame 1"):
+        solver.identify_many([frames[0].centroids, np.zeros((4, 3))])
+    with pytest.raises(boresight.BoresightError, match="frame 0"):
+        solver.identify_many([[[np.nan, 0.0], [1.0, 1.0], [2.0, 2.0]]])
+
+
+def test_identify_many_releases_the_gil(solver, frames):
+    work = [f.centroids for f in frames] * 300
+    started, done = threading.Event(), threading.Event()
+
+    def run():
+        started.set()
+        solver.identify_many(work)
+        done.set()
+
+    worker = threading.Thread(target=run)
+    count = 0
+    worker.start()
+    started.wait()
+    while not done.is_set():
+        count += 1
+    worker.join()
+    # Holding the GIL, the native call would not let this loop run while it works (the
+    # worker keeps the GIL from `started.set()` into the call); released, the loop runs
+    # throughout the 2,400 identifications (tens of thousands of iterations at least).
+    assert count > 5000
