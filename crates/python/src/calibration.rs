@@ -33,6 +33,9 @@ pub(crate) fn read_system(path: &PathBuf) -> PyResult<(System, String)> {
     Ok((System::parse(&text, &name).map_err(py_err)?, name))
 }
 
+/// Per-row tracker and camera sigmas (x, y, roll), arcsec.
+type RowSigmas<'a> = (&'a [[f64; 3]], &'a [[f64; 3]]);
+
 /// The telemetry CSV of arrays: `tracker` (n, 4) and `camera` (n, 4) scalar-first
 /// quaternions (a camera row of NaN: no camera solution), `encoders` (n, 2) degrees (outer,
 /// inner), `time_s` and `frame_id` (default: the row index).
@@ -42,7 +45,7 @@ fn telemetry_csv(
     camera: Option<&[[f64; 4]]>,
     time_s: Option<&[f64]>,
     frame_id: Option<&[i64]>,
-    sigmas: Option<(&[[f64; 3]], &[[f64; 3]])>,
+    sigmas: Option<RowSigmas<'_>>,
 ) -> PyResult<String> {
     let n = tracker.len();
     let lengths = [

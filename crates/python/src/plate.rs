@@ -42,7 +42,7 @@ fn image(source: &Bound<'_, PyAny>) -> PyResult<(GreyImage, String)> {
     if let Ok(path) = source.extract::<PathBuf>() {
         let name = path.display().to_string();
         let file = std::fs::File::open(&path).map_err(|e| bad(format!("opening {name}: {e}")))?;
-        let limit = MAX_DECODE_BYTES as u64 + (16 << 20);
+        let limit = MAX_DECODE_BYTES + (16 << 20);
         let mut bytes = Vec::new();
         file.take(limit + 1)
             .read_to_end(&mut bytes)
