@@ -23,7 +23,7 @@ use boresight_sim::export::{Exporter, TruthJsonWriter, TruthWriter};
 use boresight_sim::pipeline::Campaign;
 use boresight_sim::record::FrameRecord;
 use boresight_sim::scenario::Scenario;
-use boresight_telemetry::telemetry::TelemetryWriter;
+use boresight_telemetry::telemetry::{TelemetryWriter, WrittenColumns};
 
 use crate::atomic;
 
@@ -63,12 +63,16 @@ pub(crate) fn export_telemetry(
     atomic::write_with(&dir.join("telemetry.csv"), |telemetry_file| {
         atomic::write_with(&dir.join("truth.ron"), |truth_file| {
             atomic::write_with(&dir.join("truth.json"), |json_file| {
-                let mut telemetry = TelemetryWriter::new(
+                // What write_telemetry decides from the rows: every exported row has tracker
+                // sigmas; identified frames have covariances.
+                let columns = WrittenColumns {
+                    sigmas: expected > 0,
+                    ..exporter.columns()
+                };
+                let mut telemetry = TelemetryWriter::with_columns(
                     BufWriter::with_capacity(BUFFER, &mut *telemetry_file),
                     &comment,
-                    // What write_telemetry decides from the rows: every exported row has tracker
-                    // sigmas.
-                    expected > 0,
+                    columns,
                 )?;
                 let mut truth = TruthWriter::new(
                     BufWriter::with_capacity(BUFFER, &mut *truth_file),

@@ -41,7 +41,7 @@ use boresight_frames::gimbal::{GimbalAngles, Mounts};
 use boresight_frames::{FrameError, Rotation};
 use boresight_telemetry::calibration::{ChainArcsec, mounts_wxyz};
 use boresight_telemetry::system::System;
-use boresight_telemetry::telemetry::TelemetryRow;
+use boresight_telemetry::telemetry::{TelemetryRow, WrittenColumns};
 
 use crate::pipeline::Campaign;
 use crate::record::FrameRecord;
@@ -143,6 +143,19 @@ impl<'a> Exporter<'a> {
         }
     }
 
+    /// The optional columns of the telemetry file: the sigmas always; the camera covariance
+    /// when the scenario identifies stars (QUEST's covariance, correlations included). What
+    /// `write_telemetry` decides from the rows whenever a frame solved.
+    pub fn columns(&self) -> WrittenColumns {
+        WrittenColumns {
+            sigmas: true,
+            camera_cov: !matches!(
+                self.campaign.scenario().camera_attitude,
+                CameraAttitudeSource::Known { .. }
+            ),
+        }
+    }
+
     /// The records pushed so far.
     pub fn rows(&self) -> u64 {
         self.rows
@@ -173,7 +186,12 @@ impl<'a> Exporter<'a> {
             }
             _ => None,
         };
-        let camera_sigma_arcsec = camera.map(|_| {
+        // An identified camera's full covariance (QUEST's correlations) goes into the
+        // covariance columns; a known camera's, diagonal, into the sigma columns.
+        let camera_cov_arcsec2 = camera
+            .filter(|_| self.columns().camera_cov)
+            .and_then(|_| r.camera_covariance_arcsec2(MIN_SIGMA_ARCSEC));
+        let camera_sigma_arcsec = camera.filter(|_| camera_cov_arcsec2.is_none()).map(|_| {
             match (
                 r.camera_sigma_x_arcsec,
                 r.camera_sigma_y_arcsec,
@@ -193,6 +211,7 @@ impl<'a> Exporter<'a> {
             camera,
             tracker_sigma_arcsec: Some(self.tracker_sigma),
             camera_sigma_arcsec,
+            camera_cov_arcsec2,
         };
         let injected = self.campaign.truth(r.frame);
         let truth = frame_truth(

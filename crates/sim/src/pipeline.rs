@@ -2,7 +2,7 @@
 
 use std::sync::Arc;
 
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 
 use boresight_detector::{
     CentroidNoise, CentroidSimParams, CentroidSimulator, Photometry, SkyView, measured_stars,
@@ -13,6 +13,8 @@ use boresight_frames::{ARCSEC_PER_RAD, Camera, DEG_PER_RAD, Icrs, NominalCamera,
 use boresight_starid::{MeasuredStar, Outcome, Prior, SolutionErrors, Solver, SolverParams};
 
 use crate::sky::{Sky, SkyKey};
+
+const ARCSEC2_PER_RAD2: f64 = ARCSEC_PER_RAD * ARCSEC_PER_RAD;
 
 use crate::record::{CameraStatus, FrameRecord};
 use crate::scenario::{CameraAttitudeSource, Scenario};
@@ -59,8 +61,8 @@ pub struct CameraMeasurement {
     pub centroids: u32,
     /// Stars matched.
     pub matched: u32,
-    /// The measured attitude and its 1-sigma per camera axis (radians), when there is one.
-    pub attitude: Option<(Rotation<Icrs, Camera>, Vector3<f64>)>,
+    /// The measured attitude and its covariance (camera axes, rad^2), when there is one.
+    pub attitude: Option<(Rotation<Icrs, Camera>, Matrix3<f64>)>,
 }
 
 /// A campaign ready to run frames: the scenario with its truth and mounts resolved, and the
@@ -199,7 +201,10 @@ impl Campaign {
                     stars_in_view: 0,
                     centroids: 0,
                     matched: 0,
-                    attitude: Some((measured, sigma)),
+                    attitude: Some((
+                        measured,
+                        Matrix3::from_diagonal(&sigma.component_mul(&sigma)),
+                    )),
                 }
             }
             CameraAttitudeSource::LostInSpace => self.identify(&truth, None, &mut rng, scratch),
@@ -254,20 +259,13 @@ impl Campaign {
         let centroids = scratch.stars.len() as u32;
         match solver.identify(&scratch.stars, prior) {
             Ok(id) => match id.outcome {
-                Outcome::Solved(solution) => {
-                    let sigma = Vector3::new(
-                        solution.covariance[(0, 0)].sqrt(),
-                        solution.covariance[(1, 1)].sqrt(),
-                        solution.covariance[(2, 2)].sqrt(),
-                    );
-                    CameraMeasurement {
-                        status: CameraStatus::Solved,
-                        stars_in_view: in_view,
-                        centroids,
-                        matched: solution.matched.len() as u32,
-                        attitude: Some((solution.attitude, sigma)),
-                    }
-                }
+                Outcome::Solved(solution) => CameraMeasurement {
+                    status: CameraStatus::Solved,
+                    stars_in_view: in_view,
+                    centroids,
+                    matched: solution.matched.len() as u32,
+                    attitude: Some((solution.attitude, solution.covariance)),
+                },
                 Outcome::TooFewStars { .. } => {
                     failed(CameraStatus::TooFewStars, in_view, centroids)
                 }
@@ -294,11 +292,11 @@ impl Campaign {
         let predicted: Rotation<Icrs, NominalCamera> = self
             .mounts
             .predicted_camera(&truth.tracker_measured, &truth.encoders);
-        let per_frame = m.attitude.map(|(camera, sigma)| {
+        let per_frame = m.attitude.map(|(camera, cov)| {
             let t: Rotation<NominalCamera, Camera> = camera * predicted.inverse();
             let paper = PaperMisalignment::extract_paper(&t);
             let exact = PaperMisalignment::extract_exact(&t);
-            (camera, sigma, paper, exact, t.rotation_vector().z)
+            (camera, cov, paper, exact, t.rotation_vector().z)
         });
         let q = per_frame.map(|p| p.0.to_wxyz());
         // The false-solution rule judges these (`FrameRecord::is_false_solution`).
@@ -324,9 +322,12 @@ impl Campaign {
             camera_qx: q.map(|q| q[1]),
             camera_qy: q.map(|q| q[2]),
             camera_qz: q.map(|q| q[3]),
-            camera_sigma_x_arcsec: per_frame.map(|p| p.1.x * ARCSEC_PER_RAD),
-            camera_sigma_y_arcsec: per_frame.map(|p| p.1.y * ARCSEC_PER_RAD),
-            camera_sigma_roll_arcsec: per_frame.map(|p| p.1.z * ARCSEC_PER_RAD),
+            camera_sigma_x_arcsec: per_frame.map(|p| p.1[(0, 0)].sqrt() * ARCSEC_PER_RAD),
+            camera_sigma_y_arcsec: per_frame.map(|p| p.1[(1, 1)].sqrt() * ARCSEC_PER_RAD),
+            camera_sigma_roll_arcsec: per_frame.map(|p| p.1[(2, 2)].sqrt() * ARCSEC_PER_RAD),
+            camera_cov_xy_arcsec2: per_frame.map(|p| p.1[(0, 1)] * ARCSEC2_PER_RAD2),
+            camera_cov_xz_arcsec2: per_frame.map(|p| p.1[(0, 2)] * ARCSEC2_PER_RAD2),
+            camera_cov_yz_arcsec2: per_frame.map(|p| p.1[(1, 2)] * ARCSEC2_PER_RAD2),
             camera_error_arcsec: errors.map(|e| e.rotation_arcsec),
             camera_boresight_error_arcsec: errors.map(|e| e.boresight_arcsec),
             injected_d_alpha_deg: injected.paper.map(|p| p.d_alpha * DEG_PER_RAD),
@@ -366,6 +367,89 @@ mod tests {
         }
         let a = c.run_frame(17, &mut scratch);
         assert_eq!(a, c.run_frame(17, &mut scratch));
+    }
+
+    /// The covariance a solved frame records (three sigmas and three cross terms, the
+    /// columns of `frames.csv`) is the one its error follows: over the solved frames, the
+    /// normalised error `e^T C^-1 e` of the recorded attitude against the simulated truth,
+    /// with `C` rebuilt from the record alone, has the mean of a chi-square with 3 degrees of
+    /// freedom (3, within 0.6 for ~200 frames: the mean's sigma is sqrt(6/200) = 0.17, and
+    /// QUEST's first-order covariance is good to a few percent); sigmas in the wrong unit move
+    /// it far outside. And each recorded correlation is the one the errors show.
+    #[test]
+    fn a_solved_frame_records_the_covariance_its_error_follows() {
+        let s = Scenario::parse(
+            r#"(name: "t", frames: 400, seed: 21, attitude: Random,
+                gimbal: Fixed(outer_deg: 0.0, inner_deg: 0.0),
+                truth: Paper(d_alpha_deg: 0.0, d_beta_deg: 0.0),
+                camera: (fov_deg: 5.0, width_px: 1024, height_px: 1024, mag_limit: 6.5,
+                         centroid_sigma_px: 0.3),
+                camera_attitude: LostInSpace)"#,
+            "t.ron",
+        )
+        .unwrap();
+        let catalog = boresight_catalog::Catalog::bundled().unwrap();
+        let sky = Arc::new(Sky::build(&catalog, Campaign::sky_key(&s)).unwrap());
+        let c = Campaign::new(s, Some(sky)).unwrap();
+        let mut scratch = c.scratch().unwrap();
+        let (mut sum, mut n, mut correlated) = (0.0, 0u32, 0u32);
+        let (mut signed, mut recorded) = ([0.0; 3], [0.0; 3]);
+        for i in 0..400 {
+            let r = c.run_frame(i, &mut scratch);
+            if r.status != CameraStatus::Solved || r.is_false_solution() {
+                continue;
+            }
+            let truth = frame_truth(
+                &c.scenario,
+                &c.truth(i),
+                &c.mounts,
+                i,
+                &mut frame_rng(c.scenario.seed, i),
+            );
+            let q = [r.camera_qw, r.camera_qx, r.camera_qy, r.camera_qz].map(Option::unwrap);
+            let measured = Rotation::<Icrs, Camera>::from_wxyz(q).unwrap();
+            // attitude = R(e) A_true: e in camera components, arcsec.
+            let e = (measured * truth.camera_true.inverse()).rotation_vector() * ARCSEC_PER_RAD;
+            let k = r.camera_covariance_arcsec2(0.0).unwrap();
+            let cov = Matrix3::new(k[0], k[1], k[2], k[1], k[3], k[4], k[2], k[4], k[5]);
+            let rho = k[2] / (k[0] * k[5]).sqrt();
+            correlated += u32::from(rho.abs() > 0.1);
+            // Each recorded cross term against the errors' own products: the sum over
+            // frames of sign(rho_ij) e_i e_j / (s_i s_j) estimates the mean |rho_ij|.
+            for (m, (i, j)) in [(0, 1), (0, 2), (1, 2)].into_iter().enumerate() {
+                let r = cov[(i, j)] / (cov[(i, i)] * cov[(j, j)]).sqrt();
+                let product = e[i] * e[j] / (cov[(i, i)] * cov[(j, j)]).sqrt();
+                signed[m] += r.signum() * product;
+                recorded[m] += r.abs();
+            }
+            sum += (e.transpose() * cov.try_inverse().unwrap() * e)[(0, 0)];
+            n += 1;
+        }
+        assert!(n > 150, "{n} solved frames");
+        let mean = sum / f64::from(n);
+        eprintln!(
+            "mean NEES {mean:.3} over {n} solved frames, {correlated} with |rho_x,roll| > 0.1"
+        );
+        assert!((mean - 3.0).abs() < 0.6, "mean NEES {mean} over {n} frames");
+        // The cross terms are there to carry: some frames have x-roll correlations.
+        assert!(correlated > 0, "no correlated frame");
+        let nf = f64::from(n);
+        let (recorded, signed) = (recorded.map(|v| v / nf), signed.map(|v| v / nf));
+        eprintln!(
+            "mean |rho| recorded (xy, x-roll, y-roll) {recorded:.3?}, seen in the errors \
+             {signed:.3?}"
+        );
+        // Each product has a spread of about 1, so each mean is known to 1/sqrt(n) = 0.054:
+        // within 0.15 (3 sigma). A cross term lost (recorded 0) or of the wrong sign (seen
+        // -0.3 against a recorded 0.3) fails; the NEES alone does not see a flipped sign.
+        for m in 0..3 {
+            assert!(
+                (signed[m] - recorded[m]).abs() < 0.15,
+                "cross term {m}: recorded mean |rho| {}, the errors give {}",
+                recorded[m],
+                signed[m]
+            );
+        }
     }
 
     #[test]

@@ -89,6 +89,17 @@ pub struct FrameRecord {
     pub camera_sigma_y_arcsec: Option<f64>,
     /// 1-sigma about camera z (roll), arcsec.
     pub camera_sigma_roll_arcsec: Option<f64>,
+    /// Covariance of the camera attitude between camera x and y, arcsec^2: with the three
+    /// sigmas, the full 3x3 covariance of the solution (QUEST's, with its correlations; zero
+    /// for a known camera). Absent in files written before it existed.
+    #[serde(default)]
+    pub camera_cov_xy_arcsec2: Option<f64>,
+    /// Covariance between camera x and roll, arcsec^2.
+    #[serde(default)]
+    pub camera_cov_xz_arcsec2: Option<f64>,
+    /// Covariance between camera y and roll, arcsec^2.
+    #[serde(default)]
+    pub camera_cov_yz_arcsec2: Option<f64>,
     /// Error of the measured camera attitude against the truth (rotation angle), arcsec.
     pub camera_error_arcsec: Option<f64>,
     /// Angle between the measured and the true boresight, arcsec.
@@ -110,6 +121,43 @@ pub struct FrameRecord {
 }
 
 impl FrameRecord {
+    /// The camera's covariance `(xx, xy, xz, yy, yz, zz)`, arcsec^2, with each sigma raised to
+    /// at least `floor_arcsec` (noise-free campaigns record zero; a weight needs a positive
+    /// definite covariance): the recorded correlations on the floored sigmas, so that a
+    /// positive definite record stays so. Without the covariance columns (older files) the
+    /// correlations are zero. `None` without the three sigmas.
+    pub fn camera_covariance_arcsec2(&self, floor_arcsec: f64) -> Option<[f64; 6]> {
+        let raw = [
+            self.camera_sigma_x_arcsec?,
+            self.camera_sigma_y_arcsec?,
+            self.camera_sigma_roll_arcsec?,
+        ];
+        let s = raw.map(|v| {
+            if v.is_finite() {
+                v.max(floor_arcsec)
+            } else {
+                floor_arcsec
+            }
+        });
+        let corr = |c: Option<f64>, i: usize, j: usize| match c {
+            Some(c) if raw[i] > 0.0 && raw[j] > 0.0 => c / (raw[i] * raw[j]),
+            _ => 0.0,
+        };
+        let (rxy, rxz, ryz) = (
+            corr(self.camera_cov_xy_arcsec2, 0, 1),
+            corr(self.camera_cov_xz_arcsec2, 0, 2),
+            corr(self.camera_cov_yz_arcsec2, 1, 2),
+        );
+        Some([
+            s[0] * s[0],
+            rxy * s[0] * s[1],
+            rxz * s[0] * s[2],
+            s[1] * s[1],
+            ryz * s[1] * s[2],
+            s[2] * s[2],
+        ])
+    }
+
     /// Whether the frame has a camera attitude that is wrong by the workspace's rule,
     /// [`SolutionCheck::CAMPAIGN`]: boresight more than 36 arcsec or rotation more than 0.1
     /// degree from the truth. A row without the errors (no truth) is not judged false.

@@ -4,7 +4,12 @@
 //! Required: `time_s, frame_id, tracker_qw, tracker_qx, tracker_qy, tracker_qz, outer_deg,
 //! inner_deg, camera_qw, camera_qx, camera_qy, camera_qz`. Optional, all six together:
 //! `tracker_sigma_x_arcsec, tracker_sigma_y_arcsec, tracker_sigma_roll_arcsec,
-//! camera_sigma_x_arcsec, camera_sigma_y_arcsec, camera_sigma_roll_arcsec`. `tracker_q` maps
+//! camera_sigma_x_arcsec, camera_sigma_y_arcsec, camera_sigma_roll_arcsec`. Optional, all six
+//! together: the camera's full covariance `camera_cov_xx_arcsec2, camera_cov_xy_arcsec2,
+//! camera_cov_xz_arcsec2, camera_cov_yy_arcsec2, camera_cov_yz_arcsec2, camera_cov_zz_arcsec2`
+//! (camera axes, roll about the boresight last; what star identification's QUEST gives, with
+//! the cross-axis correlations that the three sigmas lose). A row gives the camera's sigmas or
+//! its covariance, not both; its covariance must be positive definite. `tracker_q` maps
 //! ICRS to the star tracker, `camera_q` ICRS to the camera, both scalar first; the four camera
 //! columns are all empty for a frame without a camera solution.
 //!
@@ -18,7 +23,7 @@ use std::collections::HashSet;
 use std::fmt::{self, Write as _};
 use std::io::{self, Read, Write};
 
-use nalgebra::{Quaternion, UnitQuaternion};
+use nalgebra::{Matrix3, Quaternion, UnitQuaternion};
 
 use boresight_calib::{CameraSolution, Observation, covariance_from_sigmas};
 use boresight_frames::gimbal::GimbalAngles;
@@ -51,6 +56,15 @@ const SIGMAS: [&str; 6] = [
     "camera_sigma_y_arcsec",
     "camera_sigma_roll_arcsec",
 ];
+/// The camera covariance columns (the names of the camera stream's, `streams.rs`).
+const CAMERA_COV: [&str; 6] = [
+    "camera_cov_xx_arcsec2",
+    "camera_cov_xy_arcsec2",
+    "camera_cov_xz_arcsec2",
+    "camera_cov_yy_arcsec2",
+    "camera_cov_yz_arcsec2",
+    "camera_cov_zz_arcsec2",
+];
 
 /// One frame of telemetry.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -73,6 +87,25 @@ pub struct TelemetryRow {
     pub tracker_sigma_arcsec: Option<[f64; 3]>,
     /// Camera sigmas `(x, y, roll)`, arcsec, when the file has them.
     pub camera_sigma_arcsec: Option<[f64; 3]>,
+    /// The camera's full covariance `(xx, xy, xz, yy, yz, zz)`, arcsec^2, camera axes, when the
+    /// row has it; it then takes the place of `camera_sigma_arcsec` (which is `None`).
+    pub camera_cov_arcsec2: Option<[f64; 6]>,
+}
+
+impl TelemetryRow {
+    /// The camera's covariance, rad^2: the row's full covariance, else its sigmas, else
+    /// `default_sigma_arcsec`.
+    pub fn camera_covariance(&self, default_sigma_arcsec: [f64; 3]) -> Matrix3<f64> {
+        let rad2 = 1.0 / (ARCSEC_PER_RAD * ARCSEC_PER_RAD);
+        match self.camera_cov_arcsec2 {
+            Some(c) => Matrix3::new(c[0], c[1], c[2], c[1], c[3], c[4], c[2], c[4], c[5]) * rad2,
+            None => covariance_from_sigmas(
+                self.camera_sigma_arcsec
+                    .unwrap_or(default_sigma_arcsec)
+                    .map(|v| v / ARCSEC_PER_RAD),
+            ),
+        }
+    }
 }
 
 /// A refused row: where, which column, what value, and why.
@@ -219,6 +252,7 @@ pub fn read_telemetry(
 struct Columns {
     required: [usize; 12],
     sigmas: Option<[usize; 6]>,
+    cov: Option<[usize; 6]>,
     count: usize,
 }
 
@@ -226,13 +260,15 @@ impl Columns {
     fn from_header(header: &csv::StringRecord) -> Result<Self, String> {
         let names: Vec<&str> = header.iter().collect();
         for (i, name) in names.iter().enumerate() {
-            if !REQUIRED.contains(name) && !SIGMAS.contains(name) {
+            if !REQUIRED.contains(name) && !SIGMAS.contains(name) && !CAMERA_COV.contains(name) {
                 return Err(format!(
-                    "unknown column `{}` (column {}); expected the columns {} and optionally {}",
+                    "unknown column `{}` (column {}); expected the columns {} and optionally {} \
+                     and {}",
                     echo(name),
                     i + 1,
                     REQUIRED.join(", "),
-                    SIGMAS.join(", ")
+                    SIGMAS.join(", "),
+                    CAMERA_COV.join(", ")
                 ));
             }
             if names[..i].contains(name) {
@@ -244,21 +280,23 @@ impl Columns {
         for (slot, name) in required.iter_mut().zip(REQUIRED) {
             *slot = find(name).ok_or_else(|| format!("missing required column `{name}`"))?;
         }
-        let present: Vec<Option<usize>> = SIGMAS.iter().map(|n| find(n)).collect();
-        let sigmas = if present.iter().all(Option::is_none) {
-            None
-        } else {
+        let group = |names: &[&str; 6], what: &str| -> Result<Option<[usize; 6]>, String> {
+            let present: Vec<Option<usize>> = names.iter().map(|n| find(n)).collect();
+            if present.iter().all(Option::is_none) {
+                return Ok(None);
+            }
             let mut s = [0; 6];
-            for ((slot, found), name) in s.iter_mut().zip(&present).zip(SIGMAS) {
+            for ((slot, found), name) in s.iter_mut().zip(&present).zip(names) {
                 *slot = found.ok_or_else(|| {
-                    format!("sigma columns come all six together: missing `{name}`")
+                    format!("{what} columns come all six together: missing `{name}`")
                 })?;
             }
-            Some(s)
+            Ok(Some(s))
         };
         Ok(Self {
             required,
-            sigmas,
+            sigmas: group(&SIGMAS, "sigma")?,
+            cov: group(&CAMERA_COV, "camera covariance")?,
             count: names.len(),
         })
     }
@@ -369,11 +407,62 @@ impl Columns {
         } else {
             Some(Rotation::from_quaternion_unchecked(quaternion(8)?))
         };
+        let mut camera_cov_arcsec2 = None;
+        if let Some(c) = self.cov {
+            let cells: Vec<&str> = c.iter().map(|&i| text(i)).collect();
+            let joined = || cells.join(",");
+            if cells.iter().all(|c| c.is_empty()) {
+                // No covariance on this row: its sigmas (or the system's) hold.
+            } else if camera.is_none() {
+                return Err(bad(
+                    "camera_cov_xx_arcsec2..camera_cov_zz_arcsec2",
+                    &joined(),
+                    "a camera covariance on a row without a camera solution".into(),
+                ));
+            } else {
+                let mut v = [0.0; 6];
+                for (k, slot) in v.iter_mut().enumerate() {
+                    *slot = cells[k]
+                        .parse::<f64>()
+                        .ok()
+                        .filter(|x| x.is_finite())
+                        .ok_or_else(|| {
+                            bad(CAMERA_COV[k], cells[k], "expected a finite number".into())
+                        })?;
+                }
+                let m = Matrix3::new(v[0], v[1], v[2], v[1], v[3], v[4], v[2], v[4], v[5]);
+                let minors = (
+                    m[(0, 0)],
+                    m.fixed_view::<2, 2>(0, 0).determinant(),
+                    m.determinant(),
+                );
+                if !(minors.0 > 0.0 && minors.1 > 0.0 && minors.2 > 0.0) {
+                    return Err(bad(
+                        "camera_cov_xx_arcsec2..camera_cov_zz_arcsec2",
+                        &joined(),
+                        "expected a positive definite covariance (arcsec^2, camera axes)".into(),
+                    ));
+                }
+                camera_cov_arcsec2 = Some(v);
+            }
+        }
         let (mut tracker_sigma_arcsec, mut camera_sigma_arcsec) = (None, None);
         if let Some(s) = self.sigmas {
             let mut v = [0.0; 6];
             for (k, slot) in v.iter_mut().enumerate() {
                 let cell = text(s[k]);
+                if k >= 3 && camera_cov_arcsec2.is_some() {
+                    if !cell.is_empty() {
+                        return Err(bad(
+                            SIGMAS[k],
+                            cell,
+                            "the row gives the camera's covariance: its camera sigmas must be \
+                             empty (the two could disagree)"
+                                .into(),
+                        ));
+                    }
+                    continue;
+                }
                 if k >= 3 && cell.is_empty() && camera.is_none() {
                     continue;
                 }
@@ -390,7 +479,7 @@ impl Columns {
                 *slot = x;
             }
             tracker_sigma_arcsec = Some([v[0], v[1], v[2]]);
-            if camera.is_some() {
+            if camera.is_some() && camera_cov_arcsec2.is_none() {
                 camera_sigma_arcsec = Some([v[3], v[4], v[5]]);
             }
         }
@@ -404,6 +493,7 @@ impl Columns {
             camera,
             tracker_sigma_arcsec,
             camera_sigma_arcsec,
+            camera_cov_arcsec2,
         })
     }
 }
@@ -418,9 +508,7 @@ pub fn observations(rows: &[TelemetryRow], system: &System) -> Vec<Observation> 
                 .unwrap_or(system.tracker_sigma_arcsec)));
             let camera = r.camera.map(|attitude| CameraSolution {
                 attitude,
-                cov: covariance_from_sigmas(rad(r
-                    .camera_sigma_arcsec
-                    .unwrap_or(system.camera_sigma_arcsec))),
+                cov: r.camera_covariance(system.camera_sigma_arcsec),
             });
             Observation {
                 motion: None,
@@ -437,14 +525,29 @@ pub fn observations(rows: &[TelemetryRow], system: &System) -> Vec<Observation> 
         .collect()
 }
 
-/// Writes rows as a telemetry CSV (with the sigma columns when every row has tracker sigmas).
-/// The text is that of [`TelemetryWriter`] (with the same `with_sigmas`).
+/// Which optional column groups a written telemetry file has.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct WrittenColumns {
+    /// The six sigma columns (tracker and camera).
+    pub sigmas: bool,
+    /// The six camera covariance columns. A row with a covariance is written with it and
+    /// empty camera sigmas; without these columns its camera sigmas are the square roots of
+    /// its covariance's diagonal (the correlations are then lost, never the sigmas).
+    pub camera_cov: bool,
+}
+
+/// Writes rows as a telemetry CSV: with the sigma columns when every row has tracker sigmas,
+/// with the camera covariance columns when a row has a covariance. The text is that of
+/// [`TelemetryWriter`] with the same [`WrittenColumns`].
 pub fn write_telemetry(rows: &[TelemetryRow], comment: &str) -> String {
-    let with_sigmas = !rows.is_empty() && rows.iter().all(|r| r.tracker_sigma_arcsec.is_some());
+    let columns = WrittenColumns {
+        sigmas: !rows.is_empty() && rows.iter().all(|r| r.tracker_sigma_arcsec.is_some()),
+        camera_cov: rows.iter().any(|r| r.camera_cov_arcsec2.is_some()),
+    };
     let mut out = String::new();
-    push_header(&mut out, comment, with_sigmas);
+    push_header(&mut out, comment, columns);
     for r in rows {
-        push_row(&mut out, r, with_sigmas);
+        push_row(&mut out, r, columns);
     }
     out
 }
@@ -459,20 +562,33 @@ pub fn write_telemetry(rows: &[TelemetryRow], comment: &str) -> String {
 #[derive(Debug)]
 pub struct TelemetryWriter<W: Write> {
     out: W,
-    with_sigmas: bool,
+    columns: WrittenColumns,
     line: String,
     rows: u64,
 }
 
 impl<W: Write> TelemetryWriter<W> {
-    /// Starts a file: writes the comment (each line as `# line`) and the header.
-    pub fn new(mut out: W, comment: &str, with_sigmas: bool) -> io::Result<Self> {
+    /// Starts a file: writes the comment (each line as `# line`) and the header, with the
+    /// sigma columns when `with_sigmas` and without the camera covariance columns.
+    pub fn new(out: W, comment: &str, with_sigmas: bool) -> io::Result<Self> {
+        Self::with_columns(
+            out,
+            comment,
+            WrittenColumns {
+                sigmas: with_sigmas,
+                camera_cov: false,
+            },
+        )
+    }
+
+    /// Starts a file with the optional column groups of `columns`.
+    pub fn with_columns(mut out: W, comment: &str, columns: WrittenColumns) -> io::Result<Self> {
         let mut line = String::new();
-        push_header(&mut line, comment, with_sigmas);
+        push_header(&mut line, comment, columns);
         out.write_all(line.as_bytes())?;
         Ok(Self {
             out,
-            with_sigmas,
+            columns,
             line,
             rows: 0,
         })
@@ -481,7 +597,7 @@ impl<W: Write> TelemetryWriter<W> {
     /// Writes one row.
     pub fn write_row(&mut self, row: &TelemetryRow) -> io::Result<()> {
         self.line.clear();
-        push_row(&mut self.line, row, self.with_sigmas);
+        push_row(&mut self.line, row, self.columns);
         self.out.write_all(self.line.as_bytes())?;
         self.rows += 1;
         Ok(())
@@ -500,23 +616,27 @@ impl<W: Write> TelemetryWriter<W> {
 }
 
 /// The comment lines and the header line.
-fn push_header(out: &mut String, comment: &str, with_sigmas: bool) {
+fn push_header(out: &mut String, comment: &str, columns: WrittenColumns) {
     for line in comment.lines() {
         out.push_str("# ");
         out.push_str(line);
         out.push('\n');
     }
     out.push_str(&REQUIRED.join(","));
-    if with_sigmas {
+    if columns.sigmas {
         out.push(',');
         out.push_str(&SIGMAS.join(","));
+    }
+    if columns.camera_cov {
+        out.push(',');
+        out.push_str(&CAMERA_COV.join(","));
     }
     out.push('\n');
 }
 
 /// One row's line: numbers in Rust's shortest round-trip formatting (`{}`), empty cells for
 /// a missing camera solution or camera sigmas.
-fn push_row(out: &mut String, r: &TelemetryRow, with_sigmas: bool) {
+fn push_row(out: &mut String, r: &TelemetryRow, columns: WrittenColumns) {
     // Writing into a String cannot fail.
     let t = r.tracker.to_wxyz();
     let _ = write!(
@@ -531,14 +651,32 @@ fn push_row(out: &mut String, r: &TelemetryRow, with_sigmas: bool) {
         }
         None => out.push_str(",,,,"),
     }
-    if with_sigmas {
+    let cov = r.camera.and(r.camera_cov_arcsec2);
+    if columns.sigmas {
         let s = r.tracker_sigma_arcsec.unwrap_or([0.0; 3]);
         let _ = write!(out, ",{},{},{}", s[0], s[1], s[2]);
-        match r.camera_sigma_arcsec {
+        let camera_sigma = match cov {
+            Some(_) if columns.camera_cov => None,
+            Some(c) => Some([c[0], c[3], c[5]].map(f64::sqrt)),
+            None => r.camera.and(r.camera_sigma_arcsec),
+        };
+        match camera_sigma {
             Some(s) => {
                 let _ = write!(out, ",{},{},{}", s[0], s[1], s[2]);
             }
             None => out.push_str(",,,"),
+        }
+    }
+    if columns.camera_cov {
+        match cov {
+            Some(c) => {
+                let _ = write!(
+                    out,
+                    ",{},{},{},{},{},{}",
+                    c[0], c[1], c[2], c[3], c[4], c[5]
+                );
+            }
+            None => out.push_str(",,,,,,"),
         }
     }
     out.push('\n');
@@ -632,6 +770,112 @@ time_s,frame_id,tracker_qw,tracker_qx,tracker_qy,tracker_qz,outer_deg,inner_deg,
             again.lines().nth(2),
             Some("1,2,0.7071067811865476,0.7071067811865476,0,0,-10,5,,,,,2,2.5,15,,,")
         );
+    }
+
+    /// A row's camera covariance (arcsec^2, camera axes, correlations included) travels
+    /// through the file exactly and becomes the observation's covariance (rad^2); rows
+    /// without it keep their sigmas; a file without the covariance columns keeps the sigmas
+    /// (square roots of the diagonal), never the system's default.
+    #[test]
+    fn the_camera_covariance_columns_round_trip_into_the_observations() {
+        let mut rows = read_telemetry(GOOD.as_bytes(), "t.csv", &system(), false)
+            .unwrap()
+            .rows;
+        // Strongly correlated x-roll, as QUEST gives for a few close stars.
+        let cov = [4.0, -0.5, 20.0, 2.25, 3.0, 900.0];
+        for r in &mut rows {
+            r.tracker_sigma_arcsec = Some([2.0, 2.5, 15.0]);
+            r.camera_sigma_arcsec = r.camera.map(|_| [1.0, 1.5, 30.0]);
+        }
+        rows[0].camera_sigma_arcsec = None;
+        rows[0].camera_cov_arcsec2 = Some(cov);
+        let text = write_telemetry(&rows, "");
+        assert!(
+            text.lines()
+                .next()
+                .unwrap()
+                .ends_with(",camera_cov_zz_arcsec2")
+        );
+        let back = read_telemetry(text.as_bytes(), "w.csv", &system(), false).unwrap();
+        assert_eq!(back.rows[0].camera_cov_arcsec2, Some(cov));
+        assert_eq!(back.rows[0].camera_sigma_arcsec, None);
+        assert_eq!(back.rows[2].camera_cov_arcsec2, None);
+        assert_eq!(back.rows[2].camera_sigma_arcsec, Some([1.0, 1.5, 30.0]));
+        let obs = observations(&back.rows, &system());
+        let rad2 = ARCSEC_PER_RAD * ARCSEC_PER_RAD;
+        let m = obs[0].camera.unwrap().cov * rad2;
+        let expected = Matrix3::new(4.0, -0.5, 20.0, -0.5, 2.25, 3.0, 20.0, 3.0, 900.0);
+        assert!((m - expected).norm() < 1e-9, "{m}");
+        let m2 = obs[2].camera.unwrap().cov * rad2;
+        assert!(
+            (m2 - Matrix3::from_diagonal(&nalgebra::Vector3::new(1.0, 2.25, 900.0))).norm() < 1e-9
+        );
+        // Without the covariance columns (a writer that does not have them): the sigmas.
+        let mut w = TelemetryWriter::new(Vec::new(), "", true).unwrap();
+        for r in &rows {
+            w.write_row(r).unwrap();
+        }
+        let text = String::from_utf8(w.finish().unwrap()).unwrap();
+        let back = read_telemetry(text.as_bytes(), "n.csv", &system(), false).unwrap();
+        assert_eq!(back.rows[0].camera_sigma_arcsec, Some([2.0, 1.5, 30.0]));
+    }
+
+    #[test]
+    fn a_bad_camera_covariance_is_refused_naming_its_columns() {
+        let header = "time_s,frame_id,tracker_qw,tracker_qx,tracker_qy,tracker_qz,outer_deg,inner_deg,camera_qw,camera_qx,camera_qy,camera_qz,tracker_sigma_x_arcsec,tracker_sigma_y_arcsec,tracker_sigma_roll_arcsec,camera_sigma_x_arcsec,camera_sigma_y_arcsec,camera_sigma_roll_arcsec,camera_cov_xx_arcsec2,camera_cov_xy_arcsec2,camera_cov_xz_arcsec2,camera_cov_yy_arcsec2,camera_cov_yz_arcsec2,camera_cov_zz_arcsec2";
+        let read = |row: &str| {
+            read_telemetry(
+                format!("{header}\n{row}\n").as_bytes(),
+                "c.csv",
+                &system(),
+                false,
+            )
+        };
+        let good = "0,1,1,0,0,0,10,20,1,0,0,0,2,2,15,,,,4,1,0,4,0,900";
+        assert!(read(good).is_ok());
+        let refused = |row: &str, column: &str, words: &str| match read(row) {
+            Err(TelemetryError::Row(b)) => {
+                assert_eq!((b.line, b.column.as_str()), (2, column), "{b}");
+                assert!(b.reason.contains(words), "{b}");
+            }
+            other => panic!("{row}: {other:?}"),
+        };
+        // |xy| > sqrt(xx yy): not positive definite.
+        refused(
+            "0,1,1,0,0,0,10,20,1,0,0,0,2,2,15,,,,4,5,0,4,0,900",
+            "camera_cov_xx_arcsec2..camera_cov_zz_arcsec2",
+            "positive definite",
+        );
+        refused(
+            "0,1,1,0,0,0,10,20,1,0,0,0,2,2,15,,,,4,1,0,4,0,-900",
+            "camera_cov_xx_arcsec2..camera_cov_zz_arcsec2",
+            "positive definite",
+        );
+        refused(
+            "0,1,1,0,0,0,10,20,1,0,0,0,2,2,15,,,,4,1,x,4,0,900",
+            "camera_cov_xz_arcsec2",
+            "finite number",
+        );
+        // Sigmas and covariance on one row could disagree.
+        refused(
+            "0,1,1,0,0,0,10,20,1,0,0,0,2,2,15,1,1,1,4,1,0,4,0,900",
+            "camera_sigma_x_arcsec",
+            "must be empty",
+        );
+        // A covariance without a camera solution.
+        refused(
+            "0,1,1,0,0,0,10,20,,,,,2,2,15,,,,4,1,0,4,0,900",
+            "camera_cov_xx_arcsec2..camera_cov_zz_arcsec2",
+            "without a camera solution",
+        );
+        // The six come together.
+        let partial = header.replace(",camera_cov_zz_arcsec2", "");
+        match read_telemetry(format!("{partial}\n").as_bytes(), "p.csv", &system(), false) {
+            Err(TelemetryError::Header { message, .. }) => {
+                assert!(message.contains("camera_cov_zz_arcsec2"), "{message}")
+            }
+            other => panic!("{other:?}"),
+        }
     }
 
     #[test]

@@ -56,11 +56,24 @@ pub fn observation(
         (Some(w), Some(x), Some(y), Some(z)) if r.status.has_attitude() => {
             let attitude = Rotation::from_wxyz([w, x, y, z])
                 .map_err(|e| reject("camera_qw..camera_qz", &e))?;
-            let cov = covariance_from_sigmas([
-                sigma_rad(r.camera_sigma_x_arcsec),
-                sigma_rad(r.camera_sigma_y_arcsec),
-                sigma_rad(r.camera_sigma_roll_arcsec),
-            ]);
+            let cov = match r.camera_covariance_arcsec2(CAMERA_SIGMA_FLOOR_ARCSEC) {
+                Some(c) => {
+                    let m = Matrix3::new(c[0], c[1], c[2], c[1], c[3], c[4], c[2], c[4], c[5])
+                        / (ARCSEC_PER_RAD * ARCSEC_PER_RAD);
+                    if m.cholesky().is_none() {
+                        return Err(reject(
+                            "camera_sigma_*_arcsec, camera_cov_*_arcsec2",
+                            &"not a positive definite covariance",
+                        ));
+                    }
+                    m
+                }
+                None => covariance_from_sigmas([
+                    sigma_rad(r.camera_sigma_x_arcsec),
+                    sigma_rad(r.camera_sigma_y_arcsec),
+                    sigma_rad(r.camera_sigma_roll_arcsec),
+                ]),
+            };
             Some(CameraSolution { attitude, cov })
         }
         _ => None,
