@@ -19,10 +19,15 @@ pub(crate) struct Args {}
 /// The checks before the tests, as argument lists for `cargo`.
 const CHECKS: &[&[&str]] = &[
     &["fmt", "--all", "--check"],
+    // In the release profile, the tests' and the main job's: the build scripts and proc
+    // macros the release build of xtask (`cargo xtask` itself) already compiled are reused,
+    // instead of a second, dev-profile set (compiled at opt-level 2 by the workspace's
+    // `profile.dev.package."*"`). The lints are the same.
     &[
         "clippy",
         "--workspace",
         "--all-targets",
+        "--release",
         "--",
         "-D",
         "warnings",
