@@ -9,6 +9,12 @@
 //! rotation vector of `A4 (model A4)^-1`, in camera components (x, y cross-axis; z roll),
 //! arcseconds.
 
+mod latency;
+
+pub use latency::{
+    LatencyLoop, MOTION_RAD_S, StreamFit, StreamRun, calibrate_streams, default_stream_terms,
+};
+
 use boresight_calib::{
     Breathing, CalibError, CalibratedModel, DownWeightReason, DownWeighted, FullModelParams,
     ModelTerms, Observation, PaperParams, PaperVerdict, TwoAngleParams, Verdict, fit_full_model,
@@ -68,7 +74,8 @@ pub const TERM_NAMES: [&str; 6] = [
     "breathing2",
 ];
 
-/// The optional terms of the names `names` (see [`TERM_NAMES`]). The breathing terms take
+/// The optional terms of the names `names` (see [`TERM_NAMES`]; `none` adds nothing, for an
+/// explicit choice of no terms). The breathing terms take
 /// their period from the system file's `orbit_period_s` and their phase zero from its
 /// `orbit_phase_epoch` (default: the epoch of the frames' times); the error names what is
 /// missing or unknown.
@@ -78,6 +85,7 @@ pub fn model_terms(names: &[String], system: &System) -> Result<ModelTerms, Stri
         match name.as_str() {
             "encoder-scale" => terms.encoder_scale = true,
             "once-per-rev" => terms.encoder_once_per_rev = true,
+            "none" => {}
             "camera-offset" => terms.camera_time_offset = true,
             "tracker-offset" => terms.tracker_time_offset = true,
             "breathing" | "breathing2" => {
@@ -568,6 +576,7 @@ fn finish(
             .collect(),
         noise: Some(e.noise),
         terms: e.terms,
+        streams: None,
     };
     let calibration = Calibration::new(file, source_name, "")
         .map_err(|e| format!("the estimate is not a valid calibration: {}", e.message))?;

@@ -49,9 +49,10 @@ mod file;
 mod tests;
 
 pub use file::{
-    CalibrationFile, ChainArcsec, FORMAT_VERSION, FrameAccount, FrameNote, ModelKind, NoiseFound,
-    Observability, Observable, ObservableVerdict, Parameter, ResidualStats, SkippedRow,
-    TermParameter, TermsFound, Unobservable, Wxyz, mounts_wxyz,
+    AberrationFound, CalibrationFile, ChainArcsec, FORMAT_VERSION, FrameAccount, FrameNote,
+    ModelKind, NoiseFound, Observability, Observable, ObservableVerdict, OffsetLoop, OffsetStep,
+    Parameter, ResidualStats, SkipCounts, SkippedRow, StreamsFound, TermParameter, TermsFound,
+    Unobservable, Wxyz, mounts_wxyz,
 };
 
 use boresight_calib::{

@@ -206,7 +206,8 @@ pub struct TimedPrediction {
 }
 
 /// Predicts the camera's true geometric attitude at each query instant from the tracker and
-/// encoders interpolated there (aberration-corrected as the system file says, when a velocity
+/// encoders interpolated there (the tracker at its stamp for the instant, the instant minus
+/// the calibration's tracker time offset; aberration-corrected as the system file says, when a velocity
 /// stream is given), one per query in the query file's order.
 pub fn predict_at_times(
     calibration: &Calibration,
@@ -218,6 +219,11 @@ pub fn predict_at_times(
 ) -> Result<Vec<TimedPrediction>, PredictError> {
     check_mounts(calibration, calibration_name, system, system_name)?;
     let uncertainty = calibration.uncertainty();
+    // The tracker read at its own stamp for the instant (not moved to first order): the
+    // model then has no tracker offset left to apply.
+    let tracker_offset_s = calibration.model.values.tracker_time_offset_s;
+    let mut model = calibration.model;
+    model.values.tracker_time_offset_s = 0.0;
     Ok(queries
         .times
         .iter()
@@ -227,21 +233,20 @@ pub fn predict_at_times(
                 .frame_ids
                 .as_ref()
                 .and_then(|ids| ids.get(k).copied());
-            let prediction = streams.sample(system, t).map(|s| {
-                let camera =
-                    calibration
-                        .model
-                        .predict_true(&s.tracker, &s.angles, t, Some(&s.motion));
-                at_pose(
-                    calibration,
-                    uncertainty.as_ref(),
-                    frame_id.unwrap_or(k as u64),
-                    camera,
-                    &s.tracker_cov,
-                    &s.angles,
-                    t,
-                )
-            });
+            let prediction = streams
+                .sample_shifted(system, t, tracker_offset_s)
+                .map(|s| {
+                    let camera = model.predict_true(&s.tracker, &s.angles, t, Some(&s.motion));
+                    at_pose(
+                        calibration,
+                        uncertainty.as_ref(),
+                        frame_id.unwrap_or(k as u64),
+                        camera,
+                        &s.tracker_cov,
+                        &s.angles,
+                        t,
+                    )
+                });
             TimedPrediction {
                 time: queries.text.get(k).cloned().unwrap_or_default(),
                 frame_id,

@@ -727,6 +727,27 @@ impl fmt::Display for AberrationApplied {
     }
 }
 
+/// The time offsets the streams are sampled at, seconds: a camera frame stamped `s` is the
+/// instant `s + camera_s` of the encoders' clock; a tracker attitude stamped `s` is the
+/// attitude at `s + tracker_s`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TimeOffsets {
+    /// The camera's.
+    pub camera_s: f64,
+    /// The tracker's.
+    pub tracker_s: f64,
+}
+
+impl TimeOffsets {
+    /// A camera offset alone.
+    pub fn camera(camera_s: f64) -> Self {
+        Self {
+            camera_s,
+            tracker_s: 0.0,
+        }
+    }
+}
+
 /// The tracker and gimbal at one instant, interpolated.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sample {
@@ -829,10 +850,28 @@ impl Streams {
 
     /// The tracker and gimbal at `t` (seconds since the epoch).
     pub fn sample(&self, system: &System, t: f64) -> Result<Sample, SkipReason> {
+        self.sample_shifted(system, t, 0.0)
+    }
+
+    /// The tracker and gimbal at instant `t` of the encoders' clock, the tracker read at its
+    /// stamp `t - tracker_offset_s` (a tracker attitude stamped `s` is the attitude at
+    /// `s + tracker_offset_s`).
+    pub fn sample_shifted(
+        &self,
+        system: &System,
+        t: f64,
+        tracker_offset_s: f64,
+    ) -> Result<Sample, SkipReason> {
         let tr = &self.tracker;
         let miss = |stream| move |miss| SkipReason { stream, miss };
-        let (q, rate) = interp::attitude(&tr.times.times, &tr.attitudes, t, tr.times.max_gap_s)
-            .map_err(miss(StreamKind::Tracker))?;
+        let t_tracker = t - tracker_offset_s;
+        let (q, rate) = interp::attitude(
+            &tr.times.times,
+            &tr.attitudes,
+            t_tracker,
+            tr.times.max_gap_s,
+        )
+        .map_err(miss(StreamKind::Tracker))?;
         let en = &self.encoders;
         let (outer, outer_rate) = interp::angle(&en.times.times, &en.outer, t, en.times.max_gap_s)
             .map_err(miss(StreamKind::Encoders))?;
@@ -861,7 +900,7 @@ impl Streams {
         let i = tr
             .times
             .times
-            .partition_point(|&x| x <= t)
+            .partition_point(|&x| x <= t_tracker)
             .saturating_sub(1);
         let sig = tr
             .sigmas_arcsec
@@ -891,6 +930,19 @@ impl Streams {
         camera: &CameraStream,
         camera_offset_s: f64,
     ) -> StreamObservations {
+        self.observations_at(system, camera, &TimeOffsets::camera(camera_offset_s))
+    }
+
+    /// One observation per camera frame at its stamp plus the camera offset, the tracker read
+    /// at that instant minus the tracker offset ([`Streams::sample_shifted`]), with the frames
+    /// that could not be interpolated skipped and listed.
+    pub fn observations_at(
+        &self,
+        system: &System,
+        camera: &CameraStream,
+        offsets: &TimeOffsets,
+    ) -> StreamObservations {
+        let camera_offset_s = offsets.camera_s;
         let mut out = StreamObservations {
             observations: Vec::with_capacity(camera.times.times.len()),
             lines: Vec::with_capacity(camera.times.times.len()),
@@ -900,7 +952,7 @@ impl Streams {
         let camera_axis = UnitVector::from_unit_unchecked(system.streams.camera_boresight);
         for (k, &stamp) in camera.times.times.iter().enumerate() {
             let t = stamp + camera_offset_s;
-            let sample = match self.sample(system, t) {
+            let sample = match self.sample_shifted(system, t, offsets.tracker_s) {
                 Ok(s) => s,
                 Err(reason) => {
                     out.skipped.push(FrameSkip {

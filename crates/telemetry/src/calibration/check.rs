@@ -2,11 +2,11 @@
 //! quaternions, correlations square and within [-1, 1], counts consistent), each error at the
 //! line of its field.
 
-use boresight_calib::CalibratedModel;
+use boresight_calib::{CalibratedModel, TermValues};
 use boresight_frames::gimbal::Mounts;
 use boresight_frames::{Body, GimbalBase, Rotation, StarTracker};
 
-use super::file::{CalibrationFile, FORMAT_VERSION, ModelKind, q4};
+use super::file::{CalibrationFile, FORMAT_VERSION, ModelKind, OffsetStep, StreamsFound, q4};
 use super::{Calibration, CalibrationError};
 use crate::system::line_of;
 
@@ -187,6 +187,11 @@ impl Calibration {
             }
             Some(t) => (t.model, t.values().map_err(|m| fail("terms", m))?),
         };
+        if let Some(st) = &file.streams
+            && let Err((field, message)) = streams_consistent(st, &file, &values)
+        {
+            return Err(fail(field, message));
+        }
         if let Err((field, message)) = consistent(&file) {
             return Err(fail(field, message));
         }
@@ -201,6 +206,102 @@ impl Calibration {
         };
         Ok(Self { file, model })
     }
+}
+
+/// The stream section's counts and offsets against each other and the terms: the frames
+/// read are the observations plus the skipped ones, the counts by reason add up, the loop's
+/// figures are finite, a converged loop's last corrections are within its tolerance, and the
+/// offsets the model predicts with are the last sampled ones plus their corrections.
+fn streams_consistent(
+    st: &StreamsFound,
+    file: &CalibrationFile,
+    values: &TermValues,
+) -> Result<(), (&'static str, String)> {
+    let rows = file.frames.rows;
+    if st.camera_frames != rows + st.skipped_frames.len() {
+        return Err((
+            "camera_frames",
+            format!(
+                "{} camera frames, but {rows} frames used plus {} skipped",
+                st.camera_frames,
+                st.skipped_frames.len()
+            ),
+        ));
+    }
+    if st.skip_counts.total() != st.skipped_frames.len() {
+        return Err((
+            "skip_counts",
+            format!(
+                "the counts add up to {}, but {} skipped frames are listed",
+                st.skip_counts.total(),
+                st.skipped_frames.len()
+            ),
+        ));
+    }
+    let l = &st.offsets;
+    if !(l.tolerance_ms.is_finite() && l.tolerance_ms > 0.0) {
+        return Err((
+            "tolerance_ms",
+            format!("expected a positive tolerance, found {}", l.tolerance_ms),
+        ));
+    }
+    let Some(last) = l.steps.last() else {
+        return Err(("steps", "expected at least one fit".to_owned()));
+    };
+    let figures = |s: &OffsetStep| {
+        [
+            s.camera_sampled_ms,
+            s.tracker_sampled_ms,
+            s.camera_correction_ms,
+            s.tracker_correction_ms,
+        ]
+    };
+    if let Some(s) = l
+        .steps
+        .iter()
+        .find(|s| !figures(s).iter().all(|v| v.is_finite()))
+    {
+        return Err((
+            "steps",
+            format!("expected finite offsets, found {:?}", figures(s)),
+        ));
+    }
+    let within = last.camera_correction_ms.abs() < l.tolerance_ms
+        && last.tracker_correction_ms.abs() < l.tolerance_ms;
+    if l.converged && !within {
+        return Err((
+            "converged",
+            format!(
+                "the loop is said to have converged, but its last corrections {} and {} ms \
+                 exceed its tolerance {} ms",
+                last.camera_correction_ms, last.tracker_correction_ms, l.tolerance_ms
+            ),
+        ));
+    }
+    let totals = [
+        (
+            "camera",
+            values.camera_time_offset_s * 1e3,
+            last.camera_sampled_ms + last.camera_correction_ms,
+        ),
+        (
+            "tracker",
+            values.tracker_time_offset_s * 1e3,
+            last.tracker_sampled_ms + last.tracker_correction_ms,
+        ),
+    ];
+    for (which, term, total) in totals {
+        if (term - total).abs() > 1e-9 * (1.0 + total.abs()) {
+            return Err((
+                "offsets",
+                format!(
+                    "the {which} time offset of the terms, {term} ms, is not the last sampled \
+                     offset plus its correction, {total} ms"
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// How far a written value may differ from the one it must equal, arcsec (the files write

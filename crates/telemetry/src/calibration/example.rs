@@ -91,6 +91,7 @@ impl Calibration {
                 sandwich_ratio: vec![Some(1.01); 7],
             }),
             terms: None,
+            streams: None,
         };
         Calibration::new(file, "example.ron", "")
     }

@@ -238,6 +238,115 @@ pub struct CalibrationFile {
     /// files of earlier versions).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub terms: Option<TermsFound>,
+    /// How the frames were made from sensor streams (absent for a telemetry CSV, and from
+    /// files of earlier versions).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub streams: Option<StreamsFound>,
+}
+
+/// How a calibration's frames were made from the sensor streams: the frames skipped and why,
+/// the aberration correction, the terms chosen by default, and the latency loop.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StreamsFound {
+    /// Camera frames read (the observations plus `skipped_frames`).
+    pub camera_frames: usize,
+    /// The frames at whose instant a stream could not be interpolated, with the reason.
+    pub skipped_frames: Vec<FrameNote>,
+    /// `skipped_frames` counted by reason.
+    pub skip_counts: SkipCounts,
+    /// Whether aberration was corrected, and why not.
+    pub aberration: AberrationFound,
+    /// The optional terms chosen because `--terms` was not given, each with why (empty when
+    /// the terms were given).
+    #[serde(default)]
+    pub default_terms: Vec<String>,
+    /// The latency loop: the offsets the streams were sampled at and the fits' corrections.
+    pub offsets: OffsetLoop,
+}
+
+/// Skipped frames counted by stream and reason.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SkipCounts {
+    /// Outside the tracker stream (no extrapolation).
+    pub tracker_outside: usize,
+    /// In a gap of the tracker stream.
+    pub tracker_gap: usize,
+    /// Outside the encoder stream.
+    pub encoders_outside: usize,
+    /// In a gap of the encoder stream.
+    pub encoders_gap: usize,
+    /// Outside the velocity stream.
+    pub velocity_outside: usize,
+    /// In a gap of the velocity stream.
+    pub velocity_gap: usize,
+}
+
+impl SkipCounts {
+    /// From `[(outside, gap)]` of tracker, encoders, velocity.
+    pub fn from_pairs(c: [(usize, usize); 3]) -> Self {
+        Self {
+            tracker_outside: c[0].0,
+            tracker_gap: c[0].1,
+            encoders_outside: c[1].0,
+            encoders_gap: c[1].1,
+            velocity_outside: c[2].0,
+            velocity_gap: c[2].1,
+        }
+    }
+
+    /// Every skipped frame.
+    pub fn total(&self) -> usize {
+        self.tracker_outside
+            + self.tracker_gap
+            + self.encoders_outside
+            + self.encoders_gap
+            + self.velocity_outside
+            + self.velocity_gap
+    }
+}
+
+/// The aberration correction of a stream calibration.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum AberrationFound {
+    /// Off: no velocity stream (`--velocity`) was given; attitudes used as reported.
+    NoVelocity,
+    /// On, from the velocity stream: which sensors' attitudes were corrected here (the system
+    /// file says `Uncorrected`); the others were used as reported (already corrected).
+    Applied {
+        /// The tracker's.
+        tracker_corrected: bool,
+        /// The camera's.
+        camera_corrected: bool,
+    },
+}
+
+/// The latency loop of a stream calibration (`boresight_telemetry::calibrate::LatencyLoop`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OffsetLoop {
+    /// The loop stops when both corrections are below this, ms.
+    pub tolerance_ms: f64,
+    /// Whether it did (false: it stopped at its largest number of fits, or the offsets are not
+    /// estimated, see `steps`).
+    pub converged: bool,
+    /// Each fit: the offsets the streams were sampled at and the corrections it estimated.
+    pub steps: Vec<OffsetStep>,
+}
+
+/// One fit of the latency loop, ms.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OffsetStep {
+    /// The camera offset the streams were sampled at.
+    pub camera_sampled_ms: f64,
+    /// The tracker offset the tracker stream was sampled at.
+    pub tracker_sampled_ms: f64,
+    /// The fit's camera offset about it (0 when the term is off).
+    pub camera_correction_ms: f64,
+    /// The fit's tracker offset about it.
+    pub tracker_correction_ms: f64,
 }
 
 /// The optional terms a full-model calibration estimated (see `boresight_calib::terms`).

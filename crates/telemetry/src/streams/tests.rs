@@ -651,3 +651,210 @@ fn camera_covariance_columns_are_read_in_camera_axes() {
     assert!(c.solutions[1].is_none());
     let _: Rotation<Icrs, Camera> = Rotation::from_quaternion_unchecked(c.solutions[0].unwrap().0);
 }
+
+// ---- the latency loop ----------------------------------------------------------------------
+
+/// Calibrates the streams with the latency loop and the given terms.
+fn loop_fit(
+    system: &System,
+    streams: &Streams,
+    camera: &CameraStream,
+    terms: &[&str],
+) -> crate::calibrate::StreamRun {
+    let mut params = CalibrateParams::new(ModelKind::Full);
+    let names: Vec<String> = terms.iter().map(|s| (*s).to_owned()).collect();
+    params.full.terms = crate::calibrate::model_terms(&names, system).unwrap();
+    crate::calibrate::calibrate_streams(
+        system,
+        streams,
+        camera,
+        &[],
+        "C.csv",
+        &params,
+        &crate::calibrate::StreamFit::default(),
+    )
+    .unwrap()
+}
+
+fn term(run: &crate::calibrate::StreamRun, name: &str) -> f64 {
+    let t = run.run.calibration.file.terms.as_ref().unwrap();
+    t.parameters.iter().find(|p| p.name == name).unwrap().value
+}
+
+#[test]
+fn the_latency_loop_recovers_a_large_latency_exactly() {
+    // 250 ms of latency on the 1 deg/s scans (truth written in `data_set`, apart from the
+    // model): one first-order fit at offset 0 is off by the neglected second-order motion;
+    // re-sampled at its estimate and fitted again, the offset settles within the loop's 1 us
+    // tolerance on the truth, the chain within 1e-3 arcsec.
+    let system = system("");
+    let latency = 0.25;
+    let data = data_set(1_000.0, latency, truth_tracker);
+    let (streams, camera) = read(&data, &system);
+    let run = loop_fit(&system, &streams, &camera, &["camera-offset"]);
+    let st = run.run.calibration.file.streams.as_ref().unwrap();
+    let steps = &st.offsets.steps;
+    let first = steps[0].camera_correction_ms;
+    let got = term(&run, "camera_time_offset");
+    println!(
+        "latency 250 ms: first-order fit {first:.6} ms, loop {got:.9} ms after {} fits: {steps:?}",
+        steps.len()
+    );
+    assert!(st.offsets.converged, "{:?}", st.offsets);
+    assert!(steps.len() >= 2 && steps.len() <= 8, "{steps:?}");
+    // Measured: the loop 1.2e-7 ms from the truth after 3 fits, the first fit 0.0131 ms.
+    assert!(
+        (got - latency * 1e3).abs() < 1e-4,
+        "loop {got} ms vs truth {} ms",
+        latency * 1e3
+    );
+    // The one-shot first-order estimate is measurably off (the loop is needed).
+    assert!(
+        (first - latency * 1e3).abs() > 5e-3,
+        "first-order {first} ms"
+    );
+    let truth = chain().fold().to_parameters();
+    let fit = run.run.calibration.model.chain.to_parameters();
+    for (t, g) in truth.iter().zip(fit) {
+        assert!(
+            (t - g).abs() * ARCSEC_PER_RAD < 1e-3,
+            "{truth:?} vs {fit:?}"
+        );
+    }
+    assert!(run.run.calibration.file.residuals.boresight_rms_arcsec < 1e-3);
+    // The model predicts with the total offset.
+    let v = run.run.calibration.model.values.camera_time_offset_s;
+    assert!((v * 1e3 - got).abs() < 1e-12);
+    assert_eq!(st.camera_frames, camera.times.times.len());
+    assert_eq!(
+        st.aberration,
+        crate::calibration::AberrationFound::NoVelocity
+    );
+}
+
+#[test]
+fn the_latency_loop_recovers_camera_and_tracker_offsets_together() {
+    // The tracker's stamps 40 ms late (an attitude stamped s is the truth at s + 0.04), the
+    // camera's 25 ms: the tracker turns otherwise than the gimbal, so both are observable.
+    let system = system("");
+    let data = data_set(1_000.0, 0.025, |s| truth_tracker(s + 0.04));
+    let (streams, camera) = read(&data, &system);
+    let run = loop_fit(
+        &system,
+        &streams,
+        &camera,
+        &["camera-offset", "tracker-offset"],
+    );
+    let st = run.run.calibration.file.streams.as_ref().unwrap();
+    let (c, t) = (
+        term(&run, "camera_time_offset"),
+        term(&run, "tracker_time_offset"),
+    );
+    println!("camera {c:.9} ms, tracker {t:.9} ms: {:?}", st.offsets);
+    assert!(st.offsets.converged);
+    // Measured: 3.7e-8 and 3.6e-7 ms from the truth after 2 fits.
+    assert!(
+        (c - 25.0).abs() < 1e-4 && (t - 40.0).abs() < 1e-4,
+        "{c} {t}"
+    );
+    assert!(run.run.calibration.file.residuals.boresight_rms_arcsec < 1e-3);
+}
+
+#[test]
+fn the_stream_section_survives_the_file_and_is_checked_on_reading() {
+    use crate::calibration::Calibration;
+    let system = system("");
+    let mut data = data_set(200.0, 0.025, truth_tracker);
+    // A camera frame after the encoders end: skipped, counted, listed.
+    data.camera.push_str(&format!(
+        "{},0.03,1,0,0,0\n",
+        tag(at(240.0), TimeScale::UTC)
+    ));
+    let (streams, camera) = read(&data, &system);
+    let run = loop_fit(&system, &streams, &camera, &["camera-offset"]);
+    let c = &run.run.calibration;
+    let st = c.file.streams.as_ref().unwrap();
+    assert_eq!(st.skipped_frames.len(), 1);
+    assert_eq!(st.skip_counts.tracker_outside, 1);
+    assert!(
+        st.skipped_frames[0]
+            .reason
+            .contains("outside the tracker stream")
+    );
+    for text in [c.to_ron(), c.to_json()] {
+        let back = Calibration::parse_any(&text, "cal").unwrap();
+        assert_eq!(&back.file, &c.file);
+        assert_eq!(back.model, c.model);
+    }
+    // Counts that do not add up, a converged loop whose correction exceeds its tolerance, and
+    // a term that is not the last offset plus its correction: each named.
+    let ron = c.to_ron();
+    let edit = |from: &str, to: &str| {
+        assert!(ron.contains(from), "{from}");
+        let e = Calibration::parse(&ron.replacen(from, to, 1), "cal.ron").unwrap_err();
+        e.to_string()
+    };
+    let e = edit("tracker_outside: 1", "tracker_outside: 2");
+    assert!(
+        e.contains("skip_counts") && e.starts_with("cal.ron:"),
+        "{e}"
+    );
+    let line = ron.lines().position(|l| l.contains("skip_counts")).unwrap() + 1;
+    assert!(e.starts_with(&format!("cal.ron:{line}:")), "{e}");
+    let last = st.offsets.steps.last().unwrap();
+    let e = edit(
+        &format!("camera_correction_ms: {:?}", last.camera_correction_ms),
+        "camera_correction_ms: 0.5",
+    );
+    assert!(e.contains("converged"), "{e}");
+    let e = edit(
+        &format!("camera_sampled_ms: {:?}", last.camera_sampled_ms),
+        "camera_sampled_ms: 30.0",
+    );
+    assert!(e.contains("offsets"), "{e}");
+    // A file without the section (earlier versions) still reads.
+    let mut old = c.file.clone();
+    old.streams = None;
+    let text = Calibration::new(old, "old.ron", "").unwrap().to_ron();
+    assert!(!text.contains("streams"));
+    assert!(
+        Calibration::parse(&text, "old.ron")
+            .unwrap()
+            .file
+            .streams
+            .is_none()
+    );
+}
+
+#[test]
+fn default_terms_turn_the_camera_offset_on_when_the_frames_move() {
+    let system = system("orbit_period_s: Some(5400.0)");
+    let data = data_set(300.0, 0.025, truth_tracker);
+    let (streams, camera) = read(&data, &system);
+    let o = streams.observations(&system, &camera, 0.0);
+    let (terms, why) = crate::calibrate::default_stream_terms(&system, &o).unwrap();
+    assert!(
+        terms.camera_time_offset && !terms.tracker_time_offset,
+        "{why:?}"
+    );
+    // 300 s of frames: less than one orbit, no breathing.
+    assert!(terms.breathing.is_none(), "{why:?}");
+    assert!(why[0].starts_with("camera-offset on"), "{why:?}");
+    assert!(why[1].starts_with("breathing off"), "{why:?}");
+    // A still gimbal and tracker: off, with the reason.
+    let still = data_set(300.0, 0.0, |_| truth_tracker(7.0));
+    let mut lines: Vec<String> = still.encoders.lines().map(str::to_owned).collect();
+    for l in lines.iter_mut().skip(1) {
+        let cells: Vec<&str> = l.split(',').collect();
+        *l = format!("10,{},20", cells[1]);
+    }
+    let still = DataSet {
+        encoders: lines.join("\n"),
+        ..still
+    };
+    let (streams, camera) = read(&still, &system);
+    let o = streams.observations(&system, &camera, 0.0);
+    let (terms, why) = crate::calibrate::default_stream_terms(&system, &o).unwrap();
+    assert!(!terms.camera_time_offset, "{why:?}");
+    assert!(why[0].starts_with("camera-offset off"), "{why:?}");
+}
