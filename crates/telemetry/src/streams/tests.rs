@@ -701,7 +701,7 @@ fn the_latency_loop_recovers_a_large_latency_exactly() {
         steps.len()
     );
     assert!(st.offsets.converged, "{:?}", st.offsets);
-    assert!(steps.len() >= 2 && steps.len() <= 8, "{steps:?}");
+    assert!((2..=8).contains(&steps.len()), "{steps:?}");
     // Measured: the loop 1.2e-7 ms from the truth after 3 fits, the first fit 0.0131 ms.
     assert!(
         (got - latency * 1e3).abs() < 1e-4,
