@@ -488,6 +488,7 @@ fn real_field() -> (Vec<MeasuredStar>, Vec<u32>) {
 fn status(outcome: &Outcome) -> &'static str {
     match outcome {
         Outcome::Solved(_) => "solved",
+        Outcome::Undetermined(_) => "undetermined",
         Outcome::TooFewStars { .. } => "too few stars",
         Outcome::NoMatch => "no match",
         Outcome::Ambiguous { .. } => "ambiguous",

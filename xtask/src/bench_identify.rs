@@ -32,7 +32,7 @@ use boresight_starid::{
     IdentificationSky, MeasuredStar, Outcome, Prior, SolutionCheck, SolutionErrors, Solver, Verdict,
 };
 
-use boresight_cli::identify::{build_sky, solver_params};
+use boresight_cli::identify::{build_sky, identify_params};
 
 /// Flags of `cargo xtask bench-identify`.
 #[derive(Debug, clap::Args)]
@@ -97,6 +97,16 @@ fn scenarios() -> Vec<Scenario> {
             ..BASE
         },
         Scenario {
+            name: "fov-20deg",
+            fov_deg: 20.0,
+            ..BASE
+        },
+        Scenario {
+            name: "fov-30deg",
+            fov_deg: 30.0,
+            ..BASE
+        },
+        Scenario {
             name: "drop-10pct",
             drop_prob: 0.1,
             ..BASE
@@ -104,6 +114,11 @@ fn scenarios() -> Vec<Scenario> {
         Scenario {
             name: "false-star-1",
             false_stars: 1.0,
+            ..BASE
+        },
+        Scenario {
+            name: "false-star-2",
+            false_stars: 2.0,
             ..BASE
         },
         Scenario {
@@ -118,8 +133,23 @@ fn scenarios() -> Vec<Scenario> {
             ..BASE
         },
         Scenario {
+            name: "mag-noise-0.5",
+            mag_sigma: 0.5,
+            ..BASE
+        },
+        Scenario {
             name: "noise-0.3px",
             noise_px: 0.3,
+            ..BASE
+        },
+        Scenario {
+            name: "noise-0.5px",
+            noise_px: 0.5,
+            ..BASE
+        },
+        Scenario {
+            name: "noise-1px",
+            noise_px: 1.0,
             ..BASE
         },
         Scenario {
@@ -140,6 +170,10 @@ fn scenarios() -> Vec<Scenario> {
         },
     ]
 }
+
+/// The centroid sigma the solver is given, whatever the scenario's noise: `boresight
+/// identify`'s default `--sigma-px` (the noise is searched from it up to 1 px).
+const ASSUMED_SIGMA_PX: f64 = 0.1;
 
 /// One simulated frame.
 struct Frame {
@@ -237,9 +271,9 @@ pub(crate) fn run(args: &Args) -> anyhow::Result<()> {
         .context("loading the bundled catalogue")?
         .propagate_to(args.epoch_year);
     println!(
-        "| scenario | frames | >=3 stars: correct | =3: correct | =4: correct | false (all) | ambiguous | median us | p99 us | max us |"
+        "| scenario | frames | >=3 stars: correct | =3: correct | =4: correct | >=4: correct | false (all) | ambiguous | undetermined | boresight > 3 sigma | median us | p99 us | max us |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     let mut built: Vec<(f64, f64, IdentificationSky)> = Vec::new();
     for s in scenarios() {
         if args
@@ -262,13 +296,13 @@ pub(crate) fn run(args: &Args) -> anyhow::Result<()> {
             anyhow::bail!("database for {} missing", s.name);
         };
         let index = StarIndex::new(&catalog, s.mag_limit);
-        let params = boresight_starid::SolverParams {
-            accept_unverified_unique: s.accept_unverified,
-            ..solver_params(
-                s.scale_sigma
-                    .unwrap_or(boresight_starid::SolverParams::default().scale_sigma),
-            )
-        };
+        let params = identify_params(
+            s.scale_sigma
+                .unwrap_or(boresight_starid::SolverParams::default().scale_sigma),
+            ASSUMED_SIGMA_PX,
+            1.0,
+            s.accept_unverified,
+        );
         let mut solver = Solver::new(sky.database(), params)?;
         // The scenario's seed depends on its name, not its position in the list.
         let name_hash = s.name.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
@@ -277,12 +311,14 @@ pub(crate) fn run(args: &Args) -> anyhow::Result<()> {
         let mut rng = ChaCha8Rng::seed_from_u64(args.seed ^ name_hash);
         let mut sim = simulator(&s, &index, &true_camera)?;
         let mut measured: Vec<MeasuredStar> = Vec::new();
-        let (mut ge3, mut eq3, mut eq4, mut all) = (
+        let (mut ge3, mut eq3, mut eq4, mut ge4, mut all) = (
+            Tally::default(),
             Tally::default(),
             Tally::default(),
             Tally::default(),
             Tally::default(),
         );
+        let (mut undetermined, mut over_3_sigma) = (0usize, 0usize);
         let mut times = Vec::with_capacity(args.frames);
         let mut fail_kinds = [0usize; 4];
         let mut imprecise = 0usize;
@@ -295,7 +331,7 @@ pub(crate) fn run(args: &Args) -> anyhow::Result<()> {
                     .iter()
                     .zip(&frame.mags)
                     .map(|(&c, &m)| (c, Some(m))),
-                s.noise_px,
+                ASSUMED_SIGMA_PX,
                 &mut measured,
             );
             let prior = frame.prior.map(|attitude| Prior {
@@ -344,12 +380,37 @@ pub(crate) fn run(args: &Args) -> anyhow::Result<()> {
                 );
             }
             let ambiguous = matches!(id.outcome, Outcome::Ambiguous { .. });
+            if let Outcome::Undetermined(sol) = &id.outcome {
+                undetermined += 1;
+                if SolutionCheck::CAMPAIGN
+                    .judge(&frame.truth, &sol.attitude)
+                    .is_false()
+                    && std::env::var_os("BENCH_DEBUG").is_some()
+                {
+                    let e = SolutionErrors::between(&frame.truth, &sol.attitude);
+                    eprintln!(
+                        "    undetermined and off: boresight {:.1} arcsec (sigma {:.1}), rotation {:.1} arcsec (roll sigma {:.1})",
+                        e.boresight_arcsec,
+                        sol.boresight_sigma_rad() * boresight_frames::ARCSEC_PER_RAD,
+                        e.rotation_arcsec,
+                        sol.roll_sigma_rad() * boresight_frames::ARCSEC_PER_RAD
+                    );
+                }
+            }
+            if let Some(sol) = id.solution() {
+                let e = SolutionErrors::between(&frame.truth, &sol.attitude);
+                if e.boresight_arcsec
+                    > 3.0 * sol.boresight_sigma_rad() * boresight_frames::ARCSEC_PER_RAD
+                {
+                    over_3_sigma += 1;
+                }
+            }
             if frame.real >= 3 && !solved {
                 let kind = match id.outcome {
                     Outcome::TooFewStars { .. } => 0,
                     Outcome::NoMatch => 1,
                     Outcome::Ambiguous { .. } => 2,
-                    Outcome::Solved(_) => 3,
+                    Outcome::Solved(_) | Outcome::Undetermined(_) => 3,
                 };
                 fail_kinds[kind] += 1;
             }
@@ -371,10 +432,13 @@ pub(crate) fn run(args: &Args) -> anyhow::Result<()> {
             if frame.real == 4 {
                 eq4.add(solved, correct, ambiguous);
             }
+            if frame.real >= 4 {
+                ge4.add(solved, correct, ambiguous);
+            }
         }
         times.sort_by(f64::total_cmp);
         println!(
-            "| {} | {} | {:.2} % ({}/{}) | {:.2} % ({}/{}) | {:.2} % ({}/{}) | {:.2} % ({}) | {} | {:.1} | {:.1} | {:.1} |",
+            "| {} | {} | {:.2} % ({}/{}) | {:.2} % ({}/{}) | {:.2} % ({}/{}) | {:.2} % ({}/{}) | {:.2} % ({}) | {} | {} | {:.2} % ({}) | {:.1} | {:.1} | {:.1} |",
             s.name,
             all.frames,
             ge3.pct(ge3.correct),
@@ -386,9 +450,15 @@ pub(crate) fn run(args: &Args) -> anyhow::Result<()> {
             eq4.pct(eq4.correct),
             eq4.correct,
             eq4.frames,
+            ge4.pct(ge4.correct),
+            ge4.correct,
+            ge4.frames,
             all.pct(all.false_solutions),
             all.false_solutions,
             all.ambiguous,
+            undetermined,
+            100.0 * over_3_sigma as f64 / all.solved.max(1) as f64,
+            over_3_sigma,
             percentile(&times, 0.5),
             percentile(&times, 0.99),
             times.last().copied().unwrap_or(f64::NAN),

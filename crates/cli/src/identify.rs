@@ -3,6 +3,12 @@
 //!
 //! The database is built once (its build time and size go to stderr), then the frames are
 //! identified one after the other on one thread, each timed alone with a monotonic clock.
+//!
+//! A frame's own input errors (a centroid more than `CENTROID_MARGIN_PX` outside the image, a
+//! flux list of the wrong length, a prior of the wrong norm) refuse that frame alone: its line
+//! has `status: "refused"` and the reason; the other frames are identified. Every solved
+//! (`solved`, `undetermined`) line carries the attitude's covariance and sigmas, every
+//! unsolved one a `reason` with its numbers (docs/starid.md, "Output").
 
 use std::io::Write;
 use std::path::PathBuf;
@@ -14,9 +20,9 @@ use serde::{Deserialize, Serialize};
 use boresight_catalog::Catalog;
 use boresight_detector::frames_file::FramesFile;
 use boresight_detector::{CameraModel, measured_stars};
-use boresight_frames::{Camera, Icrs, Rotation};
+use boresight_frames::{ARCSEC_PER_RAD, Camera, Icrs, Rotation};
 use boresight_starid::{
-    FieldOfView, Identification, IdentificationSky, Outcome, Prior, Solver, SolverParams,
+    Basis, FieldOfView, Identification, IdentificationSky, Outcome, Prior, Solver, SolverParams,
 };
 
 /// Flags of `boresight identify`.
@@ -40,9 +46,20 @@ pub struct Args {
     /// Use each frame's `prior_q` with this cone radius, degrees (lost in space when absent).
     #[arg(long, value_parser = crate::flags::PRIOR_DEG.parser())]
     prior_deg: Option<f64>,
-    /// One-axis centroid noise, pixels (sets the triangle and match tolerances).
+    /// One-axis centroid noise, pixels: the first level searched (the triangle and match
+    /// tolerances follow it).
     #[arg(long, default_value_t = 0.1, value_parser = crate::flags::SIGMA_PX.parser())]
     sigma_px: f64,
+    /// The largest centroid noise searched, pixels: levels `sigma_px * 2.5^k` up to it are
+    /// tried until one solves (equal to --sigma-px: no search).
+    #[arg(long, default_value_t = 1.0, value_parser = crate::flags::SIGMA_PX.parser())]
+    max_sigma_px: f64,
+    /// Accept a frame of 4 or more centroids whose single surviving triangle interpretation
+    /// did not verify (the other centroids stay unexplained). Solves 3 real stars plus false
+    /// detections; risk: a wrong triangle is then guarded only by its uniqueness and the
+    /// predicted-but-unseen test (docs/starid.md).
+    #[arg(long)]
+    accept_unverified: bool,
     /// Relative uncertainty of the focal length (widens the triangle tolerance).
     #[arg(long, default_value_t = SolverParams::default().scale_sigma,
           value_parser = crate::flags::SCALE_SIGMA.parser())]
@@ -69,13 +86,133 @@ struct ResultLine {
     #[serde(skip_serializing_if = "Option::is_none")]
     camera_q: Option<[f64; 4]>,
     matched: Vec<[u64; 2]>,
+    #[serde(flatten, skip_serializing_if = "Option::is_none")]
+    accuracy: Option<Accuracy>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    reason: Option<Reason>,
     time_us: f64,
+}
+
+/// The accuracy of an identified frame's attitude.
+#[derive(Debug, Serialize)]
+pub(crate) struct Accuracy {
+    /// Covariance of the attitude error (small rotation about camera x, y, z = roll), arcsec^2.
+    covariance_arcsec2: [[f64; 3]; 3],
+    boresight_sigma_arcsec: f64,
+    roll_sigma_arcsec: f64,
+    residual_rms_arcsec: f64,
+    /// The centroid noise the solution implies (the level searched and the residuals).
+    sigma_px_estimated: f64,
+    basis: &'static str,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    false_match_probability: Option<f64>,
+    predicted_bright: u32,
+    unseen_bright: u32,
+}
+
+/// Why a frame is not solved, with its numbers.
+#[derive(Debug, Serialize)]
+pub(crate) struct Reason {
+    message: String,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    stars_used: Option<u32>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    triangles_tried: Option<u32>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    hypotheses: Option<u32>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    noise_levels: Option<u32>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    best_candidate: Option<BestLine>,
+}
+
+#[derive(Debug, Serialize)]
+pub(crate) struct BestLine {
+    hips: [u32; 3],
+    centroids: [usize; 3],
+    predicted: u32,
+    matched: u32,
+    predicted_bright: u32,
+    unseen_bright: u32,
+    false_match_probability: f64,
+    rejection: &'static str,
+}
+
+/// The accuracy fields of an identified frame (`sigma_px` the first level searched).
+pub(crate) fn accuracy(id: &Identification, sigma_px: f64) -> Option<Accuracy> {
+    let s = id.identified()?;
+    let a2 = ARCSEC_PER_RAD * ARCSEC_PER_RAD;
+    Some(Accuracy {
+        covariance_arcsec2: std::array::from_fn(|i| {
+            std::array::from_fn(|j| s.covariance[(i, j)] * a2)
+        }),
+        boresight_sigma_arcsec: s.boresight_sigma_rad() * ARCSEC_PER_RAD,
+        roll_sigma_arcsec: s.roll_sigma_rad() * ARCSEC_PER_RAD,
+        residual_rms_arcsec: s.residual_rms_rad * ARCSEC_PER_RAD,
+        sigma_px_estimated: sigma_px * s.noise_scale,
+        basis: match s.basis {
+            Basis::Verified => "verified",
+            Basis::UniqueTriangle => "unique_triangle",
+        },
+        false_match_probability: s.false_match_probability,
+        predicted_bright: s.predicted_bright,
+        unseen_bright: s.unseen_bright,
+    })
+}
+
+/// The reason of an unsolved frame, with the work done and the closest candidate.
+pub(crate) fn reason(id: &Identification, params: &SolverParams) -> Option<Reason> {
+    let d = &id.diagnostics;
+    let message = match &id.outcome {
+        Outcome::Solved(_) => return None,
+        Outcome::Undetermined(s) => format!(
+            "the stars are identified but the attitude misses the stated accuracy: boresight \
+             sigma {:.1} arcsec (at most {:.1}), roll sigma {:.1} arcsec (at most {:.1})",
+            s.boresight_sigma_rad() * ARCSEC_PER_RAD,
+            params.max_boresight_sigma_rad * ARCSEC_PER_RAD,
+            s.roll_sigma_rad() * ARCSEC_PER_RAD,
+            params.max_roll_sigma_rad * ARCSEC_PER_RAD
+        ),
+        Outcome::TooFewStars { stars } => {
+            format!("{stars} centroids: at least 3 are needed")
+        }
+        Outcome::NoMatch => match &d.best {
+            None => "no catalogue triangle within the tolerance of any measured triangle".into(),
+            Some(b) => format!(
+                "no candidate accepted; the best was refused: {}",
+                b.rejection.as_str()
+            ),
+        },
+        Outcome::Ambiguous { candidates } => format!(
+            "{} interpretations survive the gates (at least {}); none is chosen",
+            d.interpretations,
+            candidates.len()
+        ),
+    };
+    Some(Reason {
+        message,
+        stars_used: Some(d.stars_used),
+        triangles_tried: Some(d.triangles),
+        hypotheses: Some(d.hypotheses),
+        noise_levels: Some(d.noise_levels),
+        best_candidate: d.best.map(|b| BestLine {
+            hips: b.hips,
+            centroids: b.measured,
+            predicted: b.predicted,
+            matched: b.matched,
+            predicted_bright: b.predicted_bright,
+            unseen_bright: b.unseen_bright,
+            false_match_probability: b.false_match_probability,
+            rejection: b.rejection.as_str(),
+        }),
+    })
 }
 
 /// The status word of an outcome in RESULTS.jsonl.
 pub fn status(outcome: &Outcome) -> &'static str {
     match outcome {
         Outcome::Solved(_) => "solved",
+        Outcome::Undetermined(_) => "undetermined",
         Outcome::TooFewStars { .. } => "too_few_stars",
         Outcome::NoMatch => "no_match",
         Outcome::Ambiguous { .. } => "ambiguous",
@@ -110,7 +247,7 @@ pub fn build_sky(
     Ok(sky)
 }
 
-/// Solver parameters for a centroid noise and focal-length uncertainty.
+/// Solver parameters for a focal-length uncertainty.
 pub fn solver_params(scale_sigma: f64) -> SolverParams {
     SolverParams {
         scale_sigma,
@@ -118,9 +255,24 @@ pub fn solver_params(scale_sigma: f64) -> SolverParams {
     }
 }
 
+/// Solver parameters of `boresight identify`'s flags: the focal-length uncertainty, the
+/// noise levels from `sigma_px` to `max_sigma_px`, and `accept_unverified_unique`.
+pub fn identify_params(
+    scale_sigma: f64,
+    sigma_px: f64,
+    max_sigma_px: f64,
+    accept_unverified: bool,
+) -> SolverParams {
+    SolverParams {
+        max_noise_scale: (max_sigma_px / sigma_px).max(1.0),
+        accept_unverified_unique: accept_unverified,
+        ..solver_params(scale_sigma)
+    }
+}
+
 /// `[[centroid_index, hip], ...]` of an identification.
 pub(crate) fn matched_pairs(id: &Identification) -> Vec<[u64; 2]> {
-    id.solution()
+    id.identified()
         .map(|s| {
             s.matched
                 .iter()
@@ -138,18 +290,45 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     };
     let name = args.frames.display().to_string();
     let text = crate::input::read_text(&args.frames, crate::input::FRAMES)?;
-    let file = FramesFile::from_json_str(&text, &name)?;
+    let file = FramesFile::parse(&text, &name)?;
     let mags: Option<MagsFile> = serde_json::from_str(&text).ok();
     let camera = file.camera().with_context(|| format!("{name}: camera"))?;
     let epoch = args.epoch_year.or(file.epoch_year).unwrap_or(2025.0);
     let sky = build_sky(&camera, args.mag_limit, epoch)?;
-    let mut solver = Solver::new(sky.database(), solver_params(args.scale_sigma))?;
+    let params = identify_params(
+        args.scale_sigma,
+        args.sigma_px,
+        args.max_sigma_px,
+        args.accept_unverified,
+    );
+    let mut solver = Solver::new(sky.database(), params)?;
     let prior_rad = args.prior_deg.map(f64::to_radians);
 
     let mut lines = Vec::with_capacity(file.frames.len());
     let mut measured = Vec::new();
     let mut solved = 0usize;
+    let mut refused = 0usize;
     for (index, frame) in file.frames.iter().enumerate() {
+        if let Err(e) = file.check_frame(index, &name) {
+            refused += 1;
+            lines.push(ResultLine {
+                id: frame.id,
+                status: "refused",
+                camera_q: None,
+                matched: Vec::new(),
+                accuracy: None,
+                reason: Some(Reason {
+                    message: e.to_string(),
+                    stars_used: None,
+                    triangles_tried: None,
+                    hypotheses: None,
+                    noise_levels: None,
+                    best_candidate: None,
+                }),
+                time_us: 0.0,
+            });
+            continue;
+        }
         // Magnitudes: the generator's `mags`, or instrumental ones from `flux`.
         let file_mags = mags
             .as_ref()
@@ -191,8 +370,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         lines.push(ResultLine {
             id: frame.id,
             status: status(&id.outcome),
-            camera_q: id.solution().map(|s| s.attitude.to_wxyz()),
+            camera_q: id.identified().map(|s| s.attitude.to_wxyz()),
             matched: matched_pairs(&id),
+            accuracy: accuracy(&id, args.sigma_px),
+            reason: reason(&id, &params),
             time_us: (time_us * 1000.0).round() / 1000.0,
         });
     }
@@ -208,6 +389,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         }
         None => std::io::stdout().write_all(&buf)?,
     }
-    eprintln!("identified {solved} of {} frames", lines.len());
+    eprintln!(
+        "identified {solved} of {} frames ({refused} refused for their input)",
+        lines.len()
+    );
     Ok(())
 }

@@ -146,17 +146,28 @@ fn key_before(text: &str, line: usize, column: usize) -> Option<String> {
     None
 }
 
+/// How far outside the image a centroid may lie and still be used, pixels.
+pub const CENTROID_MARGIN_PX: f64 = 2.0;
+
 /// Tolerance on `|q| - 1` for a prior quaternion: files carry a limited number of digits.
 const QUATERNION_NORM_TOLERANCE: f64 = 1e-6;
 
 impl FramesFile {
     /// Parses and validates FRAMES.json text; `source_name` (a file name) is used in errors.
     ///
-    /// Checks: `fov_deg` in `(0, 120)`, `width_px` and `height_px` > 0, `epoch_year` in
-    /// `[1000, 3000]`, every centroid on the image (`0 <= x <= W`, `0 <= y <= H`), `flux` (if
-    /// given) of the same length as `centroids` and finite, `prior_q` (if given) of unit
-    /// norm within 1e-6.
+    /// Checks the header ([`FramesFile::parse`]) and every frame ([`FramesFile::check_frame`]):
+    /// the first bad frame refuses the file. Readers that answer frame by frame
+    /// (`boresight identify`) use [`FramesFile::parse`] and refuse the bad frames alone.
     pub fn from_json_str(text: &str, source_name: &str) -> Result<Self, FramesFileError> {
+        let file = Self::parse(text, source_name)?;
+        file.validate(source_name)?;
+        Ok(file)
+    }
+
+    /// Parses FRAMES.json text and checks its header only: `fov_deg` in `(0, 120)`,
+    /// `width_px` and `height_px` > 0, `epoch_year` in `[1000, 3000]`. The frames are checked
+    /// one by one with [`FramesFile::check_frame`].
+    pub fn parse(text: &str, source_name: &str) -> Result<Self, FramesFileError> {
         let file: FramesFile = serde_json::from_str(text).map_err(|e| {
             // serde_json's message ends with " at line L column C"; the position is
             // already in the error's own fields.
@@ -180,7 +191,7 @@ impl FramesFile {
                 message,
             }
         })?;
-        file.validate(source_name)?;
+        file.validate_header(source_name)?;
         Ok(file)
     }
 
@@ -190,8 +201,17 @@ impl FramesFile {
         serde_json::to_string(self).unwrap_or_default()
     }
 
-    /// Checks the values that the JSON types do not (see [`FramesFile::from_json_str`]).
+    /// Checks the values that the JSON types do not: the header and every frame (see
+    /// [`FramesFile::parse`] and [`FramesFile::check_frame`]).
     pub fn validate(&self, source_name: &str) -> Result<(), FramesFileError> {
+        self.validate_header(source_name)?;
+        for index in 0..self.frames.len() {
+            self.check_frame(index, source_name)?;
+        }
+        Ok(())
+    }
+
+    fn validate_header(&self, source_name: &str) -> Result<(), FramesFileError> {
         let header = |field, value, expected| FramesFileError::BadHeader {
             source_name: source_name.to_owned(),
             field,
@@ -222,53 +242,65 @@ impl FramesFile {
                 "a Julian year between 1000 and 3000",
             ));
         }
+        Ok(())
+    }
+
+    /// Checks frame `index`: every centroid on the image or at most
+    /// [`CENTROID_MARGIN_PX`] outside it (`-m <= x <= W + m`, `-m <= y <= H + m`: noise puts
+    /// an edge star's centroid a fraction of a pixel outside, as on a real detector), `flux`
+    /// (if given) of the same length as `centroids` and finite, `prior_q` (if given) of unit
+    /// norm within 1e-6. An index past the end is not an error.
+    pub fn check_frame(&self, index: usize, source_name: &str) -> Result<(), FramesFileError> {
         let (w, h) = (f64::from(self.width_px), f64::from(self.height_px));
-        for (index, frame) in self.frames.iter().enumerate() {
-            let bad = |field, found: String, expected| FramesFileError::BadFrame {
-                source_name: source_name.to_owned(),
-                index,
-                id: frame.id,
-                field,
-                found,
-                expected,
-            };
-            for (k, c) in frame.centroids.iter().enumerate() {
-                let on_image = (0.0..=w).contains(&c[0]) && (0.0..=h).contains(&c[1]);
-                if !on_image {
-                    return Err(bad(
-                        "centroids",
-                        format!("centroid {k} = [{}, {}]", c[0], c[1]),
-                        "a position on the image, 0 <= x <= width_px and 0 <= y <= height_px",
-                    ));
-                }
-            }
-            if let Some(flux) = &frame.flux {
-                if flux.len() != frame.centroids.len() {
-                    return Err(bad(
-                        "flux",
-                        format!(
-                            "{} values for {} centroids",
-                            flux.len(),
-                            frame.centroids.len()
-                        ),
-                        "one flux per centroid",
-                    ));
-                }
-                if let Some((k, v)) = flux.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-                    return Err(bad("flux", format!("flux {k} = {v}"), "a finite number"));
-                }
-            }
-            if let Some(q) = frame.prior_q {
-                let norm = q.iter().map(|c| c * c).sum::<f64>().sqrt();
-                if norm.is_nan() || (norm - 1.0).abs() > QUATERNION_NORM_TOLERANCE {
-                    return Err(bad(
-                        "prior_q",
-                        format!("{q:?} of norm {norm}"),
-                        "a unit quaternion [w, x, y, z] (norm 1 within 1e-6)",
-                    ));
-                }
+        let m = CENTROID_MARGIN_PX;
+        let Some(frame) = self.frames.get(index) else {
+            return Ok(());
+        };
+        let bad = |field, found: String, expected| FramesFileError::BadFrame {
+            source_name: source_name.to_owned(),
+            index,
+            id: frame.id,
+            field,
+            found,
+            expected,
+        };
+        for (k, c) in frame.centroids.iter().enumerate() {
+            let on_image = (-m..=w + m).contains(&c[0]) && (-m..=h + m).contains(&c[1]);
+            if !on_image {
+                return Err(bad(
+                    "centroids",
+                    format!("centroid {k} = [{}, {}]", c[0], c[1]),
+                    "a position on the image or at most 2 px outside it, -2 <= x <= width_px + 2 and -2 <= y <= height_px + 2",
+                ));
             }
         }
+        if let Some(flux) = &frame.flux {
+            if flux.len() != frame.centroids.len() {
+                return Err(bad(
+                    "flux",
+                    format!(
+                        "{} values for {} centroids",
+                        flux.len(),
+                        frame.centroids.len()
+                    ),
+                    "one flux per centroid",
+                ));
+            }
+            if let Some((k, v)) = flux.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+                return Err(bad("flux", format!("flux {k} = {v}"), "a finite number"));
+            }
+        }
+        if let Some(q) = frame.prior_q {
+            let norm = q.iter().map(|c| c * c).sum::<f64>().sqrt();
+            if norm.is_nan() || (norm - 1.0).abs() > QUATERNION_NORM_TOLERANCE {
+                return Err(bad(
+                    "prior_q",
+                    format!("{q:?} of norm {norm}"),
+                    "a unit quaternion [w, x, y, z] (norm 1 within 1e-6)",
+                ));
+            }
+        }
+
         Ok(())
     }
 

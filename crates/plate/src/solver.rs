@@ -25,6 +25,8 @@ impl<'a> PlateSolver<'a> {
     pub fn new(sky: &'a PlateSky) -> Result<Self, PlateError> {
         let params = SolverParams {
             scale_sigma: sky.scale_sigma,
+            // The trial focal lengths are the search here; one noise level per trial.
+            max_noise_scale: 1.0,
             ..SolverParams::default()
         };
         let extract = ExtractParams {
@@ -112,7 +114,7 @@ impl<'a> PlateSolver<'a> {
             measured_stars(&camera, stars, p.sigma_px, &mut self.measured);
             let id = self.solver.identify(&self.measured, None)?;
             match id.outcome {
-                Outcome::Solved(s) => {
+                Outcome::Solved(s) | Outcome::Undetermined(s) => {
                     found = Some((f, s));
                     break;
                 }

@@ -259,7 +259,8 @@ impl Campaign {
         let centroids = scratch.stars.len() as u32;
         match solver.identify(&scratch.stars, prior) {
             Ok(id) => match id.outcome {
-                Outcome::Solved(solution) => CameraMeasurement {
+                // The covariance weighs an undetermined attitude downstream.
+                Outcome::Solved(solution) | Outcome::Undetermined(solution) => CameraMeasurement {
                     status: CameraStatus::Solved,
                     stars_in_view: in_view,
                     centroids,

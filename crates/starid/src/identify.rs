@@ -81,7 +81,35 @@ pub struct SolverParams {
     pub max_stars: usize,
     /// With more than three stars and no verified hypothesis, accept a single surviving
     /// triangle interpretation (the extra centroids are then unexplained). Default false.
+    /// Risk: with 4 or more stars the unmatched centroids are not explained, so only the
+    /// predicted-but-unseen test and the uniqueness of the interpretation guard it.
     pub accept_unverified_unique: bool,
+    /// The centroid noise is searched: the frame is tried with the given sigmas, then with
+    /// them multiplied by `noise_step`, `noise_step^2`, ... up to `max_noise_scale` (default
+    /// 2.5 and 10: with the CLI's 0.1 px, the levels 0.1, 0.25, 0.625 and 1 px). The first
+    /// level that solves wins; the hypotheses of every level count in the look-elsewhere
+    /// factor. `max_noise_scale = 1` turns the search off.
+    pub noise_step: f64,
+    /// See [`SolverParams::noise_step`].
+    pub max_noise_scale: f64,
+    /// Probability that a catalogue star brighter than the frame's detection limit (less
+    /// [`SolverParams::unseen_margin_mag`]) and well inside the field is missing from the
+    /// frame on the true attitude (dropped, blended, outside `max_stars`). Default 0.2.
+    pub unseen_miss_probability: f64,
+    /// A predicted star counts as "should be seen" when its V is brighter than the faintest
+    /// matched star's V by more than this. Default 0.5 mag.
+    pub unseen_margin_mag: f64,
+    /// A candidate is refused when the probability that the true attitude leaves as many
+    /// predicted bright stars unseen (binomial tail with `unseen_miss_probability`) is below
+    /// this. Default 1e-3.
+    pub unseen_probability: f64,
+    /// The stated accuracy: a solution whose boresight sigma (the root sum square of the two
+    /// tilt axes) exceeds this is [`Outcome::Undetermined`]. Default 12 arcsec (36 arcsec at
+    /// 3 sigma, the false-solution rule's boresight bound).
+    pub max_boresight_sigma_rad: f64,
+    /// The stated accuracy about the boresight: a solution whose roll sigma exceeds this is
+    /// [`Outcome::Undetermined`]. Default 120 arcsec (0.1 degree at 3 sigma).
+    pub max_roll_sigma_rad: f64,
 }
 
 impl Default for SolverParams {
@@ -98,6 +126,13 @@ impl Default for SolverParams {
             max_hypotheses: 200,
             max_stars: 200,
             accept_unverified_unique: false,
+            noise_step: 2.5,
+            max_noise_scale: 10.0,
+            unseen_miss_probability: 0.2,
+            unseen_margin_mag: 0.5,
+            unseen_probability: 1e-3,
+            max_boresight_sigma_rad: 12.0 / boresight_frames::ARCSEC_PER_RAD,
+            max_roll_sigma_rad: 120.0 / boresight_frames::ARCSEC_PER_RAD,
         }
     }
 }
@@ -127,7 +162,10 @@ pub enum Basis {
 pub struct Solution {
     /// ICRS -> camera attitude, solved from every matched star.
     pub attitude: Rotation<Icrs, Camera>,
-    /// Covariance of the attitude error as a small rotation vector in the camera frame, rad^2.
+    /// Covariance of the attitude error as a small rotation vector in the camera frame
+    /// (about camera x, y, and z = roll about the boresight), rad^2. From the sigmas of the
+    /// level that solved, scaled up by the residuals' chi-square per degree of freedom when
+    /// that exceeds 1 (the noise estimated from the frame).
     pub covariance: Matrix3<f64>,
     /// The matched stars.
     pub matched: Vec<Match>,
@@ -137,6 +175,29 @@ pub struct Solution {
     pub false_match_probability: Option<f64>,
     /// RMS angle between the matched measured and catalogue directions, radians.
     pub residual_rms_rad: f64,
+    /// The factor by which the given star sigmas were multiplied: the noise level that solved
+    /// times the residuals' estimate (`sqrt(chi2 / dof)`, when above 1).
+    pub noise_scale: f64,
+    /// Catalogue stars predicted well inside the field brighter than the frame's limit (the
+    /// faintest matched star's V less the margin), beyond the triangle.
+    pub predicted_bright: u32,
+    /// Of those, the ones no centroid matched.
+    pub unseen_bright: u32,
+}
+
+impl Solution {
+    /// One-sigma error of the boresight (camera +z) direction, radians: the root sum square of
+    /// the tilts about camera x and y (`sqrt(C_xx + C_yy)`).
+    pub fn boresight_sigma_rad(&self) -> f64 {
+        (self.covariance[(0, 0)] + self.covariance[(1, 1)])
+            .max(0.0)
+            .sqrt()
+    }
+
+    /// One-sigma error of the roll about the boresight, radians (`sqrt(C_zz)`).
+    pub fn roll_sigma_rad(&self) -> f64 {
+        self.covariance[(2, 2)].max(0.0).sqrt()
+    }
 }
 
 /// One interpretation of an ambiguous frame.
@@ -153,8 +214,13 @@ pub struct Candidate {
 /// What the identification concluded.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Outcome {
-    /// Identified.
+    /// Identified, and the attitude meets the stated accuracy
+    /// ([`SolverParams::max_boresight_sigma_rad`], [`SolverParams::max_roll_sigma_rad`]).
     Solved(Solution),
+    /// Identified (every test passed), but the attitude's sigma exceeds the stated accuracy
+    /// (typically the roll of three or four close stars): the stars are right, the attitude
+    /// is only as good as its covariance says.
+    Undetermined(Solution),
     /// Fewer than three stars.
     TooFewStars {
         /// Stars in the frame.
@@ -172,9 +238,67 @@ pub enum Outcome {
 /// The most interpretations an [`Outcome::Ambiguous`] lists.
 pub const MAX_REPORTED_CANDIDATES: usize = 8;
 
+/// Why the best candidate of an unsolved frame was refused.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Rejection {
+    /// No catalogue star predicted in the field matched another centroid.
+    NoVerifyingStar,
+    /// The extra matches are too few: a wrong attitude would match as many with a
+    /// probability above [`SolverParams::false_match_probability`].
+    FalseMatchProbability,
+    /// Too many catalogue stars brighter than the frame's limit are predicted in the field
+    /// but not observed.
+    UnseenStars,
+    /// More than one interpretation survived the gates.
+    NotUnique,
+    /// The frame has more than three stars and no candidate verified
+    /// ([`SolverParams::accept_unverified_unique`] is off).
+    Unverified,
+}
+
+impl Rejection {
+    /// A short snake_case name (for JSON).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::NoVerifyingStar => "no_verifying_star",
+            Self::FalseMatchProbability => "false_match_probability",
+            Self::UnseenStars => "unseen_stars",
+            Self::NotUnique => "not_unique",
+            Self::Unverified => "unverified",
+        }
+    }
+}
+
+/// The candidate of an unsolved frame that came closest, and why it failed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BestCandidate {
+    /// HIP numbers of its triangle.
+    pub hips: [u32; 3],
+    /// Its triangle's measured stars.
+    pub measured: [usize; 3],
+    /// Catalogue stars it predicts in the field beyond the triangle.
+    pub predicted: u32,
+    /// Of those, the ones matched to a centroid.
+    pub matched: u32,
+    /// Predicted bright stars (see [`Solution::predicted_bright`]) and how many were unseen.
+    pub predicted_bright: u32,
+    /// See [`BestCandidate::predicted_bright`].
+    pub unseen_bright: u32,
+    /// The false-match probability of its verification (1 when nothing matched).
+    pub false_match_probability: f64,
+    /// Why it was refused.
+    pub rejection: Rejection,
+}
+
 /// Counters of the work done on one frame.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Diagnostics {
+    /// Stars of the frame looked at (at most [`SolverParams::max_stars`]).
+    pub stars_used: u32,
+    /// Noise levels searched.
+    pub noise_levels: u32,
+    /// The best refused candidate (unsolved frames), if any hypothesis was formed.
+    pub best: Option<BestCandidate>,
     /// Measured triangles looked up.
     pub triangles: u32,
     /// Catalogue triangles returned by the range queries.
@@ -197,10 +321,19 @@ pub struct Identification {
 }
 
 impl Identification {
-    /// The solution, when solved.
+    /// The solution, when solved (to the stated accuracy).
     pub fn solution(&self) -> Option<&Solution> {
         match &self.outcome {
             Outcome::Solved(solution) => Some(solution),
+            _ => None,
+        }
+    }
+
+    /// The solution, when the stars are identified, whether or not the attitude meets the
+    /// stated accuracy ([`Outcome::Solved`] or [`Outcome::Undetermined`]).
+    pub fn identified(&self) -> Option<&Solution> {
+        match &self.outcome {
+            Outcome::Solved(solution) | Outcome::Undetermined(solution) => Some(solution),
             _ => None,
         }
     }

@@ -41,7 +41,7 @@ pub use database::{
 pub use error::StarIdError;
 pub use field::FieldOfView;
 pub use identify::{
-    Basis, Candidate, Diagnostics, Identification, MAX_REPORTED_CANDIDATES, Match, MeasuredStar,
-    Outcome, Prior, Solution, Solver, SolverParams,
+    Basis, BestCandidate, Candidate, Diagnostics, Identification, MAX_REPORTED_CANDIDATES, Match,
+    MeasuredStar, Outcome, Prior, Rejection, Solution, Solver, SolverParams,
 };
 pub use sky::{IdentificationSky, reference_stars};

@@ -193,7 +193,7 @@ pub fn identify_missing(
         let id = solver
             .identify(&measured, Some(&prior))
             .map_err(star_id(format!("frame id {}", frame.id)))?;
-        if let Some(solution) = id.solution() {
+        if let Some(solution) = id.identified() {
             identified.solved += 1;
             row.camera = Some(solution.attitude);
             row.camera_sigma_arcsec =

@@ -44,6 +44,12 @@ pub struct Solver<'db> {
     matches: Vec<(usize, usize)>,
     previous: Vec<(usize, usize)>,
     observations: Vec<Observation>,
+    /// The frame's stars with the sigmas of the noise level being searched.
+    scaled: Vec<MeasuredStar>,
+    /// V and matched flag of the predictions well inside the field (the unseen test).
+    bright: Vec<(f64, bool)>,
+    /// The closest refused candidate of the frame.
+    best: Option<BestCandidate>,
 }
 
 /// The six vertex correspondences: measured vertex `a` -> canonical rank `PERMS[p][a]`.
@@ -91,6 +97,37 @@ impl<'db> Solver<'db> {
         if let Some(tol) = params.magnitude_tolerance {
             positive("magnitude_tolerance", tol)?;
         }
+        if !(params.noise_step.is_finite() && params.noise_step > 1.0) {
+            return Err(StarIdError::InvalidParameter {
+                name: "noise_step",
+                expected: "finite and above 1",
+                value: params.noise_step,
+            });
+        }
+        if !(params.max_noise_scale.is_finite() && params.max_noise_scale >= 1.0) {
+            return Err(StarIdError::InvalidParameter {
+                name: "max_noise_scale",
+                expected: "finite and at least 1",
+                value: params.max_noise_scale,
+            });
+        }
+        if !(params.unseen_miss_probability > 0.0 && params.unseen_miss_probability < 1.0) {
+            return Err(StarIdError::InvalidParameter {
+                name: "unseen_miss_probability",
+                expected: "in (0, 1)",
+                value: params.unseen_miss_probability,
+            });
+        }
+        if !(params.unseen_margin_mag.is_finite() && params.unseen_margin_mag >= 0.0) {
+            return Err(StarIdError::InvalidParameter {
+                name: "unseen_margin_mag",
+                expected: "finite and non-negative",
+                value: params.unseen_margin_mag,
+            });
+        }
+        positive("unseen_probability", params.unseen_probability)?;
+        positive("max_boresight_sigma_rad", params.max_boresight_sigma_rad)?;
+        positive("max_roll_sigma_rad", params.max_roll_sigma_rad)?;
         if params.max_stars < 3 {
             return Err(StarIdError::InvalidParameter {
                 name: "max_stars",
@@ -115,6 +152,9 @@ impl<'db> Solver<'db> {
             matches: Vec::with_capacity(64),
             previous: Vec::with_capacity(64),
             observations: Vec::with_capacity(64),
+            scaled: Vec::with_capacity(64),
+            bright: Vec::with_capacity(64),
+            best: None,
         })
     }
 
@@ -128,6 +168,9 @@ impl<'db> Solver<'db> {
     /// vector, a non-positive sigma, a non-finite magnitude, a negative prior radius); an
     /// unidentified frame is an [`Outcome`]. Stars past [`SolverParams::max_stars`] are
     /// ignored (and not checked).
+    ///
+    /// The centroid noise is searched ([`SolverParams::noise_step`]): the frame is tried at
+    /// the given sigmas, then at larger ones, until a level solves.
     pub fn identify(
         &mut self,
         stars: &[MeasuredStar],
@@ -165,16 +208,89 @@ impl<'db> Solver<'db> {
                 value: p.radius_rad,
             });
         }
-        let mut diagnostics = Diagnostics::default();
+        let mut diagnostics = Diagnostics {
+            stars_used: stars.len() as u32,
+            ..Diagnostics::default()
+        };
         if stars.len() < 3 {
             return Ok(Identification {
                 outcome: Outcome::TooFewStars { stars: stars.len() },
                 diagnostics,
             });
         }
-        self.interpretations.clear();
-        let nt = stars.len().min(self.params.max_triangle_stars);
+        self.best = None;
+        let mut scaled = std::mem::take(&mut self.scaled);
         let mut hypotheses_tried = 0usize;
+        let mut scale = 1.0f64;
+        let mut ambiguous: Option<Vec<Candidate>> = None;
+        let outcome = loop {
+            diagnostics.noise_levels += 1;
+            scaled.clear();
+            scaled.extend(stars.iter().map(|s| MeasuredStar {
+                sigma_rad: s.sigma_rad * scale,
+                ..*s
+            }));
+            match self.search(
+                &scaled,
+                prior,
+                scale,
+                &mut hypotheses_tried,
+                &mut diagnostics,
+            ) {
+                LevelResult::Solved(solution) => break self.judge_accuracy(solution),
+                LevelResult::Ambiguous(candidates) => {
+                    // More noise only widens the gates: three stars stay ambiguous.
+                    if stars.len() == 3 {
+                        break Outcome::Ambiguous { candidates };
+                    }
+                    ambiguous.get_or_insert(candidates);
+                }
+                LevelResult::Nothing => {}
+            }
+            if scale >= self.params.max_noise_scale
+                || hypotheses_tried >= self.params.max_hypotheses
+            {
+                break match ambiguous.take() {
+                    Some(candidates) => Outcome::Ambiguous { candidates },
+                    None => Outcome::NoMatch,
+                };
+            }
+            scale = (scale * self.params.noise_step).min(self.params.max_noise_scale);
+        };
+        self.scaled = scaled;
+        if !matches!(outcome, Outcome::Solved(_) | Outcome::Undetermined(_)) {
+            diagnostics.best = self.best;
+        }
+        Ok(Identification {
+            outcome,
+            diagnostics,
+        })
+    }
+
+    /// `Solved` when the solution meets the stated accuracy, `Undetermined` otherwise.
+    fn judge_accuracy(&self, solution: Solution) -> Outcome {
+        if solution.boresight_sigma_rad() <= self.params.max_boresight_sigma_rad
+            && solution.roll_sigma_rad() <= self.params.max_roll_sigma_rad
+        {
+            Outcome::Solved(solution)
+        } else {
+            Outcome::Undetermined(solution)
+        }
+    }
+
+    /// One noise level: every triangle, its hypotheses and their verification.
+    fn search(
+        &mut self,
+        stars: &[MeasuredStar],
+        prior: Option<&Prior>,
+        scale: f64,
+        hypotheses_tried: &mut usize,
+        diagnostics: &mut Diagnostics,
+    ) -> LevelResult {
+        self.interpretations.clear();
+        let magnitude_tolerance = self.params.magnitude_tolerance.map(|t| t * scale.sqrt());
+        let nt = stars.len().min(self.params.max_triangle_stars);
+        let mut level_candidates = 0u32;
         'search: for k in 2..nt {
             for j in 1..k {
                 for i in 0..j {
@@ -205,14 +321,17 @@ impl<'db> Solver<'db> {
                         continue;
                     }
                     diagnostics.tree_candidates += self.candidates.len() as u32;
-                    if diagnostics.tree_candidates > MAX_CANDIDATES_PER_FRAME {
+                    level_candidates += self.candidates.len() as u32;
+                    if level_candidates > MAX_CANDIDATES_PER_FRAME {
                         break 'search;
                     }
                     for c in 0..self.candidates.len() {
                         let id = self.candidates[c];
                         let cat = self.db.triangle_vertices(id);
                         for perm in &PERMS {
-                            let Some(chi2) = self.gate(stars, &tri, cat, perm, prior) else {
+                            let Some(chi2) =
+                                self.gate(stars, &tri, cat, perm, prior, magnitude_tolerance)
+                            else {
                                 continue;
                             };
                             let catalog = [cat[perm[0]], cat[perm[1]], cat[perm[2]]];
@@ -226,19 +345,19 @@ impl<'db> Solver<'db> {
                                 }
                             }
                             diagnostics.hypotheses += 1;
-                            hypotheses_tried += 1;
+                            *hypotheses_tried += 1;
                             if stars.len() > 3 {
                                 diagnostics.verifications += 1;
-                                if let Some(solution) = self.verify(stars, &h, hypotheses_tried) {
-                                    diagnostics.interpretations = 1;
-                                    return Ok(Identification {
-                                        outcome: Outcome::Solved(solution),
-                                        diagnostics,
-                                    });
+                                match self.verify(stars, &h, *hypotheses_tried, scale) {
+                                    Ok(solution) => {
+                                        diagnostics.interpretations = 1;
+                                        return LevelResult::Solved(solution);
+                                    }
+                                    Err(best) => self.offer_best(best),
                                 }
                             }
                             self.remember(h);
-                            if hypotheses_tried >= self.params.max_hypotheses {
+                            if *hypotheses_tried >= self.params.max_hypotheses {
                                 break 'search;
                             }
                         }
@@ -246,23 +365,29 @@ impl<'db> Solver<'db> {
                 }
             }
         }
-        diagnostics.interpretations = self.interpretations.len() as u32;
-        let outcome = match self.interpretations.len() {
-            0 => Outcome::NoMatch,
+        diagnostics.interpretations = diagnostics
+            .interpretations
+            .max(self.interpretations.len() as u32);
+        match self.interpretations.len() {
+            0 => LevelResult::Nothing,
             1 if stars.len() == 3 || self.params.accept_unverified_unique => {
                 let h = self.interpretations[0];
-                self.matches.clear();
-                for m in 0..3 {
-                    self.matches.push((h.measured[m], h.catalog[m]));
-                }
-                match self.finish(stars, Basis::UniqueTriangle, None) {
-                    Some(solution) => Outcome::Solved(solution),
-                    None => Outcome::NoMatch,
+                match self.accept_unique(stars, &h, scale) {
+                    Ok(solution) => LevelResult::Solved(solution),
+                    Err(best) => {
+                        self.offer_best(best);
+                        LevelResult::Nothing
+                    }
                 }
             }
-            1 => Outcome::NoMatch,
-            _ => Outcome::Ambiguous {
-                candidates: self
+            1 => {
+                if let Some(best) = self.best.as_mut() {
+                    best.rejection = Rejection::Unverified;
+                }
+                LevelResult::Nothing
+            }
+            _ => {
+                let candidates: Vec<Candidate> = self
                     .interpretations
                     .iter()
                     .take(MAX_REPORTED_CANDIDATES)
@@ -275,13 +400,54 @@ impl<'db> Solver<'db> {
                         }),
                         chi2: h.chi2,
                     })
-                    .collect(),
-            },
+                    .collect();
+                if stars.len() == 3 || self.params.accept_unverified_unique {
+                    let h = self.interpretations[0];
+                    self.offer_best(BestCandidate {
+                        rejection: Rejection::NotUnique,
+                        ..self.candidate_record(&h, 0, 0, (0, 0), 1.0, Rejection::NotUnique)
+                    });
+                }
+                LevelResult::Ambiguous(candidates)
+            }
+        }
+    }
+
+    /// Keeps the refused candidate that came closest: most matches, then the lowest
+    /// false-match probability.
+    fn offer_best(&mut self, candidate: BestCandidate) {
+        let better = match &self.best {
+            None => true,
+            Some(b) => {
+                candidate.matched > b.matched
+                    || (candidate.matched == b.matched
+                        && candidate.false_match_probability < b.false_match_probability)
+            }
         };
-        Ok(Identification {
-            outcome,
-            diagnostics,
-        })
+        if better {
+            self.best = Some(candidate);
+        }
+    }
+
+    fn candidate_record(
+        &self,
+        h: &Hypothesis,
+        predicted: usize,
+        extra: usize,
+        (bright, unseen): (usize, usize),
+        p_false: f64,
+        rejection: Rejection,
+    ) -> BestCandidate {
+        BestCandidate {
+            hips: h.catalog.map(|c| self.db.stored(c).hip),
+            measured: h.measured,
+            predicted: predicted as u32,
+            matched: extra as u32,
+            predicted_bright: bright as u32,
+            unseen_bright: unseen as u32,
+            false_match_probability: p_false,
+            rejection,
+        }
     }
 
     /// The chi-square of the correspondence `perm` (measured vertex `a` -> canonical vertex
@@ -293,6 +459,7 @@ impl<'db> Solver<'db> {
         cat: [usize; 3],
         perm: &[usize; 3],
         prior: Option<&Prior>,
+        magnitude_tolerance: Option<f64>,
     ) -> Option<f64> {
         let d = |a: usize| self.db.stored_direction(cat[perm[a]]);
         // Side opposite measured vertex a joins the other two.
@@ -317,7 +484,7 @@ impl<'db> Solver<'db> {
                 return None;
             }
         }
-        if let Some(tol) = self.params.magnitude_tolerance {
+        if let Some(tol) = magnitude_tolerance {
             let m = |a: usize| stars[tri.verts[a]].magnitude;
             if let (Some(m0), Some(m1), Some(m2)) = (m(0), m(1), m(2)) {
                 let v = |a: usize| self.db.stored(cat[perm[a]]).v_mag;
@@ -378,29 +545,35 @@ impl<'db> Solver<'db> {
         }
     }
 
-    /// Matches the catalogue stars that `h` puts in the field to the unmatched centroids.
-    /// Fills `self.matches` (triangle first) and returns (predicted, extra matches, mean
-    /// squared gate radius).
+    /// Matches the catalogue stars that `attitude` puts in the field to the unmatched
+    /// centroids (the star sigmas multiplied by `factor`). Fills `self.matches` (what it held
+    /// first) and `self.bright` (V and matched flag of each prediction well inside the field).
     fn predict_and_match(
         &mut self,
         stars: &[MeasuredStar],
         attitude: &UnitQuaternion<f64>,
         covariance: &Matrix3<f64>,
         anchor: usize,
-    ) -> (usize, usize, f64) {
+        factor: f64,
+    ) -> MatchCount {
         let field = *self.db.field();
-        let margin = 3.0 * stars.iter().map(|s| s.sigma_rad).fold(0.0, f64::max);
+        let sigma_max = factor * stars.iter().map(|s| s.sigma_rad).fold(0.0, f64::max);
+        let margin = 3.0 * sigma_max;
         let (tx, ty) = (field.tan_half_x() + margin, field.tan_half_y() + margin);
         self.used.clear();
         self.used.resize(stars.len(), false);
         for &(m, _) in &self.matches {
             self.used[m] = true;
         }
+        self.bright.clear();
         let rot = attitude.to_rotation_matrix();
         let trace = covariance.trace();
         let mut predicted = 0usize;
         let mut extra = 0usize;
         let mut r2_sum = 0.0;
+        let f2 = factor * factor;
+        let mean_star_var =
+            f2 * stars.iter().map(|s| s.sigma_rad * s.sigma_rad).sum::<f64>() / stars.len() as f64;
         let neighbours = self.db.neighbours(anchor);
         for c in std::iter::once(anchor).chain(neighbours.iter().map(|&c| c as usize)) {
             if self.matches.iter().any(|&(_, mc)| mc == c) {
@@ -421,21 +594,25 @@ impl<'db> Solver<'db> {
                 if self.used[s] {
                     continue;
                 }
-                let var = star.sigma_rad * star.sigma_rad + pred_var;
+                let var = f2 * star.sigma_rad * star.sigma_rad + pred_var;
                 let d2 = (star.direction.as_vector() - v).norm_squared();
                 let z = d2 / var;
                 if z <= self.params.match_gate_chi2 && best.is_none_or(|(_, bz)| z < bz) {
                     best = Some((s, z));
                 }
             }
-            let mean_var = stars.iter().map(|s| s.sigma_rad * s.sigma_rad).sum::<f64>()
-                / stars.len() as f64
-                + pred_var;
-            r2_sum += self.params.match_gate_chi2 * mean_var;
+            r2_sum += self.params.match_gate_chi2 * (mean_star_var + pred_var);
             if let Some((s, _)) = best {
                 self.used[s] = true;
                 self.matches.push((s, c));
                 extra += 1;
+            }
+            // "Well inside": the gate radius from every edge, so that noise cannot have put
+            // the true star outside the image.
+            let inset = (self.params.match_gate_chi2 * (sigma_max * sigma_max + pred_var)).sqrt();
+            let (ix, iy) = (field.tan_half_x() - inset, field.tan_half_y() - inset);
+            if v.x.abs() <= ix * v.z && v.y.abs() <= iy * v.z {
+                self.bright.push((self.db.stored(c).v_mag, best.is_some()));
             }
         }
         let mean_r2 = if predicted > 0 {
@@ -443,7 +620,36 @@ impl<'db> Solver<'db> {
         } else {
             0.0
         };
-        (predicted, extra, mean_r2)
+        MatchCount {
+            predicted,
+            extra,
+            mean_r2,
+        }
+    }
+
+    /// The predicted-but-unseen test on `self.bright` against the faintest matched star:
+    /// (bright predictions, unseen ones, whether it passes).
+    fn unseen_test(&self) -> (usize, usize, bool) {
+        let faintest = self
+            .matches
+            .iter()
+            .map(|&(_, c)| self.db.stored(c).v_mag)
+            .fold(f64::NEG_INFINITY, f64::max);
+        let limit = faintest - self.params.unseen_margin_mag;
+        let mut bright = 0usize;
+        let mut unseen = 0usize;
+        for &(v, matched) in &self.bright {
+            if v <= limit {
+                bright += 1;
+                unseen += usize::from(!matched);
+            }
+        }
+        let p = binomial_tail(bright, unseen, self.params.unseen_miss_probability);
+        (
+            bright,
+            unseen,
+            unseen == 0 || p >= self.params.unseen_probability,
+        )
     }
 
     fn verify(
@@ -451,31 +657,53 @@ impl<'db> Solver<'db> {
         stars: &[MeasuredStar],
         h: &Hypothesis,
         hypotheses_tried: usize,
-    ) -> Option<Solution> {
+        scale: f64,
+    ) -> Result<Solution, BestCandidate> {
         self.matches.clear();
         for m in 0..3 {
             self.matches.push((h.measured[m], h.catalog[m]));
         }
-        let (predicted, extra, mean_r2) =
-            self.predict_and_match(stars, &h.attitude, &h.covariance, h.catalog[0]);
-        if extra == 0 {
-            return None;
+        let count = self.predict_and_match(stars, &h.attitude, &h.covariance, h.catalog[0], 1.0);
+        let bright = self.unseen_test();
+        let record = |this: &Self, p: f64, why| {
+            this.candidate_record(
+                h,
+                count.predicted,
+                count.extra,
+                (bright.0, bright.1),
+                p,
+                why,
+            )
+        };
+        if count.extra == 0 {
+            return Err(record(self, 1.0, Rejection::NoVerifyingStar));
         }
         let free = stars.len() - 3;
-        let p = (free as f64 * std::f64::consts::PI * mean_r2 / self.db.field().solid_angle_sr())
-            .min(1.0);
-        let p_false = (hypotheses_tried as f64 * binomial_tail(predicted, extra, p)).min(1.0);
+        let p = (free as f64 * std::f64::consts::PI * count.mean_r2
+            / self.db.field().solid_angle_sr())
+        .min(1.0);
+        let p_false =
+            (hypotheses_tried as f64 * binomial_tail(count.predicted, count.extra, p)).min(1.0);
         if p_false > self.params.false_match_probability {
-            return None;
+            return Err(record(self, p_false, Rejection::FalseMatchProbability));
+        }
+        if !bright.2 {
+            return Err(record(self, p_false, Rejection::UnseenStars));
         }
         // Refine from every match, then match the whole field again with the refined
-        // attitude (a small triangle's attitude can be too loose to reach the far stars);
-        // keep the larger match set.
-        for _ in 0..2 {
-            let (q, cov) = self.solve_matches(stars)?;
+        // attitude (a small triangle's attitude can be too loose to reach the far stars), the
+        // sigmas scaled by the residuals' estimate of the noise when it exceeds them; keep the
+        // larger match set.
+        let mut factor = 1.0;
+        for _ in 0..3 {
+            let Some((q, cov, s2)) = self.solve_matches(stars) else {
+                return Err(record(self, p_false, Rejection::NoVerifyingStar));
+            };
+            factor = (factor * s2.sqrt()).max(1.0);
             std::mem::swap(&mut self.matches, &mut self.previous);
             self.matches.clear();
-            let _ = self.predict_and_match(stars, &q, &cov, h.catalog[0]);
+            let _ =
+                self.predict_and_match(stars, &q, &(cov * factor * factor), h.catalog[0], factor);
             if self.matches.len() <= self.previous.len() {
                 if self.matches.len() < self.previous.len() {
                     std::mem::swap(&mut self.matches, &mut self.previous);
@@ -483,13 +711,49 @@ impl<'db> Solver<'db> {
                 break;
             }
         }
-        self.finish(stars, Basis::Verified, Some(p_false))
+        let (bright_final, unseen_final, _) = self.unseen_test();
+        self.finish(
+            stars,
+            Basis::Verified,
+            Some(p_false),
+            scale,
+            (bright_final, unseen_final),
+        )
+        .ok_or_else(|| record(self, p_false, Rejection::NoVerifyingStar))
     }
 
+    /// The 3-star rule (or `accept_unverified_unique`): the one interpretation, checked
+    /// against the stars it predicts.
+    fn accept_unique(
+        &mut self,
+        stars: &[MeasuredStar],
+        h: &Hypothesis,
+        scale: f64,
+    ) -> Result<Solution, BestCandidate> {
+        self.matches.clear();
+        for m in 0..3 {
+            self.matches.push((h.measured[m], h.catalog[m]));
+        }
+        let count = self.predict_and_match(stars, &h.attitude, &h.covariance, h.catalog[0], 1.0);
+        // Only the triangle counts: extra matches did not verify (or there are none).
+        self.matches.truncate(3);
+        let (bright, unseen, pass) = self.unseen_test();
+        let record = |this: &Self, why| {
+            this.candidate_record(h, count.predicted, count.extra, (bright, unseen), 1.0, why)
+        };
+        if !pass {
+            return Err(record(self, Rejection::UnseenStars));
+        }
+        self.finish(stars, Basis::UniqueTriangle, None, scale, (bright, unseen))
+            .ok_or_else(|| record(self, Rejection::NotUnique))
+    }
+
+    /// The attitude, its covariance and the chi-square per degree of freedom of the residuals
+    /// (`2 n - 3` degrees of freedom) from `self.matches`.
     fn solve_matches(
         &mut self,
         stars: &[MeasuredStar],
-    ) -> Option<(UnitQuaternion<f64>, Matrix3<f64>)> {
+    ) -> Option<(UnitQuaternion<f64>, Matrix3<f64>, f64)> {
         self.observations.clear();
         for &(m, c) in &self.matches {
             self.observations.push(Observation::new(
@@ -498,7 +762,23 @@ impl<'db> Solver<'db> {
                 stars[m].sigma_rad,
             ));
         }
-        solve(&self.observations)
+        let (q, cov) = solve(&self.observations)?;
+        let mut chi2 = 0.0;
+        for &(m, c) in &self.matches {
+            let predicted = q * self.db.stored_direction(c);
+            let sigma = stars[m].sigma_rad;
+            chi2 += (predicted - stars[m].direction.as_vector()).norm_squared() / (sigma * sigma);
+        }
+        let dof = (2 * self.matches.len()).saturating_sub(3).max(1) as f64;
+        // When the residuals are inconsistent with the sigmas (chi-square above its 99 %
+        // quantile), the noise estimate is the upper 95 % bound `chi2 / q_0.05(dof)`, so that
+        // a few degrees of freedom do not understate it; otherwise `chi2 / dof`.
+        let s2 = if chi2 > chi2_quantile(dof, 2.326) {
+            chi2 / chi2_quantile(dof, -1.645)
+        } else {
+            chi2 / dof
+        };
+        Some((q, cov, s2))
     }
 
     fn finish(
@@ -506,8 +786,11 @@ impl<'db> Solver<'db> {
         stars: &[MeasuredStar],
         basis: Basis,
         false_match_probability: Option<f64>,
+        scale: f64,
+        (predicted_bright, unseen_bright): (usize, usize),
     ) -> Option<Solution> {
-        let (q, covariance) = self.solve_matches(stars)?;
+        let (q, covariance, s2) = self.solve_matches(stars)?;
+        let inflation = s2.max(1.0);
         let mut sum = 0.0;
         for &(m, c) in &self.matches {
             let predicted = q * self.db.stored_direction(c);
@@ -516,7 +799,7 @@ impl<'db> Solver<'db> {
         let residual_rms_rad = (sum / self.matches.len() as f64).sqrt();
         Some(Solution {
             attitude: Rotation::from_quaternion_unchecked(q),
-            covariance,
+            covariance: covariance * inflation,
             matched: self
                 .matches
                 .iter()
@@ -529,6 +812,31 @@ impl<'db> Solver<'db> {
             basis,
             false_match_probability,
             residual_rms_rad,
+            noise_scale: scale * inflation.sqrt(),
+            predicted_bright: predicted_bright as u32,
+            unseen_bright: unseen_bright as u32,
         })
     }
+}
+
+/// The quantile of the chi-square distribution with `k` degrees of freedom at the standard
+/// normal quantile `z` (Wilson and Hilferty, 1931: within 2 % for k >= 3).
+fn chi2_quantile(k: f64, z: f64) -> f64 {
+    let a = 2.0 / (9.0 * k);
+    (k * (1.0 - a + z * a.sqrt()).powi(3)).max(1e-3)
+}
+
+/// Counts of one prediction-and-matching pass.
+#[derive(Debug, Clone, Copy)]
+struct MatchCount {
+    predicted: usize,
+    extra: usize,
+    mean_r2: f64,
+}
+
+/// What one noise level concluded.
+enum LevelResult {
+    Solved(Solution),
+    Ambiguous(Vec<Candidate>),
+    Nothing,
 }

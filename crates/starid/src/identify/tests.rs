@@ -293,3 +293,184 @@ fn an_unselective_tolerance_stays_within_the_frame_budget() {
         }
     }
 }
+
+/// `observe` with the centroids' true noise `true_sigma` and the sigma given to the solver
+/// `given_sigma` (the solver searches the noise from it).
+fn observe_noisy(
+    stars: &[ReferenceStar],
+    truth: &UnitQuaternion<f64>,
+    rng: &mut ChaCha8Rng,
+    true_sigma: f64,
+    given_sigma: f64,
+) -> (Vec<MeasuredStar>, Vec<u32>) {
+    let (mut measured, hips) = observe(stars, truth, rng, false);
+    for m in &mut measured {
+        let v = m.direction.as_vector();
+        let nx: f64 = StandardNormal.sample(rng);
+        let ny: f64 = StandardNormal.sample(rng);
+        // `observe` added SIGMA; add the rest in quadrature.
+        let extra = (true_sigma * true_sigma - SIGMA * SIGMA).max(0.0).sqrt();
+        let noisy = Vector3::new(v.x / v.z + extra * nx, v.y / v.z + extra * ny, 1.0).normalize();
+        m.direction = UnitVector::from_unit_unchecked(noisy);
+        m.sigma_rad = given_sigma;
+    }
+    (measured, hips)
+}
+
+#[test]
+fn a_frame_missing_the_bright_stars_it_predicts_is_refused() {
+    // Oracle: the simulated truth. Show only the 3 faintest stars of fields that hold at
+    // least 4 stars brighter than them by more than the margin: the true attitude predicts
+    // those bright stars, none is observed, so the frame is refused as `UnseenStars`; the
+    // same frame with its bright stars is solved.
+    let stars = sky(4000, 1);
+    let db = database(&stars);
+    let mut solver = Solver::new(&db, SolverParams::default()).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let mut refused = 0;
+    let mut tried = 0;
+    for _ in 0..300 {
+        let truth = random_attitude(&mut rng);
+        let (measured, _) = observe(&stars, &truth, &mut rng, false);
+        let n = measured.len();
+        if n < 8 {
+            continue;
+        }
+        let faint = &measured[n - 3..];
+        let limit = faint
+            .iter()
+            .map(|m| m.magnitude.unwrap())
+            .fold(f64::NEG_INFINITY, f64::max)
+            - 1.0;
+        let bright = measured[..n - 3]
+            .iter()
+            .filter(|m| m.magnitude.unwrap() < limit)
+            .count();
+        if bright < 6 {
+            continue;
+        }
+        tried += 1;
+        let id = solver.identify(faint, None).unwrap();
+        assert!(
+            id.identified().is_none(),
+            "a frame missing {bright} bright stars was solved: {:?}",
+            id.outcome
+        );
+        if let Some(best) = id.diagnostics.best
+            && best.rejection == Rejection::UnseenStars
+        {
+            assert!(best.unseen_bright >= 4, "{best:?}");
+            refused += 1;
+        }
+    }
+    assert!(tried >= 20, "{tried} frames");
+    // The faint triangle usually has a unique interpretation (the true one), refused for
+    // its unseen stars; the rest are not unique or find nothing.
+    assert!(
+        refused * 2 >= tried,
+        "{refused} of {tried} refused as unseen"
+    );
+}
+
+#[test]
+fn centroid_noise_five_times_the_given_sigma_is_found() {
+    // Oracle: the simulated truth and the noise put in. The solver is told 1 arcsec, the
+    // centroids carry 5 arcsec: the noise search solves frames of 4 or more stars, its
+    // estimate (noise_scale) is near 5, and the covariance is scaled to it (boresight
+    // error below 3 sigma in at least 95 % of the frames: measured 96 %, short of the 99 %
+    // target of a calibrated covariance, see docs/starid.md; a Rayleigh variable exceeds
+    // 3 sigma of the root-sum-square in 0.01 %). Without the search (max_noise_scale = 1)
+    // a fifth fewer are solved.
+    let stars = sky(4000, 1);
+    let db = database(&stars);
+    let mut solver = Solver::new(&db, SolverParams::default()).unwrap();
+    let mut fixed = Solver::new(
+        &db,
+        SolverParams {
+            max_noise_scale: 1.0,
+            ..SolverParams::default()
+        },
+    )
+    .unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(8);
+    let (mut tried, mut solved, mut solved_fixed, mut within) = (0, 0, 0, 0);
+    let mut scales = Vec::new();
+    for _ in 0..200 {
+        let truth = random_attitude(&mut rng);
+        let (measured, hips) = observe_noisy(&stars, &truth, &mut rng, 5.0 * SIGMA, SIGMA);
+        if measured.len() < 6 {
+            continue;
+        }
+        tried += 1;
+        if fixed
+            .identify(&measured, None)
+            .unwrap()
+            .identified()
+            .is_some()
+        {
+            solved_fixed += 1;
+        }
+        let id = solver.identify(&measured, None).unwrap();
+        let Some(sol) = id.identified() else { continue };
+        solved += 1;
+        for m in &sol.matched {
+            assert_eq!(hips[m.measured], m.hip, "wrong star matched");
+        }
+        scales.push(sol.noise_scale);
+        let z = UnitVector::<Camera>::from_unit_unchecked(Vector3::z());
+        let q = Rotation::<Icrs, Camera>::from_quaternion_unchecked(truth);
+        let err = sol
+            .attitude
+            .inverse()
+            .apply(&z)
+            .angle_to(&q.inverse().apply(&z));
+        if err <= 3.0 * sol.boresight_sigma_rad() {
+            within += 1;
+        }
+    }
+    assert!(tried >= 50, "{tried} frames");
+    assert!(solved * 100 >= tried * 98, "{solved} of {tried} solved");
+    assert!(
+        solved >= solved_fixed + tried / 5,
+        "{solved} solved with the search, {solved_fixed} without, of {tried}"
+    );
+    scales.sort_by(f64::total_cmp);
+    let median = scales[scales.len() / 2];
+    assert!(
+        (3.0..=8.0).contains(&median),
+        "median noise estimate {median} (5 put in)"
+    );
+    assert!(
+        within * 100 >= solved * 95,
+        "{within} of {solved} within 3 sigma"
+    );
+}
+
+#[test]
+fn an_attitude_looser_than_the_stated_accuracy_is_undetermined() {
+    // The same frames with a stated roll accuracy tighter than any frame can meet are
+    // `Undetermined` (stars identified, attitude flagged), never `Solved`.
+    let stars = sky(4000, 1);
+    let db = database(&stars);
+    let params = SolverParams {
+        max_roll_sigma_rad: 1e-9,
+        ..SolverParams::default()
+    };
+    let mut solver = Solver::new(&db, params).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let mut undetermined = 0;
+    for _ in 0..50 {
+        let truth = random_attitude(&mut rng);
+        let (measured, _) = observe(&stars, &truth, &mut rng, false);
+        if measured.len() < 4 {
+            continue;
+        }
+        let id = solver.identify(&measured, None).unwrap();
+        assert!(id.solution().is_none(), "{:?}", id.outcome);
+        if let Outcome::Undetermined(sol) = &id.outcome {
+            assert!(sol.roll_sigma_rad() > 1e-9);
+            undetermined += 1;
+        }
+    }
+    assert!(undetermined >= 10, "{undetermined}");
+}
