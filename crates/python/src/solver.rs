@@ -76,7 +76,17 @@ impl PyIdentification {
             candidates: 0,
         };
         match &id.outcome {
-            Outcome::Solved(s) => {
+            // An undetermined answer keeps its attitude and covariance (the stars are right;
+            // the attitude is as good as its covariance says) and says why in `reason`.
+            Outcome::Solved(s) | Outcome::Undetermined(s) => {
+                if matches!(id.outcome, Outcome::Undetermined(_)) {
+                    out.reason = Some(format!(
+                        "the stars are identified but the attitude misses the stated accuracy: \
+                         boresight sigma {:.1} arcsec, roll sigma {:.1} arcsec",
+                        s.boresight_sigma_rad() * ARCSEC_PER_RAD,
+                        s.roll_sigma_rad() * ARCSEC_PER_RAD
+                    ));
+                }
                 out.quaternion = Some(s.attitude.to_wxyz());
                 out.covariance = Some(std::array::from_fn(|i| {
                     std::array::from_fn(|j| s.covariance[(i, j)])
@@ -115,10 +125,11 @@ impl PyIdentification {
 
 #[pymethods]
 impl PyIdentification {
-    /// Whether the frame was identified.
+    /// Whether the frame was identified and its attitude meets the stated accuracy (`status ==
+    /// "solved"`); an `undetermined` frame has a quaternion and covariance but is not solved.
     #[getter]
     fn solved(&self) -> bool {
-        self.quaternion.is_some()
+        self.status == "solved"
     }
 
     /// ICRS -> camera attitude, scalar first (`w >= 0`), shape (4,); `None` when not solved.

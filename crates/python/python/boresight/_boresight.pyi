@@ -42,7 +42,9 @@ class Identification:
     """The result of identifying one frame."""
 
     status: str
-    """``solved``, ``too_few_stars``, ``no_match`` or ``ambiguous``."""
+    """``solved``, ``undetermined`` (stars identified, attitude looser than the stated accuracy:
+    quaternion and covariance given, ``solved`` false), ``too_few_stars``, ``no_match`` or
+    ``ambiguous``."""
     reason: Optional[str]
     """Why the frame was not solved (None when solved)."""
     residual_rms_arcsec: Optional[float]
