@@ -365,13 +365,17 @@ fn adversarial_centroid_lists_give_the_documented_status() {
         println!("{name}: {:?}, {:?}", status(&id.outcome), id.diagnostics);
         // docs/starid.md, "Bounds on hostile frames": fewer than three stars are
         // `TooFewStars`; duplicated, collinear, off-field and behind-the-camera stars, and
-        // random points (no catalogue triangle within the tolerance), are `NoMatch`.
-        let expected = if stars.len() < 3 {
-            "too few stars"
+        // random points, are never identified: `NoMatch`, or `Ambiguous` when random
+        // triangles meet catalogue ones at the widest noise level of the search.
+        if stars.len() < 3 {
+            assert_eq!(status(&id.outcome), "too few stars", "{name}");
         } else {
-            "no match"
-        };
-        assert_eq!(status(&id.outcome), expected, "{name}");
+            assert!(
+                matches!(status(&id.outcome), "no match" | "ambiguous"),
+                "{name}: {}",
+                status(&id.outcome)
+            );
+        }
         check_bounds(&id.diagnostics);
     }
 
@@ -416,10 +420,17 @@ fn adversarial_centroid_lists_give_the_documented_status() {
     }
 }
 
-/// The documented bound: 56 triangles, 200 hypotheses (docs/starid.md).
+/// The documented bound (docs/starid.md): 56 triangles per noise level, at most 4 levels with
+/// the default search (sigma x 1, 2.5, 6.25, 10), 200 hypotheses in all.
 #[track_caller]
 fn check_bounds(d: &boresight_starid::Diagnostics) {
-    assert!(d.triangles <= 56 && d.hypotheses <= 200, "{d:?}");
+    let p = SolverParams::default();
+    let levels = 1 + (p.max_noise_scale.ln() / p.noise_step.ln()).ceil() as u32;
+    assert_eq!(levels, 4);
+    assert!(
+        d.noise_levels <= levels && d.triangles <= 56 * d.noise_levels && d.hypotheses <= 200,
+        "{d:?}"
+    );
 }
 
 #[test]
@@ -445,13 +456,17 @@ fn only_the_first_200_stars_are_looked_at() {
     let mut stars = random.clone();
     stars.push(nan);
     assert!(solver.identify(&stars, None).is_ok());
-    // The real field after 200 random points is never looked at: no match; the same field
-    // first is solved.
+    // The real field after 200 random points is never looked at: the answer and the work
+    // done are those of the 200 random points alone (at the widest noise level random
+    // triangles meet catalogue ones: ambiguous, never solved); the same field first is solved.
     let (field, _) = real_field();
+    let alone = solver.identify(&random, None).unwrap();
     let mut stars = random.clone();
     stars.extend_from_slice(&field);
     let id = solver.identify(&stars, None).unwrap();
-    assert_eq!(status(&id.outcome), "no match");
+    assert_eq!(id, alone);
+    assert_eq!(id.diagnostics.stars_used, 200);
+    assert!(id.identified().is_none(), "{}", status(&id.outcome));
     let mut stars = field;
     stars.extend_from_slice(&random[..196]);
     let id = solver.identify(&stars, None).unwrap();
