@@ -66,7 +66,9 @@ pub struct Args {
     #[arg(long, value_parser = parse_shard)]
     shard: Option<(u64, u64)>,
     /// Also write the frames as telemetry into DIR: system.ron, telemetry.csv, truth.ron and
-    /// truth.json (one scenario, not with --shard).
+    /// truth.json; for a scenario with a time section, the sensor streams instead of
+    /// telemetry.csv (tracker.csv, encoders.csv, camera.csv, velocity.csv, queries.csv). One
+    /// scenario, not with --shard.
     #[arg(long, value_name = "DIR")]
     export_telemetry: Option<PathBuf>,
 }
@@ -208,9 +210,6 @@ fn list() {
 /// The files a campaign writes at the top of its folder (checked against the inputs).
 const CAMPAIGN_FILES: &[&str] = &["scenario.ron", "frames.csv", "summary.json", "report.md"];
 
-/// The files `--export-telemetry` writes.
-const EXPORT_FILES: &[&str] = &["system.ron", "telemetry.csv", "truth.ron", "truth.json"];
-
 /// `boresight campaign`.
 pub fn run(args: &Args) -> anyhow::Result<()> {
     run_campaigns(args).map(|_| ())
@@ -247,7 +246,8 @@ pub fn run_campaigns(args: &Args) -> anyhow::Result<Vec<PathBuf>> {
         )?;
     }
     if let Some(export) = &args.export_telemetry {
-        output::check_dir(export, &inputs, existing, "--force", EXPORT_FILES)?;
+        let files = crate::export::export_files(&sources[0].scenario);
+        output::check_dir(export, &inputs, existing, "--force", &files)?;
     }
     let scenarios: Vec<Scenario> = sources.into_iter().map(|s| s.scenario).collect();
     let pool = rayon::ThreadPoolBuilder::new()

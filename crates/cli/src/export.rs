@@ -19,7 +19,8 @@ use std::path::Path;
 
 use anyhow::{Context, bail};
 
-use boresight_sim::export::{Exporter, TruthJsonWriter, TruthWriter};
+use boresight_sim::export::streams::STREAM_FILES;
+use boresight_sim::export::{Exporter, StreamExporter, TruthJsonWriter, TruthWriter};
 use boresight_sim::pipeline::Campaign;
 use boresight_sim::record::FrameRecord;
 use boresight_sim::scenario::Scenario;
@@ -41,6 +42,131 @@ fn comment(s: &Scenario) -> String {
     )
 }
 
+/// The files an export writes: the one-row-per-frame files, or a time section's streams.
+pub(crate) fn export_files(s: &Scenario) -> Vec<&'static str> {
+    let mut files = vec!["system.ron", "truth.ron", "truth.json"];
+    if s.time.is_some() {
+        files.extend(STREAM_FILES);
+    } else {
+        files.push("telemetry.csv");
+    }
+    files
+}
+
+/// The comment at the top of each stream file.
+fn stream_comment(s: &Scenario, what: &str) -> String {
+    format!(
+        "{what} of campaign `{}` (seed {}, {} camera frames), written by boresight campaign          --export-telemetry.\nThe truth is in truth.ron and truth.json beside this file.",
+        s.name.as_str(),
+        s.seed,
+        s.frames.get()
+    )
+}
+
+/// Writes a campaign with a time section as sensor streams (`boresight_sim::export::streams`):
+/// the tracker, encoder and velocity streams, the queries and the truth straight from the
+/// continuous truth, then the camera stream from the frame records, then `system.ron`; each
+/// file atomically, `system.ron` last (a folder with one holds a complete export).
+fn export_streams(
+    campaign: &Campaign,
+    exporter: &mut StreamExporter<'_>,
+    dir: &Path,
+    frames: impl FnOnce(&mut dyn FnMut(&FrameRecord)) -> anyhow::Result<u64>,
+) -> anyhow::Result<()> {
+    let s = campaign.scenario();
+    let expected = s.frames.get();
+    let streamed = |name: &str,
+                    write: &dyn Fn(&mut BufWriter<&mut fs::File>) -> std::io::Result<u64>|
+     -> anyhow::Result<u64> {
+        let mut rows = 0;
+        atomic::write_with(&dir.join(name), |file| {
+            let mut out = BufWriter::with_capacity(BUFFER, file);
+            rows = write(&mut out)?;
+            out.into_inner().map_err(|e| e.into_error())?;
+            Ok(())
+        })?;
+        Ok(rows)
+    };
+    let tracker = streamed("tracker.csv", &|out| {
+        exporter.write_tracker(out, &stream_comment(s, "Star tracker"))
+    })?;
+    let encoders = streamed("encoders.csv", &|out| {
+        exporter.write_encoders(out, &stream_comment(s, "Gimbal encoders"))
+    })?;
+    if exporter.has_velocity() {
+        streamed("velocity.csv", &|out| {
+            exporter.write_velocity(
+                out,
+                &stream_comment(s, "Observer velocity (barycentric, ICRS)"),
+            )
+        })?;
+    } else {
+        match fs::remove_file(dir.join("velocity.csv")) {
+            Err(e) if e.kind() != ErrorKind::NotFound => {
+                return Err(e).context("removing an old velocity.csv");
+            }
+            _ => {}
+        }
+    }
+    let queries = streamed("queries.csv", &|out| {
+        exporter.write_queries(out, &stream_comment(s, "Query instants"))
+    })?;
+    atomic::write_with(&dir.join("truth.ron"), |truth_file| {
+        atomic::write_with(&dir.join("truth.json"), |json_file| {
+            let mut truth = TruthWriter::new(
+                BufWriter::with_capacity(BUFFER, &mut *truth_file),
+                exporter.truth_header(),
+            )?;
+            let mut json = TruthJsonWriter::new(
+                BufWriter::with_capacity(BUFFER, &mut *json_file),
+                exporter.truth_header(),
+            )?;
+            for j in 0..exporter.queries() {
+                let frame = exporter.query_truth(j);
+                truth.push(&frame)?;
+                json.push(&frame)?;
+            }
+            truth.finish()?;
+            json.finish()?;
+            Ok(())
+        })
+    })?;
+    let mut with_camera = 0u64;
+    atomic::write_with(&dir.join("camera.csv"), |camera_file| {
+        let mut out = BufWriter::with_capacity(BUFFER, &mut *camera_file);
+        exporter.write_camera_header(&mut out, &stream_comment(s, "Camera"))?;
+        let mut failed: Option<anyhow::Error> = None;
+        let read = frames(&mut |r| {
+            if failed.is_some() {
+                return;
+            }
+            with_camera += u64::from(r.camera_qw.is_some());
+            failed = exporter.push_camera(r, &mut out).err().map(Into::into);
+        })?;
+        if let Some(e) = failed {
+            return Err(e);
+        }
+        if read != expected || exporter.camera_rows() != expected {
+            bail!(
+                "{} frame records read, {} exported, expected {expected}",
+                read,
+                exporter.camera_rows()
+            );
+        }
+        out.into_inner().map_err(|e| e.into_error())?;
+        Ok(())
+    })?;
+    atomic::write(
+        &dir.join("system.ron"),
+        exporter.system().to_ron().as_bytes(),
+    )?;
+    eprintln!(
+        "exported {expected} camera frames ({with_camera} with a solution), {tracker} tracker          and {encoders} encoder rows, {queries} query instants to {}",
+        dir.display()
+    );
+    Ok(())
+}
+
 /// Writes the three files for a finished campaign. `frames` reads the campaign's frame records
 /// in order, handing each to the function it is given, and returns how many it read (it is
 /// `for_each_frame` on `frames.csv`).
@@ -57,6 +183,9 @@ pub(crate) fn export_telemetry(
             return Err(e).with_context(|| format!("removing {}", system_path.display()));
         }
         _ => {}
+    }
+    if let Some(mut streams) = StreamExporter::new(campaign) {
+        return export_streams(campaign, &mut streams, dir, frames);
     }
     let mut exporter = Exporter::new(campaign);
     let mut with_camera = 0u64;

@@ -47,6 +47,17 @@ fn describe_attitude(a: &AttitudeSchedule) -> String {
             roll_deg.get()
         ),
         AttitudeSchedule::Random => "uniformly random attitudes, one per frame".to_owned(),
+        AttitudeSchedule::Spin {
+            yaw_deg,
+            pitch_deg,
+            roll_deg,
+            rate_deg_s: (x, y, z),
+        } => format!(
+            "steady turn from yaw {} deg, pitch {} deg, roll {} deg at ({x}, {y}, {z}) deg/s (tracker axes)",
+            yaw_deg.get(),
+            pitch_deg.get(),
+            roll_deg.get()
+        ),
     }
 }
 
@@ -84,6 +95,18 @@ fn describe_gimbal(g: &GimbalSchedule) -> String {
         } => format!(
             "uniformly random: outer {} to {} deg, inner {} to {} deg",
             outer_deg.min, outer_deg.max, inner_deg.min, inner_deg.max
+        ),
+        GimbalSchedule::Scan {
+            outer_deg,
+            inner_deg,
+            max_rate_deg_s,
+        } => format!(
+            "continuous scans: outer {} to {} deg, inner {} to {} deg, at up to {} deg/s",
+            outer_deg.min,
+            outer_deg.max,
+            inner_deg.min,
+            inner_deg.max,
+            max_rate_deg_s.get()
         ),
     }
 }

@@ -29,12 +29,16 @@
 //! tuples as arrays, `null` for no paper angles), streamed by [`TruthJsonWriter`] in the bytes of
 //! [`TruthFile::to_json`]; [`TruthFile::parse_any`] reads either format.
 
+pub mod streams;
 #[cfg(test)]
 mod tests;
 mod truth_file;
 mod truth_writer;
 
-pub use truth_file::{InjectedChainArcsec, PaperTruth, TruthFile, TruthFileError, TruthFrame};
+pub use streams::StreamExporter;
+pub use truth_file::{
+    InjectedChainArcsec, PaperTruth, StreamTruth, TruthFile, TruthFileError, TruthFrame,
+};
 pub use truth_writer::{TruthJsonWriter, TruthWriter};
 
 use boresight_frames::gimbal::{GimbalAngles, Mounts};
@@ -46,7 +50,7 @@ use boresight_telemetry::telemetry::{TelemetryRow, WrittenColumns};
 use crate::pipeline::Campaign;
 use crate::record::FrameRecord;
 use crate::scenario::{CameraAttitudeSource, TruthSpec};
-use crate::truth::{frame_rng, frame_truth};
+use crate::truth::frame_rng;
 
 /// The smallest sigma written to a telemetry file, arcsec (a sigma must be positive).
 pub const MIN_SIGMA_ARCSEC: f64 = 1e-3;
@@ -88,6 +92,41 @@ fn floor3(s: [f64; 3]) -> [f64; 3] {
     })
 }
 
+/// The system file's default sigmas `(tracker, camera)`, arcsec: the scenario's tracker
+/// noise; the camera's known noise, or [`CAMERA_SIGMA_ARCSEC`] when it identifies stars.
+fn sigma_defaults(scenario: &crate::scenario::Scenario) -> ([f64; 3], [f64; 3]) {
+    let t = scenario.tracker_noise;
+    let camera = match scenario.camera_attitude {
+        CameraAttitudeSource::Known { noise_arcsec: n } => floor3([n.x, n.y, n.z]),
+        _ => CAMERA_SIGMA_ARCSEC,
+    };
+    (floor3([t.x, t.y, t.z]), camera)
+}
+
+/// The truth file's header of `campaign` with these frames: its name, seed, mounts and
+/// injected truth (the chain of frame 0), no stream truth.
+fn truth_file(campaign: &Campaign, mounts: &Mounts, frames: Vec<TruthFrame>) -> TruthFile {
+    let scenario = campaign.scenario();
+    let injected = campaign.truth(0);
+    let c = injected.chain;
+    let (tracker_to_body, body_to_gimbal_base) = mounts_wxyz(mounts);
+    TruthFile {
+        scenario: scenario.name.as_str().to_owned(),
+        seed: scenario.seed,
+        tracker_to_body,
+        body_to_gimbal_base,
+        varies_per_frame: matches!(scenario.truth, TruthSpec::PaperSweep { .. }),
+        chain: InjectedChainArcsec::from_truth(&c),
+        folded_chain: ChainArcsec::from_chain(&c.fold()),
+        paper: injected.paper.map(|p| PaperTruth {
+            d_alpha_deg: p.d_alpha.to_degrees(),
+            d_beta_deg: p.d_beta.to_degrees(),
+        }),
+        streams: None,
+        frames,
+    }
+}
+
 /// Converts a campaign's frame records (as `Campaign::run_frame` made them) to telemetry and
 /// truth. Line numbers of the rows are those of [`boresight_telemetry::telemetry::write_telemetry`]
 /// with no comment: the header is line 1.
@@ -126,16 +165,11 @@ pub struct Exporter<'a> {
 impl<'a> Exporter<'a> {
     /// An exporter of `campaign`'s records, none pushed yet.
     pub fn new(campaign: &'a Campaign) -> Self {
-        let scenario = campaign.scenario();
-        let t = scenario.tracker_noise;
-        let camera_sigma = match scenario.camera_attitude {
-            CameraAttitudeSource::Known { noise_arcsec: n } => floor3([n.x, n.y, n.z]),
-            _ => CAMERA_SIGMA_ARCSEC,
-        };
+        let (tracker_sigma, camera_sigma) = sigma_defaults(campaign.scenario());
         Self {
             campaign,
             mounts: *campaign.mounts(),
-            tracker_sigma: floor3([t.x, t.y, t.z]),
+            tracker_sigma,
             camera_sigma,
             outer: (-180.0, 180.0),
             inner: (-180.0, 180.0),
@@ -214,13 +248,9 @@ impl<'a> Exporter<'a> {
             camera_cov_arcsec2,
         };
         let injected = self.campaign.truth(r.frame);
-        let truth = frame_truth(
-            scenario,
-            &injected,
-            &mounts,
-            r.frame,
-            &mut frame_rng(scenario.seed, r.frame),
-        );
+        let truth = self
+            .campaign
+            .frame_truth(r.frame, &mut frame_rng(scenario.seed, r.frame));
         let encoders = GimbalAngles::new(r.outer_deg.to_radians(), r.inner_deg.to_radians())
             .unwrap_or(truth.encoders);
         let ideal = injected.chain.camera_attitude(&mounts, &tracker, &encoders);
@@ -248,23 +278,6 @@ impl<'a> Exporter<'a> {
 
     /// The truth file with these frames (for [`TruthWriter`]: none).
     pub fn truth(&self, frames: Vec<TruthFrame>) -> TruthFile {
-        let scenario = self.campaign.scenario();
-        let injected = self.campaign.truth(0);
-        let c = injected.chain;
-        let (tracker_to_body, body_to_gimbal_base) = mounts_wxyz(&self.mounts);
-        TruthFile {
-            scenario: scenario.name.as_str().to_owned(),
-            seed: scenario.seed,
-            tracker_to_body,
-            body_to_gimbal_base,
-            varies_per_frame: matches!(scenario.truth, TruthSpec::PaperSweep { .. }),
-            chain: InjectedChainArcsec::from_truth(&c),
-            folded_chain: ChainArcsec::from_chain(&c.fold()),
-            paper: injected.paper.map(|p| PaperTruth {
-                d_alpha_deg: p.d_alpha.to_degrees(),
-                d_beta_deg: p.d_beta.to_degrees(),
-            }),
-            frames,
-        }
+        truth_file(self.campaign, &self.mounts, frames)
     }
 }

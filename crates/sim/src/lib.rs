@@ -19,9 +19,11 @@ pub mod record;
 pub mod scenario;
 pub mod sky;
 pub mod summary;
+pub mod timed;
 pub mod truth;
 
-/// The bundled presets, `(file name, RON text)`: one per section of the paper, and `beyond`.
+/// The bundled presets, `(file name, RON text)`: one per section of the paper, `beyond`, and
+/// `beyond-time` (sensor streams in time, `docs/simulation.md`).
 pub const PRESETS: &[(&str, &str)] = &[
     (
         "paper-3.1.1.ron",
@@ -45,6 +47,10 @@ pub const PRESETS: &[(&str, &str)] = &[
         include_str!("../presets/paper-3.3.2.ron"),
     ),
     ("beyond.ron", include_str!("../presets/beyond.ron")),
+    (
+        "beyond-time.ron",
+        include_str!("../presets/beyond-time.ron"),
+    ),
 ];
 
 /// The RON text of the preset called `name`, with or without `.ron` (`paper-3.3.1`,

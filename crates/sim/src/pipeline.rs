@@ -18,6 +18,7 @@ const ARCSEC2_PER_RAD2: f64 = ARCSEC_PER_RAD * ARCSEC_PER_RAD;
 
 use crate::record::{CameraStatus, FrameRecord};
 use crate::scenario::{CameraAttitudeSource, Scenario};
+use crate::timed::TimedModel;
 use crate::truth::{FrameTruth, InjectedTruth, frame_rng, frame_truth, mounts, small_rotation};
 
 /// Why a scenario could not be set up for running.
@@ -73,6 +74,7 @@ pub struct Campaign {
     mounts: Mounts,
     sky: Option<Arc<Sky>>,
     centroid_params: CentroidSimParams,
+    timed: Option<Arc<TimedModel>>,
 }
 
 /// Per-thread working space of a campaign: the centroid simulator and the identification
@@ -131,11 +133,13 @@ impl Campaign {
         } else {
             None
         };
+        let timed = TimedModel::new(&scenario).map(Arc::new);
         Ok(Self {
             scenario,
             mounts,
             sky,
             centroid_params,
+            timed,
         })
     }
 
@@ -183,16 +187,47 @@ impl Campaign {
         &self.mounts
     }
 
+    /// The continuous truth of a scenario with a time section.
+    pub fn timed(&self) -> Option<&TimedModel> {
+        self.timed.as_deref()
+    }
+
+    /// Half the diagonal of the camera's field, radians: the field an `Uncorrected` camera
+    /// matches its stars over.
+    pub fn camera_half_width(&self) -> f64 {
+        let c = self.scenario.camera;
+        let aspect = c.height_px.get() as f64 / c.width_px.get() as f64;
+        let half = (0.5 * c.fov_deg.get() / DEG_PER_RAD).tan();
+        (half * (1.0 + aspect * aspect).sqrt()).atan()
+    }
+
+    /// The truth of frame `index` (drawn again from its seeded stream): the frame's, or with
+    /// a time section the continuous truth at its mid-exposure.
+    pub fn frame_truth(&self, index: u64, rng: &mut rand_chacha::ChaCha8Rng) -> FrameTruth {
+        let injected = self.truth(index);
+        match &self.timed {
+            None => frame_truth(&self.scenario, &injected, &self.mounts, index, rng),
+            Some(m) => m.frame_truth(
+                &self.scenario,
+                &injected,
+                &self.mounts,
+                index,
+                self.camera_half_width(),
+                rng,
+            ),
+        }
+    }
+
     /// Runs frame `index`: a pure function of (scenario, index); `scratch` only holds buffers.
     pub fn run_frame(&self, index: u64, scratch: &mut Scratch<'_>) -> FrameRecord {
         let mut rng = frame_rng(self.scenario.seed, index);
         let injected = self.truth(index);
-        let truth = frame_truth(&self.scenario, &injected, &self.mounts, index, &mut rng);
+        let truth = self.frame_truth(index, &mut rng);
         let measurement = match self.scenario.camera_attitude {
             CameraAttitudeSource::Known { noise_arcsec } => {
                 let e = small_rotation(&mut rng, &noise_arcsec);
                 let measured = Rotation::<Icrs, Camera>::from_quaternion_unchecked(
-                    e * *truth.camera_true.quaternion(),
+                    e * *truth.camera_seen.quaternion(),
                 );
                 let sigma =
                     Vector3::new(noise_arcsec.x, noise_arcsec.y, noise_arcsec.z) / ARCSEC_PER_RAD;
@@ -242,7 +277,7 @@ impl Campaign {
             return failed(CameraStatus::NoMatch, 0, 0);
         };
         let camera = *sim.view().camera();
-        let frame = sim.simulate(&truth.camera_true, rng);
+        let frame = sim.simulate(&truth.camera_seen, rng);
         let in_view = frame.in_view as u32;
         let sigma_px = self
             .scenario
@@ -301,7 +336,7 @@ impl Campaign {
         });
         let q = per_frame.map(|p| p.0.to_wxyz());
         // The false-solution rule judges these (`FrameRecord::is_false_solution`).
-        let errors = per_frame.map(|p| SolutionErrors::between(&truth.camera_true, &p.0));
+        let errors = per_frame.map(|p| SolutionErrors::between(&truth.camera_seen, &p.0));
         FrameRecord {
             frame: truth.index,
             time_s: truth.time_s,

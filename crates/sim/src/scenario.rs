@@ -22,6 +22,9 @@
 use serde::{Deserialize, Serialize};
 
 mod ranges;
+pub mod time;
+
+pub use time::TimeSpec;
 
 /// A campaign: the schedules, the noise, the camera, the injected truth, how the camera
 /// attitude is obtained, the estimators, the number of frames and the seed.
@@ -71,6 +74,9 @@ pub struct Scenario {
     /// Epoch of the star positions, decimal Julian year (default 2025.0).
     #[serde(default = "default_epoch")]
     pub epoch_year: f64,
+    /// Sensors on their own clocks, an orbit, breathing (default none: frames without time).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub time: Option<TimeSpec>,
 }
 
 fn default_frame_interval() -> NonNegative {
@@ -208,6 +214,11 @@ checked_number!(
     /// A finite angle in degrees, within [-360, 360].
     Degrees(f64, "f64"), |v: f64| v.is_finite() && v.abs() <= 360.0, "a finite angle in degrees within [-360, 360]"
 );
+impl Default for Degrees {
+    fn default() -> Self {
+        Self(0.0)
+    }
+}
 
 /// A campaign name: 1 to 64 of letters, digits, `-`, `_`, `.`, not starting with `.`.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
@@ -328,6 +339,18 @@ pub enum AttitudeSchedule {
     },
     /// Uniformly random attitudes (Haar measure), one per frame.
     Random,
+    /// A steady turn: the `Fixed` attitude at time 0, then a constant body rate (tracker
+    /// axes), `A0(t) = exp(-[w t]) A0(0)`; continuous, so it serves a time section.
+    Spin {
+        /// Rotation about x at time 0, degrees.
+        yaw_deg: Degrees,
+        /// Rotation about y at time 0, degrees.
+        pitch_deg: Degrees,
+        /// Rotation about z at time 0, degrees.
+        roll_deg: Degrees,
+        /// The body rate `w`, tracker axes, degrees per second.
+        rate_deg_s: (f64, f64, f64),
+    },
 }
 
 /// The gimbal schedule: the encoder readings of each frame.
@@ -362,6 +385,19 @@ pub enum GimbalSchedule {
         outer_deg: DegRange,
         /// Inner range, degrees.
         inner_deg: DegRange,
+    },
+    /// Continuous scans over the ranges, in time: `outer(t) = c + A sin(r t / A)` at peak rate
+    /// `r`, `inner(t) = c + A sin(r t / (g A) + pi / 3)` at peak rate `r / g`, with `c`, `A` the
+    /// middle and half-width of each range and `g` the golden ratio (so that the two never
+    /// repeat together). Time is the frame's time (`frame_interval_s` apart, or the time
+    /// section's).
+    Scan {
+        /// Outer range, degrees.
+        outer_deg: DegRange,
+        /// Inner range, degrees.
+        inner_deg: DegRange,
+        /// The outer axis's peak rate, degrees per second.
+        max_rate_deg_s: Positive,
     },
 }
 

@@ -44,6 +44,10 @@ pub struct FrameTruth {
     pub gimbal_true: GimbalAngles,
     /// The true camera attitude `A4`.
     pub camera_true: Rotation<Icrs, Camera>,
+    /// The attitude the camera's own solution finds before its noise: `camera_true`, or with a
+    /// time section and an `Uncorrected` camera the apparent one (stars displaced by
+    /// aberration).
+    pub camera_seen: Rotation<Icrs, Camera>,
 }
 
 /// What a scenario injects, resolved into the frames crate's types.
@@ -169,9 +173,82 @@ fn uniform_in(rng: &mut impl Rng, min: f64, max: f64) -> f64 {
     }
 }
 
-/// The encoder readings of frame `index` of `n`, radians.
-fn encoder_angles(schedule: &GimbalSchedule, index: u64, n: u64, rng: &mut impl Rng) -> (f64, f64) {
+/// `A0 = Rz(roll) Ry(pitch) Rx(yaw)`, degrees.
+fn euler(yaw: f64, pitch: f64, roll: f64) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_axis_angle(&Vector3::z_axis(), roll * RAD_PER_DEG)
+        * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), pitch * RAD_PER_DEG)
+        * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), yaw * RAD_PER_DEG)
+}
+
+/// The attitude of a continuous schedule (`Fixed`, `Spin`) at `t` seconds; `None` for the
+/// schedules that draw one attitude per frame.
+pub fn attitude_at(schedule: &AttitudeSchedule, t: f64) -> Option<UnitQuaternion<f64>> {
     match *schedule {
+        AttitudeSchedule::Fixed {
+            yaw_deg,
+            pitch_deg,
+            roll_deg,
+        } => Some(euler(yaw_deg.get(), pitch_deg.get(), roll_deg.get())),
+        AttitudeSchedule::Spin {
+            yaw_deg,
+            pitch_deg,
+            roll_deg,
+            rate_deg_s: (x, y, z),
+        } => {
+            let w = Vector3::new(x, y, z) * RAD_PER_DEG;
+            let start = euler(yaw_deg.get(), pitch_deg.get(), roll_deg.get());
+            Some(UnitQuaternion::from_scaled_axis(-w * t) * start)
+        }
+        AttitudeSchedule::SkyScan { .. } | AttitudeSchedule::Random => None,
+    }
+}
+
+/// The golden ratio: the inner scan's period over the outer's, per degree of half-width.
+const GOLDEN: f64 = 1.618_033_988_749_895;
+
+/// The encoder readings of a continuous schedule (`Fixed`, `Scan`) at `t` seconds, radians;
+/// `None` for the schedules that jump from frame to frame.
+pub fn gimbal_at(schedule: &GimbalSchedule, t: f64) -> Option<(f64, f64)> {
+    let scan = |r: crate::scenario::DegRange, rate: f64, phase: f64| {
+        let (c, a) = (0.5 * (r.min + r.max), 0.5 * (r.max - r.min));
+        if a > 0.0 {
+            (c + a * (rate * t / a + phase).sin()) * RAD_PER_DEG
+        } else {
+            c * RAD_PER_DEG
+        }
+    };
+    match *schedule {
+        GimbalSchedule::Fixed {
+            outer_deg,
+            inner_deg,
+        } => Some((outer_deg.get() * RAD_PER_DEG, inner_deg.get() * RAD_PER_DEG)),
+        GimbalSchedule::Scan {
+            outer_deg,
+            inner_deg,
+            max_rate_deg_s,
+        } => {
+            let r = max_rate_deg_s.get();
+            Some((
+                scan(outer_deg, r, 0.0),
+                scan(inner_deg, r / GOLDEN, std::f64::consts::FRAC_PI_3),
+            ))
+        }
+        GimbalSchedule::Raster { .. } | GimbalSchedule::SkyScan | GimbalSchedule::Random { .. } => {
+            None
+        }
+    }
+}
+
+/// The encoder readings of frame `index` of `n`, radians.
+fn encoder_angles(
+    schedule: &GimbalSchedule,
+    index: u64,
+    n: u64,
+    time_s: f64,
+    rng: &mut impl Rng,
+) -> (f64, f64) {
+    match *schedule {
+        GimbalSchedule::Scan { .. } => gimbal_at(schedule, time_s).unwrap_or((0.0, 0.0)),
         GimbalSchedule::Fixed {
             outer_deg,
             inner_deg,
@@ -217,7 +294,7 @@ fn encoder_angles(schedule: &GimbalSchedule, index: u64, n: u64, rng: &mut impl 
 }
 
 /// The unseen gimbal motion of one frame, radians `(outer, inner)`.
-fn gimbal_noise(noise: &GimbalNoise, rng: &mut impl Rng) -> (f64, f64) {
+pub(crate) fn gimbal_noise(noise: &GimbalNoise, rng: &mut impl Rng) -> (f64, f64) {
     match *noise {
         GimbalNoise::None => (0.0, 0.0),
         GimbalNoise::Uniform {
@@ -258,16 +335,16 @@ pub fn frame_truth(
     rng: &mut impl Rng,
 ) -> FrameTruth {
     let n = scenario.frames.get();
+    let time_s = index as f64 * scenario.frame_interval_s.get();
     let tracker_q = match scenario.attitude {
+        AttitudeSchedule::Spin { .. } => {
+            attitude_at(&scenario.attitude, time_s).unwrap_or_else(UnitQuaternion::identity)
+        }
         AttitudeSchedule::Fixed {
             yaw_deg,
             pitch_deg,
             roll_deg,
-        } => {
-            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), roll_deg.get() * RAD_PER_DEG)
-                * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), pitch_deg.get() * RAD_PER_DEG)
-                * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), yaw_deg.get() * RAD_PER_DEG)
-        }
+        } => euler(yaw_deg.get(), pitch_deg.get(), roll_deg.get()),
         AttitudeSchedule::SkyScan { roll_deg } => {
             let (lon, lat) = fibonacci_point(index, n);
             pointing(lon, lat, roll_deg.get() * RAD_PER_DEG)
@@ -275,7 +352,7 @@ pub fn frame_truth(
         AttitudeSchedule::Random => *Rotation::<Icrs, StarTracker>::uniform(rng).quaternion(),
     };
     let tracker_true = Rotation::<Icrs, StarTracker>::from_quaternion_unchecked(tracker_q);
-    let (outer, inner) = encoder_angles(&scenario.gimbal, index, n, rng);
+    let (outer, inner) = encoder_angles(&scenario.gimbal, index, n, time_s, rng);
     let (noise_outer, noise_inner) = gimbal_noise(&scenario.gimbal_noise, rng);
     // Finite by construction: schedule angles are checked finite degrees, noise is finite.
     let encoders = GimbalAngles::new(outer, inner).unwrap_or(GimbalAngles::zero());
@@ -289,12 +366,13 @@ pub fn frame_truth(
         .camera_attitude(mounts, &tracker_true, &gimbal_true);
     FrameTruth {
         index,
-        time_s: index as f64 * scenario.frame_interval_s.get(),
+        time_s,
         tracker_true,
         tracker_measured,
         encoders,
         gimbal_true,
         camera_true,
+        camera_seen: camera_true,
     }
 }
 

@@ -120,8 +120,42 @@ pub struct TruthFile {
     pub folded_chain: ChainArcsec,
     /// The paper's angles when the scenario injects the paper's model.
     pub paper: Option<PaperTruth>,
-    /// One entry per exported row.
+    /// The time truth of a sensor-stream export (latencies, orbit, breathing); absent for a
+    /// one-row-per-frame export. Its `frames` are then the query instants' (`queries.csv`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub streams: Option<StreamTruth>,
+    /// One entry per exported row (or query instant).
     pub frames: Vec<TruthFrame>,
+}
+
+/// The time truth of a sensor-stream export.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StreamTruth {
+    /// The epoch, as the scenario gives it.
+    pub epoch: String,
+    /// Camera stamp minus true mid-exposure, seconds.
+    pub camera_latency_s: f64,
+    /// What the calibration's camera time offset should find: true mid-exposure minus stamp,
+    /// seconds (`-camera_latency_s`).
+    pub camera_time_offset_s: f64,
+    /// Tracker stamp minus the true instant of its attitude, seconds.
+    pub tracker_latency_s: f64,
+    /// What the calibration's tracker time offset should find (`-tracker_latency_s`).
+    pub tracker_time_offset_s: f64,
+    /// The camera's exposure, seconds.
+    pub exposure_s: f64,
+    /// The orbit (and thermal) period, seconds, when there is an orbit.
+    pub orbit_period_s: Option<f64>,
+    /// The orbital speed, km/s, when there is an orbit.
+    pub orbit_speed_km_s: Option<f64>,
+    /// The breathing: harmonics of the rotation of the camera after its mounting, camera
+    /// axes, arcsec, in the orbit phase `2 pi (t - epoch) / orbit_period_s`.
+    pub breathing: Vec<crate::scenario::time::BreathingHarmonic>,
+    /// Camera frames in `camera.csv`.
+    pub camera_frames: u64,
+    /// Query instants in `queries.csv` (the truth's frames, by `frame_id`).
+    pub queries: u64,
 }
 
 /// Why a truth file could not be read.

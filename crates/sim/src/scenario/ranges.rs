@@ -20,8 +20,24 @@
 //! | `camera.false_stars_per_frame` | 0 to 10,000 |
 //! | `truth: Chain(..)` values | finite, within +-648,000 arcsec (180 degrees) |
 //! | `camera_attitude: PriorCone(radius_deg)` | above 0, at most 180 degrees |
+//! | `attitude: Spin(rate_deg_s)` | each within +-10 deg/s |
+//! | `gimbal: Scan(max_rate_deg_s)` | at most 60 deg/s |
+//! | `time.tracker.rate_hz`, `time.encoders.rate_hz`, `time.velocity.rate_hz` | above 0, at most 10,000 Hz |
+//! | `time.tracker.latency_s`, `time.camera.latency_s` | within +-10 s |
+//! | `time.tracker.fov_deg` | 1 to 120 degrees (120 excluded) |
+//! | `time.orbit.altitude_km` | 100 to 10^6 km |
+//! | `time.breathing` amplitudes | within +-3,600 arcsec |
+//!
+//! With a time section, also (each an error naming the field): `frame_interval_s` above 0 and
+//! `time.camera.exposure_s` below it; `time.margin_s` at least 4 samples of every stream (the
+//! interpolation needs samples on both sides of the first and last exposure); at most 10^9
+//! samples in a stream; the attitude `Fixed` or `Spin` and the gimbal `Fixed` or `Scan`
+//! (continuous motion, not jumps); `time.breathing` harmonics 1 or 2, and only with an orbit.
 
-use super::{AxisSigmas, CameraAttitudeSource, GimbalNoise, Scenario, ScenarioError, TruthSpec};
+use super::{
+    AttitudeSchedule, AxisSigmas, CameraAttitudeSource, GimbalNoise, GimbalSchedule, Scenario,
+    ScenarioError, TruthSpec,
+};
 
 /// Half a turn in arcseconds: the largest small-angle value a scenario may give.
 const HALF_TURN_ARCSEC: f64 = 648_000.0;
@@ -224,7 +240,159 @@ fn checks(s: &Scenario) -> Vec<Check> {
         }),
         CameraAttitudeSource::LostInSpace => {}
     }
+    if let AttitudeSchedule::Spin { rate_deg_s: r, .. } = s.attitude {
+        for v in [r.0, r.1, r.2] {
+            out.push(Check::closed(&["attitude", "rate_deg_s"], v, -10.0, 10.0));
+        }
+    }
+    if let GimbalSchedule::Scan { max_rate_deg_s, .. } = s.gimbal {
+        out.push(Check::closed(
+            &["gimbal", "max_rate_deg_s"],
+            max_rate_deg_s.get(),
+            0.0,
+            60.0,
+        ));
+    }
+    if let Some(t) = &s.time {
+        let rate = |path, v: f64| Check {
+            min_open: true,
+            ..Check::closed(path, v, 0.0, 1e4)
+        };
+        out.push(rate(
+            &["time", "tracker", "rate_hz"],
+            t.tracker.rate_hz.get(),
+        ));
+        out.push(rate(
+            &["time", "encoders", "rate_hz"],
+            t.encoders.rate_hz.get(),
+        ));
+        if let Some(v) = &t.velocity {
+            out.push(rate(&["time", "velocity", "rate_hz"], v.rate_hz.get()));
+        }
+        out.push(Check::closed(
+            &["time", "tracker", "latency_s"],
+            t.tracker.latency_s,
+            -10.0,
+            10.0,
+        ));
+        out.push(Check::closed(
+            &["time", "camera", "latency_s"],
+            t.camera.latency_s,
+            -10.0,
+            10.0,
+        ));
+        out.push(Check {
+            max_open: true,
+            ..Check::closed(
+                &["time", "tracker", "fov_deg"],
+                t.tracker.fov_deg.get(),
+                1.0,
+                120.0,
+            )
+        });
+        if let Some(o) = &t.orbit {
+            out.push(Check::closed(
+                &["time", "orbit", "altitude_km"],
+                o.altitude_km.get(),
+                100.0,
+                1e6,
+            ));
+        }
+        for b in &t.breathing {
+            let (c, d) = (b.cos_arcsec, b.sin_arcsec);
+            for v in [c.0, c.1, c.2, d.0, d.1, d.2] {
+                out.push(Check::closed(&["time", "breathing"], v, -3600.0, 3600.0));
+            }
+        }
+    }
     out
+}
+
+/// The first rule of a time section (the module's list) that `s` breaks: the field's path and
+/// what is wrong.
+fn time_problem(s: &Scenario) -> Option<(&'static [&'static str], String)> {
+    let t = s.time.as_ref()?;
+    let interval = s.frame_interval_s.get();
+    if interval <= 0.0 {
+        return Some((
+            &["frame_interval_s"],
+            "expected a time between exposures above 0 with a time section, found 0".into(),
+        ));
+    }
+    let exposure = t.camera.exposure_s.get();
+    if exposure >= interval {
+        return Some((
+            &["time", "camera", "exposure_s"],
+            format!(
+                "expected an exposure shorter than frame_interval_s {interval} s, found {exposure}"
+            ),
+        ));
+    }
+    const TRACKER: &[&str] = &["time", "tracker"];
+    const ENCODERS: &[&str] = &["time", "encoders"];
+    const VELOCITY: &[&str] = &["time", "velocity"];
+    let mut streams = vec![
+        (TRACKER, t.tracker.rate_hz.get()),
+        (ENCODERS, t.encoders.rate_hz.get()),
+    ];
+    if let Some(v) = &t.velocity {
+        streams.push((VELOCITY, v.rate_hz.get()));
+    }
+    let margin = t.margin_s.get();
+    let span = 2.0 * margin + interval * (s.frames.get() - 1) as f64;
+    for (path, rate) in streams {
+        let name = path[1];
+        if margin * rate < 4.0 {
+            return Some((
+                &["time", "margin_s"],
+                format!(
+                    "expected at least 4 samples of the {name} stream ({} s at {rate} Hz), found {margin} s",
+                    4.0 / rate
+                ),
+            ));
+        }
+        if span * rate > 1e9 {
+            return Some((
+                path,
+                format!(
+                    "expected at most 10^9 samples, found {:.3e} ({span} s at {rate} Hz)",
+                    span * rate
+                ),
+            ));
+        }
+    }
+    if !matches!(
+        s.attitude,
+        AttitudeSchedule::Fixed { .. } | AttitudeSchedule::Spin { .. }
+    ) {
+        return Some((
+            &["attitude"],
+            "expected Fixed or Spin with a time section (continuous motion, not one attitude              per frame)"
+                .into(),
+        ));
+    }
+    if !matches!(
+        s.gimbal,
+        GimbalSchedule::Fixed { .. } | GimbalSchedule::Scan { .. }
+    ) {
+        return Some((
+            &["gimbal"],
+            "expected Fixed or Scan with a time section (continuous scans, not jumps)".into(),
+        ));
+    }
+    if let Some(b) = t.breathing.iter().find(|b| !(1..=2).contains(&b.harmonic)) {
+        return Some((
+            &["time", "breathing", "harmonic"],
+            format!("expected harmonic 1 or 2, found {}", b.harmonic),
+        ));
+    }
+    if !t.breathing.is_empty() && t.orbit.is_none() {
+        return Some((
+            &["time", "breathing"],
+            "breathing follows the orbit phase: give time.orbit".into(),
+        ));
+    }
+    None
 }
 
 /// The 1-based line and column of the field `path` in `text`: each key of the path searched
@@ -276,7 +444,18 @@ impl Scenario {
     /// scenario was read from, or empty) locates the field in errors.
     pub fn check_ranges(&self, text: &str, source_name: &str) -> Result<(), ScenarioError> {
         match checks(self).into_iter().find(|c| !c.holds()) {
-            None => Ok(()),
+            None => match time_problem(self) {
+                None => Ok(()),
+                Some((path, message)) => {
+                    let (line, column) = locate(text, path);
+                    Err(ScenarioError {
+                        source_name: source_name.to_owned(),
+                        line,
+                        column,
+                        message: format!("field `{}`: {message}", path.join(".")),
+                    })
+                }
+            },
             Some(c) => {
                 let (line, column) = locate(text, c.path);
                 Err(ScenarioError {

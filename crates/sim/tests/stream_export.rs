@@ -1,0 +1,277 @@
+//! The sensor-stream export of a scenario with a time section, read back by
+//! `boresight_telemetry::streams` and calibrated with the full model: the latency, the
+//! breathing and the camera's attitude at held-out instants are those of the truth.
+//!
+//! The scenario is `beyond-time` at test size: the same chain, noise, clocks, scales, orbit,
+//! aberration and breathing over the same three orbits, with fewer samples (camera every 40 s,
+//! tracker 5 Hz, encoders 20 Hz) and the camera attitude known with noise instead of identified.
+
+use std::fs::{self, File};
+use std::io::{BufReader, BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use nalgebra::UnitQuaternion;
+
+use boresight_calib::FullModelParams;
+use boresight_frames::ARCSEC_PER_RAD;
+use boresight_sim::export::{StreamExporter, TruthFrame};
+use boresight_sim::pipeline::Campaign;
+use boresight_sim::record::FrameRecord;
+use boresight_sim::scenario::Scenario;
+use boresight_telemetry::calibrate::{CalibrateParams, calibrate_observations, model_terms};
+use boresight_telemetry::calibration::Calibration;
+use boresight_telemetry::predict::predict_at_times;
+use boresight_telemetry::streams::{
+    CameraStream, QueryTimes, Streams, read_camera, read_encoders, read_query_times, read_tracker,
+    read_velocity,
+};
+use boresight_telemetry::system::System;
+use boresight_telemetry::time::Timeline;
+
+/// `beyond-time` at test size.
+fn scenario_text() -> String {
+    let preset = boresight_sim::preset("beyond-time").expect("the preset");
+    preset
+        .replace("frames: 8100", "frames: 405")
+        .replace("frame_interval_s: 2.0", "frame_interval_s: 40.0")
+        .replace("rate_hz: 10.0, scale: GPST", "rate_hz: 5.0, scale: GPST")
+        .replace("rate_hz: 100.0, scale: TAI", "rate_hz: 20.0, scale: TAI")
+        .replace(
+            "camera_attitude: LostInSpace",
+            "camera_attitude: Known(noise_arcsec: (1.5, 1.5, 20.0))",
+        )
+}
+
+struct Exported {
+    dir: PathBuf,
+    campaign: Campaign,
+    truth: Vec<TruthFrame>,
+}
+
+fn write(dir: &Path, name: &str, f: impl FnOnce(&mut BufWriter<File>)) {
+    let mut out = BufWriter::new(File::create(dir.join(name)).unwrap());
+    f(&mut out);
+    out.flush().unwrap();
+}
+
+fn export(text: &str, name: &str) -> Exported {
+    let scenario = Scenario::parse(text, "test.ron").unwrap_or_else(|e| panic!("{e}"));
+    let campaign = Campaign::new(scenario, None).unwrap();
+    let mut scratch = campaign.scratch().unwrap();
+    let n = campaign.scenario().frames.get();
+    let records: Vec<FrameRecord> = (0..n)
+        .map(|i| campaign.run_frame(i, &mut scratch))
+        .collect();
+    let dir = std::env::temp_dir().join(format!("boresight-streams-{name}-{}", std::process::id()));
+    let _ = fs::remove_dir_all(&dir);
+    fs::create_dir_all(&dir).unwrap();
+    let mut e = StreamExporter::new(&campaign).expect("a time section");
+    write(&dir, "tracker.csv", |o| {
+        e.write_tracker(o, "tracker").unwrap();
+    });
+    write(&dir, "encoders.csv", |o| {
+        e.write_encoders(o, "encoders").unwrap();
+    });
+    write(&dir, "velocity.csv", |o| {
+        e.write_velocity(o, "velocity").unwrap();
+    });
+    write(&dir, "queries.csv", |o| {
+        e.write_queries(o, "queries").unwrap();
+    });
+    write(&dir, "camera.csv", |o| {
+        e.write_camera_header(o, "camera").unwrap();
+        for r in &records {
+            e.push_camera(r, o).unwrap();
+        }
+    });
+    fs::write(dir.join("system.ron"), e.system().to_ron()).unwrap();
+    let truth = (0..e.queries()).map(|j| e.query_truth(j)).collect();
+    drop(e);
+    Exported {
+        dir,
+        campaign,
+        truth,
+    }
+}
+
+struct ReadBack {
+    system: System,
+    camera: CameraStream,
+    streams: Streams,
+    queries: QueryTimes,
+}
+
+fn read_back(dir: &Path, with_velocity: bool) -> ReadBack {
+    let open = |name: &str| BufReader::new(File::open(dir.join(name)).unwrap());
+    let text = fs::read_to_string(dir.join("system.ron")).unwrap();
+    let system = System::parse(&text, "system.ron").unwrap_or_else(|e| panic!("{e}"));
+    let mut timeline = Timeline::at(system.streams.epoch.expect("an epoch"));
+    let camera = read_camera(
+        open("camera.csv"),
+        "camera.csv",
+        &system,
+        &mut timeline,
+        false,
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let tracker = read_tracker(
+        open("tracker.csv"),
+        "tracker.csv",
+        &system,
+        &mut timeline,
+        false,
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let encoders = read_encoders(
+        open("encoders.csv"),
+        "encoders.csv",
+        &system,
+        &mut timeline,
+        false,
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let velocity = with_velocity.then(|| {
+        read_velocity(
+            open("velocity.csv"),
+            "velocity.csv",
+            &system,
+            &mut timeline,
+            false,
+        )
+        .unwrap_or_else(|e| panic!("{e}"))
+    });
+    let queries = read_query_times(open("queries.csv"), "queries.csv", &mut timeline, false)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let streams = Streams::new(tracker, encoders, velocity).unwrap_or_else(|e| panic!("{e}"));
+    streams.check_overlap(&camera.times).unwrap();
+    ReadBack {
+        system,
+        camera,
+        streams,
+        queries,
+    }
+}
+
+fn calibrate(r: &ReadBack, terms: &[&str]) -> Calibration {
+    let names: Vec<String> = terms.iter().map(|s| (*s).to_owned()).collect();
+    let mut params = CalibrateParams::default();
+    params.full = FullModelParams {
+        terms: model_terms(&names, &r.system).unwrap(),
+        ..params.full
+    };
+    let o = r.streams.observations(&r.system, &r.camera, 0.0);
+    assert!(o.skipped.is_empty(), "{:?}", o.skipped.first());
+    calibrate_observations(
+        &r.system,
+        &o.observations,
+        &o.lines,
+        &[],
+        "camera.csv",
+        &params,
+    )
+    .unwrap_or_else(|e| panic!("{e}"))
+    .calibration
+}
+
+/// `(boresight, roll)` RMS of the predictions at the queries against `camera_ideal`, arcsec.
+fn held_out_rms(r: &ReadBack, cal: &Calibration, truth: &[TruthFrame]) -> (f64, f64) {
+    let p = predict_at_times(cal, "cal", &r.system, "system.ron", &r.streams, &r.queries)
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(p.len(), truth.len());
+    let (mut b, mut roll) = (0.0, 0.0);
+    for (p, t) in p.iter().zip(truth) {
+        let p = p.prediction.as_ref().unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(p.frame_id, t.frame_id);
+        let (w, x, y, z) = t.camera_ideal;
+        let ideal = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
+        let d = (p.camera.quaternion() * ideal.inverse()).scaled_axis() * ARCSEC_PER_RAD;
+        b += d.x * d.x + d.y * d.y;
+        roll += d.z * d.z;
+    }
+    let n = truth.len() as f64;
+    ((b / n).sqrt(), (roll / n).sqrt())
+}
+
+fn term(cal: &Calibration, name: &str) -> (f64, f64) {
+    let t = cal.file.terms.as_ref().expect("terms");
+    let p = t
+        .parameters
+        .iter()
+        .find(|p| p.name == name)
+        .unwrap_or_else(|| panic!("no term {name}: {:?}", t.parameters));
+    (p.value, p.sigma.unwrap_or(f64::NAN))
+}
+
+#[test]
+fn the_stream_export_calibrates_to_the_truth() {
+    let e = export(&scenario_text(), "recover");
+    let r = read_back(&e.dir, true);
+    let model = e.campaign.timed().unwrap();
+    // Every camera stamp is read back at its true mid-exposure plus the latency (ns tags,
+    // three time scales: 1e-9 s).
+    for (i, &t) in r.camera.times.times.iter().enumerate() {
+        let want = boresight_sim::timed::seconds(model.camera_stamp_ns(i as u64));
+        assert!((t - want).abs() < 1e-9, "frame {i}: {t} vs {want}");
+    }
+    assert_eq!(
+        r.streams.tracker.attitudes.len() as u64,
+        model.tracker.count
+    );
+
+    let full = calibrate(&r, &["camera-offset", "breathing"]);
+    let (dt_ms, dt_sigma_ms) = term(&full, "camera_time_offset");
+    let (bore, roll) = held_out_rms(&r, &full, &e.truth);
+    eprintln!(
+        "camera offset {dt_ms:.4} +- {dt_sigma_ms:.4} ms (truth -25); held-out boresight \
+         {bore:.3} arcsec, roll {roll:.3} arcsec RMS over {} instants",
+        e.truth.len()
+    );
+    // The issue's targets: latency within 0.2 ms, boresight 1.5 arcsec, roll 10 arcsec.
+    assert!((dt_ms + 25.0).abs() < 0.2, "{dt_ms} ms");
+    assert!(bore < 1.5, "{bore}");
+    assert!(roll < 10.0, "{roll}");
+    // The breathing of the mounting, first harmonic, camera axes: within 4 sigma and 0.5 arcsec
+    // (the model's harmonics of the rotation vector and the truth's rotation after the
+    // mounting differ at second order, 0.01 arcsec).
+    let truth = [
+        ("mounting_x_cos1", 8.0),
+        ("mounting_y_cos1", -6.0),
+        ("mounting_x_sin1", -6.0),
+        ("mounting_y_sin1", -8.0),
+    ];
+    for (name, want) in truth {
+        let (v, s) = term(&full, name);
+        eprintln!("{name}: {v:.3} +- {s:.3} arcsec (truth {want})");
+        assert!(
+            (v - want).abs() < (4.0 * s).max(0.5),
+            "{name}: {v} +- {s} vs {want}"
+        );
+    }
+
+    // What each term is worth: without the camera offset, or without the breathing, or
+    // without the velocity (no aberration correction), the held-out error grows past the
+    // target.
+    let no_offset = held_out_rms(&r, &calibrate(&r, &["breathing"]), &e.truth);
+    let no_breathing = held_out_rms(&r, &calibrate(&r, &["camera-offset"]), &e.truth);
+    let r_still = read_back(&e.dir, false);
+    let no_velocity = held_out_rms(
+        &r_still,
+        &calibrate(&r_still, &["camera-offset", "breathing"]),
+        &e.truth,
+    );
+    eprintln!(
+        "boresight, roll RMS without the offset {no_offset:.3?}, without the breathing \
+         {no_breathing:.3?}, without aberration {no_velocity:.3?} arcsec"
+    );
+    for (what, (b, _)) in [
+        ("offset", no_offset),
+        ("breathing", no_breathing),
+        ("aberration", no_velocity),
+    ] {
+        assert!(
+            b > 1.5 * bore && b > 1.5,
+            "without {what}: {b} against {bore}"
+        );
+    }
+    fs::remove_dir_all(&e.dir).unwrap();
+}
