@@ -56,7 +56,7 @@ pub(crate) fn export_files(s: &Scenario) -> Vec<&'static str> {
 /// The comment at the top of each stream file.
 fn stream_comment(s: &Scenario, what: &str) -> String {
     format!(
-        "{what} of campaign `{}` (seed {}, {} camera frames), written by boresight campaign          --export-telemetry.\nThe truth is in truth.ron and truth.json beside this file.",
+        "{what} of campaign `{}` (seed {}, {} camera frames), written by boresight campaign --export-telemetry.\nThe truth is in truth.ron and truth.json beside this file.",
         s.name.as_str(),
         s.seed,
         s.frames.get()
