@@ -170,3 +170,54 @@ fn real_sky_frames_are_identified_with_no_false_solution() {
         "3 stars: {correct3} of {shown3}, {undetermined3} undetermined"
     );
 }
+
+/// Two real stars and one false detection are never solved: three centroids have no star to
+/// verify a triangle, so a unique triangle is their only test, and at a widened noise level it
+/// meets a wrong catalogue triangle often enough to matter (the noise search at x10 solved 72
+/// of 2,065 such frames of the `beyond` campaign, every one wrong). Any solution here is
+/// wrong: the frame holds only two stars.
+#[test]
+fn two_stars_and_a_false_detection_are_never_solved() {
+    let catalog = Catalog::bundled()
+        .unwrap()
+        .filter_magnitude(6.5)
+        .propagate_to(2025.0);
+    let index = StarIndex::new(&catalog, 6.5);
+    let stars: Vec<ReferenceStar> = index.stars().iter().map(ReferenceStar::from).collect();
+    let field = FieldOfView::pinhole(WIDTH, WIDTH, FOV_DEG).unwrap();
+    let db = Database::build(&stars, DatabaseParams::new(field, 6.5)).unwrap();
+    let mut solver = Solver::new(&db, SolverParams::default()).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(2026);
+    let f = focal_px();
+    let (mut tried, mut solved) = (0, 0);
+    while tried < 2000 {
+        let frame = simulate(&index, &mut rng);
+        if frame.stars.len() < 2 {
+            continue;
+        }
+        let mut stars = frame.stars[..2].to_vec();
+        // The false detection: anywhere on the image, as bright as the two real stars or
+        // fainter, put between them or after them in brightness order.
+        let (x, y) = (rng.random_range(0.0..WIDTH), rng.random_range(0.0..WIDTH));
+        let direction = Vector3::new((x - WIDTH / 2.0) / f, (y - WIDTH / 2.0) / f, 1.0).normalize();
+        let faintest = stars[1].magnitude.unwrap_or(6.5);
+        let false_star = MeasuredStar {
+            direction: UnitVector::from_unit_unchecked(direction),
+            sigma_rad: NOISE_PX / f,
+            magnitude: Some(faintest + rng.random_range(-0.5..1.0)),
+        };
+        stars.push(false_star);
+        stars.sort_by(|a, b| {
+            a.magnitude
+                .unwrap_or(0.0)
+                .total_cmp(&b.magnitude.unwrap_or(0.0))
+        });
+        tried += 1;
+        let id = solver.identify(&stars, None).unwrap();
+        solved += usize::from(id.identified().is_some());
+    }
+    assert_eq!(
+        solved, 0,
+        "{solved} of {tried} two-star frames solved (wrongly)"
+    );
+}

@@ -88,7 +88,8 @@ pub struct SolverParams {
     /// them multiplied by `noise_step`, `noise_step^2`, ... up to `max_noise_scale` (default
     /// 2.5 and 10: with the CLI's 0.1 px, the levels 0.1, 0.25, 0.625 and 1 px). The first
     /// level that solves wins; the hypotheses of every level count in the look-elsewhere
-    /// factor. `max_noise_scale = 1` turns the search off.
+    /// factor. `max_noise_scale = 1` turns the search off. Frames of exactly three stars are
+    /// tried at the given sigmas only (nothing verifies their triangle).
     pub noise_step: f64,
     /// See [`SolverParams::noise_step`].
     pub max_noise_scale: f64,

@@ -223,6 +223,15 @@ impl<'db> Solver<'db> {
         let mut hypotheses_tried = 0usize;
         let mut scale = 1.0f64;
         let mut ambiguous: Option<Vec<Candidate>> = None;
+        // Three stars are never verified: a unique triangle is their only test, and its
+        // chance of meeting a wrong catalogue triangle grows with the cube of the noise level
+        // (two real stars and a false detection solved wrongly at x10: 72 of 2,065 such
+        // frames of `beyond`). So a three-star frame is tried at the given sigmas only.
+        let max_scale = if stars.len() == 3 {
+            1.0
+        } else {
+            self.params.max_noise_scale
+        };
         let outcome = loop {
             diagnostics.noise_levels += 1;
             scaled.clear();
@@ -247,9 +256,7 @@ impl<'db> Solver<'db> {
                 }
                 LevelResult::Nothing => {}
             }
-            if scale >= self.params.max_noise_scale
-                || hypotheses_tried >= self.params.max_hypotheses
-            {
+            if scale >= max_scale || hypotheses_tried >= self.params.max_hypotheses {
                 break match ambiguous.take() {
                     Some(candidates) => Outcome::Ambiguous { candidates },
                     None => Outcome::NoMatch,
@@ -737,11 +744,15 @@ impl<'db> Solver<'db> {
         let count = self.predict_and_match(stars, &h.attitude, &h.covariance, h.catalog[0], 1.0);
         // Only the triangle counts: extra matches did not verify (or there are none).
         self.matches.truncate(3);
-        let (bright, unseen, pass) = self.unseen_test();
+        let (bright, unseen, _) = self.unseen_test();
         let record = |this: &Self, why| {
             this.candidate_record(h, count.predicted, count.extra, (bright, unseen), 1.0, why)
         };
-        if !pass {
+        // Nothing verifies a lone triangle, so it may not leave a single predicted bright star
+        // unseen (the binomial allowance of `unseen_test` is for verified candidates): two
+        // stars and a false detection were otherwise solved wrongly in 2 of 2,000 frames,
+        // with 1 and 2 bright stars unseen.
+        if unseen > 0 {
             return Err(record(self, Rejection::UnseenStars));
         }
         self.finish(stars, Basis::UniqueTriangle, None, scale, (bright, unseen))
