@@ -23,7 +23,7 @@ use boresight_catalog::Catalog;
 use boresight_detector::frames_file::FramesFile;
 use boresight_report::{calibration_outputs, calibration_summary};
 use boresight_telemetry::calibrate::{
-    CalibrateParams, calibrate, calibrate_observations, model_terms,
+    CalibrateParams, LatencyLoop, StreamFit, calibrate, calibrate_streams, model_terms,
 };
 use boresight_telemetry::calibration::ModelKind;
 use boresight_telemetry::identify::{Identified, IdentifyParams};
@@ -89,7 +89,9 @@ pub struct Args {
     mag_limit: f64,
     /// Optional terms of the full model, comma-separated: encoder-scale, once-per-rev,
     /// camera-offset, tracker-offset (these two need the sensor streams' rates), breathing or
-    /// breathing2 (harmonics in orbit phase; need `orbit_period_s` in the system file).
+    /// breathing2 (harmonics in orbit phase; need `orbit_period_s` in the system file), or
+    /// none. Default with the streams: camera-offset when the frames move, breathing when they
+    /// span an orbit (report.md says which and why); with --telemetry, none.
     #[arg(long, value_delimiter = ',')]
     terms: Vec<String>,
 }
@@ -207,23 +209,53 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                 read(&args.streams, &system, &mut timeline, args.skip_bad_rows)?;
             streams.check_overlap(&camera.times)?;
             skipped.extend(camera.times.skipped.iter().cloned());
-            // Camera offset 0: the camera's time offset is the model's to estimate.
-            let o = streams.observations(&system, &camera, 0.0);
-            for s in &o.skipped {
+            // Without --terms, the default terms for streams (camera offset when the frames
+            // move, breathing over an orbit); the latency loop re-samples at the offsets.
+            let s = calibrate_streams(
+                &system,
+                &streams,
+                &camera,
+                &skipped,
+                &name,
+                &params,
+                &StreamFit {
+                    default_terms: args.terms.is_empty(),
+                    latency: LatencyLoop::default(),
+                },
+            )?;
+            for k in &s.observations.skipped {
                 eprintln!(
                     "{name}:{}: frame {} skipped: {}",
-                    s.line, s.frame_id, s.reason
+                    k.line, k.frame_id, k.reason
                 );
             }
             println!(
                 "{} camera frames: {} observations, {} skipped (outside or in a gap of a \
                  stream); aberration {}",
                 camera.times.times.len(),
-                o.observations.len(),
-                o.skipped.len(),
-                o.aberration
+                s.observations.observations.len(),
+                s.observations.skipped.len(),
+                s.observations.aberration
             );
-            calibrate_observations(&system, &o.observations, &o.lines, &skipped, &name, &params)?
+            if let Some(st) = &s.run.calibration.file.streams {
+                for why in &st.default_terms {
+                    println!("  default terms: {why}");
+                }
+                let l = &st.offsets;
+                if l.steps.len() > 1 || l.converged {
+                    println!(
+                        "  latency loop: {} fits, {} (tolerance {} ms)",
+                        l.steps.len(),
+                        if l.converged {
+                            "converged"
+                        } else {
+                            "NOT converged"
+                        },
+                        l.tolerance_ms
+                    );
+                }
+            }
+            s.run
         }
         (None, None) => anyhow::bail!("give --telemetry, or --tracker, --encoders and --camera"),
     };

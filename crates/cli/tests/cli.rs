@@ -205,7 +205,8 @@ fn presets_by_name_and_list() {
             "paper-3.2",
             "paper-3.3.1",
             "paper-3.3.2",
-            "beyond"
+            "beyond",
+            "beyond-time"
         ]
     );
     assert!(

@@ -6,7 +6,9 @@
 use std::fmt::Write as _;
 
 use boresight_telemetry::calibrate::CalibrationRun;
-use boresight_telemetry::calibration::{FrameNote, ModelKind, ObservableVerdict};
+use boresight_telemetry::calibration::{
+    AberrationFound, FrameNote, ModelKind, ObservableVerdict, StreamsFound,
+};
 use boresight_telemetry::identify::Identified;
 
 use crate::campaign::OutputFile;
@@ -185,6 +187,9 @@ fn report(
              solved; {} such rows have no frame in the file. Prior: {}.\n",
             id.file, id.solved, id.tried, id.absent, id.prior
         );
+    }
+    if let Some(st) = &f.streams {
+        streams_section(&mut o, st);
     }
     let _ = writeln!(
         o,
@@ -365,6 +370,101 @@ fn report(
         }
     }
     o
+}
+
+/// The sensor streams' part of `report.md`: aberration, the default terms, the latency loop,
+/// the skipped frames by reason.
+fn streams_section(o: &mut String, st: &StreamsFound) {
+    let _ = writeln!(o, "## Sensor streams\n");
+    let aberration = match st.aberration {
+        AberrationFound::NoVelocity => {
+            "**off**: no velocity stream (`--velocity`) was given, so the attitudes are used as \
+             reported (annual aberration is up to 20.5 arcsec)"
+                .to_owned()
+        }
+        AberrationFound::Applied {
+            tracker_corrected,
+            camera_corrected,
+        } => {
+            let say = |c: bool| {
+                if c {
+                    "corrected here (`Uncorrected` in the system file)"
+                } else {
+                    "used as reported (already corrected)"
+                }
+            };
+            format!(
+                "**on** (velocity stream): tracker {}, camera {}",
+                say(tracker_corrected),
+                say(camera_corrected)
+            )
+        }
+    };
+    let _ = writeln!(o, "- Aberration: {aberration}.");
+    if st.default_terms.is_empty() {
+        let _ = writeln!(o, "- Optional terms: as given by `--terms`.");
+    } else {
+        let _ = writeln!(o, "- Optional terms by default (no `--terms`):");
+        for why in &st.default_terms {
+            let _ = writeln!(o, "  - {why}");
+        }
+    }
+    let l = &st.offsets;
+    let last = l.steps.last();
+    let _ = writeln!(
+        o,
+        "- Latency loop: {} fit(s), {} (tolerance {} ms); the streams re-sampled at each \
+         estimate, so the time offsets are not first-order only.",
+        l.steps.len(),
+        if l.converged {
+            "converged"
+        } else if l.steps.len() > 1 {
+            "**not converged**"
+        } else {
+            "no time offset iterated"
+        },
+        l.tolerance_ms
+    );
+    if let Some(last) = last.filter(|_| l.steps.len() > 1 || l.converged) {
+        let _ = writeln!(
+            o,
+            "\n| fit | camera sampled, ms | correction, ms | tracker sampled, ms | correction, ms |\n|---:|---:|---:|---:|---:|"
+        );
+        for (k, s) in l.steps.iter().enumerate() {
+            let _ = writeln!(
+                o,
+                "| {} | {:.6} | {:.6} | {:.6} | {:.6} |",
+                k + 1,
+                s.camera_sampled_ms,
+                s.camera_correction_ms,
+                s.tracker_sampled_ms,
+                s.tracker_correction_ms
+            );
+        }
+        let _ = writeln!(
+            o,
+            "\nFinal offsets: camera {:.6} ms, tracker {:.6} ms.",
+            last.camera_sampled_ms + last.camera_correction_ms,
+            last.tracker_sampled_ms + last.tracker_correction_ms
+        );
+    }
+    let c = &st.skip_counts;
+    let _ = writeln!(
+        o,
+        "- Camera frames read: {}; skipped (a stream could not be interpolated at the frame's \
+         instant): {} (tracker: {} outside, {} in a gap; encoders: {} outside, {} in a gap; \
+         velocity: {} outside, {} in a gap).",
+        st.camera_frames,
+        st.skipped_frames.len(),
+        c.tracker_outside,
+        c.tracker_gap,
+        c.encoders_outside,
+        c.encoders_gap,
+        c.velocity_outside,
+        c.velocity_gap
+    );
+    notes_section(o, "Skipped frames", &st.skipped_frames);
+    o.push('\n');
 }
 
 fn notes_section(o: &mut String, title: &str, notes: &[FrameNote]) {

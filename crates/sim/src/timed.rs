@@ -32,7 +32,7 @@ use crate::truth::{FrameTruth, InjectedTruth, gimbal_noise, small_rotation};
 /// The Earth's equatorial radius, km (WGS 84).
 pub const EARTH_RADIUS_KM: f64 = 6378.137;
 /// The Earth's gravitational parameter, km^3/s^2 (WGS 84).
-pub const EARTH_MU_KM3_S2: f64 = 398_600.4418;
+pub const EARTH_MU_KM3_S2: f64 = 398_600.441_8;
 
 const NS: f64 = 1e9;
 

@@ -6,6 +6,8 @@
 //! aberration and breathing over the same three orbits, with fewer samples (camera every 40 s,
 //! tracker 5 Hz, encoders 20 Hz) and the camera attitude known with noise instead of identified.
 
+#![allow(clippy::unwrap_used)]
+
 use std::fs::{self, File};
 use std::io::{BufReader, BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -86,7 +88,6 @@ fn export(text: &str, name: &str) -> Exported {
     });
     fs::write(dir.join("system.ron"), e.system().to_ron()).unwrap();
     let truth = (0..e.queries()).map(|j| e.query_truth(j)).collect();
-    drop(e);
     Exported {
         dir,
         campaign,
