@@ -339,16 +339,21 @@ pub fn read_predictions(
         .trim(csv::Trim::All)
         .from_reader(crate::limits::LineLimited::new(reader));
     let header = csv.headers().map_err(|e| fail(1, e.to_string()))?.clone();
-    let with_sigmas = header.iter().eq(PREDICTION_COLUMNS);
+    // `predict --times` writes the query's `time` first; it is read past (the frame id is
+    // what the truth is matched on).
+    let skip = usize::from(header.get(0) == Some("time"));
+    let with_sigmas = header.iter().skip(skip).eq(PREDICTION_COLUMNS);
     if !with_sigmas
         && header
             .iter()
+            .skip(skip)
             .ne(PREDICTION_COLUMNS[..ATTITUDE_COLUMNS].iter().copied())
     {
         return Err(fail(
             1,
             format!(
-                "expected the header {} (the four sigma columns may be absent)",
+                "expected the header {} (the four sigma columns may be absent; `time` may come \
+                 first, as `predict --times` writes it when the queries have a frame_id)",
                 PREDICTION_COLUMNS.join(",")
             ),
         ));
@@ -358,7 +363,7 @@ pub fn read_predictions(
         let record =
             record.map_err(|e| fail(e.position().map_or(0, |p| p.line()), e.to_string()))?;
         let line = record.position().map_or(0, |p| p.line());
-        let cell = |i: usize| record.get(i).unwrap_or("");
+        let cell = |i: usize| record.get(i + skip).unwrap_or("");
         let echo = |i: usize| crate::limits::echo(cell(i));
         let frame_id: u64 = cell(0)
             .parse()

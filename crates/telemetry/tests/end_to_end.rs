@@ -162,6 +162,18 @@ fn calibrate_and_predict(
         assert_eq!(a.frame_id, b.frame_id);
         assert!(a.camera.angle_to(&b.camera) < 1e-14);
     }
+    // `predict --times` puts the query's time first: read past, the same predictions.
+    let text = write_predictions(&predictions);
+    let timed: String = text
+        .lines()
+        .enumerate()
+        .map(|(k, l)| match k {
+            0 => format!("time,{l}\n"),
+            _ => format!("2026-03-01T00:00:{:02}.5 UTC,{l}\n", k % 60),
+        })
+        .collect();
+    let back_timed = read_predictions(timed.as_bytes(), "timed.csv").unwrap();
+    assert_eq!(back_timed, back);
     (run, predictions, outliers)
 }
 
