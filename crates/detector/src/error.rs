@@ -53,6 +53,16 @@ pub enum DetectorError {
         /// What is wrong, and what was expected.
         reason: String,
     },
+    /// A FITS image's header or data is not usable: the keyword (or `data unit`) at fault.
+    #[error("FITS image `{source_name}`, {keyword}: {reason}")]
+    BadFits {
+        /// Where the bytes came from (a file name).
+        source_name: String,
+        /// The header keyword at fault (`NAXIS1`, `BITPIX`, ...), or `header` / `data unit`.
+        keyword: String,
+        /// What is wrong, and what was expected.
+        reason: String,
+    },
 }
 
 /// One range check of a parameter: its name, its value, whether it is valid, and what a valid

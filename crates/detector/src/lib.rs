@@ -15,7 +15,7 @@
 //!   `Rotation<Icrs, Camera>`, with pixel positions and expected signals.
 //! - Two fidelities: [`CentroidSimulator`] makes noisy centroids directly (microseconds per
 //!   frame); [`Renderer`] draws an image and [`Extractor`] finds the stars in it (or in a real
-//!   image decoded by [`GreyImage::decode`]).
+//!   image decoded by [`GreyImage::decode`]: PNG, TIFF or FITS).
 //! - [`frames_file`] reads and writes FRAMES.json, the interchange format of measured
 //!   centroids used by star identification.
 //!
@@ -36,6 +36,7 @@ pub mod camera;
 pub mod centroid_sim;
 mod error;
 pub mod extract;
+mod fits;
 pub mod frames_file;
 pub mod measured;
 pub mod photometry;

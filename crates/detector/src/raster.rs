@@ -1,5 +1,5 @@
 //! `GreyImage`: a greyscale image of up to 16 bits per pixel, and decoding of 8- and 16-bit
-//! greyscale PNG and TIFF from bytes.
+//! greyscale PNG and TIFF from bytes, and of FITS primary images (`fits.rs`).
 
 use std::io::Cursor;
 
@@ -78,10 +78,16 @@ impl GreyImage {
         })
     }
 
-    /// Decodes an 8- or 16-bit greyscale PNG or TIFF; `source_name` (a file name) is used in
-    /// errors. Refuses empty input, unknown formats, truncated or corrupt files, and images
-    /// that are not single-channel greyscale (colour, greyscale with alpha, float).
+    /// Decodes an 8- or 16-bit greyscale PNG or TIFF, or a FITS primary image (recognised by
+    /// `SIMPLE  =` at byte 0 or a `.fits`/`.fit`/`.fts` name; 8/16/32/64-bit integer or
+    /// 32/64-bit float pixels, `BZERO`/`BSCALE` applied, NaN as background: `fits.rs`);
+    /// `source_name` (a file name) is used in errors. Refuses empty input, unknown formats,
+    /// truncated or corrupt files, and images that are not single-channel greyscale (colour,
+    /// greyscale with alpha, float TIFF).
     pub fn decode(bytes: &[u8], source_name: &str) -> Result<Self, DetectorError> {
+        if crate::fits::is_fits(bytes, source_name) {
+            return crate::fits::decode(bytes, source_name);
+        }
         let bad = |reason: String| DetectorError::BadImage {
             source_name: source_name.to_owned(),
             reason,
@@ -93,7 +99,7 @@ impl GreyImage {
         }
         let format = image::guess_format(bytes).map_err(|_| {
             bad(
-                "not a PNG or TIFF file (unrecognised signature): expected a PNG or TIFF image"
+                "not a PNG or TIFF file (unrecognised signature): expected a PNG, TIFF or FITS image"
                     .to_owned(),
             )
         })?;
