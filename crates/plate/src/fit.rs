@@ -9,6 +9,9 @@ use std::collections::HashSet;
 use boresight_frames::{ARCSEC_PER_RAD, Camera, Icrs, Rotation};
 use boresight_starid::attitude::{Observation, q_method, quest};
 
+use boresight_detector::CameraModel;
+
+use crate::lens::LensFit;
 use crate::{Centroid, PlateError, PlateFit, PlateMatch, PlateSky};
 
 /// Alternating least squares of the attitude (QUEST on the unprojected centroids) and the
@@ -69,7 +72,7 @@ pub(crate) fn fit(
     Some((attitude, f))
 }
 
-/// Every index star that `(attitude, f)` puts on the image, matched to the nearest usable
+/// Every index star that `(attitude, camera)` puts on the image, matched to the nearest usable
 /// centroid within the match radius, closest pairs first, each centroid and star once.
 /// `cone` is scratch space.
 pub(crate) fn rematch(
@@ -77,12 +80,9 @@ pub(crate) fn rematch(
     centroids: &[Centroid],
     usable: &[usize],
     attitude: &Rotation<Icrs, Camera>,
-    f: f64,
+    camera: &CameraModel,
     cone: &mut Vec<usize>,
 ) -> Vec<(usize, usize)> {
-    let Ok(camera) = sky.camera(f) else {
-        return Vec::new();
-    };
     let p = sky.params();
     let (w, h) = (f64::from(p.width_px), f64::from(p.height_px));
     let axis = attitude.inverse().apply(&camera.boresight());
@@ -125,18 +125,34 @@ pub(crate) fn rematch(
     pairs
 }
 
-/// The fitted plate: the matched stars with their residuals, the image centre, the fitted
-/// focal length and field.
+/// The matched pairs as (catalogue direction, centroid pixel).
+pub(crate) fn pair_stars(
+    sky: &PlateSky,
+    centroids: &[Centroid],
+    pairs: &[(usize, usize)],
+) -> Vec<(boresight_frames::UnitVector<Icrs>, [f64; 2])> {
+    pairs
+        .iter()
+        .filter_map(|&(c, s)| {
+            let (centroid, star) = (centroids.get(c)?, sky.star(s)?);
+            Some((star.direction, [centroid.x, centroid.y]))
+        })
+        .collect()
+}
+
+/// The fitted plate under `camera` (the kept lens model): the matched stars with their
+/// residuals, the image centre, the fitted focal length and field.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn report(
     sky: &PlateSky,
     centroids: &[Centroid],
     pairs: &[(usize, usize)],
     attitude: Rotation<Icrs, Camera>,
-    f: f64,
+    camera: CameraModel,
+    lens: LensFit,
     trial_f: f64,
     identified: usize,
 ) -> Result<PlateFit, PlateError> {
-    let camera = sky.camera(f)?;
     let mut matched = Vec::with_capacity(pairs.len());
     let mut sum = 0.0;
     for &(c, s) in pairs {
@@ -156,13 +172,15 @@ pub(crate) fn report(
             residual_arcsec: residual,
         });
     }
-    let centre = attitude.inverse().apply(&camera.boresight());
+    // The image centre's direction (the boresight's when the principal point is there).
+    let (w, h) = (f64::from(camera.width_px()), f64::from(camera.height_px()));
+    let centre = attitude.inverse().apply(&camera.unproject([w / 2.0, h / 2.0]));
     let (ra, dec) = centre.to_lon_lat();
     Ok(PlateFit {
         attitude,
         centre_ra_deg: ra.to_degrees().rem_euclid(360.0),
         centre_dec_deg: dec.to_degrees(),
-        focal_px: f,
+        focal_px: camera.focal_px(),
         fov_deg: camera.horizontal_fov_rad().to_degrees(),
         trial_focal_px: trial_f,
         identified,
@@ -172,5 +190,7 @@ pub(crate) fn report(
             (sum / matched.len() as f64).sqrt()
         },
         matched,
+        camera,
+        lens,
     })
 }

@@ -39,6 +39,7 @@
 #![deny(missing_docs)]
 
 mod fit;
+mod lens;
 mod params;
 mod sky;
 mod solution;
@@ -46,6 +47,10 @@ mod solver;
 #[cfg(test)]
 mod tests;
 
+pub use lens::{
+    CENTRE_SIGMA_FRACTION, Fitted, K1_CORNER_SIGMA_PX, LensFit, LensModel, MIN_STARS_CENTRE,
+    MIN_STARS_K1,
+};
 pub use params::{FovSearch, PlateParams};
 pub use sky::{MAX_TRIALS, PlateSky};
 pub use solution::{Centroid, PlateFit, PlateMatch, PlateSolution, PlateStatus, StageTimes};

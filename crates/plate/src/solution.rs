@@ -1,7 +1,9 @@
 //! What a plate solve returns: its status, the fitted plate with its matched stars, and the
 //! stage times; and the centroid it takes.
 
-use boresight_detector::Detection;
+use boresight_detector::{CameraModel, Detection};
+
+use crate::LensFit;
 use boresight_frames::{Camera, Icrs, Rotation};
 
 /// One centroid given to [`PlateSolver::solve_centroids`](crate::PlateSolver::solve_centroids).
@@ -72,7 +74,8 @@ pub struct PlateMatch {
 pub struct PlateFit {
     /// ICRS -> camera attitude.
     pub attitude: Rotation<Icrs, Camera>,
-    /// Right ascension of the image centre (the camera's +z), degrees in `[0, 360)`.
+    /// Right ascension of the image centre (pixel `(W/2, H/2)`; the camera's +z when the
+    /// principal point is there), degrees in `[0, 360)`.
     pub centre_ra_deg: f64,
     /// Declination of the image centre, degrees.
     pub centre_dec_deg: f64,
@@ -86,8 +89,14 @@ pub struct PlateFit {
     pub identified: usize,
     /// Every matched star.
     pub matched: Vec<PlateMatch>,
-    /// RMS of the match residuals, arcsec.
+    /// RMS of the match residuals under the kept camera model, arcsec.
     pub residual_rms_arcsec: f64,
+    /// The fitted camera (focal length, principal point, radial distortion): the attitude's
+    /// camera frame and the pixels of the matched stars are its.
+    pub camera: CameraModel,
+    /// The lens fit: the model kept, its parameters with sigmas, and the pinhole's RMS on
+    /// the same stars (`lens.rs`).
+    pub lens: LensFit,
 }
 
 /// Wall time of each stage of one solve, seconds.

@@ -6,7 +6,8 @@ use std::time::Instant;
 use boresight_detector::{ExtractParams, Extractor, GreyImage, flux_magnitude, measured_stars};
 use boresight_starid::{MeasuredStar, Outcome, Solver, SolverParams};
 
-use crate::fit::{fit, rematch, report};
+use crate::fit::{fit, pair_stars, rematch, report};
+use crate::lens::choose;
 use crate::{Centroid, PlateError, PlateSky, PlateSolution, PlateStatus, StageTimes};
 
 /// Solves plates against one [`PlateSky`], reusing its buffers. One per thread.
@@ -144,7 +145,8 @@ impl<'a> PlateSolver<'a> {
             (attitude, f) = (a1, f1);
         }
         for _ in 0..3 {
-            let rematched = rematch(self.sky, centroids, &usable, &attitude, f, &mut self.cone);
+            let camera = self.sky.camera(f)?;
+            let rematched = rematch(self.sky, centroids, &usable, &attitude, &camera, &mut self.cone);
             if rematched.len() < 3 {
                 break;
             }
@@ -157,8 +159,25 @@ impl<'a> PlateSolver<'a> {
                 break;
             }
         }
+        // The lens refinement (lens.rs) on the pinhole's pairs; a kept model matches again
+        // (its camera may reach stars the pinhole missed), and both fits are redone on the new
+        // pairs so that the two RMS figures are of the same stars.
+        let pinhole = self.sky.camera(f)?;
+        let (mut att, mut camera, mut lens) =
+            choose(&attitude, &pinhole, &pair_stars(self.sky, centroids, &pairs));
+        if lens.model != crate::LensModel::Pinhole {
+            let rematched = rematch(self.sky, centroids, &usable, &att, &camera, &mut self.cone);
+            if rematched.len() >= 3 && rematched != pairs {
+                if let Some((a1, f1)) = fit(self.sky, centroids, &rematched, attitude, f) {
+                    pairs = rematched;
+                    let pinhole = self.sky.camera(f1)?;
+                    (att, camera, lens) =
+                        choose(&a1, &pinhole, &pair_stars(self.sky, centroids, &pairs));
+                }
+            }
+        }
         solution.fit = Some(report(
-            self.sky, centroids, &pairs, attitude, f, trial_f, identified,
+            self.sky, centroids, &pairs, att, camera, lens, trial_f, identified,
         )?);
         solution.status = PlateStatus::Solved;
         solution.times.fit_s = start.elapsed().as_secs_f64();

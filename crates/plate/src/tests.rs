@@ -76,6 +76,24 @@ fn check_real_sky(fov: FovSearch, label: &str) {
             solution.times.identify_s * 1e3,
             solution.times.fit_s * 1e3,
         );
+        let l = &fit.lens;
+        println!(
+            "{label} {name}: lens {} ({}), pinhole RMS {:.3} arcsec -> {:.3} arcsec; f {:.2} +- {:.2} px (pinhole {:.2} +- {:.2}), k1 {:.3e} +- {:.1e}, cx {:.1} +- {:.1}, cy {:.1} +- {:.1} px",
+            l.model.as_str(),
+            l.note,
+            l.pinhole_rms_arcsec,
+            l.rms_arcsec,
+            l.focal_px.value,
+            l.focal_px.sigma,
+            l.pinhole_focal_px.value,
+            l.pinhole_focal_px.sigma,
+            l.k1.value,
+            l.k1.sigma,
+            l.cx_px.value,
+            l.cx_px.sigma,
+            l.cy_px.value,
+            l.cy_px.sigma,
+        );
         // The targets: centre within 30 arcsec, 90 % of the reference's stars.
         assert!(centre < 30.0, "{label} {name}: centre {centre} arcsec");
         assert!(
