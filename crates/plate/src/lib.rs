@@ -46,6 +46,9 @@ mod solution;
 mod solver;
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_lens;
+mod wcs;
 
 pub use lens::{
     CENTRE_SIGMA_FRACTION, Fitted, K1_CORNER_SIGMA_PX, LensFit, LensModel, MIN_STARS_CENTRE,
@@ -55,6 +58,7 @@ pub use params::{FovSearch, PlateParams};
 pub use sky::{MAX_TRIALS, PlateSky};
 pub use solution::{Centroid, PlateFit, PlateMatch, PlateSolution, PlateStatus, StageTimes};
 pub use solver::PlateSolver;
+pub use wcs::{SIP_ORDER, WcsHeader};
 
 use boresight_detector::DetectorError;
 use boresight_starid::StarIdError;
