@@ -1,5 +1,6 @@
 //! `boresight centroids IMAGE... [--out FILE.json]`: extract star centroids from 8- or
-//! 16-bit greyscale PNG or TIFF images and write them as a FRAMES.json file (one frame per
+//! 16-bit greyscale PNG or TIFF images, or FITS primary images (any BITPIX, BZERO/BSCALE
+//! applied, NaN as background; FITS row j is the image's row j - 1), and write them as a FRAMES.json file (one frame per
 //! image, in the order given, brightest first, with fluxes).
 
 use std::path::PathBuf;
@@ -11,7 +12,7 @@ use boresight_detector::{ExtractParams, Extractor, GreyImage};
 /// Arguments of `boresight centroids`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Images to read (PNG or TIFF, 8- or 16-bit greyscale); all of the same size.
+    /// Images to read (PNG or TIFF, 8- or 16-bit greyscale, or FITS); all of the same size.
     #[arg(required = true)]
     images: Vec<PathBuf>,
     /// Where to write FRAMES.json (default: standard output).

@@ -1,7 +1,11 @@
-//! `boresight solve-image IMAGE [--fov-deg F] [--out SOLUTION.json]`: plate-solve one star
-//! image (extraction, lost-in-space identification over a range of scales, focal-length fit)
-//! with `boresight-plate`, and write the attitude, the image centre, the fitted field of view,
-//! the matched stars, the residual and the stage times as JSON.
+//! `boresight solve-image IMAGE [--fov-deg F] [--out SOLUTION.json] [--wcs FILE.wcs]`:
+//! plate-solve one star image (PNG, TIFF or FITS: extraction, lost-in-space identification over
+//! a range of scales, focal-length fit, then the lens refinement of principal point and radial
+//! distortion when the stars determine them) with `boresight-plate`, and write the attitude,
+//! the image centre, the fitted camera with sigmas, the matched stars, the pinhole's and the
+//! kept model's residuals and the stage times as JSON, and a FITS WCS header (TAN, or TAN-SIP
+//! with distortion) the way astrometry.net's `.wcs` files are: to `--wcs`, else beside `--out`
+//! as `<out without extension>.wcs`.
 //!
 //! `--repeat N` solves the same decoded image N times with the database warm and prints the
 //! median, minimum and maximum wall time of extraction plus identification plus fit.
@@ -19,7 +23,8 @@ use boresight_plate::{FovSearch, PlateParams, PlateSky, PlateSolution, PlateSolv
 /// Flags of `boresight solve-image`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The image (8- or 16-bit greyscale PNG or TIFF).
+    /// The image: 8- or 16-bit greyscale PNG or TIFF, or FITS (primary image, any BITPIX; by
+    /// content or the .fits/.fit/.fts extension).
     image: PathBuf,
     /// Horizontal field of view, degrees, if roughly known; searched within
     /// `--fov-tolerance`. Without it, fields from `--fov-min-deg` to `--fov-max-deg` are
@@ -38,7 +43,11 @@ pub struct Args {
     /// Where to write SOLUTION.json (standard output when absent).
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Write over an existing --out file.
+    /// Where to write the FITS WCS header of a solved image (default: beside --out, the
+    /// same name with the extension .wcs; none without --out).
+    #[arg(long)]
+    wcs: Option<PathBuf>,
+    /// Write over an existing --out (and WCS) file.
     #[arg(long)]
     force: bool,
     /// Epoch of the observation (Julian year), for the catalogue's proper motions.
@@ -62,9 +71,42 @@ pub struct Args {
 struct MatchOut {
     hip: u32,
     v_mag: f64,
+    /// The catalogue star at `--epoch-year`, ICRS, degrees.
+    ra_deg: f64,
+    dec_deg: f64,
     x: f64,
     y: f64,
     residual_arcsec: f64,
+}
+
+#[derive(Debug, Serialize)]
+struct ValueSigma {
+    value: f64,
+    sigma: f64,
+}
+
+impl From<boresight_plate::Fitted> for ValueSigma {
+    fn from(f: boresight_plate::Fitted) -> Self {
+        Self {
+            value: f.value,
+            sigma: f.sigma,
+        }
+    }
+}
+
+/// The lens fit: the model kept (`pinhole`, `k1`, `k1_principal_point`), why, its parameters
+/// with one-sigma uncertainties (0 when held), and both RMS figures on the same stars.
+#[derive(Debug, Serialize)]
+struct LensOut {
+    model: &'static str,
+    note: String,
+    focal_px: ValueSigma,
+    cx_px: ValueSigma,
+    cy_px: ValueSigma,
+    k1: ValueSigma,
+    pinhole_focal_px: ValueSigma,
+    pinhole_rms_arcsec: f64,
+    rms_arcsec: f64,
 }
 
 #[derive(Debug, Serialize)]
@@ -98,6 +140,11 @@ struct SolutionOut {
     focal_px: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     residual_rms_arcsec: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    lens: Option<LensOut>,
+    /// The WCS header written, if any.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    wcs: Option<String>,
     centroids: usize,
     trials_tried: usize,
     identified: usize,
@@ -144,6 +191,17 @@ fn fov_search(args: &Args) -> anyhow::Result<FovSearch> {
 pub fn run(args: &Args) -> anyhow::Result<()> {
     let inputs = crate::output::Inputs::new().with("IMAGE", &args.image);
     let pending = match &args.out {
+        Some(path) => Some(crate::output::file(path, &inputs, args.force)?),
+        None => None,
+    };
+    let wcs_path = args
+        .wcs
+        .clone()
+        .or_else(|| args.out.as_ref().map(|p| p.with_extension("wcs")));
+    let wcs_pending = match &wcs_path {
+        Some(path) if Some(path) == args.out.as_ref() => {
+            anyhow::bail!("--wcs {}: the same file as --out", path.display())
+        }
         Some(path) => Some(crate::output::file(path, &inputs, args.force)?),
         None => None,
     };
@@ -209,6 +267,24 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         fov_fitted_deg: fit.map(|f| f.fov_deg),
         focal_px: fit.map(|f| f.focal_px),
         residual_rms_arcsec: fit.map(|f| f.residual_rms_arcsec),
+        lens: fit.map(|f| {
+            let l = &f.lens;
+            LensOut {
+                model: l.model.as_str(),
+                note: l.note.clone(),
+                focal_px: l.focal_px.into(),
+                cx_px: l.cx_px.into(),
+                cy_px: l.cy_px.into(),
+                k1: l.k1.into(),
+                pinhole_focal_px: l.pinhole_focal_px.into(),
+                pinhole_rms_arcsec: l.pinhole_rms_arcsec,
+                rms_arcsec: l.rms_arcsec,
+            }
+        }),
+        wcs: wcs_path
+            .as_ref()
+            .filter(|_| fit.is_some())
+            .map(|p| p.display().to_string()),
         centroids: solution.centroids,
         trials_tried: solution.trials_tried,
         identified: fit.map_or(0, |f| f.identified),
@@ -219,6 +295,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                     .map(|m| MatchOut {
                         hip: m.hip,
                         v_mag: m.v_mag,
+                        ra_deg: m.ra_deg,
+                        dec_deg: m.dec_deg,
                         x: m.x,
                         y: m.y,
                         residual_arcsec: m.residual_arcsec,
@@ -242,6 +320,18 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         out.trials_tried,
         out.matched.len()
     );
+    if let Some(l) = &out.lens {
+        eprintln!(
+            "{name}: lens model {} ({}); matched-star RMS {:.2} arcsec pinhole, {:.2} arcsec kept",
+            l.model, l.note, l.pinhole_rms_arcsec, l.rms_arcsec
+        );
+    }
+    // The WCS first: the JSON that names it is committed after it.
+    if let (Some(mut pending), Some(f)) = (wcs_pending, fit) {
+        let header = boresight_plate::WcsHeader::new(&f.attitude, &f.camera);
+        std::io::Write::write_all(pending.file(), &header.to_bytes())?;
+        pending.commit()?;
+    }
     let text = serde_json::to_string_pretty(&out)? + "\n";
     match pending {
         Some(mut pending) => {

@@ -163,7 +163,10 @@ pub(crate) fn report(
         let predicted = attitude.apply(&star.direction);
         let residual = measured.angle_to(&predicted) * ARCSEC_PER_RAD;
         sum += residual * residual;
+        let (ra, dec) = star.direction.to_lon_lat();
         matched.push(PlateMatch {
+            ra_deg: ra.to_degrees().rem_euclid(360.0),
+            dec_deg: dec.to_degrees(),
             hip: star.hip,
             v_mag: star.v_mag,
             centroid: c,
@@ -174,7 +177,9 @@ pub(crate) fn report(
     }
     // The image centre's direction (the boresight's when the principal point is there).
     let (w, h) = (f64::from(camera.width_px()), f64::from(camera.height_px()));
-    let centre = attitude.inverse().apply(&camera.unproject([w / 2.0, h / 2.0]));
+    let centre = attitude
+        .inverse()
+        .apply(&camera.unproject([w / 2.0, h / 2.0]));
     let (ra, dec) = centre.to_lon_lat();
     Ok(PlateFit {
         attitude,

@@ -260,10 +260,7 @@ pub(crate) fn refine(
 
 /// The farthest image corner's normalised radius from the principal point.
 fn corner_radius(camera: &CameraModel) -> f64 {
-    let (w, h) = (
-        f64::from(camera.width_px()),
-        f64::from(camera.height_px()),
-    );
+    let (w, h) = (f64::from(camera.width_px()), f64::from(camera.height_px()));
     let [cx, cy] = camera.principal_point();
     [(0.0, 0.0), (w, 0.0), (0.0, h), (w, h)]
         .iter()
@@ -318,7 +315,8 @@ pub(crate) fn choose(
             notes.push(format!("{}: the fit did not converge", model.as_str()));
             continue;
         };
-        let k1_sigma_px = fit.sigmas[1] * fit.camera.focal_px() * corner_radius(&fit.camera).powi(3);
+        let k1_sigma_px =
+            fit.sigmas[1] * fit.camera.focal_px() * corner_radius(&fit.camera).powi(3);
         if k1_sigma_px > K1_CORNER_SIGMA_PX {
             notes.push(format!(
                 "{}: k1 undetermined (corner sigma {k1_sigma_px:.2} px > {K1_CORNER_SIGMA_PX} px)",

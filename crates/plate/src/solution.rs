@@ -67,6 +67,10 @@ pub struct PlateMatch {
     pub y: f64,
     /// Angle between the centroid's direction and the star's under the fit, arcsec.
     pub residual_arcsec: f64,
+    /// The catalogue star's right ascension at the catalogue's epoch, degrees in `[0, 360)`.
+    pub ra_deg: f64,
+    /// The catalogue star's declination, degrees.
+    pub dec_deg: f64,
 }
 
 /// The fitted plate.

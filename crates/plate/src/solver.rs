@@ -146,7 +146,14 @@ impl<'a> PlateSolver<'a> {
         }
         for _ in 0..3 {
             let camera = self.sky.camera(f)?;
-            let rematched = rematch(self.sky, centroids, &usable, &attitude, &camera, &mut self.cone);
+            let rematched = rematch(
+                self.sky,
+                centroids,
+                &usable,
+                &attitude,
+                &camera,
+                &mut self.cone,
+            );
             if rematched.len() < 3 {
                 break;
             }
@@ -163,8 +170,11 @@ impl<'a> PlateSolver<'a> {
         // (its camera may reach stars the pinhole missed), and both fits are redone on the new
         // pairs so that the two RMS figures are of the same stars.
         let pinhole = self.sky.camera(f)?;
-        let (mut att, mut camera, mut lens) =
-            choose(&attitude, &pinhole, &pair_stars(self.sky, centroids, &pairs));
+        let (mut att, mut camera, mut lens) = choose(
+            &attitude,
+            &pinhole,
+            &pair_stars(self.sky, centroids, &pairs),
+        );
         if lens.model != crate::LensModel::Pinhole {
             let rematched = rematch(self.sky, centroids, &usable, &att, &camera, &mut self.cone);
             if rematched.len() >= 3 && rematched != pairs {

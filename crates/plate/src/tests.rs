@@ -35,7 +35,8 @@ fn check_real_sky(fov: FovSearch, label: &str) {
     let reference: serde_json::Value = serde_json::from_str(&text).unwrap();
     let images = reference["images"].as_object().unwrap();
     assert_eq!(images.len(), 4);
-    let sky = PlateSky::new(&catalog(), PlateParams::new(1024, 768, fov)).unwrap();
+    let catalog = catalog();
+    let sky = PlateSky::new(&catalog, PlateParams::new(1024, 768, fov)).unwrap();
     let mut solver = PlateSolver::new(&sky).unwrap();
     for (name, entry) in images {
         let bytes = std::fs::read(dir.join(name)).unwrap();
@@ -108,6 +109,25 @@ fn check_real_sky(fov: FovSearch, label: &str) {
             "{label} {name}: FOV {} vs {fov_ref}",
             fit.fov_deg
         );
+        // The lens fit beats the pinhole on the same stars (issue 18, real images).
+        assert!(l.rms_arcsec < l.pinhole_rms_arcsec, "{label} {name}");
+        // The WCS header, evaluated by the published TAN/SIP formulas (tests_lens.rs), puts
+        // every matched star's pixel on its catalogue star to within its residual under the
+        // fitted camera plus 0.01 arcsec.
+        let wcs = crate::tests_lens::ParsedWcs::parse(
+            &WcsHeader::new(&fit.attitude, &fit.camera).to_bytes(),
+        );
+        for m in &fit.matched {
+            let star = catalog.star(m.hip).unwrap();
+            let (ra, dec) = wcs.pixel_to_sky(m.x + 0.5, m.y + 0.5);
+            let sep = star.direction.angle_to(&UnitVector::from_lon_lat(ra, dec)) * ARCSEC_PER_RAD;
+            assert!(
+                (sep - m.residual_arcsec).abs() < 0.01,
+                "{label} {name} HIP {}: WCS {sep} arcsec, fit {} arcsec",
+                m.hip,
+                m.residual_arcsec
+            );
+        }
     }
 }
 
@@ -121,4 +141,52 @@ fn real_sky_solves_with_the_field_known_to_ten_percent() {
     // The nominal is 9 % off the truth, the search spans +-10 % around it.
     check_real_sky(FovSearch::around(10.45, 0.1), "-9 %");
     check_real_sky(FovSearch::around(12.5, 0.1), "+9 %");
+}
+
+/// `image` as a FITS file written here by hand: BITPIX 16 with the unsigned convention
+/// (BZERO = 32768), rows in storage order.
+fn to_fits(image: &GreyImage) -> Vec<u8> {
+    let cards = [
+        ("SIMPLE", "T".to_owned()),
+        ("BITPIX", "16".to_owned()),
+        ("NAXIS", "2".to_owned()),
+        ("NAXIS1", image.width().to_string()),
+        ("NAXIS2", image.height().to_string()),
+        ("BZERO", "32768".to_owned()),
+        ("BSCALE", "1".to_owned()),
+    ];
+    let mut out = Vec::new();
+    for (k, v) in cards {
+        out.extend_from_slice(format!("{:<80}", format!("{k:<8}= {v:>20}")).as_bytes());
+    }
+    out.extend_from_slice(format!("{:<80}", "END").as_bytes());
+    out.resize(2880 * out.len().div_ceil(2880), b' ');
+    for &p in image.pixels() {
+        out.extend_from_slice(&((i32::from(p) - 32_768) as i16).to_be_bytes());
+    }
+    out.resize(2880 * out.len().div_ceil(2880), 0);
+    out
+}
+
+#[test]
+fn real_sky_fits_solves_as_the_tiff() {
+    let Some(dir) = real_sky_dir() else { return };
+    let name = "2019-07-29T204726_Alt40_Azi45_Try1.tiff";
+    let tiff = GreyImage::decode(&std::fs::read(dir.join(name)).unwrap(), name).unwrap();
+    let fits = GreyImage::decode(&to_fits(&tiff), "converted.fits").unwrap();
+    assert_eq!(fits, tiff);
+    let sky = PlateSky::new(
+        &catalog(),
+        PlateParams::new(1024, 768, FovSearch::around(11.42, 0.0)),
+    )
+    .unwrap();
+    let mut solver = PlateSolver::new(&sky).unwrap();
+    let a = solver.solve_image(&tiff, name).unwrap().fit.unwrap();
+    let b = solver
+        .solve_image(&fits, "converted.fits")
+        .unwrap()
+        .fit
+        .unwrap();
+    assert_eq!(a.attitude, b.attitude);
+    assert_eq!((a.camera, a.matched.len()), (b.camera, b.matched.len()));
 }

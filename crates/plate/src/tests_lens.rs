@@ -18,8 +18,15 @@ pub(crate) struct ParsedWcs(HashMap<String, String>);
 
 impl ParsedWcs {
     pub(crate) fn parse(bytes: &[u8]) -> Self {
-        assert!(!bytes.is_empty() && bytes.len() % 2880 == 0, "{} bytes", bytes.len());
-        assert!(bytes.iter().all(|b| (0x20..=0x7e).contains(b)), "non-ASCII byte");
+        assert!(
+            !bytes.is_empty() && bytes.len() % 2880 == 0,
+            "{} bytes",
+            bytes.len()
+        );
+        assert!(
+            bytes.iter().all(|b| (0x20..=0x7e).contains(b)),
+            "non-ASCII byte"
+        );
         let mut map = HashMap::new();
         let mut end = false;
         for (i, chunk) in bytes.chunks(80).enumerate() {
@@ -59,9 +66,8 @@ impl ParsedWcs {
         for i in 0..=order {
             for j in 0..=order - i {
                 if i + j >= lo {
-                    sum += self.num(&format!("{name}_{i}_{j}"))
-                        * u.powi(i as i32)
-                        * v.powi(j as i32);
+                    sum +=
+                        self.num(&format!("{name}_{i}_{j}")) * u.powi(i as i32) * v.powi(j as i32);
                 }
             }
         }
@@ -76,7 +82,10 @@ impl ParsedWcs {
         let (u2, v2) = (u + self.poly("A", u, v, 2), v + self.poly("B", u, v, 2));
         let x = (self.num("CD1_1") * u2 + self.num("CD1_2") * v2).to_radians();
         let y = (self.num("CD2_1") * u2 + self.num("CD2_2") * v2).to_radians();
-        let (a0, d0) = (self.num("CRVAL1").to_radians(), self.num("CRVAL2").to_radians());
+        let (a0, d0) = (
+            self.num("CRVAL1").to_radians(),
+            self.num("CRVAL2").to_radians(),
+        );
         let den = d0.cos() - y * d0.sin();
         let ra = a0 + x.atan2(den);
         let dec = (y * d0.cos() + d0.sin()).atan2(x.hypot(den));
@@ -86,7 +95,10 @@ impl ParsedWcs {
     /// RA/Dec radians to the FITS pixel: the gnomonic projection, the inverse CD matrix, and
     /// the inverse SIP polynomials `AP`, `BP`.
     fn sky_to_pixel(&self, ra: f64, dec: f64) -> (f64, f64) {
-        let (a0, d0) = (self.num("CRVAL1").to_radians(), self.num("CRVAL2").to_radians());
+        let (a0, d0) = (
+            self.num("CRVAL1").to_radians(),
+            self.num("CRVAL2").to_radians(),
+        );
         let da = ra - a0;
         let cosc = d0.sin() * dec.sin() + d0.cos() * dec.cos() * da.cos();
         let x = (dec.cos() * da.sin() / cosc).to_degrees();
@@ -129,7 +141,11 @@ fn wcs_header_reproduces_the_camera() {
     // both ways, at random attitudes and 1 degree from the pole (the image's parity and the
     // half-pixel offset of FITS pixels included).
     let mut rng = ChaCha8Rng::seed_from_u64(18);
-    for (k1, cx, cy) in [(0.0, 512.0, 384.0), (0.1, 527.0, 374.0), (-0.2, 500.0, 390.0)] {
+    for (k1, cx, cy) in [
+        (0.0, 512.0, 384.0),
+        (0.1, 527.0, 374.0),
+        (-0.2, 500.0, 390.0),
+    ] {
         let cam = camera(cx, cy, k1);
         for trial in 0..6 {
             let attitude = if trial == 0 {
@@ -137,7 +153,11 @@ fn wcs_header_reproduces_the_camera() {
                 let b = UnitVector::<Icrs>::from_lon_lat(1.0, 89f64.to_radians());
                 let z = nalgebra::Vector3::z();
                 let axis = b.as_vector().cross(&z);
-                Rotation::<Icrs, Camera>::from_axis_angle(axis.into(), b.angle_to(&UnitVector::from_unit_unchecked(z))).unwrap()
+                Rotation::<Icrs, Camera>::from_axis_angle(
+                    axis.into(),
+                    b.angle_to(&UnitVector::from_unit_unchecked(z)),
+                )
+                .unwrap()
             } else {
                 Rotation::<Icrs, Camera>::uniform(&mut rng)
             };
@@ -145,8 +165,14 @@ fn wcs_header_reproduces_the_camera() {
             let bytes = header.to_bytes();
             let wcs = ParsedWcs::parse(&bytes);
             let sip = k1 != 0.0;
-            assert_eq!(wcs.get("CTYPE1"), Some(if sip { "RA---TAN-SIP" } else { "RA---TAN" }));
-            assert_eq!(wcs.get("CTYPE2"), Some(if sip { "DEC--TAN-SIP" } else { "DEC--TAN" }));
+            assert_eq!(
+                wcs.get("CTYPE1"),
+                Some(if sip { "RA---TAN-SIP" } else { "RA---TAN" })
+            );
+            assert_eq!(
+                wcs.get("CTYPE2"),
+                Some(if sip { "DEC--TAN-SIP" } else { "DEC--TAN" })
+            );
             assert_eq!(wcs.get("NAXIS"), Some("0"));
             assert_eq!(wcs.get("RADESYS"), Some("ICRS"));
             let (mut worst, mut worst_px) = (0.0f64, 0.0f64);
@@ -239,7 +265,10 @@ fn solve_simulated(
 /// principal axis) within 4 sigma of the principal point's error, plus 2 arcsec.
 fn check_pointing(truth: &CameraModel, attitude: &Rotation<Icrs, Camera>, fit: &PlateFit) {
     let centre = attitude.inverse().apply(&truth.unproject([512.0, 384.0]));
-    let (ra, dec) = (fit.centre_ra_deg.to_radians(), fit.centre_dec_deg.to_radians());
+    let (ra, dec) = (
+        fit.centre_ra_deg.to_radians(),
+        fit.centre_dec_deg.to_radians(),
+    );
     let err = angle_arcsec(&centre, ra, dec);
     assert!(err < 2.0, "image centre {err} arcsec");
     let l = &fit.lens;
@@ -315,8 +344,12 @@ fn lens_fit_invents_no_distortion_on_a_pinhole() {
         );
         // Either the pinhole is kept or what was fitted is consistent with none (4 sigma).
         assert!(l.k1.value.abs() <= 4.0 * l.k1.sigma, "k1 {:?}", l.k1);
-        assert!((l.cx_px.value - 512.0).abs() <= 4.0 * l.cx_px.sigma.max(1e-9) || l.cx_px.sigma == 0.0);
-        assert!((l.cy_px.value - 384.0).abs() <= 4.0 * l.cy_px.sigma.max(1e-9) || l.cy_px.sigma == 0.0);
+        assert!(
+            (l.cx_px.value - 512.0).abs() <= 4.0 * l.cx_px.sigma.max(1e-9) || l.cx_px.sigma == 0.0
+        );
+        assert!(
+            (l.cy_px.value - 384.0).abs() <= 4.0 * l.cy_px.sigma.max(1e-9) || l.cy_px.sigma == 0.0
+        );
         check_pointing(&truth, &attitude, &fit);
         // The matched-star RMS is the noise's, 0.1 px = 4 arcsec per axis, 5.7 arcsec total.
         assert!(l.rms_arcsec < 7.0, "{}", l.rms_arcsec);

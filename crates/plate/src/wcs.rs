@@ -91,8 +91,16 @@ impl WcsHeader {
             card("EQUINOX", "2000.0".to_owned(), ""),
             card("RADESYS", string("ICRS"), ""),
             card("LONPOLE", "180.0".to_owned(), ""),
-            card("CRVAL1", real(ra.to_degrees().rem_euclid(360.0)), "RA of the principal point, deg"),
-            card("CRVAL2", real(dec.to_degrees()), "Dec of the principal point, deg"),
+            card(
+                "CRVAL1",
+                real(ra.to_degrees().rem_euclid(360.0)),
+                "RA of the principal point, deg",
+            ),
+            card(
+                "CRVAL2",
+                real(dec.to_degrees()),
+                "Dec of the principal point, deg",
+            ),
             card("CRPIX1", real(p.cx + 0.5), "principal point x, FITS pixels"),
             card("CRPIX2", real(p.cy + 0.5), "principal point y, FITS pixels"),
             card("CD1_1", real(cd[0][0]), ""),
@@ -130,9 +138,15 @@ impl WcsHeader {
                 }
             }
         }
-        cards.push(comment("boresight solve-image: the pixel (x, y) of the solution JSON (x right,"));
-        cards.push(comment("y down from the top-left corner, pixel centres at i + 0.5) is FITS"));
-        cards.push(comment("pixel (x + 0.5, y + 0.5); FITS row j is the image file's row j - 1."));
+        cards.push(comment(
+            "boresight solve-image: the pixel (x, y) of the solution JSON (x right,",
+        ));
+        cards.push(comment(
+            "y down from the top-left corner, pixel centres at i + 0.5) is FITS",
+        ));
+        cards.push(comment(
+            "pixel (x + 0.5, y + 0.5); FITS row j is the image file's row j - 1.",
+        ));
         if sip {
             cards.push(comment(&format!(
                 "Brown radial k1 = {:.6e}, k2 = {:.6e}",
