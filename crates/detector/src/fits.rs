@@ -246,9 +246,9 @@ pub(crate) fn decode(bytes: &[u8], source_name: &str) -> Result<GreyImage, Detec
                 seen >= half
             })
             .unwrap_or(0) as u16;
-        for i in 0..n {
+        for (i, p) in out.iter_mut().enumerate() {
             if !physical(i).is_finite() {
-                out[i] = median;
+                *p = median;
             }
         }
     }

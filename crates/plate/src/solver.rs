@@ -177,13 +177,14 @@ impl<'a> PlateSolver<'a> {
         );
         if lens.model != crate::LensModel::Pinhole {
             let rematched = rematch(self.sky, centroids, &usable, &att, &camera, &mut self.cone);
-            if rematched.len() >= 3 && rematched != pairs {
-                if let Some((a1, f1)) = fit(self.sky, centroids, &rematched, attitude, f) {
-                    pairs = rematched;
-                    let pinhole = self.sky.camera(f1)?;
-                    (att, camera, lens) =
-                        choose(&a1, &pinhole, &pair_stars(self.sky, centroids, &pairs));
-                }
+            let refit = (rematched.len() >= 3 && rematched != pairs)
+                .then(|| fit(self.sky, centroids, &rematched, attitude, f))
+                .flatten();
+            if let Some((a1, f1)) = refit {
+                pairs = rematched;
+                let pinhole = self.sky.camera(f1)?;
+                (att, camera, lens) =
+                    choose(&a1, &pinhole, &pair_stars(self.sky, centroids, &pairs));
             }
         }
         solution.fit = Some(report(

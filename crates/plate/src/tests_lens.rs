@@ -19,7 +19,7 @@ pub(crate) struct ParsedWcs(HashMap<String, String>);
 impl ParsedWcs {
     pub(crate) fn parse(bytes: &[u8]) -> Self {
         assert!(
-            !bytes.is_empty() && bytes.len() % 2880 == 0,
+            !bytes.is_empty() && bytes.len().is_multiple_of(2880),
             "{} bytes",
             bytes.len()
         );
