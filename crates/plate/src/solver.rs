@@ -103,7 +103,7 @@ impl<'a> PlateSolver<'a> {
             return Ok(solution);
         }
         let mut status = PlateStatus::NoMatch;
-        let mut found = None;
+        let mut fit_s = 0.0;
         for &f in self.sky.trials() {
             solution.trials_tried += 1;
             let camera = self.sky.camera(f)?;
@@ -114,21 +114,41 @@ impl<'a> PlateSolver<'a> {
             });
             measured_stars(&camera, stars, p.sigma_px, &mut self.measured);
             let id = self.solver.identify(&self.measured, None)?;
-            match id.outcome {
-                Outcome::Solved(s) | Outcome::Undetermined(s) => {
-                    found = Some((f, s));
-                    break;
+            let id_solution = match id.outcome {
+                Outcome::Solved(s) | Outcome::Undetermined(s) => s,
+                Outcome::Ambiguous { .. } => {
+                    status = PlateStatus::Ambiguous;
+                    continue;
                 }
-                Outcome::Ambiguous { .. } => status = PlateStatus::Ambiguous,
-                Outcome::TooFewStars { .. } | Outcome::NoMatch => {}
+                Outcome::TooFewStars { .. } | Outcome::NoMatch => continue,
+            };
+            let fit_start = Instant::now();
+            let fitted = self.fit_identified(centroids, &usable, f, &id_solution)?;
+            fit_s += fit_start.elapsed().as_secs_f64();
+            // A fit whose focal length left the range searched was a false identification:
+            // the search goes on with the next trial.
+            if let Some(fit) = fitted {
+                solution.fit = Some(fit);
+                status = PlateStatus::Solved;
+                break;
             }
         }
-        solution.times.identify_s = start.elapsed().as_secs_f64();
-        let Some((trial_f, id_solution)) = found else {
-            solution.status = status;
-            return Ok(solution);
-        };
-        let start = Instant::now();
+        solution.status = status;
+        solution.times.fit_s = fit_s;
+        solution.times.identify_s = start.elapsed().as_secs_f64() - fit_s;
+        Ok(solution)
+    }
+
+    /// The fit of one identification at trial focal length `trial_f` (`fit.rs`, `lens.rs`), or
+    /// `None` when the pinhole's fitted focal length lies more than two trial steps outside the
+    /// range searched.
+    fn fit_identified(
+        &mut self,
+        centroids: &[Centroid],
+        usable: &[usize],
+        trial_f: f64,
+        id_solution: &boresight_starid::Solution,
+    ) -> Result<Option<crate::PlateFit>, PlateError> {
         // Pairs (centroid index in `centroids`, index star) from the identification.
         let mut pairs: Vec<(usize, usize)> = id_solution
             .matched
@@ -149,7 +169,7 @@ impl<'a> PlateSolver<'a> {
             let rematched = rematch(
                 self.sky,
                 centroids,
-                &usable,
+                usable,
                 &attitude,
                 &camera,
                 &mut self.cone,
@@ -166,6 +186,17 @@ impl<'a> PlateSolver<'a> {
                 break;
             }
         }
+        let slack = (1.0 + self.sky.params.fov_step).powi(2);
+        let (lo, hi) = self
+            .sky
+            .trials()
+            .iter()
+            .fold((f64::INFINITY, 0.0f64), |(lo, hi), &t| {
+                (lo.min(t), hi.max(t))
+            });
+        if !(lo / slack..=hi * slack).contains(&f) {
+            return Ok(None);
+        }
         // The lens refinement (lens.rs) on the pinhole's pairs; a kept model matches again
         // (its camera may reach stars the pinhole missed), and both fits are redone on the new
         // pairs so that the two RMS figures are of the same stars.
@@ -176,7 +207,7 @@ impl<'a> PlateSolver<'a> {
             &pair_stars(self.sky, centroids, &pairs),
         );
         if lens.model != crate::LensModel::Pinhole {
-            let rematched = rematch(self.sky, centroids, &usable, &att, &camera, &mut self.cone);
+            let rematched = rematch(self.sky, centroids, usable, &att, &camera, &mut self.cone);
             let refit = (rematched.len() >= 3 && rematched != pairs)
                 .then(|| fit(self.sky, centroids, &rematched, attitude, f))
                 .flatten();
@@ -187,11 +218,8 @@ impl<'a> PlateSolver<'a> {
                     choose(&a1, &pinhole, &pair_stars(self.sky, centroids, &pairs));
             }
         }
-        solution.fit = Some(report(
+        Ok(Some(report(
             self.sky, centroids, &pairs, att, camera, lens, trial_f, identified,
-        )?);
-        solution.status = PlateStatus::Solved;
-        solution.times.fit_s = start.elapsed().as_secs_f64();
-        Ok(solution)
+        )?))
     }
 }
