@@ -6,8 +6,9 @@
 //! Models tried, richest first, the first whose extra parameters are determined is kept:
 //!
 //! 1. `k1_principal_point`: attitude, `f`, `k1`, `(cx, cy)`; at least [`MIN_STARS_CENTRE`]
-//!    stars, and the principal point's sigma in each axis at most [`CENTRE_SIGMA_FRACTION`] of
-//!    the image's shorter side;
+//!    stars, and the principal point's sigma in each axis at most [`CENTRE_SIGMA_PX`] (in a
+//!    narrow field the principal point and the attitude are nearly degenerate: the 11 degree
+//!    real images give 2 to 8 px, so there it is held at the centre);
 //! 2. `k1`: attitude, `f`, `k1`, the principal point held at the image centre; at least
 //!    [`MIN_STARS_K1`] stars;
 //! 3. `pinhole`: attitude and `f` only.
@@ -28,8 +29,11 @@ pub const MIN_STARS_CENTRE: usize = 15;
 /// Largest sigma of `k1`, as the displacement of the farthest corner, pixels, for `k1` to count
 /// as determined.
 pub const K1_CORNER_SIGMA_PX: f64 = 0.5;
-/// Largest sigma of the principal point, as a fraction of the image's shorter side.
-pub const CENTRE_SIGMA_FRACTION: f64 = 0.02;
+/// Largest sigma of the principal point in each axis, pixels. The attitude's axis (camera
+/// +z) goes through the principal point, so its sigma moves the attitude one for one (a pixel
+/// is 40 arcsec on the real images): a principal point known worse than this is held at the
+/// image centre, where it costs the fit a little RMS instead of the attitude its pointing.
+pub const CENTRE_SIGMA_PX: f64 = 1.0;
 
 /// A fitted number and its one-sigma uncertainty (0 when held fixed).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -299,7 +303,6 @@ pub(crate) fn choose(
         pinhole_rms_arcsec: p_rms,
     };
     let n = stars.len();
-    let short = f64::from(pinhole.width_px().min(pinhole.height_px()));
     let mut notes = Vec::new();
     for model in [LensModel::RadialCentre, LensModel::Radial] {
         let min = if model == LensModel::RadialCentre {
@@ -325,7 +328,7 @@ pub(crate) fn choose(
             continue;
         }
         if model == LensModel::RadialCentre {
-            let limit = CENTRE_SIGMA_FRACTION * short;
+            let limit = CENTRE_SIGMA_PX;
             let worst = fit.sigmas[2].max(fit.sigmas[3]);
             if worst > limit {
                 notes.push(format!(

@@ -51,8 +51,7 @@ mod tests_lens;
 mod wcs;
 
 pub use lens::{
-    CENTRE_SIGMA_FRACTION, Fitted, K1_CORNER_SIGMA_PX, LensFit, LensModel, MIN_STARS_CENTRE,
-    MIN_STARS_K1,
+    CENTRE_SIGMA_PX, Fitted, K1_CORNER_SIGMA_PX, LensFit, LensModel, MIN_STARS_CENTRE, MIN_STARS_K1,
 };
 pub use params::{FovSearch, PlateParams};
 pub use sky::{MAX_TRIALS, PlateSky};

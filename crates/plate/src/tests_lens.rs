@@ -123,9 +123,9 @@ fn angle_arcsec(d: &UnitVector<Icrs>, ra: f64, dec: f64) -> f64 {
     d.angle_to(&UnitVector::from_lon_lat(ra, dec)) * ARCSEC_PER_RAD
 }
 
-/// 1024 x 768 px, 11.42 degrees across, principal point `(cx, cy)`, radial `k1`.
-fn camera(cx: f64, cy: f64, k1: f64) -> CameraModel {
-    let pinhole = CameraModel::pinhole(1024, 768, 11.42).unwrap();
+/// 1024 x 768 px, `fov` degrees across, principal point `(cx, cy)`, radial `k1`.
+fn camera_fov(fov: f64, cx: f64, cy: f64, k1: f64) -> CameraModel {
+    let pinhole = CameraModel::pinhole(1024, 768, fov).unwrap();
     CameraModel::new(CameraParams {
         cx,
         cy,
@@ -133,6 +133,11 @@ fn camera(cx: f64, cy: f64, k1: f64) -> CameraModel {
         ..*pinhole.params()
     })
     .unwrap()
+}
+
+/// [`camera_fov`] at the real images' 11.42 degrees.
+fn camera(cx: f64, cy: f64, k1: f64) -> CameraModel {
+    camera_fov(11.42, cx, cy, k1)
 }
 
 #[test]
@@ -228,11 +233,11 @@ fn simulate(
     stars.into_iter().map(|(_, c)| c).collect()
 }
 
-fn sky() -> PlateSky {
+fn sky(fov: f64) -> PlateSky {
     let catalog = Catalog::bundled().unwrap().propagate_to(2019.574);
     PlateSky::new(
         &catalog,
-        PlateParams::new(1024, 768, FovSearch::around(11.42, 0.02)),
+        PlateParams::new(1024, 768, FovSearch::around(fov, 0.02)),
     )
     .unwrap()
 }
@@ -261,64 +266,82 @@ fn solve_simulated(
     out
 }
 
-/// The image centre's sky direction to 2 arcsec; the attitude (whose +z is the fitted
-/// principal axis) within 4 sigma of the principal point's error, plus 2 arcsec.
+/// The pointing against the truth, at 4 sigma of the 0.1 px centroid noise over the `N`
+/// matched stars: the image centre's direction within `4 sqrt(2) 0.1 px / sqrt(N)` (pixel
+/// scale at the centre) plus 0.5 arcsec; the whole attitude (whose +z is the fitted principal
+/// axis) also within the roll's `4 * 0.1 px / (r_rms sqrt(N))` (`r_rms` the stars' RMS
+/// distance from the centre) and 4 sigma of the principal point.
 fn check_pointing(truth: &CameraModel, attitude: &Rotation<Icrs, Camera>, fit: &PlateFit) {
+    let n = fit.matched.len() as f64;
+    let scale = ARCSEC_PER_RAD / truth.focal_px();
     let centre = attitude.inverse().apply(&truth.unproject([512.0, 384.0]));
     let (ra, dec) = (
         fit.centre_ra_deg.to_radians(),
         fit.centre_dec_deg.to_radians(),
     );
     let err = angle_arcsec(&centre, ra, dec);
-    assert!(err < 2.0, "image centre {err} arcsec");
+    let tol = 4.0 * 2f64.sqrt() * 0.1 * scale / n.sqrt() + 0.5;
+    assert!(err < tol, "image centre {err} arcsec, tolerance {tol}");
+    let r_rms = (fit
+        .matched
+        .iter()
+        .map(|m| (m.x - 512.0).powi(2) + (m.y - 384.0).powi(2))
+        .sum::<f64>()
+        / n)
+        .sqrt();
+    let roll = 4.0 * 0.1 / (r_rms * n.sqrt()) * ARCSEC_PER_RAD;
     let l = &fit.lens;
-    let pp_sigma_arcsec = l.cx_px.sigma.hypot(l.cy_px.sigma) / truth.focal_px() * ARCSEC_PER_RAD;
+    let pp = 4.0 * l.cx_px.sigma.hypot(l.cy_px.sigma) * scale;
     let err = fit.attitude.angle_to(attitude) * ARCSEC_PER_RAD;
     assert!(
-        err < 4.0 * pp_sigma_arcsec + 2.0,
-        "attitude {err} arcsec, principal point sigma {pp_sigma_arcsec} arcsec"
+        err < tol + roll + pp,
+        "attitude {err} arcsec: centre {tol}, roll {roll}, principal point {pp} arcsec"
     );
 }
 
-#[test]
-fn lens_fit_recovers_k1_and_the_principal_point() {
-    let sky = sky();
-    // The real images' camera, roughly (docs/starid.md): k1 = 0.1, principal point 15 px
-    // right of and 10 px above the centre.
-    let truth = camera(527.0, 374.0, 0.1);
-    for (attitude, fit) in solve_simulated(&sky, &truth, 6, 7) {
-        let l = &fit.lens;
-        println!(
-            "{} stars: {} k1 {:.4} +- {:.4}, cx {:.1} +- {:.1}, cy {:.1} +- {:.1}, f {:.2} +- {:.2}; RMS {:.2} -> {:.2} arcsec",
-            fit.matched.len(),
-            l.model.as_str(),
-            l.k1.value,
-            l.k1.sigma,
-            l.cx_px.value,
-            l.cx_px.sigma,
-            l.cy_px.value,
-            l.cy_px.sigma,
-            l.focal_px.value,
-            l.focal_px.sigma,
-            l.pinhole_rms_arcsec,
-            l.rms_arcsec
+fn print(fit: &PlateFit) {
+    let l = &fit.lens;
+    println!(
+        "{} stars: {} k1 {:.4} +- {:.4}, cx {:.2} +- {:.2}, cy {:.2} +- {:.2}, f {:.2} +- {:.2}; RMS {:.2} -> {:.2} arcsec",
+        fit.matched.len(),
+        l.model.as_str(),
+        l.k1.value,
+        l.k1.sigma,
+        l.cx_px.value,
+        l.cx_px.sigma,
+        l.cy_px.value,
+        l.cy_px.sigma,
+        l.focal_px.value,
+        l.focal_px.sigma,
+        l.pinhole_rms_arcsec,
+        l.rms_arcsec
+    );
+}
+
+/// Each fitted parameter within 4 sigma of the truth, and its sigma below `max_sigma`.
+fn check_within(checks: &[(&str, Fitted, f64, f64)]) {
+    for &(what, fitted, true_value, max_sigma) in checks {
+        assert!(
+            (fitted.value - true_value).abs() < 4.0 * fitted.sigma && fitted.sigma < max_sigma,
+            "{what}: {} +- {} vs {true_value}",
+            fitted.value,
+            fitted.sigma
         );
-        assert_eq!(l.model, LensModel::RadialCentre, "{}", l.note);
-        // Within 4 sigma of the truth, the sigmas themselves small enough to mean something.
+    }
+}
+
+#[test]
+fn lens_fit_recovers_k1_in_a_narrow_field() {
+    // The real images' camera, roughly (docs/starid.md): 11.42 degrees, k1 = 0.1. There the
+    // principal point is not determined (sigma 2 to 5 px) and is held at the centre.
+    let sky = sky(11.42);
+    let truth = camera(512.0, 384.0, 0.1);
+    for (attitude, fit) in solve_simulated(&sky, &truth, 6, 7) {
+        print(&fit);
+        let l = &fit.lens;
+        assert_eq!(l.model, LensModel::Radial, "{}", l.note);
         let p = truth.params();
-        for (what, fitted, true_value, max_sigma) in [
-            ("k1", l.k1, p.k1, 0.03),
-            ("cx", l.cx_px, p.cx, 8.0),
-            ("cy", l.cy_px, p.cy, 8.0),
-            ("f", l.focal_px, p.focal_px, 2.0),
-        ] {
-            assert!(
-                (fitted.value - true_value).abs() < 4.0 * fitted.sigma && fitted.sigma < max_sigma,
-                "{what}: {} +- {} vs {true_value}",
-                fitted.value,
-                fitted.sigma
-            );
-        }
+        check_within(&[("k1", l.k1, p.k1, 0.03), ("f", l.focal_px, p.focal_px, 2.0)]);
         check_pointing(&truth, &attitude, &fit);
         // The distortion fit is better than the pinhole's.
         assert!(l.rms_arcsec < l.pinhole_rms_arcsec);
@@ -326,8 +349,29 @@ fn lens_fit_recovers_k1_and_the_principal_point() {
 }
 
 #[test]
+fn lens_fit_recovers_the_principal_point_in_a_wide_field() {
+    // 25 degrees: the perspective separates the principal point from the attitude.
+    let sky = sky(25.0);
+    let truth = camera_fov(25.0, 518.0, 378.0, 0.05);
+    for (attitude, fit) in solve_simulated(&sky, &truth, 4, 5) {
+        print(&fit);
+        let l = &fit.lens;
+        assert_eq!(l.model, LensModel::RadialCentre, "{}", l.note);
+        let p = truth.params();
+        check_within(&[
+            ("k1", l.k1, p.k1, 0.01),
+            ("cx", l.cx_px, p.cx, CENTRE_SIGMA_PX),
+            ("cy", l.cy_px, p.cy, CENTRE_SIGMA_PX),
+            ("f", l.focal_px, p.focal_px, 2.0),
+        ]);
+        check_pointing(&truth, &attitude, &fit);
+        assert!(l.rms_arcsec < l.pinhole_rms_arcsec);
+    }
+}
+
+#[test]
 fn lens_fit_invents_no_distortion_on_a_pinhole() {
-    let sky = sky();
+    let sky = sky(11.42);
     let truth = camera(512.0, 384.0, 0.0);
     for (attitude, fit) in solve_simulated(&sky, &truth, 6, 11) {
         let l = &fit.lens;
