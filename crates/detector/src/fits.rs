@@ -57,6 +57,7 @@ pub(crate) fn decode(bytes: &[u8], source_name: &str) -> Result<GreyImage, Detec
                 .to_owned(),
         ));
     }
+    precheck(bytes).map_err(|(keyword, reason)| bad(&keyword, reason))?;
     let mut fits = Fits::from_reader(Cursor::new(bytes));
     let hdu = match fits.next() {
         Some(Ok(HDU::Primary(hdu))) => hdu,
@@ -256,6 +257,27 @@ pub(crate) fn decode(bytes: &[u8], source_name: &str) -> Result<GreyImage, Detec
         DetectorError::BadImage { reason, .. } => bad("data unit", reason),
         other => other,
     })
+}
+
+/// The header cards up to `END`, refused where `fitsrs` 0.4.1 would panic rather than return
+/// an error: a value field that is a lone quote (`KEY     = '`) slices a string out of range
+/// (found by `mutated_headers_never_panic`).
+fn precheck(bytes: &[u8]) -> Result<(), (String, String)> {
+    for card in bytes.chunks(80) {
+        let keyword = String::from_utf8_lossy(card.get(..8).unwrap_or(card))
+            .trim_end()
+            .to_owned();
+        if keyword == "END" {
+            break;
+        }
+        if card.get(8..10) == Some(b"= ") && card.get(10..).map(<[u8]>::trim_ascii) == Some(b"'") {
+            return Err((
+                keyword,
+                "a lone quote: expected a string in quotes ('...')".to_owned(),
+            ));
+        }
+    }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -488,6 +510,52 @@ pub(crate) mod tests {
                 assert!(decode(&file[..cut], "cut.fits").is_err(), "cut at {cut}");
             }
         }
+    }
+
+    #[test]
+    fn mutated_headers_never_panic() {
+        // 200,000 files with 1 to 4 header bytes replaced (a fixed LCG; printable and
+        // arbitrary bytes, often in the value columns): each decodes or is refused, none
+        // panics, and whatever decodes fits in the data the file holds.
+        let good = fits_bytes(
+            &header(
+                16,
+                6,
+                4,
+                &[("BZERO", "32768".to_owned()), ("BSCALE", "1.5".to_owned())],
+            ),
+            &[7u8; 48],
+        );
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = move || {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (state >> 33) as usize
+        };
+        let alphabet = b"0123456789 =-+.ETF'/ABCDNX\x00\xff";
+        let (mut ok, mut refused) = (0, 0);
+        for _ in 0..200_000 {
+            let mut bytes = good.clone();
+            for _ in 0..1 + next() % 4 {
+                let at = next() % (80 * 8);
+                bytes[at] = if next() % 2 == 0 {
+                    alphabet[next() % alphabet.len()]
+                } else {
+                    (next() % 256) as u8
+                };
+            }
+            match decode(&bytes, "m.fits") {
+                Ok(img) => {
+                    // At most the one 2880-byte data block there is (a header's 6 may become 66).
+                    assert!(u64::from(img.width()) * u64::from(img.height()) <= 2880);
+                    ok += 1;
+                }
+                Err(DetectorError::BadFits { .. }) => refused += 1,
+                Err(e) => panic!("untyped error {e}"),
+            }
+        }
+        assert!(ok > 0 && refused > 0, "{ok} decoded, {refused} refused");
     }
 
     #[test]
