@@ -23,8 +23,10 @@
 //! The camera is `boresight_detector::CameraModel::pinhole` (ideal pinhole, principal point at
 //! the image centre, `docs/conventions.md`, pixels) at each trial or fitted focal length: its
 //! `unproject` and `project` are the plate's, and `boresight_detector::measured_stars` and
-//! `flux_magnitude` turn centroids into the identification's input. Lens distortion of a few
-//! arcseconds shows in the residual.
+//! `flux_magnitude` turn centroids into the identification's input. After the pinhole fit,
+//! `lens.rs` refines the camera ([`LensFit`]: radial `k1`, and the principal point when the
+//! stars determine it to a pixel) through the same `CameraModel`, and [`WcsHeader`] (`wcs.rs`)
+//! writes the fitted plate as a FITS TAN or TAN-SIP header.
 //!
 //! # Scale search
 //!
