@@ -161,7 +161,7 @@ fn export_streams(
         exporter.system().to_ron().as_bytes(),
     )?;
     eprintln!(
-        "exported {expected} camera frames ({with_camera} with a solution), {tracker} tracker          and {encoders} encoder rows, {queries} query instants to {}",
+        "exported {expected} camera frames ({with_camera} with a solution), {tracker} tracker and {encoders} encoder rows, {queries} query instants to {}",
         dir.display()
     );
     Ok(())
