@@ -75,8 +75,14 @@ fn benches(c: &mut Criterion) {
     let fit = fit_full_model(&mounts, &obs, &full).unwrap();
     let est = two_angle_estimate(&mounts, &obs, &two).unwrap();
     eprintln!(
-        "full model: {} iterations; two-angle: {} iterations",
-        fit.iterations, est.iterations
+        "full model: {} iterations, {} noise rounds (converged {}); two-angle: {} iterations, \
+         {} noise rounds (converged {})",
+        fit.iterations,
+        fit.noise.iterations,
+        fit.noise.converged,
+        est.iterations,
+        est.noise.iterations,
+        est.noise.converged
     );
     c.bench_function("full_model_10000_frames", |b| {
         b.iter(|| fit_full_model(&mounts, &obs, &full).unwrap())

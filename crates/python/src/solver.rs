@@ -366,20 +366,29 @@ impl Solver {
         }
         self.solver()?;
         let results = py.detach(|| -> Result<Vec<Identification>, String> {
-            let work = || {
-                input
-                    .par_iter()
+            // Contiguous chunks, a few per thread, each with one solver and its scratch
+            // (`map_init` built a solver per rayon split: with one thread, 1.55x the Rust
+            // time per frame against 1.10x for a Python loop of `identify`).
+            let work = || -> Result<Vec<Identification>, String> {
+                let chunk = n.div_ceil(4 * rayon::current_num_threads()).max(1);
+                let parts: Vec<Vec<Identification>> = input
+                    .par_chunks(chunk)
                     .enumerate()
-                    .map_init(
-                        || (self.solver().ok(), Vec::new()),
-                        |(solver, measured), (i, frame)| match solver {
-                            Some(solver) => self
-                                .run(solver, measured, frame)
-                                .map_err(|e| format!("frame {i}: {e}")),
-                            None => Err("the solver's parameters".to_owned()),
-                        },
-                    )
-                    .collect()
+                    .map(|(c, part)| {
+                        let mut solver = self
+                            .solver()
+                            .map_err(|_| "the solver's parameters".to_owned())?;
+                        let mut measured = Vec::new();
+                        part.iter()
+                            .enumerate()
+                            .map(|(k, frame)| {
+                                self.run(&mut solver, &mut measured, frame)
+                                    .map_err(|e| format!("frame {}: {e}", c * chunk + k))
+                            })
+                            .collect()
+                    })
+                    .collect::<Result<_, String>>()?;
+                Ok(parts.into_iter().flatten().collect())
             };
             match threads {
                 None => work(),
