@@ -90,6 +90,22 @@ fn benches(c: &mut Criterion) {
     c.bench_function("two_angle_10000_frames", |b| {
         b.iter(|| two_angle_estimate(&mounts, &obs, &two).unwrap())
     });
+    // The stated noise (one fit, the variance factor only): what the estimators cost before
+    // the variance components became the default.
+    let full_stated = FullModelParams {
+        noise: boresight_calib::NoiseModel::Stated,
+        ..FullModelParams::default()
+    };
+    let two_stated = TwoAngleParams {
+        noise: boresight_calib::NoiseModel::Stated,
+        ..TwoAngleParams::default()
+    };
+    c.bench_function("full_model_10000_frames_stated_noise", |b| {
+        b.iter(|| fit_full_model(&mounts, &obs, &full_stated).unwrap())
+    });
+    c.bench_function("two_angle_10000_frames_stated_noise", |b| {
+        b.iter(|| two_angle_estimate(&mounts, &obs, &two_stated).unwrap())
+    });
     // The same frames with a distinct camera covariance on every frame (as QUEST gives):
     // validation cannot reuse the previous frame's check.
     let distinct: Vec<Observation> = obs

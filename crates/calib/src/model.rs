@@ -4,6 +4,7 @@
 use boresight_frames::gimbal::{GimbalAngles, Mounts};
 use boresight_frames::misalignment::ChainErrors;
 use boresight_frames::{Camera, Icrs, Rotation, StarTracker};
+use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use crate::{CalibError, ModelTerms, Motion, TermValues};
@@ -96,6 +97,32 @@ impl CalibratedModel {
         self.predict_shifted(tracker, angles, time_s, motion, s_c, s_t)
     }
 
+    /// The orbit phase of `time_s` when the model breathes, cycles in `[0, 1)`.
+    pub fn orbit_phase(&self, time_s: f64) -> Option<f64> {
+        self.terms
+            .breathing
+            .map(|b| ((time_s - b.phase_epoch_s) / b.period_s).rem_euclid(1.0))
+    }
+
+    /// The breathing part of [`CalibratedModel::predict_stamped`] for a frame: the rotation
+    /// from the prediction with the chain at its orbit average to the prediction with the
+    /// chain at `time_s`, as a rotation vector in camera axes, radians (`log(P(t) P_avg^-1)`,
+    /// the residual convention). A frame's residual without the breathing terms is its
+    /// residual plus this. `None` when the model does not breathe.
+    pub fn breathing_part(
+        &self,
+        tracker: &Rotation<Icrs, StarTracker>,
+        angles: &GimbalAngles,
+        time_s: f64,
+        motion: Option<&Motion>,
+    ) -> Option<Vector3<f64>> {
+        self.terms.breathing?;
+        let (s_c, s_t) = self.values.shifts();
+        let with = self.predict_shifted(tracker, angles, time_s, motion, s_c, s_t);
+        let average = self.predict_shifted_with(tracker, angles, None, motion, s_c, s_t);
+        Some((with * average.inverse()).rotation_vector())
+    }
+
     /// The model with the encoders moved by `s_c` and the tracker by `s_t` seconds, to first
     /// order in the rates of `motion`.
     fn predict_shifted(
@@ -103,6 +130,20 @@ impl CalibratedModel {
         tracker: &Rotation<Icrs, StarTracker>,
         angles: &GimbalAngles,
         time_s: f64,
+        motion: Option<&Motion>,
+        s_c: f64,
+        s_t: f64,
+    ) -> Rotation<Icrs, Camera> {
+        self.predict_shifted_with(tracker, angles, Some(time_s), motion, s_c, s_t)
+    }
+
+    /// As [`CalibratedModel::predict_shifted`], the chain at `time_s`, or at its orbit average
+    /// for `None`.
+    fn predict_shifted_with(
+        &self,
+        tracker: &Rotation<Icrs, StarTracker>,
+        angles: &GimbalAngles,
+        time_s: Option<f64>,
         motion: Option<&Motion>,
         s_c: f64,
         s_t: f64,
@@ -121,7 +162,10 @@ impl CalibratedModel {
             }
             None => (*angles, *tracker),
         };
-        let chain = self.values.chain_at(&self.chain, &self.terms, time_s);
+        let chain = match time_s {
+            Some(t) => self.values.chain_at(&self.chain, &self.terms, t),
+            None => self.chain,
+        };
         chain.camera_attitude(&self.mounts, &tracker, &self.corrected(&angles))
     }
 

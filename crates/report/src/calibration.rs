@@ -13,7 +13,7 @@ use boresight_telemetry::identify::Identified;
 
 use crate::campaign::OutputFile;
 use crate::figure::{Rendered, render};
-use crate::figures::{Against, Histogram, ParametersFigure, RESIDUAL_PLOTS};
+use crate::figures::{Against, Histogram, OrbitPhase, ParametersFigure, RESIDUAL_PLOTS};
 use crate::result::EstimatorResult;
 use crate::section::parameters_table;
 use crate::text::fmt_sigma;
@@ -49,13 +49,16 @@ pub fn calibration_outputs(
     let title = format!("{} model", run.calibration.file.model.cli_name());
     let results = [EstimatorResult::from(run)];
     let parameters_title = format!("{title}: parameters");
-    let rendered = [
+    let mut rendered = vec![
         render(&Against::time(&title, &run.frames)),
         render(&Against::outer(&title, &run.frames)),
         render(&Against::inner(&title, &run.frames)),
         render(&Histogram::new(&title, &run.frames)),
         render(&ParametersFigure::new(&parameters_title, &results)),
     ];
+    if let Some(orbit) = OrbitPhase::new(&title, &run.frames) {
+        rendered.push(render(&orbit));
+    }
     let report = report(run, system_name, &rendered, identified, &results[0]);
     let mut files: Vec<OutputFile> = rendered
         .iter()
@@ -512,6 +515,7 @@ mod tests {
                     } else {
                         1.0
                     },
+                    breathing: None,
                 }
             })
             .collect();
@@ -574,6 +578,42 @@ mod tests {
             summary.contains("calibrated the full model on train.csv"),
             "{summary}"
         );
+    }
+
+    #[test]
+    fn a_breathing_model_adds_the_orbit_phase_figure() {
+        use boresight_telemetry::calibrate::FrameBreathing;
+        let mut run = example_run();
+        for f in &mut run.frames {
+            let phase = (f.time_s * 7.3) % 360.0;
+            let (s, c) = phase.to_radians().sin_cos();
+            f.breathing = Some(FrameBreathing {
+                orbit_phase_deg: phase,
+                prediction_arcsec: [8.0 * c - 6.0 * s, -6.0 * c - 8.0 * s, 4.0 * c + 2.0 * s],
+            });
+        }
+        let out = calibration_outputs(&run, "system.ron", None).unwrap();
+        assert!(out.warnings.is_empty(), "{:?}", out.warnings);
+        assert_eq!(out.plots_written, 6);
+        let file = |name: &str| {
+            out.files
+                .iter()
+                .find(|f| f.name == name)
+                .map(|f| f.bytes.clone())
+                .unwrap_or_else(|| panic!("no {name}"))
+        };
+        let report = String::from_utf8(file("report.md")).unwrap();
+        assert!(
+            report.contains("[residuals_orbit_phase.svg](residuals_orbit_phase.svg)"),
+            "{report}"
+        );
+        let svg = String::from_utf8(file("residuals_orbit_phase.svg")).unwrap();
+        check_svg(
+            &svg,
+            (1200, 1100),
+            &["orbit phase (deg)", "without the breathing terms"],
+        );
+        check_png(&file("residuals_orbit_phase.png"), (1200, 1100));
     }
 
     #[test]

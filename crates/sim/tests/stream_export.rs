@@ -20,7 +20,9 @@ use boresight_sim::export::{StreamExporter, TruthFrame};
 use boresight_sim::pipeline::Campaign;
 use boresight_sim::record::FrameRecord;
 use boresight_sim::scenario::Scenario;
-use boresight_telemetry::calibrate::{CalibrateParams, calibrate_observations, model_terms};
+use boresight_telemetry::calibrate::{
+    CalibrateParams, CalibrationRun, calibrate_observations, model_terms,
+};
 use boresight_telemetry::calibration::Calibration;
 use boresight_telemetry::predict::predict_at_times;
 use boresight_telemetry::streams::{
@@ -154,6 +156,10 @@ fn read_back(dir: &Path, with_velocity: bool) -> ReadBack {
 }
 
 fn calibrate(r: &ReadBack, terms: &[&str]) -> Calibration {
+    calibrate_run(r, terms).calibration
+}
+
+fn calibrate_run(r: &ReadBack, terms: &[&str]) -> CalibrationRun {
     let names: Vec<String> = terms.iter().map(|s| (*s).to_owned()).collect();
     let mut params = CalibrateParams::default();
     params.full = FullModelParams {
@@ -171,7 +177,6 @@ fn calibrate(r: &ReadBack, terms: &[&str]) -> Calibration {
         &params,
     )
     .unwrap_or_else(|e| panic!("{e}"))
-    .calibration
 }
 
 /// `(boresight, roll)` RMS of the predictions at the queries against `camera_ideal`, arcsec.
@@ -219,7 +224,51 @@ fn the_stream_export_calibrates_to_the_truth() {
         model.tracker.count
     );
 
-    let full = calibrate(&r, &["camera-offset", "breathing"]);
+    let run = calibrate_run(&r, &["camera-offset", "breathing"]);
+    // The residuals against orbit phase (report.md's figure): without the breathing terms
+    // they hold the truth's first harmonic (mounting cos (8, -6, 4), sin (-6, -8, 2) arcsec,
+    // camera axes: amplitudes 10, 10, 4.5), with them none is left. Amplitudes by least
+    // squares on cos and sin of the phase, over the used frames.
+    let harmonic = |k: usize, without: bool| {
+        let (mut cc, mut ss, mut cs, mut cy, mut sy) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        for f in run.frames.iter().filter(|f| f.weight > 0.0) {
+            let b = f.breathing.expect("a breathing part on every frame");
+            let y = f.residual_arcsec[k] + if without { b.prediction_arcsec[k] } else { 0.0 };
+            let (s, c) = b.orbit_phase_deg.to_radians().sin_cos();
+            (cc, ss, cs, cy, sy) = (cc + c * c, ss + s * s, cs + c * s, cy + c * y, sy + s * y);
+        }
+        let det = cc * ss - cs * cs;
+        let (a, b) = ((ss * cy - cs * sy) / det, (cc * sy - cs * cy) / det);
+        (a, b)
+    };
+    for (k, truth) in [(0, (8.0, -6.0)), (1, (-6.0, -8.0)), (2, (4.0, 2.0))] {
+        let (a, b) = harmonic(k, true);
+        let (a_fit, b_fit) = harmonic(k, false);
+        // Within 4 standard errors of a harmonic coefficient (RMS residual x sqrt(2 / n):
+        // 0.15 to 0.2 arcsec across the axis, 1.4 in roll, whose camera noise is 20 arcsec)
+        // and at least 0.5 arcsec; what the fit leaves is within the same bound of zero.
+        let used: Vec<f64> = run
+            .frames
+            .iter()
+            .filter(|f| f.weight > 0.0)
+            .map(|f| f.residual_arcsec[k])
+            .collect();
+        let rms = (used.iter().map(|r| r * r).sum::<f64>() / used.len() as f64).sqrt();
+        let bound = (4.0 * rms * (2.0 / used.len() as f64).sqrt()).max(0.5);
+        assert!(
+            (a - truth.0).abs() < bound && (b - truth.1).abs() < bound,
+            "axis {k}: ({a}, {b}) vs {truth:?}, bound {bound}"
+        );
+        assert!(
+            a_fit.abs() < bound && b_fit.abs() < bound,
+            "axis {k}: ({a_fit}, {b_fit}) left, bound {bound}"
+        );
+        eprintln!(
+            "axis {k}: harmonic without the terms ({a:.2}, {b:.2}) arcsec (truth {truth:?}), \
+             with them ({a_fit:.2}, {b_fit:.2}); bound {bound:.2}"
+        );
+    }
+    let full = run.calibration;
     let (dt_ms, dt_sigma_ms) = term(&full, "camera_time_offset");
     let (bore, roll) = held_out_rms(&r, &full, &e.truth);
     eprintln!(

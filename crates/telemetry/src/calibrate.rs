@@ -143,6 +143,20 @@ pub struct FrameFit {
     pub residual_arcsec: [f64; 3],
     /// The weight the frame got: 1, less (down-weighted), or 0 (rejected).
     pub weight: f64,
+    /// With a breathing model: the frame's orbit phase and the breathing part of its
+    /// prediction.
+    pub breathing: Option<FrameBreathing>,
+}
+
+/// A frame's place in the orbit and what the breathing terms did to its prediction.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrameBreathing {
+    /// Orbit phase, degrees in `[0, 360)` (`boresight_calib::CalibratedModel::orbit_phase`).
+    pub orbit_phase_deg: f64,
+    /// `log(P(t) P_avg^-1)` in camera axes `(x, y, roll)`, arcsec: the residual without the
+    /// breathing terms is `residual_arcsec + prediction_arcsec`
+    /// (`boresight_calib::CalibratedModel::breathing_part`).
+    pub prediction_arcsec: [f64; 3],
 }
 
 /// A calibration and its per-frame residuals.
@@ -500,6 +514,17 @@ fn finish(
             let v = (camera * predicted.inverse()).rotation_vector() * ARCSEC_PER_RAD;
             [v.x, v.y, v.z]
         });
+        let breathing = e
+            .model
+            .orbit_phase(row.time_s)
+            .zip(
+                e.model
+                    .breathing_part(&row.tracker, &row.angles, row.time_s, row.motion.as_ref()),
+            )
+            .map(|(phase, v)| FrameBreathing {
+                orbit_phase_deg: 360.0 * phase,
+                prediction_arcsec: [v.x, v.y, v.z].map(|c| c * ARCSEC_PER_RAD),
+            });
         frames.push(FrameFit {
             frame_id: row.frame_id,
             line: line(index),
@@ -508,6 +533,7 @@ fn finish(
             inner_deg: row.angles.inner().to_degrees(),
             residual_arcsec,
             weight: weights.get(index).copied().unwrap_or(1.0),
+            breathing,
         });
     }
     let used: Vec<&FrameFit> = frames.iter().filter(|f| f.weight > 0.0).collect();

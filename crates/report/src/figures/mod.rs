@@ -14,7 +14,7 @@ pub use errors::PredictionErrors;
 pub use estimates::Estimates;
 pub use identification::Identification;
 pub use parameters::ParametersFigure;
-pub use residuals::{Against, Histogram};
+pub use residuals::{Against, Histogram, OrbitPhase};
 pub use sigma_check::{HONEST_BAND, SigmaCheck};
 pub use sky::SkyMap;
 pub use sweep_k::SweepK;

@@ -24,6 +24,10 @@ pub(crate) const PLOTS: &[(&str, &str)] = &[
         "Residuals against the inner encoder angle",
     ),
     ("residuals_histogram", "Histogram of the residuals"),
+    (
+        "residuals_orbit_phase",
+        "Residuals against orbit phase, with and without the breathing terms",
+    ),
 ];
 
 const AXES: [&str; 3] = [
@@ -46,6 +50,11 @@ fn robust_range(frames: &[FrameFit], k: usize) -> (f64, f64) {
     if v.is_empty() {
         v = frames.iter().map(|f| f.residual_arcsec[k]).collect();
     }
+    robust_range_of(v)
+}
+
+/// Median +- CLIP_SIGMAS x 1.4826 MAD of `v`, at least +-1 arcsec.
+fn robust_range_of(mut v: Vec<f64>) -> (f64, f64) {
     v.sort_by(f64::total_cmp);
     let median = v.get(v.len() / 2).copied().unwrap_or(0.0);
     let mut dev: Vec<f64> = v.iter().map(|x| (x - median).abs()).collect();
@@ -210,6 +219,116 @@ impl Figure for Against<'_> {
             }
             chart.draw_series(LineSeries::new(
                 [(xlo - pad, 0.0), (xhi + pad, 0.0)],
+                BLACK.mix(0.5).stroke_width(1),
+            ))?;
+            draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
+        }
+        Ok(())
+    }
+}
+
+/// The used frames' residuals against orbit phase, with the breathing terms (the fit's) and
+/// without them (the residual plus the breathing part of the prediction), one panel per axis
+/// (`residuals_orbit_phase`; only for a model that breathes).
+#[derive(Debug)]
+pub struct OrbitPhase<'a> {
+    title: String,
+    frames: &'a [FrameFit],
+}
+
+impl<'a> OrbitPhase<'a> {
+    /// The figure of `frames`, titled `title`; `None` when no frame has a breathing part.
+    pub fn new(title: &str, frames: &'a [FrameFit]) -> Option<Self> {
+        frames.iter().any(|f| f.breathing.is_some()).then(|| Self {
+            title: title.to_owned(),
+            frames,
+        })
+    }
+
+    /// `(phase, with, without)` of the used frames with a breathing part, axis `k`.
+    fn points(&self, k: usize) -> impl Iterator<Item = (f64, f64, f64)> + '_ {
+        self.frames
+            .iter()
+            .filter(|f| f.weight > 0.0)
+            .filter_map(move |f| {
+                f.breathing.map(|b| {
+                    let r = f.residual_arcsec[k];
+                    (b.orbit_phase_deg, r, r + b.prediction_arcsec[k])
+                })
+            })
+    }
+}
+
+impl Figure for OrbitPhase<'_> {
+    fn stem(&self) -> &'static str {
+        "residuals_orbit_phase"
+    }
+    fn size(&self) -> (u32, u32) {
+        (1200, 1100)
+    }
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
+        root.fill(&WHITE)?;
+        let step = stride(self.frames.len());
+        let thinned = if step > 1 {
+            format!(" (1 frame in {step} shown)")
+        } else {
+            String::new()
+        };
+        let root = root.titled(
+            &format!("{}: residuals against orbit phase{thinned}", self.title),
+            text(TITLE_SIZE),
+        )?;
+        for (k, panel) in root.split_evenly((3, 1)).iter().enumerate() {
+            // A robust range over both series.
+            let (lo, hi) = robust_range_of(self.points(k).flat_map(|(_, a, b)| [a, b]).collect());
+            let mut chart = ChartBuilder::on(panel)
+                .caption(AXES[k], text(CAPTION_SIZE))
+                .margin(10)
+                .margin_right(30)
+                .x_label_area_size(45)
+                .y_label_area_size(90)
+                .build_cartesian_2d(0.0..360.0, lo..hi + 0.25 * (hi - lo))?;
+            let dec = decimals(hi - lo);
+            chart
+                .configure_mesh()
+                .x_desc("orbit phase (deg)")
+                .y_desc("residual (arcsec)")
+                .axis_desc_style(text(AXIS_DESC_SIZE))
+                .label_style(text(LABEL_SIZE))
+                .y_label_formatter(&|y| format!("{y:.dec$}"))
+                .light_line_style(WHITE.mix(0.0))
+                .bold_line_style(BLACK.mix(0.08))
+                .draw()?;
+            let inside = |y: f64| (lo..=hi).contains(&y);
+            let without: Vec<(f64, f64)> = self
+                .points(k)
+                .step_by(step)
+                .map(|(x, _, b)| (x, b))
+                .filter(|p| inside(p.1))
+                .collect();
+            let with: Vec<(f64, f64)> = self
+                .points(k)
+                .step_by(step)
+                .map(|(x, a, _)| (x, a))
+                .filter(|p| inside(p.1))
+                .collect();
+            chart
+                .draw_series(
+                    without
+                        .iter()
+                        .map(|&p| Circle::new(p, 2, ORANGE_C.mix(0.6).filled())),
+                )?
+                .label("without the breathing terms")
+                .legend(|(x, y)| Circle::new((x + 10, y), 4, ORANGE_C.filled()));
+            chart
+                .draw_series(
+                    with.iter()
+                        .map(|&p| Circle::new(p, 2, BLUE_C.mix(0.6).filled())),
+                )?
+                .label("with them (the fit)")
+                .legend(|(x, y)| Circle::new((x + 10, y), 4, BLUE_C.filled()));
+            chart.draw_series(LineSeries::new(
+                [(0.0, 0.0), (360.0, 0.0)],
                 BLACK.mix(0.5).stroke_width(1),
             ))?;
             draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
