@@ -21,6 +21,9 @@ use crate::{Catalog, CatalogError, Motion, Source, Star};
 pub(crate) const BUNDLED_CSV: &str = include_str!("../../../catalogs/hipparcos-v7.5.csv");
 /// Its name in error messages.
 pub(crate) const BUNDLED_NAME: &str = "catalogs/hipparcos-v7.5.csv";
+/// The V magnitude to which the bundled catalogue is complete (its header: "Hipparcos stars to
+/// Johnson V 7.5"; `cargo xtask catalog build` cuts there).
+pub(crate) const BUNDLED_COMPLETE_TO_V: f64 = 7.5;
 
 /// The first line's fixed start; the epoch follows it.
 pub(crate) const MAGIC: &str = "# boresight-catalog csv 1; epoch J";
@@ -266,7 +269,23 @@ mod tests {
         assert_eq!(cat.len(), claimed);
         assert_eq!(cat.epoch_year(), 2000.0);
         assert!(cat.stars().windows(2).all(|w| w[0].hip < w[1].hip));
-        assert!(cat.stars().iter().all(|s| s.v_mag <= 7.5));
+        // The completeness the catalogue claims is the header's limit ("... to Johnson V
+        // 7.5: ..."), no star is fainter, and it follows a magnitude filter down.
+        let header_limit: f64 = BUNDLED_CSV
+            .lines()
+            .nth(1)
+            .and_then(|l| l.split("Johnson V ").nth(1))
+            .and_then(|l| l.split(':').next())
+            .and_then(|v| v.parse().ok())
+            .expect("limit in header line 2");
+        assert_eq!(cat.complete_to_v(), Some(header_limit));
+        assert!(cat.stars().iter().all(|s| s.v_mag <= header_limit));
+        assert_eq!(cat.filter_magnitude(6.5).complete_to_v(), Some(6.5));
+        assert_eq!(
+            cat.filter_magnitude(9.0).complete_to_v(),
+            Some(header_limit)
+        );
+        assert_eq!(cat.propagate_to(2025.0).complete_to_v(), Some(header_limit));
         for s in cat.stars() {
             match s.source {
                 Source::Hip2 => assert!(s.motion.is_some(), "HIP {}", s.hip),

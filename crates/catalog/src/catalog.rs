@@ -16,6 +16,8 @@ const JULIAN_YEAR_DAYS: f64 = 365.25;
 pub struct Catalog {
     stars: Vec<Star>,
     epoch_year: f64,
+    /// The V magnitude to which the catalogue is complete, when known (the bundled one: 7.5).
+    complete_to_v: Option<f64>,
 }
 
 impl Catalog {
@@ -26,7 +28,14 @@ impl Catalog {
         static PARSED: std::sync::OnceLock<Result<Catalog, CatalogError>> =
             std::sync::OnceLock::new();
         PARSED
-            .get_or_init(|| Self::parse_bundled_csv(bundled::BUNDLED_CSV, bundled::BUNDLED_NAME))
+            .get_or_init(|| {
+                Self::parse_bundled_csv(bundled::BUNDLED_CSV, bundled::BUNDLED_NAME).map(|c| {
+                    Catalog {
+                        complete_to_v: Some(bundled::BUNDLED_COMPLETE_TO_V),
+                        ..c
+                    }
+                })
+            })
             .clone()
     }
 
@@ -65,13 +74,21 @@ impl Catalog {
             }
         }
         stars.sort_by_key(|s| s.hip);
-        Ok(Catalog { stars, epoch_year })
+        Ok(Catalog {
+            stars,
+            epoch_year,
+            complete_to_v: None,
+        })
     }
 
     /// Builds from stars already sorted by HIP with no repeats (the loaders check this).
     pub(crate) fn from_sorted_unique(stars: Vec<Star>, epoch_year: f64) -> Catalog {
         debug_assert!(stars.windows(2).all(|w| w[0].hip < w[1].hip));
-        Catalog { stars, epoch_year }
+        Catalog {
+            stars,
+            epoch_year,
+            complete_to_v: None,
+        }
     }
 
     /// The stars, in ascending HIP order.
@@ -94,6 +111,14 @@ impl Catalog {
         self.epoch_year
     }
 
+    /// The V magnitude to which the catalogue is complete, when known: the bundled catalogue's
+    /// 7.5 ([`Catalog::bundled`]), lowered by [`Catalog::filter_magnitude`]; `None` for a
+    /// catalogue made with [`Catalog::from_stars`]. A magnitude limit beyond it asks for stars
+    /// that are not there (`boresight_starid::IdentificationSky::build` refuses it).
+    pub fn complete_to_v(&self) -> Option<f64> {
+        self.complete_to_v
+    }
+
     /// The star with this HIP number.
     pub fn star(&self, hip: u32) -> Option<&Star> {
         self.stars
@@ -112,6 +137,7 @@ impl Catalog {
                 .copied()
                 .collect(),
             epoch_year: self.epoch_year,
+            complete_to_v: self.complete_to_v.map(|c| c.min(max_v)),
         }
     }
 
@@ -139,7 +165,11 @@ impl Catalog {
                 None => *s,
             })
             .collect();
-        Catalog { stars, epoch_year }
+        Catalog {
+            stars,
+            epoch_year,
+            complete_to_v: self.complete_to_v,
+        }
     }
 
     /// The catalogue at a `hifitime` epoch (converted to a Julian year in TT).

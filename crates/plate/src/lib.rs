@@ -94,11 +94,24 @@ pub enum PlateError {
         /// The height set up, pixels.
         expected_height: u32,
     },
-    /// The star identification refused its input or parameters.
+    /// The star identification refused its input or parameters. (The message holds the
+    /// inner error; it is not also a `source`, so an error chain prints it once.)
     #[error("star identification: {0}")]
-    StarId(#[from] StarIdError),
+    StarId(StarIdError),
     /// The camera model of a trial focal length was refused (cannot happen for parameters
     /// that [`PlateParams`] accepts; kept so that no input panics).
     #[error("camera model: {0}")]
-    Camera(#[from] DetectorError),
+    Camera(DetectorError),
+}
+
+impl From<StarIdError> for PlateError {
+    fn from(e: StarIdError) -> Self {
+        Self::StarId(e)
+    }
+}
+
+impl From<DetectorError> for PlateError {
+    fn from(e: DetectorError) -> Self {
+        Self::Camera(e)
+    }
 }

@@ -40,6 +40,18 @@ pub enum StarIdError {
         /// The limit.
         max: usize,
     },
+    /// A magnitude limit fainter than the catalogue is complete to: the database would be
+    /// sized for stars that are not there.
+    #[error(
+        "magnitude limit V {mag_limit} is fainter than the catalogue, which is complete to V \
+         {catalog_limit}: no star beyond it exists to identify (give at most {catalog_limit})"
+    )]
+    BeyondCatalog {
+        /// The limit asked for.
+        mag_limit: f64,
+        /// The catalogue's ([`boresight_catalog::Catalog::complete_to_v`]).
+        catalog_limit: f64,
+    },
     /// The k-d tree refused the triangle keys.
     #[error("k-d tree construction failed: {reason}")]
     TreeBuild {

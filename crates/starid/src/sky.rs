@@ -39,13 +39,23 @@ pub struct IdentificationSky {
 
 impl IdentificationSky {
     /// The stars of `catalog` to `mag_limit` at `epoch_year` ([`reference_stars`]) and their
-    /// database for `field` ([`DatabaseParams::new`]).
+    /// database for `field` ([`DatabaseParams::new`]). A `mag_limit` fainter than the
+    /// catalogue's completeness ([`Catalog::complete_to_v`]) is refused
+    /// ([`StarIdError::BeyondCatalog`]), before anything is built.
     pub fn build(
         catalog: &Catalog,
         epoch_year: f64,
         mag_limit: f64,
         field: FieldOfView,
     ) -> Result<Self, StarIdError> {
+        if let Some(catalog_limit) = catalog.complete_to_v()
+            && mag_limit > catalog_limit
+        {
+            return Err(StarIdError::BeyondCatalog {
+                mag_limit,
+                catalog_limit,
+            });
+        }
         let stars = reference_stars(catalog, epoch_year, mag_limit);
         let start = Instant::now();
         let database = Database::build(&stars, DatabaseParams::new(field, mag_limit))?;
@@ -108,6 +118,38 @@ mod tests {
                 .zip(&at_j1991)
                 .any(|(a, b)| a.direction.as_vector() != b.direction.as_vector())
         );
+    }
+
+    #[test]
+    fn a_limit_beyond_the_catalogue_is_refused_with_its_limit() {
+        let catalog = Catalog::bundled().unwrap();
+        let field = FieldOfView::pinhole(1024.0, 1024.0, 5.0).unwrap();
+        // `solve-image --mag-limit 9` built 1 GB in 31 s for a catalogue that stops at 7.5.
+        for (cat, limit, named) in [
+            (catalog.clone(), 9.0, 7.5),
+            (catalog.clone(), 7.5 + 1e-6, 7.5),
+            (catalog.filter_magnitude(6.0), 6.5, 6.0),
+        ] {
+            let e = IdentificationSky::build(&cat, 2025.0, limit, field).unwrap_err();
+            assert_eq!(
+                e,
+                StarIdError::BeyondCatalog {
+                    mag_limit: limit,
+                    catalog_limit: named
+                }
+            );
+            assert!(
+                e.to_string().contains(&format!("complete to V {named}")),
+                "{e}"
+            );
+        }
+        // At the limit, and for a catalogue of unknown completeness, it builds.
+        assert!(
+            IdentificationSky::build(&catalog.filter_magnitude(4.0), 2025.0, 4.0, field).is_ok()
+        );
+        let unknown =
+            Catalog::from_stars(catalog.filter_magnitude(4.0).stars().to_vec(), 2000.0).unwrap();
+        assert!(IdentificationSky::build(&unknown, 2025.0, 9.0, field).is_ok());
     }
 
     #[test]
