@@ -65,16 +65,22 @@ fn simulate(index: &StarIndex, rng: &mut ChaCha8Rng) -> Frame {
     }
 }
 
-#[test]
-fn real_sky_frames_are_identified_with_no_false_solution() {
+/// The bundled catalogue to V 6.5 at 2025.0 and its database for the 5 degree camera.
+fn real_sky() -> (StarIndex, Database) {
     let catalog = Catalog::bundled()
-        .unwrap()
+        .expect("the bundled catalogue")
         .filter_magnitude(6.5)
         .propagate_to(2025.0);
     let index = StarIndex::new(&catalog, 6.5);
     let stars: Vec<ReferenceStar> = index.stars().iter().map(ReferenceStar::from).collect();
-    let field = FieldOfView::pinhole(WIDTH, WIDTH, FOV_DEG).unwrap();
-    let db = Database::build(&stars, DatabaseParams::new(field, 6.5)).unwrap();
+    let field = FieldOfView::pinhole(WIDTH, WIDTH, FOV_DEG).expect("the field");
+    let db = Database::build(&stars, DatabaseParams::new(field, 6.5)).expect("the database");
+    (index, db)
+}
+
+#[test]
+fn real_sky_frames_are_identified_with_no_false_solution() {
+    let (index, db) = real_sky();
     let mut solver = Solver::new(&db, SolverParams::default()).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(2025);
     let (mut shown3, mut correct3, mut shown, mut correct, mut prior_correct) = (0, 0, 0, 0, 0);
@@ -178,14 +184,7 @@ fn real_sky_frames_are_identified_with_no_false_solution() {
 /// wrong: the frame holds only two stars.
 #[test]
 fn two_stars_and_a_false_detection_are_never_solved() {
-    let catalog = Catalog::bundled()
-        .unwrap()
-        .filter_magnitude(6.5)
-        .propagate_to(2025.0);
-    let index = StarIndex::new(&catalog, 6.5);
-    let stars: Vec<ReferenceStar> = index.stars().iter().map(ReferenceStar::from).collect();
-    let field = FieldOfView::pinhole(WIDTH, WIDTH, FOV_DEG).unwrap();
-    let db = Database::build(&stars, DatabaseParams::new(field, 6.5)).unwrap();
+    let (index, db) = real_sky();
     let mut solver = Solver::new(&db, SolverParams::default()).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(2026);
     let f = focal_px();

@@ -65,66 +65,64 @@ const PERMS: [[usize; 3]; 6] = [
 impl<'db> Solver<'db> {
     /// A solver for `db` with `params`.
     pub fn new(db: &'db Database, params: SolverParams) -> Result<Self, StarIdError> {
-        let positive = |name: &'static str, value: f64| {
-            if value.is_finite() && value > 0.0 {
+        let require = |name: &'static str, value: f64, ok: bool, expected: &'static str| {
+            if value.is_finite() && ok {
                 Ok(())
             } else {
                 Err(StarIdError::InvalidParameter {
                     name,
-                    expected: "finite and positive",
+                    expected,
                     value,
                 })
             }
+        };
+        let positive = |name: &'static str, value: f64| {
+            require(name, value, value > 0.0, "finite and positive")
         };
         positive("triangle_gate_chi2", params.triangle_gate_chi2)?;
         positive("match_gate_chi2", params.match_gate_chi2)?;
         positive("false_match_probability", params.false_match_probability)?;
         positive("same_attitude_rad", params.same_attitude_rad)?;
-        if !(params.scale_sigma.is_finite() && params.scale_sigma >= 0.0) {
-            return Err(StarIdError::InvalidParameter {
-                name: "scale_sigma",
-                expected: "finite and non-negative",
-                value: params.scale_sigma,
-            });
-        }
-        if !(params.handedness_sigmas.is_finite() && params.handedness_sigmas >= 0.0) {
-            return Err(StarIdError::InvalidParameter {
-                name: "handedness_sigmas",
-                expected: "finite and non-negative",
-                value: params.handedness_sigmas,
-            });
-        }
+        require(
+            "scale_sigma",
+            params.scale_sigma,
+            params.scale_sigma >= 0.0,
+            "finite and non-negative",
+        )?;
+        require(
+            "handedness_sigmas",
+            params.handedness_sigmas,
+            params.handedness_sigmas >= 0.0,
+            "finite and non-negative",
+        )?;
         if let Some(tol) = params.magnitude_tolerance {
             positive("magnitude_tolerance", tol)?;
         }
-        if !(params.noise_step.is_finite() && params.noise_step > 1.0) {
-            return Err(StarIdError::InvalidParameter {
-                name: "noise_step",
-                expected: "finite and above 1",
-                value: params.noise_step,
-            });
-        }
-        if !(params.max_noise_scale.is_finite() && params.max_noise_scale >= 1.0) {
-            return Err(StarIdError::InvalidParameter {
-                name: "max_noise_scale",
-                expected: "finite and at least 1",
-                value: params.max_noise_scale,
-            });
-        }
-        if !(params.unseen_miss_probability > 0.0 && params.unseen_miss_probability < 1.0) {
-            return Err(StarIdError::InvalidParameter {
-                name: "unseen_miss_probability",
-                expected: "in (0, 1)",
-                value: params.unseen_miss_probability,
-            });
-        }
-        if !(params.unseen_margin_mag.is_finite() && params.unseen_margin_mag >= 0.0) {
-            return Err(StarIdError::InvalidParameter {
-                name: "unseen_margin_mag",
-                expected: "finite and non-negative",
-                value: params.unseen_margin_mag,
-            });
-        }
+        require(
+            "noise_step",
+            params.noise_step,
+            params.noise_step > 1.0,
+            "finite and above 1",
+        )?;
+        require(
+            "max_noise_scale",
+            params.max_noise_scale,
+            params.max_noise_scale >= 1.0,
+            "finite and at least 1",
+        )?;
+        let p = params.unseen_miss_probability;
+        require(
+            "unseen_miss_probability",
+            p,
+            p > 0.0 && p < 1.0,
+            "in (0, 1)",
+        )?;
+        require(
+            "unseen_margin_mag",
+            params.unseen_margin_mag,
+            params.unseen_margin_mag >= 0.0,
+            "finite and non-negative",
+        )?;
         positive("unseen_probability", params.unseen_probability)?;
         positive("max_boresight_sigma_rad", params.max_boresight_sigma_rad)?;
         positive("max_roll_sigma_rad", params.max_roll_sigma_rad)?;
