@@ -260,12 +260,19 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     );
     for e in &stats {
         for p in &e.parameters {
+            let figure = |v: f64| {
+                if p.runs == 0 {
+                    "–".to_owned()
+                } else {
+                    format!("{v:.4}")
+                }
+            };
             println!(
-                "{:<10} {:<17} {:>10.4} {:>9.4} {:>8} {:>8}  {}",
+                "{:<10} {:<17} {:>10} {:>9} {:>8} {:>8}  {}",
                 e.estimator,
                 p.name,
-                p.scatter_arcsec,
-                p.mean_sigma_arcsec,
+                figure(p.scatter_arcsec),
+                figure(p.mean_sigma_arcsec),
                 p.ratio.map_or("–".into(), |r| format!("{r:.3}")),
                 p.coverage_1sigma
                     .map_or("–".into(), |c| format!("{:.1}%", 100.0 * c)),

@@ -13,8 +13,12 @@ pub const HONEST_COVERAGE: (f64, f64) = (0.62, 0.74);
 
 /// A parameter's verdict: `honest`, `optimistic` (sigma too small), `pessimistic`, `biased`
 /// (ratio fine but the mean error beyond 3 standard errors and coverage off), or
-/// `noise-free`.
+/// `noise-free`, or `not observable` (no run gave it a sigma: the data cannot separate it, as
+/// the full model's seven parameters at a fixed gimbal pose).
 pub fn sigma_verdict(p: &ParameterStats) -> &'static str {
+    if p.runs == 0 {
+        return "not observable";
+    }
     let Some(ratio) = p.ratio else {
         return "noise-free";
     };
@@ -151,5 +155,10 @@ mod tests {
         assert_eq!(sigma_verdict(&p(Some(1.0), 0.30, 1.0)), "biased");
         assert_eq!(sigma_verdict(&p(Some(1.0), 0.76, 0.0)), "coverage off");
         assert_eq!(sigma_verdict(&p(None, 0.0, 0.0)), "noise-free");
+        let unseen = ParameterStats {
+            runs: 0,
+            ..p(None, 0.0, 0.0)
+        };
+        assert_eq!(sigma_verdict(&unseen), "not observable");
     }
 }
