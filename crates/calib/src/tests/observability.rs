@@ -90,9 +90,18 @@ fn a_fixed_gimbal_names_the_observable_combinations_with_honest_sigmas() {
     let mut values: Vec<Vec<f64>> = vec![Vec::new(); 3];
     let mut sigmas: Vec<Vec<f64>> = vec![Vec::new(); 3];
     let mut first: Option<Vec<Vec<f64>>> = None;
+    // The exact observable: the chain's rotation at the pose, the fit's against the truth's
+    // (encoder offsets folded in), as a small rotation in the camera frame.
+    let pose = GimbalAngles::zero();
+    let truth_at_pose = s.truth.base_to_camera(&pose);
+    let mut pose_errors: Vec<Vector3<f64>> = Vec::new();
     for run in 0..runs {
         let (frames, _) = simulate(&s, 60_000 + run);
         let fit = fit_full_model(&s.mounts, &frames, &FullModelParams::default()).unwrap();
+        let fitted = fit.chain().base_to_camera(&pose);
+        pose_errors.push(boresight_frames::log_map(
+            &(fitted.quaternion() * truth_at_pose.quaternion().inverse()),
+        ));
         let obs = &fit.observability;
         assert_eq!(obs.rank, 3);
         assert_eq!(obs.observable.len(), 3);
@@ -148,6 +157,28 @@ fn a_fixed_gimbal_names_the_observable_combinations_with_honest_sigmas() {
         assert!(
             (0.7..1.3).contains(&ratio),
             "combination {k}: ratio {ratio}"
+        );
+    }
+    // Unbiased where it is determined: per camera axis, the mean error of the rotation at the
+    // pose within 4 standard errors of its mean (spread / sqrt(60)) of zero. The linear
+    // combinations above are the pose's linearisation, and their mean drifts with the
+    // unobservable directions the fit moves along (1.3 arcsec, 3 standard errors); the
+    // rotation itself does not.
+    let n = pose_errors.len() as f64;
+    for axis in 0..3 {
+        let e: Vec<f64> = pose_errors.iter().map(|v| v[axis]).collect();
+        let mean = e.iter().sum::<f64>() / n;
+        let spread = (e.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+        println!(
+            "pose axis {axis}: mean error {:.4} arcsec, spread {:.4} arcsec",
+            mean * ARCSEC_PER_RAD,
+            spread * ARCSEC_PER_RAD
+        );
+        assert!(
+            mean.abs() < 4.0 * spread / n.sqrt(),
+            "axis {axis}: mean {} arcsec, spread {} arcsec",
+            mean * ARCSEC_PER_RAD,
+            spread * ARCSEC_PER_RAD
         );
     }
 }
