@@ -656,3 +656,204 @@ fn image_headers_claiming_huge_sizes_are_refused_without_allocating() {
     // (The TIFF decoder refuses it for sizes inconsistent with the strips, before the limit.)
     assert!(e.contains("bomb.tiff"), "{e}");
 }
+
+// ---- the sensor streams (issue 17's readers) ------------------------------------------------
+
+/// A system file with a stream epoch (times may be seconds since it).
+const STREAM_SYSTEM: &str = "(\n  tracker_to_body: (1.0, 0.0, 0.0, 0.0),\n  body_to_gimbal_base: (0.0, 1.0, 0.0, 0.0),\n  epoch: Some(\"2026-03-01T00:00:00 UTC\"),\n)\n";
+
+const TRACKER_CSV: &str = "# tracker, ICRS to tracker\ntime,qw,qx,qy,qz,tracker_sigma_x_arcsec,tracker_sigma_y_arcsec,tracker_sigma_roll_arcsec\n2026-03-01T00:00:00.000 GPST,1.0,0.0,0.0,0.0,2.0,2.0,20.0\n2026-03-01T00:00:00.100 GPST,0.9999999,0.0001,0.0,0.0,2.0,2.0,20.0\n2026-03-01T00:00:00.200 GPST,0.9999996,0.0002,0.0001,0.0,2.0,2.0,20.0\n2026-03-01T00:00:00.300 GPST,0.9999991,0.0003,0.0001,0.0001,2.0,2.0,20.0\n";
+
+const ENCODERS_CSV: &str = "time,outer_deg,inner_deg\n0.00,10.0,-5.0\n0.01,10.01,-5.01\n0.02,10.02,-5.02\n0.03,10.03,-5.03\n# a comment\n0.04,10.04,-5.04\n";
+
+const CAMERA_CSV: &str = "frame_id,time,exposure_s,qw,qx,qy,qz,camera_cov_xx_arcsec2,camera_cov_xy_arcsec2,camera_cov_xz_arcsec2,camera_cov_yy_arcsec2,camera_cov_yz_arcsec2,camera_cov_zz_arcsec2\n1,2026-03-01T00:00:00.050 UTC,0.03,0.5,0.5,0.5,0.5,1.0,0.2,0.5,1.2,-0.4,100.0\n2,2026-03-01T00:00:02.050 UTC,0.03,0.5,0.5001,0.5,0.4999,1.0,0.2,0.5,1.2,-0.4,100.0\n3,2026-03-01T00:00:04.050 UTC,0.03,,,,,,,,,,\n";
+
+const VELOCITY_CSV: &str = "time,vx_km_s,vy_km_s,vz_km_s\n2026-03-01T00:00:00 TT,29.1,-5.2,7.5\n2026-03-01T00:01:00 TT,29.2,-5.1,7.4\n2026-03-01T00:02:00 TT,29.3,-5.0,7.3\n";
+
+const TIMES_CSV: &str =
+    "frame_id,time\n7,2026-03-01T00:00:01 TAI\n8,1.5\n9,2026-03-01T00:00:02.25 UTC\n";
+
+/// The invariants every stream read keeps: times finite and strictly increasing, the good
+/// rows' lines within the file.
+fn check_times(t: &boresight_telemetry::streams::StreamTimes, text: &str) {
+    assert!(t.times.iter().all(|x| x.is_finite()), "{:?}", t.times);
+    assert!(t.times.windows(2).all(|w| w[0] < w[1]), "{:?}", t.times);
+    let last = text.lines().count() as u64 + 1;
+    assert!(
+        t.lines.0 >= 1 && t.lines.0 <= t.lines.1 && t.lines.1 <= last,
+        "{:?}",
+        t.lines
+    );
+}
+
+/// A stream read's error: a row's names the file and its line or column; a stream too short
+/// to interpolate names the file (it is the whole file's fault).
+fn check_stream_error(e: &boresight_telemetry::streams::StreamError, source: &str, text: &str) {
+    use boresight_telemetry::streams::StreamError;
+    let message = e.to_string();
+    match e {
+        StreamError::TooShort { source_name, .. } => {
+            assert_eq!(source_name, source);
+            assert!(message.starts_with(source), "{message:?}");
+        }
+        _ => check_message(&message, source, text),
+    }
+}
+
+#[test]
+#[ignore = "slow: 5 x 2 x 10,000 mutated stream files (tracker, encoders, camera, velocity, query times)"]
+fn hostile_stream_csv() {
+    use boresight_telemetry::streams::{
+        read_camera, read_encoders, read_query_times, read_tracker, read_velocity,
+    };
+    use boresight_telemetry::time::Timeline;
+    let system = System::parse(STREAM_SYSTEM, "sys.ron").unwrap();
+    let epoch = || Timeline::at(system.streams.epoch.unwrap());
+    let unit = |q: &nalgebra::UnitQuaternion<f64>| {
+        q.coords.iter().all(|c| c.is_finite()) && (q.coords.norm() - 1.0).abs() < 1e-12
+    };
+    for (skip, seed) in [(false, 20), (true, 21)] {
+        let mode = if skip { " (skip bad rows)" } else { "" };
+        let tracker = |b: &[u8]| read_tracker(b, "T.csv", &system, &mut epoch(), skip);
+        assert_eq!(
+            tracker(TRACKER_CSV.as_bytes()).unwrap().times.times.len(),
+            4
+        );
+        fuzz(
+            &format!("tracker CSV{mode}"),
+            TRACKER_CSV.as_bytes(),
+            seed,
+            |b| {
+                let text = String::from_utf8_lossy(b);
+                match tracker(b) {
+                    Ok(s) => {
+                        check_times(&s.times, &text);
+                        assert_eq!(s.attitudes.len(), s.times.times.len());
+                        assert!(s.attitudes.iter().all(unit));
+                        if let Some(sig) = &s.sigmas_arcsec {
+                            assert_eq!(sig.len(), s.times.times.len());
+                            assert!(sig.iter().flatten().all(|v| v.is_finite() && *v >= 0.0));
+                        }
+                        true
+                    }
+                    Err(e) => {
+                        check_stream_error(&e, "T.csv", &text);
+                        false
+                    }
+                }
+            },
+        );
+        let encoders = |b: &[u8]| read_encoders(b, "E.csv", &system, &mut epoch(), skip);
+        assert_eq!(
+            encoders(ENCODERS_CSV.as_bytes()).unwrap().times.times.len(),
+            5
+        );
+        fuzz(
+            &format!("encoders CSV{mode}"),
+            ENCODERS_CSV.as_bytes(),
+            seed + 10,
+            |b| {
+                let text = String::from_utf8_lossy(b);
+                match encoders(b) {
+                    Ok(s) => {
+                        check_times(&s.times, &text);
+                        assert_eq!(s.outer.len(), s.times.times.len());
+                        assert_eq!(s.inner.len(), s.times.times.len());
+                        assert!(s.outer.iter().chain(&s.inner).all(|v| v.is_finite()));
+                        true
+                    }
+                    Err(e) => {
+                        check_stream_error(&e, "E.csv", &text);
+                        false
+                    }
+                }
+            },
+        );
+        let camera = |b: &[u8]| read_camera(b, "C.csv", &system, &mut epoch(), skip);
+        assert_eq!(camera(CAMERA_CSV.as_bytes()).unwrap().times.times.len(), 3);
+        fuzz(
+            &format!("camera CSV{mode}"),
+            CAMERA_CSV.as_bytes(),
+            seed + 20,
+            |b| {
+                let text = String::from_utf8_lossy(b);
+                match camera(b) {
+                    Ok(s) => {
+                        check_times(&s.times, &text);
+                        let n = s.times.times.len();
+                        assert_eq!(
+                            (s.exposure_s.len(), s.solutions.len(), s.lines.len()),
+                            (n, n, n)
+                        );
+                        assert!(s.exposure_s.iter().all(|v| v.is_finite() && *v >= 0.0));
+                        for (q, cov) in s.solutions.iter().flatten() {
+                            assert!(unit(q));
+                            if let Some(c) = cov {
+                                // Positive definite and symmetric, as the reader promises.
+                                assert!((c - c.transpose()).abs().max() <= 1e-12 * c.abs().max());
+                                assert!(c.cholesky().is_some(), "{c}");
+                            }
+                        }
+                        true
+                    }
+                    Err(e) => {
+                        check_stream_error(&e, "C.csv", &text);
+                        false
+                    }
+                }
+            },
+        );
+        let velocity = |b: &[u8]| read_velocity(b, "V.csv", &system, &mut epoch(), skip);
+        assert_eq!(
+            velocity(VELOCITY_CSV.as_bytes()).unwrap().times.times.len(),
+            3
+        );
+        fuzz(
+            &format!("velocity CSV{mode}"),
+            VELOCITY_CSV.as_bytes(),
+            seed + 30,
+            |b| {
+                let text = String::from_utf8_lossy(b);
+                match velocity(b) {
+                    Ok(s) => {
+                        check_times(&s.times, &text);
+                        for axis in &s.velocity_km_s {
+                            assert_eq!(axis.len(), s.times.times.len());
+                            assert!(axis.iter().all(|v| v.is_finite()));
+                        }
+                        true
+                    }
+                    Err(e) => {
+                        check_stream_error(&e, "V.csv", &text);
+                        false
+                    }
+                }
+            },
+        );
+        let times = |b: &[u8]| read_query_times(b, "Q.csv", &mut epoch(), skip);
+        assert_eq!(times(TIMES_CSV.as_bytes()).unwrap().times.len(), 3);
+        fuzz(
+            &format!("query times CSV{mode}"),
+            TIMES_CSV.as_bytes(),
+            seed + 40,
+            |b| {
+                let text = String::from_utf8_lossy(b);
+                match times(b) {
+                    Ok(q) => {
+                        let n = q.times.len();
+                        assert!(q.times.iter().all(|t| t.is_finite()));
+                        assert_eq!((q.text.len(), q.lines.len()), (n, n));
+                        if let Some(ids) = &q.frame_ids {
+                            assert_eq!(ids.len(), n);
+                        }
+                        true
+                    }
+                    Err(e) => {
+                        check_stream_error(&e, "Q.csv", &text);
+                        false
+                    }
+                }
+            },
+        );
+    }
+}

@@ -5,7 +5,8 @@
 Simulates the frames (the tests' NumPy simulator: random attitudes, a 10 deg 1024 x 1024
 pinhole, stars to V 6.0, 0.1 px noise, fluxes), writes them as FRAMES.json and runs
 `boresight identify` on them (one thread; it times each frame's `Solver::identify` alone),
-then `identify_many` on one and on two threads and a Python loop of `identify`, and prints
+`--repeat` times (the fastest run kept, as for each Python variant), then `identify_many` on
+one and on two threads and a Python loop of `identify`, and prints
 the time per frame of each and the ratios the issue's targets are about. Statuses are checked
 to agree frame by frame.
 """
@@ -52,9 +53,15 @@ def main() -> None:
             "frames": [{"id": i, "centroids": c.tolist(), "flux": fl.tolist()} for i, (c, fl) in enumerate(zip(frames, fluxes))],
         }))
         out = pathlib.Path(tmp) / "results.jsonl"
-        subprocess.run([args.bin, "identify", "--frames", str(path), "--out", str(out)], check=True, capture_output=True)
-        lines = [json.loads(l) for l in out.read_text().splitlines()]
-    rust_us = np.array([l["time_us"] for l in lines])
+        # As many runs as each Python variant gets, the fastest kept (on a shared machine one
+        # run can be slowed by others' work).
+        rust_us = None
+        for _ in range(args.repeat):
+            subprocess.run([args.bin, "identify", "--frames", str(path), "--out", str(out), "--force"], check=True, capture_output=True)
+            lines = [json.loads(l) for l in out.read_text().splitlines()]
+            run_us = np.array([l["time_us"] for l in lines])
+            if rust_us is None or run_us.sum() < rust_us.sum():
+                rust_us = run_us
     rust_status = [l["status"] for l in lines]
 
     solver = boresight.Solver(FOV, W, H, mag_limit=6.5, sigma_px=0.1, epoch_year=2025.0)

@@ -2,7 +2,10 @@
 //! shapes checked with the argument's name in the message.
 
 use numpy::ndarray::{Array1, Array2};
-use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLike1, PyArrayLike2};
+use numpy::{
+    AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLike1, PyArrayLike2, PyArrayMethods,
+    PyUntypedArrayMethods,
+};
 use pyo3::prelude::*;
 
 use boresight_frames::{Frame, Rotation};
@@ -28,6 +31,42 @@ pub(crate) fn rows<const N: usize>(array: &Floats2<'_>, name: &str) -> PyResult<
         .into_iter()
         .map(|r| std::array::from_fn(|i| r[i]))
         .collect())
+}
+
+/// The rows of an `(n, N)` array-like, as [`rows`]; a float64 NumPy array is copied directly,
+/// without taking a NumPy borrow (the per-frame cost of `identify_many`'s inputs), anything
+/// else goes through NumPy's conversion.
+pub(crate) fn rows_of<const N: usize>(
+    object: &Bound<'_, PyAny>,
+    name: &str,
+) -> PyResult<Vec<[f64; N]>> {
+    if let Ok(array) = object.cast::<PyArray2<f64>>() {
+        let columns = array.shape()[1];
+        if columns != N {
+            return Err(bad(format!(
+                "{name}: expected an array of shape (n, {N}), found shape {:?}",
+                array.shape()
+            )));
+        }
+        if let Ok(flat) = array.to_vec() {
+            return Ok(flat
+                .chunks_exact(N)
+                .map(|r| std::array::from_fn(|i| r[i]))
+                .collect());
+        }
+    }
+    rows::<N>(&object.extract::<Floats2<'_>>()?, name)
+}
+
+/// The values of a one-dimensional array-like, a float64 NumPy array copied directly (as
+/// [`rows_of`]).
+pub(crate) fn values_of(object: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
+    if let Ok(array) = object.cast::<PyArray1<f64>>() {
+        if let Ok(v) = array.to_vec() {
+            return Ok(v);
+        }
+    }
+    Ok(object.extract::<Floats1<'_>>()?.as_array().to_vec())
 }
 
 /// A length-`N` vector.

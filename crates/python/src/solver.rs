@@ -13,7 +13,7 @@ use boresight_starid::{
     FieldOfView, Identification, IdentificationSky, MeasuredStar, Outcome, Prior, SolverParams,
 };
 
-use crate::convert::{Floats1, Floats2, array1, array2, rotation, rows, vector};
+use crate::convert::{Floats1, array1, array2, rotation, rows_of, values_of, vector};
 use crate::error::{bad, py_err};
 
 /// One frame's input, extracted from Python before the GIL is released.
@@ -177,14 +177,14 @@ impl PyIdentification {
 
 impl Solver {
     fn frame(
-        centroids: &Floats2<'_>,
-        flux: Option<&Floats1<'_>>,
+        centroids: &Bound<'_, PyAny>,
+        flux: Option<&Bound<'_, PyAny>>,
         prior: Option<(Floats1<'_>, f64)>,
     ) -> PyResult<Frame> {
-        let centroids = rows::<2>(centroids, "centroids")?;
+        let centroids = rows_of::<2>(centroids, "centroids")?;
         let flux = match flux {
             Some(f) => {
-                let f = f.as_array().to_vec();
+                let f = values_of(f)?;
                 if f.len() != centroids.len() {
                     return Err(bad(format!(
                         "flux: {} values for {} centroids",
@@ -319,8 +319,8 @@ impl Solver {
     fn identify(
         &self,
         py: Python<'_>,
-        centroids: Floats2<'_>,
-        flux: Option<Floats1<'_>>,
+        centroids: Bound<'_, PyAny>,
+        flux: Option<Bound<'_, PyAny>>,
         prior: Option<(Floats1<'_>, f64)>,
     ) -> PyResult<PyIdentification> {
         let frame = Self::frame(&centroids, flux.as_ref(), prior)?;
@@ -339,8 +339,8 @@ impl Solver {
     fn identify_many(
         &self,
         py: Python<'_>,
-        frames: Vec<Floats2<'_>>,
-        fluxes: Option<Vec<Option<Floats1<'_>>>>,
+        frames: Vec<Bound<'_, PyAny>>,
+        fluxes: Option<Vec<Option<Bound<'_, PyAny>>>>,
         priors: Option<Vec<Option<(Floats1<'_>, f64)>>>,
         threads: Option<usize>,
     ) -> PyResult<Py<PyList>> {
