@@ -33,7 +33,7 @@ pub(crate) fn rows<const N: usize>(array: &Floats2<'_>, name: &str) -> PyResult<
         .collect())
 }
 
-/// The rows of an `(n, N)` array-like, as [`rows`]; a float64 NumPy array is copied directly,
+/// The rows of an `(n, N)` array-like, as [`rows`]; a row-major float64 NumPy array is copied directly,
 /// without taking a NumPy borrow (the per-frame cost of `identify_many`'s inputs), anything
 /// else goes through NumPy's conversion.
 pub(crate) fn rows_of<const N: usize>(
@@ -48,7 +48,11 @@ pub(crate) fn rows_of<const N: usize>(
                 array.shape()
             )));
         }
-        if let Ok(flat) = array.to_vec() {
+        // Row-major only: `to_vec` also accepts a Fortran-ordered array, whose memory holds
+        // the columns one after the other.
+        if array.is_c_contiguous()
+            && let Ok(flat) = array.to_vec()
+        {
             return Ok(flat
                 .chunks_exact(N)
                 .map(|r| std::array::from_fn(|i| r[i]))

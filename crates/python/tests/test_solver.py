@@ -115,6 +115,37 @@ def test_identify_many_equals_identify(solver, frames, threads):
             np.testing.assert_array_equal(r.matched, one.matched)
 
 
+def test_every_array_layout_gives_the_same_answer(solver, frames):
+    # float64 C-contiguous arrays are copied directly; every other layout (Fortran order, a
+    # strided view, lists) goes through NumPy's conversion: the same frame, the same
+    # answer, bit for bit (and a read-only array is read like any other).
+    f = next(f for f in frames if len(f.centroids) >= 6)
+    c, flux = f.centroids, f.flux
+    wide = np.zeros((len(c), 4))
+    wide[:, ::2] = c
+    # (The Fortran-ordered array once came back with its columns interleaved: NumPy calls
+    # it contiguous too.)
+    layouts = [
+        np.asfortranarray(c),
+        wide[:, ::2],
+        c.tolist(),
+        np.array(c, order="C", copy=True),
+    ]
+    layouts[-1].flags.writeable = False
+    reference = solver.identify(c, flux=flux)
+    assert reference.solved
+    for x in layouts:
+        for r in (solver.identify(x, flux=list(flux)), solver.identify_many([x], fluxes=[flux[::1]])[0]):
+            assert r.status == reference.status
+            np.testing.assert_array_equal(r.quaternion, reference.quaternion)
+            np.testing.assert_array_equal(r.matched, reference.matched)
+    # A strided flux view is read as its values, not as the memory under it.
+    strided = np.repeat(flux, 2)[::2]
+    np.testing.assert_array_equal(
+        solver.identify(c, flux=strided).quaternion, reference.quaternion
+    )
+
+
 def test_identify_many_errors_name_the_frame(solver, frames):
     with pytest.raises(boresight.BoresightError, match="fluxes: 1 entries for 2 frames"):
         solver.identify_many([frames[0].centroids, frames[1].centroids], fluxes=[None])
