@@ -65,10 +65,10 @@ pub(crate) fn rows_of<const N: usize>(
 /// The values of a one-dimensional array-like, a float64 NumPy array copied directly (as
 /// [`rows_of`]).
 pub(crate) fn values_of(object: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
-    if let Ok(array) = object.cast::<PyArray1<f64>>() {
-        if let Ok(v) = array.to_vec() {
-            return Ok(v);
-        }
+    if let Ok(array) = object.cast::<PyArray1<f64>>()
+        && let Ok(v) = array.to_vec()
+    {
+        return Ok(v);
     }
     Ok(object.extract::<Floats1<'_>>()?.as_array().to_vec())
 }
