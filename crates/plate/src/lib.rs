@@ -59,7 +59,7 @@ pub use params::{FovSearch, PlateParams};
 pub use sky::{MAX_TRIALS, PlateSky};
 pub use solution::{Centroid, PlateFit, PlateMatch, PlateSolution, PlateStatus, StageTimes};
 pub use solver::PlateSolver;
-pub use wcs::{SIP_ORDER, WcsHeader};
+pub use wcs::{SIP_ORDER, WcsHeader, WcsValue};
 
 use boresight_detector::DetectorError;
 use boresight_starid::StarIdError;

@@ -169,6 +169,18 @@ fn wcs_header_reproduces_the_camera() {
             let header = WcsHeader::new(&attitude, &cam);
             let bytes = header.to_bytes();
             let wcs = ParsedWcs::parse(&bytes);
+            // The typed keywords (what the Python module returns) are the cards' values, as an
+            // independent reader of the bytes sees them, reals to the bit.
+            assert_eq!(header.keywords().len(), wcs.0.len());
+            for (key, value) in header.keywords() {
+                let card = wcs.get(key).unwrap_or_else(|| panic!("{key} has no card"));
+                match value {
+                    WcsValue::Real(v) => assert_eq!(card.parse::<f64>().unwrap(), *v, "{key}"),
+                    WcsValue::Int(v) => assert_eq!(card.parse::<i64>().unwrap(), *v, "{key}"),
+                    WcsValue::Text(v) => assert_eq!(card, v, "{key}"),
+                    WcsValue::Logical(v) => assert_eq!(card, if *v { "T" } else { "F" }, "{key}"),
+                }
+            }
             let sip = k1 != 0.0;
             assert_eq!(
                 wcs.get("CTYPE1"),

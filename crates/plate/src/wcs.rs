@@ -24,12 +24,52 @@ use nalgebra::{DMatrix, DVector, Vector3};
 /// Order of the fitted forward SIP polynomials `A`, `B`.
 pub const SIP_ORDER: usize = 5;
 
-/// A FITS WCS header: its cards (80 characters each, `END` last).
+/// A FITS WCS header: its cards (80 characters each, `END` last) and the same keywords typed.
 #[derive(Debug, Clone, PartialEq)]
 pub struct WcsHeader {
     cards: Vec<String>,
+    keywords: Vec<(String, WcsValue)>,
     /// Largest error of the fitted `A`/`B` polynomials on their grid, pixels (0 without SIP).
     pub sip_max_error_px: f64,
+}
+
+/// A keyword's value, as its card holds it.
+#[derive(Debug, Clone, PartialEq)]
+pub enum WcsValue {
+    /// `T` or `F`.
+    Logical(bool),
+    /// An integer.
+    Int(i64),
+    /// A real, written with 17 significant digits (it reads back to the same `f64`).
+    Real(f64),
+    /// A quoted string.
+    Text(String),
+}
+
+impl WcsValue {
+    /// The value field of its card, right-justified to column 30 (strings left-justified).
+    fn field(&self) -> String {
+        match self {
+            Self::Logical(b) => (if *b { "T" } else { "F" }).to_owned(),
+            Self::Int(i) => i.to_string(),
+            Self::Real(v) => format!("{v:.16E}"),
+            Self::Text(s) => format!("{:<20}", format!("'{s:<8}'")),
+        }
+    }
+}
+
+/// The cards being written, with their keywords.
+#[derive(Default)]
+struct Cards {
+    cards: Vec<String>,
+    keywords: Vec<(String, WcsValue)>,
+}
+
+impl Cards {
+    fn push(&mut self, key: &str, value: WcsValue, comment: &str) {
+        self.cards.push(card(key, value.field(), comment));
+        self.keywords.push((key.to_owned(), value));
+    }
 }
 
 fn card(key: &str, value: String, comment: &str) -> String {
@@ -39,14 +79,6 @@ fn card(key: &str, value: String, comment: &str) -> String {
         c.push_str(comment);
     }
     format!("{c:<80}")
-}
-
-fn real(v: f64) -> String {
-    format!("{v:.16E}")
-}
-
-fn string(s: &str) -> String {
-    format!("{:<20}", format!("'{s:<8}'"))
 }
 
 /// A COMMENT card; the text is cut at 72 characters.
@@ -78,47 +110,71 @@ impl WcsHeader {
         let cd = [[k * e.x, k * e.y], [k * n.x, k * n.y]];
         let sip = p.k1 != 0.0 || p.k2 != 0.0;
         let suffix = if sip { "-SIP" } else { "" };
-        let mut cards = vec![
-            card("SIMPLE", "T".to_owned(), "standard FITS"),
-            card("BITPIX", "8".to_owned(), ""),
-            card("NAXIS", "0".to_owned(), "header only: the WCS of the image"),
-            card("EXTEND", "T".to_owned(), ""),
-            card("WCSAXES", "2".to_owned(), ""),
-            card("CTYPE1", string(&format!("RA---TAN{suffix}")), "gnomonic"),
-            card("CTYPE2", string(&format!("DEC--TAN{suffix}")), "gnomonic"),
-            card("CUNIT1", string("deg"), ""),
-            card("CUNIT2", string("deg"), ""),
-            card("EQUINOX", "2000.0".to_owned(), ""),
-            card("RADESYS", string("ICRS"), ""),
-            card("LONPOLE", "180.0".to_owned(), ""),
-            card(
-                "CRVAL1",
-                real(ra.to_degrees().rem_euclid(360.0)),
-                "RA of the principal point, deg",
-            ),
-            card(
-                "CRVAL2",
-                real(dec.to_degrees()),
-                "Dec of the principal point, deg",
-            ),
-            card("CRPIX1", real(p.cx + 0.5), "principal point x, FITS pixels"),
-            card("CRPIX2", real(p.cy + 0.5), "principal point y, FITS pixels"),
-            card("CD1_1", real(cd[0][0]), ""),
-            card("CD1_2", real(cd[0][1]), ""),
-            card("CD2_1", real(cd[1][0]), ""),
-            card("CD2_2", real(cd[1][1]), ""),
-            card("IMAGEW", p.width_px.to_string(), "image width, pixels"),
-            card("IMAGEH", p.height_px.to_string(), "image height, pixels"),
-        ];
+        let text = |v: &str| WcsValue::Text(v.to_owned());
+        let mut c = Cards::default();
+        c.push("SIMPLE", WcsValue::Logical(true), "standard FITS");
+        c.push("BITPIX", WcsValue::Int(8), "");
+        c.push(
+            "NAXIS",
+            WcsValue::Int(0),
+            "header only: the WCS of the image",
+        );
+        c.push("EXTEND", WcsValue::Logical(true), "");
+        c.push("WCSAXES", WcsValue::Int(2), "");
+        c.push("CTYPE1", text(&format!("RA---TAN{suffix}")), "gnomonic");
+        c.push("CTYPE2", text(&format!("DEC--TAN{suffix}")), "gnomonic");
+        c.push("CUNIT1", text("deg"), "");
+        c.push("CUNIT2", text("deg"), "");
+        c.push("EQUINOX", WcsValue::Real(2000.0), "");
+        c.push("RADESYS", text("ICRS"), "");
+        c.push("LONPOLE", WcsValue::Real(180.0), "");
+        c.push(
+            "CRVAL1",
+            WcsValue::Real(ra.to_degrees().rem_euclid(360.0)),
+            "RA of the principal point, deg",
+        );
+        c.push(
+            "CRVAL2",
+            WcsValue::Real(dec.to_degrees()),
+            "Dec of the principal point, deg",
+        );
+        c.push(
+            "CRPIX1",
+            WcsValue::Real(p.cx + 0.5),
+            "principal point x, FITS pixels",
+        );
+        c.push(
+            "CRPIX2",
+            WcsValue::Real(p.cy + 0.5),
+            "principal point y, FITS pixels",
+        );
+        c.push("CD1_1", WcsValue::Real(cd[0][0]), "");
+        c.push("CD1_2", WcsValue::Real(cd[0][1]), "");
+        c.push("CD2_1", WcsValue::Real(cd[1][0]), "");
+        c.push("CD2_2", WcsValue::Real(cd[1][1]), "");
+        c.push(
+            "IMAGEW",
+            WcsValue::Int(i64::from(p.width_px)),
+            "image width, pixels",
+        );
+        c.push(
+            "IMAGEH",
+            WcsValue::Int(i64::from(p.height_px)),
+            "image height, pixels",
+        );
         let mut sip_max_error_px = 0.0;
         if sip {
             let (a, bcoef, err) = fit_forward(camera);
             sip_max_error_px = err;
             let forward = terms(2, SIP_ORDER);
             for (name, coef) in [("A", &a), ("B", &bcoef)] {
-                cards.push(card(&format!("{name}_ORDER"), SIP_ORDER.to_string(), ""));
-                for (&(i, j), &c) in forward.iter().zip(coef.iter()) {
-                    cards.push(card(&format!("{name}_{i}_{j}"), real(c), ""));
+                c.push(
+                    &format!("{name}_ORDER"),
+                    WcsValue::Int(SIP_ORDER as i64),
+                    "",
+                );
+                for (&(i, j), &v) in forward.iter().zip(coef.iter()) {
+                    c.push(&format!("{name}_{i}_{j}"), WcsValue::Real(v), "");
                 }
             }
             let order = if p.k2 != 0.0 { 5 } else { 3 };
@@ -131,13 +187,17 @@ impl WcsHeader {
                 _ => 0.0,
             };
             for (name, swap) in [("AP", false), ("BP", true)] {
-                cards.push(card(&format!("{name}_ORDER"), order.to_string(), ""));
-                for (i, j) in terms(1, order) {
-                    let c = if swap { ap(j, i) } else { ap(i, j) };
-                    cards.push(card(&format!("{name}_{i}_{j}"), real(c), ""));
+                c.push(&format!("{name}_ORDER"), WcsValue::Int(order), "");
+                for (i, j) in terms(1, order as usize) {
+                    let v = if swap { ap(j, i) } else { ap(i, j) };
+                    c.push(&format!("{name}_{i}_{j}"), WcsValue::Real(v), "");
                 }
             }
         }
+        let Cards {
+            mut cards,
+            keywords,
+        } = c;
         cards.push(comment(
             "boresight solve-image: the pixel (x, y) of the solution JSON (x right,",
         ));
@@ -157,10 +217,17 @@ impl WcsHeader {
             )));
         }
         cards.push(format!("{:<80}", "END"));
+
         Self {
             cards,
+            keywords,
             sip_max_error_px,
         }
+    }
+
+    /// The keywords with their values, in card order (no `COMMENT` or `END`).
+    pub fn keywords(&self) -> &[(String, WcsValue)] {
+        &self.keywords
     }
 
     /// The cards, 80 characters each, `END` last.

@@ -1,5 +1,5 @@
-//! `boresight.solve_image`: plate solving of one image (`boresight_plate`), with the TAN WCS
-//! header computed from the solved attitude, focal length and image size.
+//! `boresight.solve_image`: plate solving of one image (`boresight_plate`), with the FITS WCS
+//! header of the fitted plate (`boresight_plate::WcsHeader`, the command line's `--wcs` file).
 
 use std::io::Read;
 use std::path::PathBuf;
@@ -11,8 +11,9 @@ use pyo3::types::PyDict;
 
 use boresight_catalog::Catalog;
 use boresight_detector::{GreyImage, MAX_DECODE_BYTES};
-use boresight_frames::{Camera, DEG_PER_RAD, Icrs, Rotation};
-use boresight_plate::{FovSearch, PlateFit, PlateParams, PlateSky, PlateSolution, PlateSolver};
+use boresight_plate::{
+    FovSearch, PlateFit, PlateParams, PlateSky, PlateSolution, PlateSolver, WcsHeader, WcsValue,
+};
 
 use crate::convert::array1;
 use crate::error::{bad, py_err};
@@ -79,56 +80,6 @@ fn image(source: &Bound<'_, PyAny>) -> PyResult<(GreyImage, String)> {
     };
     let image = GreyImage::from_pixels(w, h, bit_depth, pixels).map_err(py_err)?;
     Ok((image, "<array>".to_owned()))
-}
-
-/// The FITS TAN (gnomonic) WCS of a fitted plate: `CRPIX` the principal point (the image
-/// centre) in FITS pixels (the first pixel's centre is 1, so FITS = our pixel coordinate +
-/// 0.5, rows counted from the top as stored), `CRVAL` the boresight, and `CD` the pinhole's
-/// matrix: the intermediate world coordinates (degrees, `x` towards east, `y` towards north
-/// at `CRVAL`) of a pixel offset `(u, v)` from `CRPIX` are `CD (u, v)`, with
-/// `CD = (180/pi)/f [[e.a_x, e.a_y], [n.a_x, n.a_y]]`, `a_x`, `a_y` the camera's x and y
-/// axes in ICRS and `e`, `n` the east and north unit vectors at the boresight.
-pub(crate) fn tan_wcs(
-    attitude: &Rotation<Icrs, Camera>,
-    focal_px: f64,
-    width_px: u32,
-    height_px: u32,
-) -> Vec<(&'static str, WcsValue)> {
-    let m = attitude.matrix();
-    // Rows of the ICRS -> camera matrix: the camera axes in ICRS.
-    let axis = |i: usize| nalgebra::Vector3::new(m[(i, 0)], m[(i, 1)], m[(i, 2)]);
-    let (ax, ay, c) = (axis(0), axis(1), axis(2));
-    let ra = c.y.atan2(c.x).rem_euclid(std::f64::consts::TAU);
-    let dec = c.z.clamp(-1.0, 1.0).asin();
-    let east = nalgebra::Vector3::new(-ra.sin(), ra.cos(), 0.0);
-    let north = nalgebra::Vector3::new(-dec.sin() * ra.cos(), -dec.sin() * ra.sin(), dec.cos());
-    let s = DEG_PER_RAD / focal_px;
-    vec![
-        ("WCSAXES", WcsValue::Int(2)),
-        ("CTYPE1", WcsValue::Text("RA---TAN")),
-        ("CTYPE2", WcsValue::Text("DEC--TAN")),
-        ("CUNIT1", WcsValue::Text("deg")),
-        ("CUNIT2", WcsValue::Text("deg")),
-        ("CRPIX1", WcsValue::Real(f64::from(width_px) / 2.0 + 0.5)),
-        ("CRPIX2", WcsValue::Real(f64::from(height_px) / 2.0 + 0.5)),
-        ("CRVAL1", WcsValue::Real(ra * DEG_PER_RAD)),
-        ("CRVAL2", WcsValue::Real(dec * DEG_PER_RAD)),
-        ("CD1_1", WcsValue::Real(s * east.dot(&ax))),
-        ("CD1_2", WcsValue::Real(s * east.dot(&ay))),
-        ("CD2_1", WcsValue::Real(s * north.dot(&ax))),
-        ("CD2_2", WcsValue::Real(s * north.dot(&ay))),
-        ("RADESYS", WcsValue::Text("ICRS")),
-        ("NAXIS1", WcsValue::Int(i64::from(width_px))),
-        ("NAXIS2", WcsValue::Int(i64::from(height_px))),
-    ]
-}
-
-/// A WCS keyword's value.
-#[derive(Debug, Clone, Copy)]
-pub(crate) enum WcsValue {
-    Int(i64),
-    Real(f64),
-    Text(&'static str),
 }
 
 /// The result of a plate solve.
@@ -226,33 +177,42 @@ impl PlateResult {
         Ok(out)
     }
 
-    /// The FITS WCS header of the solution as a dict (`None` when not solved): a TAN
-    /// projection computed from the solved attitude, the fitted focal length and the image
-    /// size (`CTYPE RA---TAN / DEC--TAN`, `CRPIX` at the image centre in FITS pixels, i.e.
-    /// our pixel coordinate + 0.5 with rows from the top as stored, `CRVAL` the boresight,
-    /// the `CD` matrix in degrees per pixel). The plate solver fits a pinhole, so the header
-    /// has no distortion terms. `astropy.wcs.WCS(result.wcs)` reads it.
+    /// The FITS WCS header of the solution as a dict (`None` when not solved): the header
+    /// `boresight solve-image --wcs` writes (`boresight_plate::WcsHeader`: gnomonic, with SIP
+    /// distortion terms when the fitted lens has radial distortion; `CRPIX` the fitted
+    /// principal point in FITS pixels, i.e. our pixel coordinate + 0.5 with rows from the top
+    /// as stored), less that file's own structure keywords (`SIMPLE`, `BITPIX`, `EXTEND`),
+    /// with `NAXIS = 2` and the image size as `NAXIS1`, `NAXIS2`.
+    /// `astropy.wcs.WCS(result.wcs)` reads it.
     #[getter]
     fn wcs<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
         let Some(fit) = self.fit() else {
             return Ok(None);
         };
         let out = PyDict::new(py);
-        for (key, value) in tan_wcs(&fit.attitude, fit.focal_px, self.width_px, self.height_px) {
-            match value {
-                WcsValue::Int(v) => out.set_item(key, v)?,
-                WcsValue::Real(v) => out.set_item(key, v)?,
-                WcsValue::Text(v) => out.set_item(key, v)?,
+        let header = WcsHeader::new(&fit.attitude, &fit.camera);
+        for (key, value) in header.keywords() {
+            match (key.as_str(), value) {
+                ("SIMPLE" | "BITPIX" | "EXTEND", _) => {}
+                ("NAXIS", _) => {
+                    out.set_item("NAXIS", 2)?;
+                    out.set_item("NAXIS1", self.width_px)?;
+                    out.set_item("NAXIS2", self.height_px)?;
+                }
+                (_, WcsValue::Logical(v)) => out.set_item(key, *v)?,
+                (_, WcsValue::Int(v)) => out.set_item(key, *v)?,
+                (_, WcsValue::Real(v)) => out.set_item(key, *v)?,
+                (_, WcsValue::Text(v)) => out.set_item(key, v)?,
             }
         }
         Ok(Some(out))
     }
 
-    /// Where the WCS comes from: `tan-from-attitude` (computed from the solved attitude,
-    /// focal length and image size; the plate solver has no WCS of its own yet).
+    /// Where the WCS comes from: `plate-fit` (the fitted attitude and lens, as the command
+    /// line's `--wcs` file).
     #[getter]
     fn wcs_source(&self) -> &'static str {
-        "tan-from-attitude"
+        "plate-fit"
     }
 
     fn __repr__(&self) -> String {

@@ -1,6 +1,7 @@
 """solve_image: an image rendered here in NumPy (stars as Gaussian spots at the projected
-catalogue positions) is solved at its attitude; the TAN WCS maps the matched stars onto their
-centroids (a gnomonic projection written here, and astropy's when it is installed)."""
+catalogue positions) is solved at its attitude; the WCS maps the matched stars onto their
+centroids (a gnomonic projection written here, and astropy's when it is installed); the WCS is the
+header the command line's `solve-image --wcs` writes for the same image."""
 
 import os
 import pathlib
@@ -9,7 +10,7 @@ import numpy as np
 import pytest
 
 import boresight
-from conftest import fields, quat_angle_arcsec, unit_vectors
+from conftest import cli, fields, quat_angle_arcsec, unit_vectors
 
 FOV, W, H = 8.0, 1024, 768
 
@@ -62,9 +63,14 @@ def gnomonic_pixels(wcs, ra_deg, dec_deg):
 def test_the_wcs_maps_the_stars_onto_their_centroids(solved):
     _, r = solved
     wcs = r.wcs
-    assert r.wcs_source == "tan-from-attitude"
-    assert (wcs["CTYPE1"], wcs["CTYPE2"]) == ("RA---TAN", "DEC--TAN")
+    assert r.wcs_source == "plate-fit"
+    # A pinhole image: the principal point is undetermined at 8 degrees and held at the
+    # centre; k1 is determined (its sigma at the corner is 0.1 px), so it is kept and written
+    # as SIP terms, consistent with zero (about 0.35 sigma): the plain TAN projection below
+    # still maps the stars within a pixel.
+    assert (wcs["CTYPE1"], wcs["CTYPE2"]) in (("RA---TAN", "DEC--TAN"), ("RA---TAN-SIP", "DEC--TAN-SIP"))
     assert (wcs["CRPIX1"], wcs["CRPIX2"]) == (W / 2 + 0.5, H / 2 + 0.5)
+    assert (wcs["NAXIS"], wcs["NAXIS1"], wcs["NAXIS2"]) == (2, W, H)
     assert (wcs["CRVAL1"], wcs["CRVAL2"]) == pytest.approx(r.centre_deg, abs=1e-9)
     stars = boresight.Catalog.bundled().propagate_to(2025.0).stars()
     index = {h: i for i, h in enumerate(stars["hip"])}
@@ -86,6 +92,69 @@ def test_astropy_reads_the_wcs_the_same_way(solved):
     px, py = w.all_world2pix(stars["ra_deg"][i], stars["dec_deg"][i], 1)
     err = np.hypot(px - (r.matched["x"] + 0.5), py - (r.matched["y"] + 0.5))
     assert err.max() < 1.0, err
+
+
+def write_fits(path, image):
+    """A 16-bit FITS primary image, written here: BITPIX 16 with BZERO 32768 (unsigned), rows
+    in the array's order (FITS row j is the array's row j - 1, as the project reads them)."""
+    cards = [
+        "SIMPLE  =                    T",
+        "BITPIX  =                   16",
+        "NAXIS   =                    2",
+        f"NAXIS1  = {image.shape[1]:>20}",
+        f"NAXIS2  = {image.shape[0]:>20}",
+        "BZERO   =              32768.0",
+        "BSCALE  =                  1.0",
+        "END",
+    ]
+    header = "".join(c.ljust(80) for c in cards).encode("ascii")
+    header += b" " * (-len(header) % 2880)
+    data = (image.astype(np.int32) - 32768).astype(">i2").tobytes()
+    data += b"\0" * (-len(data) % 2880)
+    path.write_bytes(header + data)
+
+
+def fits_cards(path):
+    """The keyword = value cards of a header-only FITS file, values as Python types."""
+    raw = path.read_bytes()
+    out = {}
+    for i in range(0, len(raw), 80):
+        card = raw[i : i + 80].decode("ascii")
+        key = card[:8].strip()
+        if key == "END":
+            break
+        if card[8:10] != "= ":
+            continue
+        value = card[10:].split(" /")[0].strip()
+        if value.startswith("'"):
+            out[key] = value.strip("'").strip()
+        elif value in ("T", "F"):
+            out[key] = value == "T"
+        elif any(ch in value for ch in ".E"):
+            out[key] = float(value)
+        else:
+            out[key] = int(value)
+    return out
+
+
+def test_the_wcs_is_the_command_lines(solved, tmp_path):
+    field, from_array = solved
+    image = tmp_path / "field.fits"
+    write_fits(image, render(field, W, H))
+    r = boresight.solve_image(str(image), fov_deg=FOV)
+    assert r.solved
+    # The same pixels by path and by array: the same solution.
+    assert quat_angle_arcsec(r.quaternion, from_array.quaternion) < 1e-6
+    cli("solve-image", str(image), "--fov-deg", str(FOV), "--out", str(tmp_path / "s.json"))
+    header = fits_cards(tmp_path / "s.wcs")
+    assert header["NAXIS"] == 0  # the command line's file is header-only
+    wcs = r.wcs
+    for key, value in header.items():
+        if key in ("SIMPLE", "BITPIX", "NAXIS", "EXTEND"):
+            continue
+        # Reals are written with 17 significant digits: they read back to the bit.
+        assert wcs[key] == value, key
+    assert set(wcs) - set(header) == {"NAXIS1", "NAXIS2"}
 
 
 def test_uint8_arrays_and_unsolvable_images():

@@ -5,7 +5,7 @@ The library behind the ``boresight`` command line, with NumPy arrays in and out:
 - :class:`Catalog`: the bundled Hipparcos catalogue and its cone search.
 - :class:`Solver`: star identification of centroid lists, one frame (:meth:`Solver.identify`)
   or many on every core with the GIL released (:meth:`Solver.identify_many`).
-- :func:`solve_image`: plate solving of an image, with its TAN WCS header as a dict.
+- :func:`solve_image`: plate solving of an image, with its FITS WCS header (TAN or TAN-SIP, as the command line writes it) as a dict.
 - :class:`Calibration`: fit the full chain model (or the two-angle or the paper's) on
   telemetry arrays or a pandas DataFrame, predict, and read and write the calibration files
   the command line writes.

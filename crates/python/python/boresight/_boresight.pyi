@@ -128,8 +128,9 @@ class PlateResult:
     def matched(self) -> Dict[str, np.ndarray]:
         """``hip``, ``v_mag``, ``x``, ``y`` (pixels), ``residual_arcsec``."""
     @property
-    def wcs(self) -> Optional[Dict[str, Union[int, float, str]]]:
-        """The FITS TAN WCS header computed from the solved attitude (``wcs_source``)."""
+    def wcs(self) -> Optional[Dict[str, Union[bool, int, float, str]]]:
+        """The FITS WCS header of the solution (TAN, or TAN-SIP with the fitted distortion),
+        as ``boresight solve-image --wcs`` writes it; ``None`` when not solved."""
     @property
     def wcs_source(self) -> str: ...
 
