@@ -5,8 +5,8 @@
 Simulates the frames (the tests' NumPy simulator: random attitudes, a 10 deg 1024 x 1024
 pinhole, stars to V 6.0, 0.1 px noise, fluxes), writes them as FRAMES.json and runs
 `boresight identify` on them (one thread; it times each frame's `Solver::identify` alone),
-`--repeat` times (the fastest run kept, as for each Python variant), then `identify_many` on
-one and on two threads and a Python loop of `identify`, and prints
+and `identify_many` on one and on two threads and a Python loop of `identify`, in `--repeat`
+rounds of all four (the fastest of each kept), and prints
 the time per frame of each and the ratios the issue's targets are about. Statuses are checked
 to agree frame by frame.
 """
@@ -36,7 +36,7 @@ def main() -> None:
     p = argparse.ArgumentParser()
     p.add_argument("--frames", type=int, default=10000)
     p.add_argument("--bin", default=str(HERE.parents[2] / "target" / "release" / "boresight"))
-    p.add_argument("--repeat", type=int, default=3, help="runs of each Python variant (best kept)")
+    p.add_argument("--repeat", type=int, default=3, help="rounds of every variant (the fastest of each kept)")
     args = p.parse_args()
 
     t0 = time.perf_counter()
@@ -46,6 +46,15 @@ def main() -> None:
     print(f"{args.frames} frames simulated in {time.perf_counter() - t0:.1f} s; "
           f"{np.mean([len(f) for f in frames]):.1f} centroids per frame on average")
 
+    solver = boresight.Solver(FOV, W, H, mag_limit=6.5, sigma_px=0.1, epoch_year=2025.0)
+    variants = {
+        "threads=1": lambda: solver.identify_many(frames, fluxes=fluxes, threads=1),
+        "threads=2": lambda: solver.identify_many(frames, fluxes=fluxes, threads=2),
+        "loop": lambda: [solver.identify(c, flux=fl) for c, fl in zip(frames, fluxes)],
+    }
+    best = {name: float("inf") for name in variants}
+    results = {}
+    rust_us = None
     with tempfile.TemporaryDirectory() as tmp:
         path = pathlib.Path(tmp) / "frames.json"
         path.write_text(json.dumps({
@@ -53,30 +62,21 @@ def main() -> None:
             "frames": [{"id": i, "centroids": c.tolist(), "flux": fl.tolist()} for i, (c, fl) in enumerate(zip(frames, fluxes))],
         }))
         out = pathlib.Path(tmp) / "results.jsonl"
-        # As many runs as each Python variant gets, the fastest kept (on a shared machine one
-        # run can be slowed by others' work).
-        rust_us = None
+        # Rounds of every variant in turn, the Rust one included, the fastest of each kept: a
+        # slow spell on a shared machine then costs one round of each rather than one variant.
         for _ in range(args.repeat):
             subprocess.run([args.bin, "identify", "--frames", str(path), "--out", str(out), "--force"], check=True, capture_output=True)
             lines = [json.loads(l) for l in out.read_text().splitlines()]
             run_us = np.array([l["time_us"] for l in lines])
             if rust_us is None or run_us.sum() < rust_us.sum():
                 rust_us = run_us
+            for name, fn in variants.items():
+                t = time.perf_counter()
+                results[name] = fn()
+                best[name] = min(best[name], time.perf_counter() - t)
     rust_status = [l["status"] for l in lines]
-
-    solver = boresight.Solver(FOV, W, H, mag_limit=6.5, sigma_px=0.1, epoch_year=2025.0)
-
-    def best(fn):
-        times = []
-        for _ in range(args.repeat):
-            t = time.perf_counter()
-            result = fn()
-            times.append(time.perf_counter() - t)
-        return min(times), result
-
-    one_s, one = best(lambda: solver.identify_many(frames, fluxes=fluxes, threads=1))
-    two_s, two = best(lambda: solver.identify_many(frames, fluxes=fluxes, threads=2))
-    loop_s, loop = best(lambda: [solver.identify(c, flux=fl) for c, fl in zip(frames, fluxes)])
+    one_s, two_s, loop_s = best["threads=1"], best["threads=2"], best["loop"]
+    one, two, loop = results["threads=1"], results["threads=2"], results["loop"]
     for name, results in (("threads=1", one), ("threads=2", two), ("identify loop", loop)):
         statuses = [r.status for r in results]
         if statuses != rust_status:
