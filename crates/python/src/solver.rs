@@ -365,13 +365,15 @@ impl Solver {
             );
         }
         self.solver()?;
-        let results = py.detach(|| -> Result<Vec<Identification>, String> {
+        let results = py.detach(|| -> Result<Vec<PyIdentification>, String> {
             // Contiguous chunks, a few per thread, each with one solver and its scratch
             // (`map_init` built a solver per rayon split: with one thread, 1.55x the Rust
             // time per frame against 1.10x for a Python loop of `identify`).
-            let work = || -> Result<Vec<Identification>, String> {
+            // Each answer is turned into its result at once (the identification's diagnostics
+            // dropped), so that 10,000 frames do not hold 10,000 `Identification`s.
+            let work = || -> Result<Vec<PyIdentification>, String> {
                 let chunk = n.div_ceil(4 * rayon::current_num_threads()).max(1);
-                let parts: Vec<Vec<Identification>> = input
+                let parts: Vec<Vec<PyIdentification>> = input
                     .par_chunks(chunk)
                     .enumerate()
                     .map(|(c, part)| {
@@ -383,6 +385,7 @@ impl Solver {
                             .enumerate()
                             .map(|(k, frame)| {
                                 self.run(&mut solver, &mut measured, frame)
+                                    .map(|id| PyIdentification::new(&id))
                                     .map_err(|e| format!("frame {}: {e}", c * chunk + k))
                             })
                             .collect()
@@ -401,8 +404,8 @@ impl Solver {
         });
         let results = results.map_err(bad)?;
         let list = PyList::empty(py);
-        for id in &results {
-            list.append(PyIdentification::new(id))?;
+        for id in results {
+            list.append(id)?;
         }
         Ok(list.unbind())
     }
