@@ -20,7 +20,7 @@ use std::time::{Duration, Instant};
 use rand::{Rng, RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use boresight_catalog::{Catalog, parse_hip_main, parse_hip2, write_bundled_csv};
+use boresight_catalog::{Catalog, CatalogError, parse_hip_main, parse_hip2, write_bundled_csv};
 use boresight_detector::frames_file::{FrameEntry, FramesFile};
 use boresight_detector::{GreyImage, MAX_DECODE_BYTES, MAX_IMAGE_SIDE_PX};
 use boresight_sim::scenario::Scenario;
@@ -194,6 +194,74 @@ fn check_message(message: &str, source: &str, text: &str) {
     assert!(message.len() > source.len() + 5, "{message:?}");
 }
 
+/// The line a bundled-CSV error names is the line it quotes: a field's text is that field of
+/// that line, a field count that line's, a header that line, a repeated HIP number the first
+/// field of both lines. `check_message` only bounds the number by the file; this pins it (a
+/// neighbour's line, an off-by-one, fails here).
+#[track_caller]
+fn check_bundled_line(e: &CatalogError, text: &str) {
+    let lines: Vec<&str> = text.lines().collect();
+    // (The line after the last is empty: a file that ends too soon.)
+    let line = |n: usize| -> &str {
+        assert!(
+            (1..=lines.len() + 1).contains(&n),
+            "{e}: line {n} of a {}-line file",
+            lines.len()
+        );
+        lines.get(n - 1).copied().unwrap_or("")
+    };
+    let hip_of = |n: usize| {
+        line(n)
+            .split(',')
+            .next()
+            .and_then(|h| h.trim().parse::<u32>().ok())
+    };
+    match e {
+        CatalogError::Field {
+            line: n,
+            column,
+            found,
+            ..
+        } => {
+            let k: usize = column
+                .strip_prefix("column ")
+                .and_then(|k| k.parse().ok())
+                .unwrap_or_else(|| panic!("{e}: column {column:?}"));
+            let field = line(*n).trim_end().split(',').nth(k - 1);
+            assert_eq!(
+                field,
+                Some(found.as_str()),
+                "{e}: line {n} is {:?}",
+                line(*n)
+            );
+        }
+        CatalogError::FieldCount { line: n, found, .. } => {
+            let count = line(*n).trim_end().split(',').count();
+            assert_eq!(count, *found, "{e}: line {n} is {:?}", line(*n));
+        }
+        CatalogError::Header { line: n, found, .. } if found != "end of file" => {
+            assert_eq!(line(*n), found, "{e}");
+        }
+        CatalogError::Header { line: n, .. } => assert_eq!(*n, lines.len(), "{e}"),
+        CatalogError::DuplicateHip {
+            line: n,
+            hip,
+            first_line,
+            ..
+        } => {
+            assert!(first_line < n, "{e}");
+            assert_eq!(hip_of(*n), Some(*hip), "{e}: line {n} is {:?}", line(*n));
+            assert_eq!(
+                hip_of(*first_line),
+                Some(*hip),
+                "{e}: line {first_line} is {:?}",
+                line(*first_line)
+            );
+        }
+        other => panic!("not a bundled-CSV error: {other}"),
+    }
+}
+
 #[test]
 #[ignore = "slow: 10,000 mutated bundled catalogue CSV files"]
 fn hostile_bundled_csv() {
@@ -246,6 +314,7 @@ fn hostile_bundled_csv() {
             }
             Err(e) => {
                 check_message(&e.to_string(), "b.csv", &t);
+                check_bundled_line(&e, &t);
                 false
             }
         }
