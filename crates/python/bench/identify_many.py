@@ -72,8 +72,10 @@ def main() -> None:
                 rust_us = run_us
             for name, fn in variants.items():
                 t = time.perf_counter()
-                results[name] = fn()
-                best[name] = min(best[name], time.perf_counter() - t)
+                result = fn()
+                elapsed = time.perf_counter() - t
+                if elapsed < best[name]:
+                    best[name], results[name] = elapsed, result
     rust_status = [l["status"] for l in lines]
     one_s, two_s, loop_s = best["threads=1"], best["threads=2"], best["loop"]
     one, two, loop = results["threads=1"], results["threads=2"], results["loop"]
@@ -88,6 +90,10 @@ def main() -> None:
     print(f"identify_many, threads=1:                            {one_s / n * 1e6:8.1f} us/frame  ({one_s / n * 1e6 / rust:.2f}x Rust)")
     print(f"identify_many, threads=2:                            {two_s / n * 1e6:8.1f} us/frame  ({two_s / n * 1e6 / rust:.2f}x Rust, {one_s / two_s:.2f}x faster than 1 thread)")
     print(f"Python loop of identify():                           {loop_s / n * 1e6:8.1f} us/frame  ({loop_s / n * 1e6 / rust:.2f}x Rust)")
+    # The identification's own time inside the bindings (each result's `time_us`, in the
+    # fastest round): where the one-thread gap lies, in the bindings or in `Solver::identify` itself.
+    inner = sum(r.time_us for r in one) / n
+    print(f"  of which Solver::identify inside the bindings:     {inner:8.1f} us/frame  ({inner / rust:.2f}x Rust)")
 
 
 if __name__ == "__main__":

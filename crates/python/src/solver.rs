@@ -60,11 +60,17 @@ pub(crate) struct PyIdentification {
     /// Surviving interpretations of an ambiguous frame.
     #[pyo3(get)]
     candidates: usize,
+    /// Wall time of the identification itself (`Solver::identify`, as `boresight identify`
+    /// reports its `time_us`), microseconds: the array conversions and result objects are
+    /// outside it.
+    #[pyo3(get)]
+    time_us: f64,
 }
 
 impl PyIdentification {
-    fn new(id: &Identification) -> Self {
+    fn new(id: &Identification, time_us: f64) -> Self {
         let mut out = Self {
+            time_us,
             status: boresight_cli::identify::status(&id.outcome),
             reason: None,
             quaternion: None,
@@ -226,7 +232,7 @@ impl Solver {
         solver: &mut boresight_starid::Solver<'_>,
         measured: &mut Vec<MeasuredStar>,
         frame: &Frame,
-    ) -> Result<Identification, boresight_starid::StarIdError> {
+    ) -> Result<PyIdentification, boresight_starid::StarIdError> {
         let magnitude = |i: usize| frame.flux.as_ref().and_then(|f| flux_magnitude(f[i]));
         measured_stars(
             &self.camera,
@@ -238,7 +244,10 @@ impl Solver {
             self.sigma_px,
             measured,
         );
-        solver.identify(measured, frame.prior.as_ref())
+        let start = std::time::Instant::now();
+        let id = solver.identify(measured, frame.prior.as_ref())?;
+        let time_us = start.elapsed().as_secs_f64() * 1e6;
+        Ok(PyIdentification::new(&id, time_us))
     }
 
     fn solver(&self) -> PyResult<boresight_starid::Solver<'_>> {
@@ -324,12 +333,11 @@ impl Solver {
         prior: Option<(Floats1<'_>, f64)>,
     ) -> PyResult<PyIdentification> {
         let frame = Self::frame(&centroids, flux.as_ref(), prior)?;
-        let id = py.detach(|| {
+        py.detach(|| {
             let mut solver = self.solver()?;
             self.run(&mut solver, &mut Vec::new(), &frame)
                 .map_err(py_err)
-        })?;
-        Ok(PyIdentification::new(&id))
+        })
     }
 
     /// Identifies many frames on every core (or `threads`), the GIL released. `frames`: a
@@ -385,7 +393,6 @@ impl Solver {
                             .enumerate()
                             .map(|(k, frame)| {
                                 self.run(&mut solver, &mut measured, frame)
-                                    .map(|id| PyIdentification::new(&id))
                                     .map_err(|e| format!("frame {}: {e}", c * chunk + k))
                             })
                             .collect()

@@ -146,6 +146,21 @@ def test_every_array_layout_gives_the_same_answer(solver, frames):
     )
 
 
+def test_time_us_is_the_identification_inside_the_call(solver, frames):
+    # One thread: each frame's identification lies inside the call, so their times sum to
+    # less than its wall time (a property of the clock, not a speed).
+    import time
+
+    inputs = [f.centroids for f in frames] * 20
+    start = time.perf_counter()
+    results = solver.identify_many(inputs, threads=1)
+    wall_us = (time.perf_counter() - start) * 1e6
+    times = np.array([r.time_us for r in results])
+    assert np.all(np.isfinite(times)) and np.all(times > 0.0)
+    assert times.sum() < wall_us
+    assert solver.identify(inputs[0]).time_us > 0.0
+
+
 def test_identify_many_errors_name_the_frame(solver, frames):
     with pytest.raises(boresight.BoresightError, match="fluxes: 1 entries for 2 frames"):
         solver.identify_many([frames[0].centroids, frames[1].centroids], fluxes=[None])

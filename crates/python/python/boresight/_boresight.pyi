@@ -53,6 +53,8 @@ class Identification:
     """``verified`` or ``unique_triangle`` for a solution."""
     candidates: int
     """Surviving interpretations of an ambiguous frame."""
+    time_us: float
+    """Wall time of the identification itself (as ``boresight identify``'s ``time_us``)."""
     @property
     def solved(self) -> bool: ...
     @property
