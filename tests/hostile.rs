@@ -769,6 +769,35 @@ fn check_stream_error(e: &boresight_telemetry::streams::StreamError, source: &st
     }
 }
 
+/// Fuzzes one stream reader from `base` (which must read as `rows` rows): a good read passes
+/// `check` (given the text), an error names `source` ([`check_stream_error`]).
+#[allow(clippy::too_many_arguments)]
+fn fuzz_stream<T>(
+    name: &str,
+    base: &str,
+    rows: usize,
+    seed: u64,
+    source: &str,
+    read: impl Fn(&[u8]) -> Result<T, boresight_telemetry::streams::StreamError>,
+    count: impl Fn(&T) -> usize,
+    check: impl Fn(&T, &str),
+) {
+    assert_eq!(count(&read(base.as_bytes()).unwrap()), rows, "{name}");
+    fuzz(name, base.as_bytes(), seed, |b| {
+        let text = String::from_utf8_lossy(b);
+        match read(b) {
+            Ok(s) => {
+                check(&s, &text);
+                true
+            }
+            Err(e) => {
+                check_stream_error(&e, source, &text);
+                false
+            }
+        }
+    });
+}
+
 #[test]
 #[ignore = "slow: 5 x 2 x 10,000 mutated stream files (tracker, encoders, camera, velocity, query times)"]
 fn hostile_stream_csv() {
@@ -783,144 +812,95 @@ fn hostile_stream_csv() {
     };
     for (skip, seed) in [(false, 20), (true, 21)] {
         let mode = if skip { " (skip bad rows)" } else { "" };
-        let tracker = |b: &[u8]| read_tracker(b, "T.csv", &system, &mut epoch(), skip);
-        assert_eq!(
-            tracker(TRACKER_CSV.as_bytes()).unwrap().times.times.len(),
-            4
-        );
-        fuzz(
+        fuzz_stream(
             &format!("tracker CSV{mode}"),
-            TRACKER_CSV.as_bytes(),
+            TRACKER_CSV,
+            4,
             seed,
-            |b| {
-                let text = String::from_utf8_lossy(b);
-                match tracker(b) {
-                    Ok(s) => {
-                        check_times(&s.times, &text);
-                        assert_eq!(s.attitudes.len(), s.times.times.len());
-                        assert!(s.attitudes.iter().all(unit));
-                        if let Some(sig) = &s.sigmas_arcsec {
-                            assert_eq!(sig.len(), s.times.times.len());
-                            assert!(sig.iter().flatten().all(|v| v.is_finite() && *v >= 0.0));
-                        }
-                        true
-                    }
-                    Err(e) => {
-                        check_stream_error(&e, "T.csv", &text);
-                        false
-                    }
+            "T.csv",
+            |b| read_tracker(b, "T.csv", &system, &mut epoch(), skip),
+            |s| s.times.times.len(),
+            |s, text| {
+                check_times(&s.times, text);
+                assert_eq!(s.attitudes.len(), s.times.times.len());
+                assert!(s.attitudes.iter().all(unit));
+                if let Some(sig) = &s.sigmas_arcsec {
+                    assert_eq!(sig.len(), s.times.times.len());
+                    assert!(sig.iter().flatten().all(|v| v.is_finite() && *v >= 0.0));
                 }
             },
         );
-        let encoders = |b: &[u8]| read_encoders(b, "E.csv", &system, &mut epoch(), skip);
-        assert_eq!(
-            encoders(ENCODERS_CSV.as_bytes()).unwrap().times.times.len(),
-            5
-        );
-        fuzz(
+        fuzz_stream(
             &format!("encoders CSV{mode}"),
-            ENCODERS_CSV.as_bytes(),
+            ENCODERS_CSV,
+            5,
             seed + 10,
-            |b| {
-                let text = String::from_utf8_lossy(b);
-                match encoders(b) {
-                    Ok(s) => {
-                        check_times(&s.times, &text);
-                        assert_eq!(s.outer.len(), s.times.times.len());
-                        assert_eq!(s.inner.len(), s.times.times.len());
-                        assert!(s.outer.iter().chain(&s.inner).all(|v| v.is_finite()));
-                        true
-                    }
-                    Err(e) => {
-                        check_stream_error(&e, "E.csv", &text);
-                        false
-                    }
-                }
+            "E.csv",
+            |b| read_encoders(b, "E.csv", &system, &mut epoch(), skip),
+            |s| s.times.times.len(),
+            |s, text| {
+                check_times(&s.times, text);
+                assert_eq!(s.outer.len(), s.times.times.len());
+                assert_eq!(s.inner.len(), s.times.times.len());
+                assert!(s.outer.iter().chain(&s.inner).all(|v| v.is_finite()));
             },
         );
-        let camera = |b: &[u8]| read_camera(b, "C.csv", &system, &mut epoch(), skip);
-        assert_eq!(camera(CAMERA_CSV.as_bytes()).unwrap().times.times.len(), 3);
-        fuzz(
+        fuzz_stream(
             &format!("camera CSV{mode}"),
-            CAMERA_CSV.as_bytes(),
+            CAMERA_CSV,
+            3,
             seed + 20,
-            |b| {
-                let text = String::from_utf8_lossy(b);
-                match camera(b) {
-                    Ok(s) => {
-                        check_times(&s.times, &text);
-                        let n = s.times.times.len();
-                        assert_eq!(
-                            (s.exposure_s.len(), s.solutions.len(), s.lines.len()),
-                            (n, n, n)
-                        );
-                        assert!(s.exposure_s.iter().all(|v| v.is_finite() && *v >= 0.0));
-                        for (q, cov) in s.solutions.iter().flatten() {
-                            assert!(unit(q));
-                            if let Some(c) = cov {
-                                // Positive definite and symmetric, as the reader promises.
-                                assert!((c - c.transpose()).abs().max() <= 1e-12 * c.abs().max());
-                                assert!(c.cholesky().is_some(), "{c}");
-                            }
-                        }
-                        true
-                    }
-                    Err(e) => {
-                        check_stream_error(&e, "C.csv", &text);
-                        false
+            "C.csv",
+            |b| read_camera(b, "C.csv", &system, &mut epoch(), skip),
+            |s| s.times.times.len(),
+            |s, text| {
+                check_times(&s.times, text);
+                let n = s.times.times.len();
+                assert_eq!(
+                    (s.exposure_s.len(), s.solutions.len(), s.lines.len()),
+                    (n, n, n)
+                );
+                assert!(s.exposure_s.iter().all(|v| v.is_finite() && *v >= 0.0));
+                for (q, cov) in s.solutions.iter().flatten() {
+                    assert!(unit(q));
+                    if let Some(c) = cov {
+                        // Positive definite and symmetric, as the reader promises.
+                        assert!((c - c.transpose()).abs().max() <= 1e-12 * c.abs().max());
+                        assert!(c.cholesky().is_some(), "{c}");
                     }
                 }
             },
         );
-        let velocity = |b: &[u8]| read_velocity(b, "V.csv", &system, &mut epoch(), skip);
-        assert_eq!(
-            velocity(VELOCITY_CSV.as_bytes()).unwrap().times.times.len(),
-            3
-        );
-        fuzz(
+        fuzz_stream(
             &format!("velocity CSV{mode}"),
-            VELOCITY_CSV.as_bytes(),
+            VELOCITY_CSV,
+            3,
             seed + 30,
-            |b| {
-                let text = String::from_utf8_lossy(b);
-                match velocity(b) {
-                    Ok(s) => {
-                        check_times(&s.times, &text);
-                        for axis in &s.velocity_km_s {
-                            assert_eq!(axis.len(), s.times.times.len());
-                            assert!(axis.iter().all(|v| v.is_finite()));
-                        }
-                        true
-                    }
-                    Err(e) => {
-                        check_stream_error(&e, "V.csv", &text);
-                        false
-                    }
+            "V.csv",
+            |b| read_velocity(b, "V.csv", &system, &mut epoch(), skip),
+            |s| s.times.times.len(),
+            |s, text| {
+                check_times(&s.times, text);
+                for axis in &s.velocity_km_s {
+                    assert_eq!(axis.len(), s.times.times.len());
+                    assert!(axis.iter().all(|v| v.is_finite()));
                 }
             },
         );
-        let times = |b: &[u8]| read_query_times(b, "Q.csv", &mut epoch(), skip);
-        assert_eq!(times(TIMES_CSV.as_bytes()).unwrap().times.len(), 3);
-        fuzz(
+        fuzz_stream(
             &format!("query times CSV{mode}"),
-            TIMES_CSV.as_bytes(),
+            TIMES_CSV,
+            3,
             seed + 40,
-            |b| {
-                let text = String::from_utf8_lossy(b);
-                match times(b) {
-                    Ok(q) => {
-                        let n = q.times.len();
-                        assert!(q.times.iter().all(|t| t.is_finite()));
-                        assert_eq!((q.text.len(), q.lines.len()), (n, n));
-                        if let Some(ids) = &q.frame_ids {
-                            assert_eq!(ids.len(), n);
-                        }
-                        true
-                    }
-                    Err(e) => {
-                        check_stream_error(&e, "Q.csv", &text);
-                        false
-                    }
+            "Q.csv",
+            |b| read_query_times(b, "Q.csv", &mut epoch(), skip),
+            |q| q.times.len(),
+            |q, _| {
+                let n = q.times.len();
+                assert!(q.times.iter().all(|t| t.is_finite()));
+                assert_eq!((q.text.len(), q.lines.len()), (n, n));
+                if let Some(ids) = &q.frame_ids {
+                    assert_eq!(ids.len(), n);
                 }
             },
         );

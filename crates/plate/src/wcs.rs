@@ -47,7 +47,8 @@ pub enum WcsValue {
 }
 
 impl WcsValue {
-    /// The value field of its card, right-justified to column 30 (strings left-justified).
+    /// The value as its card writes it (`card` right-justifies it to column 30; a string is
+    /// quoted and padded to 20 characters, so it starts at column 11).
     fn field(&self) -> String {
         match self {
             Self::Logical(b) => (if *b { "T" } else { "F" }).to_owned(),
