@@ -308,6 +308,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let mut measured = Vec::new();
     let mut solved = 0usize;
     let mut refused = 0usize;
+    // The whole per-frame work (checks, unprojection, identification, result line), beside
+    // each line's `time_us` of the identification alone: what the Python bindings' one-thread
+    // `identify_many` is measured against (docs/performance.md).
+    let loop_start = Instant::now();
     for (index, frame) in file.frames.iter().enumerate() {
         if let Err(e) = file.check_frame(index, &name) {
             refused += 1;
@@ -377,6 +381,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             time_us: (time_us * 1000.0).round() / 1000.0,
         });
     }
+    let loop_us = loop_start.elapsed().as_secs_f64() * 1e6;
     let mut buf = Vec::new();
     for line in &lines {
         serde_json::to_writer(&mut buf, line)?;
@@ -389,9 +394,14 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         }
         None => std::io::stdout().write_all(&buf)?,
     }
+    let identify_us: f64 = lines.iter().map(|l| l.time_us).sum();
+    let per_frame = |us: f64| us / lines.len().max(1) as f64;
     eprintln!(
-        "identified {solved} of {} frames ({refused} refused for their input)",
-        lines.len()
+        "identified {solved} of {} frames ({refused} refused for their input): {:.2} us a \
+         frame, of which the identification {:.2} us",
+        lines.len(),
+        per_frame(loop_us),
+        per_frame(identify_us)
     );
     Ok(())
 }

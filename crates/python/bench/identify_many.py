@@ -4,11 +4,12 @@
 
 Simulates the frames (the tests' NumPy simulator: random attitudes, a 10 deg 1024 x 1024
 pinhole, stars to V 6.0, 0.1 px noise, fluxes), writes them as FRAMES.json and runs
-`boresight identify` on them (one thread; it times each frame's `Solver::identify` alone),
+`boresight identify` on them (one thread; it times each frame's `Solver::identify` alone, and
+prints the whole per-frame work: checks, unprojection, identification, result line),
 and `identify_many` on one and on two threads and a Python loop of `identify`, in `--repeat`
-rounds of all four (the fastest of each kept), and prints
-the time per frame of each and the ratios the issue's targets are about. Statuses are checked
-to agree frame by frame.
+paired rounds (the command line, then the three variants right after it), and prints the time
+per frame of each and the ratios the issue's targets are about, each taken within a round and
+summarised by the median over the rounds. Statuses are checked to agree frame by frame.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 import pathlib
+import re
 import subprocess
 import sys
 import tempfile
@@ -36,7 +38,7 @@ def main() -> None:
     p = argparse.ArgumentParser()
     p.add_argument("--frames", type=int, default=10000)
     p.add_argument("--bin", default=str(HERE.parents[2] / "target" / "release" / "boresight"))
-    p.add_argument("--repeat", type=int, default=3, help="rounds of every variant (the fastest of each kept)")
+    p.add_argument("--repeat", type=int, default=9, help="paired rounds: the command line, then every variant")
     args = p.parse_args()
 
     t0 = time.perf_counter()
@@ -52,9 +54,7 @@ def main() -> None:
         "threads=2": lambda: solver.identify_many(frames, fluxes=fluxes, threads=2),
         "loop": lambda: [solver.identify(c, flux=fl) for c, fl in zip(frames, fluxes)],
     }
-    best = {name: float("inf") for name in variants}
-    results = {}
-    rust_us = None
+    rounds = []  # per round: the CLI's us/frame, each variant's wall us/frame, the inner sum
     with tempfile.TemporaryDirectory() as tmp:
         path = pathlib.Path(tmp) / "frames.json"
         path.write_text(json.dumps({
@@ -62,38 +62,55 @@ def main() -> None:
             "frames": [{"id": i, "centroids": c.tolist(), "flux": fl.tolist()} for i, (c, fl) in enumerate(zip(frames, fluxes))],
         }))
         out = pathlib.Path(tmp) / "results.jsonl"
-        # Rounds of every variant in turn, the Rust one included, the fastest of each kept: a
-        # slow spell on a shared machine then costs one round of each rather than one variant.
+        # Paired rounds: the command line, then every variant at once after it. This VM's speed
+        # drifts by up to 40 % over tens of seconds, so a ratio is taken within a round (its
+        # two sides a second apart) and the rounds' ratios are summarised by their median.
         for _ in range(args.repeat):
-            subprocess.run([args.bin, "identify", "--frames", str(path), "--out", str(out), "--force"], check=True, capture_output=True)
+            cli = subprocess.run([args.bin, "identify", "--frames", str(path), "--out", str(out), "--force"], check=True, capture_output=True, text=True)
             lines = [json.loads(l) for l in out.read_text().splitlines()]
-            run_us = np.array([l["time_us"] for l in lines])
-            if rust_us is None or run_us.sum() < rust_us.sum():
-                rust_us = run_us
+            # Its summary line: the whole per-frame work (checks, unprojection, identification,
+            # result line), the same work as identify_many's, without the file's parsing.
+            whole = re.search(r": ([0-9.]+) us a frame, of which", cli.stderr)
+            if whole is None:
+                raise SystemExit(f"no per-frame time in boresight identify's summary: {cli.stderr!r}")
+            row = {"rust": float(np.mean([l["time_us"] for l in lines])), "rust_whole": float(whole.group(1))}
             for name, fn in variants.items():
                 t = time.perf_counter()
                 result = fn()
-                elapsed = time.perf_counter() - t
-                if elapsed < best[name]:
-                    best[name], results[name] = elapsed, result
-    rust_status = [l["status"] for l in lines]
-    one_s, two_s, loop_s = best["threads=1"], best["threads=2"], best["loop"]
-    one, two, loop = results["threads=1"], results["threads=2"], results["loop"]
-    for name, results in (("threads=1", one), ("threads=2", two), ("identify loop", loop)):
-        statuses = [r.status for r in results]
-        if statuses != rust_status:
-            raise SystemExit(f"{name}: statuses differ from boresight identify's")
+                row[name] = (time.perf_counter() - t) / len(frames) * 1e6
+                if [r.status for r in result] != [l["status"] for l in lines]:
+                    raise SystemExit(f"{name}: statuses differ from boresight identify's")
+                if name == "threads=1":
+                    # The identification's own time inside the bindings (each result's
+                    # `time_us`): the same call's Rust part, measured at the same moment.
+                    row["inner"] = sum(r.time_us for r in result) / len(frames)
+            rounds.append(row)
+    statuses = [l["status"] for l in lines]
     n = args.frames
-    rust = rust_us.sum() / n
-    print(f"solved {rust_status.count('solved')} of {n} frames (same status as the CLI on every frame)")
-    print(f"Rust Solver::identify (boresight identify, 1 thread): {rust:8.1f} us/frame (sum of per-frame times)")
-    print(f"identify_many, threads=1:                            {one_s / n * 1e6:8.1f} us/frame  ({one_s / n * 1e6 / rust:.2f}x Rust)")
-    print(f"identify_many, threads=2:                            {two_s / n * 1e6:8.1f} us/frame  ({two_s / n * 1e6 / rust:.2f}x Rust, {one_s / two_s:.2f}x faster than 1 thread)")
-    print(f"Python loop of identify():                           {loop_s / n * 1e6:8.1f} us/frame  ({loop_s / n * 1e6 / rust:.2f}x Rust)")
-    # The identification's own time inside the bindings (each result's `time_us`, in the
-    # fastest round): where the one-thread gap lies, in the bindings or in `Solver::identify` itself.
-    inner = sum(r.time_us for r in one) / n
-    print(f"  of which Solver::identify inside the bindings:     {inner:8.1f} us/frame  ({inner / rust:.2f}x Rust)")
+
+    def col(key):
+        return np.array([r[key] for r in rounds])
+
+    def spread(v):
+        return f"median {np.median(v):.2f}, range {v.min():.2f}-{v.max():.2f}"
+
+    rust, one, two, loop, inner = col("rust"), col("threads=1"), col("threads=2"), col("loop"), col("inner")
+    whole = col("rust_whole")
+    print(f"solved {statuses.count('solved')} of {n} frames (same status as the CLI on every frame, every round)")
+    print(f"{len(rounds)} paired rounds, us/frame as median (min-max):")
+    for label, v in (("Rust Solver::identify (boresight identify, 1 thread)", rust),
+                     ("Rust per-frame work (boresight identify, 1 thread)", whole),
+                     ("identify_many, threads=1", one), ("identify_many, threads=2", two),
+                     ("Python loop of identify()", loop),
+                     ("  Solver::identify inside identify_many, threads=1", inner)):
+        print(f"  {label:54s} {np.median(v):6.2f} ({v.min():.2f}-{v.max():.2f})")
+    print("ratios within each round:")
+    print(f"  identify_many threads=1 / Rust Solver::identify:     {spread(one / rust)}")
+    print(f"  identify_many threads=1 / Rust per-frame work:       {spread(one / whole)}")
+    print(f"  identify_many threads=1 / its own Solver::identify:  {spread(one / inner)}")
+    print(f"  Solver::identify in the bindings / in the CLI:       {spread(inner / rust)}")
+    print(f"  threads=1 / threads=2 (faster with two):             {spread(one / two)}")
+    print(f"  Python loop / Rust:                                  {spread(loop / rust)}")
 
 
 if __name__ == "__main__":

@@ -379,31 +379,37 @@ impl Solver {
             // time per frame against 1.10x for a Python loop of `identify`).
             // Each answer is turned into its result at once (the identification's diagnostics
             // dropped), so that 10,000 frames do not hold 10,000 `Identification`s.
+            // One chunk: its own solver and scratch.
+            let chunk_results = |c: usize, part: &[Frame], chunk: usize| {
+                let mut solver = self
+                    .solver()
+                    .map_err(|_| "the solver's parameters".to_owned())?;
+                let mut measured = Vec::new();
+                part.iter()
+                    .enumerate()
+                    .map(|(k, frame)| {
+                        self.run(&mut solver, &mut measured, frame)
+                            .map_err(|e| format!("frame {}: {e}", c * chunk + k))
+                    })
+                    .collect::<Result<Vec<_>, String>>()
+            };
             let work = || -> Result<Vec<PyIdentification>, String> {
                 let chunk = n.div_ceil(4 * rayon::current_num_threads()).max(1);
                 let parts: Vec<Vec<PyIdentification>> = input
                     .par_chunks(chunk)
                     .enumerate()
-                    .map(|(c, part)| {
-                        let mut solver = self
-                            .solver()
-                            .map_err(|_| "the solver's parameters".to_owned())?;
-                        let mut measured = Vec::new();
-                        part.iter()
-                            .enumerate()
-                            .map(|(k, frame)| {
-                                self.run(&mut solver, &mut measured, frame)
-                                    .map_err(|e| format!("frame {}: {e}", c * chunk + k))
-                            })
-                            .collect()
-                    })
+                    .map(|(c, part)| chunk_results(c, part, chunk))
                     .collect::<Result<_, String>>()?;
                 Ok(parts.into_iter().flatten().collect())
             };
             match threads {
                 None => work(),
+                // One thread is this one, not a pool's: a new thread starts on a fresh
+                // allocator arena and cold caches (one-thread wall time 1.19x of the
+                // identification's own, against 1.13x here; 2026-12-24, docs/performance.md).
+                Some(0 | 1) => chunk_results(0, &input, n.max(1)),
                 Some(t) => rayon::ThreadPoolBuilder::new()
-                    .num_threads(t.max(1))
+                    .num_threads(t)
                     .build()
                     .map_err(|e| format!("starting {t} threads: {e}"))?
                     .install(work),

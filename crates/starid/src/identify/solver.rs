@@ -591,9 +591,11 @@ impl<'db> Solver<'db> {
             predicted += 1;
             // One-axis variance of the prediction: the attitude covariance, and the focal
             // scale error, which moves a star in proportion to its distance from the axis.
-            let off_axis = v.x.hypot(v.y) / v.z;
+            // (The squared tangent of the off-axis angle, without `hypot`: a square root
+            // per predicted star for nothing.)
+            let off_axis2 = (v.x * v.x + v.y * v.y) / (v.z * v.z);
             let pred_var = 0.5 * (trace - v.dot(&(covariance * v))).max(0.0)
-                + (self.params.scale_sigma * off_axis).powi(2);
+                + self.params.scale_sigma * self.params.scale_sigma * off_axis2;
             let mut best: Option<(usize, f64)> = None;
             for (s, star) in stars.iter().enumerate() {
                 if self.used[s] {
