@@ -21,7 +21,7 @@ use rand::{Rng, RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use boresight_catalog::{Catalog, CatalogError, parse_hip_main, parse_hip2, write_bundled_csv};
-use boresight_detector::frames_file::{FrameEntry, FramesFile};
+use boresight_detector::frames_file::{FrameEntry, FrameTime, FramesFile};
 use boresight_detector::{GreyImage, MAX_DECODE_BYTES, MAX_IMAGE_SIDE_PX};
 use boresight_sim::scenario::Scenario;
 use boresight_telemetry::calibration::Calibration;
@@ -530,6 +530,8 @@ fn hostile_frames_json() {
                 flux: Some(vec![1000.0, 500.0, 250.0]),
                 prior_q: Some([1.0, 0.0, 0.0, 0.0]),
                 truth: Some(serde_json::json!({"hip": [1, 2, -1]})),
+                time: Some(FrameTime::Tag("2026-03-01T12:00:00.125 UTC".into())),
+                exposure_s: Some(0.03),
             },
             FrameEntry {
                 id: 1,
@@ -537,6 +539,8 @@ fn hostile_frames_json() {
                 flux: None,
                 prior_q: None,
                 truth: None,
+                time: Some(FrameTime::Seconds(12.5)),
+                exposure_s: None,
             },
         ],
     };

@@ -27,6 +27,7 @@ use boresight_telemetry::calibrate::{
 };
 use boresight_telemetry::calibration::ModelKind;
 use boresight_telemetry::identify::{Identified, IdentifyParams};
+use boresight_telemetry::streams::frame_times;
 use boresight_telemetry::system::System;
 use boresight_telemetry::telemetry::{Telemetry, read_telemetry};
 
@@ -46,7 +47,7 @@ pub struct Args {
     system: PathBuf,
     /// The telemetry CSV (one row per frame); or the sensor streams --tracker, --encoders,
     /// --camera (and --velocity).
-    #[arg(long, required_unless_present = "camera")]
+    #[arg(long, required_unless_present = "tracker")]
     telemetry: Option<PathBuf>,
     /// Camera stream CSV (`time, exposure_s, qw, qx, qy, qz`, optional frame_id, covariance or
     /// sigma columns), with --tracker and --encoders, instead of --telemetry.
@@ -74,7 +75,9 @@ pub struct Args {
     #[arg(long)]
     accept_poor_fit: bool,
     /// Centroids (FRAMES.json) for rows without a camera solution: identify their stars with
-    /// the predicted attitude as the prior cone.
+    /// the predicted attitude as the prior cone. With --tracker and --encoders instead of
+    /// --camera: the camera stream itself, each frame with its `time` (and `exposure_s`),
+    /// identified here at that instant.
     #[arg(long)]
     frames: Option<PathBuf>,
     /// Prior cone radius for `--frames`, degrees. Default: 1 around a first calibration's
@@ -143,7 +146,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         .telemetry
         .as_deref()
         .or(args.camera.as_deref())
-        .context("give --telemetry, or --tracker, --encoders and --camera")?;
+        .or(args.frames.as_deref())
+        .context("give --telemetry, or --tracker, --encoders and --camera (or --frames)")?;
     let mut inputs = output::Inputs::new()
         .with("--system", &args.system)
         .with_opt("--telemetry", args.telemetry.as_deref())
@@ -201,14 +205,56 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             rows = Some(telemetry);
             run
         }
-        (None, Some(camera_path)) => {
+        (None, camera_path) => {
             // The camera first: without an epoch in the system file, its first time tag is.
             let mut timeline = timeline(&system);
-            let camera = camera(camera_path, &system, &mut timeline, args.skip_bad_rows)?;
+            let (mut camera, frames) = match (camera_path, &args.frames) {
+                (Some(path), _) => (
+                    camera(path, &system, &mut timeline, args.skip_bad_rows)?,
+                    None,
+                ),
+                (None, Some(path)) => {
+                    // Each frame checked by the identification: a bad one refused alone.
+                    let (file, file_name) = read_frames(path, false)?;
+                    let camera = frame_times(&file, &file_name, &system, &mut timeline)?;
+                    (camera, Some((file, file_name)))
+                }
+                (None, None) => anyhow::bail!(
+                    "the sensor streams need a camera: --camera (its own solutions) or --frames \
+                     (centroids with their times, identified here)"
+                ),
+            };
             let (streams, mut skipped) =
                 read(&args.streams, &system, &mut timeline, args.skip_bad_rows)?;
             streams.check_overlap(&camera.times)?;
             skipped.extend(camera.times.skipped.iter().cloned());
+            if let Some((file, file_name)) = &frames {
+                let catalog = Catalog::bundled().context("loading the bundled catalogue")?;
+                let id = boresight_telemetry::identify::identify_frames(
+                    &mut camera,
+                    file,
+                    file_name,
+                    &system,
+                    &streams,
+                    &catalog,
+                    &identify_params(args),
+                )?;
+                for (frame_id, why) in &id.refused {
+                    eprintln!("{file_name}: frame id {frame_id} refused: {why}");
+                }
+                identified = Some(boresight_telemetry::identify::Identified::from(&id));
+                println!(
+                    "identified {} of {} frames from {file_name} ({} refitted against aberrated \
+                     catalogue directions, {} without a tracker and encoder sample, {} refused \
+                     for their input); prior: {}",
+                    id.solved,
+                    id.frames,
+                    id.aberration_refits,
+                    id.no_sample,
+                    id.refused.len(),
+                    id.prior
+                );
+            }
             // Without --terms, the default terms for streams (camera offset when the frames
             // move, breathing over an orbit); the latency loop re-samples at the offsets.
             let s = calibrate_streams(
@@ -257,7 +303,6 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             }
             s.run
         }
-        (None, None) => anyhow::bail!("give --telemetry, or --tracker, --encoders and --camera"),
     };
     let elapsed = started.elapsed().as_secs_f64();
     let out = folder.path();
@@ -297,6 +342,28 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
 
 /// Identifies the stars of the rows without a camera solution that `path` has frames for
 /// (`boresight_telemetry::identify::identify_missing`; this reads the files).
+/// Reads a FRAMES.json file, with its name: every frame checked (`whole`), or the header
+/// only (the frames are then checked one by one, and a bad one refused alone).
+fn read_frames(path: &Path, whole: bool) -> anyhow::Result<(FramesFile, String)> {
+    let file_name = path.display().to_string();
+    let text = crate::input::read_text(path, crate::input::FRAMES)?;
+    let frames = if whole {
+        FramesFile::from_json_str(&text, &file_name)?
+    } else {
+        FramesFile::parse(&text, &file_name)?
+    };
+    Ok((frames, file_name))
+}
+
+/// The identification flags.
+fn identify_params(args: &Args) -> IdentifyParams {
+    IdentifyParams {
+        prior_deg: args.prior_deg,
+        sigma_px: args.sigma_px,
+        mag_limit: args.mag_limit,
+    }
+}
+
 fn identify_missing(
     args: &Args,
     path: &Path,
@@ -304,17 +371,16 @@ fn identify_missing(
     telemetry: &mut Telemetry,
     params: &CalibrateParams,
 ) -> anyhow::Result<Identified> {
-    let file_name = path.display().to_string();
-    let text = crate::input::read_text(path, crate::input::FRAMES)?;
-    let frames = FramesFile::from_json_str(&text, &file_name)?;
+    let (frames, file_name) = read_frames(path, true)?;
     let catalog = Catalog::bundled().context("loading the bundled catalogue")?;
-    let id_params = IdentifyParams {
-        prior_deg: args.prior_deg,
-        sigma_px: args.sigma_px,
-        mag_limit: args.mag_limit,
-    };
     let identified = boresight_telemetry::identify::identify_missing(
-        system, telemetry, params, &frames, &file_name, &catalog, &id_params,
+        system,
+        telemetry,
+        params,
+        &frames,
+        &file_name,
+        &catalog,
+        &identify_params(args),
     )?;
     eprintln!(
         "identified {} of {} frames from {file_name} ({} rows without a camera solution have no frame there)",

@@ -95,6 +95,8 @@ pub fn run(args: &Args) -> Result<()> {
             flux: Some(detections.iter().map(|d| d.flux).collect()),
             prior_q: None,
             truth: Some(serde_json::json!({ "image": name })),
+            time: None,
+            exposure_s: None,
         });
     }
     let (width_px, height_px) = size.unwrap_or((0, 0));

@@ -170,6 +170,8 @@ fn frames_fill_in_rows_without_a_camera_solution() {
             ),
             prior_q: None,
             truth: None,
+            time: None,
+            exposure_s: None,
         });
     }
     let telemetry = dir.join("partial.csv");

@@ -197,6 +197,8 @@ impl SimFrame {
                 "n_true_in_view": self.in_view,
                 "n_false": self.false_stars,
             })),
+            time: None,
+            exposure_s: None,
         }
     }
 }

@@ -11,8 +11,9 @@
 //!   y down, origin at the top-left corner; pixel column `i` centred at `x = i + 0.5`).
 //! - The camera is the pinhole of [`CameraModel::pinhole`]: `f = (W/2) / tan(fov/2)`,
 //!   principal point at the image centre.
-//! - `epoch_year`, `flux`, `prior_q` (ICRS -> camera, scalar first `[w, x, y, z]`) and
-//!   `truth` are optional. Unknown top-level or per-frame keys (for example the metadata that
+//! - `epoch_year`, `flux`, `prior_q` (ICRS -> camera, scalar first `[w, x, y, z]`),
+//!   `truth`, and for a calibration from sensor streams `time` (a time tag with its scale,
+//!   or seconds since the system file's epoch) and `exposure_s`, are optional. Unknown top-level or per-frame keys (for example the metadata that
 //!   `make_frames.py` writes) are ignored.
 //!
 //! [`FramesFile::from_json_str`] parses and validates; errors name the source, and the line
@@ -55,6 +56,36 @@ pub struct FrameEntry {
     /// Whatever the generator knew (kept verbatim, never interpreted here).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub truth: Option<serde_json::Value>,
+    /// The frame's time as the camera stamps it, for a calibration from sensor streams
+    /// (`boresight calibrate --tracker ... --frames`): a time tag with its scale
+    /// (`"2026-03-01T12:00:00.125 UTC"`) or seconds since the system file's epoch; read by
+    /// the telemetry crate's timeline, not here.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub time: Option<FrameTime>,
+    /// The exposure, seconds (with `time`; absent: 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub exposure_s: Option<f64>,
+}
+
+/// A frame's `time`: a time tag with its scale, or seconds since an epoch.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum FrameTime {
+    /// Seconds since the system file's epoch.
+    Seconds(f64),
+    /// A time tag, ISO 8601 and a time scale (`2026-03-01T12:00:00.125 UTC`).
+    Tag(String),
+}
+
+impl FrameTime {
+    /// As the text of a telemetry time cell (seconds in the shortest form that reads back
+    /// to the same `f64`).
+    pub fn cell_text(&self) -> String {
+        match self {
+            Self::Seconds(s) => s.to_string(),
+            Self::Tag(t) => t.clone(),
+        }
+    }
 }
 
 impl FrameEntry {
@@ -289,6 +320,16 @@ impl FramesFile {
             if let Some((k, v)) = flux.iter().enumerate().find(|(_, v)| !v.is_finite()) {
                 return Err(bad("flux", format!("flux {k} = {v}"), "a finite number"));
             }
+        }
+        if let Some(e) = frame.exposure_s
+            && !(e.is_finite() && e >= 0.0)
+        {
+            return Err(bad("exposure_s", e.to_string(), "an exposure >= 0 seconds"));
+        }
+        if let Some(FrameTime::Seconds(t)) = frame.time
+            && !t.is_finite()
+        {
+            return Err(bad("time", t.to_string(), "a finite number of seconds"));
         }
         if let Some(q) = frame.prior_q {
             let norm = q.iter().map(|c| c * c).sum::<f64>().sqrt();

@@ -183,7 +183,14 @@ fn report(
         a.down_weighted.len(),
         a.without_camera.len()
     );
-    if let Some(id) = identified {
+    if let Some(id) = identified.filter(|id| id.camera_stream) {
+        let _ = writeln!(
+            o,
+            "Star identification of the camera stream (`{}`, each frame at its time): {} of {} \
+             frames solved. Prior: {}.\n",
+            id.file, id.solved, id.tried, id.prior
+        );
+    } else if let Some(id) = identified {
         let _ = writeln!(
             o,
             "Star identification of the rows without a camera solution (`{}`): {} of {} frames \

@@ -325,3 +325,179 @@ fn the_stream_export_calibrates_to_the_truth() {
     }
     fs::remove_dir_all(&e.dir).unwrap();
 }
+
+/// The camera stream as centroids to identify here (`calibrate --frames`): each camera frame
+/// of the export rendered from the catalogue at its true mid-exposure (the true camera
+/// attitude of the campaign's own frame truth), every star at its apparent direction
+/// (aberrated to the observer's velocity there), 0.1 px of noise, brightest first, with the
+/// camera's stamp as `time`. Identified in the nominal chain's cone and refitted against the
+/// aberrated catalogue directions, the frames calibrate to the issue's targets, as the
+/// camera's own solutions do; without the velocity (no refit, aberration off) they do not.
+#[test]
+fn frames_identified_here_calibrate_to_the_truth() {
+    use boresight_detector::CameraModel;
+    use boresight_detector::frames_file::{FrameEntry, FrameTime, FramesFile};
+    use boresight_frames::aberration::aberrate;
+    use boresight_frames::{Icrs, UnitVector};
+    use boresight_telemetry::identify::{IdentifyParams, identify_frames};
+    use boresight_telemetry::streams::frame_times;
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Normal};
+
+    let e = export(&scenario_text(), "frames");
+    let r = read_back(&e.dir, true);
+    let scenario = e.campaign.scenario();
+    let spec = &scenario.camera;
+    let (fov_deg, width, height) = (
+        spec.fov_deg.get(),
+        spec.width_px.get() as u32,
+        spec.height_px.get() as u32,
+    );
+    let camera_model = CameraModel::pinhole(width, height, fov_deg).unwrap();
+    let catalog = boresight_catalog::Catalog::bundled().unwrap();
+    let epoch_year = 2026.16;
+    let stars = boresight_starid::reference_stars(&catalog, epoch_year, 6.5);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    let noise = Normal::new(0.0, 0.1).unwrap();
+    let mut truths = Vec::new();
+    let mut frames = Vec::new();
+    for (i, &stamp) in r.camera.times.times.iter().enumerate() {
+        let k = i as u64;
+        let truth = e
+            .campaign
+            .frame_truth(k, &mut boresight_sim::truth::frame_rng(scenario.seed, k));
+        let beta = r
+            .streams
+            .sample(&r.system, truth.time_s)
+            .unwrap()
+            .beta
+            .unwrap();
+        let mut seen: Vec<([f64; 2], f64)> = stars
+            .iter()
+            .filter_map(|s| {
+                let apparent = aberrate(s.direction.as_vector(), &beta);
+                let v = truth
+                    .camera_true
+                    .apply(&UnitVector::<Icrs>::from_unit_unchecked(apparent));
+                let p = camera_model.project(&v)?;
+                let inside = (0.0..f64::from(width)).contains(&p[0])
+                    && (0.0..f64::from(height)).contains(&p[1]);
+                inside.then(|| {
+                    let n = [noise.sample(&mut rng), noise.sample(&mut rng)];
+                    ([p[0] + n[0], p[1] + n[1]], s.v_mag)
+                })
+            })
+            .collect();
+        seen.sort_by(|a, b| a.1.total_cmp(&b.1));
+        frames.push(FrameEntry {
+            id: r.camera.frame_ids[i],
+            centroids: seen.iter().map(|s| s.0).collect(),
+            flux: Some(seen.iter().map(|s| 10f64.powf(-0.4 * s.1)).collect()),
+            prior_q: None,
+            truth: None,
+            time: Some(FrameTime::Seconds(stamp)),
+            exposure_s: Some(r.camera.exposure_s[i]),
+        });
+        truths.push((truth.camera_true, seen.len()));
+    }
+    let file = FramesFile {
+        fov_deg,
+        width_px: width,
+        height_px: height,
+        epoch_year: Some(epoch_year),
+        frames,
+    };
+    // The same file through its JSON text, as the command line reads it.
+    let file = FramesFile::from_json_str(&file.to_json_string(), "frames.json").unwrap();
+    let identify = |r: &ReadBack| {
+        let mut timeline = Timeline::at(r.system.streams.epoch.unwrap());
+        let mut camera = frame_times(&file, "frames.json", &r.system, &mut timeline).unwrap();
+        // The stamps read back bit for bit.
+        assert_eq!(camera.times.times, r.camera.times.times);
+        let id = identify_frames(
+            &mut camera,
+            &file,
+            "frames.json",
+            &r.system,
+            &r.streams,
+            &catalog,
+            &IdentifyParams::default(),
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        (camera, id)
+    };
+    let (camera, id) = identify(&r);
+    // Every frame of 4 or more stars is identified (3-star frames when their geometry allows),
+    // each refitted against the aberrated catalogue directions, and every solution is the true
+    // attitude within 5 of its sigmas on each camera axis (the identification's covariance;
+    // 0.1 px is 1.8 arcsec a star, a roll from 3 close stars is known to 100 arcsec or so).
+    let four = truths.iter().filter(|t| t.1 >= 4).count();
+    let solved_four = camera
+        .solutions
+        .iter()
+        .zip(&truths)
+        .filter(|(s, t)| s.is_some() && t.1 >= 4)
+        .count();
+    eprintln!(
+        "{} of {} frames identified ({solved_four} of the {four} with 4 or more stars), {} \
+         refitted for aberration",
+        id.solved, id.frames, id.aberration_refits
+    );
+    assert_eq!(solved_four, four);
+    assert_eq!(id.aberration_refits, id.solved);
+    assert!(id.refused.is_empty() && id.no_sample == 0, "{id:?}");
+    let mut across = 0.0;
+    for (s, (truth, _)) in camera.solutions.iter().zip(&truths) {
+        let Some((q, cov)) = s else { continue };
+        let cov = cov.expect("the identification's covariance");
+        // The error rotation in camera axes (x, y across the boresight, z roll).
+        let d = (q * truth.quaternion().inverse()).scaled_axis();
+        for k in 0..3 {
+            let sigma = cov[(k, k)].sqrt();
+            assert!(
+                d[k].abs() < 5.0 * sigma,
+                "axis {k}: {} arcsec, sigma {} arcsec",
+                d[k] * ARCSEC_PER_RAD,
+                sigma * ARCSEC_PER_RAD
+            );
+        }
+        across += (d.x * d.x + d.y * d.y) * ARCSEC_PER_RAD * ARCSEC_PER_RAD;
+    }
+    let across = (across / id.solved as f64).sqrt();
+    eprintln!("identified attitudes against the truth: {across:.3} arcsec RMS across the axis");
+
+    let with_frames = ReadBack {
+        system: r.system,
+        camera,
+        streams: r.streams.clone(),
+        queries: r.queries.clone(),
+    };
+    let run = calibrate_run(&with_frames, &["camera-offset", "breathing"]);
+    let (dt_ms, dt_sigma_ms) = term(&run.calibration, "camera_time_offset");
+    let (bore, roll) = held_out_rms(&with_frames, &run.calibration, &e.truth);
+    eprintln!(
+        "from the frames: camera offset {dt_ms:.4} +- {dt_sigma_ms:.4} ms (truth -25); \
+         held-out boresight {bore:.3} arcsec, roll {roll:.3} arcsec RMS"
+    );
+    assert!((dt_ms + 25.0).abs() < 0.2, "{dt_ms} ms");
+    assert!(bore < 1.5, "{bore}");
+    assert!(roll < 10.0, "{roll}");
+
+    // Without the velocity stream: no refit, aberration off, and the held-out error is past
+    // the target (the frames' attitudes are apparent, off by up to 25 arcsec).
+    let still = read_back(&e.dir, false);
+    let (camera, id) = identify(&still);
+    assert_eq!(id.aberration_refits, 0);
+    let without = ReadBack { camera, ..still };
+    let (bore_off, _) = held_out_rms(
+        &without,
+        &calibrate(&without, &["camera-offset", "breathing"]),
+        &e.truth,
+    );
+    eprintln!("without the velocity: held-out boresight {bore_off:.3} arcsec RMS");
+    assert!(
+        bore_off > 1.5 * bore && bore_off > 1.5,
+        "{bore_off} against {bore}"
+    );
+    fs::remove_dir_all(&e.dir).unwrap();
+}

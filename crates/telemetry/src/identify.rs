@@ -13,14 +13,19 @@ use std::collections::HashMap;
 
 use boresight_calib::CalibratedModel;
 use boresight_catalog::Catalog;
-use boresight_detector::frames_file::FramesFile;
-use boresight_detector::{DetectorError, measured_stars};
+use boresight_detector::frames_file::{FrameEntry, FramesFile};
+use boresight_detector::{CameraModel, DetectorError, measured_stars};
+use boresight_frames::aberration::aberrate;
 use boresight_frames::gimbal::GimbalAngles;
 use boresight_frames::misalignment::ChainErrors;
-use boresight_frames::{ARCSEC_PER_RAD, RAD_PER_DEG};
-use boresight_starid::{FieldOfView, IdentificationSky, Prior, Solver, SolverParams, StarIdError};
+use boresight_frames::{ARCSEC_PER_RAD, RAD_PER_DEG, UnitVector};
+use boresight_starid::attitude::{Observation as StarObservation, quest};
+use boresight_starid::{
+    FieldOfView, IdentificationSky, MeasuredStar, Prior, Solver, SolverParams, StarIdError,
+};
 
 use crate::calibrate::{CalibrateParams, calibrate};
+use crate::streams::{CameraStream, Streams};
 use crate::system::System;
 use crate::telemetry::Telemetry;
 
@@ -59,6 +64,30 @@ pub struct Identified {
     pub absent: usize,
     /// Where the prior came from, with its cone radius (for the report).
     pub prior: String,
+    /// The frames file was the camera stream itself ([`identify_frames`]), not a supplement
+    /// to a telemetry file's rows.
+    pub camera_stream: bool,
+}
+
+impl From<&FramesIdentified> for Identified {
+    fn from(id: &FramesIdentified) -> Self {
+        Self {
+            file: id.file.clone(),
+            tried: id.frames,
+            solved: id.solved,
+            absent: 0,
+            prior: format!(
+                "{}; {} frames refitted against the catalogue directions aberrated to the \
+                 observer's velocity, {} without a tracker and encoder sample at their time, \
+                 {} refused for their input",
+                id.prior,
+                id.aberration_refits,
+                id.no_sample,
+                id.refused.len()
+            ),
+            camera_stream: true,
+        }
+    }
 }
 
 /// Why the identification could not run (a frame that does not identify is not an error).
@@ -85,6 +114,73 @@ pub enum IdentifyError {
     },
 }
 
+/// The frames file's camera.
+fn frames_camera(frames: &FramesFile, frames_name: &str) -> Result<CameraModel, IdentifyError> {
+    frames.camera().map_err(|source| IdentifyError::Camera {
+        file: frames_name.to_owned(),
+        source,
+    })
+}
+
+/// An identification error of `frames_name` at `context`.
+fn star_id(frames_name: &str, context: String) -> impl FnOnce(StarIdError) -> IdentifyError {
+    let file = frames_name.to_owned();
+    move |source| IdentifyError::StarId {
+        file,
+        context,
+        source,
+    }
+}
+
+/// The identification database of the frames' camera: `catalog` to `mag_limit` at the
+/// frames' epoch (default 2025.0).
+fn frames_sky(
+    camera: &CameraModel,
+    frames: &FramesFile,
+    frames_name: &str,
+    catalog: &Catalog,
+    params: &IdentifyParams,
+) -> Result<IdentificationSky, IdentifyError> {
+    let epoch = frames.epoch_year.unwrap_or(2025.0);
+    let field = FieldOfView::from_focal_px(
+        f64::from(camera.width_px()),
+        f64::from(camera.height_px()),
+        camera.focal_px(),
+    )
+    .map_err(star_id(frames_name, "database".into()))?;
+    IdentificationSky::build(catalog, epoch, params.mag_limit, field)
+        .map_err(star_id(frames_name, "database".into()))
+}
+
+/// A frame's centroids as measured stars (magnitudes from their fluxes).
+fn frame_stars(
+    camera: &CameraModel,
+    frame: &FrameEntry,
+    params: &IdentifyParams,
+    out: &mut Vec<MeasuredStar>,
+) {
+    measured_stars(
+        camera,
+        frame
+            .centroids
+            .iter()
+            .enumerate()
+            .map(|(i, &c)| (c, frame.flux_magnitude(i))),
+        params.sigma_px,
+        out,
+    );
+}
+
+/// The nominal chain (no misalignment): the prior when nothing is calibrated yet.
+fn nominal_chain(system: &System) -> CalibratedModel {
+    CalibratedModel {
+        terms: Default::default(),
+        values: Default::default(),
+        mounts: system.mounts,
+        chain: ChainErrors::default(),
+    }
+}
+
 /// Identifies the rows of `telemetry` without a camera solution that `frames` (named
 /// `frames_name`) has centroids for, filling in their camera attitude and sigmas; see the
 /// module notes. `catalog` is the star catalogue at any epoch (propagated to the frames').
@@ -97,17 +193,7 @@ pub fn identify_missing(
     catalog: &Catalog,
     params: &IdentifyParams,
 ) -> Result<Identified, IdentifyError> {
-    let camera = frames.camera().map_err(|source| IdentifyError::Camera {
-        file: frames_name.to_owned(),
-        source,
-    })?;
-    let star_id = |context: String| {
-        move |source| IdentifyError::StarId {
-            file: frames_name.to_owned(),
-            context,
-            source,
-        }
-    };
+    let camera = frames_camera(frames, frames_name)?;
     // A first calibration on the rows that have a camera solution gives the prior; without
     // one, the nominal chain does (a misalignment of a degree or two: a wider cone).
     // (Its error only says that the nominal chain is used: no source name needed.)
@@ -122,12 +208,7 @@ pub fn identify_missing(
             ),
         ),
         Err(_) => (
-            CalibratedModel {
-                terms: Default::default(),
-                values: Default::default(),
-                mounts: system.mounts,
-                chain: ChainErrors::default(),
-            },
+            nominal_chain(system),
             params.prior_deg.unwrap_or(3.0),
             "the nominal chain (too few rows with a camera solution to calibrate first)".into(),
         ),
@@ -151,21 +232,14 @@ pub fn identify_missing(
         solved: 0,
         absent: missing.len() - todo.len(),
         prior: format!("{prior}, cone radius {radius_deg} deg"),
+        camera_stream: false,
     };
     if todo.is_empty() {
         return Ok(identified);
     }
-    let epoch = frames.epoch_year.unwrap_or(2025.0);
-    let field = FieldOfView::from_focal_px(
-        f64::from(camera.width_px()),
-        f64::from(camera.height_px()),
-        camera.focal_px(),
-    )
-    .map_err(star_id("database".into()))?;
-    let sky = IdentificationSky::build(catalog, epoch, params.mag_limit, field)
-        .map_err(star_id("database".into()))?;
-    let mut solver =
-        Solver::new(sky.database(), SolverParams::default()).map_err(star_id("solver".into()))?;
+    let sky = frames_sky(&camera, frames, frames_name, catalog, params)?;
+    let mut solver = Solver::new(sky.database(), SolverParams::default())
+        .map_err(star_id(frames_name, "solver".into()))?;
     let mut measured = Vec::new();
     for (row_index, frame_index) in todo {
         let (Some(row), Some(frame)) = (
@@ -174,16 +248,7 @@ pub fn identify_missing(
         ) else {
             continue;
         };
-        measured_stars(
-            &camera,
-            frame
-                .centroids
-                .iter()
-                .enumerate()
-                .map(|(i, &c)| (c, frame.flux_magnitude(i))),
-            params.sigma_px,
-            &mut measured,
-        );
+        frame_stars(&camera, frame, params, &mut measured);
         let angles = GimbalAngles::new(row.outer_deg * RAD_PER_DEG, row.inner_deg * RAD_PER_DEG)
             .unwrap_or(GimbalAngles::zero());
         let prior = Prior {
@@ -192,7 +257,7 @@ pub fn identify_missing(
         };
         let id = solver
             .identify(&measured, Some(&prior))
-            .map_err(star_id(format!("frame id {}", frame.id)))?;
+            .map_err(star_id(frames_name, format!("frame id {}", frame.id)))?;
         if let Some(solution) = id.identified() {
             identified.solved += 1;
             row.camera = Some(solution.attitude);
@@ -201,4 +266,112 @@ pub fn identify_missing(
         }
     }
     Ok(identified)
+}
+
+/// What the identification of a FRAMES.json camera stream did ([`identify_frames`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FramesIdentified {
+    /// The frames file's name.
+    pub file: String,
+    /// Its frames.
+    pub frames: usize,
+    /// Frames identified.
+    pub solved: usize,
+    /// Of those, the ones refitted against aberrated catalogue directions (a velocity sample
+    /// at the frame's time).
+    pub aberration_refits: usize,
+    /// Frames with no tracker or encoder sample at their time (left to the streams' skip
+    /// reasons: no prior to identify in).
+    pub no_sample: usize,
+    /// Frames refused for their input (frame id, why), e.g. a centroid off the image.
+    pub refused: Vec<(u64, String)>,
+    /// The prior (for the report).
+    pub prior: String,
+}
+
+/// Identifies the frames of a FRAMES.json camera stream (`camera`, from
+/// [`crate::streams::frame_times`] on the same `frames`), filling in its solutions.
+///
+/// Each frame is identified in the cone (`prior_deg`, default 3 degrees) around the nominal
+/// chain's camera attitude at its stamped time (the tracker and encoders interpolated there).
+/// With a velocity stream, an identified frame's attitude is refitted (QUEST, the same
+/// matched stars and weights) against the catalogue directions aberrated to the observer's
+/// velocity at that time: the camera sees apparent directions, so this is its geometric
+/// attitude and nothing corrects it afterwards ([`crate::streams::CameraSource`]). The
+/// covariance is the identification's.
+#[allow(clippy::too_many_arguments)]
+pub fn identify_frames(
+    camera: &mut CameraStream,
+    frames: &FramesFile,
+    frames_name: &str,
+    system: &System,
+    streams: &Streams,
+    catalog: &Catalog,
+    params: &IdentifyParams,
+) -> Result<FramesIdentified, IdentifyError> {
+    let model = frames_camera(frames, frames_name)?;
+    let radius_deg = params.prior_deg.unwrap_or(3.0);
+    let nominal = nominal_chain(system);
+    let mut out = FramesIdentified {
+        file: frames_name.to_owned(),
+        frames: frames.frames.len(),
+        solved: 0,
+        aberration_refits: 0,
+        no_sample: 0,
+        refused: Vec::new(),
+        prior: format!("the nominal chain at each frame's time, cone radius {radius_deg} deg"),
+    };
+    let sky = frames_sky(&model, frames, frames_name, catalog, params)?;
+    let db = sky.database();
+    let mut solver =
+        Solver::new(db, SolverParams::default()).map_err(star_id(frames_name, "solver".into()))?;
+    let mut measured = Vec::new();
+    for (k, frame) in frames.frames.iter().enumerate() {
+        let (Some(&stamp), Some(slot)) = (camera.times.times.get(k), camera.solutions.get_mut(k))
+        else {
+            break;
+        };
+        if let Err(e) = frames.check_frame(k, frames_name) {
+            out.refused.push((frame.id, e.to_string()));
+            continue;
+        }
+        let Ok(sample) = streams.sample(system, stamp) else {
+            out.no_sample += 1;
+            continue;
+        };
+        frame_stars(&model, frame, params, &mut measured);
+        let prior = Prior {
+            attitude: nominal.predict_at(&sample.tracker, &sample.angles),
+            radius_rad: radius_deg * RAD_PER_DEG,
+        };
+        let id = solver
+            .identify(&measured, Some(&prior))
+            .map_err(star_id(frames_name, format!("frame id {}", frame.id)))?;
+        let Some(solution) = id.identified() else {
+            continue;
+        };
+        out.solved += 1;
+        let mut attitude = solution.attitude;
+        if let Some(beta) = &sample.beta {
+            let observations: Vec<StarObservation> = solution
+                .matched
+                .iter()
+                .filter_map(|m| {
+                    let natural = db.direction(m.catalog)?;
+                    let star = measured.get(m.measured)?;
+                    Some(StarObservation::new(
+                        UnitVector::from_unit_unchecked(aberrate(natural.as_vector(), beta)),
+                        star.direction,
+                        star.sigma_rad,
+                    ))
+                })
+                .collect();
+            if let Ok(refit) = quest(&observations) {
+                attitude = refit.attitude;
+                out.aberration_refits += 1;
+            }
+        }
+        *slot = Some((*attitude.quaternion(), Some(solution.covariance)));
+    }
+    Ok(out)
 }

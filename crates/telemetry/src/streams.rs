@@ -54,6 +54,8 @@ use boresight_frames::{
     ARCSEC_PER_RAD, Camera, Icrs, RAD_PER_DEG, Rotation, StarTracker, UnitVector,
 };
 
+use boresight_detector::frames_file::FramesFile;
+
 use crate::ephemeris::earth_barycentric_velocity_km_s;
 use crate::system::{AberrationOutput, System, VelocityReference};
 use crate::telemetry::{BadRow, QUATERNION_NORM_TOLERANCE, TelemetryError};
@@ -80,6 +82,22 @@ pub enum StreamError {
         source_name: String,
         /// Its good rows.
         rows: usize,
+    },
+    /// A frame of a FRAMES.json file given as the camera stream.
+    #[error("{source_name}: frame {index} (id {id}), field `{field}`: {found}: {reason}")]
+    BadFrame {
+        /// The file.
+        source_name: String,
+        /// Position of the frame in `frames` (0-based).
+        index: usize,
+        /// Its `id`.
+        id: u64,
+        /// The field.
+        field: &'static str,
+        /// The value found (shortened).
+        found: String,
+        /// What was wrong and what was expected.
+        reason: String,
     },
     /// Two streams' time spans do not overlap.
     #[error(
@@ -240,6 +258,36 @@ pub struct CameraStream {
     pub frame_ids: Vec<u64>,
     /// The camera's own solution (ICRS to camera) and its covariance (camera axes, rad^2).
     pub solutions: Vec<Option<CameraFix>>,
+    /// Where the solutions come from, which says how they stand to aberration.
+    pub source: CameraSource,
+}
+
+/// Where a camera stream's solutions come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CameraSource {
+    /// The camera's own (a camera CSV): aberration as the system file's `camera_aberration`
+    /// says.
+    Reported,
+    /// Identified here from a FRAMES.json file's centroids ([`crate::identify::identify_frames`]):
+    /// with a velocity stream, fitted against the catalogue directions aberrated to the
+    /// observer's velocity, so geometric already.
+    IdentifiedHere,
+}
+
+impl CameraStream {
+    /// Refuses an empty stream and sets the interval statistics (a single frame has none).
+    fn finish(mut self, system: &System) -> Result<Self, StreamError> {
+        if self.times.times.is_empty() {
+            return Err(StreamError::TooShort {
+                source_name: self.times.source_name.clone(),
+                rows: 0,
+            });
+        }
+        if self.times.times.len() >= 2 {
+            self.times.finish(system.streams.gap_factor)?;
+        }
+        Ok(self)
+    }
 }
 
 /// A camera frame's own solution: ICRS to camera, and its covariance (camera axes, rad^2)
@@ -446,6 +494,7 @@ pub fn read_camera(
         lines: Vec::new(),
         frame_ids: Vec::new(),
         solutions: Vec::new(),
+        source: CameraSource::Reported,
     };
     let mut index = 0u64;
     let rad2 = 1.0 / (ARCSEC_PER_RAD * ARCSEC_PER_RAD);
@@ -455,22 +504,9 @@ pub fn read_camera(
         let t = row.time(0, timeline)?;
         s.times.check(row, 0, t)?;
         let exposure = row.number(1)?;
-        if exposure < 0.0 {
+        if let Some(why) = exposure_problem(exposure, t.0, s.times.times.last().copied()) {
             let v = row.text(1)?.unwrap_or("");
-            return Err(row.bad("exposure_s", v, "expected an exposure >= 0 seconds"));
-        }
-        if let Some(&last) = s.times.times.last()
-            && exposure > t.0 - last
-        {
-            let v = row.text(1)?.unwrap_or("");
-            return Err(row.bad(
-                "exposure_s",
-                v,
-                format!(
-                    "the exposure is longer than the {} s since the previous frame",
-                    t.0 - last
-                ),
-            ));
+            return Err(row.bad("exposure_s", v, why));
         }
         let frame_id = match row.text(6)? {
             Some(text) => text
@@ -523,16 +559,92 @@ pub fn read_camera(
         Ok(())
     })?;
     s.times.skipped = skipped;
-    if s.times.times.is_empty() {
-        return Err(StreamError::TooShort {
+    s.finish(system)
+}
+
+/// What is wrong with a frame's exposure `exposure` at time `t` after a frame at `last`:
+/// negative (or not a number), or longer than the gap since that frame.
+fn exposure_problem(exposure: f64, t: f64, last: Option<f64>) -> Option<String> {
+    if exposure.is_nan() || exposure < 0.0 {
+        return Some("expected an exposure >= 0 seconds".into());
+    }
+    match last {
+        Some(last) if exposure > t - last => Some(format!(
+            "the exposure is longer than the {} s since the previous frame",
+            t - last
+        )),
+        _ => None,
+    }
+}
+
+/// The camera stream of a FRAMES.json file's frames, before their identification
+/// ([`crate::identify::identify_frames`] fills in the solutions): each frame's `time` on
+/// `timeline` (a time tag with its scale, or seconds since the epoch), its `exposure_s`
+/// (absent: 0), its `id`; `lines` hold each frame's position in `frames`, from 1. A frame
+/// without a time, a time that does not read, goes backwards or repeats, or an exposure
+/// longer than the gap since the previous frame is an error naming the frame.
+pub fn frame_times(
+    frames: &FramesFile,
+    source_name: &str,
+    system: &System,
+    timeline: &mut Timeline,
+) -> Result<CameraStream, StreamError> {
+    let mut s = CameraStream {
+        times: StreamTimes::new(source_name),
+        exposure_s: Vec::with_capacity(frames.frames.len()),
+        lines: Vec::with_capacity(frames.frames.len()),
+        frame_ids: Vec::with_capacity(frames.frames.len()),
+        solutions: Vec::with_capacity(frames.frames.len()),
+        source: CameraSource::IdentifiedHere,
+    };
+    for (index, frame) in frames.frames.iter().enumerate() {
+        let bad = |field: &'static str, found: String, reason: String| StreamError::BadFrame {
             source_name: source_name.to_owned(),
-            rows: 0,
-        });
+            index,
+            id: frame.id,
+            field,
+            found: crate::limits::echo(&found),
+            reason,
+        };
+        let Some(time) = &frame.time else {
+            return Err(bad(
+                "time",
+                "nothing".into(),
+                "a calibration from sensor streams needs each frame's time (a time tag with its \
+                 scale, or seconds since the system file's epoch)"
+                    .into(),
+            ));
+        };
+        let text = time.cell_text();
+        let t = timeline
+            .parse_cell(&text)
+            .map_err(|e| bad("time", text.clone(), e))?;
+        if let Some(&last) = s.times.times.last()
+            && t.0 <= last
+        {
+            let what = if t.0 == last {
+                "repeated time"
+            } else {
+                "time goes backwards"
+            };
+            return Err(bad(
+                "time",
+                text,
+                format!("{what} (previous frame: {last} s since the epoch)"),
+            ));
+        }
+        let exposure = frame.exposure_s.unwrap_or(0.0);
+        if let Some(why) = exposure_problem(exposure, t.0, s.times.times.last().copied()) {
+            return Err(bad("exposure_s", exposure.to_string(), why));
+        }
+        let line = index as u64 + 1;
+        s.times.push(line, t);
+        s.exposure_s.push(exposure);
+        s.lines.push(line);
+        s.frame_ids.push(frame.id);
+        s.solutions.push(None);
     }
-    if s.times.times.len() >= 2 {
-        s.times.finish(system.streams.gap_factor)?;
-    }
-    Ok(s)
+    s.finish(system)
 }
 
 const VELOCITY: Schema = Schema {
@@ -947,8 +1059,21 @@ impl Streams {
             observations: Vec::with_capacity(camera.times.times.len()),
             lines: Vec::with_capacity(camera.times.times.len()),
             skipped: Vec::new(),
-            aberration: self.aberration(system),
+            aberration: match (self.aberration(system), camera.source) {
+                (
+                    AberrationApplied::On {
+                        tracker_corrected, ..
+                    },
+                    CameraSource::IdentifiedHere,
+                ) => AberrationApplied::On {
+                    tracker_corrected,
+                    camera_corrected: true,
+                },
+                (a, _) => a,
+            },
         };
+        let correct_camera = camera.source == CameraSource::Reported
+            && system.streams.camera_aberration == AberrationOutput::Uncorrected;
         let camera_axis = UnitVector::from_unit_unchecked(system.streams.camera_boresight);
         for (k, &stamp) in camera.times.times.iter().enumerate() {
             let t = stamp + camera_offset_s;
@@ -966,7 +1091,7 @@ impl Streams {
             let camera_solution = camera.solutions[k].map(|(q, cov)| {
                 let mut attitude: Rotation<Icrs, Camera> = Rotation::from_quaternion_unchecked(q);
                 if let Some(b) = &sample.beta
-                    && system.streams.camera_aberration == AberrationOutput::Uncorrected
+                    && correct_camera
                 {
                     attitude = correct_attitude(&attitude, &camera_axis, b);
                 }

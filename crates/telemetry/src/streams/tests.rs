@@ -858,3 +858,128 @@ fn default_terms_turn_the_camera_offset_on_when_the_frames_move() {
     assert!(!terms.camera_time_offset, "{why:?}");
     assert!(why[0].starts_with("camera-offset off"), "{why:?}");
 }
+
+/// A FRAMES.json camera stream: times as tags or seconds read onto the timeline, and every
+/// bad frame refused naming the frame, its id and the field.
+#[test]
+fn frame_times_read_the_frames_and_refuse_bad_ones_by_name() {
+    use boresight_detector::frames_file::{FrameEntry, FrameTime, FramesFile};
+    let system = system("");
+    let entry = |id: u64, time: Option<FrameTime>, exposure_s: Option<f64>| FrameEntry {
+        id,
+        centroids: vec![[10.0, 20.0]],
+        flux: None,
+        prior_q: None,
+        truth: None,
+        time,
+        exposure_s,
+    };
+    let file = |frames: Vec<FrameEntry>| FramesFile {
+        fov_deg: 5.0,
+        width_px: 1024,
+        height_px: 1024,
+        epoch_year: None,
+        frames,
+    };
+    let epoch = system.streams.epoch.expect("the test system has an epoch");
+    let read = |f: &FramesFile| frame_times(f, "f.json", &system, &mut Timeline::at(epoch));
+    // A tag 2.5 s after the epoch, in TAI (37 s ahead of UTC), and seconds.
+    let tai = tag(epoch + Duration::from_seconds(2.5), TimeScale::TAI);
+    let good = file(vec![
+        entry(7, Some(FrameTime::Seconds(1.0)), Some(0.03)),
+        entry(9, Some(FrameTime::Tag(tai)), None),
+        entry(4, Some(FrameTime::Seconds(4.25)), Some(0.5)),
+    ]);
+    let c = read(&good).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(c.frame_ids, [7, 9, 4]);
+    assert_eq!(c.lines, [1, 2, 3]);
+    assert_eq!(c.exposure_s, [0.03, 0.0, 0.5]);
+    assert_eq!(c.source, CameraSource::IdentifiedHere);
+    assert!(c.solutions.iter().all(Option::is_none));
+    for (t, want) in c.times.times.iter().zip([1.0, 2.5, 4.25]) {
+        assert!((t - want).abs() < 1e-9, "{t} vs {want}");
+    }
+    // Each bad frame: (frames, index, id, field, words of the reason).
+    let cases = [
+        (
+            vec![entry(3, None, None)],
+            0,
+            3,
+            "time",
+            "needs each frame's time",
+        ),
+        (
+            vec![entry(
+                1,
+                Some(FrameTime::Tag("2026-03-01T00:00:01 XYZ".into())),
+                None,
+            )],
+            0,
+            1,
+            "time",
+            "scale",
+        ),
+        (
+            vec![
+                entry(1, Some(FrameTime::Seconds(2.0)), None),
+                entry(2, Some(FrameTime::Seconds(1.0)), None),
+            ],
+            1,
+            2,
+            "time",
+            "time goes backwards",
+        ),
+        (
+            vec![
+                entry(1, Some(FrameTime::Seconds(2.0)), None),
+                entry(2, Some(FrameTime::Seconds(2.0)), None),
+            ],
+            1,
+            2,
+            "time",
+            "repeated time",
+        ),
+        (
+            vec![
+                entry(1, Some(FrameTime::Seconds(2.0)), None),
+                entry(2, Some(FrameTime::Seconds(3.0)), Some(1.5)),
+            ],
+            1,
+            2,
+            "exposure_s",
+            "longer than the 1 s",
+        ),
+        (
+            vec![entry(5, Some(FrameTime::Seconds(2.0)), Some(-0.1))],
+            0,
+            5,
+            "exposure_s",
+            ">= 0",
+        ),
+    ];
+    for (frames, index, id, field, words) in cases {
+        let e = read(&file(frames)).expect_err(words);
+        let text = e.to_string();
+        match e {
+            StreamError::BadFrame {
+                source_name,
+                index: i,
+                id: got_id,
+                field: f,
+                ..
+            } => {
+                assert_eq!(
+                    (source_name.as_str(), i, got_id, f),
+                    ("f.json", index, id, field),
+                    "{text}"
+                );
+                assert!(text.contains(words), "{text}");
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+    assert!(matches!(
+        read(&file(vec![])),
+        Err(StreamError::TooShort { rows: 0, .. })
+    ));
+}
