@@ -3,9 +3,10 @@
 //! Reads the calibration (`calibration.ron` or `calibration.json`, told apart by extension or
 //! by the first character), the system file (whose mounts must be those of the calibration)
 //! and the telemetry rows (tracker attitude and encoder angles; the camera columns are
-//! ignored), and writes `frame_id, camera_qw, camera_qx, camera_qy, camera_qz` atomically
-//! (`boresight_telemetry::predict`) to `--out`, or to
-//! `./boresight-out/predict/<telemetry stem>/predictions.csv`.
+//! ignored), and writes `frame_id, camera_qw, camera_qx, camera_qy, camera_qz`, the sigmas
+//! and `outside_range_deg` atomically (`boresight_telemetry::predict`) to `--out`, or to
+//! `./boresight-out/predict/<telemetry stem>/predictions.csv`. The rows outside the calibrated
+//! gimbal range are counted on stderr (`RangeCount`), and written like the others.
 
 use std::path::PathBuf;
 
@@ -13,7 +14,7 @@ use anyhow::Context;
 
 use boresight_telemetry::calibration::Calibration;
 use boresight_telemetry::predict::{
-    predict, predict_at_times, write_predictions, write_timed_predictions,
+    RangeCount, predict, predict_at_times, write_predictions, write_timed_predictions,
 };
 
 use crate::calibrate::{read_rows, read_system};
@@ -116,6 +117,12 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             write_timed_predictions(&predictions).as_bytes(),
         )?;
         pending.commit()?;
+        let made = predictions
+            .iter()
+            .filter_map(|p| p.prediction.as_ref().ok());
+        if let Some(line) = RangeCount::of(&calibration, made).message(&cal_name) {
+            eprintln!("warning: {line}");
+        }
         println!(
             "predicted {} of {} query instants with the {} model of {cal_name} ({missed} outside \
              or in a gap of a stream, {} bad rows skipped; aberration {}): {}",
@@ -140,6 +147,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     )?;
     std::io::Write::write_all(pending.file(), write_predictions(&predictions).as_bytes())?;
     pending.commit()?;
+    if let Some(line) = RangeCount::of(&calibration, &predictions).message(&cal_name) {
+        eprintln!("warning: {line}");
+    }
     println!(
         "predicted {} camera attitudes with the {} model of {cal_name} ({} bad rows skipped): {}",
         predictions.len(),

@@ -71,6 +71,26 @@ fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
+/// The arguments of `predict --calibration C --system S --telemetry T --out O`.
+fn predict_args<'a>(
+    calibration: &'a Path,
+    system: &'a Path,
+    telemetry: &'a Path,
+    out: &'a Path,
+) -> [&'a str; 9] {
+    [
+        "predict",
+        "--calibration",
+        s(calibration),
+        "--system",
+        s(system),
+        "--telemetry",
+        s(telemetry),
+        "--out",
+        s(out),
+    ]
+}
+
 /// Per row of the predictions file `pred`, the rotation vector (camera frame, arcsec) of the
 /// predicted camera times the inverse of the truth file's ideal camera of the same frame.
 fn prediction_errors_arcsec(pred: &Path, truth: &Path) -> Vec<nalgebra::Vector3<f64>> {
@@ -248,17 +268,12 @@ fn export_calibrate_predict_and_errors() {
         assert!(out.join(file).exists(), "{file}");
     }
     let pred = dir.join("pred.csv");
-    ok(&[
-        "predict",
-        "--calibration",
-        s(&out.join("calibration.ron")),
-        "--system",
-        s(&system),
-        "--telemetry",
-        s(&telemetry),
-        "--out",
-        s(&pred),
-    ]);
+    ok(&predict_args(
+        &out.join("calibration.ron"),
+        &system,
+        &telemetry,
+        &pred,
+    ));
     // A header and one line per row.
     let rows = fs::read_to_string(&telemetry)
         .unwrap()
@@ -574,17 +589,12 @@ fn split_calibrate_predict_evaluate() {
         s(&dir.join("cal")),
     ]);
     let pred = dir.join("pred.csv");
-    ok(&[
-        "predict",
-        "--calibration",
-        s(&dir.join("cal/calibration.json")),
-        "--system",
-        s(&system),
-        "--telemetry",
-        s(&a.join("holdout.csv")),
-        "--out",
-        s(&pred),
-    ]);
+    ok(&predict_args(
+        &dir.join("cal/calibration.json"),
+        &system,
+        &a.join("holdout.csv"),
+        &pred,
+    ));
     let eval = dir.join("eval");
     let summary = ok(&[
         "evaluate",
@@ -649,5 +659,149 @@ fn split_calibrate_predict_evaluate() {
             .unwrap();
     assert_eq!(ev["rms_arcsec"], ev_ron["rms_arcsec"]);
     assert_eq!(ev["worst"], ev_ron["worst"]);
+    let _ = fs::remove_dir_all(&dir);
+}
+
+/// Issue 15: calibrate on the rows with outer angle up to 30 degrees, predict every row: the
+/// calibration file holds the used frames' range, `outside_range_deg` is each row's distance
+/// beyond it (the rows past 30 degrees outer), and stderr counts those beyond the 0.5 degree
+/// margin; every row is predicted and the exit code is 0. A calibration file without the
+/// range (as written before it was recorded) predicts too, with the column empty and a
+/// warning.
+#[test]
+fn predict_marks_rows_outside_the_calibrated_gimbal_range() {
+    let dir = scratch("range");
+    let export = export_campaign(&dir);
+    let (system, telemetry) = (export.join("system.ron"), export.join("telemetry.csv"));
+    let text = fs::read_to_string(&telemetry).unwrap();
+    let header = text.lines().find(|l| l.starts_with("time_s")).unwrap();
+    let column = |name: &str| header.split(',').position(|c| c == name).unwrap();
+    let (outer, inner) = (column("outer_deg"), column("inner_deg"));
+    let angles = |row: &str| {
+        let c: Vec<&str> = row.split(',').collect();
+        (
+            c[outer].parse::<f64>().unwrap(),
+            c[inner].parse::<f64>().unwrap(),
+        )
+    };
+    let rows = data_rows(&text);
+    // The training file: the comment lines, the header, the rows with outer <= 30 degrees.
+    let mut train: String = text
+        .lines()
+        .take_while(|l| !l.starts_with("time_s"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    train.push_str(header);
+    train.push('\n');
+    for row in rows.iter().filter(|r| angles(r).0 <= 30.0) {
+        train.push_str(row);
+        train.push('\n');
+    }
+    let train_path = dir.join("train.csv");
+    fs::write(&train_path, &train).unwrap();
+    let cal = dir.join("cal");
+    ok(&[
+        "calibrate",
+        "--system",
+        s(&system),
+        "--telemetry",
+        s(&train_path),
+        "--out",
+        s(&cal),
+    ]);
+    let json: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(cal.join("calibration.json")).unwrap()).unwrap();
+    let pair = |v: &serde_json::Value| (v[0].as_f64().unwrap(), v[1].as_f64().unwrap());
+    let range = &json["gimbal_range"];
+    let (o, i) = (pair(&range["outer_deg"]), pair(&range["inner_deg"]));
+    // The used frames' extremes: those of the training rows not rejected (1e-12 degree: the
+    // angles went through radians).
+    let rejected: Vec<u64> = json["frames"]["rejected"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|n| n["frame_id"].as_u64().unwrap())
+        .collect();
+    let id = column("frame_id");
+    let used: Vec<(f64, f64)> = data_rows(&train)
+        .iter()
+        .filter(|r| !rejected.contains(&r.split(',').nth(id).unwrap().parse().unwrap()))
+        .map(|r| angles(r))
+        .collect();
+    let lo_hi = |v: Vec<f64>| {
+        (
+            v.iter().copied().fold(f64::INFINITY, f64::min),
+            v.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        )
+    };
+    let (want_o, want_i) = (
+        lo_hi(used.iter().map(|a| a.0).collect()),
+        lo_hi(used.iter().map(|a| a.1).collect()),
+    );
+    let close =
+        |a: (f64, f64), b: (f64, f64)| (a.0 - b.0).abs() < 1e-12 && (a.1 - b.1).abs() < 1e-12;
+    assert!(
+        close(o, want_o) && close(i, want_i),
+        "{range} vs {want_o:?} {want_i:?}"
+    );
+    assert!(o.1 <= 30.0, "{range}");
+
+    let predict = |calibration: &Path, out: &Path| {
+        let run = boresight(&predict_args(calibration, &system, &telemetry, out));
+        assert!(
+            run.status.success(),
+            "{}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+        (
+            fs::read_to_string(out).unwrap(),
+            String::from_utf8_lossy(&run.stderr).into_owned(),
+        )
+    };
+    let (pred, stderr) = predict(&cal.join("calibration.json"), &dir.join("pred.csv"));
+    let lines: Vec<&str> = pred.lines().collect();
+    assert!(lines[0].ends_with(",outside_range_deg"), "{}", lines[0]);
+    assert_eq!(lines.len(), rows.len() + 1, "every row predicted");
+    let beyond = |(lo, hi): (f64, f64), v: f64| (lo - v).max(v - hi).max(0.0);
+    let mut outside = 0;
+    for (line, row) in lines[1..].iter().zip(&rows) {
+        let (a, b) = angles(row);
+        let want = beyond(o, a).max(beyond(i, b));
+        let got: f64 = line.rsplit(',').next().unwrap().parse().unwrap();
+        // 1e-9 degree: the rows' angles through radians and back.
+        assert!((got - want).abs() < 1e-9, "{row}: {got} vs {want}");
+        outside += usize::from(want > 0.5);
+    }
+    // The scenario's outer angles are uniform in (-90, 90): about a third of the rows are past
+    // 30.5 degrees (binomial, 400 rows; this seed is fixed).
+    println!(
+        "{outside} of {} rows more than 0.5 degree outside the calibrated range",
+        rows.len()
+    );
+    assert!((80..=190).contains(&outside), "{outside}");
+    let expected = format!(
+        "warning: {outside} of {} rows outside the calibrated gimbal range outer [{:.3}, {:.3}] \
+         deg, inner [{:.3}, {:.3}] deg (by more than 0.5 deg): extrapolated",
+        rows.len(),
+        o.0,
+        o.1,
+        i.0,
+        i.1
+    );
+    assert!(stderr.contains(&expected), "{stderr}\nexpected: {expected}");
+
+    // The same calibration without the range: every row predicted, the column empty, a
+    // warning.
+    let mut old = json.clone();
+    old.as_object_mut().unwrap().remove("gimbal_range");
+    let old_path = dir.join("old.json");
+    fs::write(&old_path, serde_json::to_string_pretty(&old).unwrap()).unwrap();
+    let (pred, stderr) = predict(&old_path, &dir.join("pred-old.csv"));
+    assert_eq!(pred.lines().count(), rows.len() + 1);
+    assert!(pred.lines().skip(1).all(|l| l.ends_with(',')), "{pred}");
+    assert!(
+        stderr.contains("has no calibrated gimbal range") && stderr.lines().count() == 1,
+        "{stderr}"
+    );
     let _ = fs::remove_dir_all(&dir);
 }

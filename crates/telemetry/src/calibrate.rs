@@ -23,9 +23,9 @@ use boresight_calib::{
 use boresight_frames::ARCSEC_PER_RAD;
 
 use crate::calibration::{
-    Calibration, CalibrationFile, ChainArcsec, FORMAT_VERSION, FrameAccount, FrameNote, ModelKind,
-    NoiseFound, Observability, Observable, ObservableVerdict, Parameter, ResidualStats, SkippedRow,
-    TermsFound, Unobservable, mounts_wxyz,
+    Calibration, CalibrationFile, ChainArcsec, FORMAT_VERSION, FrameAccount, FrameNote,
+    GimbalRange, ModelKind, NoiseFound, Observability, Observable, ObservableVerdict, Parameter,
+    ResidualStats, SkippedRow, TermsFound, Unobservable, mounts_wxyz,
 };
 use crate::system::System;
 use crate::telemetry::{BadRow, Telemetry, observations};
@@ -591,6 +591,7 @@ fn finish(
         observability: e.observability,
         residuals,
         frames: account,
+        gimbal_range: GimbalRange::from_angles(used.iter().map(|f| (f.outer_deg, f.inner_deg))),
         skipped_rows: skipped
             .iter()
             .map(|b| SkippedRow {

@@ -20,6 +20,7 @@
 //!     residuals: (rms_arcsec: (x, y, roll), ...),
 //!     frames: (rows: 1000, with_camera: 720, used: 700, without_camera: [..],
 //!              rejected: [(frame_id: 17, line: 19, reason: "...")], down_weighted: [..]),
+//!     gimbal_range: Some((outer_deg: (-90.0, 89.8), inner_deg: (-30.0, 60.0))), // used frames
 //!     skipped_rows: [(line: 40, column: "outer_deg", value: "abc", reason: "...")],
 //! )
 //! ```
@@ -45,6 +46,7 @@
 mod check;
 mod example;
 mod file;
+mod range;
 #[cfg(test)]
 mod tests;
 
@@ -54,6 +56,7 @@ pub use file::{
     Parameter, ResidualStats, SkipCounts, SkippedRow, StreamsFound, TermParameter, TermsFound,
     Unobservable, Wxyz, mounts_wxyz,
 };
+pub use range::{GimbalRange, RANGE_MARGIN_DEG};
 
 use boresight_calib::{
     CalibratedModel, NoiseComponents, ParameterCovariance, PredictionUncertainty,

@@ -266,6 +266,7 @@ mod tests {
                 roll_sigma_arcsec: None,
                 model_boresight_sigma_arcsec: None,
                 model_roll_sigma_arcsec: None,
+                outside_range_deg: None,
             });
             truth.push(TruthAttitude {
                 frame_id: 10 + k as u64,

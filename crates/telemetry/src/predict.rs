@@ -12,6 +12,14 @@
 //! alone (the error against what a perfect calibration predicts from the same row). A sigma
 //! is empty when it is not known (a deficient calibration; the roll of the paper's model,
 //! which does not estimate it).
+//!
+//! A last column, `outside_range_deg`, says how far the row's gimbal angles lie beyond those
+//! the calibration's used frames covered (`CalibrationFile::gimbal_range`: the larger of the
+//! outer and inner axes' distances on the circle, degrees, 0 within the range): a prediction
+//! there extrapolates the fitted model. It is empty when the calibration file has no range
+//! (written before it was recorded). [`RangeCount`] counts the rows beyond
+//! [`crate::calibration::RANGE_MARGIN_DEG`] and says so in one line; the rows are marked,
+//! never dropped.
 
 use std::io::Read;
 
@@ -21,7 +29,7 @@ use boresight_frames::{ARCSEC_PER_RAD, Camera, Icrs, Rotation};
 
 use nalgebra::Matrix3;
 
-use crate::calibration::Calibration;
+use crate::calibration::{Calibration, GimbalRange, RANGE_MARGIN_DEG};
 use crate::streams::{QueryTimes, SkipReason, Streams};
 use crate::system::System;
 use crate::telemetry::TelemetryRow;
@@ -31,7 +39,7 @@ use crate::telemetry::TelemetryRow;
 pub const MOUNT_TOLERANCE_RAD: f64 = 1e-8;
 
 /// The header of a predictions file.
-pub const PREDICTION_COLUMNS: [&str; 9] = [
+pub const PREDICTION_COLUMNS: [&str; 10] = [
     "frame_id",
     "camera_qw",
     "camera_qx",
@@ -41,10 +49,15 @@ pub const PREDICTION_COLUMNS: [&str; 9] = [
     "roll_sigma_arcsec",
     "model_boresight_sigma_arcsec",
     "model_roll_sigma_arcsec",
+    "outside_range_deg",
 ];
 
 /// The columns of a predictions file without sigmas (as written before they were added).
 const ATTITUDE_COLUMNS: usize = 5;
+
+/// The columns of a predictions file with sigmas but without `outside_range_deg` (as written
+/// before it was added).
+const SIGMA_COLUMNS: usize = 9;
 
 /// One predicted camera attitude.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -61,6 +74,72 @@ pub struct Prediction {
     pub model_boresight_sigma_arcsec: Option<f64>,
     /// The calibration's part of the roll 1-sigma, arcsec, when known.
     pub model_roll_sigma_arcsec: Option<f64>,
+    /// How far the row's gimbal angles lie beyond the calibrated range, degrees (0 within
+    /// it; [`GimbalRange::outside_deg`]); `None` when the calibration has no range.
+    pub outside_range_deg: Option<f64>,
+}
+
+impl Prediction {
+    /// Whether the row counts as outside the calibrated range (more than
+    /// [`RANGE_MARGIN_DEG`] beyond it); `None` when the calibration has no range.
+    pub fn extrapolated(&self) -> Option<bool> {
+        self.outside_range_deg.map(GimbalRange::is_outside)
+    }
+}
+
+/// How many predictions lie outside the calibrated gimbal range (more than
+/// [`RANGE_MARGIN_DEG`] beyond it), for the one line `predict` prints.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RangeCount {
+    /// The calibration's range; `None` for a file written before it was recorded.
+    pub range: Option<GimbalRange>,
+    /// Predictions outside it.
+    pub outside: usize,
+    /// Predictions counted.
+    pub predicted: usize,
+}
+
+impl RangeCount {
+    /// Counts `predictions` against the range of `calibration`.
+    pub fn of<'a>(
+        calibration: &Calibration,
+        predictions: impl IntoIterator<Item = &'a Prediction>,
+    ) -> Self {
+        let (mut outside, mut predicted) = (0, 0);
+        for p in predictions {
+            predicted += 1;
+            outside += usize::from(p.extrapolated() == Some(true));
+        }
+        Self {
+            range: calibration.file.gimbal_range,
+            outside,
+            predicted,
+        }
+    }
+
+    /// The line to tell the user, `None` when every row is inside: how many rows are outside
+    /// and the range, or that the calibration `calibration_name` has no range.
+    pub fn message(&self, calibration_name: &str) -> Option<String> {
+        let Some(r) = &self.range else {
+            return Some(format!(
+                "{calibration_name} has no calibrated gimbal range (written before it \
+                 was recorded): outside_range_deg is empty; calibrate again to have it"
+            ));
+        };
+        (self.outside > 0).then(|| {
+            format!(
+                "{} of {} rows outside the calibrated gimbal range outer [{:.3}, {:.3}] deg, \
+                 inner [{:.3}, {:.3}] deg (by more than {RANGE_MARGIN_DEG} deg): extrapolated, see \
+                 outside_range_deg",
+                self.outside,
+                self.predicted,
+                r.outer_deg.0,
+                r.outer_deg.1,
+                r.inner_deg.0,
+                r.inner_deg.1
+            )
+        })
+    }
 }
 
 /// Why predictions could not be made or read.
@@ -162,7 +241,7 @@ fn check_mounts(
     Ok(())
 }
 
-/// A prediction with its sigmas at a pose.
+/// A prediction with its sigmas at a pose, and its distance beyond the calibrated range.
 fn at_pose(
     calibration: &Calibration,
     uncertainty: Option<&boresight_calib::PredictionUncertainty>,
@@ -172,6 +251,12 @@ fn at_pose(
     angles: &GimbalAngles,
     time_s: f64,
 ) -> Prediction {
+    // Through radians and back: an edge comes out within 1e-14 degree, which
+    // `outside_deg` writes as 0.
+    let outside_range_deg = calibration
+        .file
+        .gimbal_range
+        .map(|g| g.outside_deg(angles.outer().to_degrees(), angles.inner().to_degrees()));
     let sigma = uncertainty.map(|u| {
         calibration
             .model
@@ -188,6 +273,7 @@ fn at_pose(
         model_roll_sigma_arcsec: sigma
             .and_then(|c| c.model_roll_sigma())
             .map(|s| s * ARCSEC_PER_RAD),
+        outside_range_deg,
     }
 }
 
@@ -271,7 +357,6 @@ pub fn write_timed_predictions(predictions: &[TimedPrediction]) -> String {
         out.push_str(c);
     }
     out.push('\n');
-    let opt = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
     for p in predictions {
         if p.time.contains([',', '"', '\n']) {
             out.push_str(&format!("\"{}\"", p.time.replace('"', "\"\"")));
@@ -279,25 +364,14 @@ pub fn write_timed_predictions(predictions: &[TimedPrediction]) -> String {
             out.push_str(&p.time);
         }
         if with_ids {
-            out.push_str(&format!(",{}", opt(p.frame_id.map(|v| v as f64))));
+            out.push(',');
+            out.push_str(&p.frame_id.map_or(String::new(), |v| v.to_string()));
         }
         match &p.prediction {
-            Ok(p) => {
-                let q = p.camera.to_wxyz();
-                out.push_str(&format!(
-                    ",{},{},{},{},{},{},{},{}\n",
-                    q[0],
-                    q[1],
-                    q[2],
-                    q[3],
-                    opt(p.boresight_sigma_arcsec),
-                    opt(p.roll_sigma_arcsec),
-                    opt(p.model_boresight_sigma_arcsec),
-                    opt(p.model_roll_sigma_arcsec)
-                ));
-            }
-            Err(_) => out.push_str(",,,,,,,,\n"),
+            Ok(p) => out.push_str(&after_frame_id(p)),
+            Err(_) => out.push_str(&",".repeat(PREDICTION_COLUMNS.len() - 1)),
         }
+        out.push('\n');
     }
     out
 }
@@ -307,22 +381,27 @@ pub fn write_predictions(predictions: &[Prediction]) -> String {
     let mut out = PREDICTION_COLUMNS.join(",");
     out.push('\n');
     for p in predictions {
-        let q = p.camera.to_wxyz();
-        let opt = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
-        out.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{}\n",
-            p.frame_id,
-            q[0],
-            q[1],
-            q[2],
-            q[3],
-            opt(p.boresight_sigma_arcsec),
-            opt(p.roll_sigma_arcsec),
-            opt(p.model_boresight_sigma_arcsec),
-            opt(p.model_roll_sigma_arcsec)
-        ));
+        out.push_str(&format!("{}{}\n", p.frame_id, after_frame_id(p)));
     }
     out
+}
+
+/// The cells of a prediction after its `frame_id`, each after a comma (an unknown value empty).
+fn after_frame_id(p: &Prediction) -> String {
+    let q = p.camera.to_wxyz();
+    let opt = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
+    format!(
+        ",{},{},{},{},{},{},{},{},{}",
+        q[0],
+        q[1],
+        q[2],
+        q[3],
+        opt(p.boresight_sigma_arcsec),
+        opt(p.roll_sigma_arcsec),
+        opt(p.model_boresight_sigma_arcsec),
+        opt(p.model_roll_sigma_arcsec),
+        opt(p.outside_range_deg)
+    )
 }
 
 /// Reads a predictions file (as written by [`write_predictions`]).
@@ -342,22 +421,26 @@ pub fn read_predictions(
     // `predict --times` writes the query's `time` first; it is read past (the frame id is
     // what the truth is matched on).
     let skip = usize::from(header.get(0) == Some("time"));
-    let with_sigmas = header.iter().skip(skip).eq(PREDICTION_COLUMNS);
-    if !with_sigmas
-        && header
-            .iter()
-            .skip(skip)
-            .ne(PREDICTION_COLUMNS[..ATTITUDE_COLUMNS].iter().copied())
-    {
+    // The columns of the file: all, or those of a file written before the later ones.
+    let Some(columns) = [PREDICTION_COLUMNS.len(), SIGMA_COLUMNS, ATTITUDE_COLUMNS]
+        .into_iter()
+        .find(|&n| {
+            header
+                .iter()
+                .skip(skip)
+                .eq(PREDICTION_COLUMNS[..n].iter().copied())
+        })
+    else {
         return Err(fail(
             1,
             format!(
-                "expected the header {} (the four sigma columns may be absent; `time` may come \
-                 first, as `predict --times` writes it when the queries have a frame_id)",
+                "expected the header {} (outside_range_deg, or it and the four sigma columns, \
+                 may be absent; `time` may come first, as `predict --times` writes it when the \
+                 queries have a frame_id)",
                 PREDICTION_COLUMNS.join(",")
             ),
         ));
-    }
+    };
     let mut out = Vec::new();
     for record in csv.records() {
         let record =
@@ -382,9 +465,10 @@ pub fn read_predictions(
             })?;
         }
         let camera = Rotation::from_wxyz(q).map_err(|e| fail(line, e.to_string()))?;
+        // A sigma or a distance: a non-negative number or nothing.
         let sigma = |k: usize| -> Result<Option<f64>, PredictError> {
             let v = cell(k);
-            if !with_sigmas || v.is_empty() {
+            if k >= columns || v.is_empty() {
                 return Ok(None);
             }
             match v.parse::<f64>() {
@@ -406,6 +490,7 @@ pub fn read_predictions(
             roll_sigma_arcsec: sigma(6)?,
             model_boresight_sigma_arcsec: sigma(7)?,
             model_roll_sigma_arcsec: sigma(8)?,
+            outside_range_deg: sigma(9)?,
         });
     }
     Ok(out)

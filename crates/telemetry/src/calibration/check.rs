@@ -174,6 +174,9 @@ impl Calibration {
                 ),
             ));
         }
+        if let Some(range) = &file.gimbal_range {
+            range.check().map_err(|m| fail("gimbal_range", m))?;
+        }
         let (terms, values) = match &file.terms {
             None => (Default::default(), Default::default()),
             Some(_) if file.model != ModelKind::Full => {

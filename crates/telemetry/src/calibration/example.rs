@@ -3,6 +3,7 @@
 use boresight_frames::misalignment::ChainErrors;
 
 use super::file::*;
+use super::range::GimbalRange;
 use super::{Calibration, CalibrationError};
 
 impl Calibration {
@@ -74,6 +75,10 @@ impl Calibration {
                     reason: "Huber weight 0.8".into(),
                 }],
             },
+            gimbal_range: Some(GimbalRange {
+                outer_deg: (-90.0, 89.75),
+                inner_deg: (-30.0, 60.0),
+            }),
             skipped_rows: vec![SkippedRow {
                 line: 9,
                 column: "outer_deg".into(),

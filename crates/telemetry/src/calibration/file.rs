@@ -10,6 +10,8 @@ use boresight_frames::misalignment::ChainErrors;
 
 use crate::limits::echo;
 
+use super::range::GimbalRange;
+
 /// The format version this crate writes and reads.
 pub const FORMAT_VERSION: u32 = 1;
 
@@ -227,6 +229,10 @@ pub struct CalibrationFile {
     pub residuals: ResidualStats,
     /// The frames: used, rejected, down-weighted, without a camera solution.
     pub frames: FrameAccount,
+    /// The encoder angles of the used frames, outer and inner (absent from files of earlier
+    /// versions: their predictions cannot say which poses are extrapolated).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gimbal_range: Option<GimbalRange>,
     /// Rows skipped as bad, with their reasons.
     pub skipped_rows: Vec<SkippedRow>,
     /// The noise the calibration found, which the predictions' sigmas use (absent from files

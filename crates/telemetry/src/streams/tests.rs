@@ -858,3 +858,89 @@ fn default_terms_turn_the_camera_offset_on_when_the_frames_move() {
     assert!(!terms.camera_time_offset, "{why:?}");
     assert!(why[0].starts_with("camera-offset off"), "{why:?}");
 }
+
+/// The stream path of the calibrated gimbal range: `calibrate_streams` records the angles of
+/// the frames it used (200 s of the scans: outer about 0 to 60 degrees, inner -40 to 40),
+/// and `predict_at_times` gives each query its distance beyond them, 0 for the first half of
+/// the scan and up to 60 degrees for the second (outer negative).
+#[test]
+fn stream_predictions_are_marked_outside_the_calibrated_range() {
+    use crate::predict::{RangeCount, predict_at_times, write_timed_predictions};
+    let system = system("");
+    let latency = 0.025;
+    let data = data_set(200.0, latency, truth_tracker);
+    let (streams, camera) = read(&data, &system);
+    let run = loop_fit(&system, &streams, &camera, &["camera-offset"]);
+    let c = &run.run.calibration;
+    let range = c.file.gimbal_range.expect("the range is recorded");
+    // Independently: the truth's angles at the frames' true instants (the stamps plus the
+    // latency); 1e-6 degree covers the interpolation (1e-10 arcsec) and the offset's
+    // convergence (1 us at 1 deg/s).
+    let mut outer = Vec::new();
+    let mut inner = Vec::new();
+    for &stamp in &camera.times.times {
+        let (a, b) = truth_angles(stamp + latency);
+        outer.push(a.to_degrees());
+        inner.push(b.to_degrees());
+    }
+    let span = |v: &[f64]| {
+        (
+            v.iter().copied().fold(f64::INFINITY, f64::min),
+            v.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        )
+    };
+    let near = |a: (f64, f64), b: (f64, f64)| (a.0 - b.0).abs() < 1e-6 && (a.1 - b.1).abs() < 1e-6;
+    assert!(
+        near(range.outer_deg, span(&outer)),
+        "{range:?} vs {:?}",
+        span(&outer)
+    );
+    assert!(
+        near(range.inner_deg, span(&inner)),
+        "{range:?} vs {:?}",
+        span(&inner)
+    );
+
+    // Queries over the whole 400 s scan, from longer streams of the same truth.
+    let longer = data_set(400.0, latency, truth_tracker);
+    let (streams, _) = read(&longer, &system);
+    let times: Vec<f64> = (0..40).map(|k| 5.0 + 10.0 * k as f64).collect();
+    let queries = QueryTimes {
+        text: times.iter().map(|t| t.to_string()).collect(),
+        lines: (2..).take(times.len()).collect(),
+        frame_ids: None,
+        skipped: Vec::new(),
+        times,
+    };
+    let predictions =
+        predict_at_times(c, "cal", &system, "system.ron", &streams, &queries).unwrap();
+    let beyond = |(lo, hi): (f64, f64), v: f64| (lo - v).max(v - hi).max(0.0);
+    let mut outside = 0;
+    for (p, &t) in predictions.iter().zip(&queries.times) {
+        let (a, b) = truth_angles(t);
+        let want =
+            beyond(range.outer_deg, a.to_degrees()).max(beyond(range.inner_deg, b.to_degrees()));
+        let p = p.prediction.as_ref().unwrap();
+        let got = p.outside_range_deg.unwrap();
+        assert!((got - want).abs() < 1e-6, "t {t}: {got} vs {want}");
+        assert!((want - 0.5).abs() > 1e-3, "t {t}: a query at the margin");
+        outside += usize::from(want > 0.5);
+        assert_eq!(p.extrapolated(), Some(want > 0.5), "t {t}: {got}");
+    }
+    // The second half of the scan: t 205 to 395 s, outer negative.
+    assert_eq!(outside, 20);
+    let made = predictions
+        .iter()
+        .filter_map(|p| p.prediction.as_ref().ok());
+    assert_eq!(RangeCount::of(c, made).outside, 20);
+    let csv = write_timed_predictions(&predictions);
+    assert!(
+        csv.lines().next().unwrap().ends_with(",outside_range_deg"),
+        "{csv}"
+    );
+    let columns = csv.lines().next().unwrap().split(',').count();
+    assert!(
+        csv.lines().all(|l| l.split(',').count() == columns),
+        "{csv}"
+    );
+}
