@@ -400,7 +400,9 @@ impl Calibration {
     /// Predicts the camera attitude at poses: `tracker` (n, 4) scalar-first quaternions,
     /// `encoders` (n, 2) degrees, `time_s` (n,) for a model with time terms. Returns a dict:
     /// `quaternion` (n, 4) ICRS -> camera, scalar first; `boresight_sigma_arcsec` and
-    /// `roll_sigma_arcsec` (n,), NaN where unknown. Needs the system file (`fit`, or
+    /// `roll_sigma_arcsec` (n,), NaN where unknown; `outside_range_deg` (n,), how far each
+    /// pose lies beyond the calibrated gimbal range (0 inside, NaN when the calibration has
+    /// no range: an older file). Needs the system file (`fit`, or
     /// `system=` when reading a file; `boresight predict` checks the mounts the same way).
     #[pyo3(signature = (tracker, encoders, time_s = None))]
     fn predict<'py>(
@@ -459,7 +461,31 @@ impl Calibration {
                     .collect(),
             ),
         )?;
+        out.set_item(
+            "outside_range_deg",
+            array1(
+                py,
+                predictions
+                    .iter()
+                    .map(|p| nan(p.outside_range_deg))
+                    .collect(),
+            ),
+        )?;
         Ok(out)
+    }
+
+    /// The gimbal angles the calibration saw (its used frames), degrees, as
+    /// `{"outer_deg": (from, to), "inner_deg": (from, to)}`; `None` for a file written before
+    /// it was recorded. `predict` gives each pose's distance beyond it (`outside_range_deg`).
+    #[getter]
+    fn gimbal_range<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some(r) = &self.calibration.file.gimbal_range else {
+            return Ok(None);
+        };
+        let out = PyDict::new(py);
+        out.set_item("outer_deg", r.outer_deg)?;
+        out.set_item("inner_deg", r.inner_deg)?;
+        Ok(Some(out))
     }
 
     fn __repr__(&self) -> String {

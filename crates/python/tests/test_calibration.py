@@ -101,11 +101,32 @@ def test_predictions_equal_boresight_predict(exported, fitted, tmp_path):
     # The same computation; the CSV carries every digit.
     np.testing.assert_allclose(ours["quaternion"], q, rtol=0, atol=1e-15)
     assert ours["quaternion"].shape == (400, 4)
+    # The distance beyond the calibrated gimbal range, as the command line's column.
+    np.testing.assert_allclose(ours["outside_range_deg"], theirs["outside_range_deg"], rtol=0, atol=1e-12)
     assert np.all(ours["boresight_sigma_arcsec"] > 0)
     truth = json.loads((exported / "truth.json").read_text())["frames"]
     errors = [quat_angle_arcsec(ours["quaternion"][i], np.array(f["camera_ideal"])) for i, f in enumerate(truth)]
     # The full model predicts the ideal camera to a few arcsec (tracker noise 2, 2, 15).
     assert np.sqrt(np.mean(np.square(errors))) < 20.0
+
+
+def test_poses_beyond_the_calibrated_gimbal_range_are_marked(fitted, exported):
+    r = fitted.gimbal_range
+    used = fitted.residuals
+    outer = used["outer_deg"] if isinstance(used, dict) else used["outer_deg"].to_numpy()
+    inner = used["inner_deg"] if isinstance(used, dict) else used["inner_deg"].to_numpy()
+    weight = used["weight"] if isinstance(used, dict) else used["weight"].to_numpy()
+    # The range is that of the used frames (the export's angles do not cross +-180).
+    assert r["outer_deg"] == (outer[weight > 0].min(), outer[weight > 0].max())
+    assert r["inner_deg"] == (inner[weight > 0].min(), inner[weight > 0].max())
+    (o0, o1), (i0, i1) = r["outer_deg"], r["inner_deg"]
+    mid_o, mid_i = 0.5 * (o0 + o1), 0.5 * (i0 + i1)
+    encoders = np.array([[mid_o, mid_i], [o1, i0], [o1 + 5.0, mid_i], [mid_o, i0 - 3.0], [o0 - 2.0, i1 + 4.0]])
+    tracker = np.tile([1.0, 0.0, 0.0, 0.0], (len(encoders), 1))
+    # Distances beyond the range, degrees: 0 inside and on the edge, the larger axis's.
+    want = [0.0, 0.0, 5.0, 3.0, 4.0]
+    got = fitted.predict(tracker, encoders, np.zeros(len(encoders)))["outside_range_deg"]
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
 
 
 def test_residuals(fitted):

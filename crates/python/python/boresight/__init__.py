@@ -221,8 +221,17 @@ class Calibration:
     def predict(self, tracker: Any, encoders: Any, time_s: Any = None) -> Dict[str, np.ndarray]:
         """The camera attitude at poses: ``tracker`` (n, 4), ``encoders`` (n, 2) degrees,
         ``time_s`` (n,) for a model with time terms. Returns ``quaternion`` (n, 4, ICRS ->
-        camera, scalar first), ``boresight_sigma_arcsec`` and ``roll_sigma_arcsec`` (n,)."""
+        camera, scalar first), ``boresight_sigma_arcsec`` and ``roll_sigma_arcsec`` (n,), and
+        ``outside_range_deg`` (n,): how far each pose lies beyond :attr:`gimbal_range` (0
+        inside; NaN for a calibration file without a range)."""
         return self._native.predict(tracker, encoders, time_s)
+
+    @property
+    def gimbal_range(self) -> Optional[Dict[str, Any]]:
+        """The gimbal angles of the frames the calibration used, degrees:
+        ``{"outer_deg": (from, to), "inner_deg": (from, to)}`` (``None`` for a file written
+        before it was recorded)."""
+        return self._native.gimbal_range
 
     def __repr__(self) -> str:
         return repr(self._native)

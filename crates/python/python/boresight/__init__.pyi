@@ -62,6 +62,8 @@ class Calibration:
     @property
     def residuals(self) -> Any:
         """A DataFrame when pandas is installed, else a dict of arrays."""
+    @property
+    def gimbal_range(self) -> Optional[Dict[str, Tuple[float, float]]]: ...
     def predict(
         self,
         tracker: npt.ArrayLike,

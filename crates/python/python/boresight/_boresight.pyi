@@ -200,6 +200,9 @@ class Calibration:
     def summary(self) -> Dict[str, Any]: ...
     @property
     def residuals(self) -> Dict[str, np.ndarray]: ...
+    @property
+    def gimbal_range(self) -> Optional[Dict[str, Tuple[float, float]]]:
+        """The gimbal angles the calibration's used frames span, degrees (``None``: older file)."""
     def predict(
         self, tracker: _Floats, encoders: _Floats, time_s: Optional[_Floats] = None
     ) -> Dict[str, np.ndarray]: ...
