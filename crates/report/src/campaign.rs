@@ -191,14 +191,31 @@ impl CampaignOutputs {
             name: "report.md".into(),
             bytes: report.into_bytes(),
         });
+        let mut estimator_lines: Vec<String> = results.iter().map(estimator_line).collect();
+        if let Some(note) = time_model_note(scenario).filter(|_| !results.is_empty()) {
+            estimator_lines.push(format!("  ({note})"));
+        }
         Ok(CampaignReport {
             line: summary_line(&summary),
-            estimator_lines: results.iter().map(estimator_line).collect(),
+            estimator_lines,
             summary,
             files,
             warnings,
         })
     }
+}
+
+/// For a scenario with sensors on their own clocks (a `time` section), what the campaign's
+/// estimators leave out: they take each frame's tracker, encoders and camera at one instant,
+/// so latency, aberration and breathing are not in their models and their z-scores measure
+/// those effects. `None` for a scenario without time.
+pub(crate) fn time_model_note(scenario: &Scenario) -> Option<&'static str> {
+    scenario.time.as_ref().map(|_| {
+        "these fits take each frame at one instant, with no latency, aberration or breathing \
+         terms, which this scenario simulates: their z-scores measure those effects, not the \
+         estimators; calibrate the exported streams (`--export-telemetry DIR`, then `boresight \
+         calibrate --tracker ... --camera ...`) for the time model"
+    })
 }
 
 /// The header of the summary table.
@@ -306,6 +323,37 @@ mod tests {
 
     fn names(report: &CampaignReport) -> Vec<&str> {
         report.files.iter().map(|f| f.name.as_str()).collect()
+    }
+
+    /// On `beyond-time` (a time section: latency, aberration, breathing) the console's
+    /// estimator lines and report.md say that the campaign's fits have no time terms; on
+    /// `beyond` (no time section) neither does.
+    #[test]
+    fn a_time_scenario_labels_its_fits_as_without_time_terms() {
+        let (_, text) = boresight_sim::PRESETS
+            .iter()
+            .find(|(file, _)| *file == "beyond-time.ron")
+            .unwrap();
+        let text = text.replace(
+            "camera_attitude: LostInSpace",
+            "camera_attitude: Known(noise_arcsec: (1.0, 1.0, 1.0))",
+        );
+        let mut timed = Scenario::parse(&text, "beyond-time").unwrap();
+        timed.frames = FrameCount::new(400).unwrap();
+        let plain = beyond_known(400, "estimators: [Full]");
+        for (scenario, labelled) in [(&timed, true), (&plain, false)] {
+            let out = CampaignOutputs::of_rows(scenario, &run(scenario)).unwrap();
+            let last = out.estimator_lines.last().cloned().unwrap_or_default();
+            let says = |t: &str| t.contains("no latency, aberration or breathing terms");
+            assert_eq!(says(&last), labelled, "{:?}", out.estimator_lines);
+            assert_eq!(says(&text_of(&out, "report.md")), labelled);
+            // The estimator lines are still there, the note after them.
+            assert!(out.estimator_lines.len() > usize::from(labelled));
+        }
+    }
+
+    fn text_of(report: &CampaignReport, name: &str) -> String {
+        text(report, name).replace('\n', " ")
     }
 
     #[test]

@@ -331,6 +331,13 @@ pub fn campaign_report(
         let _ = writeln!(o, "No estimator was run: per-frame extraction only.");
     } else {
         estimates_table(&mut o, s);
+        if let Some(note) = crate::campaign::time_model_note(scenario) {
+            let mut note = note.to_owned();
+            if let Some(first) = note.get_mut(0..1) {
+                first.make_ascii_uppercase();
+            }
+            let _ = writeln!(o, "\n{note}.");
+        }
     }
     if let Some(k) = &s.sweep_max_abs_k {
         let _ = writeln!(o, "\n### Offset sweep\n");
