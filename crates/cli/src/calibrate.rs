@@ -94,7 +94,7 @@ pub struct Args {
     /// camera-offset, tracker-offset (these two need the sensor streams' rates), breathing or
     /// breathing2 (harmonics in orbit phase; need `orbit_period_s` in the system file), or
     /// none. Default with the streams: camera-offset when the frames move, breathing when they
-    /// span an orbit (report.md says which and why); with --telemetry, none.
+    /// span a quarter of an orbit (report.md says which and why); with --telemetry, none.
     #[arg(long, value_delimiter = ',')]
     terms: Vec<String>,
 }
@@ -256,7 +256,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                 );
             }
             // Without --terms, the default terms for streams (camera offset when the frames
-            // move, breathing over an orbit); the latency loop re-samples at the offsets.
+            // move, breathing over a quarter of an orbit); the latency loop re-samples at the
+            // offsets.
             let s = calibrate_streams(
                 &system,
                 &streams,

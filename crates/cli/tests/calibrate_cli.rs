@@ -807,3 +807,149 @@ fn predict_marks_rows_outside_the_calibrated_gimbal_range() {
     );
     let _ = fs::remove_dir_all(&dir);
 }
+
+/// The stream commands as a user runs them, on half an orbit of `beyond-time` (1,350 camera
+/// frames, lost-in-space identification on the real sky): `campaign --export-telemetry`,
+/// `calibrate --tracker --encoders --camera --velocity` with the default stream terms (camera
+/// offset and, from a quarter of an orbit on, breathing), `predict --times`, `evaluate`
+/// against the truth. The issue's targets hold: latency within 0.2 ms of the truth's 25 ms,
+/// held-out boresight under 1.5 arcsec, roll under 10; the sigmas honest within 30 %; every
+/// query predicted in order, inside the calibrated gimbal range.
+#[test]
+fn streams_calibrate_predict_at_times_and_evaluate() {
+    let dir = scratch("streams");
+    let export = dir.join("export");
+    ok(&[
+        "campaign",
+        "beyond-time",
+        "--frames",
+        "1350",
+        "--out",
+        s(&dir.join("campaign")),
+        "--export-telemetry",
+        s(&export),
+    ]);
+    let file = |name: &str| export.join(name);
+    let cal = dir.join("cal");
+    let (system, tracker, encoders, velocity) = (
+        file("system.ron"),
+        file("tracker.csv"),
+        file("encoders.csv"),
+        file("velocity.csv"),
+    );
+    let streams = [
+        "--system",
+        s(&system),
+        "--tracker",
+        s(&tracker),
+        "--encoders",
+        s(&encoders),
+        "--velocity",
+        s(&velocity),
+    ];
+    let camera = file("camera.csv");
+    let summary = ok(&[
+        &["calibrate"][..],
+        &streams,
+        &["--camera", s(&camera), "--out", s(&cal)],
+    ]
+    .concat());
+    assert!(summary.contains("breathing on"), "{summary}");
+    assert!(summary.contains("camera-offset on"), "{summary}");
+    let calibration: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(cal.join("calibration.json")).unwrap()).unwrap();
+    let offset = calibration["terms"]["parameters"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["name"] == "camera_time_offset")
+        .unwrap_or_else(|| panic!("{}", calibration["terms"]));
+    let (dt_ms, sigma_ms) = (
+        offset["value"].as_f64().unwrap(),
+        offset["sigma"].as_f64().unwrap(),
+    );
+    assert!((dt_ms + 25.0).abs() < 0.2, "{dt_ms} +- {sigma_ms} ms");
+    let pred = dir.join("pred.csv");
+    let (calibration_ron, queries_csv) = (cal.join("calibration.ron"), file("queries.csv"));
+    ok(&[
+        &["predict", "--calibration", s(&calibration_ron)][..],
+        &streams,
+        &["--times", s(&queries_csv), "--out", s(&pred)],
+    ]
+    .concat());
+    // One row per query, in the queries' order, with the documented columns.
+    let queries = fs::read_to_string(file("queries.csv")).unwrap();
+    let query_ids: Vec<&str> = queries
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .skip(1)
+        .map(|r| r.split(',').nth(1).unwrap())
+        .collect();
+    let text = fs::read_to_string(&pred).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(
+        header,
+        [
+            "time",
+            "frame_id",
+            "camera_qw",
+            "camera_qx",
+            "camera_qy",
+            "camera_qz",
+            "boresight_sigma_arcsec",
+            "roll_sigma_arcsec",
+            "model_boresight_sigma_arcsec",
+            "model_roll_sigma_arcsec",
+            "outside_range_deg"
+        ]
+    );
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    let ids: Vec<&str> = rows.iter().map(|r| r[1]).collect();
+    assert_eq!(ids, query_ids);
+    // The queries lie between the camera frames: at most a scan's turn beyond the frames'
+    // extreme angles (5e-5 deg measured), far inside predict's 0.5 deg margin.
+    let beyond = rows
+        .iter()
+        .map(|r| r[10].parse::<f64>().unwrap())
+        .fold(0.0, f64::max);
+    assert!(beyond < 0.01, "a query {beyond} deg outside the range");
+    let out = dir.join("evaluation");
+    let report = ok(&[
+        "evaluate",
+        "--predictions",
+        s(&pred),
+        "--truth",
+        s(&file("truth.json")),
+        "--out",
+        s(&out),
+    ]);
+    let e: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(out.join("evaluation.json")).unwrap()).unwrap();
+    let number = |k: &str| e[k].as_f64().unwrap_or_else(|| panic!("{k}: {e}"));
+    assert_eq!(number("scored") as usize, query_ids.len(), "{report}");
+    let (bore, roll) = (number("boresight_rms_arcsec"), number("roll_rms_arcsec"));
+    assert!(bore < 1.5 && roll < 10.0, "{report}");
+    // "RMS error / RMS sigma (1 when the sigmas are honest): boresight R (N rows), roll R ..."
+    let honesty = report
+        .lines()
+        .find(|l| l.contains("RMS error / RMS sigma"))
+        .unwrap_or_else(|| panic!("{report}"));
+    let ratio = |what: &str| {
+        honesty
+            .split(&format!(" {what} "))
+            .nth(1)
+            .and_then(|rest| rest.split_whitespace().next())
+            .and_then(|v| v.parse::<f64>().ok())
+    };
+    let (rb, rr) = (ratio("boresight").unwrap(), ratio("roll").unwrap());
+    assert!(
+        (0.7..1.3).contains(&rb) && (0.7..1.3).contains(&rr),
+        "{report}"
+    );
+    eprintln!(
+        "camera offset {dt_ms:.3} +- {sigma_ms:.3} ms; held-out boresight {bore:.3}, roll \
+         {roll:.3} arcsec; RMS error / sigma {rb:.2}, {rr:.2}"
+    );
+    fs::remove_dir_all(&dir).unwrap();
+}

@@ -12,7 +12,8 @@
 mod latency;
 
 pub use latency::{
-    LatencyLoop, MOTION_RAD_S, StreamFit, StreamRun, calibrate_streams, default_stream_terms,
+    BREATHING_MIN_ORBITS, LatencyLoop, MOTION_RAD_S, StreamFit, StreamRun, calibrate_streams,
+    default_stream_terms,
 };
 
 use boresight_calib::{

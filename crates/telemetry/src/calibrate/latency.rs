@@ -63,11 +63,18 @@ pub struct StreamRun {
     pub observations: StreamObservations,
 }
 
+/// The shortest span of frames, in orbits, over which the streams' default terms include the
+/// first harmonic of breathing. Measured on `beyond-time` exports (10 arcsec of breathing,
+/// docs/calibration.md): held-out boresight RMS with / without the breathing terms 0.44 / 10.0
+/// arcsec at 0.9996 of an orbit, 0.64 / 7.6 at 0.5, 1.0 / 4.3 at 0.25, but 5.8 / 2.5 at 0.11,
+/// where the 14 harmonic parameters are no longer separable from the constant chain.
+pub const BREATHING_MIN_ORBITS: f64 = 0.25;
+
 /// The terms of the full model for stream input when `--terms` is not given, and why each
 /// is on or off: the camera's time offset when the frames move (RMS rate above
 /// [`MOTION_RAD_S`]), the first harmonic of breathing when the system file has
-/// `orbit_period_s` and the frames span at least one period; not the tracker's offset (it
-/// needs the tracker to turn otherwise than the gimbal: ask for it).
+/// `orbit_period_s` and the frames span at least [`BREATHING_MIN_ORBITS`] of a period; not
+/// the tracker's offset (it needs the tracker to turn otherwise than the gimbal: ask for it).
 pub fn default_stream_terms(
     system: &System,
     obs: &StreamObservations,
@@ -106,15 +113,18 @@ pub fn default_stream_terms(
         _ => 0.0,
     };
     match system.streams.orbit_period_s {
-        Some(period) if span >= period => {
+        Some(period) if span >= BREATHING_MIN_ORBITS * period => {
             names.push("breathing".to_owned());
             why.push(format!(
-                "breathing on (first harmonic): the frames span {span:.0} s, at least one orbit \
-                 of {period} s"
+                "breathing on (first harmonic): the frames span {span:.0} s, {:.2} of an orbit \
+                 of {period} s (at least {BREATHING_MIN_ORBITS})",
+                span / period
             ));
         }
         Some(period) => why.push(format!(
-            "breathing off: the frames span {span:.0} s, less than one orbit of {period} s"
+            "breathing off: the frames span {span:.0} s, {:.2} of an orbit of {period} s (less \
+             than {BREATHING_MIN_ORBITS}); give --terms ...,breathing to fit it anyway",
+            span / period
         )),
         None => why.push("breathing off: no `orbit_period_s` in the system file".to_owned()),
     }

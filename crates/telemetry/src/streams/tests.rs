@@ -837,10 +837,20 @@ fn default_terms_turn_the_camera_offset_on_when_the_frames_move() {
         terms.camera_time_offset && !terms.tracker_time_offset,
         "{why:?}"
     );
-    // 300 s of frames: less than one orbit, no breathing.
+    // 300 s of frames: 0.06 of an orbit, no breathing.
     assert!(terms.breathing.is_none(), "{why:?}");
     assert!(why[0].starts_with("camera-offset on"), "{why:?}");
     assert!(why[1].starts_with("breathing off"), "{why:?}");
+    // The same frames against shorter orbits: breathing from a quarter of an orbit on (the
+    // span is that of the frames with a camera solution, a little under 300 s).
+    let first = o.observations.first().unwrap().time_s;
+    let span = o.observations.last().unwrap().time_s - first;
+    for (orbits, on) in [(0.2, false), (0.249, false), (0.251, true), (0.5, true)] {
+        let shorter = self::system(&format!("orbit_period_s: Some({})", span / orbits));
+        let (terms, why) = crate::calibrate::default_stream_terms(&shorter, &o).unwrap();
+        assert_eq!(terms.breathing.is_some(), on, "{orbits} orbit: {why:?}");
+        assert_eq!(why[1].starts_with("breathing on"), on, "{why:?}");
+    }
     // A still gimbal and tracker: off, with the reason.
     let still = data_set(300.0, 0.0, |_| truth_tracker(7.0));
     let mut lines: Vec<String> = still.encoders.lines().map(str::to_owned).collect();
