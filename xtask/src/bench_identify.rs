@@ -92,6 +92,11 @@ fn scenarios() -> Vec<Scenario> {
             ..BASE
         },
         Scenario {
+            name: "fov-2deg",
+            fov_deg: 2.0,
+            ..BASE
+        },
+        Scenario {
             name: "fov-10deg",
             fov_deg: 10.0,
             ..BASE

@@ -10,9 +10,13 @@
 //!
 //! "Fits in one field" is taken as "all three sides shorter than the field's diagonal": a
 //! superset of the triangles a rectangular field can hold, so no true triangle is missing.
-//! Wide fields can cap the sides lower ([`DatabaseParams::max_triangle_side_rad`]): a 10 degree
-//! field at V 6.5 holds 22.6 million triangles up to its diagonal (567 MB), 1.6 million with
-//! sides below 7.07 degrees, and its frames show about 20 stars, so small triangles abound.
+//! Wide fields cap the sides of triangles among all stars lower
+//! ([`DatabaseParams::max_triangle_side_rad`], 7.07 degrees): a 10 degree field at V 6.5 holds
+//! 22.6 million triangles up to its diagonal (567 MB), 1.6 million with sides below 7.07
+//! degrees. A 20 degree field's brightest stars are often further apart than that, so wide
+//! fields add the triangles up to the full diagonal among the *pattern stars*
+//! ([`PatternStars`]): the locally brightest stars, a few per field wherever it points
+//! (tetra3's idea). Verification still uses every star to the magnitude limit.
 
 use kiddo::{Chebyshev, ImmutableKdTree, QueryScratch};
 use nalgebra::Vector3;
@@ -54,23 +58,70 @@ pub struct DatabaseParams {
     pub field: FieldOfView,
     /// Faintest V magnitude kept (inclusive).
     pub mag_limit: f64,
-    /// Longest triangle side kept, radians (at most the field's diagonal; star pairs are kept
-    /// up to the diagonal regardless, for verification).
+    /// Longest triangle side kept among all stars, radians (at most the field's diagonal; star
+    /// pairs are kept up to the diagonal regardless, for verification).
     pub max_triangle_side_rad: f64,
+    /// Wide triangles: every triangle of pattern stars with all sides shorter than the field's
+    /// diagonal is kept as well (`None`: none beyond `max_triangle_side_rad`).
+    pub pattern: Option<PatternStars>,
 }
 
 /// The default cap on triangle sides: the diagonal of a 5 degree square field (7.07 degrees),
 /// which keeps the V 6.5 database near 1.6 million triangles and 40 MB.
 pub const DEFAULT_MAX_TRIANGLE_SIDE_RAD: f64 = 0.123_335_3;
 
+/// Which stars are pattern stars: brightest first, a star is one when fewer than `per_disc`
+/// (brighter) pattern stars lie within `radius_rad` of it. So every star that is not a pattern
+/// star has `per_disc` brighter pattern stars within `radius_rad`, and the pattern stars are
+/// spread over the sky by local brightness, not by one magnitude limit (the galactic plane is
+/// several times denser than the poles).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PatternStars {
+    /// Radius of the disc, radians.
+    pub radius_rad: f64,
+    /// Most pattern stars within `radius_rad` of a star for it to become one too.
+    pub per_disc: usize,
+}
+
+/// [`PatternStars::for_field`]'s number per disc of half the field's shorter side. A field
+/// then holds about 14 pattern stars on average (14.1 at 20 degrees, 14.5 at 30, over 2,000
+/// random pointings: `tests::wide_fields_hold_a_triangle_of_their_brightest_stars`): enough
+/// that the 8 brightest stars of every one of those pointings hold a database triangle, and
+/// few enough that a V 6.5 database stays near 2.6 million triangles.
+pub const PATTERN_STARS_PER_DISC: usize = 8;
+
+impl PatternStars {
+    /// `per_disc` = [`PATTERN_STARS_PER_DISC`] within half the field's shorter side.
+    pub fn for_field(field: &FieldOfView) -> Self {
+        Self {
+            radius_rad: field.tan_half_x().min(field.tan_half_y()).atan(),
+            per_disc: PATTERN_STARS_PER_DISC,
+        }
+    }
+}
+
+/// [`DatabaseParams::new`] adds pattern stars to fields whose diagonal exceeds this many
+/// [`DEFAULT_MAX_TRIANGLE_SIDE_RAD`] (a 10 degree square field's diagonal is 1.99 of them).
+const WIDE_FIELD_CAPS: f64 = 2.0;
+
 impl DatabaseParams {
-    /// Triangles up to the field's diagonal or [`DEFAULT_MAX_TRIANGLE_SIDE_RAD`], whichever
-    /// is smaller.
+    /// Triangles among all stars up to the field's diagonal or
+    /// [`DEFAULT_MAX_TRIANGLE_SIDE_RAD`], whichever is smaller; a field whose diagonal is more
+    /// than twice that cap (wider than about 10 degrees square) adds the triangles of
+    /// [`PatternStars::for_field`] up to its diagonal.
+    ///
+    /// Fields up to 10 degrees keep the database they had before pattern stars: their frames
+    /// show 20 stars or more (at V 6.5), so triangles under 7.07 degrees abound (10 degrees:
+    /// every frame solved in `bench-identify`), and pattern triangles would more than double
+    /// a 10 degree database (3.9 million triangles against 1.6 million).
     pub fn new(field: FieldOfView, mag_limit: f64) -> Self {
+        let diagonal = field.diagonal_rad();
         Self {
             field,
             mag_limit,
-            max_triangle_side_rad: field.diagonal_rad().min(DEFAULT_MAX_TRIANGLE_SIDE_RAD),
+            max_triangle_side_rad: diagonal.min(DEFAULT_MAX_TRIANGLE_SIDE_RAD),
+            pattern: (diagonal > WIDE_FIELD_CAPS * DEFAULT_MAX_TRIANGLE_SIDE_RAD)
+                .then(|| PatternStars::for_field(&field)),
         }
     }
 }
@@ -82,8 +133,10 @@ pub struct DatabaseStats {
     pub stars: usize,
     /// Unordered star pairs closer than the field's diagonal.
     pub pairs: usize,
-    /// Triangles with all three sides shorter than the side cap.
+    /// Triangles: all three sides shorter than the side cap, or three pattern stars.
     pub triangles: usize,
+    /// Pattern stars (0 without [`DatabaseParams::pattern`]).
+    pub pattern_stars: usize,
     /// Heap bytes held by the database (the k-d tree's share counted from its points and items).
     pub heap_bytes: usize,
 }
@@ -130,6 +183,8 @@ pub struct Database {
     neighbours: Vec<u16>,
     triangles: Vec<[u16; 3]>,
     tree: TriangleTree,
+    /// Whether star `i` is a pattern star.
+    pattern: Vec<bool>,
 }
 
 impl std::fmt::Debug for Database {
@@ -193,6 +248,22 @@ impl Database {
                 value: params.max_triangle_side_rad,
             });
         }
+        if let Some(p) = params.pattern {
+            if !(p.radius_rad.is_finite() && p.radius_rad > 0.0) {
+                return Err(StarIdError::InvalidParameter {
+                    name: "pattern.radius_rad",
+                    expected: "finite and positive",
+                    value: p.radius_rad,
+                });
+            }
+            if p.per_disc == 0 {
+                return Err(StarIdError::InvalidParameter {
+                    name: "pattern.per_disc",
+                    expected: "at least 1",
+                    value: 0.0,
+                });
+            }
+        }
         let max_sep = params.field.diagonal_rad();
         let cos_max = max_sep.cos();
         let max_side = params.max_triangle_side_rad.min(max_sep);
@@ -229,8 +300,10 @@ impl Database {
             neighbour_start.push(neighbours.len() as u32);
         }
         drop(lists);
+        let pattern = select_pattern_stars(&kept, &neighbour_start, &neighbours, params.pattern);
 
-        // Triangles i < j < k with all sides below the cap.
+        // Triangles i < j < k with all sides below the cap, or of three pattern stars (all
+        // sides below the diagonal). Without pattern stars the second branch never runs.
         let mut triangles: Vec<[u16; 3]> = Vec::new();
         let mut keys: Vec<[f32; 3]> = Vec::new();
         for i in 0..n {
@@ -239,12 +312,20 @@ impl Database {
             let higher = &ni[ni.partition_point(|&j| (j as usize) <= i)..];
             for (p, &j) in higher.iter().enumerate() {
                 let dj = kept[j as usize].direction;
-                if di.dot(&dj) <= cos_side {
+                let small_ij = di.dot(&dj) > cos_side;
+                // i and j are neighbours: closer than the diagonal.
+                let wide_ij = pattern[i] && pattern[j as usize];
+                if !small_ij && !wide_ij {
                     continue;
                 }
                 for &k in &higher[p + 1..] {
                     let dk = kept[k as usize].direction;
-                    if dj.dot(&dk) <= cos_side || di.dot(&dk) <= cos_side {
+                    if wide_ij && pattern[k as usize] {
+                        // i-k are neighbours too; j-k must be closer than the diagonal.
+                        if dj.dot(&dk) <= cos_max {
+                            continue;
+                        }
+                    } else if !small_ij || dj.dot(&dk) <= cos_side || di.dot(&dk) <= cos_side {
                         continue;
                     }
                     let (vertices, sides) = canonical(&kept, [i as u16, j, k]);
@@ -269,7 +350,26 @@ impl Database {
             neighbours,
             triangles,
             tree,
+            pattern,
         })
+    }
+
+    /// The longest triangle side the database holds, radians: the field's diagonal with
+    /// pattern stars, [`DatabaseParams::max_triangle_side_rad`] (at most the diagonal)
+    /// without. A measured triangle with a longer side cannot be in the database.
+    pub fn max_triangle_side_rad(&self) -> f64 {
+        let diagonal = self.params.field.diagonal_rad();
+        if self.params.pattern.is_some() {
+            diagonal
+        } else {
+            self.params.max_triangle_side_rad.min(diagonal)
+        }
+    }
+
+    /// Whether the star at database index `index` is a pattern star
+    /// ([`DatabaseParams::pattern`]).
+    pub fn is_pattern_star(&self, index: usize) -> bool {
+        self.pattern.get(index).copied().unwrap_or(false)
     }
 
     /// What the database was built for.
@@ -288,12 +388,14 @@ impl Database {
             + self.neighbour_start.capacity() * 4
             + self.neighbours.capacity() * 2
             + self.triangles.capacity() * 6
+            + self.pattern.capacity()
             // kiddo stores each point (3 x f32) and its item (u32), plus stems (a small share).
             + self.tree.size() * (12 + 4);
         DatabaseStats {
             stars: self.stars.len(),
             pairs: self.neighbours.len() / 2,
             triangles: self.triangles.len(),
+            pattern_stars: self.pattern.iter().filter(|&&p| p).count(),
             heap_bytes,
         }
     }
@@ -374,6 +476,35 @@ impl Database {
     }
 }
 
+/// The pattern stars of [`PatternStars`] (all `false` for `None`): `stars` brightest first, a
+/// star is one when fewer than `per_disc` earlier pattern stars lie within `radius_rad` of it.
+/// The radius is at most the diagonal in use (`neighbours` holds every closer pair); a larger
+/// one is taken as the diagonal.
+fn select_pattern_stars(
+    stars: &[StoredStar],
+    neighbour_start: &[u32],
+    neighbours: &[u16],
+    params: Option<PatternStars>,
+) -> Vec<bool> {
+    let mut pattern = vec![false; stars.len()];
+    let Some(p) = params else {
+        return pattern;
+    };
+    let cos_radius = p.radius_rad.cos();
+    for i in 0..stars.len() {
+        let ni = &neighbours[neighbour_start[i] as usize..neighbour_start[i + 1] as usize];
+        let brighter = &ni[..ni.partition_point(|&j| (j as usize) < i)];
+        let di = &stars[i].direction;
+        let close = brighter
+            .iter()
+            .filter(|&&j| pattern[j as usize] && di.dot(&stars[j as usize].direction) > cos_radius)
+            .take(p.per_disc)
+            .count();
+        pattern[i] = close < p.per_disc;
+    }
+    pattern
+}
+
 /// Orders a triangle's vertices canonically (opposite the shortest, middle, longest side) and
 /// returns them with the sorted sides. Ties are broken by vertex index, deterministically.
 fn canonical(stars: &[StoredStar], v: [u16; 3]) -> ([u16; 3], [f64; 3]) {
@@ -420,6 +551,7 @@ pub(crate) mod tests {
             field,
             mag_limit: 6.0,
             max_triangle_side_rad: field.diagonal_rad(),
+            pattern: None,
         }
     }
 
@@ -530,6 +662,66 @@ pub(crate) mod tests {
         }
     }
 
+    /// Brute-force pattern selection: brightest first (the database's order), a star is a
+    /// pattern star when fewer than `per_disc` earlier pattern stars lie within the radius.
+    fn brute_pattern(stars: &[&ReferenceStar], p: PatternStars) -> Vec<bool> {
+        let mut pattern = vec![false; stars.len()];
+        for i in 0..stars.len() {
+            let close = (0..i)
+                .filter(|&j| {
+                    pattern[j] && stars[i].direction.angle_to(&stars[j].direction) < p.radius_rad
+                })
+                .count();
+            pattern[i] = close < p.per_disc;
+        }
+        pattern
+    }
+
+    #[test]
+    fn pattern_stars_and_wide_triangles_equal_a_brute_force_selection() {
+        let sky = random_sky(1500, 13);
+        let field = FieldOfView::pinhole(1024.0, 1024.0, 20.0).unwrap();
+        let pattern = PatternStars {
+            radius_rad: 10f64.to_radians(),
+            per_disc: 4,
+        };
+        let cap = 5f64.to_radians();
+        let p = DatabaseParams {
+            field,
+            mag_limit: 6.0,
+            max_triangle_side_rad: cap,
+            pattern: Some(pattern),
+        };
+        let db = Database::build(&sky, p).unwrap();
+        let mut stars: Vec<&ReferenceStar> = sky.iter().filter(|s| s.v_mag <= 6.0).collect();
+        stars.sort_by(|a, b| a.v_mag.total_cmp(&b.v_mag).then(a.hip.cmp(&b.hip)));
+        let brute = brute_pattern(&stars, pattern);
+        for (i, &is_pattern) in brute.iter().enumerate() {
+            assert_eq!(db.is_pattern_star(i), is_pattern, "star {i}");
+        }
+        let n_pattern = brute.iter().filter(|&&b| b).count();
+        assert_eq!(db.stats().pattern_stars, n_pattern);
+        assert!(
+            n_pattern > 20 && n_pattern < stars.len() / 2,
+            "the selection must keep some and drop most: {n_pattern}"
+        );
+        let sep = |i: usize, j: usize| stars[i].direction.angle_to(&stars[j].direction);
+        let diagonal = field.diagonal_rad();
+        let mut triangles = 0;
+        for i in 0..stars.len() {
+            for j in i + 1..stars.len() {
+                for k in j + 1..stars.len() {
+                    let s = [sep(i, j), sep(i, k), sep(j, k)];
+                    let small = s.iter().all(|&x| x < cap);
+                    let wide = brute[i] && brute[j] && brute[k] && s.iter().all(|&x| x < diagonal);
+                    triangles += usize::from(small || wide);
+                }
+            }
+        }
+        assert_eq!(db.stats().triangles, triangles);
+        assert!(db.max_triangle_side_rad() == diagonal);
+    }
+
     #[test]
     fn bad_catalogue_input_is_a_typed_error() {
         let mut sky = random_sky(10, 1);
@@ -539,6 +731,126 @@ pub(crate) mod tests {
             matches!(err, StarIdError::BadStar { index: 3, .. }),
             "{err}"
         );
+    }
+
+    /// The real sky at V 6.5 (bundled catalogue at 2025.0) and its database for a square
+    /// 1024 px field `fov_deg` wide.
+    fn real_database(fov_deg: f64) -> Database {
+        let catalog = boresight_catalog::Catalog::bundled().unwrap();
+        let field = FieldOfView::pinhole(1024.0, 1024.0, fov_deg).unwrap();
+        crate::IdentificationSky::build(&catalog, 2025.0, 6.5, field)
+            .unwrap()
+            .into_database()
+    }
+
+    #[test]
+    fn the_ten_degree_database_keeps_small_triangles_only() {
+        // Before pattern stars (2026-12-24, bench-identify fov-10deg): the same triangles as 5
+        // degrees, pairs to the 14.1 degree diagonal.
+        let db = real_database(10.0);
+        let stats = db.stats();
+        assert_eq!(stats.pairs, 665_628);
+        assert_eq!(stats.triangles, 1_583_970);
+        assert_eq!(stats.pattern_stars, 0);
+        assert!(db.max_triangle_side_rad() == DEFAULT_MAX_TRIANGLE_SIDE_RAD);
+    }
+
+    #[test]
+    fn the_five_degree_database_is_unchanged() {
+        // Counted before pattern stars existed (2026-12-24, bench-identify's `database:` line):
+        // the 5 degree figures and tests were validated on this database.
+        let db = real_database(5.0);
+        let stats = db.stats();
+        assert_eq!(stats.stars, 8874);
+        assert_eq!(stats.pairs, 171_980);
+        assert_eq!(stats.triangles, 1_583_970);
+        assert_eq!(stats.pattern_stars, 0);
+        assert_eq!(db.params().pattern, None);
+        assert!(db.max_triangle_side_rad() == db.params().max_triangle_side_rad);
+        assert!(db.params().max_triangle_side_rad <= DEFAULT_MAX_TRIANGLE_SIDE_RAD);
+        // The diagonal of a 5 degree square field is the cap, to the constant's 7 digits.
+        assert!((db.field().diagonal_rad() - DEFAULT_MAX_TRIANGLE_SIDE_RAD).abs() < 1e-7);
+    }
+
+    /// Over `pointings` seeded random attitudes of a square `fov_deg` field: the mean number of
+    /// pattern stars in the field, and the pointings with 3 or more catalogue stars whose
+    /// 8 brightest hold no database triangle.
+    fn wide_field_census(db: &Database, pointings: usize, seed: u64) -> (f64, usize, usize) {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let field = *db.field();
+        let mut pattern_total = 0usize;
+        let mut with_three = 0usize;
+        let mut without_triangle = 0usize;
+        let mut scratch = TriangleScratch::default();
+        let mut in_field: Vec<usize> = Vec::new();
+        for _ in 0..pointings {
+            let q = boresight_frames::Rotation::<Icrs, boresight_frames::Camera>::uniform(&mut rng);
+            let rot = q.quaternion().to_rotation_matrix();
+            in_field.clear();
+            // Brute force over every star, brightest first.
+            in_field.extend(
+                (0..db.star_count()).filter(|&i| field.contains(&(rot * db.stored_direction(i)))),
+            );
+            pattern_total += in_field.iter().filter(|&&i| db.is_pattern_star(i)).count();
+            if in_field.len() < 3 {
+                continue;
+            }
+            with_three += 1;
+            let top = &in_field[..in_field.len().min(8)];
+            let mut found = false;
+            'search: for a in 0..top.len() {
+                for b in a + 1..top.len() {
+                    for c in b + 1..top.len() {
+                        let d = |i: usize| db.stored_direction(i);
+                        let mut sides = [
+                            separation(d(top[b]), d(top[c])),
+                            separation(d(top[a]), d(top[c])),
+                            separation(d(top[a]), d(top[b])),
+                        ];
+                        sides.sort_by(f64::total_cmp);
+                        let mut want = [top[a], top[b], top[c]];
+                        want.sort_unstable();
+                        db.visit_triangles_near(sides, 1e-7, &mut scratch, |id| {
+                            let mut t = db.triangle_vertices(id);
+                            t.sort_unstable();
+                            found |= t == want;
+                        });
+                        if found {
+                            break 'search;
+                        }
+                    }
+                }
+            }
+            without_triangle += usize::from(!found);
+        }
+        (
+            pattern_total as f64 / pointings as f64,
+            with_three,
+            without_triangle,
+        )
+    }
+
+    #[test]
+    fn wide_fields_hold_a_triangle_of_their_brightest_stars() {
+        // The documented mean of about 14 pattern stars per field (PATTERN_STARS_PER_DISC),
+        // within +- 1.5 (2,000 pointings: the standard error of the mean is about 0.1); 10
+        // degrees has none and relies on small triangles.
+        for (fov_deg, mean_lo, mean_hi) in
+            [(10.0, 0.0, 0.0), (20.0, 12.5, 15.5), (30.0, 12.5, 15.5)]
+        {
+            let db = real_database(fov_deg);
+            let (mean, with_three, without) = wide_field_census(&db, 2000, 42);
+            eprintln!(
+                "{fov_deg} deg: {} pattern stars, {} triangles, mean {mean:.2} pattern stars per field, {without} of {with_three} pointings without a triangle",
+                db.stats().pattern_stars,
+                db.stats().triangles
+            );
+            assert!(
+                mean >= mean_lo && mean <= mean_hi,
+                "{fov_deg} deg: mean {mean}"
+            );
+            assert_eq!(without, 0, "{fov_deg} deg");
+        }
     }
 
     #[test]

@@ -36,7 +36,7 @@ mod solve;
 pub use check::{SolutionCheck, SolutionErrors, Verdict};
 pub use database::{
     DEFAULT_MAX_TRIANGLE_SIDE_RAD, Database, DatabaseParams, DatabaseStats, MAX_DATABASE_STARS,
-    ReferenceStar, TriangleScratch,
+    PATTERN_STARS_PER_DISC, PatternStars, ReferenceStar, TriangleScratch,
 };
 pub use error::StarIdError;
 pub use field::FieldOfView;

@@ -304,7 +304,7 @@ impl<'db> Solver<'db> {
                     let Some(tri) = MeasuredTriangle::new(stars, verts, &self.params) else {
                         continue;
                     };
-                    if tri.sorted[2] >= self.db.params().max_triangle_side_rad + tri.half_width {
+                    if tri.sorted[2] >= self.db.max_triangle_side_rad() + tri.half_width {
                         continue;
                     }
                     self.candidates.clear();
