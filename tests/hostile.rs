@@ -194,12 +194,22 @@ fn check_message(message: &str, source: &str, text: &str) {
     assert!(message.len() > source.len() + 5, "{message:?}");
 }
 
-/// The line a bundled-CSV error names is the line it quotes: a field's text is that field of
-/// that line, a field count that line's, a header that line, a repeated HIP number the first
-/// field of both lines. `check_message` only bounds the number by the file; this pins it (a
-/// neighbour's line, an off-by-one, fails here).
+/// How a catalogue file's lines hold their fields: comma-separated (the bundled CSV) or at
+/// fixed byte positions (the Hipparcos files, with the HIP number at `hip`, 1-based inclusive).
+#[derive(Clone, Copy)]
+enum Layout {
+    Csv,
+    Bytes { hip: (usize, usize) },
+}
+
+/// The line a catalogue error names is the line it quotes: a field's text is that field of
+/// that line (by comma column, or by byte range for the fixed-width files; the whole line for
+/// a field that would cut a character), a field count that line's, a short line that line's
+/// length, a header that line, a repeated HIP number the HIP field of both lines.
+/// `check_message` only bounds the number by the file; this pins it (a neighbour's line, an
+/// off-by-one, fails here).
 #[track_caller]
-fn check_bundled_line(e: &CatalogError, text: &str) {
+fn check_catalog_line(e: &CatalogError, text: &str, layout: Layout) {
     let lines: Vec<&str> = text.lines().collect();
     // (The line after the last is empty: a file that ends too soon.)
     let line = |n: usize| -> &str {
@@ -211,23 +221,50 @@ fn check_bundled_line(e: &CatalogError, text: &str) {
         lines.get(n - 1).copied().unwrap_or("")
     };
     let hip_of = |n: usize| {
-        line(n)
-            .split(',')
-            .next()
-            .and_then(|h| h.trim().parse::<u32>().ok())
+        let l = line(n);
+        match layout {
+            Layout::Csv => l.split(',').next(),
+            Layout::Bytes { hip: (a, b) } => l.get(a - 1..b),
+        }
+        .and_then(|h| h.trim().parse::<u32>().ok())
+    };
+    // A byte range `bytes A-B` or `byte A` as a 0-based half-open range.
+    let bytes = |c: &str| -> Option<(usize, usize)> {
+        let c = c
+            .strip_prefix("bytes ")
+            .or_else(|| c.strip_prefix("byte "))?;
+        let (a, b) = c.split_once('-').unwrap_or((c, c));
+        Some((a.parse::<usize>().ok()? - 1, b.parse().ok()?))
     };
     match e {
         CatalogError::Field {
             line: n,
             column,
             found,
+            expected,
             ..
         } => {
-            let k: usize = column
-                .strip_prefix("column ")
-                .and_then(|k| k.parse().ok())
-                .unwrap_or_else(|| panic!("{e}: column {column:?}"));
-            let field = line(*n).trim_end().split(',').nth(k - 1);
+            let l = line(*n).trim_end_matches('\r');
+            let field = match layout {
+                Layout::Csv => {
+                    let k: usize = column
+                        .strip_prefix("column ")
+                        .and_then(|k| k.parse().ok())
+                        .unwrap_or_else(|| panic!("{e}: column {column:?}"));
+                    l.trim_end().split(',').nth(k - 1)
+                }
+                // A field that would cut a multi-byte character quotes the whole line.
+                Layout::Bytes { .. } if *expected == "ASCII text" => Some(l),
+                Layout::Bytes { .. } => {
+                    // One range, or several (`bytes 80-86, bytes 88-95, ...`): first to last.
+                    let ranges: Vec<_> = column.split(", ").map(bytes).collect();
+                    let (Some(Some((a, _))), Some(Some((_, b)))) = (ranges.first(), ranges.last())
+                    else {
+                        panic!("{e}: column {column:?}")
+                    };
+                    l.get(*a..*b)
+                }
+            };
             assert_eq!(
                 field,
                 Some(found.as_str()),
@@ -238,6 +275,12 @@ fn check_bundled_line(e: &CatalogError, text: &str) {
         CatalogError::FieldCount { line: n, found, .. } => {
             let count = line(*n).trim_end().split(',').count();
             assert_eq!(count, *found, "{e}: line {n} is {:?}", line(*n));
+        }
+        CatalogError::ShortLine {
+            line: n, length, ..
+        } => {
+            let l = line(*n).trim_end_matches('\r');
+            assert_eq!(l.len(), *length, "{e}: line {n} is {l:?}");
         }
         CatalogError::Header { line: n, found, .. } if found != "end of file" => {
             assert_eq!(line(*n), found, "{e}");
@@ -258,7 +301,7 @@ fn check_bundled_line(e: &CatalogError, text: &str) {
                 line(*first_line)
             );
         }
-        other => panic!("not a bundled-CSV error: {other}"),
+        other => panic!("not a catalogue reader's error: {other}"),
     }
 }
 
@@ -314,7 +357,7 @@ fn hostile_bundled_csv() {
             }
             Err(e) => {
                 check_message(&e.to_string(), "b.csv", &t);
-                check_bundled_line(&e, &t);
+                check_catalog_line(&e, &t, Layout::Csv);
                 false
             }
         }
@@ -341,6 +384,7 @@ fn hostile_hip2() {
             }
             Err(e) => {
                 check_message(&e.to_string(), "hip2.dat", &t);
+                check_catalog_line(&e, &t, Layout::Bytes { hip: (1, 6) });
                 false
             }
         }
@@ -388,10 +432,77 @@ fn hostile_hip_main() {
             }
             Err(e) => {
                 check_message(&e.to_string(), "hip_main.dat", &t);
+                check_catalog_line(&e, &t, Layout::Bytes { hip: (9, 14) });
                 false
             }
         }
     });
+}
+
+/// A RON reader's `line:column` is a place in the text, and the line holds what the message
+/// quotes. Always: the line is one of the file's (or the one after the last, for a file that
+/// ends too soon) and the column at most one past that line's last character (RON positions
+/// count characters; after a `//` comment ending the line, two past). Then, by what the message
+/// says:
+/// - `field: ...` at column 1 (a value checked after parsing, located by its key): the line
+///   starts with that key; line 0 only when no line does;
+/// - ``field `a.b`: ...`` (the scenario names the key before the value, or the path of a
+///   range check): the text at `line:column` is one of the path's keys, or the key stands
+///   before the column on that line, or (1, 1) for a path not written;
+/// - ``... `name` ...`` of an unknown or repeated field: the line holds `name`.
+///
+/// A syntax error or a missing field quotes nothing of the line (RON gives the place where it
+/// stopped): only the bounds hold there.
+#[track_caller]
+fn check_ron_line(
+    e: &dyn std::fmt::Display,
+    line: usize,
+    column: usize,
+    message: &str,
+    text: &str,
+) {
+    let lines: Vec<&str> = text.lines().collect();
+    let key_prefix = message
+        .split_once(": ")
+        .map(|(k, _)| k)
+        .filter(|k| !k.is_empty() && k.chars().all(|c| c.is_alphanumeric() || c == '_'));
+    // (`check_message` has refused line 0.)
+    assert!(
+        line <= lines.len() + 1,
+        "{e}: line {line} of a {}-line file",
+        lines.len()
+    );
+    let l = lines.get(line - 1).copied().unwrap_or("");
+    let chars = l.chars().count();
+    // (RON places an error after a comment that ends a line two past its last character.)
+    let slack = if l.contains("//") { 2 } else { 1 };
+    assert!(
+        (1..=chars + slack).contains(&column),
+        "{e}: column {column} of line {line} ({chars} characters: {l:?})"
+    );
+    let before: String = l.chars().take(column - 1).collect();
+    let here: String = l.chars().skip(column - 1).collect();
+    if let Some(key) = key_prefix.filter(|_| column == 1) {
+        assert!(l.trim_start().starts_with(key), "{e}: line {line} is {l:?}");
+    } else if let Some(path) = message
+        .strip_prefix("field `")
+        .and_then(|m| m.split_once('`'))
+        .map(|(p, _)| p)
+    {
+        let keys: Vec<&str> = path.split('.').collect();
+        assert!(
+            keys.iter().any(|k| here.starts_with(k))
+                || keys.last().is_some_and(|k| before.contains(k))
+                || (line, column) == (1, 1),
+            "{e}: line {line} is {l:?}"
+        );
+    } else if (message.contains("field named `") && !message.contains("missing field"))
+        || message.starts_with("Duplicate field")
+        || message.starts_with("Unexpected field")
+    {
+        let name = message.split('`').nth(1).unwrap_or_default();
+        assert!(l.contains(name), "{e}: line {line} is {l:?}");
+    }
 }
 
 #[test]
@@ -409,7 +520,7 @@ fn hostile_scenario_ron() {
             }
             Err(e) => {
                 check_message(&e.to_string(), "s.ron", &t);
-                assert!(e.line <= t.lines().count() + 1, "{e}");
+                check_ron_line(&e, e.line, e.column, &e.message, &t);
                 false
             }
         }
@@ -431,7 +542,7 @@ fn hostile_system_ron() {
             }
             Err(e) => {
                 check_message(&e.to_string(), "sys.ron", &t);
-                assert!(e.line <= t.lines().count() + 1, "{e}");
+                check_ron_line(&e, e.line, e.column, &e.message, &t);
                 false
             }
         }
@@ -453,11 +564,212 @@ fn hostile_calibration_ron() {
             }
             Err(e) => {
                 check_message(&e.to_string(), "cal.ron", &t);
-                assert!(e.line <= t.lines().count() + 1, "{e}");
+                check_ron_line(&e, e.line, e.column, &e.message, &t);
                 false
             }
         }
     });
+}
+
+/// The CSV record that starts on 1-based line `n` of `bytes`, read as the telemetry and stream
+/// readers read (`#` comments, fields trimmed, any field count); `None` when no record starts
+/// on that line (past the end, a blank or comment line: the reader would have named the
+/// record's own line).
+fn record_at(bytes: &[u8], n: u64) -> Option<csv::ByteRecord> {
+    let mut at = 0;
+    for _ in 1..n {
+        at += bytes[at..].iter().position(|&b| b == b'\n')? + 1;
+    }
+    let rest = &bytes[at..];
+    // A bare `\r` ends a record without ending the line, so a record may start after it.
+    let first = rest.iter().position(|&b| b != b'\r')?;
+    if [b'\n', b'#'].contains(&rest[first]) {
+        return None;
+    }
+    // From the line end before (an empty line, skipped), so that a BOM starting the line is
+    // not taken for the file's (the csv crate drops a BOM at the start of its input only).
+    first_record(&bytes[at.saturating_sub(1)..])
+}
+
+/// Whether line `n` holds a bare `\r` (one not before `\n`): it ends a record without ending
+/// the line, so that several records start on that line.
+fn has_bare_cr(bytes: &[u8], n: u64) -> bool {
+    let line = bytes
+        .split(|&b| b == b'\n')
+        .nth((n - 1) as usize)
+        .unwrap_or(b"");
+    let line = line.strip_suffix(b"\r").unwrap_or(line);
+    line.contains(&b'\r')
+}
+
+/// The first record of `bytes` (of a whole file: its header), read as the readers read.
+fn first_record(bytes: &[u8]) -> Option<csv::ByteRecord> {
+    let mut record = csv::ByteRecord::new();
+    let read = csv::ReaderBuilder::new()
+        .comment(Some(b'#'))
+        .flexible(true)
+        .trim(csv::Trim::All)
+        .has_headers(false)
+        .from_reader(bytes)
+        .read_byte_record(&mut record);
+    matches!(read, Ok(true)).then_some(record)
+}
+
+/// A table reader's bad row names the line its record starts on: that record's cell in the
+/// named column (found by the file's header) is the value quoted (or, for an empty quote, is
+/// empty or not UTF-8); a field count is that record's; an unreadable row is one with a cell
+/// that is not UTF-8. `check_message` only bounds the number by the file; this pins it.
+#[track_caller]
+fn check_bad_row(bad: &boresight_telemetry::telemetry::BadRow, bytes: &[u8]) {
+    use boresight_telemetry::limits::echo;
+    let n = bad.line;
+    let Some(record) = record_at(bytes, n) else {
+        panic!("{bad}: no record starts on line {n}")
+    };
+    if has_bare_cr(bytes, n) {
+        // Several records start on this line: which one is not told by the line.
+        return;
+    }
+    let cell = |r: &csv::ByteRecord, i: usize| {
+        String::from_utf8_lossy(r.get(i).unwrap_or(b"")).into_owned()
+    };
+    if !bad.column.is_empty() {
+        let header = first_record(bytes).unwrap_or_else(|| panic!("{bad}: no header"));
+        let index = |name: &str| {
+            (0..header.len())
+                .find(|&i| cell(&header, i) == name)
+                .unwrap_or_else(|| panic!("{bad}: no column {name:?} in the header"))
+        };
+        if let Some((a, b)) = bad.column.split_once("..") {
+            // A group of columns (`qw..qz`): the value is their cells joined, or the numbers
+            // read from them (`(1, 0, 0, 0)`, `[1.0, 0.2, ...]`), perhaps cut by `echo`.
+            let cells: Vec<String> = (index(a)..=index(b)).map(|i| cell(&record, i)).collect();
+            let joined = cells.join(",");
+            let (shown, cut) = match bad.value.split_once("... (") {
+                Some((shown, _)) => (shown, true),
+                None => (bad.value.as_str(), false),
+            };
+            let mut parts: Vec<&str> = shown
+                .trim_matches(|c| "()[]".contains(c))
+                .split(',')
+                .map(str::trim)
+                .collect();
+            if cut {
+                parts.pop();
+            }
+            let same = |p: &&str, c: &String| {
+                *p == c.as_str()
+                    || matches!((p.parse::<f64>(), c.parse::<f64>()), (Ok(x), Ok(y)) if x == y)
+            };
+            assert!(
+                bad.value == joined
+                    || bad.value == echo(&joined)
+                    || ((cut || parts.len() == cells.len())
+                        && parts.len() <= cells.len()
+                        && parts.iter().zip(&cells).all(|(p, c)| same(p, c))),
+                "{bad}: line {n}'s cells are {cells:?}"
+            );
+            return;
+        }
+        let found = record.get(index(&bad.column)).unwrap_or(b"");
+        if bad.value.is_empty() {
+            assert!(
+                std::str::from_utf8(found).is_err_and(|_| !found.is_empty())
+                    || String::from_utf8_lossy(found).trim().is_empty(),
+                "{bad}: line {n}'s cell is {:?}",
+                String::from_utf8_lossy(found)
+            );
+        } else {
+            // (The telemetry reader trims cells as text, the stream readers as bytes: ASCII
+            // whitespace only, not a vertical tab.)
+            let found = String::from_utf8_lossy(found);
+            let trimmed = found.trim();
+            assert!(
+                [found.as_ref(), trimmed]
+                    .iter()
+                    .any(|f| bad.value == *f || bad.value == echo(f)),
+                "{bad}: line {n}'s cell is {found:?}"
+            );
+        }
+    } else if let Some((count, _)) = bad.reason.split_once(" fields, expected") {
+        assert_eq!(
+            count,
+            record.len().to_string(),
+            "{bad}: line {n}: {record:?}"
+        );
+    } else if bad.reason.starts_with("unreadable row") {
+        assert!(
+            record.iter().any(|c| std::str::from_utf8(c).is_err()),
+            "{bad}: line {n}: {record:?}"
+        );
+    }
+}
+
+/// A table reader's error names the line it quotes: a bad row as [`check_bad_row`]; a header
+/// error the line the header record starts on (an unknown column at its column, a repeated
+/// one twice, a missing one absent; an empty file has no record at all).
+#[track_caller]
+fn check_table_line(e: &boresight_telemetry::telemetry::TelemetryError, bytes: &[u8]) {
+    use boresight_telemetry::telemetry::TelemetryError;
+    match e {
+        TelemetryError::Row(bad) => check_bad_row(bad, bytes),
+        TelemetryError::Header { line, message, .. } => {
+            if message.starts_with("the file is empty") {
+                // Every line blank or a comment (after any bare `\r`; the csv crate drops a
+                // BOM starting the file).
+                let text = bytes.strip_prefix("\u{feff}".as_bytes()).unwrap_or(bytes);
+                let empty = text
+                    .split(|&b| b == b'\n')
+                    .all(|l| l.iter().find(|&&b| b != b'\r').is_none_or(|&b| b == b'#'));
+                assert!(empty && *line == 1, "{e}");
+                return;
+            }
+            let Some(header) = first_record(bytes) else {
+                panic!("{e}: no header")
+            };
+            if !has_bare_cr(bytes, *line) {
+                assert_eq!(record_at(bytes, *line).as_ref(), Some(&header), "{e}");
+            }
+            let cells: Vec<String> = header
+                .iter()
+                .map(|c| String::from_utf8_lossy(c).into_owned())
+                .collect();
+            let echo = boresight_telemetry::limits::echo;
+            if let Some((name, rest)) = message
+                .strip_prefix("unknown column `")
+                .and_then(|m| m.split_once("` (column "))
+            {
+                let k: usize = rest
+                    .split(')')
+                    .next()
+                    .and_then(|k| k.parse().ok())
+                    .unwrap_or_else(|| panic!("{e}"));
+                // (The stream readers quote the cell whole, the telemetry reader cut.)
+                let cell = &cells[k - 1];
+                assert!(
+                    *cell == name || echo(cell) == name,
+                    "{e}: the header is {cells:?}"
+                );
+            } else if let Some(name) = message
+                .strip_prefix("column `")
+                .and_then(|m| m.strip_suffix("` appears twice"))
+            {
+                let count = cells
+                    .iter()
+                    .filter(|c| *c == name || echo(c) == name)
+                    .count();
+                assert!(count >= 2, "{e}: the header is {cells:?}");
+            } else if let Some(name) = message
+                .strip_prefix("missing required column `")
+                .and_then(|m| m.strip_suffix('`'))
+            {
+                assert!(!cells.iter().any(|c| c == name), "{e}");
+            }
+        }
+        // Read errors (a line over the limit) name the line in their message.
+        TelemetryError::Unreadable { .. } => {}
+        other => panic!("not a table reader's error: {other}"),
+    }
 }
 
 const TELEMETRY: &str = "# a comment\n\
@@ -482,6 +794,10 @@ fn hostile_telemetry_csv() {
             match read_telemetry(b, "t.csv", &system, skip) {
                 Ok(t) => {
                     assert!(t.rows.iter().all(|r| r.outer_deg.is_finite()));
+                    // Each skipped row names its own line (as an error would).
+                    for bad in &t.skipped {
+                        check_bad_row(bad, b);
+                    }
                     // The rows write back and read (strictly) to the same rows: numbers
                     // exactly, quaternions to their renormalisation on reading (1e-15 rad).
                     let again = write_telemetry(&t.rows, "");
@@ -508,6 +824,7 @@ fn hostile_telemetry_csv() {
                 }
                 Err(e) => {
                     check_message(&e.to_string(), "t.csv", &String::from_utf8_lossy(b));
+                    check_table_line(&e, b);
                     false
                 }
             }
@@ -761,7 +1078,7 @@ fn check_times(t: &boresight_telemetry::streams::StreamTimes, text: &str) {
 
 /// A stream read's error: a row's names the file and its line or column; a stream too short
 /// to interpolate names the file (it is the whole file's fault).
-fn check_stream_error(e: &boresight_telemetry::streams::StreamError, source: &str, text: &str) {
+fn check_stream_error(e: &boresight_telemetry::streams::StreamError, source: &str, bytes: &[u8]) {
     use boresight_telemetry::streams::StreamError;
     let message = e.to_string();
     match e {
@@ -769,12 +1086,17 @@ fn check_stream_error(e: &boresight_telemetry::streams::StreamError, source: &st
             assert_eq!(source_name, source);
             assert!(message.starts_with(source), "{message:?}");
         }
-        _ => check_message(&message, source, text),
+        StreamError::Read(read) => {
+            check_message(&message, source, &String::from_utf8_lossy(bytes));
+            check_table_line(read, bytes);
+        }
+        other => panic!("not a stream reader's error: {other}"),
     }
 }
 
 /// Fuzzes one stream reader from `base` (which must read as `rows` rows): a good read passes
-/// `check` (given the text), an error names `source` ([`check_stream_error`]).
+/// `check` (given the text) and its skipped rows name their own lines ([`check_bad_row`]), an
+/// error names `source` ([`check_stream_error`]).
 #[allow(clippy::too_many_arguments)]
 fn fuzz_stream<T>(
     name: &str,
@@ -784,6 +1106,7 @@ fn fuzz_stream<T>(
     source: &str,
     read: impl Fn(&[u8]) -> Result<T, boresight_telemetry::streams::StreamError>,
     count: impl Fn(&T) -> usize,
+    skipped: impl Fn(&T) -> &[boresight_telemetry::telemetry::BadRow],
     check: impl Fn(&T, &str),
 ) {
     assert_eq!(count(&read(base.as_bytes()).unwrap()), rows, "{name}");
@@ -792,10 +1115,13 @@ fn fuzz_stream<T>(
         match read(b) {
             Ok(s) => {
                 check(&s, &text);
+                for bad in skipped(&s) {
+                    check_bad_row(bad, b);
+                }
                 true
             }
             Err(e) => {
-                check_stream_error(&e, source, &text);
+                check_stream_error(&e, source, b);
                 false
             }
         }
@@ -824,6 +1150,7 @@ fn hostile_stream_csv() {
             "T.csv",
             |b| read_tracker(b, "T.csv", &system, &mut epoch(), skip),
             |s| s.times.times.len(),
+            |s| &s.times.skipped,
             |s, text| {
                 check_times(&s.times, text);
                 assert_eq!(s.attitudes.len(), s.times.times.len());
@@ -842,6 +1169,7 @@ fn hostile_stream_csv() {
             "E.csv",
             |b| read_encoders(b, "E.csv", &system, &mut epoch(), skip),
             |s| s.times.times.len(),
+            |s| &s.times.skipped,
             |s, text| {
                 check_times(&s.times, text);
                 assert_eq!(s.outer.len(), s.times.times.len());
@@ -857,6 +1185,7 @@ fn hostile_stream_csv() {
             "C.csv",
             |b| read_camera(b, "C.csv", &system, &mut epoch(), skip),
             |s| s.times.times.len(),
+            |s| &s.times.skipped,
             |s, text| {
                 check_times(&s.times, text);
                 let n = s.times.times.len();
@@ -883,6 +1212,7 @@ fn hostile_stream_csv() {
             "V.csv",
             |b| read_velocity(b, "V.csv", &system, &mut epoch(), skip),
             |s| s.times.times.len(),
+            |s| &s.times.skipped,
             |s, text| {
                 check_times(&s.times, text);
                 for axis in &s.velocity_km_s {
@@ -899,6 +1229,7 @@ fn hostile_stream_csv() {
             "Q.csv",
             |b| read_query_times(b, "Q.csv", &mut epoch(), skip),
             |q| q.times.len(),
+            |q| &q.skipped,
             |q, _| {
                 let n = q.times.len();
                 assert!(q.times.iter().all(|t| t.is_finite()));

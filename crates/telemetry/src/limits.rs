@@ -86,6 +86,77 @@ impl<R: Read> Read for LineLimited<R> {
     }
 }
 
+/// A reader that keeps the bytes a CSV reader has not yet placed, so that a record's own line
+/// can be told: the csv crate positions a record where the previous one ended, which for a
+/// record after comment or blank lines is the first of those lines, not the record's.
+/// [`RecordLines::line`] skips what the CSV reader skips at a record's start (line ends, and
+/// `#` comment lines) and gives the line the record's first byte is on, or `None` for the
+/// empty record the csv crate returns for a last comment line without a line end (nothing but
+/// comments and line ends follow the position). It holds the bytes
+/// from the last position asked for to those read ahead: a record and one buffer.
+#[derive(Debug)]
+pub struct RecordLines<R> {
+    inner: R,
+    /// Bytes from `start` on, as read.
+    window: std::collections::VecDeque<u8>,
+    /// The offset of the window's first byte.
+    start: u64,
+}
+
+impl<R: Read> RecordLines<R> {
+    /// `inner`, remembering what it read.
+    pub fn new(inner: R) -> Self {
+        Self {
+            inner,
+            window: std::collections::VecDeque::new(),
+            start: 0,
+        }
+    }
+
+    /// The 1-based line a record starts on, given the position the csv crate gave it (for a
+    /// CSV reader with `#` comments and line-end terminators), `None` when no record byte
+    /// follows it; forgets the bytes before it.
+    pub fn line(&mut self, position: &csv::Position) -> Option<u64> {
+        let drop = usize::try_from(position.byte().saturating_sub(self.start))
+            .unwrap_or(usize::MAX)
+            .min(self.window.len());
+        self.window.drain(..drop);
+        self.start += drop as u64;
+        let mut line = position.line();
+        let mut in_comment = false;
+        for &b in &self.window {
+            match b {
+                b'\n' => {
+                    line += 1;
+                    in_comment = false;
+                }
+                _ if in_comment => {}
+                b'\r' => {}
+                b'#' => in_comment = true,
+                _ => return Some(line),
+            }
+        }
+        None
+    }
+}
+
+/// The line a record (or a record's error) at `position` starts on, as [`RecordLines::line`];
+/// 0 for a record without a position.
+pub fn record_line<R: Read>(
+    csv: &mut csv::Reader<RecordLines<R>>,
+    position: Option<&csv::Position>,
+) -> Option<u64> {
+    position.map_or(Some(0), |p| csv.get_mut().line(p))
+}
+
+impl<R: Read> Read for RecordLines<R> {
+    fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        self.window.extend(&buf[..n]);
+        Ok(n)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

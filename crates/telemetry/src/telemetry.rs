@@ -29,7 +29,8 @@ use boresight_calib::{CameraSolution, Observation, covariance_from_sigmas};
 use boresight_frames::gimbal::GimbalAngles;
 use boresight_frames::{ARCSEC_PER_RAD, Camera, Icrs, Rotation, StarTracker};
 
-use crate::{limits::LineLimited, limits::echo, system::System};
+use crate::limits::{LineLimited, RecordLines, echo, record_line};
+use crate::system::System;
 
 /// Largest accepted `| |q| - 1 |` of a telemetry quaternion.
 pub const QUATERNION_NORM_TOLERANCE: f64 = 1e-3;
@@ -186,23 +187,14 @@ pub fn read_telemetry(
         .flexible(true)
         .trim(csv::Trim::All)
         .has_headers(false)
-        .from_reader(LineLimited::new(reader));
-    let mut records = csv.records();
+        .from_reader(RecordLines::new(LineLimited::new(reader)));
     let unreadable = |e: csv::Error| TelemetryError::Unreadable {
         source_name: source_name.to_owned(),
         message: e.to_string(),
     };
-    let header = match records.next() {
-        Some(r) => r.map_err(unreadable)?,
-        None => {
-            return Err(TelemetryError::Header {
-                source_name: source_name.to_owned(),
-                line: 1,
-                message: "the file is empty: expected a header line".into(),
-            });
-        }
-    };
-    let header_line = header.position().map_or(1, |p| p.line());
+    let mut header = csv::StringRecord::new();
+    let read = csv.read_record(&mut header).map_err(unreadable)?;
+    let header_line = header_line(&mut csv, read.then(|| header.position()), source_name)?;
     let columns = Columns::from_header(&header).map_err(|message| TelemetryError::Header {
         source_name: source_name.to_owned(),
         line: header_line,
@@ -214,12 +206,15 @@ pub fn read_telemetry(
     };
     let mut seen = HashSet::new();
     let mut last_time = f64::NEG_INFINITY;
-    for record in records {
-        let record = match record {
-            Ok(r) => r,
+    let mut record = csv::StringRecord::new();
+    loop {
+        match csv.read_record(&mut record) {
+            Ok(false) => break,
+            Ok(true) => {}
             Err(e) if e.is_io_error() => return Err(unreadable(e)), // read errors end the file
             Err(e) => {
-                let line = e.position().map_or(0, |p| p.line());
+                let line = record_line(&mut csv, e.position())
+                    .unwrap_or_else(|| e.position().map_or(0, csv::Position::line));
                 let bad = BadRow {
                     source_name: source_name.to_owned(),
                     line,
@@ -233,8 +228,10 @@ pub fn read_telemetry(
                 }
                 return Err(TelemetryError::Row(bad));
             }
+        }
+        let Some(line) = record_line(&mut csv, record.position()) else {
+            continue;
         };
-        let line = record.position().map_or(0, |p| p.line());
         match columns.row(&record, line, source_name, system, &seen, last_time) {
             Ok(row) => {
                 seen.insert(row.frame_id);
@@ -246,6 +243,25 @@ pub fn read_telemetry(
         }
     }
     Ok(out)
+}
+
+/// The line of a file's header record (`read`: the position of the first record, if any),
+/// the line of the first record ([`record_line`]: the csv crate's position is where the
+/// previous record ended, before any comment or blank lines); a file without one (empty, or
+/// only comments and blank lines) is a header error at line 1.
+pub(crate) fn header_line<R: Read>(
+    csv: &mut csv::Reader<RecordLines<R>>,
+    read: Option<Option<&csv::Position>>,
+    source_name: &str,
+) -> Result<u64, TelemetryError> {
+    match read.and_then(|position| record_line(csv, position)) {
+        Some(line) => Ok(line.max(1)),
+        None => Err(TelemetryError::Header {
+            source_name: source_name.to_owned(),
+            line: 1,
+            message: "the file is empty: expected a header line".into(),
+        }),
+    }
 }
 
 /// Where each column is.
@@ -931,6 +947,30 @@ time_s,frame_id,tracker_qw,tracker_qx,tracker_qy,tracker_qz,outer_deg,inner_deg,
         assert_eq!(t.skipped.len(), 2);
         assert_eq!(t.skipped[0].line, 6);
         assert_eq!(t.skipped[1].line, 8);
+    }
+
+    #[test]
+    fn a_row_after_comment_or_blank_lines_names_its_own_line() {
+        // The csv crate positions a record where the previous one ended: before the fix the
+        // header (after the comment on line 1) was named line 1 and the bad row line 5 (the
+        // comment before it).
+        let text = GOOD.replace("inner_deg,", "inner_dg,");
+        match read_telemetry(text.as_bytes(), "t.csv", &system(), false) {
+            Err(TelemetryError::Header { line, .. }) => assert_eq!(line, 2),
+            other => panic!("{other:?}"),
+        }
+        let text = format!("{GOOD}# a comment\n\n\r\n# another\n3.0,4,1,0,0,0,x,0,,,,\n");
+        match read_telemetry(text.as_bytes(), "t.csv", &system(), false) {
+            Err(TelemetryError::Row(b)) => assert_eq!((b.line, b.value.as_str()), (10, "x")),
+            other => panic!("{other:?}"),
+        }
+        let t = read_telemetry(text.as_bytes(), "t.csv", &system(), true).unwrap();
+        assert_eq!(t.skipped[0].line, 10);
+        assert_eq!(t.rows.iter().map(|r| r.line).collect::<Vec<_>>(), [3, 4, 5]);
+        // A last comment line without a line end is no row (the csv crate makes an empty
+        // record of it: before the fix "1 fields, expected 12").
+        let t = read_telemetry(format!("{GOOD}# end").as_bytes(), "t.csv", &system(), false);
+        assert_eq!(t.unwrap().rows.len(), 3);
     }
 
     #[test]

@@ -4,7 +4,8 @@
 
 use std::io::{self, Read};
 
-use crate::telemetry::{BadRow, TelemetryError};
+use crate::limits::{RecordLines, record_line};
+use crate::telemetry::{BadRow, TelemetryError, header_line};
 use crate::time::{Seconds, Timeline};
 
 /// Longest accepted line, bytes: a stream's rows are a few hundred bytes, so a longer line is
@@ -113,20 +114,14 @@ pub(crate) fn read_table(
         .flexible(true)
         .trim(csv::Trim::All)
         .has_headers(false)
-        .from_reader(LineBound::new(reader));
+        .from_reader(RecordLines::new(LineBound::new(reader)));
     let unreadable = |e: csv::Error| TelemetryError::Unreadable {
         source_name: source_name.to_owned(),
         message: e.to_string(),
     };
     let mut record = csv::ByteRecord::new();
-    if !csv.read_byte_record(&mut record).map_err(unreadable)? {
-        return Err(TelemetryError::Header {
-            source_name: source_name.to_owned(),
-            line: 1,
-            message: "the file is empty: expected a header line".into(),
-        });
-    }
-    let header_line = record.position().map_or(1, |p| p.line());
+    let read = csv.read_byte_record(&mut record).map_err(unreadable)?;
+    let header_line = header_line(&mut csv, read.then(|| record.position()), source_name)?;
     let names: Vec<&'static str> = schema
         .required
         .iter()
@@ -191,7 +186,9 @@ pub(crate) fn read_table(
         match csv.read_byte_record(&mut record) {
             Ok(false) => break,
             Ok(true) => {
-                let line = record.position().map_or(0, |p| p.line());
+                let Some(line) = record_line(&mut csv, record.position()) else {
+                    continue;
+                };
                 let r = Row {
                     line,
                     record: &record,
@@ -221,7 +218,8 @@ pub(crate) fn read_table(
                 if e.is_io_error() {
                     return Err(unreadable(e));
                 }
-                let line = e.position().map_or(0, |p| p.line());
+                let line = record_line(&mut csv, e.position())
+                    .unwrap_or_else(|| e.position().map_or(0, csv::Position::line));
                 let bad = BadRow {
                     source_name: source_name.to_owned(),
                     line,
