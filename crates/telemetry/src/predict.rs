@@ -414,9 +414,9 @@ pub fn read_predictions(
         line,
         message,
     };
-    let mut csv = csv::ReaderBuilder::new()
-        .trim(csv::Trim::All)
-        .from_reader(crate::limits::LineLimited::new(reader));
+    let mut csv = csv::ReaderBuilder::new().trim(csv::Trim::All).from_reader(
+        crate::limits::RecordLines::new(crate::limits::LineLimited::new(reader)),
+    );
     let header = csv.headers().map_err(|e| fail(1, e.to_string()))?.clone();
     // `predict --times` writes the query's `time` first; it is read past (the frame id is
     // what the truth is matched on).
@@ -442,10 +442,21 @@ pub fn read_predictions(
         ));
     };
     let mut out = Vec::new();
-    for record in csv.records() {
-        let record =
-            record.map_err(|e| fail(e.position().map_or(0, |p| p.line()), e.to_string()))?;
-        let line = record.position().map_or(0, |p| p.line());
+    let mut record = csv::StringRecord::new();
+    loop {
+        // Each record named by its own first line (the csv crate's position is where the
+        // previous record ended: a blank line before a row would be named instead).
+        match csv.read_record(&mut record) {
+            Ok(true) => {}
+            Ok(false) => break,
+            Err(e) => {
+                let line = crate::limits::record_line(&mut csv, e.position()).unwrap_or(0);
+                return Err(fail(line, e.to_string()));
+            }
+        }
+        let Some(line) = crate::limits::record_line(&mut csv, record.position()) else {
+            continue;
+        };
         let cell = |i: usize| record.get(i + skip).unwrap_or("");
         let echo = |i: usize| crate::limits::echo(cell(i));
         let frame_id: u64 = cell(0)

@@ -174,6 +174,25 @@ fn calibrate_and_predict(
         .collect();
     let back_timed = read_predictions(timed.as_bytes(), "timed.csv").unwrap();
     assert_eq!(back_timed, back);
+    // Blank lines are not rows, and an error names the row's own line: line 5 of header,
+    // row, blank, blank, bad row (the csv crate's position would give line 3).
+    let mut lines = text.lines();
+    let header = lines.next().unwrap();
+    let row = lines.next().unwrap();
+    let (id, rest) = row.split_once(',').unwrap();
+    let (_, rest) = rest.split_once(',').unwrap();
+    let bad = format!("{header}\n{row}\n\n\n{id},north,{rest}\n");
+    let e = read_predictions(bad.as_bytes(), "blank.csv")
+        .unwrap_err()
+        .to_string();
+    assert!(e.starts_with("blank.csv:5:"), "{e}");
+    let blank = format!("{header}\n\n{row}\n\n");
+    assert_eq!(
+        read_predictions(blank.as_bytes(), "blank.csv")
+            .unwrap()
+            .len(),
+        1
+    );
     (run, predictions, outliers)
 }
 
