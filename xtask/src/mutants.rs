@@ -57,7 +57,11 @@ pub(crate) fn run(args: &Args) -> anyhow::Result<()> {
         command.args(["--jobs", &args.jobs.to_string()]);
         command.args(["--timeout", &args.timeout.to_string()]);
         command.args(["--test-tool", "cargo", "--no-shuffle"]);
-        command.args(["--output", &format!("target/mutants/{name}")]);
+        // cargo-mutants creates the output folder but not its parents (a fresh clone has no
+        // `target/`).
+        let output = format!("target/mutants/{name}");
+        std::fs::create_dir_all(&output).with_context(|| format!("creating {output}"))?;
+        command.args(["--output", &output]);
         let files: Vec<&str> = if args.file.is_empty() {
             files.to_vec()
         } else {
