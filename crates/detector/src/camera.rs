@@ -389,10 +389,13 @@ impl CameraModel {
         let f = self.params.focal_px;
         let xd = self.params.parity.sign() * (p[0] - self.params.cx) / f;
         let yd = (p[1] - self.params.cy) / f;
-        // The radius only where there is distortion to undo (`hypot` is a tenth of the
-        // bindings' per-centroid cost).
-        let distorted = self.params.k1 != 0.0 || self.params.k2 != 0.0;
-        let rd = if distorted { xd.hypot(yd) } else { 0.0 };
+        // The radius only where there is distortion to undo: `hypot` was 0.65 of the 1.05 us
+        // a frame that unprojection cost `identify_many` (docs/performance.md).
+        let rd = if self.params.k1 != 0.0 || self.params.k2 != 0.0 {
+            xd.hypot(yd)
+        } else {
+            0.0
+        };
         let ratio = if rd > 0.0 {
             self.undistort_radius(rd) / rd
         } else {

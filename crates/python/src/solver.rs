@@ -379,7 +379,6 @@ impl Solver {
             // time per frame against 1.10x for a Python loop of `identify`).
             // Each answer is turned into its result at once (the identification's diagnostics
             // dropped), so that 10,000 frames do not hold 10,000 `Identification`s.
-            // One chunk: its own solver and scratch.
             let chunk_results = |c: usize, part: &[Frame], chunk: usize| {
                 let mut solver = self
                     .solver()
@@ -404,9 +403,7 @@ impl Solver {
             };
             match threads {
                 None => work(),
-                // One thread is this one, not a pool's: a new thread starts on a fresh
-                // allocator arena and cold caches (one-thread wall time 1.19x of the
-                // identification's own, against 1.13x here; 2026-12-24, docs/performance.md).
+                // One thread is this one: no pool to build, no thread to start.
                 Some(0 | 1) => chunk_results(0, &input, n.max(1)),
                 Some(t) => rayon::ThreadPoolBuilder::new()
                     .num_threads(t)
