@@ -224,8 +224,13 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                      (centroids with their times, identified here)"
                 ),
             };
-            let (streams, mut skipped) =
-                read(&args.streams, &system, &mut timeline, args.skip_bad_rows)?;
+            let (streams, mut skipped) = read(
+                &args.streams,
+                &system,
+                &mut timeline,
+                args.skip_bad_rows,
+                &camera.times.times,
+            )?;
             streams.check_overlap(&camera.times)?;
             skipped.extend(camera.times.skipped.iter().cloned());
             if let Some((file, file_name)) = &frames {

@@ -93,6 +93,13 @@ fn export_streams(
     let encoders = streamed("encoders.csv", &|out| {
         exporter.write_encoders(out, &stream_comment(s, "Gimbal encoders"))
     })?;
+    // A file this export does not write is removed, so the folder holds no older one.
+    let remove_old = |name: &str| match fs::remove_file(dir.join(name)) {
+        Err(e) if e.kind() != ErrorKind::NotFound => {
+            Err(e).with_context(|| format!("removing an old {name}"))
+        }
+        _ => Ok(()),
+    };
     if exporter.has_velocity() {
         streamed("velocity.csv", &|out| {
             exporter.write_velocity(
@@ -101,12 +108,14 @@ fn export_streams(
             )
         })?;
     } else {
-        match fs::remove_file(dir.join("velocity.csv")) {
-            Err(e) if e.kind() != ErrorKind::NotFound => {
-                return Err(e).context("removing an old velocity.csv");
-            }
-            _ => {}
-        }
+        remove_old("velocity.csv")?;
+    }
+    if exporter.has_frames() {
+        streamed("frames.json", &|out| {
+            Ok(exporter.write_frames(out)?.unwrap_or(0))
+        })?;
+    } else {
+        remove_old("frames.json")?;
     }
     let queries = streamed("queries.csv", &|out| {
         exporter.write_queries(out, &stream_comment(s, "Query instants"))

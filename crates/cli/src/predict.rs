@@ -91,8 +91,13 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     if let Some(times) = &args.times {
         let mut timeline = timeline(&system);
         let queries = queries(times, &mut timeline, args.skip_bad_rows)?;
-        let (streams, mut skipped) =
-            read(&args.streams, &system, &mut timeline, args.skip_bad_rows)?;
+        let (streams, mut skipped) = read(
+            &args.streams,
+            &system,
+            &mut timeline,
+            args.skip_bad_rows,
+            &queries.times,
+        )?;
         skipped.extend(queries.skipped.iter().cloned());
         for bad in &skipped {
             eprintln!("skipped {bad}");

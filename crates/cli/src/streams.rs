@@ -8,8 +8,8 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 
 use boresight_telemetry::streams::{
-    CameraStream, QueryTimes, Streams, read_camera, read_encoders, read_query_times, read_tracker,
-    read_velocity,
+    CameraStream, Keep, QueryTimes, Streams, read_camera, read_encoders, read_query_times,
+    read_tracker, read_velocity,
 };
 use boresight_telemetry::system::System;
 use boresight_telemetry::telemetry::BadRow;
@@ -81,23 +81,28 @@ pub(crate) fn queries(
 
 /// Reads the tracker, encoder and velocity streams (after the camera or the queries, whose
 /// first time tag is the epoch when the system file has none), and every row they skipped.
+/// Only the rows within the system file's `max_time_offset_s` of one of `instants` (the
+/// camera stamps or the query times) are held, so memory follows the camera frames, not the
+/// length of the streams.
 pub(crate) fn read(
     args: &StreamArgs,
     system: &System,
     timeline: &mut Timeline,
     skip: bool,
+    instants: &[f64],
 ) -> anyhow::Result<(Streams, Vec<BadRow>)> {
+    let keep = Keep::near(instants.iter().copied(), system.streams.max_time_offset_s);
     let (Some(tracker), Some(encoders)) = (&args.tracker, &args.encoders) else {
         anyhow::bail!("the sensor streams need --tracker and --encoders");
     };
     let (r, name) = open(tracker)?;
-    let tracker = read_tracker(r, &name, system, timeline, skip)?;
+    let tracker = read_tracker(r, &name, system, timeline, skip, &keep)?;
     let (r, name) = open(encoders)?;
-    let encoders = read_encoders(r, &name, system, timeline, skip)?;
+    let encoders = read_encoders(r, &name, system, timeline, skip, &keep)?;
     let velocity = match &args.velocity {
         Some(path) => {
             let (r, name) = open(path)?;
-            Some(read_velocity(r, &name, system, timeline, skip)?)
+            Some(read_velocity(r, &name, system, timeline, skip, &keep)?)
         }
         None => None,
     };

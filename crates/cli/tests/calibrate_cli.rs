@@ -856,18 +856,24 @@ fn streams_calibrate_predict_at_times_and_evaluate() {
     .concat());
     assert!(summary.contains("breathing on"), "{summary}");
     assert!(summary.contains("camera-offset on"), "{summary}");
-    let calibration: serde_json::Value =
-        serde_json::from_str(&fs::read_to_string(cal.join("calibration.json")).unwrap()).unwrap();
-    let offset = calibration["terms"]["parameters"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|p| p["name"] == "camera_time_offset")
-        .unwrap_or_else(|| panic!("{}", calibration["terms"]));
-    let (dt_ms, sigma_ms) = (
-        offset["value"].as_f64().unwrap(),
-        offset["sigma"].as_f64().unwrap(),
-    );
+    // The camera time offset of a calibration folder, ms, and its sigma.
+    let camera_offset = |cal: &Path| {
+        let calibration: serde_json::Value =
+            serde_json::from_str(&fs::read_to_string(cal.join("calibration.json")).unwrap())
+                .unwrap();
+        let offset = calibration["terms"]["parameters"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|p| p["name"] == "camera_time_offset")
+            .unwrap_or_else(|| panic!("{}", calibration["terms"]))
+            .clone();
+        (
+            offset["value"].as_f64().unwrap(),
+            offset["sigma"].as_f64().unwrap(),
+        )
+    };
+    let (dt_ms, sigma_ms) = camera_offset(&cal);
     assert!((dt_ms + 25.0).abs() < 0.2, "{dt_ms} +- {sigma_ms} ms");
     let pred = dir.join("pred.csv");
     let (calibration_ron, queries_csv) = (cal.join("calibration.ron"), file("queries.csv"));
@@ -914,22 +920,28 @@ fn streams_calibrate_predict_at_times_and_evaluate() {
         .map(|r| r[10].parse::<f64>().unwrap())
         .fold(0.0, f64::max);
     assert!(beyond < 0.01, "a query {beyond} deg outside the range");
-    let out = dir.join("evaluation");
-    let report = ok(&[
-        "evaluate",
-        "--predictions",
-        s(&pred),
-        "--truth",
-        s(&file("truth.json")),
-        "--out",
-        s(&out),
-    ]);
-    let e: serde_json::Value =
-        serde_json::from_str(&fs::read_to_string(out.join("evaluation.json")).unwrap()).unwrap();
-    let number = |k: &str| e[k].as_f64().unwrap_or_else(|| panic!("{k}: {e}"));
-    assert_eq!(number("scored") as usize, query_ids.len(), "{report}");
-    let (bore, roll) = (number("boresight_rms_arcsec"), number("roll_rms_arcsec"));
-    assert!(bore < 1.5 && roll < 10.0, "{report}");
+    // Predictions evaluated against the truth: every query scored, and the held-out
+    // boresight and roll RMS (arcsec) with the report.
+    let evaluate = |pred: &Path, out: &Path| {
+        let report = ok(&[
+            "evaluate",
+            "--predictions",
+            s(pred),
+            "--truth",
+            s(&file("truth.json")),
+            "--out",
+            s(out),
+        ]);
+        let e: serde_json::Value =
+            serde_json::from_str(&fs::read_to_string(out.join("evaluation.json")).unwrap())
+                .unwrap();
+        let number = |k: &str| e[k].as_f64().unwrap_or_else(|| panic!("{k}: {e}"));
+        assert_eq!(number("scored") as usize, query_ids.len(), "{report}");
+        let (bore, roll) = (number("boresight_rms_arcsec"), number("roll_rms_arcsec"));
+        assert!(bore < 1.5 && roll < 10.0, "{report}");
+        (bore, roll, report)
+    };
+    let (bore, roll, report) = evaluate(&pred, &dir.join("evaluation"));
     // "RMS error / RMS sigma (1 when the sigmas are honest): boresight R (N rows), roll R ..."
     let honesty = report
         .lines()
@@ -950,6 +962,47 @@ fn streams_calibrate_predict_at_times_and_evaluate() {
     eprintln!(
         "camera offset {dt_ms:.3} +- {sigma_ms:.3} ms; held-out boresight {bore:.3}, roll \
          {roll:.3} arcsec; RMS error / sigma {rb:.2}, {rr:.2}"
+    );
+
+    // The camera as centroids identified here (`--frames frames.json`: the campaign's own
+    // simulated centroids with the camera's stamps, written by the export): identified in
+    // the nominal chain's cone, refitted against the aberrated catalogue, the same targets.
+    let frames = file("frames.json");
+    let cal_frames = dir.join("cal-frames");
+    let summary = ok(&[
+        &["calibrate"][..],
+        &streams,
+        &["--frames", s(&frames), "--out", s(&cal_frames)],
+    ]
+    .concat());
+    // "identified N of M frames from ... (K refitted against aberrated catalogue directions, ..."
+    let counts: Vec<usize> = summary
+        .lines()
+        .find(|l| l.starts_with("identified "))
+        .unwrap_or_else(|| panic!("{summary}"))
+        .split_whitespace()
+        .filter_map(|w| w.trim_start_matches('(').parse().ok())
+        .collect();
+    let (solved, total, refits) = (counts[0], counts[1], counts[2]);
+    assert_eq!(total, 1350, "{summary}");
+    assert!(solved * 4 > total * 3 && refits == solved, "{summary}");
+    let (frames_dt_ms, _) = camera_offset(&cal_frames);
+    assert!((frames_dt_ms + 25.0).abs() < 0.2, "{frames_dt_ms} ms");
+    let pred_frames = dir.join("pred-frames.csv");
+    ok(&[
+        &[
+            "predict",
+            "--calibration",
+            s(&cal_frames.join("calibration.ron")),
+        ][..],
+        &streams,
+        &["--times", s(&queries_csv), "--out", s(&pred_frames)],
+    ]
+    .concat());
+    let (bore, roll, _) = evaluate(&pred_frames, &dir.join("evaluation-frames"));
+    eprintln!(
+        "--frames: {solved} of {total} identified; camera offset {frames_dt_ms:.3} ms; held-out \
+         boresight {bore:.3}, roll {roll:.3} arcsec"
     );
     fs::remove_dir_all(&dir).unwrap();
 }

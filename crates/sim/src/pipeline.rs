@@ -218,6 +218,25 @@ impl Campaign {
         }
     }
 
+    /// The centroids frame `index` shows, `[x, y]` pixels with their measured magnitudes, as
+    /// [`Campaign::run_frame`] draws them from the frame's seeded stream before identifying
+    /// them (so a FRAMES.json of them identifies as the campaign did); `None` when the camera
+    /// attitude is not identified from stars (`Known`) or the campaign has no sky.
+    pub fn frame_centroids(
+        &self,
+        index: u64,
+        scratch: &mut Scratch<'_>,
+    ) -> Option<Vec<([f64; 2], f64)>> {
+        if let CameraAttitudeSource::Known { .. } = self.scenario.camera_attitude {
+            return None;
+        }
+        let mut rng = frame_rng(self.scenario.seed, index);
+        let truth = self.frame_truth(index, &mut rng);
+        let (sim, _) = scratch.camera.as_mut()?;
+        let frame = sim.simulate(&truth.camera_seen, &mut rng);
+        Some(frame.centroids.iter().map(|c| (c.pixel, c.mag)).collect())
+    }
+
     /// Runs frame `index`: a pure function of (scenario, index); `scratch` only holds buffers.
     pub fn run_frame(&self, index: u64, scratch: &mut Scratch<'_>) -> FrameRecord {
         let mut rng = frame_rng(self.scenario.seed, index);

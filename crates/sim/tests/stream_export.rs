@@ -26,8 +26,8 @@ use boresight_telemetry::calibrate::{
 use boresight_telemetry::calibration::Calibration;
 use boresight_telemetry::predict::predict_at_times;
 use boresight_telemetry::streams::{
-    CameraStream, QueryTimes, Streams, read_camera, read_encoders, read_query_times, read_tracker,
-    read_velocity,
+    CameraStream, Keep, QueryTimes, Streams, read_camera, read_encoders, read_query_times,
+    read_tracker, read_velocity,
 };
 use boresight_telemetry::system::System;
 use boresight_telemetry::time::Timeline;
@@ -123,6 +123,7 @@ fn read_back(dir: &Path, with_velocity: bool) -> ReadBack {
         &system,
         &mut timeline,
         false,
+        &Keep::All,
     )
     .unwrap_or_else(|e| panic!("{e}"));
     let encoders = read_encoders(
@@ -131,6 +132,7 @@ fn read_back(dir: &Path, with_velocity: bool) -> ReadBack {
         &system,
         &mut timeline,
         false,
+        &Keep::All,
     )
     .unwrap_or_else(|e| panic!("{e}"));
     let velocity = with_velocity.then(|| {
@@ -140,6 +142,7 @@ fn read_back(dir: &Path, with_velocity: bool) -> ReadBack {
             &system,
             &mut timeline,
             false,
+            &Keep::All,
         )
         .unwrap_or_else(|e| panic!("{e}"))
     });

@@ -30,7 +30,7 @@ use boresight_frames::{ARCSEC_PER_RAD, Camera, Icrs, Rotation};
 use nalgebra::Matrix3;
 
 use crate::calibration::{Calibration, GimbalRange, RANGE_MARGIN_DEG};
-use crate::streams::{QueryTimes, SkipReason, Streams};
+use crate::streams::{QueryTimes, SkipReason, Streams, TimeOffsets};
 use crate::system::System;
 use crate::telemetry::TelemetryRow;
 
@@ -160,6 +160,22 @@ pub enum PredictError {
         mount: &'static str,
         /// The angle between the two, arcsec.
         angle_arcsec: f64,
+    },
+    /// The calibration's tracker time offset reaches beyond the rows the streams were read
+    /// for.
+    #[error(
+        "{calibration}: the tracker time offset of {offset_ms:.3} ms is beyond the {held_s} s \
+         around each query that the streams were read for; raise max_time_offset_s in {system}"
+    )]
+    OffsetBeyondStreams {
+        /// The calibration file.
+        calibration: String,
+        /// The system file.
+        system: String,
+        /// The offset, ms.
+        offset_ms: f64,
+        /// How far around each query the streams were held, seconds.
+        held_s: f64,
     },
     /// A predictions file could not be read.
     #[error("{source_name}:{line}: {message}")]
@@ -308,6 +324,17 @@ pub fn predict_at_times(
     // The tracker read at its own stamp for the instant (not moved to first order): the
     // model then has no tracker offset left to apply.
     let tracker_offset_s = calibration.model.values.tracker_time_offset_s;
+    if let Err((_, held_s)) = streams.check_offsets(&TimeOffsets {
+        camera_s: 0.0,
+        tracker_s: tracker_offset_s,
+    }) {
+        return Err(PredictError::OffsetBeyondStreams {
+            calibration: calibration_name.to_owned(),
+            system: system_name.to_owned(),
+            offset_ms: tracker_offset_s * 1e3,
+            held_s,
+        });
+    }
     let mut model = calibration.model;
     model.values.tracker_time_offset_s = 0.0;
     Ok(queries

@@ -28,7 +28,10 @@
 //! # Inside
 //!
 //! Each stream is a struct of arrays of `f64` (times as [`Seconds`] since the timeline's epoch),
-//! read record by record into one reused buffer: 10^7 encoder rows take 240 MB. The camera
+//! read record by record into one reused buffer: 24 bytes an encoder row. A reader holds the
+//! rows [`Keep`] says: every row, or only those near the instants a run samples (the camera
+//! stamps, within `max_time_offset_s` of the system file), so that memory follows the camera
+//! frames and not the length of the streams. The camera
 //! instant of a frame is its stamp (mid-exposure as the camera stamps it) plus the camera
 //! offset the caller gives. Tracker attitudes and encoder angles are interpolated there
 //! ([`interp`]); a bracketing gap longer than `stream_gap_factor` (system file, default 3)
@@ -38,6 +41,7 @@
 //! attitude given to the estimators is geometric.
 
 pub mod interp;
+mod keep;
 mod table;
 #[cfg(test)]
 mod tests;
@@ -61,7 +65,10 @@ use crate::system::{AberrationOutput, System, VelocityReference};
 use crate::telemetry::{BadRow, QUATERNION_NORM_TOLERANCE, TelemetryError};
 use crate::time::{Seconds, Timeline};
 use interp::Miss;
+use keep::{Columns, EvenSample, Thinner};
 use table::{Row, Schema, read_table};
+
+pub use keep::{CONTEXT_ROWS, Keep};
 
 pub use table::MAX_LINE_BYTES;
 
@@ -125,16 +132,25 @@ pub enum StreamError {
 pub struct StreamTimes {
     /// The file.
     pub source_name: String,
-    /// Sample times, seconds since the epoch, strictly increasing.
+    /// Sample times held, seconds since the epoch, strictly increasing: every row's, or with
+    /// [`Keep::Near`] the rows near the instants sampled.
     pub times: Vec<f64>,
     /// First and last data line of the good rows.
     pub lines: (u64, u64),
-    /// The median sampling interval, seconds.
+    /// The good rows read (held or not).
+    pub rows: u64,
+    /// The first and last good row's time, seconds since the epoch.
+    pub span_s: (f64, f64),
+    /// The rows held: with [`Keep::Near`], only the instants it covers can be interpolated.
+    pub kept: Keep,
+    /// The median sampling interval, seconds (of every row, or at most 131,072 evenly spaced
+    /// intervals of a longer stream).
     pub median_interval_s: f64,
     /// The longest gap interpolated over, seconds.
     pub max_gap_s: f64,
     /// Rows skipped with `skip_bad_rows`.
     pub skipped: Vec<BadRow>,
+    intervals: EvenSample,
 }
 
 impl StreamTimes {
@@ -143,17 +159,20 @@ impl StreamTimes {
             source_name: source_name.to_owned(),
             times: Vec::new(),
             lines: (0, 0),
+            rows: 0,
+            span_s: (f64::NAN, f64::NAN),
+            kept: Keep::All,
             median_interval_s: 0.0,
             max_gap_s: 0.0,
             skipped: Vec::new(),
+            intervals: EvenSample::default(),
         }
     }
 
-    /// Checks that `t` follows the last time.
+    /// Checks that `t` follows the last row read.
     fn check(&self, row: &Row<'_>, k: usize, t: Seconds) -> Result<(), BadRow> {
-        if let Some(&last) = self.times.last()
-            && t.0 <= last
-        {
+        let last = self.span_s.1;
+        if self.rows > 0 && t.0 <= last {
             let text = row.text(k)?.unwrap_or("");
             let what = if t.0 == last {
                 "repeated time"
@@ -169,42 +188,44 @@ impl StreamTimes {
         Ok(())
     }
 
-    fn push(&mut self, line: u64, t: Seconds) {
-        if self.times.is_empty() {
+    /// Counts a good row (held or not).
+    fn observe(&mut self, line: u64, t: Seconds) {
+        if self.rows == 0 {
             self.lines.0 = line;
+            self.span_s.0 = t.0;
+        } else {
+            self.intervals.add(t.0 - self.span_s.1);
         }
         self.lines.1 = line;
+        self.span_s.1 = t.0;
+        self.rows += 1;
+    }
+
+    /// Counts and holds a row.
+    fn push(&mut self, line: u64, t: Seconds) {
+        self.observe(line, t);
         self.times.push(t.0);
     }
 
-    /// Sets the median interval (from at most 100,001 evenly spaced intervals) and the gap
-    /// limit; refuses fewer than two rows.
+    /// Sets the median interval and the gap limit; refuses fewer than two rows.
     fn finish(&mut self, gap_factor: f64) -> Result<(), StreamError> {
-        let n = self.times.len();
-        if n < 2 {
-            return Err(StreamError::TooShort {
-                source_name: self.source_name.clone(),
-                rows: n,
-            });
-        }
-        let step = ((n - 1) / 100_001).max(1);
-        let mut gaps: Vec<f64> = (0..n - 1)
-            .step_by(step)
-            .map(|i| self.times[i + 1] - self.times[i])
-            .collect();
-        let mid = gaps.len() / 2;
-        let (_, median, _) = gaps.select_nth_unstable_by(mid, f64::total_cmp);
-        self.median_interval_s = *median;
-        self.max_gap_s = gap_factor * *median;
+        let median = match self.intervals.median() {
+            Some(m) if self.rows >= 2 => m,
+            _ => {
+                return Err(StreamError::TooShort {
+                    source_name: self.source_name.clone(),
+                    rows: self.rows as usize,
+                });
+            }
+        };
+        self.median_interval_s = median;
+        self.max_gap_s = gap_factor * median;
         Ok(())
     }
 
-    /// The time span.
+    /// The time span (of every good row, held or not).
     pub fn span(&self) -> (f64, f64) {
-        (
-            self.times.first().copied().unwrap_or(f64::NAN),
-            self.times.last().copied().unwrap_or(f64::NAN),
-        )
+        self.span_s
     }
 
     fn overlaps(&self, other: &StreamTimes) -> Result<(), StreamError> {
@@ -369,37 +390,54 @@ const TRACKER: Schema = Schema {
     exclusive: &[],
 };
 
-/// Reads a tracker stream.
+/// Reads a tracker stream, holding the rows `keep` says.
 pub fn read_tracker(
     reader: impl Read,
     source_name: &str,
     system: &System,
     timeline: &mut Timeline,
     skip_bad_rows: bool,
+    keep: &Keep,
 ) -> Result<TrackerStream, StreamError> {
     let mut s = TrackerStream {
         times: StreamTimes::new(source_name),
         attitudes: Vec::new(),
         sigmas_arcsec: None,
     };
-    let mut sig = Vec::new();
+    s.times.kept = keep.clone();
+    let mut thin = Thinner::new(keep);
     let mut with_sigmas = false;
     let skipped = read_table(reader, source_name, &TRACKER, skip_bad_rows, |row| {
         let t = row.time(0, timeline)?;
         s.times.check(row, 0, t)?;
         let q = quaternion(row, 1)?;
         with_sigmas = row.has(5);
-        if with_sigmas {
-            sig.push(sigmas(row, 5)?);
-        }
-        s.times.push(row.line, t);
-        s.attitudes.push(q);
+        let sig = if with_sigmas {
+            Some(sigmas(row, 5)?)
+        } else {
+            None
+        };
+        s.times.observe(row.line, t);
+        thin.offer(t.0, (q, sig), &mut s);
         Ok(())
     })?;
+    thin.finish(&mut s);
     s.times.skipped = skipped;
     s.times.finish(system.streams.gap_factor)?;
-    s.sigmas_arcsec = with_sigmas.then_some(sig);
+    if with_sigmas && s.sigmas_arcsec.is_none() {
+        s.sigmas_arcsec = Some(Vec::new());
+    }
     Ok(s)
+}
+
+impl Columns<(UnitQuaternion<f64>, Option<[f64; 3]>)> for TrackerStream {
+    fn push_row(&mut self, t: f64, (q, sig): (UnitQuaternion<f64>, Option<[f64; 3]>)) {
+        self.times.times.push(t);
+        self.attitudes.push(q);
+        if let Some(sig) = sig {
+            self.sigmas_arcsec.get_or_insert_with(Vec::new).push(sig);
+        }
+    }
 }
 
 const ENCODERS: Schema = Schema {
@@ -409,19 +447,23 @@ const ENCODERS: Schema = Schema {
     exclusive: &[],
 };
 
-/// Reads an encoder stream (angles within the system file's encoder ranges).
+/// Reads an encoder stream (angles within the system file's encoder ranges), holding the
+/// rows `keep` says.
 pub fn read_encoders(
     reader: impl Read,
     source_name: &str,
     system: &System,
     timeline: &mut Timeline,
     skip_bad_rows: bool,
+    keep: &Keep,
 ) -> Result<EncoderStream, StreamError> {
     let mut s = EncoderStream {
         times: StreamTimes::new(source_name),
         outer: Vec::new(),
         inner: Vec::new(),
     };
+    s.times.kept = keep.clone();
+    let mut thin = Thinner::new(keep);
     let skipped = read_table(reader, source_name, &ENCODERS, skip_bad_rows, |row| {
         let t = row.time(0, timeline)?;
         s.times.check(row, 0, t)?;
@@ -439,14 +481,22 @@ pub fn read_encoders(
         };
         let outer = angle(1, system.outer_range_deg)?;
         let inner = angle(2, system.inner_range_deg)?;
-        s.times.push(row.line, t);
-        s.outer.push(outer);
-        s.inner.push(inner);
+        s.times.observe(row.line, t);
+        thin.offer(t.0, (outer, inner), &mut s);
         Ok(())
     })?;
+    thin.finish(&mut s);
     s.times.skipped = skipped;
     s.times.finish(system.streams.gap_factor)?;
     Ok(s)
+}
+
+impl Columns<(f64, f64)> for EncoderStream {
+    fn push_row(&mut self, t: f64, (outer, inner): (f64, f64)) {
+        self.times.times.push(t);
+        self.outer.push(outer);
+        self.inner.push(inner);
+    }
 }
 
 const COV: [&str; 6] = [
@@ -565,8 +615,8 @@ pub fn read_camera(
 /// What is wrong with a frame's exposure `exposure` at time `t` after a frame at `last`:
 /// negative (or not a number), or longer than the gap since that frame.
 fn exposure_problem(exposure: f64, t: f64, last: Option<f64>) -> Option<String> {
-    if exposure.is_nan() || exposure < 0.0 {
-        return Some("expected an exposure >= 0 seconds".into());
+    if !(exposure.is_finite() && exposure >= 0.0) {
+        return Some("expected a finite exposure >= 0 seconds".into());
     }
     match last {
         Some(last) if exposure > t - last => Some(format!(
@@ -654,18 +704,21 @@ const VELOCITY: Schema = Schema {
     exclusive: &[],
 };
 
-/// Reads a velocity stream.
+/// Reads a velocity stream, holding the rows `keep` says.
 pub fn read_velocity(
     reader: impl Read,
     source_name: &str,
     system: &System,
     timeline: &mut Timeline,
     skip_bad_rows: bool,
+    keep: &Keep,
 ) -> Result<VelocityStream, StreamError> {
     let mut s = VelocityStream {
         times: StreamTimes::new(source_name),
         velocity_km_s: [Vec::new(), Vec::new(), Vec::new()],
     };
+    s.times.kept = keep.clone();
+    let mut thin = Thinner::new(keep);
     let skipped = read_table(reader, source_name, &VELOCITY, skip_bad_rows, |row| {
         let t = row.time(0, timeline)?;
         s.times.check(row, 0, t)?;
@@ -688,15 +741,23 @@ pub fn read_velocity(
             }
             _ => given,
         };
-        s.times.push(row.line, t);
-        for (c, x) in s.velocity_km_s.iter_mut().zip([v.x, v.y, v.z]) {
-            c.push(x);
-        }
+        s.times.observe(row.line, t);
+        thin.offer(t.0, [v.x, v.y, v.z], &mut s);
         Ok(())
     })?;
+    thin.finish(&mut s);
     s.times.skipped = skipped;
     s.times.finish(system.streams.gap_factor)?;
     Ok(s)
+}
+
+impl Columns<[f64; 3]> for VelocityStream {
+    fn push_row(&mut self, t: f64, v: [f64; 3]) {
+        self.times.times.push(t);
+        for (c, x) in self.velocity_km_s.iter_mut().zip(v) {
+            c.push(x);
+        }
+    }
 }
 
 const QUERIES: Schema = Schema {
@@ -782,6 +843,12 @@ impl fmt::Display for SkipReason {
             Miss::Gap { gap_s, limit_s } => write!(
                 f,
                 "in a {gap_s} s gap of the {} stream (limit {limit_s} s)",
+                self.stream
+            ),
+            Miss::NotHeld { half_width_s } => write!(
+                f,
+                "more than {half_width_s} s from every instant the {} stream was read for \
+                 (system file max_time_offset_s)",
                 self.stream
             ),
         }
@@ -902,7 +969,7 @@ impl StreamObservations {
                 StreamKind::Velocity => 2,
             };
             match s.reason.miss {
-                Miss::Outside { .. } => c[k].0 += 1,
+                Miss::Outside { .. } | Miss::NotHeld { .. } => c[k].0 += 1,
                 Miss::Gap { .. } => c[k].1 += 1,
             }
         }
@@ -960,6 +1027,34 @@ impl Streams {
         Ok(())
     }
 
+    /// How far from the instants they were read for the streams were held, seconds (`None`
+    /// when every row was).
+    pub fn held_within_s(&self) -> Option<f64> {
+        [
+            Some(&self.tracker.times),
+            Some(&self.encoders.times),
+            self.velocity.as_ref().map(|v| &v.times),
+        ]
+        .into_iter()
+        .flatten()
+        .filter_map(|t| t.kept.half_width_s())
+        .min_by(f64::total_cmp)
+    }
+
+    /// Whether frames stamped at the instants the streams were read for can be sampled at
+    /// these offsets: `Err` with the offset that reaches beyond the rows held (seconds) and
+    /// the half-width.
+    pub fn check_offsets(&self, offsets: &TimeOffsets) -> Result<(), (f64, f64)> {
+        let Some(w) = self.held_within_s() else {
+            return Ok(());
+        };
+        let reach = offsets
+            .camera_s
+            .abs()
+            .max((offsets.camera_s - offsets.tracker_s).abs());
+        if reach > w { Err((reach, w)) } else { Ok(()) }
+    }
+
     /// The tracker and gimbal at `t` (seconds since the epoch).
     pub fn sample(&self, system: &System, t: f64) -> Result<Sample, SkipReason> {
         self.sample_shifted(system, t, 0.0)
@@ -975,28 +1070,51 @@ impl Streams {
         tracker_offset_s: f64,
     ) -> Result<Sample, SkipReason> {
         let tr = &self.tracker;
-        let miss = |stream| move |miss| SkipReason { stream, miss };
+        // A miss names the whole stream's span, and an instant whose rows were not held is
+        // refused before interpolation (the rows held there are not its neighbours).
+        let miss = |stream, times: &StreamTimes| {
+            let (first_s, last_s) = times.span_s;
+            move |miss| SkipReason {
+                stream,
+                miss: match miss {
+                    Miss::Outside { .. } => Miss::Outside { first_s, last_s },
+                    m => m,
+                },
+            }
+        };
+        let held = |stream, times: &StreamTimes, t: f64| match &times.kept {
+            Keep::Near { half_width_s, .. } if !times.kept.covers(t) => Err(SkipReason {
+                stream,
+                miss: Miss::NotHeld {
+                    half_width_s: *half_width_s,
+                },
+            }),
+            _ => Ok(()),
+        };
         let t_tracker = t - tracker_offset_s;
+        held(StreamKind::Tracker, &tr.times, t_tracker)?;
         let (q, rate) = interp::attitude(
             &tr.times.times,
             &tr.attitudes,
             t_tracker,
             tr.times.max_gap_s,
         )
-        .map_err(miss(StreamKind::Tracker))?;
+        .map_err(miss(StreamKind::Tracker, &tr.times))?;
         let en = &self.encoders;
+        held(StreamKind::Encoders, &en.times, t)?;
         let (outer, outer_rate) = interp::angle(&en.times.times, &en.outer, t, en.times.max_gap_s)
-            .map_err(miss(StreamKind::Encoders))?;
+            .map_err(miss(StreamKind::Encoders, &en.times))?;
         let (inner, inner_rate) = interp::angle(&en.times.times, &en.inner, t, en.times.max_gap_s)
-            .map_err(miss(StreamKind::Encoders))?;
+            .map_err(miss(StreamKind::Encoders, &en.times))?;
         let beta = match &self.velocity {
             None => None,
             Some(v) => {
+                held(StreamKind::Velocity, &v.times, t)?;
                 let limit = v.times.max_gap_s;
                 let mut b = Vector3::zeros();
                 for k in 0..3 {
                     b[k] = interp::scalar(&v.times.times, &v.velocity_km_s[k], t, limit)
-                        .map_err(miss(StreamKind::Velocity))?
+                        .map_err(miss(StreamKind::Velocity, &v.times))?
                         .0;
                 }
                 Some(b / SPEED_OF_LIGHT_KM_S)

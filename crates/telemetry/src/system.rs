@@ -16,6 +16,7 @@
 //!     tracker_boresight: (0.0, 0.0, 1.0),   // the sensor's boresight axis, its own components
 //!     camera_boresight: (0.0, 0.0, 1.0),
 //!     stream_gap_factor: 3.0,               // longest interpolated gap / median interval
+//!     max_time_offset_s: 0.2,               // largest camera + tracker time offset sampled
 //!     velocity_reference: Barycentric,      // or Geocentric: Earth's velocity is added
 //!     orbit_period_s: None,                 // Some(5400.0): for harmonic terms in orbit phase
 //!     orbit_phase_epoch: None,              // Some("2026-03-01T00:10:00 UTC"): phase 0
@@ -32,6 +33,10 @@
 //! geometric) or not (`Uncorrected`: corrected here from the velocity stream, about the
 //! sensor's `*_boresight`, `boresight_frames::aberration`). `stream_gap_factor` (1.5 to 100)
 //! times a stream's median sampling interval is the longest gap interpolated over.
+//! `max_time_offset_s` (0.001 to 60 s) bounds the camera's and the tracker's time offsets
+//! together: the tracker, encoder and velocity streams are kept in memory only within that
+//! much of a camera (or query) instant (`crate::streams::Keep`), and a latency estimate that
+//! goes beyond it ends the calibration with an error naming the field.
 //! `orbit_period_s` (60 s to 1e8 s) and `orbit_phase_epoch` (phase 0; default the epoch) give
 //! the orbit phase of harmonic terms.
 
@@ -96,6 +101,9 @@ pub struct SystemFile {
     /// Longest interpolated gap of a stream, in its median sampling intervals.
     #[serde(default = "default_gap_factor")]
     pub stream_gap_factor: f64,
+    /// The largest camera plus tracker time offset the streams are sampled at, seconds.
+    #[serde(default = "default_max_time_offset")]
+    pub max_time_offset_s: f64,
     /// What the velocity stream is relative to.
     #[serde(default)]
     pub velocity_reference: VelocityReference,
@@ -143,6 +151,9 @@ pub struct StreamSettings {
     pub camera_boresight: Vector3<f64>,
     /// Longest interpolated gap / median interval.
     pub gap_factor: f64,
+    /// The largest camera plus tracker time offset sampled, seconds: the streams are kept
+    /// within this much of the camera (or query) instants.
+    pub max_time_offset_s: f64,
     /// What the velocity stream is relative to.
     pub velocity_reference: VelocityReference,
     /// Orbit period, seconds.
@@ -160,6 +171,7 @@ impl Default for StreamSettings {
             tracker_boresight: Vector3::z(),
             camera_boresight: Vector3::z(),
             gap_factor: DEFAULT_GAP_FACTOR,
+            max_time_offset_s: DEFAULT_MAX_TIME_OFFSET_S,
             velocity_reference: VelocityReference::Barycentric,
             orbit_period_s: None,
             orbit_phase_epoch: None,
@@ -181,6 +193,12 @@ impl StreamSettings {
 pub const DEFAULT_GAP_FACTOR: f64 = 3.0;
 /// The accepted range of `stream_gap_factor`.
 pub const GAP_FACTOR_RANGE: (f64, f64) = (1.5, 100.0);
+/// The default of `max_time_offset_s`: camera latencies are milliseconds to tens of
+/// milliseconds; 0.2 s leaves a wide margin and holds a stream's rows for 0.4 s around each
+/// camera frame (a larger latency ends the calibration with an error naming the setting).
+pub const DEFAULT_MAX_TIME_OFFSET_S: f64 = 0.2;
+/// The accepted range of `max_time_offset_s`.
+pub const MAX_TIME_OFFSET_RANGE_S: (f64, f64) = (1e-3, 60.0);
 /// The accepted range of `orbit_period_s`.
 pub const ORBIT_PERIOD_RANGE_S: (f64, f64) = (60.0, 1e8);
 
@@ -189,6 +207,9 @@ fn default_boresight() -> (f64, f64, f64) {
 }
 fn default_gap_factor() -> f64 {
     DEFAULT_GAP_FACTOR
+}
+fn default_max_time_offset() -> f64 {
+    DEFAULT_MAX_TIME_OFFSET_S
 }
 
 fn default_range() -> (f64, f64) {
@@ -295,6 +316,7 @@ impl System {
             tracker_boresight: v(st.tracker_boresight),
             camera_boresight: v(st.camera_boresight),
             stream_gap_factor: st.gap_factor,
+            max_time_offset_s: st.max_time_offset_s,
             velocity_reference: st.velocity_reference,
             orbit_period_s: st.orbit_period_s,
             orbit_phase_epoch: tag(st.orbit_phase_epoch),
@@ -345,6 +367,16 @@ fn stream_settings(
             format!("expected {lo} to {hi}, found {}", file.stream_gap_factor),
         ));
     }
+    let (lo, hi) = MAX_TIME_OFFSET_RANGE_S;
+    if !(file.max_time_offset_s >= lo && file.max_time_offset_s <= hi) {
+        return Err(fail(
+            "max_time_offset_s",
+            format!(
+                "expected {lo} to {hi} seconds, found {}",
+                file.max_time_offset_s
+            ),
+        ));
+    }
     if let Some(p) = file.orbit_period_s {
         let (lo, hi) = ORBIT_PERIOD_RANGE_S;
         if !(p >= lo && p <= hi) {
@@ -369,6 +401,7 @@ fn stream_settings(
         tracker_boresight: axis("tracker_boresight", file.tracker_boresight)?,
         camera_boresight: axis("camera_boresight", file.camera_boresight)?,
         gap_factor: file.stream_gap_factor,
+        max_time_offset_s: file.max_time_offset_s,
         velocity_reference: file.velocity_reference,
         orbit_period_s: file.orbit_period_s,
         orbit_phase_epoch,

@@ -18,9 +18,12 @@
 
 use std::io::{self, Write};
 
+use boresight_detector::frames_file::{FrameEntry, FrameTime};
 use boresight_frames::gimbal::Mounts;
 use boresight_frames::{DEG_PER_RAD, Rotation};
-use boresight_telemetry::system::{DEFAULT_GAP_FACTOR, StreamSettings, System, VelocityReference};
+use boresight_telemetry::system::{
+    DEFAULT_GAP_FACTOR, DEFAULT_MAX_TIME_OFFSET_S, StreamSettings, System, VelocityReference,
+};
 use nalgebra::Vector3;
 
 use super::{ExportError, StreamTruth, TruthFile, TruthFrame, floor3, sigma_defaults, truth_file};
@@ -277,6 +280,66 @@ impl<'a> StreamExporter<'a> {
         Ok(())
     }
 
+    /// Whether the campaign identifies its camera frames from stars, so that
+    /// [`StreamExporter::write_frames`] has centroids to write.
+    pub fn has_frames(&self) -> bool {
+        !matches!(
+            self.campaign.scenario().camera_attitude,
+            crate::scenario::CameraAttitudeSource::Known { .. }
+        )
+    }
+
+    /// Writes `frames.json`: the camera stream as centroids to identify (`boresight calibrate
+    /// --frames`), each frame's centroids as the campaign simulated them before identifying
+    /// them (brightest first, flux `10^(-0.4 mag)` of the measured magnitude), with its stamp
+    /// as the camera tags it and its exposure. One frame at a time (memory does not grow with
+    /// the frames). Returns the frames written, or `None`, having written nothing, when the
+    /// campaign's camera attitudes do not come from stars (`Known`).
+    pub fn write_frames(&self, out: &mut impl Write) -> io::Result<Option<u64>> {
+        let c = self.campaign;
+        let mut scratch = c.scratch().map_err(io::Error::other)?;
+        let Some(first) = c.frame_centroids(0, &mut scratch) else {
+            return Ok(None);
+        };
+        let s = c.scenario();
+        let m = self.model;
+        let header = serde_json::json!({
+            "fov_deg": s.camera.fov_deg.get(),
+            "width_px": s.camera.width_px.get(),
+            "height_px": s.camera.height_px.get(),
+            "epoch_year": s.epoch_year,
+        });
+        let mut text = header.to_string();
+        text.pop();
+        write!(out, "{text},\"frames\":[")?;
+        let frames = s.frames.get();
+        let mut next = Some(first);
+        for k in 0..frames {
+            let mut centroids = match next.take() {
+                Some(c) => c,
+                None => c.frame_centroids(k, &mut scratch).unwrap_or_default(),
+            };
+            centroids.sort_by(|a, b| a.1.total_cmp(&b.1));
+            let entry = FrameEntry {
+                id: k,
+                centroids: centroids.iter().map(|c| c.0).collect(),
+                flux: Some(centroids.iter().map(|c| 10f64.powf(-0.4 * c.1)).collect()),
+                prior_q: None,
+                truth: None,
+                time: Some(FrameTime::Tag(
+                    m.tag(m.camera_stamp_ns(k), m.spec().camera.scale),
+                )),
+                exposure_s: Some(m.spec().camera.exposure_s.get()),
+            };
+            if k > 0 {
+                out.write_all(b",")?;
+            }
+            serde_json::to_writer(&mut *out, &entry)?;
+        }
+        out.write_all(b"]}\n")?;
+        Ok(Some(frames))
+    }
+
     /// The system file: the scenario's mounts and sigmas, encoder ranges covering the scan,
     /// and the stream settings (epoch, aberration outputs, barycentric velocities, orbit
     /// period with phase zero at the epoch).
@@ -314,6 +377,7 @@ impl<'a> StreamExporter<'a> {
                 tracker_boresight: Vector3::z(),
                 camera_boresight: Vector3::z(),
                 gap_factor: DEFAULT_GAP_FACTOR,
+                max_time_offset_s: DEFAULT_MAX_TIME_OFFSET_S,
                 velocity_reference: VelocityReference::Barycentric,
                 orbit_period_s: m.period_s(),
                 orbit_phase_epoch: m.period_s().map(|_| m.epoch()),

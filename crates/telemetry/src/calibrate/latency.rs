@@ -191,6 +191,21 @@ pub fn calibrate_streams(
         }
         offsets.camera_s += dc;
         offsets.tracker_s += dt;
+        if let Err((reach, w)) = streams.check_offsets(&offsets) {
+            return Err(CalibrateError {
+                source_name: source_name.to_owned(),
+                model: params.model.cli_name(),
+                message: format!(
+                    "the latency loop reached a time offset of {:.1} ms (camera {:.3} ms, \
+                     tracker {:.3} ms), beyond the {w} s around each camera frame that the \
+                     streams were read for; if the latency is real, raise max_time_offset_s in \
+                     the system file",
+                    reach * 1e3,
+                    offsets.camera_s * 1e3,
+                    offsets.tracker_s * 1e3
+                ),
+            });
+        }
         o = streams.observations_at(system, camera, &offsets);
     };
     let mut file = run.calibration.file.clone();

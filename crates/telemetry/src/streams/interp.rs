@@ -30,6 +30,12 @@ pub enum Miss {
         /// The limit, seconds.
         limit_s: f64,
     },
+    /// The stream was read for other instants ([`super::Keep::Near`]): its rows around this
+    /// one were not held.
+    NotHeld {
+        /// How far from its instants the stream was held, seconds.
+        half_width_s: f64,
+    },
 }
 
 /// The sample window around `t`: indices `lo..=hi` (2 to 4 samples) and the left bracketing

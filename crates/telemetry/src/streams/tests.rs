@@ -271,23 +271,7 @@ fn read(data: &DataSet, system: &System) -> (Streams, CameraStream) {
         false,
     )
     .unwrap();
-    let tracker = read_tracker(
-        data.tracker.as_bytes(),
-        "T.csv",
-        system,
-        &mut timeline,
-        false,
-    )
-    .unwrap();
-    let encoders = read_encoders(
-        data.encoders.as_bytes(),
-        "E.csv",
-        system,
-        &mut timeline,
-        false,
-    )
-    .unwrap();
-    let streams = Streams::new(tracker, encoders, None).unwrap();
+    let streams = read_kept(data, system, &Keep::All);
     streams.check_overlap(&camera.times).unwrap();
     (streams, camera)
 }
@@ -405,6 +389,7 @@ fn an_uncorrected_tracker_is_corrected_from_the_velocity_stream() {
         &system,
         &mut timeline,
         false,
+        &Keep::All,
     )
     .unwrap();
     let encoders = read_encoders(
@@ -413,6 +398,7 @@ fn an_uncorrected_tracker_is_corrected_from_the_velocity_stream() {
         &system,
         &mut timeline,
         false,
+        &Keep::All,
     )
     .unwrap();
     let velocity_text = format!(
@@ -425,6 +411,7 @@ fn an_uncorrected_tracker_is_corrected_from_the_velocity_stream() {
         &system,
         &mut timeline,
         false,
+        &Keep::All,
     )
     .unwrap();
     let streams = Streams::new(tracker, encoders, Some(velocity)).unwrap();
@@ -457,6 +444,7 @@ fn a_geocentric_velocity_gets_earth_s_added() {
             s,
             &mut Timeline::at(s.streams.epoch.unwrap()),
             false,
+            &Keep::All,
         )
         .unwrap()
     };
@@ -497,7 +485,16 @@ fn check(b: &BadRow, file: &str, line: u64, column: &str, reason: &str) {
 fn every_bad_input_rule_names_file_line_and_column() {
     let system = system("");
     let tl = || Timeline::at(system.streams.epoch.unwrap());
-    let tracker = |text: &str| read_tracker(text.as_bytes(), "T.csv", &system, &mut tl(), false);
+    let tracker = |text: &str| {
+        read_tracker(
+            text.as_bytes(),
+            "T.csv",
+            &system,
+            &mut tl(),
+            false,
+            &Keep::All,
+        )
+    };
     let head = "time,qw,qx,qy,qz\n";
     // Backwards and repeated.
     let b = bad_row(tracker(&format!(
@@ -518,6 +515,7 @@ fn every_bad_input_rule_names_file_line_and_column() {
         &system,
         &mut tl(),
         false,
+        &Keep::All,
     );
     check(
         &bad_row(v),
@@ -546,6 +544,7 @@ fn every_bad_input_rule_names_file_line_and_column() {
         &system,
         &mut tl(),
         false,
+        &Keep::All,
     ));
     check(&b, "E.csv", 3, "inner_deg", "outside the encoder range");
     // Seconds since the epoch without an epoch.
@@ -560,6 +559,7 @@ fn every_bad_input_rule_names_file_line_and_column() {
         &no_epoch,
         &mut Timeline::from_first_tag(),
         false,
+        &Keep::All,
     ));
     check(&b, "T.csv", 2, "time", "need an `epoch`");
     // Streams that do not overlap.
@@ -569,6 +569,7 @@ fn every_bad_input_rule_names_file_line_and_column() {
         &system,
         &mut tl(),
         false,
+        &Keep::All,
     )
     .unwrap();
     let e = read_encoders(
@@ -577,6 +578,7 @@ fn every_bad_input_rule_names_file_line_and_column() {
         &system,
         &mut tl(),
         false,
+        &Keep::All,
     )
     .unwrap();
     let err = Streams::new(t, e, None).unwrap_err();
@@ -600,6 +602,7 @@ fn every_bad_input_rule_names_file_line_and_column() {
         &system,
         &mut tl(),
         true,
+        &Keep::All,
     )
     .unwrap();
     assert_eq!(s.times.times, vec![1.0, 3.0]);
@@ -615,7 +618,15 @@ fn a_line_longer_than_the_bound_is_refused_without_reading_it_whole() {
         "1".repeat(MAX_LINE_BYTES + 10)
     );
     let mut timeline = Timeline::at(system.streams.epoch.unwrap());
-    let e = read_tracker(text.as_bytes(), "T.csv", &system, &mut timeline, false).unwrap_err();
+    let e = read_tracker(
+        text.as_bytes(),
+        "T.csv",
+        &system,
+        &mut timeline,
+        false,
+        &Keep::All,
+    )
+    .unwrap_err();
     assert!(e.to_string().contains("longer than"), "{e}");
 }
 
@@ -1077,5 +1088,294 @@ fn stream_predictions_are_marked_outside_the_calibrated_range() {
     assert!(
         csv.lines().all(|l| l.split(',').count() == columns),
         "{csv}"
+    );
+}
+
+/// Reads the tracker and encoder streams of `data` holding the rows `keep` says.
+fn read_kept(data: &DataSet, system: &System, keep: &Keep) -> Streams {
+    let mut timeline = Timeline::at(system.streams.epoch.unwrap());
+    let tracker = read_tracker(
+        data.tracker.as_bytes(),
+        "T.csv",
+        system,
+        &mut timeline,
+        false,
+        keep,
+    )
+    .unwrap();
+    let encoders = read_encoders(
+        data.encoders.as_bytes(),
+        "E.csv",
+        system,
+        &mut timeline,
+        false,
+        keep,
+    )
+    .unwrap();
+    Streams::new(tracker, encoders, None).unwrap()
+}
+
+#[test]
+fn kept_rows_interpolate_as_the_whole_stream() {
+    // The 1 deg/s scans with a 25 ms latency, a 2 s hole in the tracker at the frame stamped
+    // 50.013, and a frame after the streams end. Held only near the camera stamps (and two
+    // instants outside the streams), the streams must give every instant within the
+    // half-width exactly what the whole streams give, misses and their reasons included.
+    let system = system("");
+    let mut data = data_set(100.0, 0.025, truth_tracker);
+    let lines: Vec<&str> = data.tracker.lines().collect();
+    data.tracker = lines
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| !(2 + 540..2 + 560).contains(i))
+        .map(|(_, l)| *l)
+        .collect::<Vec<_>>()
+        .join("\n");
+    data.camera.push_str(&format!(
+        "{},0.03,1,0,0,0\n",
+        tag(at(140.0), TimeScale::UTC)
+    ));
+    let (all, camera) = read(&data, &system);
+    let mut instants = camera.times.times.clone();
+    instants.push(-30.0);
+    // Half-widths below the tracker's 0.1 s interval (most windows hold no tracker row), at
+    // it, and the default.
+    for w in [0.004, 0.1, 0.5] {
+        let keep = Keep::near(instants.iter().copied(), w);
+        let kept = read_kept(&data, &system, &keep);
+        for (a, b) in [
+            (&all.tracker.times, &kept.tracker.times),
+            (&all.encoders.times, &kept.encoders.times),
+        ] {
+            // Held: at most the rows within w of each instant, two more on each side, and
+            // one for rounding at each end.
+            let per_instant = 2.0 * w / a.median_interval_s + 2.0 * CONTEXT_ROWS as f64 + 2.0;
+            let bound = instants.len() as f64 * per_instant;
+            assert!(
+                (b.times.len() as f64) <= bound && b.times.len() < a.times.len(),
+                "w {w}: {} of {} held, bound {bound}",
+                b.times.len(),
+                a.times.len()
+            );
+            assert_eq!(
+                (a.rows, a.span_s, a.lines, a.median_interval_s, a.max_gap_s),
+                (b.rows, b.span_s, b.lines, b.median_interval_s, b.max_gap_s),
+                "w {w}"
+            );
+        }
+        let mut compared = 0;
+        let mut missed = 0;
+        for &x in &instants {
+            for k in -20..=20 {
+                let t = x + w * f64::from(k) / 20.0;
+                for tracker_offset in [0.0, -0.4 * w, 0.5 * w] {
+                    if !keep.covers(t - tracker_offset) {
+                        continue;
+                    }
+                    let (p, q) = (
+                        all.sample_shifted(&system, t, tracker_offset),
+                        kept.sample_shifted(&system, t, tracker_offset),
+                    );
+                    assert_eq!(p, q, "w {w}, t {t}, tracker offset {tracker_offset}");
+                    compared += 1;
+                    missed += usize::from(p.is_err());
+                }
+            }
+        }
+        // Before the streams, after them and in the hole: misses with their reasons.
+        assert!(compared > 3_000 && missed > 40, "{compared} {missed}");
+        // An instant whose rows were not held is refused, not interpolated.
+        let far = kept.sample(&system, 31.0).unwrap_err();
+        assert_eq!(far.miss, Miss::NotHeld { half_width_s: w }, "{far}");
+        assert!(far.to_string().contains("max_time_offset_s"), "{far}");
+    }
+    // The calibration, its latency loop and its skipped frames: the same bit for bit.
+    let keep = Keep::near(camera.times.times.iter().copied(), 0.5);
+    let kept = read_kept(&data, &system, &keep);
+    let fit = |streams: &Streams| {
+        crate::calibrate::calibrate_streams(
+            &system,
+            streams,
+            &camera,
+            &[],
+            "C.csv",
+            &CalibrateParams::new(ModelKind::Full),
+            &crate::calibrate::StreamFit {
+                default_terms: true,
+                ..Default::default()
+            },
+        )
+        .unwrap()
+    };
+    let (a, b) = (fit(&all), fit(&kept));
+    assert_eq!(a.observations, b.observations);
+    assert_eq!(a.run, b.run);
+    assert!(term(&a, "camera_time_offset") > 24.0, "the loop ran");
+}
+
+#[test]
+fn a_latency_beyond_the_rows_held_ends_the_calibration_naming_the_setting() {
+    // 25 ms of latency, the streams held within 10 ms of each stamp: the loop's first
+    // correction reaches beyond them, and the calibration says so instead of sampling rows
+    // that are not the neighbours of its instants.
+    let system = system("max_time_offset_s: 0.01");
+    assert_eq!(system.streams.max_time_offset_s, 0.01);
+    let data = data_set(200.0, 0.025, truth_tracker);
+    let (_, camera) = read(&data, &system);
+    let keep = Keep::near(
+        camera.times.times.iter().copied(),
+        system.streams.max_time_offset_s,
+    );
+    let streams = read_kept(&data, &system, &keep);
+    let mut params = CalibrateParams::new(ModelKind::Full);
+    params.full.terms =
+        crate::calibrate::model_terms(&["camera-offset".to_owned()], &system).unwrap();
+    let e = crate::calibrate::calibrate_streams(
+        &system,
+        &streams,
+        &camera,
+        &[],
+        "C.csv",
+        &params,
+        &crate::calibrate::StreamFit::default(),
+    )
+    .unwrap_err();
+    assert!(
+        e.message.contains("max_time_offset_s") && e.message.contains("25."),
+        "{e}"
+    );
+    // Out of its range, the setting is refused by name.
+    for bad in ["0.0", "61.0", "NaN"] {
+        let text = format!(
+            "(tracker_to_body: (1.0, 0.0, 0.0, 0.0), body_to_gimbal_base: (1.0, 0.0, 0.0, 0.0),\n max_time_offset_s: {bad})"
+        );
+        let e = System::parse(&text, "s.ron").unwrap_err();
+        assert!(
+            e.message.contains("max_time_offset_s") && e.line == 2,
+            "{e}"
+        );
+    }
+}
+
+#[test]
+fn random_frame_times_are_read_or_refused_at_the_first_bad_frame() {
+    // Semantic fuzzing of the FRAMES.json times (`calibrate --frames`): seeded random files
+    // whose times and exposures mix good values with wrong meanings (no time, NaN, infinite,
+    // repeated, going backwards, unknown scales and garbage tags; negative, NaN, infinite
+    // exposures and exposures longer than the gap). The oracle applies the documented rules
+    // frame by frame: a file is read exactly when every frame is good, with the oracle's
+    // times, and is otherwise refused naming the first bad frame's index, id and field.
+    use boresight_detector::frames_file::{FrameEntry, FrameTime, FramesFile};
+    let system = system("");
+    let epoch = system.streams.epoch.unwrap();
+    let mut state = 0x9e37_79b9_7f4a_7c15_u64;
+    let mut next = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let (mut read_ok, mut refused) = (0, [0usize; 2]);
+    for case in 0..3_000 {
+        let n = (next() * 7.0) as usize;
+        let mut frames = Vec::new();
+        // (time, exposure) of each frame as the oracle sees it: `None` when the rule fails.
+        let mut want: Vec<(Option<f64>, f64)> = Vec::new();
+        // Times on a 1/8 s grid: exact in f64 and in a tag's nanoseconds, so that a tag and
+        // seconds of the same instant compare equal.
+        let mut t = (next() * 80.0).floor() / 8.0;
+        for k in 0..n {
+            let step = [1.0_f64, 0.5, 0.0, -0.5][(next() * 4.0) as usize].max(next() * 2.0 - 0.2);
+            t += (step * 8.0).round() / 8.0;
+            let (time, value) = match (next() * 10.0) as usize {
+                0 => (None, None),
+                1 => (Some(FrameTime::Seconds(f64::NAN)), None),
+                2 => (Some(FrameTime::Seconds(f64::INFINITY)), None),
+                3 => (Some(FrameTime::Tag(tag(at(t), TimeScale::TAI))), Some(t)),
+                4 => (Some(FrameTime::Tag(tag(at(t), TimeScale::GPST))), Some(t)),
+                5 => {
+                    let bad = [
+                        "2026-03-01T00:00:01 XYZ",
+                        "yesterday",
+                        "",
+                        "2026-13-01T00:00:00 UTC",
+                    ];
+                    (
+                        Some(FrameTime::Tag(bad[(next() * 4.0) as usize].into())),
+                        None,
+                    )
+                }
+                _ => (Some(FrameTime::Seconds(t)), Some(t)),
+            };
+            let exposure = match (next() * 8.0) as usize {
+                0 => Some(-0.01),
+                1 => Some(f64::NAN),
+                2 => Some(f64::INFINITY),
+                3 => Some(0.8 + next()),
+                4 => None,
+                _ => Some(next() * 0.1),
+            };
+            frames.push(FrameEntry {
+                id: 100 + k as u64,
+                centroids: vec![[1.0, 2.0]],
+                flux: None,
+                prior_q: None,
+                truth: None,
+                time,
+                exposure_s: exposure,
+            });
+            want.push((value, exposure.unwrap_or(0.0)));
+        }
+        // The oracle: the first frame breaking a rule, and which field.
+        let mut last: Option<f64> = None;
+        let mut first_bad = None;
+        for (k, &(time, exposure)) in want.iter().enumerate() {
+            let Some(t) = time.filter(|t| last.is_none_or(|l| *t > l)) else {
+                first_bad = Some((k, "time"));
+                break;
+            };
+            let too_long = last.is_some_and(|l| exposure > t - l);
+            if !(exposure.is_finite() && exposure >= 0.0) || too_long {
+                first_bad = Some((k, "exposure_s"));
+                break;
+            }
+            last = Some(t);
+        }
+        let file = FramesFile {
+            fov_deg: 5.0,
+            width_px: 64,
+            height_px: 64,
+            epoch_year: None,
+            frames,
+        };
+        let got = frame_times(&file, "f.json", &system, &mut Timeline::at(epoch));
+        match (got, first_bad) {
+            (Ok(c), None) => {
+                assert!(n > 0, "case {case}");
+                for (got, (time, exposure)) in c.times.times.iter().zip(&want) {
+                    assert!((got - time.unwrap()).abs() < 1e-6, "case {case}");
+                    let _ = exposure;
+                }
+                let exposures: Vec<f64> = want.iter().map(|w| w.1).collect();
+                assert_eq!(c.exposure_s, exposures, "case {case}");
+                read_ok += 1;
+            }
+            (Err(StreamError::TooShort { rows: 0, .. }), None) => assert_eq!(n, 0),
+            (
+                Err(StreamError::BadFrame {
+                    index, id, field, ..
+                }),
+                Some((k, f)),
+            ) => {
+                assert_eq!((index, id, field), (k, 100 + k as u64, f), "case {case}");
+                refused[usize::from(f == "exposure_s")] += 1;
+            }
+            (other, oracle) => panic!("case {case}: {other:?}, oracle {oracle:?}"),
+        }
+    }
+    // Both outcomes and both fields are exercised.
+    assert!(
+        read_ok > 100 && refused.iter().all(|&r| r > 300),
+        "{read_ok} {refused:?}"
     );
 }
