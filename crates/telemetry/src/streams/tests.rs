@@ -1379,3 +1379,37 @@ fn random_frame_times_are_read_or_refused_at_the_first_bad_frame() {
         "{read_ok} {refused:?}"
     );
 }
+
+#[test]
+fn predictions_from_streams_held_near_the_queries_refuse_a_tracker_offset_beyond_them() {
+    use crate::predict::{PredictError, predict_at_times};
+    let system = system("");
+    let data = data_set(200.0, 0.025, truth_tracker);
+    let (streams, camera) = read(&data, &system);
+    let run = loop_fit(&system, &streams, &camera, &["camera-offset"]);
+    let times: Vec<f64> = (0..19).map(|k| 7.0 + 10.0 * k as f64).collect();
+    let queries = QueryTimes {
+        text: times.iter().map(|t| t.to_string()).collect(),
+        lines: (2..).take(times.len()).collect(),
+        frame_ids: None,
+        skipped: Vec::new(),
+        times: times.clone(),
+    };
+    // Held within 0.2 s of the queries: the same predictions as from the whole streams.
+    let kept = read_kept(&data, &system, &Keep::near(times, 0.2));
+    let mut c = run.run.calibration.clone();
+    let whole = predict_at_times(&c, "cal", &system, "system.ron", &streams, &queries).unwrap();
+    let near = predict_at_times(&c, "cal", &system, "system.ron", &kept, &queries).unwrap();
+    assert_eq!(whole, near);
+    assert!(near.iter().all(|p| p.prediction.is_ok()));
+    // A tracker offset of 0.3 s reaches beyond the rows held: refused, naming the setting.
+    c.model.values.tracker_time_offset_s = 0.3;
+    let e = predict_at_times(&c, "cal", &system, "system.ron", &kept, &queries).unwrap_err();
+    assert!(
+        matches!(e, PredictError::OffsetBeyondStreams { held_s, .. } if held_s == 0.2)
+            && e.to_string().contains("max_time_offset_s"),
+        "{e}"
+    );
+    // From the whole streams it is predicted.
+    assert!(predict_at_times(&c, "cal", &system, "system.ron", &streams, &queries).is_ok());
+}
