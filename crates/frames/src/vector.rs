@@ -132,6 +132,38 @@ mod tests {
     }
 
     #[test]
+    fn try_new_normalises_and_the_accessors_read_the_components() {
+        // (3, 0, 4) has norm 5 exactly: (0.6, 0, 0.8) to an ulp.
+        let u = UnitVector::<Icrs>::try_new([3.0, 0.0, 4.0]).unwrap();
+        let [x, y, z] = u.to_array();
+        assert!((x - 0.6).abs() < 1e-15 && y == 0.0 && (z - 0.8).abs() < 1e-15);
+        assert_eq!(
+            u.to_array(),
+            [u.as_vector().x, u.as_vector().y, u.as_vector().z]
+        );
+        // A direction with three distinct components, read back from the defining formula.
+        let (lon, lat) = (0.3_f64, -0.4_f64);
+        let v = UnitVector::<Icrs>::from_lon_lat(lon, lat);
+        let expected = [lat.cos() * lon.cos(), lat.cos() * lon.sin(), lat.sin()];
+        for (got, want) in v.to_array().iter().zip(expected) {
+            assert!((got - want).abs() < 1e-15, "{got} vs {want}");
+        }
+    }
+
+    #[test]
+    fn dot_is_the_cosine_and_equality_is_componentwise() {
+        // Two directions 0.5 rad apart on the equator: the dot product is cos 0.5 to an ulp.
+        let a = UnitVector::<Icrs>::from_lon_lat(0.2, 0.0);
+        let b = UnitVector::<Icrs>::from_lon_lat(0.7, 0.0);
+        assert!((a.dot(&b) - 0.5_f64.cos()).abs() < 1e-15, "{}", a.dot(&b));
+        assert!((a.dot(&a) - 1.0).abs() < 1e-15);
+        // Equal to a copy of itself, not to another direction.
+        let copy = a;
+        assert!(a == copy);
+        assert!(a != b);
+    }
+
+    #[test]
     fn refuses_bad_vectors() {
         assert!(UnitVector::<Icrs>::try_new([0.0, 0.0, 0.0]).is_err());
         assert!(UnitVector::<Icrs>::try_new([f64::NAN, 0.0, 1.0]).is_err());
