@@ -4,6 +4,7 @@ mod oracle;
 
 use super::*;
 use boresight_frames::Rotation;
+use nalgebra::Vector4;
 use oracle::{q_method_oracle, svd_attitude};
 use proptest::prelude::*;
 use rand::{RngExt, SeedableRng};
@@ -197,13 +198,7 @@ proptest! {
     #[test]
     fn quest_finds_the_optimum_of_mismatched_pairs(seed in any::<u64>(), n in 2usize..=12) {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let obs: Vec<Observation> = (0..n)
-            .map(|_| {
-                let observed = in_field(&mut rng, NARROW_RADIUS);
-                let reference = UnitVector::<Icrs>::from_unit_unchecked(*in_field(&mut rng, PI).as_vector());
-                Observation::new(reference, observed, (1.0 + 9.0 * rng.random::<f64>()) * ARCSEC)
-            })
-            .collect();
+        let obs = mismatched(&mut rng, n);
         match (quest(&obs), q_method(&obs)) {
             (Ok(a), Ok(b)) => {
                 prop_assert!((a.lambda_max - b.lambda_max).abs() < 1e-12,
@@ -437,6 +432,94 @@ fn bad_input_is_a_typed_error() {
     }
     .to_string();
     assert!(message.contains("observation 4") && message.contains("observed"));
+}
+
+#[test]
+fn with_weight_is_sigma_to_the_minus_two() {
+    // The weight sigma^-2 read back as a sigma: 4 rad^-2 is 0.5 rad exactly (sqrt(4) = 2 is
+    // exact), 1e12 rad^-2 is 1e-6 rad to an ulp; and `weight` inverts it to an ulp.
+    let b = UnitVector::<Camera>::from_lon_lat(0.1, 0.2);
+    let r = UnitVector::<Icrs>::from_unit_unchecked(*b.as_vector());
+    assert_eq!(Observation::with_weight(r, b, 4.0).sigma_rad, 0.5);
+    let o = Observation::with_weight(r, b, 1e12);
+    assert!((o.sigma_rad / 1e-6 - 1.0).abs() < 1e-15, "{}", o.sigma_rad);
+    assert!((o.weight() / 1e12 - 1.0).abs() < 1e-15, "{}", o.weight());
+}
+
+/// Observations that do not belong together (references anywhere on the sky, observations in
+/// a 5 degree field): `lambda_max` far below 1, as for the wrong hypotheses of star
+/// identification.
+fn mismatched(rng: &mut ChaCha8Rng, n: usize) -> Vec<Observation> {
+    (0..n)
+        .map(|_| {
+            let observed = in_field(rng, NARROW_RADIUS);
+            let reference = UnitVector::<Icrs>::from_unit_unchecked(*in_field(rng, PI).as_vector());
+            Observation::new(
+                reference,
+                observed,
+                (1.0 + 9.0 * rng.random::<f64>()) * ARCSEC,
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn iterations_count_newton_steps_and_max_iterations_bounds_them() {
+    // `iterations` counts QUEST's Newton steps from lambda = 1, the last one (below the 1e-13
+    // tolerance) included, and `max_iterations` bounds the steps before that last one. So a
+    // solution that took n steps is found again, the same, with max_iterations = n - 1; with
+    // n - 2 QUEST hands over to the q-method, or without its fallback reports NoConvergence
+    // after n - 2. A noisy 5 degree scene (1 - lambda_max ~ 1e-9: one full step, then the
+    // last) and a mismatched one (lambda_max far below 1: several full steps).
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    let truth = random_rotation(&mut rng);
+    let noisy = scene(&mut rng, &truth, 10, NARROW_RADIUS, true);
+    let wrong = mismatched(&mut rng, 6);
+    let limit = |max_iterations| AttitudeParams {
+        max_iterations,
+        ..AttitudeParams::default()
+    };
+    let no_fallback = Policy {
+        fall_back: false,
+        ..Policy::PUBLIC
+    };
+    for (name, obs, at_least) in [("noisy", noisy, 2), ("mismatched", wrong, 3)] {
+        let s = quest(&obs).unwrap();
+        assert_eq!(s.method, Method::Quest, "{name}");
+        assert!(s.iterations >= at_least, "{name}: {} steps", s.iterations);
+        let n = s.iterations;
+        let enough = quest_with(&obs, &limit(n - 1)).unwrap();
+        assert_eq!(
+            (enough.method, enough.iterations),
+            (Method::Quest, n),
+            "{name}"
+        );
+        assert_eq!(enough.attitude, s.attitude, "{name}");
+        let short = quest_with(&obs, &limit(n - 2)).unwrap();
+        assert_eq!(short.method, Method::QMethod, "{name}");
+        assert_eq!(
+            quest_impl(&obs, &limit(n - 2), no_fallback),
+            Err(AttitudeError::NoConvergence { iterations: n - 2 }),
+            "{name}"
+        );
+    }
+}
+
+#[test]
+fn unit_quaternion_refuses_zero_and_non_finite_columns() {
+    // The adjugate column is normalised when its norm is positive and finite, else refused
+    // (QUEST then falls back): (2, 0, 0, 0) is the identity, (1, 1, 1, 1) the quaternion with
+    // every component 1/2 (exact in binary).
+    assert_eq!(
+        quest::unit_quaternion(&Vector4::new(2.0, 0.0, 0.0, 0.0)),
+        Some(UnitQuaternion::identity())
+    );
+    let half = quest::unit_quaternion(&Vector4::new(1.0, 1.0, 1.0, 1.0)).unwrap();
+    assert_eq!(half.coords, Vector4::new(0.5, 0.5, 0.5, 0.5));
+    for bad in [0.0, f64::NAN, f64::INFINITY] {
+        let column = Vector4::new(bad, 0.0, 0.0, 0.0);
+        assert_eq!(quest::unit_quaternion(&column), None, "{bad}");
+    }
 }
 
 #[test]
