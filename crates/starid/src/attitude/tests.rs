@@ -114,11 +114,17 @@ fn check_agreement(obs: &[Observation], tolerance: f64) -> Option<AttitudeSoluti
                      {name} {s:?}, oracle {truth:?}"
                 );
                 // The covariance summed and inverted here: the same matrix to rounding, which
-                // the inverse amplifies by the condition number (up to ~1e4 in a 5 degree
-                // field): 1e-10 of its largest element.
+                // the inverse amplifies by the condition number `cond` (up to ~1e4 for stars
+                // spread over a 5 degree field, ~1e6 for two stars 1.4e-3 rad apart): 1e-15
+                // cond (4.5 ulp of 1, times cond), at least 1e-10, of its largest element.
+                // Measured: 2.6e-10 at cond 2.1e6 (proptest seed 11499903808970829738, n 2),
+                // 1.1e-10 at cond 8.8e5, which a flat 1e-10 refused.
                 let scale = truth.covariance.abs().max();
+                let eigenvalues = truth.covariance.symmetric_eigenvalues();
+                let cond = eigenvalues.max() / eigenvalues.min();
+                let tolerance = (1e-15 * cond).max(1e-10) * scale;
                 assert!(
-                    (s.covariance - truth.covariance).abs().max() <= 1e-10 * scale,
+                    (s.covariance - truth.covariance).abs().max() <= tolerance,
                     "{name} covariance {} vs oracle {}",
                     s.covariance,
                     truth.covariance
@@ -173,9 +179,11 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(256))]
 
     /// The oracle's `K` (and its sign of `z`) against Markley's SVD method, which needs no `K`:
-    /// noisy scenes of 2 to 30 stars, the same attitude to 1e-7 rad (a wrong `K` is off by the
-    /// attitude's own size; the two methods' rounding differs by up to ~1e-16 / gap, seen
-    /// 2e-9 rad for two close stars).
+    /// noisy scenes of 2 to 30 stars, the same attitude to 1e-7 rad, or 1e-11 times the
+    /// covariance's condition number when that is more (a wrong `K` is off by the attitude's
+    /// own size; the SVD's rounding grows with the conditioning: 2e-9 rad seen for two close
+    /// stars, 1.1e-7 rad for two stars 1.1e-2 rad apart, condition number 3.2e4, proptest
+    /// seed 17012193970936940968).
     #[test]
     fn the_oracle_agrees_with_the_svd_method(seed in any::<u64>(), n in 2usize..=30, wide in any::<bool>()) {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -186,7 +194,9 @@ proptest! {
             && o.covariance.symmetric_eigenvalues().max() < 1e-6
         {
             let angle = o.attitude.angle_to(&svd_attitude(&obs));
-            prop_assert!(angle < 1e-7, "{angle:e}");
+            let eigenvalues = o.covariance.symmetric_eigenvalues();
+            let tolerance = (1e-11 * eigenvalues.max() / eigenvalues.min()).max(1e-7);
+            prop_assert!(angle < tolerance, "{angle:e} (tolerance {tolerance:e})");
         }
     }
 
