@@ -297,6 +297,48 @@ fn sequential_rotation_is_what_makes_half_turns_accurate() {
     );
 }
 
+#[test]
+fn half_turns_about_the_axes_are_solved_in_that_axis_frame() {
+    // A half turn about x, y or z has w = 0 and one non-zero vector component, |w_k| = 1: the
+    // frame turned about that axis is the only one whose Gibbs denominator `p' w_k^2` is not
+    // rounding noise. QUEST must choose it and recover the truth (noise-free, 5 degree field)
+    // to 1e-9 rad, as in the tests above.
+    for (axis, v) in [
+        (Axis::X, [1.0, 0.0, 0.0]),
+        (Axis::Y, [0.0, 1.0, 0.0]),
+        (Axis::Z, [0.0, 0.0, 1.0]),
+    ] {
+        let truth = Rotation::<Icrs, Camera>::from_axis_angle(v, PI).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(31);
+        let obs = scene(&mut rng, &truth, 5, NARROW_RADIUS, false);
+        let s = quest(&obs).unwrap();
+        assert_eq!(s.rotated_about, Some(axis));
+        let error = s.attitude.angle_to(&truth);
+        assert!(error < 1e-9, "{axis:?}: {error:e}");
+    }
+}
+
+#[test]
+fn a_close_pair_near_a_half_turn_needs_every_refinement_pass() {
+    // Two noisy stars 1.4e-3 rad apart, turned 4.6e-7 rad short of 180 degrees (a case
+    // proptest found for quest_near_half_turn: seed 11499903808970829738): p' is small
+    // (2 sin^2(1.4e-3) = 3.9e-6), so the Newton root is off by up to ~1e-15 / p' against an
+    // eigen-gap of ~1e-6. Stopping the Rayleigh refinement after its first pass leaves
+    // 3.5e-9 rad between QUEST and the oracle; the passes until lambda stops moving agree
+    // to 1e-9 rad, as in quest_near_half_turn.
+    let mut rng = ChaCha8Rng::seed_from_u64(11499903808970829738);
+    let axis = random_axis(&mut rng);
+    let truth =
+        Rotation::<Icrs, Camera>::from_rotation_vector(axis * (PI - 4.614171639397388e-7)).unwrap();
+    let obs = scene(&mut rng, &truth, 2, NARROW_RADIUS, true);
+    let s = quest(&obs).unwrap();
+    assert_eq!(s.method, Method::Quest);
+    assert!(s.rotated_about.is_some());
+    let oracle = q_method_oracle(&obs).unwrap();
+    let error = s.attitude.angle_to(&oracle.attitude);
+    assert!(error < 1e-9, "{error:e}");
+}
+
 /// The error of QUEST without its q-method fallback (pi when it gives no answer).
 fn quest_alone_error(
     obs: &[Observation],
