@@ -5,7 +5,7 @@ mod oracle;
 use super::*;
 use boresight_frames::Rotation;
 use nalgebra::Vector4;
-use oracle::{q_method_oracle, svd_attitude};
+use oracle::{normalised_k_eigenvalues, q_method_oracle, svd_attitude};
 use proptest::prelude::*;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -515,6 +515,29 @@ fn mismatched(rng: &mut ChaCha8Rng, n: usize) -> Vec<Observation> {
         .collect()
 }
 
+/// Newton-Raphson from 1 on `p(l) = prod (l - r_i)`, counted as QUEST counts: every step
+/// taken, the last one (at most 1e-13) included.
+fn newton_steps_on_roots(roots: &Vector4<f64>) -> u32 {
+    let mut l = 1.0;
+    for steps in 1..=1000 {
+        let p: f64 = roots.iter().map(|r| l - r).product();
+        let dp: f64 = (0..4)
+            .map(|j| {
+                (0..4)
+                    .filter(|&i| i != j)
+                    .map(|i| l - roots[i])
+                    .product::<f64>()
+            })
+            .sum();
+        let step = p / dp;
+        l -= step;
+        if step <= 1e-13 {
+            return steps;
+        }
+    }
+    panic!("Newton on the roots did not converge");
+}
+
 #[test]
 fn iterations_count_newton_steps_and_max_iterations_bounds_them() {
     // `iterations` counts QUEST's Newton steps from lambda = 1, the last one (below the 1e-13
@@ -540,6 +563,16 @@ fn iterations_count_newton_steps_and_max_iterations_bounds_them() {
         assert_eq!(s.method, Method::Quest, "{name}");
         assert!(s.iterations >= at_least, "{name}: {} steps", s.iterations);
         let n = s.iterations;
+        // The count is Newton's on the characteristic polynomial written as the product of
+        // its roots, the oracle's eigenvalues of K (independent of Shuster's coefficients
+        // and their derivative), with QUEST's stopping rule; one step either way for the
+        // rounding of the last one (13 steps for the mismatched scene: a derivative that is
+        // wrong by a term still finds the root, but more slowly).
+        let expected = newton_steps_on_roots(&normalised_k_eigenvalues(&obs));
+        assert!(
+            n.abs_diff(expected) <= 1,
+            "{name}: {n} steps, Newton on the roots {expected}"
+        );
         let enough = quest_with(&obs, &limit(n - 1)).unwrap();
         assert_eq!(
             (enough.method, enough.iterations),

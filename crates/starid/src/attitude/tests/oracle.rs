@@ -34,23 +34,13 @@ fn profile(obs: &[Observation]) -> (Matrix3<f64>, f64) {
 /// its largest eigenvalue as a scalar-first quaternion. `None` when the covariance is not
 /// positive definite (a degenerate geometry).
 pub(super) fn q_method_oracle(obs: &[Observation]) -> Option<Oracle> {
-    let (b, total) = profile(obs);
-    let mut z = Vector3::zeros();
+    let (k, total) = davenport_k(obs);
     let mut information = Matrix3::zeros();
     for o in obs {
         let w = 1.0 / (o.sigma_rad * o.sigma_rad);
-        let (r, v) = (o.reference.as_vector(), o.observed.as_vector());
-        z += r.cross(v) * w;
+        let v = o.observed.as_vector();
         information += (Matrix3::identity() - v * v.transpose()) * w;
     }
-    let s = b.trace();
-    let lower = b + b.transpose() - Matrix3::identity() * s;
-    let k = Matrix4::from_fn(|i, j| match (i, j) {
-        (0, 0) => s,
-        (0, j) => z[j - 1],
-        (i, 0) => z[i - 1],
-        (i, j) => lower[(i - 1, j - 1)],
-    });
     let eigen = k.symmetric_eigen();
     let best = eigen.eigenvalues.imax();
     let v: Vector4<f64> = eigen.eigenvectors.column(best).into();
@@ -61,6 +51,32 @@ pub(super) fn q_method_oracle(obs: &[Observation]) -> Option<Oracle> {
         covariance,
         lambda_max: eigen.eigenvalues[best] / total,
     })
+}
+
+/// Davenport's `K` on unnormalised weights, and the weight sum.
+fn davenport_k(obs: &[Observation]) -> (Matrix4<f64>, f64) {
+    let (b, total) = profile(obs);
+    let mut z = Vector3::zeros();
+    for o in obs {
+        let w = 1.0 / (o.sigma_rad * o.sigma_rad);
+        z += o.reference.as_vector().cross(o.observed.as_vector()) * w;
+    }
+    let s = b.trace();
+    let lower = b + b.transpose() - Matrix3::identity() * s;
+    let k = Matrix4::from_fn(|i, j| match (i, j) {
+        (0, 0) => s,
+        (0, j) => z[j - 1],
+        (i, 0) => z[i - 1],
+        (i, j) => lower[(i - 1, j - 1)],
+    });
+    (k, total)
+}
+
+/// The four eigenvalues of `K` over the weight sum (the roots of QUEST's characteristic
+/// polynomial), from nalgebra's symmetric eigensolver.
+pub(super) fn normalised_k_eigenvalues(obs: &[Observation]) -> Vector4<f64> {
+    let (k, total) = davenport_k(obs);
+    k.symmetric_eigenvalues() / total
 }
 
 /// Markley's SVD method: `B = U S V^T`, `A = U diag(1, 1, det U det V) V^T`.
