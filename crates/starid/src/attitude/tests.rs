@@ -4,7 +4,8 @@ mod oracle;
 
 use super::*;
 use boresight_frames::Rotation;
-use oracle::{q_method_oracle, svd_attitude};
+use nalgebra::Vector4;
+use oracle::{normalised_k_eigenvalues, q_method_oracle, svd_attitude};
 use proptest::prelude::*;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -113,11 +114,17 @@ fn check_agreement(obs: &[Observation], tolerance: f64) -> Option<AttitudeSoluti
                      {name} {s:?}, oracle {truth:?}"
                 );
                 // The covariance summed and inverted here: the same matrix to rounding, which
-                // the inverse amplifies by the condition number (up to ~1e4 in a 5 degree
-                // field): 1e-10 of its largest element.
+                // the inverse amplifies by the condition number `cond` (up to ~1e4 for stars
+                // spread over a 5 degree field, ~1e6 for two stars 1.4e-3 rad apart): 1e-15
+                // cond (4.5 ulp of 1, times cond), at least 1e-10, of its largest element.
+                // Measured: 2.6e-10 at cond 2.1e6 (proptest seed 11499903808970829738, n 2),
+                // 1.1e-10 at cond 8.8e5, which a flat 1e-10 refused.
                 let scale = truth.covariance.abs().max();
+                let eigenvalues = truth.covariance.symmetric_eigenvalues();
+                let cond = eigenvalues.max() / eigenvalues.min();
+                let tolerance = (1e-15 * cond).max(1e-10) * scale;
                 assert!(
-                    (s.covariance - truth.covariance).abs().max() <= 1e-10 * scale,
+                    (s.covariance - truth.covariance).abs().max() <= tolerance,
                     "{name} covariance {} vs oracle {}",
                     s.covariance,
                     truth.covariance
@@ -172,9 +179,11 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(256))]
 
     /// The oracle's `K` (and its sign of `z`) against Markley's SVD method, which needs no `K`:
-    /// noisy scenes of 2 to 30 stars, the same attitude to 1e-7 rad (a wrong `K` is off by the
-    /// attitude's own size; the two methods' rounding differs by up to ~1e-16 / gap, seen
-    /// 2e-9 rad for two close stars).
+    /// noisy scenes of 2 to 30 stars, the same attitude to 1e-7 rad, or 1e-11 times the
+    /// covariance's condition number when that is more (a wrong `K` is off by the attitude's
+    /// own size; the SVD's rounding grows with the conditioning: 2e-9 rad seen for two close
+    /// stars, 1.1e-7 rad for two stars 1.1e-2 rad apart, condition number 3.2e4, proptest
+    /// seed 17012193970936940968).
     #[test]
     fn the_oracle_agrees_with_the_svd_method(seed in any::<u64>(), n in 2usize..=30, wide in any::<bool>()) {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -185,7 +194,9 @@ proptest! {
             && o.covariance.symmetric_eigenvalues().max() < 1e-6
         {
             let angle = o.attitude.angle_to(&svd_attitude(&obs));
-            prop_assert!(angle < 1e-7, "{angle:e}");
+            let eigenvalues = o.covariance.symmetric_eigenvalues();
+            let tolerance = (1e-11 * eigenvalues.max() / eigenvalues.min()).max(1e-7);
+            prop_assert!(angle < tolerance, "{angle:e} (tolerance {tolerance:e})");
         }
     }
 
@@ -197,13 +208,7 @@ proptest! {
     #[test]
     fn quest_finds_the_optimum_of_mismatched_pairs(seed in any::<u64>(), n in 2usize..=12) {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let obs: Vec<Observation> = (0..n)
-            .map(|_| {
-                let observed = in_field(&mut rng, NARROW_RADIUS);
-                let reference = UnitVector::<Icrs>::from_unit_unchecked(*in_field(&mut rng, PI).as_vector());
-                Observation::new(reference, observed, (1.0 + 9.0 * rng.random::<f64>()) * ARCSEC)
-            })
-            .collect();
+        let obs = mismatched(&mut rng, n);
         match (quest(&obs), q_method(&obs)) {
             (Ok(a), Ok(b)) => {
                 prop_assert!((a.lambda_max - b.lambda_max).abs() < 1e-12,
@@ -290,6 +295,48 @@ fn sequential_rotation_is_what_makes_half_turns_accurate() {
         worst_unrotated > 1e-6,
         "worst unrotated error {worst_unrotated:e}"
     );
+}
+
+#[test]
+fn half_turns_about_the_axes_are_solved_in_that_axis_frame() {
+    // A half turn about x, y or z has w = 0 and one non-zero vector component, |w_k| = 1: the
+    // frame turned about that axis is the only one whose Gibbs denominator `p' w_k^2` is not
+    // rounding noise. QUEST must choose it and recover the truth (noise-free, 5 degree field)
+    // to 1e-9 rad, as in the tests above.
+    for (axis, v) in [
+        (Axis::X, [1.0, 0.0, 0.0]),
+        (Axis::Y, [0.0, 1.0, 0.0]),
+        (Axis::Z, [0.0, 0.0, 1.0]),
+    ] {
+        let truth = Rotation::<Icrs, Camera>::from_axis_angle(v, PI).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(31);
+        let obs = scene(&mut rng, &truth, 5, NARROW_RADIUS, false);
+        let s = quest(&obs).unwrap();
+        assert_eq!(s.rotated_about, Some(axis));
+        let error = s.attitude.angle_to(&truth);
+        assert!(error < 1e-9, "{axis:?}: {error:e}");
+    }
+}
+
+#[test]
+fn a_close_pair_near_a_half_turn_needs_every_refinement_pass() {
+    // Two noisy stars 1.4e-3 rad apart, turned 4.6e-7 rad short of 180 degrees (a case
+    // proptest found for quest_near_half_turn: seed 11499903808970829738): p' is small
+    // (2 sin^2(1.4e-3) = 3.9e-6), so the Newton root is off by up to ~1e-15 / p' against an
+    // eigen-gap of ~1e-6. Stopping the Rayleigh refinement after its first pass leaves
+    // 3.5e-9 rad between QUEST and the oracle; the passes until lambda stops moving agree
+    // to 1e-9 rad, as in quest_near_half_turn.
+    let mut rng = ChaCha8Rng::seed_from_u64(11499903808970829738);
+    let axis = random_axis(&mut rng);
+    let truth =
+        Rotation::<Icrs, Camera>::from_rotation_vector(axis * (PI - 4.614171639397388e-7)).unwrap();
+    let obs = scene(&mut rng, &truth, 2, NARROW_RADIUS, true);
+    let s = quest(&obs).unwrap();
+    assert_eq!(s.method, Method::Quest);
+    assert!(s.rotated_about.is_some());
+    let oracle = q_method_oracle(&obs).unwrap();
+    let error = s.attitude.angle_to(&oracle.attitude);
+    assert!(error < 1e-9, "{error:e}");
 }
 
 /// The error of QUEST without its q-method fallback (pi when it gives no answer).
@@ -437,6 +484,127 @@ fn bad_input_is_a_typed_error() {
     }
     .to_string();
     assert!(message.contains("observation 4") && message.contains("observed"));
+}
+
+#[test]
+fn with_weight_is_sigma_to_the_minus_two() {
+    // The weight sigma^-2 read back as a sigma: 4 rad^-2 is 0.5 rad exactly (sqrt(4) = 2 is
+    // exact), 1e12 rad^-2 is 1e-6 rad to an ulp; and `weight` inverts it to an ulp.
+    let b = UnitVector::<Camera>::from_lon_lat(0.1, 0.2);
+    let r = UnitVector::<Icrs>::from_unit_unchecked(*b.as_vector());
+    assert_eq!(Observation::with_weight(r, b, 4.0).sigma_rad, 0.5);
+    let o = Observation::with_weight(r, b, 1e12);
+    assert!((o.sigma_rad / 1e-6 - 1.0).abs() < 1e-15, "{}", o.sigma_rad);
+    assert!((o.weight() / 1e12 - 1.0).abs() < 1e-15, "{}", o.weight());
+}
+
+/// Observations that do not belong together (references anywhere on the sky, observations in
+/// a 5 degree field): `lambda_max` far below 1, as for the wrong hypotheses of star
+/// identification.
+fn mismatched(rng: &mut ChaCha8Rng, n: usize) -> Vec<Observation> {
+    (0..n)
+        .map(|_| {
+            let observed = in_field(rng, NARROW_RADIUS);
+            let reference = UnitVector::<Icrs>::from_unit_unchecked(*in_field(rng, PI).as_vector());
+            Observation::new(
+                reference,
+                observed,
+                (1.0 + 9.0 * rng.random::<f64>()) * ARCSEC,
+            )
+        })
+        .collect()
+}
+
+/// Newton-Raphson from 1 on `p(l) = prod (l - r_i)`, counted as QUEST counts: every step
+/// taken, the last one (at most 1e-13) included.
+fn newton_steps_on_roots(roots: &Vector4<f64>) -> u32 {
+    let mut l = 1.0;
+    for steps in 1..=1000 {
+        let p: f64 = roots.iter().map(|r| l - r).product();
+        let dp: f64 = (0..4)
+            .map(|j| {
+                (0..4)
+                    .filter(|&i| i != j)
+                    .map(|i| l - roots[i])
+                    .product::<f64>()
+            })
+            .sum();
+        let step = p / dp;
+        l -= step;
+        if step <= 1e-13 {
+            return steps;
+        }
+    }
+    panic!("Newton on the roots did not converge");
+}
+
+#[test]
+fn iterations_count_newton_steps_and_max_iterations_bounds_them() {
+    // `iterations` counts QUEST's Newton steps from lambda = 1, the last one (below the 1e-13
+    // tolerance) included, and `max_iterations` bounds the steps before that last one. So a
+    // solution that took n steps is found again, the same, with max_iterations = n - 1; with
+    // n - 2 QUEST hands over to the q-method, or without its fallback reports NoConvergence
+    // after n - 2. A noisy 5 degree scene (1 - lambda_max ~ 1e-9: one full step, then the
+    // last) and a mismatched one (lambda_max far below 1: several full steps).
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    let truth = random_rotation(&mut rng);
+    let noisy = scene(&mut rng, &truth, 10, NARROW_RADIUS, true);
+    let wrong = mismatched(&mut rng, 6);
+    let limit = |max_iterations| AttitudeParams {
+        max_iterations,
+        ..AttitudeParams::default()
+    };
+    let no_fallback = Policy {
+        fall_back: false,
+        ..Policy::PUBLIC
+    };
+    for (name, obs, at_least) in [("noisy", noisy, 2), ("mismatched", wrong, 3)] {
+        let s = quest(&obs).unwrap();
+        assert_eq!(s.method, Method::Quest, "{name}");
+        assert!(s.iterations >= at_least, "{name}: {} steps", s.iterations);
+        let n = s.iterations;
+        // The count is Newton's on the characteristic polynomial written as the product of
+        // its roots, the oracle's eigenvalues of K (independent of Shuster's coefficients
+        // and their derivative), with QUEST's stopping rule; one step either way for the
+        // rounding of the last one (13 steps for the mismatched scene: a derivative that is
+        // wrong by a term still finds the root, but more slowly).
+        let expected = newton_steps_on_roots(&normalised_k_eigenvalues(&obs));
+        assert!(
+            n.abs_diff(expected) <= 1,
+            "{name}: {n} steps, Newton on the roots {expected}"
+        );
+        let enough = quest_with(&obs, &limit(n - 1)).unwrap();
+        assert_eq!(
+            (enough.method, enough.iterations),
+            (Method::Quest, n),
+            "{name}"
+        );
+        assert_eq!(enough.attitude, s.attitude, "{name}");
+        let short = quest_with(&obs, &limit(n - 2)).unwrap();
+        assert_eq!(short.method, Method::QMethod, "{name}");
+        assert_eq!(
+            quest_impl(&obs, &limit(n - 2), no_fallback),
+            Err(AttitudeError::NoConvergence { iterations: n - 2 }),
+            "{name}"
+        );
+    }
+}
+
+#[test]
+fn unit_quaternion_refuses_zero_and_non_finite_columns() {
+    // The adjugate column is normalised when its norm is positive and finite, else refused
+    // (QUEST then falls back): (2, 0, 0, 0) is the identity, (1, 1, 1, 1) the quaternion with
+    // every component 1/2 (exact in binary).
+    assert_eq!(
+        quest::unit_quaternion(&Vector4::new(2.0, 0.0, 0.0, 0.0)),
+        Some(UnitQuaternion::identity())
+    );
+    let half = quest::unit_quaternion(&Vector4::new(1.0, 1.0, 1.0, 1.0)).unwrap();
+    assert_eq!(half.coords, Vector4::new(0.5, 0.5, 0.5, 0.5));
+    for bad in [0.0, f64::NAN, f64::INFINITY] {
+        let column = Vector4::new(bad, 0.0, 0.0, 0.0);
+        assert_eq!(quest::unit_quaternion(&column), None, "{bad}");
+    }
 }
 
 #[test]
