@@ -57,6 +57,10 @@ pub(crate) fn run(args: &Args) -> anyhow::Result<()> {
         command.args(["--jobs", &args.jobs.to_string()]);
         command.args(["--timeout", &args.timeout.to_string()]);
         command.args(["--test-tool", "cargo", "--no-shuffle"]);
+        // Inside cargo-mutants' copy, proptest would save a failing case and replay it for
+        // every later mutant (counting them all caught); a fixed seed makes runs comparable.
+        command.env("PROPTEST_DISABLE_FAILURE_PERSISTENCE", "1");
+        command.env("PROPTEST_RNG_SEED", "20261224");
         // cargo-mutants creates the output folder but not its parents (a fresh clone has no
         // `target/`).
         let output = format!("target/mutants/{name}");
