@@ -22,6 +22,10 @@ pub(crate) const MAX_CANDIDATES_PER_QUERY: usize = 4096;
 /// budget (about 6 correspondences and a few microseconds each).
 pub(crate) const MAX_CANDIDATES_PER_FRAME: u32 = 32_768;
 
+/// The most refinement passes of an accepted hypothesis (solve, match the field again),
+/// counting the wider probe passes.
+const MAX_REFINEMENTS: usize = 6;
+
 #[derive(Debug, Clone, Copy)]
 struct Hypothesis {
     attitude: UnitQuaternion<f64>,
@@ -701,22 +705,40 @@ impl<'db> Solver<'db> {
         // attitude (a small triangle's attitude can be too loose to reach the far stars), the
         // sigmas scaled by the residuals' estimate of the noise when it exceeds them; keep the
         // larger match set.
-        let mut factor = 1.0;
-        for _ in 0..3 {
+        //
+        // The residuals are those of the stars the gate let in, so they understate a noise
+        // larger than the level's: 0.5 px frames solved at the 0.1 px level matched 4 of 8
+        // stars and stated a roll sigma of 45 arcsec for an error of 0.13 degree (false
+        // solutions, docs/performance.md, issue 18). So when a pass adds nothing and
+        // centroids are left unmatched, the field is matched once more with the gate of the
+        // widest level searched (`max_noise_scale`); stars found there are solved and
+        // estimated with the rest (one noise step wider was not enough: a 5 sigma frame told 1
+        // sigma kept 4 of 5 stars, its error at a squared Mahalanobis distance of 47). The
+        // estimate `s2` is relative to the level's sigmas: the gate is its largest value so
+        // far, not a product of them.
+        let widest = (self.params.max_noise_scale / scale).max(1.0);
+        let mut factor = 1.0f64;
+        let mut probing = false;
+        for _ in 0..MAX_REFINEMENTS {
             let Some((q, cov, s2)) = self.solve_matches(stars) else {
                 return Err(record(self, p_false, Rejection::NoVerifyingStar));
             };
-            factor = (factor * s2.sqrt()).max(1.0);
+            factor = factor.max(s2.sqrt());
+            let gate = if probing { widest.max(factor) } else { factor };
             std::mem::swap(&mut self.matches, &mut self.previous);
             self.matches.clear();
-            let _ =
-                self.predict_and_match(stars, &q, &(cov * factor * factor), h.catalog[0], factor);
-            if self.matches.len() <= self.previous.len() {
-                if self.matches.len() < self.previous.len() {
-                    std::mem::swap(&mut self.matches, &mut self.previous);
-                }
+            let _ = self.predict_and_match(stars, &q, &(cov * gate * gate), h.catalog[0], gate);
+            if self.matches.len() > self.previous.len() {
+                probing = false;
+                continue;
+            }
+            if self.matches.len() < self.previous.len() {
+                std::mem::swap(&mut self.matches, &mut self.previous);
+            }
+            if probing || gate >= widest || self.matches.len() == stars.len() {
                 break;
             }
+            probing = true;
         }
         let (bright_final, unseen_final, _) = self.unseen_test();
         self.finish(

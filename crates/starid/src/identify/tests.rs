@@ -474,3 +474,41 @@ fn an_attitude_looser_than_the_stated_accuracy_is_undetermined() {
     }
     assert!(undetermined >= 10, "{undetermined}");
 }
+
+#[test]
+fn a_noise_above_the_verifying_level_is_estimated_from_every_star() {
+    // Oracle: the simulated truth. The centroids carry 5 arcsec, the solver is told 1: a
+    // frame can verify at the first level on the few stars that fell inside its gate, whose
+    // residuals then understate the noise (issue 18's 0.5 px frames: 4 of 8 stars matched,
+    // a roll sigma of 45 arcsec for an error of 0.13 degree). The field is matched a noise
+    // step wider when a pass adds nothing, so every solution's covariance follows the noise:
+    // the attitude error's squared Mahalanobis distance (3 degrees of freedom) is at most 25
+    // on every identified frame (2e-5 a frame for a known covariance; here the noise is
+    // estimated from 2n - 3 degrees of freedom, so the tail is heavier). Measured on these
+    // 343 frames: at most 18.9; without the wider pass 215 (14 frames above 25), and with a
+    // pass only one noise step wider 47.4 (4 of 5 stars matched).
+    let stars = sky(4000, 1);
+    let db = database(&stars);
+    let mut solver = Solver::new(&db, SolverParams::default()).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(18);
+    let (mut identified, mut worst) = (0, 0.0f64);
+    for _ in 0..400 {
+        let truth = random_attitude(&mut rng);
+        let (measured, hips) = observe_noisy(&stars, &truth, &mut rng, 5.0 * SIGMA, SIGMA);
+        if measured.len() < 4 {
+            continue;
+        }
+        let id = solver.identify(&measured, None).unwrap();
+        let Some(sol) = id.identified() else { continue };
+        identified += 1;
+        for m in &sol.matched {
+            assert_eq!(hips[m.measured], m.hip, "wrong star matched");
+        }
+        // The error as a small rotation in the camera frame, as the covariance is.
+        let error = (sol.attitude.quaternion() * truth.inverse()).scaled_axis();
+        let d2 = error.dot(&(sol.covariance.try_inverse().unwrap() * error));
+        worst = worst.max(d2);
+    }
+    assert!(identified >= 100, "{identified} frames identified");
+    assert!(worst <= 25.0, "squared Mahalanobis distance {worst:.1}");
+}
