@@ -10,12 +10,12 @@
 # independent generator, then our `boresight identify` and tetra3rs one after the other on
 # them, then scripts/peers_score.py writes OUT_DIR/report.md (the tables and every miss).
 # Files already in OUT_DIR (frames, databases) are reused; delete OUT_DIR to start over.
-# Environment: PEERS_DIR (default /work/peers), N (frames per scenario, default 1000),
+# Environment: PEERS_DIR (setup_env.sh's default ~/.cache/boresight-bench), N (frames per scenario, default 1000),
 # BORESIGHT (the binary; default: built here with cargo build --release).
 set -euo pipefail
 BENCH="$(cd "${1:?usage: peers.sh BENCH_DIR OUT_DIR}" && pwd)"
 OUT="${2:?usage: peers.sh BENCH_DIR OUT_DIR}"
-export PEERS_DIR="${PEERS_DIR:-/work/peers}"
+export PEERS_DIR="${PEERS_DIR:-${XDG_CACHE_HOME:-$HOME/.cache}/boresight-bench}"
 PY="$PEERS_DIR/venv/bin/python"
 N="${N:-1000}"
 HERE="$(cd "$(dirname "$0")" && pwd)"
