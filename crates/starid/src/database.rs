@@ -1,6 +1,6 @@
 //! The triangle database: every catalogue star pair closer than the field's diagonal, and every
-//! triangle of stars that fits in one field, indexed by its three sorted sides in a `kiddo`
-//! k-d tree.
+//! triangle of stars that fits in one field, indexed by its three sorted sides in a static k-d
+//! tree (`tree`). The `file` submodule saves and reads it back.
 //!
 //! A triangle is stored once, with its vertices in a canonical order: vertex 0 is opposite the
 //! shortest side `a`, vertex 1 opposite the middle side `b`, vertex 2 opposite the longest side
@@ -18,12 +18,17 @@
 //! ([`PatternStars`]): the locally brightest stars, a few per field wherever it points
 //! (tetra3's idea). Verification still uses every star to the magnitude limit.
 
-use kiddo::{Chebyshev, ImmutableKdTree, QueryScratch};
 use nalgebra::Vector3;
 
 use boresight_frames::{Icrs, UnitVector};
 
 use crate::{FieldOfView, StarIdError};
+
+mod file;
+mod tree;
+
+pub use file::{DATABASE_FORMAT_VERSION, DatabaseFileError, DatabaseFileErrorKind, DatabaseKey};
+use tree::TriangleTree;
 
 /// The largest number of stars a database can hold (vertex indices are stored as `u16`).
 pub const MAX_DATABASE_STARS: usize = u16::MAX as usize;
@@ -149,25 +154,12 @@ pub(crate) struct StoredStar {
     pub(crate) v_mag: f64,
 }
 
-type TriangleTree = ImmutableKdTree<f32, 3>;
-
-/// Reusable traversal scratch for triangle range queries, so that a query allocates nothing.
+/// Scratch for triangle range queries. The tree's traversal recurses (at most 31 levels) and
+/// allocates nothing, so this holds nothing; it stays so that callers keep one per thread and
+/// a later tree may use it.
+#[derive(Debug, Default)]
 pub struct TriangleScratch {
-    stack: QueryScratch<kiddo::Eytzinger, f32, 3>,
-}
-
-impl std::fmt::Debug for TriangleScratch {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str("TriangleScratch")
-    }
-}
-
-impl Default for TriangleScratch {
-    fn default() -> Self {
-        Self {
-            stack: QueryScratch::new(),
-        }
-    }
+    _private: (),
 }
 
 /// The star-pair and triangle database of one field of view and magnitude limit.
@@ -185,6 +177,8 @@ pub struct Database {
     tree: TriangleTree,
     /// Whether star `i` is a pattern star.
     pattern: Vec<bool>,
+    /// [`DatabaseKey::catalog_fingerprint`] of `stars`.
+    fingerprint: u64,
 }
 
 impl std::fmt::Debug for Database {
@@ -210,37 +204,7 @@ impl Database {
     /// Builds the database from catalogue stars (any order; they are sorted brightest first,
     /// ties broken by HIP number, so the build is deterministic).
     pub fn build(stars: &[ReferenceStar], params: DatabaseParams) -> Result<Self, StarIdError> {
-        if !params.mag_limit.is_finite() {
-            return Err(StarIdError::InvalidParameter {
-                name: "mag_limit",
-                expected: "a finite magnitude",
-                value: params.mag_limit,
-            });
-        }
-        let mut kept: Vec<StoredStar> = Vec::new();
-        for (index, star) in stars.iter().enumerate() {
-            if !star.v_mag.is_finite() {
-                return Err(StarIdError::BadStar {
-                    index,
-                    hip: star.hip,
-                    reason: "V magnitude is not finite",
-                });
-            }
-            if star.v_mag <= params.mag_limit {
-                kept.push(StoredStar {
-                    hip: star.hip,
-                    direction: *star.direction.as_vector(),
-                    v_mag: star.v_mag,
-                });
-            }
-        }
-        kept.sort_by(|a, b| a.v_mag.total_cmp(&b.v_mag).then(a.hip.cmp(&b.hip)));
-        if kept.len() > MAX_DATABASE_STARS {
-            return Err(StarIdError::TooManyStars {
-                stars: kept.len(),
-                max: MAX_DATABASE_STARS,
-            });
-        }
+        let kept = stored_stars(stars, params.mag_limit)?;
         if !(params.max_triangle_side_rad.is_finite() && params.max_triangle_side_rad > 0.0) {
             return Err(StarIdError::InvalidParameter {
                 name: "max_triangle_side_rad",
@@ -340,11 +304,14 @@ impl Database {
                 max: MAX_DATABASE_STARS,
             });
         }
-        let tree = TriangleTree::new_from_slice(&keys).map_err(|e| StarIdError::TreeBuild {
-            reason: format!("{e:?}"),
-        })?;
+        let tree = TriangleTree::build(&keys);
+        drop(keys);
+        // Exact sizes: the memory figure is then what a database read from a file holds too.
+        neighbours.shrink_to_fit();
+        triangles.shrink_to_fit();
         Ok(Self {
             params,
+            fingerprint: catalog_fingerprint(&kept),
             stars: kept,
             neighbour_start,
             neighbours,
@@ -389,8 +356,7 @@ impl Database {
             + self.neighbours.capacity() * 2
             + self.triangles.capacity() * 6
             + self.pattern.capacity()
-            // kiddo stores each point (3 x f32) and its item (u32), plus stems (a small share).
-            + self.tree.size() * (12 + 4);
+            + self.tree.heap_bytes();
         DatabaseStats {
             stars: self.stars.len(),
             pairs: self.neighbours.len() / 2,
@@ -447,12 +413,8 @@ impl Database {
         ];
         // Widen by two f32 ulps of the largest coordinate so rounding never drops an edge case.
         let radius = half_width_rad as f32 + 2.0 * f32::EPSILON * query[2].abs();
-        self.tree
-            .query(&query)
-            .within::<Chebyshev<f32>>(radius)
-            .unsorted()
-            .with_scratch(&mut scratch.stack)
-            .visit(|item| visit(item.item));
+        let _ = scratch;
+        self.tree.visit_within(query, radius, &mut visit);
     }
 
     pub(crate) fn stored(&self, index: usize) -> &StoredStar {
@@ -474,6 +436,69 @@ impl Database {
         let t = self.triangles[id as usize];
         [t[0] as usize, t[1] as usize, t[2] as usize]
     }
+}
+
+/// The stars of `stars` to `mag_limit` as the database stores them: brightest first, ties by HIP
+/// number (so the result does not depend on the input order).
+fn stored_stars(stars: &[ReferenceStar], mag_limit: f64) -> Result<Vec<StoredStar>, StarIdError> {
+    if !mag_limit.is_finite() {
+        return Err(StarIdError::InvalidParameter {
+            name: "mag_limit",
+            expected: "a finite magnitude",
+            value: mag_limit,
+        });
+    }
+    let mut kept: Vec<StoredStar> = Vec::new();
+    for (index, star) in stars.iter().enumerate() {
+        if !star.v_mag.is_finite() {
+            return Err(StarIdError::BadStar {
+                index,
+                hip: star.hip,
+                reason: "V magnitude is not finite",
+            });
+        }
+        if star.v_mag <= mag_limit {
+            kept.push(StoredStar {
+                hip: star.hip,
+                direction: *star.direction.as_vector(),
+                v_mag: star.v_mag,
+            });
+        }
+    }
+    kept.sort_by(|a, b| a.v_mag.total_cmp(&b.v_mag).then(a.hip.cmp(&b.hip)));
+    kept.shrink_to_fit();
+    if kept.len() > MAX_DATABASE_STARS {
+        return Err(StarIdError::TooManyStars {
+            stars: kept.len(),
+            max: MAX_DATABASE_STARS,
+        });
+    }
+    Ok(kept)
+}
+
+/// 64-bit FNV-1a of the stored stars (count, then each star's HIP number, direction and V
+/// magnitude as little-endian bits): which catalogue, epoch and magnitude limit a database
+/// was built from. Not a defence against a crafted file, a guard against using the database
+/// of another catalogue or epoch by mistake (two different star lists collide with
+/// probability about 2^-64).
+fn catalog_fingerprint(stars: &[StoredStar]) -> u64 {
+    const OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
+    const PRIME: u64 = 0x0000_0100_0000_01b3;
+    let mut hash = OFFSET;
+    let mut eat = |bytes: &[u8]| {
+        for &b in bytes {
+            hash = (hash ^ u64::from(b)).wrapping_mul(PRIME);
+        }
+    };
+    eat(&(stars.len() as u64).to_le_bytes());
+    for s in stars {
+        eat(&s.hip.to_le_bytes());
+        for x in s.direction.iter() {
+            eat(&x.to_bits().to_le_bytes());
+        }
+        eat(&s.v_mag.to_bits().to_le_bytes());
+    }
+    hash
 }
 
 /// The pattern stars of [`PatternStars`] (all `false` for `None`): `stars` brightest first, a

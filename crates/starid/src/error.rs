@@ -52,10 +52,4 @@ pub enum StarIdError {
         /// The catalogue's ([`boresight_catalog::Catalog::complete_to_v`]).
         catalog_limit: f64,
     },
-    /// The k-d tree refused the triangle keys.
-    #[error("k-d tree construction failed: {reason}")]
-    TreeBuild {
-        /// The tree's own message.
-        reason: String,
-    },
 }

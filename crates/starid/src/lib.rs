@@ -4,9 +4,11 @@
 //! # Primer
 //!
 //! - [`Database`]: every catalogue star pair closer than the field's diagonal and every
-//!   triangle that fits in one field, keyed by its sorted sides in a `kiddo` k-d tree. Built
+//!   triangle that fits in one field, keyed by its sorted sides in a static k-d tree. Built
 //!   once from [`ReferenceStar`]s for a [`FieldOfView`] and magnitude limit
-//!   ([`DatabaseParams`]); immutable and `Sync`.
+//!   ([`DatabaseParams`]); immutable and `Sync`. Saved and read back as a versioned,
+//!   checksummed file ([`Database::write_to`], [`Database::read_from`]), identified by its
+//!   [`DatabaseKey`] (parameters and catalogue fingerprint).
 //! - [`Solver`]: one per thread, holding reusable scratch space; [`Solver::identify`] takes a
 //!   frame's [`MeasuredStar`]s (camera-frame directions, brightest first, each with its sigma
 //!   and optional magnitude) and an optional [`Prior`] cone, and returns an
@@ -35,7 +37,8 @@ mod solve;
 
 pub use check::{SolutionCheck, SolutionErrors, Verdict};
 pub use database::{
-    DEFAULT_MAX_TRIANGLE_SIDE_RAD, Database, DatabaseParams, DatabaseStats, MAX_DATABASE_STARS,
+    DATABASE_FORMAT_VERSION, DEFAULT_MAX_TRIANGLE_SIDE_RAD, Database, DatabaseFileError,
+    DatabaseFileErrorKind, DatabaseKey, DatabaseParams, DatabaseStats, MAX_DATABASE_STARS,
     PATTERN_STARS_PER_DISC, PatternStars, ReferenceStar, TriangleScratch,
 };
 pub use error::StarIdError;
@@ -44,4 +47,4 @@ pub use identify::{
     Basis, BestCandidate, Candidate, Diagnostics, Identification, MAX_REPORTED_CANDIDATES, Match,
     MeasuredStar, Outcome, Prior, Rejection, Solution, Solver, SolverParams,
 };
-pub use sky::{IdentificationSky, reference_stars};
+pub use sky::{IdentificationSky, SkyPlan, reference_stars};

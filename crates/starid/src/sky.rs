@@ -6,12 +6,20 @@
 //! and the identification bench all call [`reference_stars`] and [`IdentificationSky::build`].
 //! It takes a [`FieldOfView`] and plain numbers, not a camera model: where a camera is known,
 //! [`FieldOfView::from_focal_px`] (or [`FieldOfView::pinhole`]) turns it into a field.
+//!
+//! A saved database is used through the same door: [`IdentificationSky::plan`] says what would
+//! be built (the reference stars and the [`DatabaseKey`]), and [`SkyPlan::with_database`]
+//! takes a database read from a file only if its key is that one, else [`SkyPlan::build`]
+//! builds it.
 
 use std::time::Instant;
 
 use boresight_catalog::Catalog;
 
-use crate::{Database, DatabaseParams, FieldOfView, ReferenceStar, StarIdError};
+use crate::{
+    Database, DatabaseFileError, DatabaseKey, DatabaseParams, FieldOfView, ReferenceStar,
+    StarIdError,
+};
 
 /// The stars of `catalog` to `mag_limit` (V) at `epoch_year` (Julian year), as the database
 /// takes them. The catalogue is propagated unless it is already at that epoch, so a catalogue
@@ -48,6 +56,17 @@ impl IdentificationSky {
         mag_limit: f64,
         field: FieldOfView,
     ) -> Result<Self, StarIdError> {
+        Self::plan(catalog, epoch_year, mag_limit, field)?.build()
+    }
+
+    /// What [`IdentificationSky::build`] would build, short of the database: the reference
+    /// stars and the database's [`DatabaseKey`] (milliseconds). Refuses what `build` refuses.
+    pub fn plan(
+        catalog: &Catalog,
+        epoch_year: f64,
+        mag_limit: f64,
+        field: FieldOfView,
+    ) -> Result<SkyPlan, StarIdError> {
         if let Some(catalog_limit) = catalog.complete_to_v()
             && mag_limit > catalog_limit
         {
@@ -57,13 +76,8 @@ impl IdentificationSky {
             });
         }
         let stars = reference_stars(catalog, epoch_year, mag_limit);
-        let start = Instant::now();
-        let database = Database::build(&stars, DatabaseParams::new(field, mag_limit))?;
-        Ok(Self {
-            stars,
-            database,
-            build_s: start.elapsed().as_secs_f64(),
-        })
+        let key = DatabaseKey::of(&stars, DatabaseParams::new(field, mag_limit))?;
+        Ok(SkyPlan { stars, key })
     }
 
     /// The reference stars the database was built from.
@@ -81,9 +95,51 @@ impl IdentificationSky {
         self.database
     }
 
-    /// Wall time of the database build, seconds.
+    /// Wall time of the database build, seconds (0 for a database read from a file).
     pub fn build_seconds(&self) -> f64 {
         self.build_s
+    }
+}
+
+/// An [`IdentificationSky`] short of its database ([`IdentificationSky::plan`]): build it, or
+/// give it one read from a file.
+#[derive(Debug)]
+pub struct SkyPlan {
+    stars: Vec<ReferenceStar>,
+    key: DatabaseKey,
+}
+
+impl SkyPlan {
+    /// The key of the database this sky needs.
+    pub fn key(&self) -> &DatabaseKey {
+        &self.key
+    }
+
+    /// Builds the database.
+    pub fn build(self) -> Result<IdentificationSky, StarIdError> {
+        let start = Instant::now();
+        let database = Database::build(&self.stars, self.key.params)?;
+        Ok(IdentificationSky {
+            stars: self.stars,
+            database,
+            build_s: start.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// The sky with `database` (read from `file`), if it is the one this sky needs
+    /// ([`Database::check_key`]: same parameters, same stars); else the error names the file
+    /// and the first field that differs.
+    pub fn with_database(
+        self,
+        database: Database,
+        file: &str,
+    ) -> Result<IdentificationSky, DatabaseFileError> {
+        database.check_key(&self.key, file)?;
+        Ok(IdentificationSky {
+            stars: self.stars,
+            database,
+            build_s: 0.0,
+        })
     }
 }
 
