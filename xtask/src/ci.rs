@@ -200,6 +200,8 @@ fn python() -> anyhow::Result<(u64, u64)> {
         ])
         .current_dir(&root)
         .env("BORESIGHT_BIN", root.join("target/release/boresight"))
+        // The binary's database cache goes under target/, never the user's cache folder.
+        .env("BORESIGHT_CACHE_DIR", root.join("target/db-cache"))
         .stdout(Stdio::piped())
         .spawn()
         .context("could not start pytest")?;

@@ -1,7 +1,8 @@
 //! `boresight identify`: star identification of every frame of a FRAMES.json file, one JSON
 //! line per frame.
 //!
-//! The database is built once (its build time and size go to stderr), then the frames are
+//! The database is read from `--db`, the cache or built once (`crate::database`; where it
+//! came from, its size and time go to stderr), then the frames are
 //! identified one after the other on one thread, each timed alone with a monotonic clock.
 //!
 //! A frame's own input errors (a centroid more than `CENTROID_MARGIN_PX` outside the image, a
@@ -64,6 +65,8 @@ pub struct Args {
     #[arg(long, default_value_t = SolverParams::default().scale_sigma,
           value_parser = crate::flags::SCALE_SIGMA.parser())]
     scale_sigma: f64,
+    #[command(flatten)]
+    db: crate::database::DbArgs,
 }
 
 /// The magnitudes some generators (`make_frames.py`) write beside the centroids.
@@ -220,12 +223,28 @@ pub fn status(outcome: &Outcome) -> &'static str {
 }
 
 /// The identification sky of `camera` from the bundled catalogue at `epoch_year` to
-/// `mag_limit` (`boresight_starid::IdentificationSky`), its build time and size printed to
-/// stderr.
+/// `mag_limit` (`boresight_starid::IdentificationSky`), always built (no cache), its build
+/// time and size printed to stderr.
 pub fn build_sky(
     camera: &CameraModel,
     mag_limit: f64,
     epoch_year: f64,
+) -> anyhow::Result<IdentificationSky> {
+    sky_for(
+        camera,
+        mag_limit,
+        epoch_year,
+        &crate::database::DbArgs::build_only(),
+    )
+}
+
+/// The identification sky of `camera` as [`build_sky`], its database from `--db`, the cache
+/// or a build ([`crate::database::sky`]).
+pub fn sky_for(
+    camera: &CameraModel,
+    mag_limit: f64,
+    epoch_year: f64,
+    db: &crate::database::DbArgs,
 ) -> anyhow::Result<IdentificationSky> {
     let catalog = Catalog::bundled().context("loading the bundled catalogue")?;
     let field = FieldOfView::from_focal_px(
@@ -233,18 +252,7 @@ pub fn build_sky(
         f64::from(camera.height_px()),
         camera.focal_px(),
     )?;
-    let sky = IdentificationSky::build(&catalog, epoch_year, mag_limit, field)
-        .context("building the star-identification database")?;
-    let stats = sky.database().stats();
-    eprintln!(
-        "database: {} stars to V {mag_limit}, {} pairs, {} triangles, {:.1} MB, built in {:.3} s",
-        stats.stars,
-        stats.pairs,
-        stats.triangles,
-        stats.heap_bytes as f64 / 1e6,
-        sky.build_seconds()
-    );
-    Ok(sky)
+    crate::database::sky(&catalog, epoch_year, mag_limit, field, db)
 }
 
 /// Solver parameters for a focal-length uncertainty.
@@ -294,7 +302,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let mags: Option<MagsFile> = serde_json::from_str(&text).ok();
     let camera = file.camera().with_context(|| format!("{name}: camera"))?;
     let epoch = args.epoch_year.or(file.epoch_year).unwrap_or(2025.0);
-    let sky = build_sky(&camera, args.mag_limit, epoch)?;
+    let sky = sky_for(&camera, args.mag_limit, epoch, &args.db)?;
     let params = identify_params(
         args.scale_sigma,
         args.sigma_px,

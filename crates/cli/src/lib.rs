@@ -13,6 +13,7 @@ pub mod calibrate;
 pub mod campaign;
 pub mod catalog;
 pub mod centroids;
+pub mod database;
 pub mod evaluate;
 mod export;
 mod flags;

@@ -65,6 +65,8 @@ pub struct Args {
     /// Solve the image this many times (database warm) and print the time figures.
     #[arg(long, default_value_t = 1, value_parser = crate::flags::count_usize(1, 1000))]
     repeat: usize,
+    #[command(flatten)]
+    db: crate::database::DbArgs,
 }
 
 #[derive(Debug, Serialize)]
@@ -223,7 +225,16 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let catalog = Catalog::bundled()
         .context("loading the bundled catalogue")?
         .propagate_to(args.epoch_year);
-    let sky = PlateSky::new(&catalog, params).context("setting up the plate solver")?;
+    let field = PlateSky::identification_field(&params).context("setting up the plate solver")?;
+    let id_sky = crate::database::sky(
+        &catalog,
+        catalog.epoch_year(),
+        args.mag_limit,
+        field,
+        &args.db,
+    )?;
+    let sky =
+        PlateSky::with_sky(&catalog, params, id_sky).context("setting up the plate solver")?;
     let database_build_ms = start.elapsed().as_secs_f64() * 1e3;
     let stats = sky.database().stats();
     eprintln!(

@@ -35,6 +35,11 @@ fn scratch(name: &str) -> PathBuf {
 
 fn boresight(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_boresight"))
+        // Never the user's cache folder (crates/cli/src/database.rs).
+        .env(
+            "BORESIGHT_CACHE_DIR",
+            concat!(env!("CARGO_TARGET_TMPDIR"), "/db-cache"),
+        )
         .args(args)
         .stdin(Stdio::null())
         .output()
@@ -352,6 +357,11 @@ fn export_calibrate_predict_and_errors() {
 
 fn boresight_in(cwd: &Path, args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_boresight"))
+        // Never the user's cache folder (crates/cli/src/database.rs).
+        .env(
+            "BORESIGHT_CACHE_DIR",
+            concat!(env!("CARGO_TARGET_TMPDIR"), "/db-cache"),
+        )
         .args(args)
         .current_dir(cwd)
         .stdin(Stdio::null())

@@ -22,6 +22,11 @@ fn scratch(name: &str) -> PathBuf {
 #[track_caller]
 fn fails(args: &[&str]) -> String {
     let out = Command::new(env!("CARGO_BIN_EXE_boresight"))
+        // Never the user's cache folder (crates/cli/src/database.rs).
+        .env(
+            "BORESIGHT_CACHE_DIR",
+            concat!(env!("CARGO_TARGET_TMPDIR"), "/db-cache"),
+        )
         .args(args)
         .env("RUST_BACKTRACE", "1")
         .output()
@@ -132,6 +137,11 @@ fn workspace() -> PathBuf {
 /// Runs boresight in `cwd` with `args`.
 fn run_in(cwd: &Path, args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_boresight"))
+        // Never the user's cache folder (crates/cli/src/database.rs).
+        .env(
+            "BORESIGHT_CACHE_DIR",
+            concat!(env!("CARGO_TARGET_TMPDIR"), "/db-cache"),
+        )
         .args(args)
         .current_dir(cwd)
         .stdin(std::process::Stdio::null())

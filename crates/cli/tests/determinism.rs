@@ -35,6 +35,11 @@ fn scratch(name: &str) -> PathBuf {
 
 fn boresight() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_boresight"));
+    // Never the user's cache folder (crates/cli/src/database.rs).
+    c.env(
+        "BORESIGHT_CACHE_DIR",
+        concat!(env!("CARGO_TARGET_TMPDIR"), "/db-cache"),
+    );
     // Plain progress lines, no terminal handling.
     c.stdin(Stdio::null())
         .stdout(Stdio::null())

@@ -33,6 +33,11 @@ fn limited(cwd: &Path, args: &[&str]) -> Output {
             "ulimit -v {ADDRESS_SPACE_KIB} && exec \"$0\" \"$@\""
         ))
         .arg(env!("CARGO_BIN_EXE_boresight"))
+        // Never the user's cache folder (crates/cli/src/database.rs).
+        .env(
+            "BORESIGHT_CACHE_DIR",
+            concat!(env!("CARGO_TARGET_TMPDIR"), "/db-cache"),
+        )
         .args(args)
         .current_dir(cwd)
         .env("RUST_BACKTRACE", "1")

@@ -17,6 +17,11 @@ fn scratch(name: &str) -> PathBuf {
 
 fn boresight(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_boresight"))
+        // Never the user's cache folder (crates/cli/src/database.rs).
+        .env(
+            "BORESIGHT_CACHE_DIR",
+            concat!(env!("CARGO_TARGET_TMPDIR"), "/db-cache"),
+        )
         .args(args)
         .output()
         .unwrap()

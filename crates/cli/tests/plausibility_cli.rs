@@ -27,6 +27,11 @@ const SCENARIO: &str = r#"(
 
 fn run(cwd: &Path, args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_boresight"))
+        // Never the user's cache folder (crates/cli/src/database.rs).
+        .env(
+            "BORESIGHT_CACHE_DIR",
+            concat!(env!("CARGO_TARGET_TMPDIR"), "/db-cache"),
+        )
         .args(args)
         .current_dir(cwd)
         .stdin(Stdio::null())

@@ -3,13 +3,14 @@
 //! (bundled catalogue at 2025.0, V <= 6.5, square 1024 px fields of 5, 10, 20 and 30 degrees),
 //! from bytes in memory and from a file in the page cache, and of saving one.
 //!
-//! `cargo bench -p boresight-starid --bench database`. Figures: docs/performance.md, "Loading
-//! a saved database".
+//! `cargo bench -p boresight-starid --bench database`. Before each field's benches it prints
+//! the median wall time and time on the CPU of 21 reads from the file (the CPU figure does not
+//! count waiting for a core on a loaded machine). Figures: docs/performance.md, "Loading a
+//! saved database".
 
 #![allow(clippy::unwrap_used)]
 
 use std::hint::black_box;
-use std::io::BufReader;
 
 use boresight_catalog::Catalog;
 use boresight_starid::{Database, FieldOfView, IdentificationSky};
@@ -35,6 +36,7 @@ fn benches(c: &mut Criterion) {
             bytes.len() as f64 / 1e6
         );
         let len = bytes.len() as u64;
+        on_cpu_figures(fov_deg, &path);
         group.bench_function(BenchmarkId::new("read_from_memory", fov_deg), |b| {
             b.iter(|| Database::read_from(black_box(&bytes[..]), len, "bench").unwrap())
         });
@@ -42,7 +44,7 @@ fn benches(c: &mut Criterion) {
             b.iter(|| {
                 let file = std::fs::File::open(&path).unwrap();
                 let len = file.metadata().unwrap().len();
-                Database::read_from(BufReader::new(file), len, "bench").unwrap()
+                Database::read_from(&file, len, "bench").unwrap()
             })
         });
         group.bench_function(BenchmarkId::new("write_to_memory", fov_deg), |b| {
@@ -54,6 +56,43 @@ fn benches(c: &mut Criterion) {
         });
     }
     group.finish();
+}
+
+/// Time on the CPU of this thread, nanoseconds (`/proc/thread-self/schedstat`, Linux; user and
+/// kernel time, not the time spent waiting for a core), `None` elsewhere.
+fn on_cpu_ns() -> Option<u64> {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()?
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()
+}
+
+/// Prints the median wall time and the median time on the CPU of 21 reads of `path`: on a
+/// loaded machine the wall time includes waiting for a core, the CPU time does not.
+fn on_cpu_figures(fov_deg: f64, path: &std::path::Path) {
+    let mut wall = Vec::new();
+    let mut cpu = Vec::new();
+    for _ in 0..21 {
+        let (start, cpu_start) = (std::time::Instant::now(), on_cpu_ns());
+        let file = std::fs::File::open(path).unwrap();
+        let len = file.metadata().unwrap().len();
+        black_box(Database::read_from(&file, len, "bench").unwrap());
+        wall.push(start.elapsed().as_secs_f64() * 1e3);
+        if let (Some(a), Some(b)) = (cpu_start, on_cpu_ns()) {
+            cpu.push((b - a) as f64 / 1e6);
+        }
+    }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+    };
+    eprintln!(
+        "{fov_deg} deg: read from the file, median of 21: wall {:.1} ms, on the CPU {:.1} ms",
+        median(&mut wall),
+        median(&mut cpu)
+    );
 }
 
 criterion_group!(database, benches);
