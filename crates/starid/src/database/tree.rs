@@ -217,11 +217,13 @@ mod tests {
                 // q keep away from every key except with probability ~1e-7.
                 assert_eq!(found, brute, "n = {n}, q = {q:?}, r = {r}");
             }
-            // A query on a key itself, radius 0, finds it.
-            if let Some(k) = keys.first() {
+            // A query on each key itself, radius 0, finds it: the box's edge is then exactly
+            // on the key, and with the coarse keys often exactly on a split (a key equal to its
+            // split lies on either side; the query must visit both).
+            for (i, k) in keys.iter().enumerate() {
                 let mut found = Vec::new();
-                tree.visit_within(*k, 0.0, &mut |i| found.push(i));
-                assert!(found.contains(&0), "n = {n}");
+                tree.visit_within(*k, 0.0, &mut |j| found.push(j));
+                assert!(found.contains(&(i as u32)), "n = {n}, key {i}");
             }
             assert_eq!(
                 TriangleTree::from_parts(
