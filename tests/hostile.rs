@@ -1132,7 +1132,7 @@ fn fuzz_stream<T>(
 #[ignore = "slow: 5 x 2 x 10,000 mutated stream files (tracker, encoders, camera, velocity, query times)"]
 fn hostile_stream_csv() {
     use boresight_telemetry::streams::{
-        read_camera, read_encoders, read_query_times, read_tracker, read_velocity,
+        Keep, read_camera, read_encoders, read_query_times, read_tracker, read_velocity,
     };
     use boresight_telemetry::time::Timeline;
     let system = System::parse(STREAM_SYSTEM, "sys.ron").unwrap();
@@ -1148,7 +1148,7 @@ fn hostile_stream_csv() {
             4,
             seed,
             "T.csv",
-            |b| read_tracker(b, "T.csv", &system, &mut epoch(), skip),
+            |b| read_tracker(b, "T.csv", &system, &mut epoch(), skip, &Keep::All),
             |s| s.times.times.len(),
             |s| &s.times.skipped,
             |s, text| {
@@ -1167,7 +1167,7 @@ fn hostile_stream_csv() {
             5,
             seed + 10,
             "E.csv",
-            |b| read_encoders(b, "E.csv", &system, &mut epoch(), skip),
+            |b| read_encoders(b, "E.csv", &system, &mut epoch(), skip, &Keep::All),
             |s| s.times.times.len(),
             |s| &s.times.skipped,
             |s, text| {
@@ -1210,7 +1210,7 @@ fn hostile_stream_csv() {
             3,
             seed + 30,
             "V.csv",
-            |b| read_velocity(b, "V.csv", &system, &mut epoch(), skip),
+            |b| read_velocity(b, "V.csv", &system, &mut epoch(), skip, &Keep::All),
             |s| s.times.times.len(),
             |s| &s.times.skipped,
             |s, text| {
