@@ -111,9 +111,7 @@ fn export_streams(
         remove_old("velocity.csv")?;
     }
     if exporter.has_frames() {
-        streamed("frames.json", &|out| {
-            Ok(exporter.write_frames(out)?.unwrap_or(0))
-        })?;
+        streamed("frames.json", &|out| exporter.write_frames(out))?;
     } else {
         remove_old("frames.json")?;
     }

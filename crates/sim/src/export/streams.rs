@@ -293,14 +293,11 @@ impl<'a> StreamExporter<'a> {
     /// --frames`), each frame's centroids as the campaign simulated them before identifying
     /// them (brightest first, flux `10^(-0.4 mag)` of the measured magnitude), with its stamp
     /// as the camera tags it and its exposure. One frame at a time (memory does not grow with
-    /// the frames). Returns the frames written, or `None`, having written nothing, when the
-    /// campaign's camera attitudes do not come from stars (`Known`).
-    pub fn write_frames(&self, out: &mut impl Write) -> io::Result<Option<u64>> {
+    /// the frames). Returns the frames written; an error when the campaign's camera
+    /// attitudes do not come from stars ([`StreamExporter::has_frames`]).
+    pub fn write_frames(&self, out: &mut impl Write) -> io::Result<u64> {
         let c = self.campaign;
         let mut scratch = c.scratch().map_err(io::Error::other)?;
-        let Some(first) = c.frame_centroids(0, &mut scratch) else {
-            return Ok(None);
-        };
         let s = c.scenario();
         let m = self.model;
         let header = serde_json::json!({
@@ -313,12 +310,10 @@ impl<'a> StreamExporter<'a> {
         text.pop();
         write!(out, "{text},\"frames\":[")?;
         let frames = s.frames.get();
-        let mut next = Some(first);
         for k in 0..frames {
-            let mut centroids = match next.take() {
-                Some(c) => c,
-                None => c.frame_centroids(k, &mut scratch).unwrap_or_default(),
-            };
+            let mut centroids = c.frame_centroids(k, &mut scratch).ok_or_else(|| {
+                io::Error::other("the campaign's camera attitudes do not come from stars")
+            })?;
             centroids.sort_by(|a, b| a.1.total_cmp(&b.1));
             let entry = FrameEntry {
                 id: k,
@@ -337,7 +332,7 @@ impl<'a> StreamExporter<'a> {
             serde_json::to_writer(&mut *out, &entry)?;
         }
         out.write_all(b"]}\n")?;
-        Ok(Some(frames))
+        Ok(frames)
     }
 
     /// The system file: the scenario's mounts and sigmas, encoder ranges covering the scan,
