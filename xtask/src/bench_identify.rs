@@ -15,8 +15,6 @@
 //! `boresight_starid::SolutionCheck::CAMPAIGN` (boresight within 36 arcsec and rotation within
 //! 0.1 degree of the truth), the rule the campaigns and their reports use.
 
-use std::time::Instant;
-
 use anyhow::Context;
 use nalgebra::Vector3;
 use rand::{RngExt, SeedableRng};
@@ -29,7 +27,8 @@ use boresight_detector::{
 };
 use boresight_frames::{Camera, Icrs, RAD_PER_DEG, Rotation};
 use boresight_starid::{
-    IdentificationSky, MeasuredStar, Outcome, Prior, SolutionCheck, SolutionErrors, Solver, Verdict,
+    BatchFrame, IdentificationSky, MeasuredStar, Outcome, Prior, SolutionCheck, SolutionErrors,
+    Verdict, identify_batch,
 };
 
 use boresight_cli::identify::{build_sky, identify_params};
@@ -46,6 +45,9 @@ pub(crate) struct Args {
     /// Only the scenarios whose name contains this.
     #[arg(long)]
     only: Option<String>,
+    /// Identify each frame alone with the assumed noise (no pooled second pass).
+    #[arg(long)]
+    no_pool: bool,
     /// Epoch of the simulated sky (Julian year).
     #[arg(long, default_value_t = 2025.0)]
     epoch_year: f64,
@@ -308,27 +310,19 @@ pub(crate) fn run(args: &Args) -> anyhow::Result<()> {
             1.0,
             s.accept_unverified,
         );
-        let mut solver = Solver::new(sky.database(), params)?;
         // The scenario's seed depends on its name, not its position in the list.
         let name_hash = s.name.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
             (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3)
         });
         let mut rng = ChaCha8Rng::seed_from_u64(args.seed ^ name_hash);
         let mut sim = simulator(&s, &index, &true_camera)?;
-        let mut measured: Vec<MeasuredStar> = Vec::new();
-        let (mut ge3, mut eq3, mut eq4, mut ge4, mut all) = (
-            Tally::default(),
-            Tally::default(),
-            Tally::default(),
-            Tally::default(),
-            Tally::default(),
-        );
-        let (mut undetermined, mut over_3_sigma) = (0usize, 0usize);
-        let mut times = Vec::with_capacity(args.frames);
-        let mut fail_kinds = [0usize; 4];
-        let mut imprecise = 0usize;
+        // Every frame simulated first: the frames of a scenario are one camera's, and the
+        // batch pools their noise (`boresight_starid::identify_batch`).
+        let mut frames = Vec::with_capacity(args.frames);
+        let mut batch = Vec::with_capacity(args.frames);
         for _ in 0..args.frames {
             let frame = simulate(&s, &mut sim, &mut rng);
+            let mut measured: Vec<MeasuredStar> = Vec::new();
             measured_stars(
                 &camera,
                 frame
@@ -343,9 +337,37 @@ pub(crate) fn run(args: &Args) -> anyhow::Result<()> {
                 attitude,
                 radius_rad: s.prior_deg.unwrap_or(0.0) * RAD_PER_DEG,
             });
-            let start = Instant::now();
-            let id = solver.identify(&measured, prior.as_ref())?;
-            times.push(start.elapsed().as_secs_f64() * 1e6);
+            batch.push(BatchFrame {
+                stars: measured,
+                prior,
+            });
+            frames.push(frame);
+        }
+        let result = identify_batch(sky.database(), params, &batch, !args.no_pool)?;
+        if let Some(p) = &result.pooled {
+            eprintln!(
+                "  {}: noise pooled over {} frames ({} trimmed, {:.0} degrees of freedom): {:.3} px (upper 95 %: {:.3} px; true {} px)",
+                s.name,
+                p.frames,
+                p.trimmed,
+                p.dof,
+                p.estimate * ASSUMED_SIGMA_PX,
+                p.scale * ASSUMED_SIGMA_PX,
+                s.noise_px
+            );
+        }
+        let (mut ge3, mut eq3, mut eq4, mut ge4, mut all) = (
+            Tally::default(),
+            Tally::default(),
+            Tally::default(),
+            Tally::default(),
+            Tally::default(),
+        );
+        let (mut undetermined, mut over_3_sigma) = (0usize, 0usize);
+        let mut times: Vec<f64> = result.seconds.iter().map(|t| t * 1e6).collect();
+        let mut fail_kinds = [0usize; 4];
+        let mut imprecise = 0usize;
+        for (frame, id) in frames.iter().zip(&result.identifications) {
             let check = SolutionCheck::CAMPAIGN;
             let (solved, correct) = match id.solution() {
                 Some(sol) => (
@@ -408,6 +430,20 @@ pub(crate) fn run(args: &Args) -> anyhow::Result<()> {
                     > 3.0 * sol.boresight_sigma_rad() * boresight_frames::ARCSEC_PER_RAD
                 {
                     over_3_sigma += 1;
+                    if std::env::var_os("BENCH_DEBUG").is_some() {
+                        eprintln!(
+                            "    beyond 3 sigma: {} real of {} centroids, {:?}, {} matched, noise scale {:.3}, boresight {:.1} arcsec (sigma {:.1}), rotation {:.1} arcsec (roll sigma {:.1})",
+                            frame.real,
+                            frame.centroids.len(),
+                            sol.basis,
+                            sol.matched.len(),
+                            sol.noise_scale,
+                            e.boresight_arcsec,
+                            sol.boresight_sigma_rad() * boresight_frames::ARCSEC_PER_RAD,
+                            e.rotation_arcsec,
+                            sol.roll_sigma_rad() * boresight_frames::ARCSEC_PER_RAD
+                        );
+                    }
                 }
             }
             if frame.real >= 3 && !solved {

@@ -23,7 +23,8 @@ use boresight_detector::frames_file::FramesFile;
 use boresight_detector::{CameraModel, measured_stars};
 use boresight_frames::{ARCSEC_PER_RAD, Camera, Icrs, Rotation};
 use boresight_starid::{
-    Basis, FieldOfView, Identification, IdentificationSky, Outcome, Prior, Solver, SolverParams,
+    Basis, BatchFrame, FieldOfView, Identification, IdentificationSky, Outcome, Prior,
+    SolverParams, identify_batch,
 };
 
 /// Flags of `boresight identify`.
@@ -61,6 +62,11 @@ pub struct Args {
     /// predicted-but-unseen test (docs/starid.md).
     #[arg(long)]
     accept_unverified: bool,
+    /// Identify each frame with --sigma-px alone. By default the frames, one camera's, pool
+    /// their residuals into the camera's centroid noise and are identified again with it
+    /// (when they give at least 100 degrees of freedom; docs/starid.md, "Noise").
+    #[arg(long)]
+    no_pool_noise: bool,
     /// Relative uncertainty of the focal length (widens the triangle tolerance).
     #[arg(long, default_value_t = SolverParams::default().scale_sigma,
           value_parser = crate::flags::SCALE_SIGMA.parser())]
@@ -309,12 +315,13 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         args.max_sigma_px,
         args.accept_unverified,
     );
-    let mut solver = Solver::new(sky.database(), params)?;
     let prior_rad = args.prior_deg.map(f64::to_radians);
 
-    let mut lines = Vec::with_capacity(file.frames.len());
-    let mut measured = Vec::new();
-    let mut solved = 0usize;
+    // Each frame's stars, or the reason its input is refused; then one batch of the others
+    // (`boresight_starid::identify_batch`: a first pass at --sigma-px, the noise pooled, a
+    // second pass at it).
+    let mut inputs: Vec<Result<usize, String>> = Vec::with_capacity(file.frames.len());
+    let mut batch = Vec::with_capacity(file.frames.len());
     let mut refused = 0usize;
     // The whole per-frame work (checks, unprojection, identification, result line), beside
     // each line's `time_us` of the identification alone: what the Python bindings' one-thread
@@ -323,22 +330,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     for (index, frame) in file.frames.iter().enumerate() {
         if let Err(e) = file.check_frame(index, &name) {
             refused += 1;
-            lines.push(ResultLine {
-                id: frame.id,
-                status: "refused",
-                camera_q: None,
-                matched: Vec::new(),
-                accuracy: None,
-                reason: Some(Reason {
-                    message: e.to_string(),
-                    stars_used: None,
-                    triangles_tried: None,
-                    hypotheses: None,
-                    noise_levels: None,
-                    best_candidate: None,
-                }),
-                time_us: 0.0,
-            });
+            inputs.push(Err(e.to_string()));
             continue;
         }
         // Magnitudes: the generator's `mags`, or instrumental ones from `flux`.
@@ -351,6 +343,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             Some(m) => m.get(i).copied(),
             None => frame.flux_magnitude(i),
         };
+        let mut measured = Vec::new();
         measured_stars(
             &camera,
             frame
@@ -373,19 +366,60 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             ),
             _ => None,
         };
-        let start = Instant::now();
-        let id = solver.identify(&measured, prior.as_ref())?;
-        let time_us = start.elapsed().as_secs_f64() * 1e6;
+        inputs.push(Ok(batch.len()));
+        batch.push(BatchFrame {
+            stars: measured,
+            prior,
+        });
+    }
+    let result =
+        identify_batch(sky.database(), params, &batch, !args.no_pool_noise).map_err(|e| {
+            let id = inputs
+                .iter()
+                .zip(&file.frames)
+                .find(|(k, _)| k.as_ref().is_ok_and(|&k| k == e.frame))
+                .map_or(0, |(_, f)| f.id);
+            anyhow::anyhow!("{name}: frame id {id}: {}", e.source)
+        })?;
+    // The sigma the second pass gave the stars (the first's when nothing was pooled).
+    let sigma_px = args.sigma_px * result.pooled.map_or(1.0, |p| p.scale);
+    let mut solved = 0usize;
+    let mut lines = Vec::with_capacity(file.frames.len());
+    for (input, frame) in inputs.into_iter().zip(&file.frames) {
+        let k = match input {
+            Ok(k) => k,
+            Err(message) => {
+                lines.push(ResultLine {
+                    id: frame.id,
+                    status: "refused",
+                    camera_q: None,
+                    matched: Vec::new(),
+                    accuracy: None,
+                    reason: Some(Reason {
+                        message,
+                        stars_used: None,
+                        triangles_tried: None,
+                        hypotheses: None,
+                        noise_levels: None,
+                        best_candidate: None,
+                    }),
+                    time_us: 0.0,
+                });
+                continue;
+            }
+        };
+        let id = &result.identifications[k];
         if id.solution().is_some() {
             solved += 1;
         }
+        let time_us = result.seconds[k] * 1e6;
         lines.push(ResultLine {
             id: frame.id,
             status: status(&id.outcome),
             camera_q: id.identified().map(|s| s.attitude.to_wxyz()),
-            matched: matched_pairs(&id),
-            accuracy: accuracy(&id, args.sigma_px),
-            reason: reason(&id, &params),
+            matched: matched_pairs(id),
+            accuracy: accuracy(id, sigma_px),
+            reason: reason(id, &params),
             time_us: (time_us * 1000.0).round() / 1000.0,
         });
     }
@@ -404,9 +438,30 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     }
     let identify_us: f64 = lines.iter().map(|l| l.time_us).sum();
     let per_frame = |us: f64| us / lines.len().max(1) as f64;
+    match &result.pooled {
+        Some(p) => eprintln!(
+            "centroid noise pooled over {} frames ({} left out, {:.0} degrees of freedom): \
+             {:.3} px (upper 95 % bound {:.3} px, given {} px); every frame identified again \
+             at the bound",
+            p.frames,
+            p.trimmed,
+            p.dof,
+            args.sigma_px * p.estimate,
+            sigma_px,
+            args.sigma_px
+        ),
+        None if !args.no_pool_noise => eprintln!(
+            "centroid noise not pooled: fewer than {} degrees of freedom from the frames \
+             identified with 4 or more stars; every frame at the given {} px and its own \
+             residuals",
+            boresight_starid::MIN_POOL_DOF,
+            args.sigma_px
+        ),
+        None => {}
+    }
     eprintln!(
         "identified {solved} of {} frames ({refused} refused for their input): {:.2} us a \
-         frame, of which the identification {:.2} us",
+         frame, of which the identification {:.2} us (both passes)",
         lines.len(),
         per_frame(loop_us),
         per_frame(identify_us)

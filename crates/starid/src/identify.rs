@@ -17,12 +17,16 @@
 //! With exactly three stars nothing is left to verify with: the frame is solved only when one
 //! interpretation survives the gates, and is [`Outcome::Ambiguous`] otherwise.
 
+mod pool;
 mod probability;
 mod solver;
 #[cfg(test)]
 mod tests;
 mod triangle;
 
+pub use pool::{
+    BatchError, BatchFrame, BatchResult, MIN_POOL_DOF, NoisePool, PooledNoise, identify_batch,
+};
 pub use solver::Solver;
 
 use nalgebra::Matrix3;
@@ -176,6 +180,12 @@ pub struct Solution {
     pub false_match_probability: Option<f64>,
     /// RMS angle between the matched measured and catalogue directions, radians.
     pub residual_rms_rad: f64,
+    /// Chi-square of the matched stars' residuals against the sigmas the stars were given
+    /// (their `sigma_rad` as passed to [`Solver::identify`], not the searched level's): the
+    /// sum of each residual angle squared over its star's sigma squared, with `2 n - 3`
+    /// degrees of freedom for `n` matched stars. `residual_chi2 / (2 n - 3)` estimates
+    /// `(noise / given sigma)^2`; [`NoisePool`] pools it over the frames of one camera.
+    pub residual_chi2: f64,
     /// The factor by which the given star sigmas were multiplied: the noise level that solved
     /// times the residuals' estimate (`sqrt(chi2 / dof)`, when above 1).
     pub noise_scale: f64,

@@ -44,7 +44,8 @@ pub use database::{
 pub use error::StarIdError;
 pub use field::FieldOfView;
 pub use identify::{
-    Basis, BestCandidate, Candidate, Diagnostics, Identification, MAX_REPORTED_CANDIDATES, Match,
-    MeasuredStar, Outcome, Prior, Rejection, Solution, Solver, SolverParams,
+    Basis, BatchError, BatchFrame, BatchResult, BestCandidate, Candidate, Diagnostics,
+    Identification, MAX_REPORTED_CANDIDATES, MIN_POOL_DOF, Match, MeasuredStar, NoisePool, Outcome,
+    PooledNoise, Prior, Rejection, Solution, Solver, SolverParams, identify_batch,
 };
 pub use sky::{IdentificationSky, SkyPlan, reference_stars};

@@ -825,9 +825,14 @@ impl<'db> Solver<'db> {
         let (q, covariance, s2) = self.solve_matches(stars)?;
         let inflation = s2.max(1.0);
         let mut sum = 0.0;
+        let mut chi2 = 0.0;
         for &(m, c) in &self.matches {
             let predicted = q * self.db.stored_direction(c);
-            sum += separation(&predicted, stars[m].direction.as_vector()).powi(2);
+            let r2 = separation(&predicted, stars[m].direction.as_vector()).powi(2);
+            sum += r2;
+            // `stars` carry the level's sigmas (`scale` times the given ones).
+            let given = stars[m].sigma_rad / scale;
+            chi2 += r2 / (given * given);
         }
         let residual_rms_rad = (sum / self.matches.len() as f64).sqrt();
         Some(Solution {
@@ -845,6 +850,7 @@ impl<'db> Solver<'db> {
             basis,
             false_match_probability,
             residual_rms_rad,
+            residual_chi2: chi2,
             noise_scale: scale * inflation.sqrt(),
             predicted_bright: predicted_bright as u32,
             unseen_bright: unseen_bright as u32,
@@ -854,7 +860,7 @@ impl<'db> Solver<'db> {
 
 /// The quantile of the chi-square distribution with `k` degrees of freedom at the standard
 /// normal quantile `z` (Wilson and Hilferty, 1931: within 2 % for k >= 3).
-fn chi2_quantile(k: f64, z: f64) -> f64 {
+pub(super) fn chi2_quantile(k: f64, z: f64) -> f64 {
     let a = 2.0 / (9.0 * k);
     (k * (1.0 - a + z * a.sqrt()).powi(3)).max(1e-3)
 }

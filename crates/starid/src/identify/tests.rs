@@ -11,22 +11,22 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-const SIGMA: f64 = 5e-6; // 1 arcsec: about 0.1 px of a 5 degree, 1024 px camera
+pub(super) const SIGMA: f64 = 5e-6; // 1 arcsec: about 0.1 px of a 5 degree, 1024 px camera
 
 fn field() -> FieldOfView {
     FieldOfView::pinhole(1024.0, 1024.0, 8.0).unwrap()
 }
 
 /// A synthetic sky: `n` uniformly random stars, magnitudes uniform in [1, 6.5].
-fn sky(n: usize, seed: u64) -> Vec<ReferenceStar> {
+pub(super) fn sky(n: usize, seed: u64) -> Vec<ReferenceStar> {
     crate::database::tests::random_sky(n, seed)
 }
 
-fn database(stars: &[ReferenceStar]) -> Database {
+pub(super) fn database(stars: &[ReferenceStar]) -> Database {
     Database::build(stars, DatabaseParams::new(field(), 6.5)).unwrap()
 }
 
-fn random_attitude(rng: &mut ChaCha8Rng) -> UnitQuaternion<f64> {
+pub(super) fn random_attitude(rng: &mut ChaCha8Rng) -> UnitQuaternion<f64> {
     *Rotation::<Icrs, Camera>::uniform(rng).quaternion()
 }
 
@@ -296,7 +296,7 @@ fn an_unselective_tolerance_stays_within_the_frame_budget() {
 
 /// `observe` with the centroids' true noise `true_sigma` and the sigma given to the solver
 /// `given_sigma` (the solver searches the noise from it).
-fn observe_noisy(
+pub(super) fn observe_noisy(
     stars: &[ReferenceStar],
     truth: &UnitQuaternion<f64>,
     rng: &mut ChaCha8Rng,

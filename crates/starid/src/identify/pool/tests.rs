@@ -1,0 +1,134 @@
+//! The pooled noise against simulated truth: the estimate, its trimming, its threshold, and
+//! the covariance of a batch identified with it.
+
+use nalgebra::Vector3;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+use super::super::tests::{SIGMA, database, observe_noisy, random_attitude, sky};
+use super::*;
+use boresight_frames::{Camera, Icrs, Rotation, UnitVector};
+
+/// A chi-square draw with `dof` degrees of freedom, times `s2`.
+fn chi2_draw(rng: &mut ChaCha8Rng, dof: usize, s2: f64) -> f64 {
+    (0..dof)
+        .map(|_| {
+            let z: f64 = StandardNormal.sample(rng);
+            z * z
+        })
+        .sum::<f64>()
+        * s2
+}
+
+#[test]
+fn the_pooled_noise_is_the_simulated_one_and_outlying_frames_are_left_out() {
+    // Oracle: the noise put in (s2 = 2.25, a noise 1.5 times the given sigma) over 400
+    // frames of 4 to 12 stars; 13 frames of 100 times the noise (wrong matches) added. The
+    // estimate is within 3 % of 1.5 (its standard error is about 0.6 %), the 13 are the
+    // frames left out, and the estimate equals the pool of the clean frames alone.
+    let mut rng = ChaCha8Rng::seed_from_u64(18);
+    let mut clean = NoisePool::new();
+    let mut mixed = NoisePool::new();
+    for k in 0..400 {
+        let dof = 2 * (4 + k % 9) - 3;
+        let f = (chi2_draw(&mut rng, dof, 2.25), dof as f64);
+        clean.frames.push(f);
+        mixed.frames.push(f);
+        if k % 33 == 0 {
+            mixed
+                .frames
+                .push((chi2_draw(&mut rng, dof, 225.0), dof as f64));
+        }
+    }
+    assert_eq!(mixed.len(), 413);
+    let a = clean.estimate().unwrap();
+    let b = mixed.estimate().unwrap();
+    assert!((a.estimate - 1.5).abs() < 0.045, "estimate {}", a.estimate);
+    // The 13 and at most 2 clean ones (the 99.9 % quantile), so nearly the clean pool.
+    assert!((13..=15).contains(&b.trimmed), "{b:?}");
+    assert_eq!(b.frames + b.trimmed, 413);
+    assert!((b.estimate - a.estimate).abs() < 0.01, "{a:?} {b:?}");
+    // The bound applied is above the estimate by the 95 % factor of its degrees of freedom.
+    assert!(b.scale > b.estimate && b.scale < b.estimate * 1.03, "{b:?}");
+    // The trimming keeps the clean frames: at most 1 in 1,000 is beyond its 99.9 % quantile.
+    assert!(a.trimmed <= 2, "{a:?}");
+}
+
+#[test]
+fn too_few_degrees_of_freedom_give_no_estimate() {
+    // 19 frames of 5 degrees of freedom: 95, under the 100 needed; a 20th reaches it.
+    let mut pool = NoisePool::new();
+    for _ in 0..19 {
+        pool.frames.push((5.0, 5.0));
+    }
+    assert_eq!(pool.estimate(), None);
+    pool.frames.push((5.0, 5.0));
+    let p = pool.estimate().unwrap();
+    assert_eq!((p.frames, p.dof), (20, 100.0));
+    assert!((p.estimate - 1.0).abs() < 1e-12);
+}
+
+#[test]
+fn a_batch_identified_at_the_pooled_noise_has_an_honest_covariance() {
+    // Oracle: the simulated truth and the noise put in. The stars are given 1 arcsec, the
+    // centroids carry 3 arcsec, 1,000 frames of 3 or more stars. Identified frame by frame,
+    // a frame of few stars cannot see its noise: 1 % of the identified frames have a
+    // boresight error beyond 3 sigma. Pooled over the batch, the noise is found within 5 %,
+    // more frames are identified and fewer than 1 % are beyond (a Rayleigh variable exceeds
+    // 3 sigma of the root-sum-square in 0.01 %).
+    let stars = sky(4000, 1);
+    let db = database(&stars);
+    let mut rng = ChaCha8Rng::seed_from_u64(12);
+    let mut frames = Vec::new();
+    let mut truths = Vec::new();
+    while frames.len() < 1000 {
+        let truth = random_attitude(&mut rng);
+        let (measured, _) = observe_noisy(&stars, &truth, &mut rng, 3.0 * SIGMA, SIGMA);
+        if measured.len() < 3 {
+            continue;
+        }
+        frames.push(BatchFrame {
+            stars: measured,
+            prior: None,
+        });
+        truths.push(truth);
+    }
+    let beyond = |result: &BatchResult| {
+        let z = UnitVector::<Camera>::from_unit_unchecked(Vector3::z());
+        let (mut identified, mut beyond) = (0usize, 0usize);
+        for (id, truth) in result.identifications.iter().zip(&truths) {
+            let Some(sol) = id.identified() else { continue };
+            identified += 1;
+            let q = Rotation::<Icrs, Camera>::from_quaternion_unchecked(*truth);
+            let err = sol
+                .attitude
+                .inverse()
+                .apply(&z)
+                .angle_to(&q.inverse().apply(&z));
+            if err > 3.0 * sol.boresight_sigma_rad() {
+                beyond += 1;
+            }
+        }
+        (identified, beyond)
+    };
+    let params = SolverParams::default();
+    let alone = identify_batch(&db, params, &frames, false).unwrap();
+    assert_eq!(alone.pooled, None);
+    let pooled = identify_batch(&db, params, &frames, true).unwrap();
+    let p = pooled.pooled.unwrap();
+    assert!((p.estimate - 3.0).abs() < 0.15, "{p:?}");
+    assert_eq!(pooled.seconds.len(), 1000);
+    let (n_alone, b_alone) = beyond(&alone);
+    let (n_pooled, b_pooled) = beyond(&pooled);
+    assert!(n_pooled >= 900, "{n_pooled} of 1000 identified");
+    assert!(
+        b_pooled * 100 < n_pooled,
+        "pooled: {b_pooled} of {n_pooled} beyond 3 sigma"
+    );
+    // The case the pool is for (measured: 10 of 952 alone, 0 of 982 pooled).
+    assert!(
+        b_alone >= 5 && n_pooled > n_alone,
+        "alone: {b_alone} of {n_alone} beyond 3 sigma, pooled {n_pooled} identified"
+    );
+}
