@@ -15,7 +15,7 @@
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
+use std::time::{Duration, Instant, SystemTime};
 
 use anyhow::Context;
 
@@ -145,6 +145,10 @@ fn from_cache(plan: SkyPlan, dir: &Path) -> anyhow::Result<IdentificationSky> {
                 Ok(()) => {
                     let sky = plan.with_database(database, &shown)?;
                     report(&sky, &format!("loaded from the cache, {shown}"), start);
+                    // Its time of use, for the pruning (least recently used first).
+                    if let Err(e) = touch(&path) {
+                        eprintln!("warning: could not mark {shown} as used: {e}");
+                    }
                     return Ok(sky);
                 }
                 Err(e) => {
@@ -161,10 +165,126 @@ fn from_cache(plan: SkyPlan, dir: &Path) -> anyhow::Result<IdentificationSky> {
     };
     let sky = build(plan)?;
     match save(sky.database(), &path) {
-        Ok(()) => eprintln!("database: cached as {shown}"),
+        Ok(()) => {
+            eprintln!("database: cached as {shown}");
+            prune(dir, &path, cache_budget_bytes());
+        }
         Err(e) => eprintln!("warning: could not cache the database: {e:#}"),
     }
     Ok(sky)
+}
+
+/// The environment variable bounding the cache folder's databases, MB (default
+/// [`DEFAULT_CACHE_MAX_MB`]).
+pub const CACHE_MAX_MB_ENV: &str = "BORESIGHT_CACHE_MAX_MB";
+
+/// The default bound on the cache folder's databases, MB: about 15 databases of a 5 to 30
+/// degree field.
+pub const DEFAULT_CACHE_MAX_MB: u64 = 1024;
+
+/// A cache temporary (`.starid-v*.db.*.tmp`, left by a killed run) older than this is removed.
+const STALE_TEMPORARY: Duration = Duration::from_secs(3600);
+
+/// The bound of the cache folder, bytes: `$BORESIGHT_CACHE_MAX_MB` when it is a whole number
+/// of MB from 1 to 10^6, else (with a warning when set) [`DEFAULT_CACHE_MAX_MB`].
+fn cache_budget_bytes() -> u64 {
+    let mb = match std::env::var(CACHE_MAX_MB_ENV) {
+        Ok(v) => match v.trim().parse::<u64>() {
+            Ok(mb) if (1..=1_000_000).contains(&mb) => mb,
+            _ => {
+                eprintln!(
+                    "warning: {CACHE_MAX_MB_ENV}={}: expected a whole number of MB from 1 to \
+                     1000000; using {DEFAULT_CACHE_MAX_MB}",
+                    boresight_telemetry::limits::echo(&v)
+                );
+                DEFAULT_CACHE_MAX_MB
+            }
+        },
+        Err(_) => DEFAULT_CACHE_MAX_MB,
+    };
+    mb * 1_000_000
+}
+
+/// Marks `path` as just used (its modification time), for [`prune`].
+fn touch(path: &Path) -> std::io::Result<()> {
+    File::options()
+        .write(true)
+        .open(path)?
+        .set_modified(SystemTime::now())
+}
+
+/// Whether `name` is a cache database (`starid-v<version>-<digest>.db`), what the pruning may
+/// remove; any other file in the folder is the user's and is never touched.
+fn is_cache_database(name: &str) -> bool {
+    name.strip_prefix("starid-v")
+        .and_then(|rest| rest.strip_suffix(".db"))
+        .is_some_and(|rest| {
+            rest.split_once('-').is_some_and(|(version, digest)| {
+                !version.is_empty()
+                    && version.bytes().all(|b| b.is_ascii_digit())
+                    && !digest.is_empty()
+                    && digest.bytes().all(|b| b.is_ascii_hexdigit())
+            })
+        })
+}
+
+/// Keeps the cache folder's databases within `budget` bytes: newest used first, `keep` (just
+/// written) always kept, the rest removed once the total would exceed the budget; cache
+/// temporaries of killed runs older than an hour removed. What is removed goes to stderr;
+/// nothing here fails the command.
+fn prune(dir: &Path, keep: &Path, budget: u64) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    let now = SystemTime::now();
+    let mut databases: Vec<(SystemTime, u64, PathBuf)> = Vec::new();
+    for entry in entries.flatten() {
+        let name = entry.file_name();
+        let Some(name) = name.to_str() else { continue };
+        let Ok(meta) = entry.metadata() else { continue };
+        if !meta.is_file() {
+            continue;
+        }
+        let modified = meta.modified().unwrap_or(now);
+        let path = entry.path();
+        if is_cache_database(name) {
+            databases.push((modified, meta.len(), path));
+        } else if name
+            .strip_prefix('.')
+            .and_then(|n| n.split_once(".db."))
+            .is_some_and(|(db, tail)| {
+                is_cache_database(&format!("{db}.db")) && tail.ends_with(".tmp")
+            })
+            && now.duration_since(modified).unwrap_or_default() > STALE_TEMPORARY
+            && std::fs::remove_file(&path).is_ok()
+        {
+            eprintln!(
+                "database: removed the stale cache temporary {}",
+                path.display()
+            );
+        }
+    }
+    // The file just written first, then the most recently used.
+    databases.sort_by(|a, b| (b.2 == keep).cmp(&(a.2 == keep)).then(b.0.cmp(&a.0)));
+    let mut total = 0u64;
+    let (mut removed, mut freed) = (0usize, 0u64);
+    for (_, len, path) in &databases {
+        total = total.saturating_add(*len);
+        if total > budget && path != keep && std::fs::remove_file(path).is_ok() {
+            total -= len;
+            removed += 1;
+            freed += len;
+        }
+    }
+    if removed > 0 {
+        eprintln!(
+            "database: cache pruned: {removed} least recently used file(s) removed ({:.1} MB) to \
+             keep {} under {} MB (${CACHE_MAX_MB_ENV})",
+            freed as f64 / 1e6,
+            dir.display(),
+            budget / 1_000_000
+        );
+    }
 }
 
 fn build(plan: SkyPlan) -> anyhow::Result<IdentificationSky> {

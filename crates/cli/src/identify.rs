@@ -436,7 +436,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         }
         None => std::io::stdout().write_all(&buf)?,
     }
-    let identify_us: f64 = lines.iter().map(|l| l.time_us).sum();
+    // (An empty sum of floats is -0.)
+    let identify_us: f64 = lines.iter().map(|l| l.time_us).sum::<f64>() + 0.0;
     let per_frame = |us: f64| us / lines.len().max(1) as f64;
     match &result.pooled {
         Some(p) => eprintln!(

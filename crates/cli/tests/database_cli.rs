@@ -185,3 +185,193 @@ fn a_saved_database_is_read_with_db_and_a_mismatching_one_is_refused() {
     // --db never touches the cache.
     assert!(!cache.exists() || fs::read_dir(&cache).unwrap().count() == 0);
 }
+
+/// A 256 x 256 16-bit FITS image of a flat background: `solve-image` sets up its database
+/// before it finds no star in it.
+fn blank_fits(path: &Path) {
+    let cards = [
+        "SIMPLE  =                    T".to_owned(),
+        "BITPIX  =                   16".to_owned(),
+        "NAXIS   =                    2".to_owned(),
+        format!("NAXIS1  = {:>20}", 256),
+        format!("NAXIS2  = {:>20}", 256),
+        "END".to_owned(),
+    ];
+    let mut bytes: Vec<u8> = cards
+        .iter()
+        .flat_map(|c| format!("{c:<80}").into_bytes())
+        .collect();
+    bytes.resize(2880, b' ');
+    for _ in 0..256 * 256 {
+        bytes.extend_from_slice(&100i16.to_be_bytes());
+    }
+    bytes.resize(bytes.len().div_ceil(2880) * 2880, 0);
+    fs::write(path, bytes).unwrap();
+}
+
+/// Runs `boresight solve-image blank.fits --fov-deg 5 ARGS` in `dir` with the cache folder
+/// `cache`; returns stderr (the blank image is never solved: exit 1 either way).
+fn solve_blank(dir: &Path, cache: &Path, args: &[&str]) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_boresight"))
+        .args([
+            "solve-image",
+            "blank.fits",
+            "--fov-deg",
+            "5",
+            "--out",
+            "s.json",
+        ])
+        .args(["--force"])
+        .args(args)
+        .current_dir(dir)
+        .env("BORESIGHT_CACHE_DIR", cache)
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(!err.contains("panicked"), "{err}");
+    err
+}
+
+#[test]
+fn solve_image_caches_its_database_and_reads_one_with_db() {
+    // The same cache and file rules as identify's, through solve-image: built and cached on
+    // the first run, loaded on the second, saved with --save-db and read with --db (the
+    // cache untouched), and a database of identify's 10 degree field refused naming `field`.
+    let dir = scratch("solve-image");
+    let cache = dir.join("cache");
+    blank_fits(&dir.join("blank.fits"));
+    let first = solve_blank(&dir, &cache, &[]);
+    assert!(
+        first.contains("built in") && first.contains("cached as"),
+        "{first}"
+    );
+    let cached = cached_file(&cache);
+    let second = solve_blank(&dir, &cache, &[]);
+    assert!(
+        second.contains("loaded from the cache") && !second.contains("built in"),
+        "{second}"
+    );
+    assert!(second.contains("0 centroids"), "{second}");
+    let saved = solve_blank(&dir, &cache, &["--no-db-cache", "--save-db", "plate.db"]);
+    assert!(saved.contains("saved to plate.db"), "{saved}");
+    // The file saved is the cached one, byte for byte (one key, one file).
+    assert_eq!(
+        fs::read(dir.join("plate.db")).unwrap(),
+        fs::read(&cached).unwrap()
+    );
+    let read = solve_blank(&dir, &cache, &["--db", "plate.db"]);
+    assert!(
+        read.contains("read from plate.db") && !read.contains("built in"),
+        "{read}"
+    );
+    fs::write(dir.join("wide.json"), EMPTY_FRAMES.replace("5.0", "10.0")).unwrap();
+    ok(
+        &dir,
+        &cache,
+        &[
+            "--frames",
+            "wide.json",
+            "--no-db-cache",
+            "--save-db",
+            "wide.db",
+        ],
+    );
+    let refused = solve_blank(&dir, &cache, &["--db", "wide.db"]);
+    assert!(
+        refused.contains("wide.db") && refused.contains("`field`"),
+        "{refused}"
+    );
+    assert_eq!(fs::read_dir(&cache).unwrap().count(), 1);
+}
+
+/// Runs `boresight identify --frames frames.json` in `dir` with the cache `cache` bounded to
+/// `max_mb`; returns stderr.
+fn identify_bounded(dir: &Path, cache: &Path, max_mb: &str) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_boresight"))
+        .args(["identify", "--frames", "frames.json"])
+        .current_dir(dir)
+        .env("BORESIGHT_CACHE_DIR", cache)
+        .env("BORESIGHT_CACHE_MAX_MB", max_mb)
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(out.status.success() && !err.contains("panicked"), "{err}");
+    err
+}
+
+/// A sparse file of `mb` MB last modified `days` ago.
+fn aged_file(path: &Path, mb: u64, days: u64) {
+    let f = fs::File::create(path).unwrap();
+    f.set_len(mb * 1_000_000).unwrap();
+    f.set_modified(std::time::SystemTime::now() - std::time::Duration::from_secs(days * 86_400))
+        .unwrap();
+}
+
+#[test]
+fn the_cache_is_pruned_least_recently_used_first_and_a_users_file_is_kept() {
+    // Oracle: the sizes and ages written. The 5 degree database is 36.4 MB; with two older
+    // cache databases of 10 MB (2 and 3 days old), a user's file, a stale cache temporary and
+    // a bound of 50 MB, the new file and the 2-day-old one fit (46.4 MB), the 3-day-old one
+    // is removed, the user's files are untouched. A cache hit marks the file used: its
+    // modification time is set back 5 days, the next run loads it and it is recent again.
+    let dir = scratch("prune");
+    let cache = dir.join("cache");
+    fs::create_dir_all(&cache).unwrap();
+    let (old2, old3) = (
+        cache.join("starid-v1-00000000000000a2.db"),
+        cache.join("starid-v1-00000000000000a3.db"),
+    );
+    aged_file(&old2, 10, 2);
+    aged_file(&old3, 10, 3);
+    aged_file(&cache.join("notes.db"), 30, 9);
+    aged_file(&cache.join("starid-v1-mine.db"), 30, 9);
+    let stale = cache.join(".starid-v1-00000000000000a4.db.Xy12ab.tmp");
+    aged_file(&stale, 1, 1);
+    let err = identify_bounded(&dir, &cache, "50");
+    assert!(err.contains("cached as"), "{err}");
+    assert!(
+        err.contains("cache pruned: 1 least recently used file(s) removed (10.0 MB)"),
+        "{err}"
+    );
+    assert!(!old3.exists() && old2.exists() && !stale.exists(), "{err}");
+    assert!(cache.join("notes.db").exists() && cache.join("starid-v1-mine.db").exists());
+    // Within the default bound nothing more is removed, and a hit refreshes the time.
+    let new = cache.join(
+        fs::read_dir(&cache)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().into_string().unwrap())
+            .find(|n| {
+                n.starts_with("starid-v1-") && n != "starid-v1-mine.db" && !n.ends_with("a2.db")
+            })
+            .unwrap(),
+    );
+    let five_days = std::time::Duration::from_secs(5 * 86_400);
+    fs::File::options()
+        .write(true)
+        .open(&new)
+        .unwrap()
+        .set_modified(std::time::SystemTime::now() - five_days)
+        .unwrap();
+    let err = identify_bounded(&dir, &cache, "50");
+    assert!(
+        err.contains("loaded from the cache") && !err.contains("pruned"),
+        "{err}"
+    );
+    let age = fs::metadata(&new)
+        .unwrap()
+        .modified()
+        .unwrap()
+        .elapsed()
+        .unwrap();
+    assert!(age < std::time::Duration::from_secs(3600), "{age:?}");
+    // A bound that is not a number: the default, said so, and nothing removed.
+    fs::remove_file(&new).unwrap();
+    let err = identify_bounded(&dir, &cache, "junk");
+    assert!(
+        err.contains("BORESIGHT_CACHE_MAX_MB=junk") && err.contains("using 1024"),
+        "{err}"
+    );
+    assert!(!err.contains("pruned") && old2.exists(), "{err}");
+}
