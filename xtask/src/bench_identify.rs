@@ -145,6 +145,11 @@ fn scenarios() -> Vec<Scenario> {
             ..BASE
         },
         Scenario {
+            name: "noise-0.05px",
+            noise_px: 0.05,
+            ..BASE
+        },
+        Scenario {
             name: "noise-0.3px",
             noise_px: 0.3,
             ..BASE
