@@ -155,11 +155,24 @@ pub(crate) struct StoredStar {
 }
 
 /// Scratch for triangle range queries. The tree's traversal recurses (at most 31 levels) and
-/// allocates nothing, so this holds nothing; it stays so that callers keep one per thread and
-/// a later tree may use it.
+/// allocates nothing; the scratch keeps the work meter of the queries that take it.
 #[derive(Debug, Default)]
 pub struct TriangleScratch {
-    _private: (),
+    /// Tree keys compared against a query box so far (leaf keys tested): the cost of the
+    /// walks, whatever they returned.
+    keys_examined: u64,
+}
+
+impl TriangleScratch {
+    /// Tree keys compared against query boxes since this scratch was made or reset.
+    pub fn keys_examined(&self) -> u64 {
+        self.keys_examined
+    }
+
+    /// Resets the meter.
+    pub fn reset(&mut self) {
+        self.keys_examined = 0;
+    }
 }
 
 /// The star-pair and triangle database of one field of view and magnitude limit.
@@ -413,8 +426,39 @@ impl Database {
         ];
         // Widen by two f32 ulps of the largest coordinate so rounding never drops an edge case.
         let radius = half_width_rad as f32 + 2.0 * f32::EPSILON * query[2].abs();
-        let _ = scratch;
-        self.tree.visit_within(query, radius, &mut visit);
+        let _ =
+            self.tree
+                .visit_within_until(query, radius, &mut scratch.keys_examined, &mut |id| {
+                    visit(id);
+                    std::ops::ControlFlow::Continue(())
+                });
+    }
+
+    /// [`Self::visit_triangles_near`] with at most `max` triangles: returns `false`, having
+    /// visited the first `max`, as soon as the query holds more (the walk stops there, so an
+    /// unselective query costs what `max` triangles cost, not what the whole box holds).
+    pub fn visit_triangles_near_at_most(
+        &self,
+        sorted_sides: [f64; 3],
+        half_width_rad: f64,
+        max: usize,
+        scratch: &mut TriangleScratch,
+        mut visit: impl FnMut(u32),
+    ) -> bool {
+        let query = sorted_sides.map(|s| s as f32);
+        // As visit_triangles_near.
+        let radius = half_width_rad as f32 + 2.0 * f32::EPSILON * query[2].abs();
+        let mut seen = 0usize;
+        self.tree
+            .visit_within_until(query, radius, &mut scratch.keys_examined, &mut |id| {
+                if seen == max {
+                    return std::ops::ControlFlow::Break(());
+                }
+                seen += 1;
+                visit(id);
+                std::ops::ControlFlow::Continue(())
+            })
+            .is_continue()
     }
 
     pub(crate) fn stored(&self, index: usize) -> &StoredStar {

@@ -312,8 +312,13 @@ pub struct Diagnostics {
     pub best: Option<BestCandidate>,
     /// Measured triangles looked up.
     pub triangles: u32,
-    /// Catalogue triangles returned by the range queries.
+    /// Catalogue triangles walked by the range queries, over every level, those of a query
+    /// skipped as unselective (more than 4,096) included: the frame's work budget stops the
+    /// search once it exceeds 32,768.
     pub tree_candidates: u32,
+    /// Tree keys compared against the query boxes: the cost of the walks (a leaf's keys are
+    /// tested one by one), whatever they returned.
+    pub tree_keys_examined: u64,
     /// Vertex correspondences that passed every gate.
     pub hypotheses: u32,
     /// Hypotheses verified against the other stars.

@@ -11,11 +11,20 @@
 //! above it `>=`. Every index in the arrays is checked when a file is read
 //! ([`TriangleTree::from_parts`]); a query then only does bounds-checked safe indexing.
 
+use std::ops::ControlFlow;
+
 /// Most keys in one leaf.
 pub(crate) const LEAF: usize = 32;
 
 /// The deepest tree: `2^MAX_DEPTH` leaves hold more keys than a `u32` counts.
 const MAX_DEPTH: u32 = 31;
+
+/// One box query's bounds and work meter.
+struct Walk<'a> {
+    low: [f32; 3],
+    high: [f32; 3],
+    examined: &'a mut u64,
+}
 
 /// The static k-d tree of the triangle keys.
 #[derive(Debug, Clone, PartialEq)]
@@ -120,10 +129,32 @@ impl TriangleTree {
 
     /// Calls `visit` with the item of every key within `radius` of `query` on every axis
     /// (inclusive). Visits leaves left to right.
+    #[cfg(test)]
     pub(crate) fn visit_within(&self, query: [f32; 3], radius: f32, visit: &mut impl FnMut(u32)) {
+        let _ = self.visit_within_until(query, radius, &mut 0, &mut |item| {
+            visit(item);
+            ControlFlow::Continue(())
+        });
+    }
+
+    /// [`Self::visit_within`] until `visit` breaks: the walk stops there (so that a query
+    /// over most of the keys costs what its first items cost). Returns whether it broke.
+    /// `examined` counts the keys compared against the box (the walk's cost).
+    pub(crate) fn visit_within_until(
+        &self,
+        query: [f32; 3],
+        radius: f32,
+        examined: &mut u64,
+        visit: &mut impl FnMut(u32) -> ControlFlow<()>,
+    ) -> ControlFlow<()> {
         let low = [query[0] - radius, query[1] - radius, query[2] - radius];
         let high = [query[0] + radius, query[1] + radius, query[2] + radius];
-        self.visit_node(0, 0, self.keys.len(), &low, &high, visit);
+        let mut walk = Walk {
+            low,
+            high,
+            examined,
+        };
+        self.visit_node(0, 0, self.keys.len(), &mut walk, visit)
     }
 
     fn visit_node(
@@ -131,26 +162,27 @@ impl TriangleTree {
         node: usize,
         lo: usize,
         hi: usize,
-        low: &[f32; 3],
-        high: &[f32; 3],
-        visit: &mut impl FnMut(u32),
-    ) {
+        walk: &mut Walk<'_>,
+        visit: &mut impl FnMut(u32) -> ControlFlow<()>,
+    ) -> ControlFlow<()> {
         if let (Some(&split), Some(&axis)) = (self.splits.get(node), self.axes.get(node)) {
             let axis = usize::from(axis);
             let mid = lo + (hi - lo) / 2;
-            if low[axis] <= split {
-                self.visit_node(2 * node + 1, lo, mid, low, high, visit);
+            if walk.low[axis] <= split {
+                self.visit_node(2 * node + 1, lo, mid, walk, visit)?;
             }
-            if high[axis] >= split {
-                self.visit_node(2 * node + 2, mid, hi, low, high, visit);
+            if walk.high[axis] >= split {
+                self.visit_node(2 * node + 2, mid, hi, walk, visit)?;
             }
-            return;
+            return ControlFlow::Continue(());
         }
         for (key, &item) in self.keys[lo..hi].iter().zip(&self.items[lo..hi]) {
-            if (0..3).all(|d| key[d] >= low[d] && key[d] <= high[d]) {
-                visit(item);
+            *walk.examined += 1;
+            if (0..3).all(|d| key[d] >= walk.low[d] && key[d] <= walk.high[d]) {
+                visit(item)?;
             }
         }
+        ControlFlow::Continue(())
     }
 
     /// Heap bytes held.

@@ -214,6 +214,7 @@ impl<'db> Solver<'db> {
             stars_used: stars.len() as u32,
             ..Diagnostics::default()
         };
+        self.tree.reset();
         if stars.len() < 3 {
             return Ok(Identification {
                 outcome: Outcome::TooFewStars { stars: stars.len() },
@@ -258,7 +259,10 @@ impl<'db> Solver<'db> {
                 }
                 LevelResult::Nothing => {}
             }
-            if scale >= max_scale || hypotheses_tried >= self.params.max_hypotheses {
+            if scale >= max_scale
+                || hypotheses_tried >= self.params.max_hypotheses
+                || diagnostics.tree_candidates > MAX_CANDIDATES_PER_FRAME
+            {
                 break match ambiguous.take() {
                     Some(candidates) => Outcome::Ambiguous { candidates },
                     None => Outcome::NoMatch,
@@ -270,6 +274,7 @@ impl<'db> Solver<'db> {
         if !matches!(outcome, Outcome::Solved(_) | Outcome::Undetermined(_)) {
             diagnostics.best = self.best;
         }
+        diagnostics.tree_keys_examined = self.tree.keys_examined();
         Ok(Identification {
             outcome,
             diagnostics,
@@ -299,7 +304,6 @@ impl<'db> Solver<'db> {
         self.interpretations.clear();
         let magnitude_tolerance = self.params.magnitude_tolerance.map(|t| t * scale.sqrt());
         let nt = stars.len().min(self.params.max_triangle_stars);
-        let mut level_candidates = 0u32;
         'search: for k in 2..nt {
             for j in 1..k {
                 for i in 0..j {
@@ -313,26 +317,23 @@ impl<'db> Solver<'db> {
                     }
                     self.candidates.clear();
                     let candidates = &mut self.candidates;
-                    let mut overflow = false;
-                    self.db.visit_triangles_near(
+                    // An unselective query (more than MAX_CANDIDATES_PER_QUERY) is skipped,
+                    // its walk stopped at the first triangle beyond the cap.
+                    // Every triangle walked counts in the frame's budget, those of a
+                    // skipped query too, over every level.
+                    let selective = self.db.visit_triangles_near_at_most(
                         tri.sorted,
                         tri.half_width,
+                        MAX_CANDIDATES_PER_QUERY,
                         &mut self.tree,
-                        |id| {
-                            if candidates.len() < MAX_CANDIDATES_PER_QUERY {
-                                candidates.push(id);
-                            } else {
-                                overflow = true;
-                            }
-                        },
+                        |id| candidates.push(id),
                     );
-                    if overflow {
-                        continue;
-                    }
                     diagnostics.tree_candidates += self.candidates.len() as u32;
-                    level_candidates += self.candidates.len() as u32;
-                    if level_candidates > MAX_CANDIDATES_PER_FRAME {
+                    if diagnostics.tree_candidates > MAX_CANDIDATES_PER_FRAME {
                         break 'search;
+                    }
+                    if !selective {
+                        continue;
                     }
                     for c in 0..self.candidates.len() {
                         let id = self.candidates[c];

@@ -262,8 +262,11 @@ fn binomial_tail_matches_direct_sums() {
 
 /// The per-frame work budget (issue 15): a centroid sigma so large that every triangle query
 /// returns much of the database (`--sigma-px 1e300` took 50 s a frame, `--scale-sigma 0.1`
-/// 16 s) gates at most `MAX_CANDIDATES_PER_FRAME` catalogue triangles (plus the last query's),
-/// and holds at most `MAX_CANDIDATES_PER_QUERY` of them at a time; the frame still gets a status.
+/// 16 s; 0.24 s a frame on average and 1.8 s at most on the issue 18 bench's 0.5 px frames
+/// while a skipped query's walk was neither stopped nor counted) walks at most
+/// `MAX_CANDIDATES_PER_FRAME` catalogue triangles over all its levels (plus the last query's),
+/// skipped queries included, and holds at most `MAX_CANDIDATES_PER_QUERY` of them at a time;
+/// the frame still gets a status.
 #[test]
 fn an_unselective_tolerance_stays_within_the_frame_budget() {
     use super::solver::{MAX_CANDIDATES_PER_FRAME, MAX_CANDIDATES_PER_QUERY};
@@ -288,6 +291,18 @@ fn an_unselective_tolerance_stays_within_the_frame_budget() {
             assert!(
                 (id.diagnostics.tree_candidates as usize) <= budget,
                 "sigma {sigma}, scale {scale_sigma}: {:?}",
+                id.diagnostics
+            );
+            // The walks' own cost, counted by the tree: the triangles returned and the keys
+            // of the leaves they share (at most 32 a leaf) beside them, the walk into each
+            // of 224 queries' first leaf, never the database (92,180 triangles here).
+            let walked = 4 * (budget as u64 + 224 * 32);
+            assert!(
+                id.diagnostics.tree_keys_examined <= walked,
+                "sigma {sigma}, scale {scale_sigma}: {} keys examined, {} triangles in the \
+                 database: {:?}",
+                id.diagnostics.tree_keys_examined,
+                db.stats().triangles,
                 id.diagnostics
             );
         }
