@@ -3,4 +3,5 @@
 mod chain;
 mod edges;
 mod hostile;
+mod semantic;
 mod starid;

@@ -124,6 +124,21 @@ pub(crate) fn parse(text: &str, file: &str) -> Result<Catalog, CatalogError> {
     Catalog::from_stars(stars, epoch_year)
 }
 
+/// Proper motions accepted, mas/yr: ten times the fastest star's (Barnard's, 10,358); a
+/// motion in arcsec/yr or degrees read as mas/yr, or 1e300, is refused.
+const PM_RANGE_MAS_YR: (f64, f64) = (-100_000.0, 100_000.0);
+const PM_EXPECTED: &str = "a proper motion within +-100000 mas/yr";
+/// Parallaxes accepted, mas: ten times the nearest star's (Proxima, 768); negative
+/// parallaxes are Hipparcos measurements.
+const PARALLAX_RANGE_MAS: (f64, f64) = (-10_000.0, 10_000.0);
+const PARALLAX_EXPECTED: &str = "a parallax within +-10000 mas";
+/// V magnitudes accepted (the Sun is -26.7).
+const V_RANGE: (f64, f64) = (-30.0, 30.0);
+const V_EXPECTED: &str = "a V magnitude in [-30, 30]";
+/// B-V colours accepted, mag (stars span -0.4 to about 6).
+const BV_RANGE: (f64, f64) = (-5.0, 10.0);
+const BV_EXPECTED: &str = "a B-V colour in [-5, 10] mag, or nothing";
+
 fn parse_row(at: At<'_>, line: &str) -> Result<Star, CatalogError> {
     let mut f = [""; 9];
     let mut count = 0;
@@ -150,11 +165,17 @@ fn parse_row(at: At<'_>, line: &str) -> Result<Star, CatalogError> {
     let dec = fields::check_dec_deg(at, &col(2), NAMES[2], f[2], dec)?;
     let motion = match (f[3].is_empty(), f[4].is_empty(), f[5].is_empty()) {
         (true, true, true) => None,
-        (false, false, false) => Some(Motion::new(
-            fields::number(at, &col(3), NAMES[3], "a number (mas/yr)", f[3])?,
-            fields::number(at, &col(4), NAMES[4], "a number (mas/yr)", f[4])?,
-            fields::number(at, &col(5), NAMES[5], "a number (mas)", f[5])?,
-        )),
+        (false, false, false) => {
+            let within = |i: usize, range, expected| {
+                let v = fields::number(at, &col(i), NAMES[i], expected, f[i])?;
+                fields::check_within(at, &col(i), NAMES[i], f[i], v, range, expected)
+            };
+            Some(Motion::new(
+                within(3, PM_RANGE_MAS_YR, PM_EXPECTED)?,
+                within(4, PM_RANGE_MAS_YR, PM_EXPECTED)?,
+                within(5, PARALLAX_RANGE_MAS, PARALLAX_EXPECTED)?,
+            ))
+        }
         _ => {
             let i = (3..6).find(|&i| f[i].is_empty()).unwrap_or(3);
             return Err(at.field_error(
@@ -165,16 +186,20 @@ fn parse_row(at: At<'_>, line: &str) -> Result<Star, CatalogError> {
             ));
         }
     };
-    let v_mag = fields::number(at, &col(6), NAMES[6], "a number (magnitude)", f[6])?;
+    let v_mag = fields::number(at, &col(6), NAMES[6], V_EXPECTED, f[6])?;
+    let v_mag = fields::check_within(at, &col(6), NAMES[6], f[6], v_mag, V_RANGE, V_EXPECTED)?;
     let b_v = if f[7].is_empty() {
         None
     } else {
-        Some(fields::number(
+        let b_v = fields::number(at, &col(7), NAMES[7], BV_EXPECTED, f[7])?;
+        Some(fields::check_within(
             at,
             &col(7),
             NAMES[7],
-            "a number or nothing",
             f[7],
+            b_v,
+            BV_RANGE,
+            BV_EXPECTED,
         )?)
     };
     let source = Source::from_flag(f[8]).ok_or_else(|| {

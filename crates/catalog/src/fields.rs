@@ -51,8 +51,29 @@ pub(crate) fn hip(
     text: &str,
 ) -> Result<u32, CatalogError> {
     match text.trim().parse::<u32>() {
-        Ok(v) if v > 0 => Ok(v),
-        _ => Err(at.field_error(column(), field, "a positive integer HIP number", text)),
+        Ok(v) if (1..=MAX_HIP).contains(&v) => Ok(v),
+        _ => Err(at.field_error(column(), field, "a HIP number from 1 to 999999", text)),
+    }
+}
+
+/// The largest HIP number accepted (six digits; the catalogue's largest is 120,416).
+pub(crate) const MAX_HIP: u32 = 999_999;
+
+/// Checks `value` (read from `text`) lies in `[min, max]`.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn check_within(
+    at: At<'_>,
+    column: &dyn Fn() -> String,
+    field: &'static str,
+    text: &str,
+    value: f64,
+    (min, max): (f64, f64),
+    expected: &'static str,
+) -> Result<f64, CatalogError> {
+    if (min..=max).contains(&value) {
+        Ok(value)
+    } else {
+        Err(at.field_error(column(), field, expected, text))
     }
 }
 

@@ -27,7 +27,7 @@ use crate::{CameraModel, DetectorError};
 /// A whole FRAMES.json file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FramesFile {
-    /// Horizontal field of view, degrees, in `(0, 180)`.
+    /// Horizontal field of view, degrees, in `(0, 120)` (checked by [`FramesFile::parse`]).
     pub fov_deg: f64,
     /// Image width, pixels (> 0).
     pub width_px: u32,

@@ -502,7 +502,8 @@ pub fn read_predictions(
                 )
             })?;
         }
-        let camera = Rotation::from_wxyz(q).map_err(|e| fail(line, e.to_string()))?;
+        let camera =
+            Rotation::from_wxyz(q).map_err(|e| fail(line, format!("camera_qw..camera_qz: {e}")))?;
         // A sigma or a distance: a non-negative number or nothing.
         let sigma = |k: usize| -> Result<Option<f64>, PredictError> {
             let v = cell(k);

@@ -6,7 +6,9 @@ use boresight_calib::{CalibratedModel, TermValues};
 use boresight_frames::gimbal::Mounts;
 use boresight_frames::{Body, GimbalBase, Rotation, StarTracker};
 
-use super::file::{CalibrationFile, FORMAT_VERSION, ModelKind, OffsetStep, StreamsFound, q4};
+use super::file::{
+    CalibrationFile, FORMAT_VERSION, ModelKind, NoiseFound, OffsetStep, StreamsFound, q4,
+};
 use super::{Calibration, CalibrationError};
 use crate::system::line_of;
 
@@ -177,6 +179,11 @@ impl Calibration {
         if let Some(range) = &file.gimbal_range {
             range.check().map_err(|m| fail("gimbal_range", m))?;
         }
+        if let Some(noise) = &file.noise
+            && let Err((field, message)) = noise_valid(noise)
+        {
+            return Err(fail(field, message));
+        }
         let (terms, values) = match &file.terms {
             None => (Default::default(), Default::default()),
             Some(_) if file.model != ModelKind::Full => {
@@ -302,6 +309,28 @@ fn streams_consistent(
                      offset plus its correction, {total} ms"
                 ),
             ));
+        }
+    }
+    Ok(())
+}
+
+/// The noise a fit found, from which `predict` makes its sigmas: the covariance factors, the
+/// jitters, their standard errors and the sandwich ratios finite and >= 0.
+fn noise_valid(n: &NoiseFound) -> Result<(), (&'static str, String)> {
+    let values = [
+        ("camera_factor", Some(n.camera_factor)),
+        ("tracker_factor", Some(n.tracker_factor)),
+        ("outer_jitter_arcsec", Some(n.outer_jitter_arcsec)),
+        ("inner_jitter_arcsec", Some(n.inner_jitter_arcsec)),
+        ("jitter_se_arcsec", n.jitter_se_arcsec.0),
+        ("jitter_se_arcsec", n.jitter_se_arcsec.1),
+    ];
+    let ratios = n.sandwich_ratio.iter().map(|r| ("sandwich_ratio", *r));
+    for (field, v) in values.into_iter().chain(ratios) {
+        if let Some(v) = v
+            && !(v.is_finite() && v >= 0.0)
+        {
+            return Err((field, format!("expected a finite number >= 0, found {v}")));
         }
     }
     Ok(())
