@@ -90,12 +90,12 @@ fn calibration_slots(t: &str) -> Vec<Slot> {
 /// The calibration file's documented rules (`calibration.rs`, `calibration/check.rs`) for the
 /// slots of [`calibration_slots`]: the format version; unit quaternions within 1e-6; the full
 /// model's chain equal to its parameters within 1e-6 (1 + |value|) arcsec; sigmas finite and
-/// >= 0; correlations within [-1, 1] (1e-9 slack) and symmetric within 1e-9; the rank at most the
+/// at least 0; correlations within [-1, 1] (1e-9 slack) and symmetric within 1e-9; the rank at most the
 /// 7 parameters; a condition number finite and >= 1; residual statistics finite and >= 0;
 /// `used <= with_camera <= rows`, as many frames without a camera listed as `rows -
-/// with_camera` (1), at most `with_camera - used` rejected (1); gimbal ranges finite with from
-/// <= to; the noise found (factors, jitters, their standard errors, sandwich ratios) finite and
-/// >= 0.
+/// with_camera` (1), at most `with_camera - used` rejected (1); gimbal ranges finite with
+/// `from <= to`; the noise found (factors, jitters, their standard errors, sandwich ratios)
+/// finite and at least 0.
 fn calibration_rule(v: &[Vec<f64>]) -> Option<usize> {
     let typed = super::first_bad(v, |i, x| match i {
         0 | 8 | 13 | 14 | 15 => u64_ok(x[0]),

@@ -44,10 +44,16 @@ fn system_values_of_wrong_meaning_are_refused_by_field_or_read_exactly() {
             .edges(QUATERNION_EDGES)
             .unit(),
         key_slot(t, "body_to_gimbal_base", 4, 0)
-            .edges(&[0.500_001, 0.500_000_9, 0.7071067811865476])
+            .edges(&[0.500_001, 0.500_000_9, std::f64::consts::FRAC_1_SQRT_2])
             .unit(),
-        key_slot(t, "outer_range_deg", 2, 0).edges(&[-180.0, 180.0, 360.0, -3.14159, 3.14159]),
-        key_slot(t, "inner_range_deg", 2, 0).edges(&[-90.0, 90.0, 1.5707963267948966]),
+        key_slot(t, "outer_range_deg", 2, 0).edges(&[
+            -180.0,
+            180.0,
+            360.0,
+            -std::f64::consts::PI,
+            std::f64::consts::PI,
+        ]),
+        key_slot(t, "inner_range_deg", 2, 0).edges(&[-90.0, 90.0, std::f64::consts::FRAC_PI_2]),
         key_slot(t, "tracker_sigma_arcsec", 3, 0).edges(&[0.0, 5e-324, -5e-324, 1e-300]),
         key_slot(t, "camera_sigma_arcsec", 3, 0).edges(&[0.0, 5e-324, -5e-324]),
         key_slot(t, "tracker_boresight", 3, 0)
@@ -273,7 +279,7 @@ fn scenario_values_of_wrong_meaning_are_refused_by_field_or_read_exactly() {
                 AttitudeSchedule::Spin { rate_deg_s, .. } => t3(rate_deg_s),
                 _ => return None,
             },
-            5 | 6 | 7 => match s.gimbal {
+            5..=7 => match s.gimbal {
                 GimbalSchedule::Scan { outer_deg: r, .. } if i == 5 => vec![r.min, r.max],
                 GimbalSchedule::Scan { inner_deg: r, .. } if i == 6 => vec![r.min, r.max],
                 GimbalSchedule::Scan { max_rate_deg_s, .. } => vec![max_rate_deg_s.get()],

@@ -50,7 +50,7 @@ fn frames_json_values_of_wrong_meaning_are_refused_by_frame_and_field_or_read_ex
             18_446_744_073_709_549_568.0,
             18_446_744_073_709_551_616.0,
         ]), // 4
-        key_slot(t, "centroids", 2, 0).edges(&[-2.0, -2.000_001, 1026.0, 1026.000_001, 770.0]), // 5
+        key_slot(t, "centroids", 2, 0).edges(&[-2.0, -2.000_001, 1026.0, 1_026.000_001, 770.0]), // 5
         {
             // The second centroid of frame 17.
             let mut s = key_slot(t, "centroids", 4, 0);
@@ -58,13 +58,17 @@ fn frames_json_values_of_wrong_meaning_are_refused_by_frame_and_field_or_read_ex
             s.base.drain(..2);
             s.edges(&[770.0, 770.000_1, -2.0])
         }, // 6
-        key_slot(t, "flux", 2, 0).edges(&[0.0, -1.0, 1e300]),                                 // 7
-        key_slot(t, "prior_q", 4, 0).edges(&[0.500_000_9, 0.500_002, 0.7071067811865476]),    // 8
-        key_slot(t, "time", 1, 0).edges(&[0.0, -1e9]),                                        // 9
-        key_slot(t, "exposure_s", 1, 0).edges(&[0.0, 5e-324, -5e-324]),                       // 10
-        key_slot(t, "id", 1, 1).int().edges(&[17.0, 0.0]),                                    // 11
-        key_slot(t, "centroids", 2, 1).edges(&[1026.0, 1026.000_001, 770.0, 770.000_001]),    // 12
-        key_slot(t, "flux", 1, 1).edges(&[0.0]),                                              // 13
+        key_slot(t, "flux", 2, 0).edges(&[0.0, -1.0, 1e300]), // 7
+        key_slot(t, "prior_q", 4, 0).edges(&[
+            0.500_000_9,
+            0.500_002,
+            std::f64::consts::FRAC_1_SQRT_2,
+        ]), // 8
+        key_slot(t, "time", 1, 0).edges(&[0.0, -1e9]),        // 9
+        key_slot(t, "exposure_s", 1, 0).edges(&[0.0, 5e-324, -5e-324]), // 10
+        key_slot(t, "id", 1, 1).int().edges(&[17.0, 0.0]),    // 11
+        key_slot(t, "centroids", 2, 1).edges(&[1026.0, 1_026.000_001, 770.0, 770.000_001]), // 12
+        key_slot(t, "flux", 1, 1).edges(&[0.0]),              // 13
     ];
     let rule = |v: &[Vec<f64>]| -> Option<usize> {
         // JSON types first (serde), in file order.

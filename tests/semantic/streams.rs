@@ -172,7 +172,7 @@ fn encoder_rows_of_wrong_meaning_are_refused_by_column_or_read_exactly() {
         );
         slots.push(
             csv_slot(ENCODERS, line, 2..3, &["inner_deg"])
-                .edges(&[90.0, 90.00000000000001, -90.0, -1.5707963267948966])
+                .edges(&[90.0, 90.00000000000001, -90.0, -std::f64::consts::FRAC_PI_2])
                 .rel(1e-15),
         );
     }
@@ -436,7 +436,7 @@ fn query_times_of_wrong_meaning_are_refused_by_column_or_read_exactly() {
     };
     let back = |q: &boresight_telemetry::streams::QueryTimes, i: usize| {
         let r = i / 2;
-        Some(if i % 2 == 0 {
+        Some(if i.is_multiple_of(2) {
             vec![q.frame_ids.as_ref()?[r] as f64]
         } else {
             vec![q.times[r]]
