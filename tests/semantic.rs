@@ -400,9 +400,16 @@ fn check_case<T>(spec: &Spec<'_, T>, values: &[Vec<f64>]) -> Result<bool, TestCa
             let names_line = (s.line..=s.last_line).any(|l| {
                 message.contains(&format!(":{l}:")) || message.contains(&format!("line {l}"))
             });
+            // The field must be named; the line alone is enough only for what the format's
+            // parser refuses before the reader sees a value (a JSON NaN, a negative or
+            // fractional or too large integer).
+            let syntax = values[at].iter().any(|x| {
+                (spec.syntax == Syntax::Json && !x.is_finite())
+                    || (s.int && !(u64_ok(*x) && *x <= 4_294_967_295.0))
+            });
             prop_assert!(
-                names_field || names_line,
-                "names neither {:?} nor line {}: {message}\n{text}",
+                names_field || (syntax && names_line),
+                "does not name {:?} (line {}): {message}\n{text}",
                 s.names,
                 s.line
             );

@@ -36,9 +36,14 @@ fn catalogue_rows_of_wrong_meaning_are_refused_by_column_or_read_exactly() {
             let names: &'static [&'static str] = Box::leak(Box::new([*name]));
             let s = csv_slot(CATALOG, line, k..k + 1, names);
             slots.push(match k {
-                0 => s
-                    .int()
-                    .edges(&[0.0, 1.0, 11.0, 999_999.0, 1_000_000.0, 4_294_967_296.0]),
+                0 => s.or_named("HIP").int().edges(&[
+                    0.0,
+                    1.0,
+                    11.0,
+                    999_999.0,
+                    1_000_000.0,
+                    4_294_967_296.0,
+                ]),
                 1 => s.edges(&[0.0, 360.0, 359.999_999_999, -1e-300, std::f64::consts::TAU]),
                 2 => s.edges(&[
                     90.0,

@@ -34,8 +34,8 @@
 //!
 //! [`Calibration::parse`] checks everything it reads: RON syntax and unknown fields (error at
 //! the line and column of the text), then values (finite numbers, unit quaternions within
-//! 1e-6, correlations square, matching the parameters and within [-1, 1], counts consistent),
-//! each error naming the file, line, column and field.
+//! 1e-6, correlations square, matching the parameters and within [-1, 1], counts consistent,
+//! the noise found finite and >= 0), each error naming the file, line, column and field.
 //!
 //! The same content is also written as JSON ([`Calibration::to_json`]: the fields above by the
 //! same names, tuples as arrays, `None` as `null`, the enums as strings such as `"Full"`), for
