@@ -21,6 +21,8 @@ mod probability;
 mod solver;
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_properties;
 mod triangle;
 
 pub use solver::Solver;

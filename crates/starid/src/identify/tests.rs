@@ -11,27 +11,27 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-const SIGMA: f64 = 5e-6; // 1 arcsec: about 0.1 px of a 5 degree, 1024 px camera
+pub(super) const SIGMA: f64 = 5e-6; // 1 arcsec: about 0.1 px of a 5 degree, 1024 px camera
 
-fn field() -> FieldOfView {
+pub(super) fn field() -> FieldOfView {
     FieldOfView::pinhole(1024.0, 1024.0, 8.0).unwrap()
 }
 
 /// A synthetic sky: `n` uniformly random stars, magnitudes uniform in [1, 6.5].
-fn sky(n: usize, seed: u64) -> Vec<ReferenceStar> {
+pub(super) fn sky(n: usize, seed: u64) -> Vec<ReferenceStar> {
     crate::database::tests::random_sky(n, seed)
 }
 
-fn database(stars: &[ReferenceStar]) -> Database {
+pub(super) fn database(stars: &[ReferenceStar]) -> Database {
     Database::build(stars, DatabaseParams::new(field(), 6.5)).unwrap()
 }
 
-fn random_attitude(rng: &mut ChaCha8Rng) -> UnitQuaternion<f64> {
+pub(super) fn random_attitude(rng: &mut ChaCha8Rng) -> UnitQuaternion<f64> {
     *Rotation::<Icrs, Camera>::uniform(rng).quaternion()
 }
 
 /// The stars `truth` puts in the field, brightest first, with noise: (measured, hip).
-fn observe(
+pub(super) fn observe(
     stars: &[ReferenceStar],
     truth: &UnitQuaternion<f64>,
     rng: &mut ChaCha8Rng,
@@ -138,7 +138,7 @@ fn a_mirrored_frame_is_never_solved() {
 }
 
 /// A sky with one triangle copied (rotated) elsewhere: its 3-star frame is ambiguous.
-fn twin_sky() -> (Vec<ReferenceStar>, UnitQuaternion<f64>, UnitQuaternion<f64>) {
+pub(super) fn twin_sky() -> (Vec<ReferenceStar>, UnitQuaternion<f64>, UnitQuaternion<f64>) {
     let base = UnitQuaternion::from_scaled_axis(Vector3::new(0.3, -1.1, 0.4));
     // Turning the sky (right factor) puts the copy 1.5 rad away.
     let twin = base * UnitQuaternion::from_scaled_axis(Vector3::new(1.5, 0.0, 0.0));
@@ -296,7 +296,7 @@ fn an_unselective_tolerance_stays_within_the_frame_budget() {
 
 /// `observe` with the centroids' true noise `true_sigma` and the sigma given to the solver
 /// `given_sigma` (the solver searches the noise from it).
-fn observe_noisy(
+pub(super) fn observe_noisy(
     stars: &[ReferenceStar],
     truth: &UnitQuaternion<f64>,
     rng: &mut ChaCha8Rng,
