@@ -249,3 +249,326 @@ fn accept_unverified_unique_solves_a_lone_triangle_beside_a_false_star() {
     assert_eq!(best.rejection, Rejection::NotUnique);
     assert_eq!(best.hips, candidates[0].matched.map(|m| m.hip));
 }
+
+#[test]
+fn rejection_names_are_the_snake_case_of_the_variants() {
+    // Oracle: the variant's own name (its Debug text) in snake_case, and no two alike.
+    let all = [
+        Rejection::NoVerifyingStar,
+        Rejection::FalseMatchProbability,
+        Rejection::UnseenStars,
+        Rejection::NotUnique,
+        Rejection::Unverified,
+    ];
+    let mut names: Vec<&str> = Vec::new();
+    for r in all {
+        let mut snake = String::new();
+        for (i, c) in format!("{r:?}").chars().enumerate() {
+            if c.is_ascii_uppercase() && i > 0 {
+                snake.push('_');
+            }
+            snake.push(c.to_ascii_lowercase());
+        }
+        assert_eq!(r.as_str(), snake);
+        assert!(!names.contains(&r.as_str()));
+        names.push(r.as_str());
+    }
+}
+
+#[test]
+fn the_sigmas_of_a_solution_are_those_of_its_covariance() {
+    // Oracle: the definitions, on a covariance whose axes differ (rad^2): the boresight sigma
+    // is the root sum square of the x and y tilts, the roll sigma that of z; 1e-15 relative.
+    let covariance = nalgebra::Matrix3::new(
+        4e-10, 1e-11, 2e-11, //
+        1e-11, 9e-10, 3e-11, //
+        2e-11, 3e-11, 2.5e-9,
+    );
+    let solution = Solution {
+        attitude: Rotation::from_quaternion_unchecked(nalgebra::UnitQuaternion::identity()),
+        covariance,
+        matched: Vec::new(),
+        basis: Basis::Verified,
+        false_match_probability: None,
+        residual_rms_rad: 0.0,
+        noise_scale: 1.0,
+        predicted_bright: 0,
+        unseen_bright: 0,
+    };
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-15 * b;
+    assert!(close(solution.boresight_sigma_rad(), 13e-10f64.sqrt()));
+    assert!(close(solution.roll_sigma_rad(), 5e-5));
+    let id = Identification {
+        outcome: Outcome::Undetermined(solution.clone()),
+        diagnostics: Diagnostics::default(),
+    };
+    assert_eq!(id.identified(), Some(&solution));
+    assert_eq!(id.solution(), None);
+}
+
+#[test]
+fn a_triangle_as_long_as_the_database_holds_is_looked_up() {
+    // Oracle: the geometry put in. A sky of three stars whose longest side is 1e-6 rad
+    // under the database's longest (7.07 degrees for the 8 degree field), observed without
+    // noise: the triangle is in the database and its query must be made (the skip is for
+    // sides beyond the longest plus the query's half width, about 3e-5 rad here), so the
+    // frame is solved as its unique triangle.
+    let db0 = database(&sky(20, 11));
+    let long = db0.max_triangle_side_rad() - 1e-6;
+    let camera = [
+        Vector3::new((-long / 2.0).sin(), 0.0, (-long / 2.0).cos()),
+        Vector3::new((long / 2.0).sin(), 0.0, (long / 2.0).cos()),
+        Vector3::new(0.0, 0.035, 1.0).normalize(),
+    ];
+    let truth = nalgebra::UnitQuaternion::from_scaled_axis(Vector3::new(0.4, 0.9, -0.2));
+    let stars: Vec<ReferenceStar> = camera
+        .iter()
+        .enumerate()
+        .map(|(i, c)| ReferenceStar {
+            hip: 100 + i as u32,
+            direction: UnitVector::from_unit_unchecked(truth.inverse() * c),
+            v_mag: 3.0 + i as f64,
+        })
+        .collect();
+    let db = database(&stars);
+    assert!((crate::database::separation(&camera[0], &camera[1]) - long).abs() < 1e-12);
+    let frame: Vec<MeasuredStar> = camera
+        .iter()
+        .zip(&stars)
+        .map(|(c, s)| MeasuredStar {
+            direction: UnitVector::from_unit_unchecked(*c),
+            sigma_rad: SIGMA,
+            magnitude: Some(s.v_mag),
+        })
+        .collect();
+    let mut solver = Solver::new(&db, SolverParams::default()).unwrap();
+    let id = solver.identify(&frame, None).unwrap();
+    let sol = id
+        .identified()
+        .unwrap_or_else(|| panic!("{:?}", id.diagnostics));
+    assert_eq!(sol.basis, Basis::UniqueTriangle);
+    for m in &sol.matched {
+        assert_eq!(m.hip, 100 + m.measured as u32);
+    }
+    assert!(sol.attitude.quaternion().angle_to(&truth) < 1e-6);
+}
+
+#[test]
+fn the_candidates_counted_are_the_database_triangles_in_the_query_box() {
+    // Oracle: brute force over every database triangle. For a three-star frame (one level,
+    // one query) `tree_candidates` is the number of catalogue triangles whose sorted sides
+    // are each within the measured triangle's half width of its sorted sides; the tree
+    // stores sides as f32, so triangles within 1e-7 rad of the box's edge may go either way.
+    let stars = sky(4000, 1);
+    let db = database(&stars);
+    let mut solver = Solver::new(&db, SolverParams::default()).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(31);
+    let params = SolverParams::default();
+    let mut frames = 0;
+    let mut counted = 0;
+    while frames < 10 {
+        let truth = super::tests::random_attitude(&mut rng);
+        let (measured, _) = super::tests::observe(&stars, &truth, &mut rng, false);
+        if measured.len() < 3 {
+            continue;
+        }
+        let frame = &measured[..3];
+        let Some(tri) = super::triangle::MeasuredTriangle::new(frame, [0, 1, 2], &params) else {
+            continue;
+        };
+        if tri.sorted[2] >= db.max_triangle_side_rad() {
+            continue;
+        }
+        frames += 1;
+        let (mut inside, mut near) = (0u32, 0u32);
+        for id in 0..db.stats().triangles as u32 {
+            let t = db.triangle(id).unwrap();
+            let d = |k: usize| *db.direction(t[k]).unwrap().as_vector();
+            let mut sides = [
+                crate::database::separation(&d(1), &d(2)),
+                crate::database::separation(&d(0), &d(2)),
+                crate::database::separation(&d(0), &d(1)),
+            ];
+            sides.sort_by(f64::total_cmp);
+            let off = (0..3)
+                .map(|k| (sides[k] - tri.sorted[k]).abs())
+                .fold(0.0, f64::max);
+            if off <= tri.half_width - 1e-7 {
+                inside += 1;
+            } else if off <= tri.half_width + 1e-7 {
+                near += 1;
+            }
+        }
+        let id = solver.identify(frame, None).unwrap();
+        let got = id.diagnostics.tree_candidates;
+        assert!(
+            (inside..=inside + near).contains(&got),
+            "{got} candidates, brute force {inside} (+{near} on the edge)"
+        );
+        assert_eq!(id.diagnostics.triangles, 1);
+        counted += got;
+    }
+    assert!(counted >= 10, "{counted} candidates in 10 frames");
+}
+
+#[test]
+fn the_frame_budget_holds_when_the_hypotheses_do_not_stop_the_search() {
+    // Oracle: the stated budget (issue 15), as in `an_unselective_tolerance_stays_within_
+    // the_frame_budget`, but with the magnitude gate so tight that almost no correspondence
+    // becomes a hypothesis and `max_hypotheses` unbounded: only the count of catalogue
+    // triangles can stop the frame. The unselective queries of 56 triangles hold far more
+    // than the budget, so the budget is reached and not exceeded.
+    use super::solver::{MAX_CANDIDATES_PER_FRAME, MAX_CANDIDATES_PER_QUERY};
+    let stars = sky(4000, 1);
+    let db = database(&stars);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let truth = super::tests::random_attitude(&mut rng);
+    let (mut measured, _) = super::tests::observe(&stars, &truth, &mut rng, false);
+    assert!(measured.len() >= 8, "{}", measured.len());
+    let params = SolverParams {
+        magnitude_tolerance: Some(1e-9),
+        max_hypotheses: usize::MAX,
+        max_noise_scale: 1.0,
+        ..SolverParams::default()
+    };
+    let mut solver = Solver::new(&db, params).unwrap();
+    // Magnitudes off by a different amount for each star: no pairwise difference agrees
+    // with the catalogue's to 1e-9, not even the true triangle's.
+    for (k, m) in measured.iter_mut().enumerate() {
+        m.sigma_rad = 1e-3;
+        m.magnitude = m.magnitude.map(|v| v + 0.1 * k as f64);
+    }
+    let id = solver.identify(&measured, None).unwrap();
+    let held = id.diagnostics.tree_candidates as usize;
+    let budget = MAX_CANDIDATES_PER_FRAME as usize;
+    assert!(
+        (budget..=budget + MAX_CANDIDATES_PER_QUERY).contains(&held),
+        "{:?}",
+        id.diagnostics
+    );
+}
+
+#[test]
+fn the_hypotheses_are_counted_verified_and_bounded() {
+    // Oracle: the simulated truth and the documented counters. Frames of 4 or more stars:
+    // every hypothesis is verified, a solution comes from at least one, and its false-match
+    // probability is that of a binomial tail over finitely many stars, so strictly positive
+    // (and at most the 1e-3 accepted). A mirrored frame with 1e-3 rad sigmas and no
+    // magnitudes gates far more correspondences than `max_hypotheses`, and exactly that many
+    // are examined.
+    let stars = sky(4000, 1);
+    let db = database(&stars);
+    let mut solver = Solver::new(&db, SolverParams::default()).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(41);
+    let mut solved = 0;
+    for _ in 0..40 {
+        let truth = super::tests::random_attitude(&mut rng);
+        let (measured, _) = super::tests::observe(&stars, &truth, &mut rng, false);
+        if measured.len() < 4 {
+            continue;
+        }
+        let id = solver.identify(&measured, None).unwrap();
+        let d = id.diagnostics;
+        assert_eq!(d.verifications, d.hypotheses, "{d:?}");
+        let Some(sol) = id.solution() else { continue };
+        solved += 1;
+        assert!(d.hypotheses >= 1 && d.interpretations == 1, "{d:?}");
+        let p = sol.false_match_probability.expect("verified");
+        assert!(p > 0.0 && p <= 1e-3, "false-match probability {p}");
+        let id = solver.identify(&measured[..3], None).unwrap();
+        assert_eq!(id.diagnostics.verifications, 0);
+    }
+    assert!(solved >= 10, "{solved} solved");
+    for max_hypotheses in [3, 10] {
+        let params = SolverParams {
+            max_hypotheses,
+            magnitude_tolerance: None,
+            ..SolverParams::default()
+        };
+        let mut solver = Solver::new(&db, params).unwrap();
+        let mut measured = Vec::new();
+        while measured.len() < 6 {
+            let truth = super::tests::random_attitude(&mut rng);
+            measured = super::tests::observe(&stars, &truth, &mut rng, true).0;
+        }
+        for m in &mut measured {
+            m.sigma_rad = 1e-3;
+        }
+        let id = solver.identify(&measured, None).unwrap();
+        assert_eq!(
+            id.diagnostics.hypotheses as usize, max_hypotheses,
+            "{:?}",
+            id.diagnostics
+        );
+    }
+}
+
+#[test]
+fn a_prior_cone_that_excludes_the_truth_excludes_its_solution() {
+    // Oracle: the simulated truth and the contract of `Prior` (the attitude is within
+    // `radius_rad` of the prediction). The prediction is the truth rolled 1e-3 rad about the
+    // boresight: with a radius of 2e-3 the frame is solved near the truth; with 5e-4 the
+    // truth is outside the cone and no solution may be returned. (The roll moves the stars
+    // at most 7e-5 rad in the 8 degree field, within every star's own cone: only the
+    // attitude's angle to the prediction can refuse it.)
+    let stars = sky(4000, 1);
+    let db = database(&stars);
+    let mut solver = Solver::new(&db, SolverParams::default()).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(43);
+    let mut frames = 0;
+    while frames < 10 {
+        let truth = super::tests::random_attitude(&mut rng);
+        let (measured, _) = super::tests::observe(&stars, &truth, &mut rng, false);
+        if measured.len() < 4 {
+            continue;
+        }
+        frames += 1;
+        let predicted = nalgebra::UnitQuaternion::from_scaled_axis(Vector3::z() * 1e-3) * truth;
+        let prior = |radius_rad| Prior {
+            attitude: Rotation::from_quaternion_unchecked(predicted),
+            radius_rad,
+        };
+        let id = solver.identify(&measured, Some(&prior(2e-3))).unwrap();
+        let sol = id
+            .solution()
+            .unwrap_or_else(|| panic!("{:?}", id.diagnostics));
+        assert!(sol.attitude.quaternion().angle_to(&truth) < 1e-4);
+        let id = solver.identify(&measured, Some(&prior(5e-4))).unwrap();
+        assert!(
+            id.identified().is_none(),
+            "solved outside its cone: {:?}",
+            id.outcome
+        );
+    }
+}
+
+#[test]
+fn a_frame_showing_every_star_to_its_limit_leaves_no_bright_star_unseen() {
+    // Oracle: the simulated truth. The frames show every catalogue star in the field brighter
+    // than V 5 (a detection limit) and none fainter: a star brighter than the faintest
+    // matched less the 0.5 mag margin is one the frame shows, so no solution may count one
+    // unseen, while the fainter stars the frame does not show must not count as bright.
+    let stars = sky(4000, 1);
+    let db = database(&stars);
+    let mut solver = Solver::new(&db, SolverParams::default()).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(47);
+    let (mut solved, mut bright) = (0, 0);
+    for _ in 0..60 {
+        let truth = super::tests::random_attitude(&mut rng);
+        let (measured, _) = super::tests::observe(&stars, &truth, &mut rng, false);
+        let shown: Vec<MeasuredStar> = measured
+            .into_iter()
+            .filter(|m| m.magnitude.is_some_and(|v| v < 5.0))
+            .collect();
+        if shown.len() < 4 {
+            continue;
+        }
+        let id = solver.identify(&shown, None).unwrap();
+        let Some(sol) = id.identified() else { continue };
+        solved += 1;
+        assert_eq!(sol.unseen_bright, 0, "{sol:?}");
+        bright += sol.predicted_bright;
+    }
+    assert!(solved >= 20, "{solved} solved");
+    assert!(bright >= 20, "{bright} bright stars predicted");
+}
