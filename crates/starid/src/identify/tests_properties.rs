@@ -572,3 +572,38 @@ fn a_frame_showing_every_star_to_its_limit_leaves_no_bright_star_unseen() {
     assert!(solved >= 20, "{solved} solved");
     assert!(bright >= 20, "{bright} bright stars predicted");
 }
+
+#[test]
+fn one_bright_star_missing_from_a_rich_frame_is_allowed() {
+    // Oracle: the simulated truth and the documented allowance: a predicted bright star is
+    // missing with probability `unseen_miss_probability` (0.2), and a verified candidate is
+    // refused only when as many unseen would happen with probability below 1e-3; one unseen
+    // star among n bright has probability 1 - 0.8^n, far above. Frames of 8 or more stars
+    // without their fourth brightest (the brightest three stay for the first triangle) are
+    // all identified, and those whose missing star is predicted bright count it unseen.
+    let stars = sky(4000, 1);
+    let db = database(&stars);
+    let mut solver = Solver::new(&db, SolverParams::default()).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(53);
+    let (mut tried, mut solved, mut one_unseen) = (0, 0, 0);
+    for _ in 0..150 {
+        let truth = super::tests::random_attitude(&mut rng);
+        let (mut measured, _) = super::tests::observe(&stars, &truth, &mut rng, false);
+        if measured.len() < 8 {
+            continue;
+        }
+        measured.remove(3);
+        tried += 1;
+        let id = solver.identify(&measured, None).unwrap();
+        let Some(sol) = id.identified() else { continue };
+        solved += 1;
+        assert!(sol.unseen_bright <= 1, "{sol:?}");
+        one_unseen += sol.unseen_bright;
+    }
+    assert!(tried >= 20, "{tried} frames");
+    assert!(solved * 100 >= tried * 99, "{solved} of {tried} identified");
+    assert!(
+        one_unseen >= 10,
+        "{one_unseen} frames counted their missing star"
+    );
+}
