@@ -27,6 +27,17 @@ pub(crate) struct Args {
     /// Seconds a mutant's tests may run before it counts as a timeout.
     #[arg(long, default_value_t = 300)]
     timeout: u32,
+    /// Only the mutants whose name matches one of these regexes (cargo-mutants `--re`;
+    /// names are `file:line:column: replace ...`, so a line range resumes a stopped run).
+    #[arg(long)]
+    re: Vec<String>,
+    /// Leave out the mutants whose name matches one of these regexes (`--exclude-re`).
+    #[arg(long)]
+    exclude_re: Vec<String>,
+    /// Arguments after `--` go to `cargo test` for each mutant (for example
+    /// `-- --lib -- identify::`: only those unit tests; docs/testing.md says which runs did).
+    #[arg(last = true)]
+    test_args: Vec<String>,
 }
 
 /// The recorded scope: each crate with the files mutated (none: the whole crate).
@@ -73,6 +84,16 @@ pub(crate) fn run(args: &Args) -> anyhow::Result<()> {
         };
         for f in files {
             command.args(["--file", f]);
+        }
+        for re in &args.re {
+            command.args(["--re", re]);
+        }
+        for re in &args.exclude_re {
+            command.args(["--exclude-re", re]);
+        }
+        if !args.test_args.is_empty() {
+            command.arg("--");
+            command.args(&args.test_args);
         }
         eprintln!("==> {command:?}");
         let status = command
