@@ -607,3 +607,47 @@ fn one_bright_star_missing_from_a_rich_frame_is_allowed() {
         "{one_unseen} frames counted their missing star"
     );
 }
+
+#[test]
+fn frames_of_random_centroids_are_never_solved() {
+    // Oracle: the simulated truth (no frame shows the sky) and the false-match rule (a
+    // verified hypothesis is accepted only when a wrong one would verify as well with
+    // probability below 1e-3). Forty centroids uniform in the field with a 1e-3 rad sigma:
+    // the gates are wide (about a tenth of the field's area for the 37 free centroids), so
+    // wrong hypotheses match stars by chance, and the rule must refuse them: no solution in
+    // 20 frames (expected at most 0.02).
+    use rand::RngExt;
+    let stars = sky(4000, 1);
+    let db = database(&stars);
+    let mut solver = Solver::new(&db, SolverParams::default()).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(61);
+    let half = db.field().tan_half_x().min(db.field().tan_half_y());
+    let mut matched_by_chance = 0;
+    for _ in 0..20 {
+        let frame: Vec<MeasuredStar> = (0..40)
+            .map(|_| {
+                let (x, y): (f64, f64) =
+                    (rng.random_range(-half..half), rng.random_range(-half..half));
+                MeasuredStar {
+                    direction: UnitVector::from_unit_unchecked(Vector3::new(x, y, 1.0).normalize()),
+                    sigma_rad: 1e-3,
+                    magnitude: None,
+                }
+            })
+            .collect();
+        let id = solver.identify(&frame, None).unwrap();
+        assert!(
+            id.identified().is_none(),
+            "random frame solved: {:?}",
+            id.diagnostics
+        );
+        if id.diagnostics.best.is_some_and(|b| b.matched > 0) {
+            matched_by_chance += 1;
+        }
+    }
+    // The test has teeth only if wrong hypotheses did match stars by chance.
+    assert!(
+        matched_by_chance >= 10,
+        "{matched_by_chance} frames matched by chance"
+    );
+}
