@@ -651,3 +651,78 @@ fn frames_of_random_centroids_are_never_solved() {
         "{matched_by_chance} frames matched by chance"
     );
 }
+
+#[test]
+fn a_verified_frame_missing_its_bright_stars_is_refused() {
+    // Oracle: the simulated truth, as `a_frame_missing_the_bright_stars_it_predicts_is_refused`
+    // but with four stars shown, so that the candidate is verified (by the fourth) and the
+    // binomial rule decides. The true attitude predicts at least six stars brighter by more
+    // than a magnitude, none observed; told that a bright star is missing with probability
+    // 0.05, four or more unseen of six or more have probability under 1e-4, below the 1e-3
+    // accepted. (Some of the six may fall outside the inset field, or the brightest shown
+    // star count as bright, so the rule is asserted on most frames, not all.)
+    let stars = sky(4000, 1);
+    let db = database(&stars);
+    let params = SolverParams {
+        unseen_miss_probability: 0.05,
+        ..SolverParams::default()
+    };
+    let mut solver = Solver::new(&db, params).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(67);
+    let (mut tried, mut identified) = (0, 0);
+    for _ in 0..800 {
+        let truth = super::tests::random_attitude(&mut rng);
+        let (measured, _) = super::tests::observe(&stars, &truth, &mut rng, false);
+        let n = measured.len();
+        if n < 10 {
+            continue;
+        }
+        let faint = &measured[n - 4..];
+        let limit = faint
+            .iter()
+            .map(|m| m.magnitude.unwrap())
+            .fold(f64::NEG_INFINITY, f64::max)
+            - 1.0;
+        let bright = measured[..n - 4]
+            .iter()
+            .filter(|m| m.magnitude.unwrap() < limit)
+            .count();
+        if bright < 6 {
+            continue;
+        }
+        tried += 1;
+        let id = solver.identify(faint, None).unwrap();
+        if id.identified().is_some() {
+            identified += 1;
+        }
+    }
+    assert!(tried >= 5, "{tried} frames");
+    assert!(identified * 5 <= tried, "{identified} of {tried} identified");
+}
+
+#[test]
+fn the_magnitude_gate_holds_at_its_tolerance() {
+    // Oracle: the definition of `magnitude_tolerance` (1 mag: the largest accepted difference
+    // between measured and catalogue pairwise magnitude differences) on `twin_sky`'s
+    // three-star frame, searched at the given sigmas only. One star 0.5 mag off: the true
+    // triangle passes (its copy, off by 2.5, does not), solved; 1.5 mag off: both fail.
+    let (stars, base, _) = super::tests::twin_sky();
+    let db = database(&stars);
+    let mut solver = Solver::new(&db, SolverParams::default()).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(71);
+    let (measured, hips) = super::tests::observe(&stars, &base, &mut rng, false);
+    for (offset, solves) in [(0.5, true), (1.5, false)] {
+        let mut frame = measured.clone();
+        frame[0].magnitude = frame[0].magnitude.map(|m| m + offset);
+        let id = solver.identify(&frame, None).unwrap();
+        match id.identified() {
+            Some(sol) if solves => {
+                for m in &sol.matched {
+                    assert_eq!(hips[m.measured], m.hip);
+                }
+            }
+            None if !solves => assert_eq!(id.outcome, Outcome::NoMatch),
+            other => panic!("offset {offset}: {other:?}"),
+        }
+    }
+}
