@@ -697,7 +697,10 @@ fn a_verified_frame_missing_its_bright_stars_is_refused() {
         }
     }
     assert!(tried >= 5, "{tried} frames");
-    assert!(identified * 5 <= tried, "{identified} of {tried} identified");
+    assert!(
+        identified * 5 <= tried,
+        "{identified} of {tried} identified"
+    );
 }
 
 #[test]
@@ -725,4 +728,80 @@ fn the_magnitude_gate_holds_at_its_tolerance() {
             other => panic!("offset {offset}: {other:?}"),
         }
     }
+}
+
+#[test]
+fn a_mirrored_three_star_frame_is_refused_by_its_handedness() {
+    // Oracle: the geometry put in. A sky of one triangle (sides 1.1, 1.7 and 2.3 degrees):
+    // its mirror image has the same sides, so for three stars, where nothing else verifies,
+    // the sign of the triple product is the only test, and the mirrored frame must not be
+    // solved while the true one is.
+    let camera = [
+        Vector3::new(0.0, 0.0, 1.0),
+        Vector3::new(0.03, 0.01, 1.0),
+        Vector3::new(-0.01, 0.025, 1.0),
+    ]
+    .map(|v| v.normalize());
+    let truth = nalgebra::UnitQuaternion::from_scaled_axis(Vector3::new(-0.7, 0.2, 1.3));
+    let stars: Vec<ReferenceStar> = camera
+        .iter()
+        .enumerate()
+        .map(|(i, c)| ReferenceStar {
+            hip: 200 + i as u32,
+            direction: UnitVector::from_unit_unchecked(truth.inverse() * c),
+            v_mag: 4.0,
+        })
+        .collect();
+    let db = database(&stars);
+    let mut solver = Solver::new(&db, SolverParams::default()).unwrap();
+    let frame = |mirror: f64| -> Vec<MeasuredStar> {
+        camera
+            .iter()
+            .map(|c| MeasuredStar {
+                direction: UnitVector::from_unit_unchecked(Vector3::new(mirror * c.x, c.y, c.z)),
+                sigma_rad: SIGMA,
+                magnitude: Some(4.0),
+            })
+            .collect()
+    };
+    let id = solver.identify(&frame(1.0), None).unwrap();
+    let sol = id
+        .identified()
+        .unwrap_or_else(|| panic!("{:?}", id.outcome));
+    assert!(sol.attitude.quaternion().angle_to(&truth) < 1e-6);
+    let id = solver.identify(&frame(-1.0), None).unwrap();
+    assert_eq!(id.outcome, Outcome::NoMatch);
+}
+
+#[test]
+fn a_prior_cone_that_just_holds_the_truth_still_solves() {
+    // Oracle: the simulated truth. The prediction is the truth tilted 1e-3 rad about camera
+    // x, the radius 1e-3 + 1.5e-5: the truth is inside the cone. Each star's own cone is the
+    // radius plus 5 sigma (2.5e-5), and a tilt moves the stars of the 8 degree field by
+    // 0.9976e-3 to 1e-3: inside. The frames (8 stars or more: an attitude good to a few
+    // microradians about x) are solved near the truth.
+    let stars = sky(4000, 1);
+    let db = database(&stars);
+    let mut solver = Solver::new(&db, SolverParams::default()).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(73);
+    let (mut tried, mut solved) = (0, 0);
+    while tried < 10 {
+        let truth = super::tests::random_attitude(&mut rng);
+        let (measured, _) = super::tests::observe(&stars, &truth, &mut rng, false);
+        if measured.len() < 8 {
+            continue;
+        }
+        tried += 1;
+        let predicted = nalgebra::UnitQuaternion::from_scaled_axis(Vector3::x() * 1e-3) * truth;
+        let prior = Prior {
+            attitude: Rotation::from_quaternion_unchecked(predicted),
+            radius_rad: 1e-3 + 1.5e-5,
+        };
+        let id = solver.identify(&measured, Some(&prior)).unwrap();
+        if let Some(sol) = id.solution() {
+            assert!(sol.attitude.quaternion().angle_to(&truth) < 1e-4);
+            solved += 1;
+        }
+    }
+    assert!(solved >= 9, "{solved} of {tried} solved inside the cone");
 }
