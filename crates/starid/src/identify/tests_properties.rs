@@ -805,3 +805,39 @@ fn a_prior_cone_that_just_holds_the_truth_still_solves() {
     }
     assert!(solved >= 9, "{solved} of {tried} solved inside the cone");
 }
+
+#[test]
+fn hypotheses_of_one_attitude_are_one_interpretation() {
+    // Oracle: the simulated truth. With a false-match bound no verification can meet
+    // (1e-300), every triangle of a frame's true stars is a hypothesis of the same attitude
+    // (within 1e-3 rad: 1 arcsec noise); they are one interpretation, so with
+    // `accept_unverified_unique` the frame is solved as a unique triangle of true stars.
+    let stars = sky(4000, 1);
+    let db = database(&stars);
+    let params = SolverParams {
+        false_match_probability: 1e-300,
+        accept_unverified_unique: true,
+        ..SolverParams::default()
+    };
+    let mut solver = Solver::new(&db, params).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(79);
+    let (mut tried, mut solved) = (0, 0);
+    while tried < 10 {
+        let truth = super::tests::random_attitude(&mut rng);
+        let (measured, hips) = super::tests::observe(&stars, &truth, &mut rng, false);
+        if measured.len() < 5 {
+            continue;
+        }
+        tried += 1;
+        let id = solver.identify(&measured, None).unwrap();
+        let d = id.diagnostics;
+        let Some(sol) = id.identified() else { continue };
+        solved += 1;
+        assert!(d.hypotheses >= 2 && d.interpretations == 1, "{d:?}");
+        assert_eq!(sol.basis, Basis::UniqueTriangle);
+        for m in &sol.matched {
+            assert_eq!(hips[m.measured], m.hip);
+        }
+    }
+    assert!(solved >= 8, "{solved} of {tried} solved");
+}
