@@ -841,3 +841,31 @@ fn hypotheses_of_one_attitude_are_one_interpretation() {
     }
     assert!(solved >= 8, "{solved} of {tried} solved");
 }
+
+#[test]
+fn the_residual_rms_is_that_of_the_noise_put_in() {
+    // Oracle: the simulated truth. Centroids with 1 arcsec (SIGMA) noise on each of two axes:
+    // the angle between a matched measured and catalogue direction has a mean square of
+    // 2 sigma^2 less the attitude's share (3 of the 2n degrees of freedom), so the RMS of
+    // a frame is near 1.2 to 1.4 sigma; the median over 30 solved frames is asserted in
+    // [0.8, 2] sigma, and no frame's RMS may be non-finite or zero.
+    let stars = sky(4000, 1);
+    let db = database(&stars);
+    let mut solver = Solver::new(&db, SolverParams::default()).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(83);
+    let mut rms = Vec::new();
+    while rms.len() < 30 {
+        let truth = super::tests::random_attitude(&mut rng);
+        let (measured, _) = super::tests::observe(&stars, &truth, &mut rng, false);
+        if measured.len() < 6 {
+            continue;
+        }
+        let id = solver.identify(&measured, None).unwrap();
+        let Some(sol) = id.solution() else { continue };
+        assert!(sol.residual_rms_rad.is_finite() && sol.residual_rms_rad > 0.0);
+        rms.push(sol.residual_rms_rad / SIGMA);
+    }
+    rms.sort_by(f64::total_cmp);
+    let median = rms[rms.len() / 2];
+    assert!((0.8..=2.0).contains(&median), "median RMS {median} sigma");
+}
