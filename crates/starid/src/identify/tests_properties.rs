@@ -853,7 +853,7 @@ fn the_residual_rms_is_that_of_the_noise_put_in() {
     let db = database(&stars);
     let mut solver = Solver::new(&db, SolverParams::default()).unwrap();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(83);
-    let mut rms = Vec::new();
+    let (mut rms, mut scales) = (Vec::new(), Vec::new());
     while rms.len() < 30 {
         let truth = super::tests::random_attitude(&mut rng);
         let (measured, _) = super::tests::observe(&stars, &truth, &mut rng, false);
@@ -864,8 +864,15 @@ fn the_residual_rms_is_that_of_the_noise_put_in() {
         let Some(sol) = id.solution() else { continue };
         assert!(sol.residual_rms_rad.is_finite() && sol.residual_rms_rad > 0.0);
         rms.push(sol.residual_rms_rad / SIGMA);
+        scales.push(sol.noise_scale);
     }
     rms.sort_by(f64::total_cmp);
     let median = rms[rms.len() / 2];
     assert!((0.8..=2.0).contains(&median), "median RMS {median} sigma");
+    // The noise is the sigma given: the estimate (the level, 1, times the residuals' excess
+    // when above 1) is at least 1 and its median at most 1.3.
+    scales.sort_by(f64::total_cmp);
+    assert!(scales[0] >= 1.0, "noise scale {}", scales[0]);
+    let median = scales[scales.len() / 2];
+    assert!(median <= 1.3, "median noise scale {median}");
 }
