@@ -876,3 +876,51 @@ fn the_residual_rms_is_that_of_the_noise_put_in() {
     let median = scales[scales.len() / 2];
     assert!(median <= 1.3, "median noise scale {median}");
 }
+
+#[test]
+fn a_refused_true_candidate_predicts_the_catalogue_stars_in_the_field() {
+    // Oracle: brute force over the sky. Rich frames shown as their three faintest stars are
+    // refused (bright stars unseen); when the refused candidate is the true triangle, the
+    // stars it predicts beyond its three are the catalogue stars the true attitude puts in
+    // the field: counted directly, those 1e-4 rad inside the edges at least and those 1e-4
+    // rad outside at most (the prediction's margin is 3 sigma, 1.5e-5 rad).
+    let stars = sky(4000, 1);
+    let db = database(&stars);
+    let mut solver = Solver::new(&db, SolverParams::default()).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(89);
+    let (tx, ty) = (db.field().tan_half_x(), db.field().tan_half_y());
+    let mut checked = 0;
+    for _ in 0..400 {
+        let truth = super::tests::random_attitude(&mut rng);
+        let (measured, hips) = super::tests::observe(&stars, &truth, &mut rng, false);
+        let n = measured.len();
+        if n < 8 {
+            continue;
+        }
+        let id = solver.identify(&measured[n - 3..], None).unwrap();
+        let Some(best) = id.diagnostics.best else {
+            continue;
+        };
+        let true_hips = &hips[n - 3..];
+        if !best.hips.iter().all(|h| true_hips.contains(h)) {
+            continue;
+        }
+        let count = |pad: f64| {
+            stars
+                .iter()
+                .filter(|s| {
+                    let v = truth * s.direction.as_vector();
+                    v.z > 0.0 && v.x.abs() <= (tx + pad) * v.z && v.y.abs() <= (ty + pad) * v.z
+                })
+                .count()
+        };
+        let (inner, outer) = (count(-1e-4) - 3, count(1e-4) - 3);
+        let predicted = best.predicted as usize;
+        assert!(
+            (inner..=outer).contains(&predicted),
+            "{predicted} predicted, {inner}..={outer} in the field: {best:?}"
+        );
+        checked += 1;
+    }
+    assert!(checked >= 10, "{checked} true candidates refused");
+}
