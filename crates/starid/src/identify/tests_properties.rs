@@ -1,6 +1,9 @@
-//! Properties of the identification that the frame tests in `tests.rs` leave open (found by
+//! Properties of the identification that the frame tests in `tests.rs` left open (found by
 //! mutation testing, docs/testing.md): the input checks and their star index, the parameters
-//! and counters reported, and the noise levels searched.
+//! and counters reported, the noise levels and triangles searched, the query and frame
+//! budgets, the prior cone, handedness and magnitude gates, the false-match and unseen-star
+//! rules, the interpretations, and the residuals, each against the simulated truth, a brute
+//! force count or the documented definition.
 
 use nalgebra::Vector3;
 use rand::SeedableRng;
