@@ -22,6 +22,8 @@ mod probability;
 mod solver;
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_properties;
 mod triangle;
 
 pub use pool::{

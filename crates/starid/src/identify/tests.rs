@@ -13,7 +13,7 @@ use rand_distr::{Distribution, StandardNormal};
 
 pub(super) const SIGMA: f64 = 5e-6; // 1 arcsec: about 0.1 px of a 5 degree, 1024 px camera
 
-fn field() -> FieldOfView {
+pub(super) fn field() -> FieldOfView {
     FieldOfView::pinhole(1024.0, 1024.0, 8.0).unwrap()
 }
 
@@ -31,7 +31,7 @@ pub(super) fn random_attitude(rng: &mut ChaCha8Rng) -> UnitQuaternion<f64> {
 }
 
 /// The stars `truth` puts in the field, brightest first, with noise: (measured, hip).
-fn observe(
+pub(super) fn observe(
     stars: &[ReferenceStar],
     truth: &UnitQuaternion<f64>,
     rng: &mut ChaCha8Rng,
@@ -138,7 +138,7 @@ fn a_mirrored_frame_is_never_solved() {
 }
 
 /// A sky with one triangle copied (rotated) elsewhere: its 3-star frame is ambiguous.
-fn twin_sky() -> (Vec<ReferenceStar>, UnitQuaternion<f64>, UnitQuaternion<f64>) {
+pub(super) fn twin_sky() -> (Vec<ReferenceStar>, UnitQuaternion<f64>, UnitQuaternion<f64>) {
     let base = UnitQuaternion::from_scaled_axis(Vector3::new(0.3, -1.1, 0.4));
     // Turning the sky (right factor) puts the copy 1.5 rad away.
     let twin = base * UnitQuaternion::from_scaled_axis(Vector3::new(1.5, 0.0, 0.0));
