@@ -80,8 +80,8 @@ pub use observation::{
 pub use paper::{
     PaperEstimate, PaperFigures, PaperFrame, PaperInput, PaperParams, PaperVerdict, paper_estimate,
 };
-pub use robust::{DownWeightReason, DownWeighted, RobustParams};
-pub use store::{PerFrame, Storage};
+pub use robust::{DownWeightReason, DownWeighted, RobustParams, median_in_passes};
+pub use store::{PerFrame, Records, Storage};
 pub use terms::{Breathing, ModelTerms, ParameterUnit, TermValues};
 pub use two_angle::{
     TwoAngleEstimate, TwoAngleInput, TwoAngleParams, angles_from_t, t_from_angles,

@@ -216,9 +216,29 @@ impl PaperInput {
     /// solution (for a sample standard deviation), and at least 2 surviving the filters.
     /// With [`PerFrame::CountOnly`] the frames' values and verdicts are not listed.
     pub fn estimate(
-        mut self,
+        self,
         params: &PaperParams,
         per_frame: PerFrame,
+    ) -> Result<PaperEstimate, CalibError> {
+        let mut listed = Vec::new();
+        let keep = per_frame == PerFrame::Keep;
+        let mut e = self.estimate_each(params, &mut |f| {
+            if keep {
+                listed.push(f);
+            }
+        })?;
+        e.per_frame = listed;
+        Ok(e)
+    }
+
+    /// [`PaperInput::estimate`] with [`PerFrame::CountOnly`], handing each frame with a
+    /// camera solution (its values and verdict) to `each` instead, in the order of the
+    /// observations, once the filters are known (before the last pass; an error after it is
+    /// still an error).
+    pub fn estimate_each(
+        mut self,
+        params: &PaperParams,
+        each: &mut dyn FnMut(PaperFrame),
     ) -> Result<PaperEstimate, CalibError> {
         if ![
             params.first_filter,
@@ -289,7 +309,6 @@ impl PaperInput {
         };
         // The kept frames: mean, then sample standard deviation (a shifted two-pass sum).
         let (mut sum_a, mut sum_b, mut kept) = (0.0, 0.0, 0usize);
-        let mut listed = Vec::new();
         frames.for_each(|f| {
             let v = verdict(f);
             if v == PaperVerdict::Kept {
@@ -297,15 +316,13 @@ impl PaperInput {
                 sum_a += f.d_alpha;
                 sum_b += f.d_beta;
             }
-            if per_frame == PerFrame::Keep {
-                listed.push(PaperFrame {
-                    index: f.index as usize,
-                    frame_id: f.frame_id,
-                    d_alpha: f.d_alpha,
-                    d_beta: f.d_beta,
-                    verdict: v,
-                });
-            }
+            each(PaperFrame {
+                index: f.index as usize,
+                frame_id: f.frame_id,
+                d_alpha: f.d_alpha,
+                d_beta: f.d_beta,
+                verdict: v,
+            });
             Ok(())
         })?;
         if kept < 2 {
@@ -342,7 +359,7 @@ impl PaperInput {
             dropped_first,
             dropped_second: usable - dropped_first - kept,
             kept,
-            per_frame: listed,
+            per_frame: Vec::new(),
         })
     }
 }

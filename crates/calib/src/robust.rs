@@ -131,6 +131,20 @@ impl KeySink<'_> {
     }
 }
 
+/// The median (the upper middle element in `f64::total_cmp` order, `v[n / 2]` of the sorted
+/// values) of the `n` values that each call of `pass` hands to its argument, exact, with
+/// memory for at most `limit` values: one pass when `n <= limit`, else at most five (counts
+/// of 16-bit digits, then the bin of the median). NaN when `n` is 0 (or when the passes do
+/// not give the same values).
+pub fn median_in_passes(n: usize, limit: usize, mut pass: impl FnMut(&mut dyn FnMut(f64))) -> f64 {
+    let mut scratch = Vec::new();
+    median_by_passes(n, limit.max(1), &mut scratch, |sink| {
+        pass(&mut |x| sink.add(total_order_key(x)));
+        Ok(())
+    })
+    .unwrap_or(f64::NAN)
+}
+
 /// [`median_by_passes`] of the values in `store`.
 pub(crate) fn median_of_store(
     store: &mut crate::store::Store<f64>,

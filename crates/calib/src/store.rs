@@ -93,6 +93,94 @@ impl Storage {
     }
 }
 
+impl Storage {
+    /// A store of `T` records for a caller's own per-frame data (e.g. a calibration's
+    /// per-frame residuals, written as the estimator hands them out), under this storage's
+    /// memory limit: beyond it, in an unnamed temporary file.
+    pub fn records<T: Pod>(&self, what: &'static str) -> Records<T> {
+        Records(self.store(what))
+    }
+}
+
+/// An append-only sequence of fixed-size records in a [`Storage`] (in memory, or beyond the
+/// limit in an unnamed temporary file), read back in order as often as needed.
+#[derive(Debug)]
+pub struct Records<T>(Store<T>);
+
+impl<T: Pod> Records<T> {
+    /// Appends a record; a spill file that cannot be written is a
+    /// [`CalibError::Storage`] naming the records.
+    pub fn push(&mut self, record: T) -> Result<(), CalibError> {
+        self.0.push(record)
+    }
+
+    /// Number of records.
+    pub fn len(&self) -> usize {
+        self.0.len()
+    }
+
+    /// Whether there is none.
+    pub fn is_empty(&self) -> bool {
+        self.0.len() == 0
+    }
+
+    /// Calls `each` on every chunk of records (at most 4,096), in order.
+    pub fn for_each_chunk(
+        &mut self,
+        each: impl FnMut(&[T]) -> Result<(), CalibError>,
+    ) -> Result<(), CalibError> {
+        self.0.for_each_chunk(each)
+    }
+
+    /// Calls `each` on every record, in order.
+    pub fn for_each(
+        &mut self,
+        each: impl FnMut(&T) -> Result<(), CalibError>,
+    ) -> Result<(), CalibError> {
+        self.0.for_each(each)
+    }
+
+    /// Copies the records from `start` (at most 4,096 of them) into `buffer`, replacing its
+    /// contents; an empty buffer past the end. For a reader that keeps its place between
+    /// calls (an iterator) rather than a closure.
+    pub fn read_chunk(&mut self, start: usize, buffer: &mut Vec<T>) -> Result<(), CalibError> {
+        buffer.clear();
+        let n = CHUNK.min(self.0.len.saturating_sub(start));
+        if n == 0 {
+            return Ok(());
+        }
+        let store = &mut self.0;
+        let what = store.what;
+        let io = |e: std::io::Error| CalibError::Storage {
+            what,
+            problem: e.to_string(),
+        };
+        match &mut store.file {
+            None => {
+                buffer.extend_from_slice(&store.memory[start..start + n]);
+                Ok(())
+            }
+            Some(spill) => {
+                if spill.writing {
+                    spill
+                        .file
+                        .write_all(bytemuck::cast_slice(&spill.buffer))
+                        .map_err(io)?;
+                    spill.buffer.clear();
+                    spill.writing = false;
+                }
+                let offset = (start * std::mem::size_of::<T>()) as u64;
+                spill.file.seek(SeekFrom::Start(offset)).map_err(io)?;
+                buffer.resize(n, T::zeroed());
+                spill
+                    .file
+                    .read_exact(bytemuck::cast_slice_mut(&mut buffer[..]))
+                    .map_err(io)
+            }
+        }
+    }
+}
+
 /// What the three estimator inputs share: the validation of each observation, the count of
 /// observations given (the next one's index), and the store of the prepared records.
 #[derive(Debug)]

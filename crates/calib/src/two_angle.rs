@@ -282,9 +282,28 @@ impl TwoAngleInput {
     /// The estimate over the observations given. Needs at least 3 with a camera solution.
     /// With [`PerFrame::CountOnly`] the down-weighted frames are counted, not listed.
     pub fn estimate(
-        mut self,
+        self,
         params: &TwoAngleParams,
         per_frame: PerFrame,
+    ) -> Result<TwoAngleEstimate, CalibError> {
+        let mut listed = Vec::new();
+        let keep = per_frame == PerFrame::Keep;
+        let mut e = self.estimate_each(params, &mut |d| {
+            if keep {
+                listed.push(d);
+            }
+        })?;
+        e.down_weighted = listed;
+        Ok(e)
+    }
+
+    /// [`TwoAngleInput::estimate`] with [`PerFrame::CountOnly`], handing each down-weighted
+    /// or rejected frame to `each` instead, in the order of the observations: what a caller
+    /// that writes the frames out as they come needs, in bounded memory.
+    pub fn estimate_each(
+        mut self,
+        params: &TwoAngleParams,
+        each: &mut dyn FnMut(DownWeighted),
     ) -> Result<TwoAngleEstimate, CalibError> {
         params.robust.check()?;
         let total = self.intake.total();
@@ -366,7 +385,6 @@ impl TwoAngleInput {
         let weigh = params.robust.squared_weigher(scale);
         let mut chi2 = 0.0;
         let mut used = 0usize;
-        let mut down_weighted = Vec::new();
         let mut frames_down_weighted = 0;
         let mut sandwich = Sandwich::new(3);
         let mut weights = Vec::with_capacity(CHUNK);
@@ -387,13 +405,11 @@ impl TwoAngleInput {
                 }
                 if let Some(reason) = params.robust.reason_for_weight(q.sqrt(), scale, w) {
                     frames_down_weighted += 1;
-                    if per_frame == PerFrame::Keep {
-                        down_weighted.push(DownWeighted {
-                            index: f.index as usize,
-                            frame_id: f.frame_id,
-                            reason,
-                        });
-                    }
+                    each(DownWeighted {
+                        index: f.index as usize,
+                        frame_id: f.frame_id,
+                        reason,
+                    });
                 }
             }
         }
@@ -438,7 +454,7 @@ impl TwoAngleInput {
             frames_without_camera: total - usable,
             frames_used: used,
             frames_down_weighted,
-            down_weighted,
+            down_weighted: Vec::new(),
             iterations,
         })
     }

@@ -19,17 +19,19 @@ use std::time::Instant;
 
 use anyhow::Context;
 
+use boresight_calib::{Observation, Storage};
 use boresight_catalog::Catalog;
 use boresight_detector::frames_file::FramesFile;
 use boresight_report::{calibration_outputs, calibration_summary};
 use boresight_telemetry::calibrate::{
-    CalibrateParams, LatencyLoop, StreamFit, calibrate, calibrate_streams, model_terms,
+    CalibrateParams, CalibrationIntake, FrameFit, Frames, LISTED, LatencyLoop, StoredRun,
+    StreamFit, calibrate, calibrate_streams, model_terms,
 };
-use boresight_telemetry::calibration::ModelKind;
+use boresight_telemetry::calibration::{Calibration, ModelKind};
 use boresight_telemetry::identify::{Identified, IdentifyParams};
 use boresight_telemetry::streams::frame_times;
 use boresight_telemetry::system::System;
-use boresight_telemetry::telemetry::{Telemetry, read_telemetry};
+use boresight_telemetry::telemetry::{Telemetry, for_each_row, observation, read_telemetry};
 
 use crate::streams::{StreamArgs, camera, read, timeline};
 use crate::{atomic, output};
@@ -178,9 +180,14 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             model_terms(&args.terms, &system).map_err(|e| anyhow::anyhow!("--terms: {e}"))?;
     }
     let mut identified = None;
-    // The rows, kept for the plausibility gate's refit (the streams have none).
+    // The rows, for the plausibility gate's refit (the streams have none): held from the
+    // start with --frames, read again when the gate needs them otherwise.
     let mut rows: Option<Telemetry> = None;
-    let run = match (&args.telemetry, &args.camera) {
+    let (calibration, frames) = match (&args.telemetry, &args.camera) {
+        (Some(path), _) if args.frames.is_none() => {
+            let run = calibrate_file(args, path, &system, &name, &params)?;
+            (run.calibration, run.frames)
+        }
         (Some(path), _) => {
             let mut telemetry = read_rows(path, &system, args.skip_bad_rows)?;
             if let Some(frames) = &args.frames {
@@ -192,18 +199,28 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                     &params,
                 )?);
             }
-            crate::gate::check_skipped(&telemetry, &name, args.max_skipped_fraction)?;
+            crate::gate::check_skipped(
+                &telemetry.skipped,
+                telemetry.skipped.len(),
+                telemetry.rows.len(),
+                &name,
+                args.max_skipped_fraction,
+            )?;
             let run = match calibrate(&system, &telemetry, &name, &params) {
                 Ok(run) => run,
                 // A fit that fails (no convergence) on a file in the wrong convention: name it.
                 Err(e) => {
                     return Err(crate::gate::failed_fit(
-                        e, &system, &telemetry, &name, &params,
+                        e,
+                        &system,
+                        Some(&telemetry),
+                        &name,
+                        &params,
                     ));
                 }
             };
             rows = Some(telemetry);
-            run
+            (run.calibration, in_memory(&run.frames)?)
         }
         (None, camera_path) => {
             // The camera first: without an epoch in the system file, its first time tag is.
@@ -307,21 +324,22 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                     );
                 }
             }
-            s.run
+            (s.run.calibration, in_memory(&s.run.frames)?)
         }
     };
     let elapsed = started.elapsed().as_secs_f64();
     let out = folder.path();
     atomic::write(
         &out.join("calibration.ron"),
-        run.calibration.to_ron().as_bytes(),
+        calibration.to_ron().as_bytes(),
     )?;
     atomic::write(
         &out.join("calibration.json"),
-        run.calibration.to_json().as_bytes(),
+        calibration.to_json().as_bytes(),
     )?;
     let outputs = calibration_outputs(
-        &run,
+        &calibration,
+        &frames,
         &args.system.display().to_string(),
         identified.as_ref(),
     )?;
@@ -332,7 +350,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     for w in &outputs.warnings {
         eprintln!("{w}");
     }
-    print!("{}", calibration_summary(&run, elapsed));
+    print!("{}", calibration_summary(&calibration, elapsed));
     let written = outputs.plots_written;
     let out = folder_shown;
     println!(
@@ -341,9 +359,116 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         out.join("calibration.json").display(),
         out.join("report.md").display()
     );
+    if !crate::gate::plausible(&calibration.file) && rows.is_none() {
+        rows = args
+            .telemetry
+            .as_deref()
+            .map(|path| rows_to_diagnose(path, &system, args.skip_bad_rows, &calibration))
+            .transpose()?
+            .flatten();
+    }
     let refit = rows.as_ref().map(|t| (&system, t, name.as_str(), &params));
-    crate::gate::check_fit(&run.calibration.file, refit, args.accept_poor_fit)?;
+    crate::gate::check_fit(&calibration.file, refit, args.accept_poor_fit)?;
     Ok(())
+}
+
+/// Bytes each of the calibration's stores keeps in memory before moving to an unnamed
+/// temporary file in `$TMPDIR` (the estimator's prepared frames, their outcomes, the
+/// per-frame results): the same budget as a campaign's (`ESTIMATOR_STORE_BYTES`), so that
+/// `calibrate`'s memory is bounded by a few of them whatever the rows
+/// (docs/performance.md, "Calibrating 10^7 telemetry rows"). `BORESIGHT_STORE_BYTES`
+/// overrides it (the tests set a small budget to see the bound at a small size).
+const STORE_BYTES: usize = 32 << 20;
+
+fn store_bytes() -> usize {
+    std::env::var("BORESIGHT_STORE_BYTES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(STORE_BYTES)
+}
+
+/// The most rows read again, whole, to name the convention mistake behind an implausible
+/// fit (`crate::gate`): beyond, the message names the likely causes without the refits.
+const DIAGNOSED_ROWS: usize = 1_000_000;
+
+/// The rows of `path` in memory for the plausibility gate's refits, when there are at most
+/// [`DIAGNOSED_ROWS`] of them.
+fn rows_to_diagnose(
+    path: &Path,
+    system: &System,
+    skip: bool,
+    calibration: &Calibration,
+) -> anyhow::Result<Option<Telemetry>> {
+    if calibration.file.frames.rows > DIAGNOSED_ROWS {
+        return Ok(None);
+    }
+    read_rows(path, system, skip).map(Some)
+}
+
+/// `frames` in a [`Frames`] (in memory).
+fn in_memory(frames: &[FrameFit]) -> anyhow::Result<Frames> {
+    Ok(Frames::from_vec(frames)?)
+}
+
+/// Calibrates a telemetry file in bounded memory: the rows stream from the file into the
+/// estimator's stores (`STORE_BYTES` each, beyond in `$TMPDIR`), and the file is read a
+/// second time for the residuals and the frame account (`CalibrationIntake`).
+fn calibrate_file(
+    args: &Args,
+    path: &Path,
+    system: &System,
+    name: &str,
+    params: &CalibrateParams,
+) -> anyhow::Result<StoredRun> {
+    let storage = Storage::spill_above(store_bytes(), None);
+    let mut intake = CalibrationIntake::new(system, params, name, &storage);
+    let read = for_each_row(
+        std::io::BufReader::new(crate::input::open(path)?),
+        name,
+        system,
+        args.skip_bad_rows,
+        LISTED,
+        |row| intake.push(&observation(&row, system), row.line),
+    )?;
+    crate::gate::check_skipped(
+        &read.skipped,
+        read.skipped_count,
+        read.rows,
+        name,
+        args.max_skipped_fraction,
+    )?;
+    let mut again = |each: &mut dyn FnMut(&Observation, u64)| -> Result<(), String> {
+        let file = crate::input::open(path).map_err(|e| format!("{e:#}"))?;
+        for_each_row(
+            std::io::BufReader::new(file),
+            name,
+            system,
+            args.skip_bad_rows,
+            0,
+            |row| each(&observation(&row, system), row.line),
+        )
+        .map(|_| ())
+        .map_err(|e| e.to_string())
+    };
+    let unlisted = read.skipped_count - read.skipped.len();
+    match intake.calibrate(&mut again, &read.skipped, unlisted) {
+        Ok(run) => Ok(run),
+        // A fit that fails (no convergence) on a file in the wrong convention: name it.
+        Err(e) => {
+            let telemetry = if read.rows <= DIAGNOSED_ROWS {
+                Some(read_rows(path, system, args.skip_bad_rows)?)
+            } else {
+                None
+            };
+            Err(crate::gate::failed_fit(
+                e,
+                system,
+                telemetry.as_ref(),
+                name,
+                params,
+            ))
+        }
+    }
 }
 
 /// Identifies the stars of the rows without a camera solution that `path` has frames for

@@ -5,7 +5,7 @@
 use boresight_telemetry::calibrate::CalibrateParams;
 use boresight_telemetry::plausibility::{Gate, assess, diagnose};
 use boresight_telemetry::system::System;
-use boresight_telemetry::telemetry::Telemetry;
+use boresight_telemetry::telemetry::{BadRow, Telemetry};
 
 /// The exit code of an implausible fit.
 pub const POOR_FIT_EXIT_CODE: u8 = 3;
@@ -22,6 +22,11 @@ pub struct PoorFit(pub String);
 const CAUSES: &str = "encoder angles in radians instead of degrees, quaternions scalar-last \
     instead of scalar-first, a quaternion in the opposite direction (camera-to-ICRS), or an \
     encoder axis of the opposite sign";
+
+/// Whether the fit of `calibration` passes the gate (what [`check_fit`] checks first).
+pub(crate) fn plausible(calibration: &boresight_telemetry::calibration::CalibrationFile) -> bool {
+    assess(calibration, &Gate::default()).is_empty()
+}
 
 /// Checks the fit of `calibration`; on failure, refits with each convention mistake undone
 /// and names the ones that explain it.
@@ -67,11 +72,13 @@ pub(crate) fn check_fit(
 pub(crate) fn failed_fit(
     error: boresight_telemetry::calibrate::CalibrateError,
     system: &System,
-    telemetry: &Telemetry,
+    telemetry: Option<&Telemetry>,
     name: &str,
     params: &CalibrateParams,
 ) -> anyhow::Error {
-    let found = diagnose(system, telemetry, name, params, &Gate::default());
+    let found = telemetry
+        .map(|t| diagnose(system, t, name, params, &Gate::default()))
+        .unwrap_or_default();
     // A fit that does not converge, or a paper estimator whose filters reject (nearly) every
     // frame, is the fit of data that no misalignment explains: implausible, whatever the
     // mistake.
@@ -119,21 +126,23 @@ pub(crate) fn check_calibration(
     check_fit(file, None, accept).map_err(|PoorFit(m)| PoorFit(format!("{name}: {m}")))
 }
 
-/// Lists the skipped rows of `telemetry` (the first few, then a count) and refuses a file of
-/// which more than `max_fraction` of the rows were skipped.
+/// Lists the skipped rows (the first few of `listed`, then a count) and refuses a file of
+/// which more than `max_fraction` of the rows were skipped: `skipped` of them, besides the
+/// `rows` good ones.
 pub(crate) fn check_skipped(
-    telemetry: &Telemetry,
+    listed: &[BadRow],
+    skipped: usize,
+    rows: usize,
     name: &str,
     max_fraction: f64,
 ) -> anyhow::Result<()> {
-    let skipped = telemetry.skipped.len();
-    for bad in telemetry.skipped.iter().take(LISTED) {
+    for bad in listed.iter().take(LISTED) {
         eprintln!("skipped {bad}");
     }
     if skipped > LISTED {
         eprintln!("skipped {} more bad rows", skipped - LISTED);
     }
-    let total = skipped + telemetry.rows.len();
+    let total = skipped + rows;
     let fraction = skipped as f64 / total.max(1) as f64;
     if fraction > max_fraction {
         anyhow::bail!(

@@ -142,7 +142,13 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     }
     let telemetry = read_rows(main_input, &system, args.skip_bad_rows)?;
     let name = main_input.display().to_string();
-    crate::gate::check_skipped(&telemetry, &name, args.max_skipped_fraction)?;
+    crate::gate::check_skipped(
+        &telemetry.skipped,
+        telemetry.skipped.len(),
+        telemetry.rows.len(),
+        &name,
+        args.max_skipped_fraction,
+    )?;
     let predictions = predict(
         &calibration,
         &cal_name,

@@ -1016,3 +1016,107 @@ fn streams_calibrate_predict_at_times_and_evaluate() {
     );
     fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The exported rows repeated `copies` times (copy `k`: `frame_id + k * N`, `time_s + k * T`,
+/// so ids stay unique and times increase), every 5th row's camera cells emptied: a file of
+/// any length from a small export.
+fn repeated_telemetry(export: &Path, copies: usize, out: &Path) -> usize {
+    use std::io::Write as _;
+    let text = fs::read_to_string(export.join("telemetry.csv")).unwrap();
+    let mut lines = text.lines().filter(|l| !l.starts_with('#'));
+    let header = lines.next().unwrap();
+    let names: Vec<&str> = header.split(',').collect();
+    let col = |name: &str| names.iter().position(|n| *n == name).unwrap();
+    let (t, id) = (col("time_s"), col("frame_id"));
+    let camera: Vec<usize> = names
+        .iter()
+        .enumerate()
+        .filter(|(_, n)| n.starts_with("camera_"))
+        .map(|(i, _)| i)
+        .collect();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    let time = |r: &[&str]| r[t].parse::<f64>().unwrap();
+    let span = time(&rows[rows.len() - 1]) + (time(&rows[1]) - time(&rows[0]));
+    let n = rows
+        .iter()
+        .map(|r| r[id].parse::<u64>().unwrap())
+        .max()
+        .unwrap()
+        + 1;
+    let mut w = std::io::BufWriter::new(fs::File::create(out).unwrap());
+    writeln!(w, "{header}").unwrap();
+    let mut written = 0;
+    for k in 0..copies {
+        for r in &rows {
+            let mut cells: Vec<String> = r.iter().map(|c| (*c).to_owned()).collect();
+            cells[t] = format!("{:?}", time(r) + k as f64 * span);
+            cells[id] = (r[id].parse::<u64>().unwrap() + k as u64 * n).to_string();
+            if written % 5 == 0 {
+                for &c in &camera {
+                    cells[c].clear();
+                }
+            }
+            writeln!(w, "{}", cells.join(",")).unwrap();
+            written += 1;
+        }
+    }
+    w.flush().unwrap();
+    written
+}
+
+/// `calibrate` streams its input: 160,000 rows calibrated under an address-space limit
+/// (`ulimit -v`) of 160 MiB, with the stores' budget set to 1 MiB (`BORESIGHT_STORE_BYTES`)
+/// so that they spill at this size. The code that held every row (about 920 bytes a row,
+/// 147 MB here, beside the binary's own 30 to 60 MiB) aborts with "memory allocation failed"
+/// under that limit; the streamed run needs 30 MB whatever the rows. The frame account's
+/// lists stop at 10,000 entries and count the rest.
+#[test]
+fn calibrate_streams_its_rows_in_bounded_memory() {
+    let dir = scratch("bounded");
+    let export = export_campaign(&dir);
+    let telemetry = dir.join("long.csv");
+    let rows = repeated_telemetry(&export, 400, &telemetry);
+    assert_eq!(rows, 160_000);
+    for model in ["full", "two-angle"] {
+        let out_dir = dir.join(format!("cal-{model}"));
+        let out = Command::new("sh")
+            .arg("-c")
+            .arg("ulimit -v 163840 && exec \"$0\" \"$@\"")
+            .arg(env!("CARGO_BIN_EXE_boresight"))
+            .env("BORESIGHT_STORE_BYTES", "1048576")
+            .env("TMPDIR", &dir)
+            .args([
+                "calibrate",
+                "--system",
+                s(&export.join("system.ron")),
+                "--telemetry",
+                s(&telemetry),
+                "--model",
+                model,
+                "--out",
+                s(&out_dir),
+            ])
+            .stdin(Stdio::null())
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{model}: {:?}\n{err}", out.status);
+        let cal = boresight_telemetry::calibration::Calibration::parse(
+            &fs::read_to_string(out_dir.join("calibration.ron")).unwrap(),
+            "calibration.ron",
+        )
+        .unwrap();
+        let a = &cal.file.frames;
+        assert_eq!((a.rows, a.with_camera), (160_000, 128_000), "{model}");
+        // 32,000 rows without a camera: 10,000 listed, the rest counted.
+        assert_eq!(a.without_camera.len(), 10_000, "{model}");
+        assert_eq!(a.unlisted.without_camera, 22_000, "{model}");
+        let report = fs::read_to_string(out_dir.join("report.md")).unwrap();
+        assert!(
+            report.contains("32000 frames (counted, not used)")
+                && report.contains("(22000 more frame ids counted, not listed)"),
+            "{model}: {report}"
+        );
+    }
+    fs::remove_dir_all(&dir).unwrap();
+}

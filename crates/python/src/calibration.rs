@@ -363,7 +363,7 @@ impl Calibration {
         out.set_item("rows", f.frames.rows)?;
         out.set_item("with_camera", f.frames.with_camera)?;
         out.set_item("used", f.frames.used)?;
-        out.set_item("rejected", f.frames.rejected.len())?;
+        out.set_item("rejected", f.frames.rejected_count())?;
         out.set_item(
             "observable",
             format!("{:?}", f.observability.verdict).to_lowercase(),

@@ -5,9 +5,9 @@
 
 use std::fmt::Write as _;
 
-use boresight_telemetry::calibrate::CalibrationRun;
+use boresight_telemetry::calibrate::Frames;
 use boresight_telemetry::calibration::{
-    AberrationFound, FrameNote, ModelKind, ObservableVerdict, StreamsFound,
+    AberrationFound, Calibration, FrameNote, ModelKind, ObservableVerdict, StreamsFound,
 };
 use boresight_telemetry::identify::Identified;
 
@@ -24,6 +24,9 @@ pub enum CalibrationReportError {
     /// No frame had a camera solution.
     #[error("no frame with a camera solution: nothing to plot")]
     NothingToPlot,
+    /// The frames could not be read back (from their temporary file).
+    #[error("reading the calibration's frames back: {0}")]
+    Frames(String),
 }
 
 /// A calibration's `report.md` and figures.
@@ -39,27 +42,31 @@ pub struct CalibrationReport {
 
 /// `report.md` and the figures of `run`, the calibration of the system file `system_name`.
 pub fn calibration_outputs(
-    run: &CalibrationRun,
+    calibration: &Calibration,
+    frames: &Frames,
     system_name: &str,
     identified: Option<&Identified>,
 ) -> Result<CalibrationReport, CalibrationReportError> {
-    if run.frames.is_empty() {
+    if frames.is_empty() {
         return Err(CalibrationReportError::NothingToPlot);
     }
-    let title = format!("{} model", run.calibration.file.model.cli_name());
-    let results = [EstimatorResult::from(run)];
+    let title = format!("{} model", calibration.file.model.cli_name());
+    let results = [EstimatorResult::from(calibration)];
     let parameters_title = format!("{title}: parameters");
     let mut rendered = vec![
-        render(&Against::time(&title, &run.frames)),
-        render(&Against::outer(&title, &run.frames)),
-        render(&Against::inner(&title, &run.frames)),
-        render(&Histogram::new(&title, &run.frames)),
+        render(&Against::time(&title, frames)),
+        render(&Against::outer(&title, frames)),
+        render(&Against::inner(&title, frames)),
+        render(&Histogram::new(&title, frames)),
         render(&ParametersFigure::new(&parameters_title, &results)),
     ];
-    if let Some(orbit) = OrbitPhase::new(&title, &run.frames) {
+    if let Some(orbit) = OrbitPhase::new(&title, frames) {
         rendered.push(render(&orbit));
     }
-    let report = report(run, system_name, &rendered, identified, &results[0]);
+    if let Some(e) = frames.error() {
+        return Err(CalibrationReportError::Frames(e.to_string()));
+    }
+    let report = report(calibration, system_name, &rendered, identified, &results[0]);
     let mut files: Vec<OutputFile> = rendered
         .iter()
         .flat_map(Rendered::files)
@@ -88,8 +95,8 @@ fn plot_title(stem: &str) -> &'static str {
 }
 
 /// The short summary printed on stdout; `elapsed` is the calibration's time, seconds.
-pub fn calibration_summary(run: &CalibrationRun, elapsed: f64) -> String {
-    let f = &run.calibration.file;
+pub fn calibration_summary(calibration: &Calibration, elapsed: f64) -> String {
+    let f = &calibration.file;
     let a = &f.frames;
     let mut o = String::new();
     let _ = writeln!(
@@ -99,11 +106,11 @@ pub fn calibration_summary(run: &CalibrationRun, elapsed: f64) -> String {
         f.model.cli_name(),
         f.telemetry,
         a.rows,
-        f.skipped_rows.len(),
+        f.skipped_rows.len() + f.skipped_rows_unlisted,
         a.with_camera,
         a.used,
-        a.rejected.len(),
-        a.down_weighted.len()
+        a.rejected_count(),
+        a.down_weighted_count()
     );
     for p in &f.parameters {
         let _ = writeln!(
@@ -158,13 +165,13 @@ pub fn calibration_summary(run: &CalibrationRun, elapsed: f64) -> String {
 
 /// `DIR/report.md`.
 fn report(
-    run: &CalibrationRun,
+    calibration: &Calibration,
     system_name: &str,
     plots: &[Rendered],
     identified: Option<&Identified>,
     result: &EstimatorResult,
 ) -> String {
-    let f = &run.calibration.file;
+    let f = &calibration.file;
     let a = &f.frames;
     let mut o = String::new();
     let _ = writeln!(o, "# Calibration: {} model\n", f.model.cli_name());
@@ -176,12 +183,12 @@ fn report(
         system_name,
         f.telemetry,
         a.rows,
-        f.skipped_rows.len(),
+        f.skipped_rows.len() + f.skipped_rows_unlisted,
         a.with_camera,
         a.used,
-        a.rejected.len(),
-        a.down_weighted.len(),
-        a.without_camera.len()
+        a.rejected_count(),
+        a.down_weighted_count(),
+        a.without_camera_count()
     );
     if let Some(id) = identified.filter(|id| id.camera_stream) {
         let _ = writeln!(
@@ -340,12 +347,17 @@ fn report(
     for w in plots.iter().flat_map(|p| &p.warnings) {
         let _ = writeln!(o, "- {w}");
     }
-    notes_section(&mut o, "Rejected frames", &a.rejected);
-    notes_section(&mut o, "Down-weighted frames", &a.down_weighted);
+    notes_section(&mut o, "Rejected frames", &a.rejected, a.unlisted.rejected);
+    notes_section(
+        &mut o,
+        "Down-weighted frames",
+        &a.down_weighted,
+        a.unlisted.down_weighted,
+    );
     let _ = writeln!(
         o,
-        "\n## Frames without a camera solution\n\n{} frames (counted, not used){}",
-        a.without_camera.len(),
+        "\n## Frames without a camera solution\n\n{} frames (counted, not used){}{}",
+        a.without_camera_count(),
         if a.without_camera.is_empty() {
             ".".to_owned()
         } else {
@@ -357,7 +369,8 @@ fn report(
                     .collect::<Vec<_>>()
                     .join(", ")
             )
-        }
+        },
+        unlisted_note(a.unlisted.without_camera, "frame ids")
     );
     let _ = writeln!(o, "\n## Skipped rows\n");
     if f.skipped_rows.is_empty() {
@@ -365,8 +378,13 @@ fn report(
     } else {
         let _ = writeln!(
             o,
-            "{} rows skipped (`--skip-bad-rows`):\n\n| line | column | value | reason |\n|---|---|---|---|",
-            f.skipped_rows.len()
+            "{} rows skipped (`--skip-bad-rows`){}:\n\n| line | column | value | reason |\n|---|---|---|---|",
+            f.skipped_rows.len() + f.skipped_rows_unlisted,
+            if f.skipped_rows_unlisted > 0 {
+                format!("; the first {} listed", f.skipped_rows.len())
+            } else {
+                String::new()
+            }
         );
         for s in &f.skipped_rows {
             let _ = writeln!(
@@ -473,11 +491,20 @@ fn streams_section(o: &mut String, st: &StreamsFound) {
         c.velocity_outside,
         c.velocity_gap
     );
-    notes_section(o, "Skipped frames", &st.skipped_frames);
+    notes_section(o, "Skipped frames", &st.skipped_frames, 0);
     o.push('\n');
 }
 
-fn notes_section(o: &mut String, title: &str, notes: &[FrameNote]) {
+/// The sentence after a list cut at its first entries: empty when none is left out.
+fn unlisted_note(unlisted: usize, what: &str) -> String {
+    if unlisted == 0 {
+        String::new()
+    } else {
+        format!(" ({unlisted} more {what} counted, not listed)")
+    }
+}
+
+fn notes_section(o: &mut String, title: &str, notes: &[FrameNote], unlisted: usize) {
     let _ = writeln!(o, "\n## {title}\n");
     if notes.is_empty() {
         let _ = writeln!(o, "None.");
@@ -485,8 +512,13 @@ fn notes_section(o: &mut String, title: &str, notes: &[FrameNote]) {
     }
     let _ = writeln!(
         o,
-        "{} frames:\n\n| frame_id | line | reason |\n|---|---|---|",
-        notes.len()
+        "{} frames{}:\n\n| frame_id | line | reason |\n|---|---|---|",
+        notes.len() + unlisted,
+        if unlisted > 0 {
+            format!("; the first {} listed", notes.len())
+        } else {
+            String::new()
+        }
     );
     for n in notes {
         let _ = writeln!(o, "| {} | {} | {} |", n.frame_id, n.line, n.reason);
@@ -497,8 +529,7 @@ fn notes_section(o: &mut String, title: &str, notes: &[FrameNote]) {
 mod tests {
     use super::*;
 
-    use boresight_telemetry::calibrate::FrameFit;
-    use boresight_telemetry::calibration::Calibration;
+    use boresight_telemetry::calibrate::{CalibrationRun, FrameFit};
 
     use crate::figure::checks::{check_png, check_svg};
 
@@ -535,7 +566,8 @@ mod tests {
     #[test]
     fn a_calibration_gives_its_report_and_every_figure() {
         let run = example_run();
-        let out = calibration_outputs(&run, "system.ron", None).unwrap();
+        let frames = Frames::from_vec(&run.frames).unwrap();
+        let out = calibration_outputs(&run.calibration, &frames, "system.ron", None).unwrap();
         assert!(out.warnings.is_empty(), "{:?}", out.warnings);
         assert_eq!(out.plots_written, 5);
         let file = |name: &str| {
@@ -580,7 +612,7 @@ mod tests {
             check_svg(&svg, size, &[label]);
             check_png(&file(&format!("{stem}.png")), size);
         }
-        let summary = calibration_summary(&run, 0.5);
+        let summary = calibration_summary(&run.calibration, 0.5);
         assert!(
             summary.contains("calibrated the full model on train.csv"),
             "{summary}"
@@ -599,7 +631,8 @@ mod tests {
                 prediction_arcsec: [8.0 * c - 6.0 * s, -6.0 * c - 8.0 * s, 4.0 * c + 2.0 * s],
             });
         }
-        let out = calibration_outputs(&run, "system.ron", None).unwrap();
+        let frames = Frames::from_vec(&run.frames).unwrap();
+        let out = calibration_outputs(&run.calibration, &frames, "system.ron", None).unwrap();
         assert!(out.warnings.is_empty(), "{:?}", out.warnings);
         assert_eq!(out.plots_written, 6);
         let file = |name: &str| {
@@ -628,7 +661,12 @@ mod tests {
         let mut run = example_run();
         run.frames.clear();
         assert_eq!(
-            calibration_outputs(&run, "system.ron", None),
+            calibration_outputs(
+                &run.calibration,
+                &Frames::from_vec(&run.frames).unwrap(),
+                "system.ron",
+                None
+            ),
             Err(CalibrationReportError::NothingToPlot)
         );
     }

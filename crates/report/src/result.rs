@@ -10,7 +10,7 @@
 //! way.
 
 use boresight_sim::summary::{FullSummary, PaperSummary, Summary, TwoAngleSummary};
-use boresight_telemetry::calibrate::CalibrationRun;
+use boresight_telemetry::calibration::Calibration;
 use boresight_telemetry::calibration::ModelKind;
 
 /// Arcseconds in a degree (the summaries' angles in degrees to the view's arcsec).
@@ -199,9 +199,9 @@ impl From<&FullSummary> for EstimatorResult {
     }
 }
 
-impl From<&CalibrationRun> for EstimatorResult {
-    fn from(run: &CalibrationRun) -> Self {
-        let f = &run.calibration.file;
+impl From<&Calibration> for EstimatorResult {
+    fn from(calibration: &Calibration) -> Self {
+        let f = &calibration.file;
         Self {
             estimator: f.model.into(),
             parameters: f
@@ -215,7 +215,7 @@ impl From<&CalibrationRun> for EstimatorResult {
                 })
                 .collect(),
             frames_used: f.frames.used as u64,
-            down_weighted: f.frames.down_weighted.len() as u64,
+            down_weighted: f.frames.down_weighted_count() as u64,
         }
     }
 }

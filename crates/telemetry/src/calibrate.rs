@@ -9,7 +9,12 @@
 //! rotation vector of `A4 (model A4)^-1`, in camera components (x, y cross-axis; z roll),
 //! arcseconds.
 
+mod frames;
 mod latency;
+#[cfg(test)]
+mod tests;
+
+pub use frames::{Frames, FramesIter};
 
 pub use latency::{
     BREATHING_MIN_ORBITS, LatencyLoop, MOTION_RAD_S, StreamFit, StreamRun, calibrate_streams,
@@ -17,16 +22,16 @@ pub use latency::{
 };
 
 use boresight_calib::{
-    Breathing, CalibError, CalibratedModel, DownWeightReason, DownWeighted, FullModelParams,
-    ModelTerms, Observation, PaperParams, PaperVerdict, TwoAngleParams, Verdict, fit_full_model,
-    paper_estimate, two_angle_estimate,
+    Breathing, CalibError, CalibratedModel, DownWeightReason, DownWeighted, FullModelInput,
+    FullModelParams, ModelTerms, Observation, ObservationSink, PaperInput, PaperParams,
+    PaperVerdict, Records, Storage, TwoAngleInput, TwoAngleParams, Verdict,
 };
 use boresight_frames::ARCSEC_PER_RAD;
 
 use crate::calibration::{
-    Calibration, CalibrationFile, ChainArcsec, FORMAT_VERSION, FrameAccount, FrameNote,
-    GimbalRange, ModelKind, NoiseFound, Observability, Observable, ObservableVerdict, Parameter,
-    ResidualStats, SkippedRow, TermsFound, Unobservable, mounts_wxyz,
+    Calibration, CalibrationFile, ChainArcsec, FORMAT_VERSION, FrameAccount, FrameNote, ModelKind,
+    NoiseFound, Observability, Observable, ObservableVerdict, Parameter, RangeBuilder,
+    ResidualStats, SkippedRow, TermsFound, Unlisted, Unobservable, mounts_wxyz,
 };
 use crate::system::System;
 use crate::telemetry::{BadRow, Telemetry, observations};
@@ -169,6 +174,16 @@ pub struct CalibrationRun {
     pub frames: Vec<FrameFit>,
 }
 
+/// A calibration and its per-frame residuals in a [`Storage`]: what [`CalibrationIntake`]
+/// gives, in memory that does not grow with the frames when the storage spills.
+#[derive(Debug)]
+pub struct StoredRun {
+    /// The calibration (what `calibration.ron` holds).
+    pub calibration: Calibration,
+    /// Every frame with a camera solution, in file order.
+    pub frames: Frames,
+}
+
 /// Why a calibration could not be computed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("{source_name}: {model} calibration: {message}")]
@@ -181,6 +196,12 @@ pub struct CalibrateError {
     pub message: String,
 }
 
+/// Frames listed one by one in a calibration's account (without a camera solution, rejected,
+/// down-weighted), and skipped rows listed: the first `LISTED` of each; the others are
+/// counted (`FrameAccount::unlisted`, `CalibrationFile::skipped_rows_unlisted`), so that the
+/// calibration file and the report do not grow with the rows.
+pub const LISTED: usize = 10_000;
+
 /// What one estimator found, before the common bookkeeping.
 struct Estimate {
     model: CalibratedModel,
@@ -188,11 +209,6 @@ struct Estimate {
     correlations: Option<Vec<Vec<f64>>>,
     observability: Observability,
     variance_factor: Option<f64>,
-    /// `(observation index, weight, reason)` of every frame with weight < 1.
-    notes: Vec<(usize, f64, String)>,
-    /// Per-frame residuals when the estimator gives them (the full model), by observation
-    /// index; others are computed from the model.
-    residuals: Option<Vec<(usize, [f64; 3])>>,
     /// The noise found.
     noise: NoiseFound,
     /// The full model's optional terms, when it had any.
@@ -221,7 +237,8 @@ pub fn calibrate(
 
 /// Calibrates the model of `params` on observations (from any source: the telemetry rows, or
 /// the sensor streams, `crate::streams`); `lines[i]` is the file line of `obs[i]` (for the
-/// frame account), `skipped` the rows the reader skipped.
+/// frame account), `skipped` the rows the reader skipped. Everything in memory: this is
+/// [`CalibrationIntake`] with `Storage::memory()`.
 pub fn calibrate_observations(
     system: &System,
     obs: &[Observation],
@@ -230,117 +247,327 @@ pub fn calibrate_observations(
     source_name: &str,
     params: &CalibrateParams,
 ) -> Result<CalibrationRun, CalibrateError> {
-    let fail = |message: String| CalibrateError {
+    let mut intake = CalibrationIntake::new(system, params, source_name, &Storage::memory());
+    let line = |i: usize| lines.get(i).copied().unwrap_or(0);
+    for (i, o) in obs.iter().enumerate() {
+        intake.push(o, line(i));
+    }
+    let run = intake.calibrate(
+        &mut |each: &mut dyn FnMut(&Observation, u64)| {
+            for (i, o) in obs.iter().enumerate() {
+                each(o, line(i));
+            }
+            Ok(())
+        },
+        skipped,
+        0,
+    )?;
+    let frames = run.frames.to_vec().map_err(|e| CalibrateError {
         source_name: source_name.to_owned(),
         model: params.model.cli_name(),
-        message,
-    };
-    let calib_error = |e: CalibError| -> CalibrateError {
-        match &e {
-            CalibError::InvalidObservation {
-                index,
-                frame_id,
-                field,
-                problem,
-            } => fail(format!(
-                "line {} (frame_id {frame_id}): {field}: {problem}",
-                lines.get(*index).copied().unwrap_or(0)
-            )),
-            _ => fail(e.to_string()),
-        }
-    };
-    let mounts = &system.mounts;
-    let estimate = match params.model {
-        ModelKind::Full => full(
-            &fit_full_model(mounts, obs, &params.full).map_err(calib_error)?,
-            &params.full,
-        ),
-        ModelKind::TwoAngle => {
-            let e = two_angle_estimate(mounts, obs, &params.two_angle).map_err(calib_error)?;
-            let sigmas = e.sigmas();
-            let values = [e.d_alpha, e.d_beta, e.roll];
-            let cov = [0, 1, 2].map(|i| [0, 1, 2].map(|j| e.covariance[(i, j)]));
-            Estimate {
-                model: e.model(mounts),
-                parameters: constant_t_parameters(&values, &sigmas),
-                correlations: correlations(&cov),
-                observability: constant_t_observability(3),
-                variance_factor: Some(e.variance_factor),
-                notes: robust_notes(&e.down_weighted, params.two_angle.robust.huber_k),
-                residuals: None,
-                noise: NoiseFound::from_report(&e.noise),
-                terms: None,
-            }
-        }
-        ModelKind::Paper => {
-            let e = paper_estimate(mounts, obs, &params.paper).map_err(calib_error)?;
-            let kept: Vec<(f64, f64)> = e
-                .per_frame
-                .iter()
-                .filter(|f| f.verdict == PaperVerdict::Kept)
-                .map(|f| (f.d_alpha, f.d_beta))
-                .collect();
-            let threshold = params.paper.first_filter.to_degrees();
-            let k = params.paper.second_filter_k;
-            let notes = e
-                .per_frame
-                .iter()
-                .filter_map(|f| {
-                    let (a, b) = (f.d_alpha.to_degrees(), f.d_beta.to_degrees());
-                    let reason = match f.verdict {
-                        PaperVerdict::Kept => return None,
-                        PaperVerdict::FirstFilter => format!(
-                            "paper first filter: d_alpha' = {a:.4} deg or d_beta' = {b:.4} deg \
-                             beyond {threshold} deg"
-                        ),
-                        PaperVerdict::SecondFilter => format!(
-                            "paper second filter: d_alpha' = {a:.4} deg or d_beta' = {b:.4} deg \
-                             more than {k} sample sigmas from the mean of the other frames"
-                        ),
-                    };
-                    Some((f.index, 0.0, reason))
-                })
-                .collect();
-            Estimate {
-                model: e.model(mounts),
-                parameters: constant_t_parameters(
-                    &[e.misalignment.d_alpha, e.misalignment.d_beta],
-                    &[e.standard_error_alpha, e.standard_error_beta],
-                ),
-                correlations: sample_correlation(&kept),
-                observability: constant_t_observability(2),
-                variance_factor: None,
-                notes,
-                residuals: None,
-                // The paper's estimator weighs nothing: its per-frame angles' sample sigmas
-                // are the scatter of one frame, taken as the jitter (tracker included).
-                noise: NoiseFound {
-                    covariance: "per-frame scatter".into(),
-                    camera_factor: 0.0,
-                    tracker_factor: 0.0,
-                    outer_jitter_arcsec: e.sigma_alpha * ARCSEC_PER_RAD,
-                    inner_jitter_arcsec: e.sigma_beta * ARCSEC_PER_RAD,
-                    jitter_se_arcsec: (None, None),
-                    held: Vec::new(),
-                    sandwich_ratio: Vec::new(),
-                },
-                terms: None,
-            }
-        }
-    };
-    finish(
-        system,
-        obs,
-        lines,
-        skipped,
-        source_name,
-        params.model,
-        estimate,
-    )
-    .map_err(fail)
+        message: e.to_string(),
+    })?;
+    Ok(CalibrationRun {
+        calibration: run.calibration,
+        frames,
+    })
 }
 
-fn full(fit: &boresight_calib::FullModelFit, params: &FullModelParams) -> Estimate {
+/// Hands every observation of a calibration, with its file line, to `each`, in the order
+/// they were pushed into the [`CalibrationIntake`]: the second pass over the data, after the
+/// fit (e.g. the telemetry file read again). An error is a message naming the source.
+pub type SecondPass<'a> = dyn FnMut(&mut dyn FnMut(&Observation, u64)) -> Result<(), String> + 'a;
+
+/// The estimator's input.
+#[derive(Debug)]
+enum Input {
+    Full(Box<FullModelInput>),
+    TwoAngle(TwoAngleInput),
+    Paper(PaperInput),
+}
+
+/// A calibration given its observations one at a time ([`CalibrationIntake::push`]), then
+/// computed with a second pass over them ([`CalibrationIntake::calibrate`]). The estimator's
+/// prepared records, the per-frame outcomes and the per-frame results ([`Frames`]) live in
+/// `storage`; with `Storage::spill_above` nothing held grows with the number of observations
+/// beyond that budget (the lists of the frame account stop at [`LISTED`]).
+#[derive(Debug)]
+pub struct CalibrationIntake<'a> {
+    system: &'a System,
+    params: CalibrateParams,
+    source_name: String,
+    storage: Storage,
+    input: Input,
+    /// The first observation refused (its error, naming its line).
+    refused: Option<CalibrateError>,
+}
+
+/// A per-frame outcome of an estimator, as stored: the observation's index (its bits), the
+/// kind (`KIND_*`), two values of the kind, whether a residual follows, the residual.
+type Outcome = [f64; 8];
+const KIND_HUBER: f64 = 1.0;
+const KIND_REJECTED: f64 = 2.0;
+const KIND_PAPER_KEPT: f64 = 3.0;
+const KIND_PAPER_FIRST: f64 = 4.0;
+const KIND_PAPER_SECOND: f64 = 5.0;
+
+fn down_outcome(d: &DownWeighted, residual: Option<[f64; 3]>) -> Outcome {
+    let (kind, a, b) = match d.reason {
+        DownWeightReason::Huber {
+            scaled_distance,
+            weight,
+        } => (KIND_HUBER, scaled_distance, weight),
+        DownWeightReason::Rejected {
+            scaled_distance,
+            threshold,
+        } => (KIND_REJECTED, scaled_distance, threshold),
+    };
+    outcome(d.index, kind, a, b, residual)
+}
+
+fn outcome(index: usize, kind: f64, a: f64, b: f64, residual: Option<[f64; 3]>) -> Outcome {
+    let r = residual.unwrap_or([0.0; 3]);
+    let has = if residual.is_some() { 1.0 } else { 0.0 };
+    [
+        f64::from_bits(index as u64),
+        kind,
+        a,
+        b,
+        has,
+        r[0],
+        r[1],
+        r[2],
+    ]
+}
+
+impl<'a> CalibrationIntake<'a> {
+    /// An empty intake for the model of `params`; `source_name` names the data in the
+    /// calibration and in errors.
+    pub fn new(
+        system: &'a System,
+        params: &CalibrateParams,
+        source_name: &str,
+        storage: &Storage,
+    ) -> Self {
+        let mounts = &system.mounts;
+        let input = match params.model {
+            ModelKind::Full => Input::Full(Box::new(FullModelInput::new(mounts, storage))),
+            ModelKind::TwoAngle => Input::TwoAngle(TwoAngleInput::new(mounts, storage)),
+            ModelKind::Paper => Input::Paper(PaperInput::new(mounts, storage)),
+        };
+        Self {
+            system,
+            params: *params,
+            source_name: source_name.to_owned(),
+            storage: storage.clone(),
+            input,
+            refused: None,
+        }
+    }
+
+    fn fail(&self, message: String) -> CalibrateError {
+        CalibrateError {
+            source_name: self.source_name.clone(),
+            model: self.params.model.cli_name(),
+            message,
+        }
+    }
+
+    /// Gives the next observation, from file line `line`. The first one the estimator
+    /// refuses (a non-finite or non-unit value, a covariance that is not one) is remembered
+    /// and returned by [`CalibrationIntake::calibrate`]; the others are then not looked at.
+    pub fn push(&mut self, o: &Observation, line: u64) {
+        if self.refused.is_some() {
+            return;
+        }
+        let pushed = match &mut self.input {
+            Input::Full(i) => i.push(o),
+            Input::TwoAngle(i) => i.push(o),
+            Input::Paper(i) => i.push(o),
+        };
+        if let Err(e) = pushed {
+            self.refused = Some(match &e {
+                CalibError::InvalidObservation {
+                    frame_id,
+                    field,
+                    problem,
+                    ..
+                } => self.fail(format!(
+                    "line {line} (frame_id {frame_id}): {field}: {problem}"
+                )),
+                _ => self.fail(e.to_string()),
+            });
+        }
+    }
+
+    /// Observations given so far.
+    pub fn len(&self) -> usize {
+        match &self.input {
+            Input::Full(i) => i.len(),
+            Input::TwoAngle(i) => i.len(),
+            Input::Paper(i) => i.len(),
+        }
+    }
+
+    /// Whether none was given.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Runs the estimator, then the bookkeeping: a second pass over the observations
+    /// (`second_pass`, which must give the same observations in the same order) for the
+    /// residuals, the frame account and the per-frame results. `skipped` are the rows the
+    /// reader skipped that the file lists, `skipped_unlisted` those it only counts.
+    pub fn calibrate(
+        self,
+        second_pass: &mut SecondPass<'_>,
+        skipped: &[BadRow],
+        skipped_unlisted: usize,
+    ) -> Result<StoredRun, CalibrateError> {
+        let total = self.len();
+        let Self {
+            system,
+            params,
+            source_name,
+            storage,
+            input,
+            refused,
+        } = self;
+        if let Some(e) = refused {
+            return Err(e);
+        }
+        let fail = |message: String| CalibrateError {
+            source_name: source_name.clone(),
+            model: params.model.cli_name(),
+            message,
+        };
+        let calib_error = |e: CalibError| fail(e.to_string());
+        let params = &params;
+        let mounts = &system.mounts;
+        let mut outcomes = storage.records::<Outcome>("calibration frame outcomes");
+        let mut stored: Result<(), CalibError> = Ok(());
+        let mut put = |o: Outcome| {
+            if stored.is_ok() {
+                stored = outcomes.push(o);
+            }
+        };
+        let estimate = match input {
+            Input::Full(input) => {
+                let fit = (*input)
+                    .fit_each(&params.full, &mut |r, d| {
+                        let o = match d {
+                            Some(d) => down_outcome(&d, Some(r.residual_arcsec)),
+                            None => outcome(r.index, 0.0, 0.0, 0.0, Some(r.residual_arcsec)),
+                        };
+                        put(o);
+                    })
+                    .map_err(calib_error)?;
+                full(&fit)
+            }
+            Input::TwoAngle(input) => {
+                let e = input
+                    .estimate_each(&params.two_angle, &mut |d| put(down_outcome(&d, None)))
+                    .map_err(calib_error)?;
+                let sigmas = e.sigmas();
+                let values = [e.d_alpha, e.d_beta, e.roll];
+                let cov = [0, 1, 2].map(|i| [0, 1, 2].map(|j| e.covariance[(i, j)]));
+                Estimate {
+                    model: e.model(mounts),
+                    parameters: constant_t_parameters(&values, &sigmas),
+                    correlations: correlations(&cov),
+                    observability: constant_t_observability(3),
+                    variance_factor: Some(e.variance_factor),
+                    noise: NoiseFound::from_report(&e.noise),
+                    terms: None,
+                }
+            }
+            Input::Paper(input) => {
+                let e = input
+                    .estimate_each(&params.paper, &mut |f| {
+                        let kind = match f.verdict {
+                            PaperVerdict::Kept => KIND_PAPER_KEPT,
+                            PaperVerdict::FirstFilter => KIND_PAPER_FIRST,
+                            PaperVerdict::SecondFilter => KIND_PAPER_SECOND,
+                        };
+                        put(outcome(f.index, kind, f.d_alpha, f.d_beta, None));
+                    })
+                    .map_err(calib_error)?;
+                stored.clone().map_err(calib_error)?;
+                Estimate {
+                    model: e.model(mounts),
+                    parameters: constant_t_parameters(
+                        &[e.misalignment.d_alpha, e.misalignment.d_beta],
+                        &[e.standard_error_alpha, e.standard_error_beta],
+                    ),
+                    correlations: kept_correlation(&mut outcomes).map_err(calib_error)?,
+                    observability: constant_t_observability(2),
+                    variance_factor: None,
+                    // The paper's estimator weighs nothing: its per-frame angles' sample
+                    // sigmas are the scatter of one frame, taken as the jitter (tracker
+                    // included).
+                    noise: NoiseFound {
+                        covariance: "per-frame scatter".into(),
+                        camera_factor: 0.0,
+                        tracker_factor: 0.0,
+                        outer_jitter_arcsec: e.sigma_alpha * ARCSEC_PER_RAD,
+                        inner_jitter_arcsec: e.sigma_beta * ARCSEC_PER_RAD,
+                        jitter_se_arcsec: (None, None),
+                        held: Vec::new(),
+                        sandwich_ratio: Vec::new(),
+                    },
+                    terms: None,
+                }
+            }
+        };
+        stored.map_err(calib_error)?;
+        let book = Bookkeeping {
+            system,
+            params,
+            storage: &storage,
+            source_name: &source_name,
+            expected: total,
+        };
+        book.finish(
+            second_pass,
+            &mut outcomes,
+            skipped,
+            skipped_unlisted,
+            estimate,
+        )
+        .map_err(fail)
+    }
+}
+
+/// The sample correlation of the paper's kept frames' angles, as a 2 x 2 matrix (two passes
+/// over the outcomes: the means, then the sums).
+fn kept_correlation(outcomes: &mut Records<Outcome>) -> Result<Option<Vec<Vec<f64>>>, CalibError> {
+    let mut n = 0usize;
+    outcomes.for_each(|o| {
+        n += usize::from(o[1] == KIND_PAPER_KEPT);
+        Ok(())
+    })?;
+    let n = n as f64;
+    let (mut ma, mut mb) = (0.0, 0.0);
+    outcomes.for_each(|o| {
+        if o[1] == KIND_PAPER_KEPT {
+            (ma, mb) = (ma + o[2] / n, mb + o[3] / n);
+        }
+        Ok(())
+    })?;
+    let (mut saa, mut sbb, mut sab) = (0.0, 0.0, 0.0);
+    outcomes.for_each(|o| {
+        if o[1] == KIND_PAPER_KEPT {
+            let (a, b) = (o[2], o[3]);
+            saa += (a - ma) * (a - ma);
+            sbb += (b - mb) * (b - mb);
+            sab += (a - ma) * (b - mb);
+        }
+        Ok(())
+    })?;
+    Ok(correlations(&[[saa, sab], [sab, sbb]]))
+}
+
+fn full(fit: &boresight_calib::FullModelFit) -> Estimate {
     let parameters = fit
         .names
         .iter()
@@ -389,13 +616,6 @@ fn full(fit: &boresight_calib::FullModelFit, params: &FullModelParams) -> Estima
             .filter(|c: &Vec<Vec<f64>>| c.iter().flatten().all(|v| v.is_finite())),
         observability,
         variance_factor: Some(fit.variance_factor),
-        notes: robust_notes(&fit.down_weighted, params.robust.huber_k),
-        residuals: Some(
-            fit.residuals
-                .iter()
-                .map(|r| (r.index, r.residual_arcsec))
-                .collect(),
-        ),
         noise: NoiseFound::from_report(&fit.noise),
         terms: TermsFound::from_fit(fit),
     }
@@ -438,178 +658,256 @@ fn correlations<const N: usize>(cov: &[[f64; N]; N]) -> Option<Vec<Vec<f64>>> {
     c.iter().flatten().all(|v| v.is_finite()).then_some(c)
 }
 
-/// The sample correlation of pairs, as a 2 x 2 matrix.
-fn sample_correlation(pairs: &[(f64, f64)]) -> Option<Vec<Vec<f64>>> {
-    let n = pairs.len() as f64;
-    let (ma, mb) = pairs
-        .iter()
-        .fold((0.0, 0.0), |(a, b), p| (a + p.0 / n, b + p.1 / n));
-    let (mut saa, mut sbb, mut sab) = (0.0, 0.0, 0.0);
-    for &(a, b) in pairs {
-        saa += (a - ma) * (a - ma);
-        sbb += (b - mb) * (b - mb);
-        sab += (a - ma) * (b - mb);
-    }
-    correlations(&[[saa, sab], [sab, sbb]])
-}
-
-fn robust_notes(down: &[DownWeighted], huber_k: f64) -> Vec<(usize, f64, String)> {
-    down.iter()
-        .map(|d| match d.reason {
-            DownWeightReason::Huber {
-                scaled_distance,
-                weight,
-            } => (
-                d.index,
-                weight,
-                format!(
-                    "Huber weight {weight:.3}: scaled Mahalanobis distance {scaled_distance:.2} \
-                     beyond {huber_k}"
-                ),
+/// The reason written for a frame of outcome `o` that counted for less than a full weight,
+/// with its weight; `None` for a frame with its full weight.
+fn note_of(o: &Outcome, params: &CalibrateParams) -> Option<(f64, String)> {
+    let (a, b) = (o[2], o[3]);
+    let huber_k = match params.model {
+        ModelKind::Full => params.full.robust.huber_k,
+        _ => params.two_angle.robust.huber_k,
+    };
+    let (da, db) = (a.to_degrees(), b.to_degrees());
+    Some(match o[1] {
+        KIND_HUBER => (
+            b,
+            format!("Huber weight {b:.3}: scaled Mahalanobis distance {a:.2} beyond {huber_k}"),
+        ),
+        KIND_REJECTED => (
+            0.0,
+            format!("rejected: scaled Mahalanobis distance {a:.2} beyond {b}"),
+        ),
+        KIND_PAPER_FIRST => (
+            0.0,
+            format!(
+                "paper first filter: d_alpha' = {da:.4} deg or d_beta' = {db:.4} deg beyond {} \
+                 deg",
+                params.paper.first_filter.to_degrees()
             ),
-            DownWeightReason::Rejected {
-                scaled_distance,
-                threshold,
-            } => (
-                d.index,
-                0.0,
-                format!(
-                    "rejected: scaled Mahalanobis distance {scaled_distance:.2} beyond \
-                     {threshold}"
-                ),
+        ),
+        KIND_PAPER_SECOND => (
+            0.0,
+            format!(
+                "paper second filter: d_alpha' = {da:.4} deg or d_beta' = {db:.4} deg more \
+                 than {} sample sigmas from the mean of the other frames",
+                params.paper.second_filter_k
             ),
-        })
-        .collect()
-}
-
-/// The common bookkeeping: residuals, the frame account, the file.
-fn finish(
-    system: &System,
-    rows: &[Observation],
-    lines: &[u64],
-    skipped: &[BadRow],
-    source_name: &str,
-    kind: ModelKind,
-    e: Estimate,
-) -> Result<CalibrationRun, String> {
-    let line = |i: usize| lines.get(i).copied().unwrap_or(0);
-    let mut weights = vec![1.0; rows.len()];
-    for n in &e.notes {
-        if let Some(w) = weights.get_mut(n.0) {
-            *w = n.1;
-        }
-    }
-    let mut given = vec![None; rows.len()];
-    for (i, r) in e.residuals.iter().flatten() {
-        if let Some(slot) = given.get_mut(*i) {
-            *slot = Some(*r);
-        }
-    }
-    let mut frames = Vec::new();
-    for (index, (row, given)) in rows.iter().zip(given).enumerate() {
-        let Some(camera) = row.camera.map(|c| c.attitude) else {
-            continue;
-        };
-        let residual_arcsec = given.unwrap_or_else(|| {
-            let predicted = e.model.predict_at(&row.tracker, &row.angles);
-            let v = (camera * predicted.inverse()).rotation_vector() * ARCSEC_PER_RAD;
-            [v.x, v.y, v.z]
-        });
-        let breathing = e
-            .model
-            .orbit_phase(row.time_s)
-            .zip(
-                e.model
-                    .breathing_part(&row.tracker, &row.angles, row.time_s, row.motion.as_ref()),
-            )
-            .map(|(phase, v)| FrameBreathing {
-                orbit_phase_deg: 360.0 * phase,
-                prediction_arcsec: [v.x, v.y, v.z].map(|c| c * ARCSEC_PER_RAD),
-            });
-        frames.push(FrameFit {
-            frame_id: row.frame_id,
-            line: line(index),
-            time_s: row.time_s,
-            outer_deg: row.angles.outer().to_degrees(),
-            inner_deg: row.angles.inner().to_degrees(),
-            residual_arcsec,
-            weight: weights.get(index).copied().unwrap_or(1.0),
-            breathing,
-        });
-    }
-    let used: Vec<&FrameFit> = frames.iter().filter(|f| f.weight > 0.0).collect();
-    let n = used.len().max(1) as f64;
-    let mean_sq = |k: usize| {
-        used.iter()
-            .map(|f| f.residual_arcsec[k].powi(2))
-            .sum::<f64>()
-            / n
-    };
-    let bore = |f: &FrameFit| f.residual_arcsec[0].hypot(f.residual_arcsec[1]);
-    let residuals = ResidualStats {
-        rms_arcsec: (mean_sq(0).sqrt(), mean_sq(1).sqrt(), mean_sq(2).sqrt()),
-        boresight_rms_arcsec: (mean_sq(0) + mean_sq(1)).sqrt(),
-        boresight_max_arcsec: used.iter().map(|f| bore(f)).fold(0.0, f64::max),
-        variance_factor: e.variance_factor,
-    };
-    let note = |index: usize, reason: &str| FrameNote {
-        frame_id: rows.get(index).map_or(0, |r| r.frame_id),
-        line: line(index),
-        reason: reason.to_owned(),
-    };
-    let mut notes = e.notes.clone();
-    notes.sort_by_key(|n| n.0);
-    let account = FrameAccount {
-        rows: rows.len(),
-        with_camera: frames.len(),
-        used: used.len(),
-        without_camera: rows
-            .iter()
-            .filter(|r| r.camera.is_none())
-            .map(|r| r.frame_id)
-            .collect(),
-        rejected: notes
-            .iter()
-            .filter(|n| n.1 <= 0.0)
-            .map(|n| note(n.0, &n.2))
-            .collect(),
-        down_weighted: notes
-            .iter()
-            .filter(|n| n.1 > 0.0)
-            .map(|n| note(n.0, &n.2))
-            .collect(),
-    };
-    let (tracker_to_body, body_to_gimbal_base) = mounts_wxyz(&system.mounts);
-    let file = CalibrationFile {
-        format_version: FORMAT_VERSION,
-        model: kind,
-        telemetry: source_name.to_owned(),
-        tracker_to_body,
-        body_to_gimbal_base,
-        chain: ChainArcsec::from_chain(&e.model.chain),
-        parameters: e.parameters,
-        correlations: e.correlations,
-        observability: e.observability,
-        residuals,
-        frames: account,
-        gimbal_range: GimbalRange::from_angles(used.iter().map(|f| (f.outer_deg, f.inner_deg))),
-        skipped_rows: skipped
-            .iter()
-            .map(|b| SkippedRow {
-                line: b.line,
-                column: b.column.clone(),
-                value: b.value.clone(),
-                reason: b.reason.clone(),
-            })
-            .collect(),
-        noise: Some(e.noise),
-        terms: e.terms,
-        streams: None,
-    };
-    let calibration = Calibration::new(file, source_name, "")
-        .map_err(|e| format!("the estimate is not a valid calibration: {}", e.message))?;
-    Ok(CalibrationRun {
-        calibration,
-        frames,
+        ),
+        _ => return None,
     })
+}
+
+/// What the bookkeeping pass needs besides the data.
+struct Bookkeeping<'a> {
+    system: &'a System,
+    params: &'a CalibrateParams,
+    storage: &'a Storage,
+    source_name: &'a str,
+    /// Observations given to the estimator: the second pass must give as many.
+    expected: usize,
+}
+
+/// Reads a store of outcomes in order, one at a time.
+struct Cursor<'a> {
+    outcomes: &'a mut Records<Outcome>,
+    chunk: Vec<Outcome>,
+    next: usize,
+    at: usize,
+}
+
+impl Cursor<'_> {
+    /// The next outcome if it is of observation `index` (the outcomes come in the order of
+    /// the observations).
+    fn take(&mut self, index: usize) -> Result<Option<Outcome>, CalibError> {
+        if self.at == self.chunk.len() {
+            self.outcomes.read_chunk(self.next, &mut self.chunk)?;
+            self.next += self.chunk.len();
+            self.at = 0;
+        }
+        match self.chunk.get(self.at) {
+            Some(o) if o[0].to_bits() == index as u64 => {
+                self.at += 1;
+                Ok(Some(*o))
+            }
+            _ => Ok(None),
+        }
+    }
+
+    /// Whether every outcome was taken.
+    fn done(&mut self) -> Result<bool, CalibError> {
+        Ok(self.take(usize::MAX)?.is_none() && self.at == self.chunk.len())
+    }
+}
+
+impl Bookkeeping<'_> {
+    /// The common bookkeeping, in one pass over the observations: residuals, the frame
+    /// account, the file.
+    fn finish(
+        &self,
+        second_pass: &mut SecondPass<'_>,
+        outcomes: &mut Records<Outcome>,
+        skipped: &[BadRow],
+        skipped_unlisted: usize,
+        e: Estimate,
+    ) -> Result<StoredRun, String> {
+        let mut frames = Frames::new(self.storage);
+        let mut cursor = Cursor {
+            outcomes,
+            chunk: Vec::new(),
+            next: 0,
+            at: 0,
+        };
+        let mut account = FrameAccount {
+            rows: 0,
+            with_camera: 0,
+            used: 0,
+            without_camera: Vec::new(),
+            rejected: Vec::new(),
+            down_weighted: Vec::new(),
+            unlisted: Unlisted::default(),
+        };
+        // Sums as `Iterator::sum` starts them (-0.0), in frame order.
+        let mut sum_sq = [-0.0f64; 3];
+        let mut boresight_max = 0.0f64;
+        let mut range = RangeBuilder::default();
+        let mut error: Option<String> = None;
+        let mut index = 0usize;
+        second_pass(&mut |row: &Observation, line: u64| {
+            if error.is_some() {
+                return;
+            }
+            let i = index;
+            index += 1;
+            account.rows += 1;
+            let Some(camera) = row.camera.map(|c| c.attitude) else {
+                if account.without_camera.len() < LISTED {
+                    account.without_camera.push(row.frame_id);
+                } else {
+                    account.unlisted.without_camera += 1;
+                }
+                return;
+            };
+            let o = match cursor.take(i) {
+                Ok(o) => o,
+                Err(err) => {
+                    error = Some(err.to_string());
+                    return;
+                }
+            };
+            let note = o.as_ref().and_then(|o| note_of(o, self.params));
+            let weight = note.as_ref().map_or(1.0, |n| n.0);
+            let given = o.filter(|o| o[4] != 0.0).map(|o| [o[5], o[6], o[7]]);
+            let residual_arcsec = given.unwrap_or_else(|| {
+                let predicted = e.model.predict_at(&row.tracker, &row.angles);
+                let v = (camera * predicted.inverse()).rotation_vector() * ARCSEC_PER_RAD;
+                [v.x, v.y, v.z]
+            });
+            let breathing = e
+                .model
+                .orbit_phase(row.time_s)
+                .zip(e.model.breathing_part(
+                    &row.tracker,
+                    &row.angles,
+                    row.time_s,
+                    row.motion.as_ref(),
+                ))
+                .map(|(phase, v)| FrameBreathing {
+                    orbit_phase_deg: 360.0 * phase,
+                    prediction_arcsec: [v.x, v.y, v.z].map(|c| c * ARCSEC_PER_RAD),
+                });
+            let fit = FrameFit {
+                frame_id: row.frame_id,
+                line,
+                time_s: row.time_s,
+                outer_deg: row.angles.outer().to_degrees(),
+                inner_deg: row.angles.inner().to_degrees(),
+                residual_arcsec,
+                weight,
+                breathing,
+            };
+            if let Err(err) = frames.push(&fit) {
+                error = Some(err.to_string());
+                return;
+            }
+            account.with_camera += 1;
+            if weight > 0.0 {
+                account.used += 1;
+                for (s, r) in sum_sq.iter_mut().zip(residual_arcsec) {
+                    *s += r.powi(2);
+                }
+                boresight_max = boresight_max.max(residual_arcsec[0].hypot(residual_arcsec[1]));
+                range.push(fit.outer_deg, fit.inner_deg);
+            }
+            if let Some((w, reason)) = note {
+                let (list, unlisted) = if w <= 0.0 {
+                    (&mut account.rejected, &mut account.unlisted.rejected)
+                } else {
+                    (
+                        &mut account.down_weighted,
+                        &mut account.unlisted.down_weighted,
+                    )
+                };
+                if list.len() < LISTED {
+                    list.push(FrameNote {
+                        frame_id: row.frame_id,
+                        line,
+                        reason,
+                    });
+                } else {
+                    *unlisted += 1;
+                }
+            }
+        })?;
+        if let Some(err) = error {
+            return Err(err);
+        }
+        if index != self.expected || !cursor.done().map_err(|e| e.to_string())? {
+            return Err(format!(
+                "the second pass over the data gave {index} observations, not the {} of the \
+                 first (did the file change?)",
+                self.expected
+            ));
+        }
+        let n = account.used.max(1) as f64;
+        let mean_sq = |k: usize| sum_sq[k] / n;
+        let residuals = ResidualStats {
+            rms_arcsec: (mean_sq(0).sqrt(), mean_sq(1).sqrt(), mean_sq(2).sqrt()),
+            boresight_rms_arcsec: (mean_sq(0) + mean_sq(1)).sqrt(),
+            boresight_max_arcsec: boresight_max,
+            variance_factor: e.variance_factor,
+        };
+        let (tracker_to_body, body_to_gimbal_base) = mounts_wxyz(&self.system.mounts);
+        let file = CalibrationFile {
+            format_version: FORMAT_VERSION,
+            model: self.params.model,
+            telemetry: self.source_name.to_owned(),
+            tracker_to_body,
+            body_to_gimbal_base,
+            chain: ChainArcsec::from_chain(&e.model.chain),
+            parameters: e.parameters,
+            correlations: e.correlations,
+            observability: e.observability,
+            residuals,
+            frames: account,
+            gimbal_range: range.finish(),
+            skipped_rows: skipped
+                .iter()
+                .map(|b| SkippedRow {
+                    line: b.line,
+                    column: b.column.clone(),
+                    value: b.value.clone(),
+                    reason: b.reason.clone(),
+                })
+                .collect(),
+            skipped_rows_unlisted: skipped_unlisted,
+            noise: Some(e.noise),
+            terms: e.terms,
+            streams: None,
+        };
+        let calibration = Calibration::new(file, self.source_name, "")
+            .map_err(|e| format!("the estimate is not a valid calibration: {}", e.message))?;
+        Ok(StoredRun {
+            calibration,
+            frames,
+        })
+    }
 }

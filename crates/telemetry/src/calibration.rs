@@ -54,9 +54,9 @@ pub use file::{
     AberrationFound, CalibrationFile, ChainArcsec, FORMAT_VERSION, FrameAccount, FrameNote,
     ModelKind, NoiseFound, Observability, Observable, ObservableVerdict, OffsetLoop, OffsetStep,
     Parameter, ResidualStats, SkipCounts, SkippedRow, StreamsFound, TermParameter, TermsFound,
-    Unobservable, Wxyz, mounts_wxyz,
+    Unlisted, Unobservable, Wxyz, mounts_wxyz,
 };
-pub use range::{GimbalRange, RANGE_MARGIN_DEG};
+pub use range::{GimbalRange, RANGE_MARGIN_DEG, RangeBuilder};
 
 use boresight_calib::{
     CalibratedModel, NoiseComponents, ParameterCovariance, PredictionUncertainty,

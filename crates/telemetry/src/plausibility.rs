@@ -61,11 +61,11 @@ pub fn assess(file: &CalibrationFile, gate: &Gate) -> Vec<String> {
         ));
     }
     let with_camera = file.frames.with_camera.max(1);
-    let rejected = file.frames.rejected.len() as f64 / with_camera as f64;
+    let rejected = file.frames.rejected_count() as f64 / with_camera as f64;
     if rejected > gate.max_rejected_fraction {
         out.push(format!(
             "{} of {} frames rejected ({:.0} %; plausible: at most {:.0} %)",
-            file.frames.rejected.len(),
+            file.frames.rejected_count(),
             file.frames.with_camera,
             100.0 * rejected,
             100.0 * gate.max_rejected_fraction

@@ -19,7 +19,7 @@
 //! earlier than the row before. With `skip_bad_rows` such rows are listed in
 //! [`Telemetry::skipped`] instead; no row is dropped without a trace.
 
-use std::collections::HashSet;
+use std::collections::BTreeMap;
 use std::fmt::{self, Write as _};
 use std::io::{self, Read, Write};
 
@@ -175,13 +175,58 @@ pub struct Telemetry {
     pub has_sigmas: bool,
 }
 
-/// Reads a telemetry CSV. `system` gives the encoder ranges.
+/// Reads a telemetry CSV. `system` gives the encoder ranges. Holds every row: see
+/// [`for_each_row`] for a file of any length.
 pub fn read_telemetry(
     reader: impl Read,
     source_name: &str,
     system: &System,
     skip_bad_rows: bool,
 ) -> Result<Telemetry, TelemetryError> {
+    let mut rows = Vec::new();
+    let read = for_each_row(
+        reader,
+        source_name,
+        system,
+        skip_bad_rows,
+        usize::MAX,
+        |row| {
+            rows.push(row);
+        },
+    )?;
+    Ok(Telemetry {
+        rows,
+        skipped: read.skipped,
+        has_sigmas: read.has_sigmas,
+    })
+}
+
+/// What [`for_each_row`] read besides the rows.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct RowsRead {
+    /// Good rows handed out.
+    pub rows: usize,
+    /// The first skipped rows (at most the `listed` asked for), with their reasons.
+    pub skipped: Vec<BadRow>,
+    /// Rows skipped in all (listed or not).
+    pub skipped_count: usize,
+    /// Whether the file carried the sigma columns.
+    pub has_sigmas: bool,
+}
+
+/// Reads a telemetry CSV row by row, handing each good row to `each` in file order (what
+/// [`read_telemetry`] collects), in memory that does not grow with the rows: the rows are not
+/// held, the skipped rows are listed up to `listed` and counted beyond, and the `frame_id`s
+/// seen are held as runs of consecutive ids (one run for ids that count up by one, as
+/// exported telemetry's do; one per id only for ids in no order).
+pub fn for_each_row(
+    reader: impl Read,
+    source_name: &str,
+    system: &System,
+    skip_bad_rows: bool,
+    listed: usize,
+    mut each: impl FnMut(TelemetryRow),
+) -> Result<RowsRead, TelemetryError> {
     let mut csv = csv::ReaderBuilder::new()
         .comment(Some(b'#'))
         .flexible(true)
@@ -200,11 +245,17 @@ pub fn read_telemetry(
         line: header_line,
         message,
     })?;
-    let mut out = Telemetry {
+    let mut out = RowsRead {
         has_sigmas: columns.sigmas.is_some(),
-        ..Telemetry::default()
+        ..RowsRead::default()
     };
-    let mut seen = HashSet::new();
+    let skip = |out: &mut RowsRead, bad: BadRow| {
+        out.skipped_count += 1;
+        if out.skipped.len() < listed {
+            out.skipped.push(bad);
+        }
+    };
+    let mut seen = IdRuns::default();
     let mut last_time = f64::NEG_INFINITY;
     let mut record = csv::StringRecord::new();
     loop {
@@ -223,7 +274,7 @@ pub fn read_telemetry(
                     reason: format!("unreadable row: {e}"),
                 };
                 if skip_bad_rows {
-                    out.skipped.push(bad);
+                    skip(&mut out, bad);
                     continue;
                 }
                 return Err(TelemetryError::Row(bad));
@@ -236,13 +287,80 @@ pub fn read_telemetry(
             Ok(row) => {
                 seen.insert(row.frame_id);
                 last_time = row.time_s;
-                out.rows.push(row);
+                out.rows += 1;
+                each(row);
             }
-            Err(bad) if skip_bad_rows => out.skipped.push(bad),
+            Err(bad) if skip_bad_rows => skip(&mut out, bad),
             Err(bad) => return Err(TelemetryError::Row(bad)),
         }
     }
     Ok(out)
+}
+
+/// The `frame_id`s seen, as runs of consecutive ids `start -> end` (inclusive), merged as
+/// they touch: a set whose size is the number of runs, not of ids.
+#[derive(Debug, Default)]
+struct IdRuns(BTreeMap<u64, u64>);
+
+impl IdRuns {
+    fn contains(&self, id: u64) -> bool {
+        self.0
+            .range(..=id)
+            .next_back()
+            .is_some_and(|(_, &end)| id <= end)
+    }
+
+    /// Adds `id` (not yet in the set).
+    fn insert(&mut self, id: u64) {
+        let before = self
+            .0
+            .range(..id)
+            .next_back()
+            .filter(|(_, end)| end.checked_add(1) == Some(id))
+            .map(|(&start, _)| start);
+        let after = id
+            .checked_add(1)
+            .and_then(|next| self.0.get(&next).copied().map(|end| (next, end)));
+        match (before, after) {
+            (Some(start), Some((next, end))) => {
+                self.0.remove(&next);
+                self.0.insert(start, end);
+            }
+            (Some(start), None) => {
+                self.0.insert(start, id);
+            }
+            (None, Some((next, end))) => {
+                self.0.remove(&next);
+                self.0.insert(id, end);
+            }
+            (None, None) => {
+                self.0.insert(id, id);
+            }
+        }
+    }
+}
+
+/// The observation of one row (see [`observations`]).
+pub fn observation(r: &TelemetryRow, system: &System) -> Observation {
+    let rad = |s: [f64; 3]| s.map(|v| v / ARCSEC_PER_RAD);
+    let tracker_cov = covariance_from_sigmas(rad(r
+        .tracker_sigma_arcsec
+        .unwrap_or(system.tracker_sigma_arcsec)));
+    let camera = r.camera.map(|attitude| CameraSolution {
+        attitude,
+        cov: r.camera_covariance(system.camera_sigma_arcsec),
+    });
+    Observation {
+        motion: None,
+        time_s: r.time_s,
+        frame_id: r.frame_id,
+        tracker: r.tracker,
+        tracker_cov,
+        // Finite: checked when read.
+        angles: GimbalAngles::new(r.outer_deg.to_radians(), r.inner_deg.to_radians())
+            .unwrap_or(GimbalAngles::zero()),
+        camera,
+    }
 }
 
 /// The line of a file's header record (`read`: the position of the first record, if any),
@@ -323,7 +441,7 @@ impl Columns {
         line: u64,
         source_name: &str,
         system: &System,
-        seen: &HashSet<u64>,
+        seen: &IdRuns,
         last_time: f64,
     ) -> Result<TelemetryRow, BadRow> {
         let bad = |column: &str, value: &str, reason: String| BadRow {
@@ -365,7 +483,7 @@ impl Columns {
                 "expected a non-negative integer".into(),
             )
         })?;
-        if seen.contains(&frame_id) {
+        if seen.contains(frame_id) {
             return Err(bad("frame_id", id_text, "repeated frame_id".into()));
         }
         if time_s < last_time {
@@ -516,29 +634,7 @@ impl Columns {
 
 /// The calibration observations of telemetry rows; rows without sigmas take the system's.
 pub fn observations(rows: &[TelemetryRow], system: &System) -> Vec<Observation> {
-    let rad = |s: [f64; 3]| s.map(|v| v / ARCSEC_PER_RAD);
-    rows.iter()
-        .map(|r| {
-            let tracker_cov = covariance_from_sigmas(rad(r
-                .tracker_sigma_arcsec
-                .unwrap_or(system.tracker_sigma_arcsec)));
-            let camera = r.camera.map(|attitude| CameraSolution {
-                attitude,
-                cov: r.camera_covariance(system.camera_sigma_arcsec),
-            });
-            Observation {
-                motion: None,
-                time_s: r.time_s,
-                frame_id: r.frame_id,
-                tracker: r.tracker,
-                tracker_cov,
-                // Finite: checked when read.
-                angles: GimbalAngles::new(r.outer_deg.to_radians(), r.inner_deg.to_radians())
-                    .unwrap_or(GimbalAngles::zero()),
-                camera,
-            }
-        })
-        .collect()
+    rows.iter().map(|r| observation(r, system)).collect()
 }
 
 /// Which optional column groups a written telemetry file has.

@@ -18,7 +18,7 @@ use super::{
 use crate::noise::{
     CovarianceMethod, NoiseModel, NoiseReport, Sandwich, sandwich_overrules, sigma_ratios,
 };
-use crate::store::{PerFrame, Store};
+use crate::store::Store;
 use crate::terms::Layout;
 use crate::{CalibError, CalibratedModel, DownWeighted};
 
@@ -45,7 +45,7 @@ pub(super) fn finish(
     at: Solution,
     params: &FullModelParams,
     solver: &mut Solver,
-    per_frame: PerFrame,
+    each: &mut dyn FnMut(FrameResidual, Option<DownWeighted>),
 ) -> Result<FullModelFit, CalibError> {
     let Solution {
         p,
@@ -69,8 +69,6 @@ pub(super) fn finish(
     // The normal matrix's diagonal gives the columns' scales of the decomposition.
     let mut normal = Normal::new(n);
     let mut jw = Jac::zeros(n);
-    let mut residuals = Vec::new();
-    let mut down_weighted = Vec::new();
     let mut frames_down_weighted = 0;
     let (mut chi2, mut used, mut sum_sq) = (0.0, 0usize, Vector3::zeros());
     let (mut outer, mut inner) = (
@@ -84,26 +82,25 @@ pub(super) fn finish(
             let w = params.robust.weight(weighing_distance, scale);
             let d = e.rw.norm();
             stacked.push(&(&jw * w.sqrt()));
-            if per_frame == PerFrame::Keep {
-                residuals.push(FrameResidual {
+            let down = params.robust.reason_for_weight(d, scale, w).map(|reason| {
+                frames_down_weighted += 1;
+                DownWeighted {
+                    index: f.index as usize,
+                    frame_id: f.frame_id,
+                    reason,
+                }
+            });
+            each(
+                FrameResidual {
                     index: f.index as usize,
                     frame_id: f.frame_id,
                     time_s: f.time_s,
                     residual_arcsec: [0, 1, 2].map(|k| e.r[k] * ARCSEC_PER_RAD),
                     mahalanobis: d,
                     weight: w,
-                });
-            }
-            if let Some(reason) = params.robust.reason_for_weight(d, scale, w) {
-                frames_down_weighted += 1;
-                if per_frame == PerFrame::Keep {
-                    down_weighted.push(DownWeighted {
-                        index: f.index as usize,
-                        frame_id: f.frame_id,
-                        reason,
-                    });
-                }
-            }
+                },
+                down,
+            );
             if w > 0.0 {
                 used += 1;
                 chi2 += w * d * d;
@@ -218,8 +215,8 @@ pub(super) fn finish(
         noise,
         robust_scale: scale,
         rms_residual_arcsec: rms,
-        residuals,
-        down_weighted,
+        residuals: Vec::new(),
+        down_weighted: Vec::new(),
         frames_total,
         frames_with_camera,
         frames_without_camera,

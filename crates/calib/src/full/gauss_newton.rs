@@ -15,7 +15,7 @@ use crate::noise::{
 use crate::robust::{median_of_store, scale_of_median};
 use crate::store::{PerFrame, Store};
 use crate::terms::{Layout, TermValues};
-use crate::{CalibError, RobustParams};
+use crate::{CalibError, DownWeighted, FrameResidual, RobustParams};
 
 /// Weighted cost at `p`, the weights of the distances in `distances` under `scale`; `None`
 /// when a covariance fails.
@@ -207,9 +207,40 @@ impl FullModelInput {
     /// in diversity give a `Deficient` verdict, not an error. With [`PerFrame::CountOnly`] the residuals, down-weighted
     /// frames and frames without a camera are counted, not listed.
     pub fn fit(
+        self,
+        params: &FullModelParams,
+        per_frame: PerFrame,
+    ) -> Result<FullModelFit, CalibError> {
+        let (mut residuals, mut down_weighted) = (Vec::new(), Vec::new());
+        let keep = per_frame == PerFrame::Keep;
+        let mut fit = self.fit_inner(params, per_frame, &mut |r, d| {
+            if keep {
+                residuals.push(r);
+                down_weighted.extend(d);
+            }
+        })?;
+        fit.residuals = residuals;
+        fit.down_weighted = down_weighted;
+        Ok(fit)
+    }
+
+    /// [`FullModelInput::fit`] with [`PerFrame::CountOnly`], handing each frame with a camera
+    /// solution to `each` instead, in the order of the observations: its residual at the
+    /// solution and, when it counted for less than a full weight, why. What a caller that
+    /// writes the frames out as they come needs, in bounded memory.
+    pub fn fit_each(
+        self,
+        params: &FullModelParams,
+        each: &mut dyn FnMut(FrameResidual, Option<DownWeighted>),
+    ) -> Result<FullModelFit, CalibError> {
+        self.fit_inner(params, PerFrame::CountOnly, each)
+    }
+
+    fn fit_inner(
         mut self,
         params: &FullModelParams,
         per_frame: PerFrame,
+        each: &mut dyn FnMut(FrameResidual, Option<DownWeighted>),
     ) -> Result<FullModelFit, CalibError> {
         params.robust.check()?;
         params.terms.check()?;
@@ -341,7 +372,7 @@ impl FullModelInput {
             at_solution,
             params,
             &mut solver,
-            per_frame,
+            each,
         )
     }
 }

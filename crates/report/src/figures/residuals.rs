@@ -4,7 +4,8 @@
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use boresight_telemetry::calibrate::FrameFit;
+use boresight_calib::median_in_passes;
+use boresight_telemetry::calibrate::{FrameFit, Frames};
 
 use crate::figure::{
     AXIS_DESC_SIZE, BLUE_C, CAPTION_SIZE, DrawResult, Figure, GREEN_C, LABEL_SIZE, ORANGE_C, RED_C,
@@ -39,27 +40,32 @@ const AXES: [&str; 3] = [
 /// Frames beyond this many robust sigmas of a panel are not drawn (the caption counts them).
 const CLIP_SIGMAS: f64 = 8.0;
 
-/// A robust range for one axis of the used frames: median +- CLIP_SIGMAS x 1.4826 MAD, at
-/// least +-1 arcsec.
-fn robust_range(frames: &[FrameFit], k: usize) -> (f64, f64) {
-    let mut v: Vec<f64> = frames
-        .iter()
-        .filter(|f| f.weight > 0.0)
-        .map(|f| f.residual_arcsec[k])
-        .collect();
-    if v.is_empty() {
-        v = frames.iter().map(|f| f.residual_arcsec[k]).collect();
-    }
-    robust_range_of(v)
+/// Values a robust range's medians hold in memory: beyond, they are found in passes over
+/// the frames (`boresight_calib::median_in_passes`), exact either way.
+const MEDIAN_KEYS: usize = 1 << 20;
+
+/// A robust range for one axis of the used frames (of all frames when none is used): median
+/// +- CLIP_SIGMAS x 1.4826 MAD, at least +-1 arcsec.
+fn robust_range(frames: &Frames, k: usize) -> (f64, f64) {
+    let used = frames.iter().filter(|f| f.weight > 0.0).count();
+    let keep = move |f: &FrameFit| used == 0 || f.weight > 0.0;
+    let n = if used == 0 { frames.len() } else { used };
+    robust_range_of(n, |each| {
+        frames
+            .iter()
+            .filter(keep)
+            .for_each(|f| each(f.residual_arcsec[k]));
+    })
 }
 
-/// Median +- CLIP_SIGMAS x 1.4826 MAD of `v`, at least +-1 arcsec.
-fn robust_range_of(mut v: Vec<f64>) -> (f64, f64) {
-    v.sort_by(f64::total_cmp);
-    let median = v.get(v.len() / 2).copied().unwrap_or(0.0);
-    let mut dev: Vec<f64> = v.iter().map(|x| (x - median).abs()).collect();
-    dev.sort_by(f64::total_cmp);
-    let mad = dev.get(dev.len() / 2).copied().unwrap_or(0.0);
+/// Median +- CLIP_SIGMAS x 1.4826 MAD of the `n` values each call of `pass` gives (the upper
+/// middle element of the sorted values, and of their distances from it), at least +-1 arcsec.
+fn robust_range_of(n: usize, pass: impl Fn(&mut dyn FnMut(f64))) -> (f64, f64) {
+    let or_zero = |m: f64| if m.is_nan() && n == 0 { 0.0 } else { m };
+    let median = or_zero(median_in_passes(n, MEDIAN_KEYS, |each| pass(each)));
+    let mad = or_zero(median_in_passes(n, MEDIAN_KEYS, |each| {
+        pass(&mut |x| each((x - median).abs()));
+    }));
     let half = (CLIP_SIGMAS * 1.4826 * mad).max(1.0);
     (median - half, median + half)
 }
@@ -71,16 +77,16 @@ pub struct Against<'a> {
     title: String,
     x_desc: &'static str,
     x: fn(&FrameFit) -> f64,
-    frames: &'a [FrameFit],
+    frames: &'a Frames,
 }
 
 impl<'a> Against<'a> {
     /// Against time (`residuals_time`).
-    pub fn time(title: &str, frames: &'a [FrameFit]) -> Self {
+    pub fn time(title: &str, frames: &'a Frames) -> Self {
         Self::new("residuals_time", title, "time (s)", |f| f.time_s, frames)
     }
     /// Against the outer encoder angle (`residuals_outer`).
-    pub fn outer(title: &str, frames: &'a [FrameFit]) -> Self {
+    pub fn outer(title: &str, frames: &'a Frames) -> Self {
         Self::new(
             "residuals_outer",
             title,
@@ -90,7 +96,7 @@ impl<'a> Against<'a> {
         )
     }
     /// Against the inner encoder angle (`residuals_inner`).
-    pub fn inner(title: &str, frames: &'a [FrameFit]) -> Self {
+    pub fn inner(title: &str, frames: &'a Frames) -> Self {
         Self::new(
             "residuals_inner",
             title,
@@ -104,7 +110,7 @@ impl<'a> Against<'a> {
         title: &str,
         x_desc: &'static str,
         x: fn(&FrameFit) -> f64,
-        frames: &'a [FrameFit],
+        frames: &'a Frames,
     ) -> Self {
         Self {
             stem,
@@ -140,8 +146,8 @@ impl Figure for Against<'_> {
             text(TITLE_SIZE),
         )?;
         let (mut xlo, mut xhi) = (f64::INFINITY, f64::NEG_INFINITY);
-        for f in self.frames {
-            let x = (self.x)(f);
+        for f in self.frames.iter() {
+            let x = (self.x)(&f);
             xlo = xlo.min(x);
             xhi = xhi.max(x);
         }
@@ -186,8 +192,8 @@ impl Figure for Against<'_> {
                 self.frames
                     .iter()
                     .step_by(step)
-                    .filter(move |f| keep(f))
-                    .map(|f| ((self.x)(f), f.residual_arcsec[k]))
+                    .filter(keep)
+                    .map(|f| ((self.x)(&f), f.residual_arcsec[k]))
                     .filter(|(_, y)| (lo..=hi).contains(y))
                     .collect::<Vec<_>>()
             };
@@ -233,12 +239,12 @@ impl Figure for Against<'_> {
 #[derive(Debug)]
 pub struct OrbitPhase<'a> {
     title: String,
-    frames: &'a [FrameFit],
+    frames: &'a Frames,
 }
 
 impl<'a> OrbitPhase<'a> {
     /// The figure of `frames`, titled `title`; `None` when no frame has a breathing part.
-    pub fn new(title: &str, frames: &'a [FrameFit]) -> Option<Self> {
+    pub fn new(title: &str, frames: &'a Frames) -> Option<Self> {
         frames.iter().any(|f| f.breathing.is_some()).then(|| Self {
             title: title.to_owned(),
             frames,
@@ -280,7 +286,13 @@ impl Figure for OrbitPhase<'_> {
         )?;
         for (k, panel) in root.split_evenly((3, 1)).iter().enumerate() {
             // A robust range over both series.
-            let (lo, hi) = robust_range_of(self.points(k).flat_map(|(_, a, b)| [a, b]).collect());
+            let n = 2 * self.points(k).count();
+            let (lo, hi) = robust_range_of(n, |each| {
+                self.points(k).for_each(|(_, a, b)| {
+                    each(a);
+                    each(b);
+                });
+            });
             let mut chart = ChartBuilder::on(panel)
                 .caption(AXES[k], text(CAPTION_SIZE))
                 .margin(10)
@@ -341,12 +353,12 @@ impl Figure for OrbitPhase<'_> {
 #[derive(Debug)]
 pub struct Histogram<'a> {
     title: String,
-    frames: &'a [FrameFit],
+    frames: &'a Frames,
 }
 
 impl<'a> Histogram<'a> {
     /// The histograms of `frames`, titled `title`.
-    pub fn new(title: &str, frames: &'a [FrameFit]) -> Self {
+    pub fn new(title: &str, frames: &'a Frames) -> Self {
         Self {
             title: title.to_owned(),
             frames,

@@ -154,22 +154,24 @@ impl Calibration {
                 ),
             ));
         }
-        if f.without_camera.len() != f.rows - f.with_camera {
+        if f.without_camera_count() != f.rows - f.with_camera {
             return Err(fail(
                 "without_camera",
                 format!(
-                    "{} frame ids listed, expected rows - with_camera = {}",
+                    "{} frame ids listed and {} counted, expected rows - with_camera = {}",
                     f.without_camera.len(),
+                    f.unlisted.without_camera,
                     f.rows - f.with_camera
                 ),
             ));
         }
-        if f.rejected.len() > f.with_camera - f.used {
+        if f.rejected_count() > f.with_camera - f.used {
             return Err(fail(
                 "rejected",
                 format!(
-                    "{} frames listed, at most with_camera - used = {}",
+                    "{} frames listed and {} counted, at most with_camera - used = {}",
                     f.rejected.len(),
+                    f.unlisted.rejected,
                     f.with_camera - f.used
                 ),
             ));

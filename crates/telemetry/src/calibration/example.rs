@@ -74,6 +74,7 @@ impl Calibration {
                     line: 5,
                     reason: "Huber weight 0.8".into(),
                 }],
+                unlisted: Default::default(),
             },
             gimbal_range: Some(GimbalRange {
                 outer_deg: (-90.0, 89.75),
@@ -85,6 +86,7 @@ impl Calibration {
                 value: "abc".into(),
                 reason: "expected a number".into(),
             }],
+            skipped_rows_unlisted: 0,
             noise: Some(NoiseFound {
                 covariance: "components".into(),
                 camera_factor: 1.02,

@@ -186,6 +186,51 @@ pub struct FrameAccount {
     pub rejected: Vec<FrameNote>,
     /// Frames used with less than a full weight, with the reason.
     pub down_weighted: Vec<FrameNote>,
+    /// Frames beyond the first 10,000 of each list above: counted, not listed (absent when
+    /// every frame is listed).
+    #[serde(default, skip_serializing_if = "Unlisted::is_empty")]
+    pub unlisted: Unlisted,
+}
+
+/// The frames of a [`FrameAccount`] counted but not listed: each list holds its first 10,000
+/// (`boresight_telemetry::calibrate::LISTED`), so that a file of 10^7 rows does not make a
+/// calibration file of 10^7 entries.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Unlisted {
+    /// Rows without a camera solution beyond those in `without_camera`.
+    #[serde(default)]
+    pub without_camera: usize,
+    /// Rejected frames beyond those in `rejected`.
+    #[serde(default)]
+    pub rejected: usize,
+    /// Down-weighted frames beyond those in `down_weighted`.
+    #[serde(default)]
+    pub down_weighted: usize,
+}
+
+impl Unlisted {
+    /// Whether every frame is listed.
+    pub fn is_empty(&self) -> bool {
+        *self == Self::default()
+    }
+}
+
+impl FrameAccount {
+    /// Rows without a camera solution, listed or not.
+    pub fn without_camera_count(&self) -> usize {
+        self.without_camera.len() + self.unlisted.without_camera
+    }
+
+    /// Rejected frames, listed or not.
+    pub fn rejected_count(&self) -> usize {
+        self.rejected.len() + self.unlisted.rejected
+    }
+
+    /// Down-weighted frames, listed or not.
+    pub fn down_weighted_count(&self) -> usize {
+        self.down_weighted.len() + self.unlisted.down_weighted
+    }
 }
 
 /// A telemetry row skipped by `--skip-bad-rows`.
@@ -233,8 +278,11 @@ pub struct CalibrationFile {
     /// versions: their predictions cannot say which poses are extrapolated).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gimbal_range: Option<GimbalRange>,
-    /// Rows skipped as bad, with their reasons.
+    /// Rows skipped as bad, with their reasons (the first 10,000).
     pub skipped_rows: Vec<SkippedRow>,
+    /// Rows skipped beyond those listed in `skipped_rows` (absent when 0).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub skipped_rows_unlisted: usize,
     /// The noise the calibration found, which the predictions' sigmas use (absent from files
     /// of earlier versions: the predictions then have the parameters' and the tracker's part
     /// only).
@@ -559,4 +607,8 @@ pub fn mounts_wxyz(mounts: &Mounts) -> (Wxyz, Wxyz) {
         tuple4(mounts.tracker_to_body.to_wxyz()),
         tuple4(mounts.body_to_gimbal_base.to_wxyz()),
     )
+}
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
 }

@@ -71,6 +71,139 @@ impl GimbalRange {
     }
 }
 
+/// [`GimbalRange::from_angles`] of readings given one at a time, in memory that does not grow
+/// with them: the readings are held up to [`ArcBuilder::HELD`] per axis (the range is then
+/// exactly `from_angles`'), beyond in 65,536 bins of the circle (each bin's extremes). The
+/// widest gap between readings is then found between bins, which is exact whenever it is
+/// wider than a bin (0.0055 deg); readings that leave no such gap give the plain minimum and
+/// maximum.
+#[derive(Debug, Default)]
+pub struct RangeBuilder {
+    outer: ArcBuilder,
+    inner: ArcBuilder,
+}
+
+impl RangeBuilder {
+    /// Adds a reading `(outer_deg, inner_deg)`.
+    pub fn push(&mut self, outer_deg: f64, inner_deg: f64) {
+        self.outer.push(outer_deg);
+        self.inner.push(inner_deg);
+    }
+
+    /// The range of the readings given (see [`GimbalRange::from_angles`]).
+    pub fn finish(self) -> Option<GimbalRange> {
+        Some(GimbalRange {
+            outer_deg: self.outer.finish()?,
+            inner_deg: self.inner.finish()?,
+        })
+    }
+}
+
+/// One axis of a [`RangeBuilder`].
+#[derive(Debug, Default)]
+struct ArcBuilder {
+    held: Vec<f64>,
+    /// Beyond [`ArcBuilder::HELD`] readings: per bin of the circle, the least reading on the
+    /// circle (with the reading as given) and the greatest.
+    bins: Option<Vec<Bin>>,
+    lo: f64,
+    hi: f64,
+    count: usize,
+    finite: bool,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Bin {
+    least: f64,
+    least_given: f64,
+    greatest: f64,
+}
+
+const BINS: usize = 1 << 16;
+
+impl ArcBuilder {
+    /// Readings held before the bins take over.
+    const HELD: usize = 1 << 20;
+
+    fn push(&mut self, v: f64) {
+        if self.count == 0 {
+            (self.lo, self.hi, self.finite) = (f64::INFINITY, f64::NEG_INFINITY, true);
+        }
+        self.count += 1;
+        self.finite &= v.is_finite();
+        self.lo = self.lo.min(v);
+        self.hi = self.hi.max(v);
+        if self.bins.is_none() {
+            if self.held.len() < Self::HELD {
+                self.held.push(v);
+                return;
+            }
+            let mut bins = vec![
+                Bin {
+                    least: f64::INFINITY,
+                    least_given: 0.0,
+                    greatest: f64::NEG_INFINITY,
+                };
+                BINS
+            ];
+            for &h in &self.held {
+                Self::bin(&mut bins, h);
+            }
+            self.held = Vec::new();
+            self.bins = Some(bins);
+        }
+        if let Some(bins) = &mut self.bins {
+            Self::bin(bins, v);
+        }
+    }
+
+    fn bin(bins: &mut [Bin], v: f64) {
+        if !v.is_finite() {
+            return;
+        }
+        let c = v.rem_euclid(360.0);
+        let k = ((c / 360.0 * BINS as f64) as usize).min(BINS - 1);
+        let b = &mut bins[k];
+        // The first of equal readings on the circle, as the sort in `arc` keeps it.
+        if c < b.least {
+            b.least = c;
+            b.least_given = v;
+        }
+        b.greatest = b.greatest.max(c);
+    }
+
+    fn finish(self) -> Option<(f64, f64)> {
+        let Some(bins) = self.bins else {
+            return arc(&self.held);
+        };
+        if !self.finite {
+            return None;
+        }
+        let (lo, hi) = (self.lo, self.hi);
+        if hi - lo >= 360.0 {
+            return Some((lo, hi));
+        }
+        let occupied: Vec<&Bin> = bins.iter().filter(|b| b.least.is_finite()).collect();
+        let last = occupied.last()?.greatest;
+        let (mut gap, mut after) = (f64::NEG_INFINITY, 0);
+        for (k, b) in occupied.iter().enumerate() {
+            let before = if k == 0 {
+                last - 360.0
+            } else {
+                occupied[k - 1].greatest
+            };
+            if b.least - before > gap {
+                (gap, after) = (b.least - before, k);
+            }
+        }
+        if gap <= 360.0 - (hi - lo) + 1e-9 || gap < 360.0 / BINS as f64 {
+            return Some((lo, hi));
+        }
+        let from = occupied[after].least_given;
+        Some((from, from + (360.0 - gap)))
+    }
+}
+
 /// The smallest arc holding every angle, `(from, to)` with `from` a reading as given; the
 /// plain minimum and maximum unless another gap is wider than the one across their seam.
 fn arc(values: &[f64]) -> Option<(f64, f64)> {
@@ -124,6 +257,29 @@ fn beyond((from, to): (f64, f64), angle: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_binned_range_of_many_readings_is_the_held_one() {
+        // More readings than are held: the bins must find the same arc as `arc` on them all,
+        // for a plain range, one across 0 and one across 180 (exact: the arc's ends are
+        // readings, and its widest gap is wider than a bin).
+        let n = ArcBuilder::HELD + 1000;
+        let cases: [fn(usize) -> f64; 3] = [
+            |i| -30.0 + 90.0 * ((i * 7919) % 100_003) as f64 / 100_003.0,
+            |i| (350.0 + 20.0 * ((i * 7919) % 100_003) as f64 / 100_003.0) % 360.0,
+            |i| {
+                let v = 170.0 + 20.0 * ((i * 7919) % 100_003) as f64 / 100_003.0;
+                if v > 180.0 { v - 360.0 } else { v }
+            },
+        ];
+        for (c, f) in cases.iter().enumerate() {
+            let values: Vec<f64> = (0..n).map(f).collect();
+            let mut b = ArcBuilder::default();
+            values.iter().for_each(|&v| b.push(v));
+            assert!(b.bins.is_some(), "case {c}: the bins must have taken over");
+            assert_eq!(b.finish(), arc(&values), "case {c}");
+        }
+    }
 
     #[test]
     fn the_arc_is_the_plain_range_unless_the_readings_cross_the_seam() {
