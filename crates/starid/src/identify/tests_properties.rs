@@ -294,6 +294,7 @@ fn the_sigmas_of_a_solution_are_those_of_its_covariance() {
         basis: Basis::Verified,
         false_match_probability: None,
         residual_rms_rad: 0.0,
+        residual_chi2: 0.0,
         noise_scale: 1.0,
         predicted_bright: 0,
         unseen_bright: 0,
