@@ -50,6 +50,10 @@ fn system_values_of_wrong_meaning_are_refused_by_field_or_read_exactly() {
             -180.0,
             180.0,
             360.0,
+            360.000_000_1,
+            -360.0,
+            -360.5,
+            190.0,
             -std::f64::consts::PI,
             std::f64::consts::PI,
         ]),
@@ -74,7 +78,9 @@ fn system_values_of_wrong_meaning_are_refused_by_field_or_read_exactly() {
     let rule = |v: &[Vec<f64>]| {
         first_bad(v, |i, x| match i {
             0 | 1 => unit_within(x, 1e-6),
-            2 | 3 => finite(x) && x[0] < x[1],
+            2 | 3 => {
+                finite(x) && x[0] < x[1] && x[0] >= -360.0 && x[1] <= 360.0 && x[1] - x[0] <= 360.0
+            }
             4 | 5 => x.iter().all(|s| s.is_finite() && *s > 0.0),
             6 | 7 => unit_within(x, 1e-3),
             8 => (1.5..=100.0).contains(&x[0]),

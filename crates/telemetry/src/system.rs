@@ -270,10 +270,20 @@ impl System {
             ("outer_range_deg", file.outer_range_deg),
             ("inner_range_deg", file.inner_range_deg),
         ] {
-            if !(min.is_finite() && max.is_finite() && min < max) {
+            // Encoder angles: a range within one turn either way, at most one turn wide.
+            if !(min.is_finite()
+                && max.is_finite()
+                && min < max
+                && min >= -360.0
+                && max <= 360.0
+                && max - min <= 360.0)
+            {
                 return Err(fail(
                     field,
-                    format!("expected (min, max) degrees with min < max, found ({min}, {max})"),
+                    format!(
+                        "expected (min, max) degrees with -360 <= min < max <= 360 and max - min \
+                         <= 360, found ({min}, {max})"
+                    ),
                 ));
             }
         }
