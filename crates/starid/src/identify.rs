@@ -90,6 +90,11 @@ pub struct SolverParams {
     /// Risk: with 4 or more stars the unmatched centroids are not explained, so only the
     /// predicted-but-unseen test and the uniqueness of the interpretation guard it.
     pub accept_unverified_unique: bool,
+    /// The given sigmas are the measured noise (the pooled second pass of
+    /// [`identify_batch`]): a frame solved at them whose residuals are within their 99 %
+    /// chi-square quantile keeps their covariance, not the residuals' chance estimate.
+    /// Default false (the residuals' estimate scales the covariance when above 1).
+    pub noise_known: bool,
     /// The centroid noise is searched: the frame is tried with the given sigmas, then with
     /// them multiplied by `noise_step`, `noise_step^2`, ... up to `max_noise_scale` (default
     /// 2.5 and 10: with the CLI's 0.1 px, the levels 0.1, 0.25, 0.625 and 1 px). The first
@@ -133,6 +138,7 @@ impl Default for SolverParams {
             max_hypotheses: 200,
             max_stars: 200,
             accept_unverified_unique: false,
+            noise_known: false,
             noise_step: 2.5,
             max_noise_scale: 10.0,
             unseen_miss_probability: 0.2,

@@ -192,6 +192,7 @@ pub fn identify_batch(
     };
     let second = SolverParams {
         max_noise_scale: (params.max_noise_scale / pooled.scale).max(1.0),
+        noise_known: true,
         ..params
     };
     let mut solver = Solver::new(db, second).map_err(|source| BatchError { frame: 0, source })?;

@@ -782,6 +782,11 @@ impl<'db> Solver<'db> {
             .ok_or_else(|| record(self, Rejection::NotUnique))
     }
 
+    /// Degrees of freedom of the residuals of `self.matches` (`2 n - 3`, at least 1).
+    fn dof(&self) -> f64 {
+        (2 * self.matches.len()).saturating_sub(3).max(1) as f64
+    }
+
     /// The attitude, its covariance and the chi-square per degree of freedom of the residuals
     /// (`2 n - 3` degrees of freedom) from `self.matches`.
     fn solve_matches(
@@ -824,7 +829,15 @@ impl<'db> Solver<'db> {
         (predicted_bright, unseen_bright): (usize, usize),
     ) -> Option<Solution> {
         let (q, covariance, s2) = self.solve_matches(stars)?;
-        let inflation = s2.max(1.0);
+        // With the noise known (`noise_known`, the pooled second pass) and the frame at its
+        // given sigmas, residuals within their 99 % chi-square quantile are chance: the
+        // covariance stays that of the known noise. Otherwise the residuals' estimate.
+        let consistent = s2 <= chi2_quantile(self.dof(), 2.326) / self.dof();
+        let inflation = if self.params.noise_known && scale == 1.0 && consistent {
+            1.0
+        } else {
+            s2.max(1.0)
+        };
         let mut sum = 0.0;
         let mut chi2 = 0.0;
         for &(m, c) in &self.matches {

@@ -8,6 +8,7 @@ use rand_distr::{Distribution, StandardNormal};
 
 use super::super::tests::{SIGMA, database, observe_noisy, random_attitude, sky};
 use super::*;
+use crate::identify::Solver;
 use boresight_frames::{Camera, Icrs, Rotation, UnitVector};
 
 /// A chi-square draw with `dof` degrees of freedom, times `s2`.
@@ -130,5 +131,59 @@ fn a_batch_identified_at_the_pooled_noise_has_an_honest_covariance() {
     assert!(
         b_alone >= 5 && n_pooled > n_alone,
         "alone: {b_alone} of {n_alone} beyond 3 sigma, pooled {n_pooled} identified"
+    );
+}
+
+#[test]
+fn with_the_noise_known_chance_residuals_keep_the_known_covariance() {
+    // Oracle: frames simulated at exactly the given sigma. A frame whose residuals are above
+    // their mean by chance (chi-square per degree of freedom in (1, 2], well within the 99 %
+    // quantile for 5 or more degrees of freedom) keeps the given sigmas' covariance
+    // (noise_scale exactly 1) when the noise is known, and is inflated when it is not; the
+    // known-noise covariance still holds the errors (fewer than 1 % beyond 3 sigma).
+    let stars = sky(4000, 1);
+    let db = database(&stars);
+    let mut rng = ChaCha8Rng::seed_from_u64(25);
+    let known = SolverParams {
+        noise_known: true,
+        ..SolverParams::default()
+    };
+    let mut with = Solver::new(&db, known).unwrap();
+    let mut without = Solver::new(&db, SolverParams::default()).unwrap();
+    let z = UnitVector::<Camera>::from_unit_unchecked(Vector3::z());
+    let (mut chance, mut identified, mut beyond) = (0usize, 0usize, 0usize);
+    for _ in 0..600 {
+        let truth = random_attitude(&mut rng);
+        let (measured, _) = observe_noisy(&stars, &truth, &mut rng, SIGMA, SIGMA);
+        if measured.len() < 4 {
+            continue;
+        }
+        let a = with.identify(&measured, None).unwrap();
+        let b = without.identify(&measured, None).unwrap();
+        let (Some(sa), Some(sb)) = (a.identified(), b.identified()) else {
+            continue;
+        };
+        identified += 1;
+        let q = Rotation::<Icrs, Camera>::from_quaternion_unchecked(truth);
+        let err = sa
+            .attitude
+            .inverse()
+            .apply(&z)
+            .angle_to(&q.inverse().apply(&z));
+        if err > 3.0 * sa.boresight_sigma_rad() {
+            beyond += 1;
+        }
+        let dof = (2 * sa.matched.len() - 3) as f64;
+        let per_dof = sa.residual_chi2 / dof;
+        if dof >= 5.0 && per_dof > 1.0 && per_dof <= 2.0 && sa.matched == sb.matched {
+            chance += 1;
+            assert_eq!(sa.noise_scale, 1.0, "known: chi2/dof {per_dof}");
+            assert!(sb.noise_scale > 1.0, "unknown: chi2/dof {per_dof}");
+        }
+    }
+    assert!(chance >= 20, "{chance} frames with chance residuals");
+    assert!(
+        beyond * 100 < identified,
+        "{beyond} of {identified} beyond 3 sigma"
     );
 }
