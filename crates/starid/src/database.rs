@@ -417,21 +417,15 @@ impl Database {
         sorted_sides: [f64; 3],
         half_width_rad: f64,
         scratch: &mut TriangleScratch,
-        mut visit: impl FnMut(u32),
+        visit: impl FnMut(u32),
     ) {
-        let query = [
-            sorted_sides[0] as f32,
-            sorted_sides[1] as f32,
-            sorted_sides[2] as f32,
-        ];
-        // Widen by two f32 ulps of the largest coordinate so rounding never drops an edge case.
-        let radius = half_width_rad as f32 + 2.0 * f32::EPSILON * query[2].abs();
-        let _ =
-            self.tree
-                .visit_within_until(query, radius, &mut scratch.keys_examined, &mut |id| {
-                    visit(id);
-                    std::ops::ControlFlow::Continue(())
-                });
+        let _ = self.visit_triangles_near_at_most(
+            sorted_sides,
+            half_width_rad,
+            usize::MAX,
+            scratch,
+            visit,
+        );
     }
 
     /// [`Self::visit_triangles_near`] with at most `max` triangles: returns `false`, having
@@ -446,7 +440,7 @@ impl Database {
         mut visit: impl FnMut(u32),
     ) -> bool {
         let query = sorted_sides.map(|s| s as f32);
-        // As visit_triangles_near.
+        // Widen by two f32 ulps of the largest coordinate so rounding never drops an edge case.
         let radius = half_width_rad as f32 + 2.0 * f32::EPSILON * query[2].abs();
         let mut seen = 0usize;
         self.tree

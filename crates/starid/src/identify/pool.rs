@@ -169,50 +169,55 @@ pub fn identify_batch(
     frames: &[BatchFrame],
     pool: bool,
 ) -> Result<BatchResult, BatchError> {
+    let (mut identifications, mut seconds) = identify_pass(db, params, frames, 1.0)?;
+    let mut noise = NoisePool::new();
+    for id in &identifications {
+        noise.add(id);
+    }
+    let pooled = if pool { noise.estimate() } else { None };
+    if let Some(pooled) = pooled {
+        let second = SolverParams {
+            max_noise_scale: (params.max_noise_scale / pooled.scale).max(1.0),
+            noise_known: true,
+            ..params
+        };
+        let (again, more) = identify_pass(db, second, frames, pooled.scale)?;
+        identifications = again;
+        for (t, dt) in seconds.iter_mut().zip(more) {
+            *t += dt;
+        }
+    }
+    Ok(BatchResult {
+        identifications,
+        seconds,
+        pooled,
+    })
+}
+
+/// One pass over `frames` with every star's sigma multiplied by `factor`: the identifications
+/// and the seconds each took.
+fn identify_pass(
+    db: &Database,
+    params: SolverParams,
+    frames: &[BatchFrame],
+    factor: f64,
+) -> Result<(Vec<Identification>, Vec<f64>), BatchError> {
     let mut solver = Solver::new(db, params).map_err(|source| BatchError { frame: 0, source })?;
     let mut identifications = Vec::with_capacity(frames.len());
     let mut seconds = Vec::with_capacity(frames.len());
-    let mut noise = NoisePool::new();
-    for (frame, f) in frames.iter().enumerate() {
-        let start = Instant::now();
-        let id = solver
-            .identify(&f.stars, f.prior.as_ref())
-            .map_err(|source| BatchError { frame, source })?;
-        seconds.push(start.elapsed().as_secs_f64());
-        noise.add(&id);
-        identifications.push(id);
-    }
-    let pooled = if pool { noise.estimate() } else { None };
-    let Some(pooled) = pooled else {
-        return Ok(BatchResult {
-            identifications,
-            seconds,
-            pooled: None,
-        });
-    };
-    let second = SolverParams {
-        max_noise_scale: (params.max_noise_scale / pooled.scale).max(1.0),
-        noise_known: true,
-        ..params
-    };
-    let mut solver = Solver::new(db, second).map_err(|source| BatchError { frame: 0, source })?;
     let mut scaled = Vec::new();
     for (frame, f) in frames.iter().enumerate() {
         scaled.clear();
         scaled.extend(f.stars.iter().map(|s| MeasuredStar {
-            sigma_rad: s.sigma_rad * pooled.scale,
+            sigma_rad: s.sigma_rad * factor,
             ..*s
         }));
         let start = Instant::now();
         let id = solver
             .identify(&scaled, f.prior.as_ref())
             .map_err(|source| BatchError { frame, source })?;
-        seconds[frame] += start.elapsed().as_secs_f64();
-        identifications[frame] = id;
+        seconds.push(start.elapsed().as_secs_f64());
+        identifications.push(id);
     }
-    Ok(BatchResult {
-        identifications,
-        seconds,
-        pooled: Some(pooled),
-    })
+    Ok((identifications, seconds))
 }
