@@ -11,7 +11,8 @@
 # them, then scripts/peers_score.py writes OUT_DIR/report.md (the tables and every miss).
 # Files already in OUT_DIR (frames, databases) are reused; delete OUT_DIR to start over.
 # Environment: PEERS_DIR (setup_env.sh's default ~/.cache/boresight-bench), N (frames per scenario, default 1000),
-# BORESIGHT (the binary; default: built here with cargo build --release).
+# BORESIGHT (the binary; default: built here with cargo build --release), SEED_OFFSET (added to
+# every scenario's seed, default 0: fresh frames of the same scenarios).
 set -euo pipefail
 BENCH="$(cd "${1:?usage: peers.sh BENCH_DIR OUT_DIR}" && pwd)"
 OUT="${2:?usage: peers.sh BENCH_DIR OUT_DIR}"
@@ -37,6 +38,7 @@ base5 5 0.1 0 18005"
 { date -u; uptime; nproc; "$PY" -c 'import tetra3rs; print("tetra3rs", tetra3rs.__version__)'; } \
     > "$OUT/machine.txt"
 while read -r name fov noise false seed; do
+    seed=$((seed + ${SEED_OFFSET:-0}))
     frames="$OUT/$name.frames.json"
     [ -f "$frames" ] || "$PY" "$BENCH/make_frames.py" --n "$N" --fov "$fov" --width 1024 \
         --height 1024 --mag 6.5 --noise "$noise" --false-stars "$false" --seed "$seed" \

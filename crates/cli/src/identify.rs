@@ -172,7 +172,7 @@ pub(crate) fn accuracy(id: &Identification, sigma_px: f64) -> Option<Accuracy> {
 /// The reason of an unsolved frame, with the work done and the closest candidate.
 pub(crate) fn reason(id: &Identification, params: &SolverParams) -> Option<Reason> {
     let d = &id.diagnostics;
-    let message = match &id.outcome {
+    let mut message = match &id.outcome {
         Outcome::Solved(_) => return None,
         Outcome::Undetermined(s) => format!(
             "the stars are identified but the attitude misses the stated accuracy: boresight \
@@ -198,6 +198,14 @@ pub(crate) fn reason(id: &Identification, params: &SolverParams) -> Option<Reaso
             candidates.len()
         ),
     };
+    if d.budget_spent && matches!(id.outcome, Outcome::NoMatch | Outcome::Ambiguous { .. }) {
+        message.push_str(&format!(
+            "; the search stopped when the frame's work budget was spent ({} catalogue \
+             triangles walked, {} match tests; docs/starid.md): the tolerances (--sigma-px, \
+             --scale-sigma) are too wide to identify this frame",
+            d.tree_candidates, d.match_tests
+        ));
+    }
     Some(Reason {
         message,
         stars_used: Some(d.stars_used),

@@ -251,6 +251,63 @@ fn scenario_values_outside_their_ranges_are_refused_before_any_work() {
     }
 }
 
+/// The per-frame work budget through the CLI (issue 15): frames of 200 centroids, uniform
+/// over a 20 degree field (nothing to identify), at the widest centroid sigma the flags allow.
+/// Before the match tests were budgeted, such frames took about 30 ms each in a 30 degree
+/// field (docs/performance.md); now every frame ends `no_match` or `ambiguous`, its reason
+/// saying that the budget stopped the search. (The time itself is measured in
+/// docs/performance.md, not here.)
+#[test]
+fn crowded_frames_at_the_widest_sigma_end_on_the_work_budget() {
+    let dir = scratch("work-budget");
+    let mut state: u64 = 0x2545_f491_4f6c_dd1d;
+    let mut uniform = || {
+        // xorshift64*: a deterministic stream without a dependency.
+        state ^= state >> 12;
+        state ^= state << 25;
+        state ^= state >> 27;
+        (state.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let frames: Vec<String> = (0..3)
+        .map(|id| {
+            let centroids: Vec<String> = (0..200)
+                .map(|_| format!("[{:.3}, {:.3}]", 1024.0 * uniform(), 1024.0 * uniform()))
+                .collect();
+            format!(r#"{{"id": {id}, "centroids": [{}]}}"#, centroids.join(", "))
+        })
+        .collect();
+    let json = format!(
+        r#"{{"fov_deg": 20.0, "width_px": 1024, "height_px": 1024, "frames": [{}]}}"#,
+        frames.join(", ")
+    );
+    fs::write(dir.join("frames.json"), json).unwrap();
+    let out = limited(
+        &dir,
+        &[
+            "identify",
+            "--frames",
+            "frames.json",
+            "--out",
+            "r.jsonl",
+            "--sigma-px",
+            "10",
+            "--max-sigma-px",
+            "10",
+        ],
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    let lines = fs::read_to_string(dir.join("r.jsonl")).unwrap();
+    assert_eq!(lines.lines().count(), 3, "{lines}");
+    for line in lines.lines() {
+        assert!(
+            line.contains(r#""status":"no_match""#) || line.contains(r#""status":"ambiguous""#),
+            "{line}"
+        );
+        assert!(line.contains("work budget was spent"), "{line}");
+    }
+}
+
 /// A FRAMES.json without frames: enough for `identify` to run to its output.
 const EMPTY_FRAMES: &str = r#"{"fov_deg": 5.0, "width_px": 1024, "height_px": 1024, "frames": []}"#;
 

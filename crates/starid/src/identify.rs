@@ -273,6 +273,9 @@ pub enum Rejection {
     /// The frame has more than three stars and no candidate verified
     /// ([`SolverParams::accept_unverified_unique`] is off).
     Unverified,
+    /// The frame's work budget was spent during its verification (a tolerance so wide that
+    /// every centroid is within reach of every predicted star).
+    WorkBudget,
 }
 
 impl Rejection {
@@ -284,6 +287,7 @@ impl Rejection {
             Self::UnseenStars => "unseen_stars",
             Self::NotUnique => "not_unique",
             Self::Unverified => "unverified",
+            Self::WorkBudget => "work_budget",
         }
     }
 }
@@ -333,6 +337,13 @@ pub struct Diagnostics {
     pub verifications: u32,
     /// Distinct interpretations among the gated hypotheses.
     pub interpretations: u32,
+    /// Match tests of the verifications: each catalogue star a hypothesis predicts near the
+    /// field, and each centroid within the gate's reach of one along the camera's x axis. The
+    /// search stops once they exceed 2^20 (1,048,576), plus at most one verification's.
+    pub match_tests: u64,
+    /// The search stopped because the frame's work budget (catalogue triangles walked or match
+    /// tests) was spent: a wider search might have found more.
+    pub budget_spent: bool,
 }
 
 /// The result of identifying one frame.

@@ -22,6 +22,13 @@ pub(crate) const MAX_CANDIDATES_PER_QUERY: usize = 4096;
 /// budget (about 6 correspondences and a few microseconds each).
 pub(crate) const MAX_CANDIDATES_PER_FRAME: u32 = 32_768;
 
+/// The most match tests per frame, over all its verifications: a catalogue star predicted in
+/// the field, or a (prediction, centroid) pair within the gate's reach along the camera's x
+/// axis, is one test (a few nanoseconds). The second half of the frame's work budget: with a
+/// huge sigma every centroid is within reach of every prediction, and 200 verifications of a
+/// 30 degree field's 160 predictions against 150 centroids took 35 ms a frame.
+pub(crate) const MAX_MATCH_TESTS_PER_FRAME: u64 = 1 << 17;
+
 /// The most refinement passes of an accepted hypothesis (solve, match the field again),
 /// counting the wider probe passes.
 const MAX_REFINEMENTS: usize = 6;
@@ -54,6 +61,11 @@ pub struct Solver<'db> {
     bright: Vec<(f64, bool)>,
     /// The closest refused candidate of the frame.
     best: Option<BestCandidate>,
+    /// The frame's centroids by their camera-frame x (the direction's x component, then the
+    /// index): the predictions' search window.
+    by_x: Vec<(f64, usize)>,
+    /// Match tests of the frame so far (see [`MAX_MATCH_TESTS_PER_FRAME`]).
+    match_tests: u64,
 }
 
 /// The six vertex correspondences: measured vertex `a` -> canonical rank `PERMS[p][a]`.
@@ -157,6 +169,8 @@ impl<'db> Solver<'db> {
             scaled: Vec::with_capacity(64),
             bright: Vec::with_capacity(64),
             best: None,
+            by_x: Vec::with_capacity(64),
+            match_tests: 0,
         })
     }
 
@@ -222,6 +236,16 @@ impl<'db> Solver<'db> {
             });
         }
         self.best = None;
+        self.match_tests = 0;
+        self.by_x.clear();
+        self.by_x.extend(
+            stars
+                .iter()
+                .enumerate()
+                .map(|(s, star)| (star.direction.as_vector().x, s)),
+        );
+        self.by_x
+            .sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         let mut scaled = std::mem::take(&mut self.scaled);
         let mut hypotheses_tried = 0usize;
         let mut scale = 1.0f64;
@@ -261,7 +285,7 @@ impl<'db> Solver<'db> {
             }
             if scale >= max_scale
                 || hypotheses_tried >= self.params.max_hypotheses
-                || diagnostics.tree_candidates > MAX_CANDIDATES_PER_FRAME
+                || self.budget_spent(&diagnostics)
             {
                 break match ambiguous.take() {
                     Some(candidates) => Outcome::Ambiguous { candidates },
@@ -275,10 +299,19 @@ impl<'db> Solver<'db> {
             diagnostics.best = self.best;
         }
         diagnostics.tree_keys_examined = self.tree.keys_examined();
+        diagnostics.match_tests = self.match_tests;
+        diagnostics.budget_spent = self.budget_spent(&diagnostics);
         Ok(Identification {
             outcome,
             diagnostics,
         })
+    }
+
+    /// Whether the frame's work budget is spent: the catalogue triangles walked
+    /// ([`MAX_CANDIDATES_PER_FRAME`]) or the match tests ([`MAX_MATCH_TESTS_PER_FRAME`]).
+    fn budget_spent(&self, diagnostics: &Diagnostics) -> bool {
+        diagnostics.tree_candidates > MAX_CANDIDATES_PER_FRAME
+            || self.match_tests > MAX_MATCH_TESTS_PER_FRAME
     }
 
     /// `Solved` when the solution meets the stated accuracy, `Undetermined` otherwise.
@@ -338,10 +371,23 @@ impl<'db> Solver<'db> {
                     for c in 0..self.candidates.len() {
                         let id = self.candidates[c];
                         let cat = self.db.triangle_vertices(id);
+                        // The side opposite each canonical vertex, once for the six
+                        // correspondences (`separation` is symmetric to the bit).
+                        let d = |k: usize| self.db.stored_direction(cat[k]);
+                        let opposite = [
+                            separation(d(1), d(2)),
+                            separation(d(0), d(2)),
+                            separation(d(0), d(1)),
+                        ];
                         for perm in &PERMS {
-                            let Some(chi2) =
-                                self.gate(stars, &tri, cat, perm, prior, magnitude_tolerance)
-                            else {
+                            let Some(chi2) = self.gate(
+                                stars,
+                                &tri,
+                                (cat, &opposite),
+                                perm,
+                                prior,
+                                magnitude_tolerance,
+                            ) else {
                                 continue;
                             };
                             let catalog = [cat[perm[0]], cat[perm[1]], cat[perm[2]]];
@@ -364,6 +410,9 @@ impl<'db> Solver<'db> {
                                         return LevelResult::Solved(solution);
                                     }
                                     Err(best) => self.offer_best(best),
+                                }
+                                if self.match_tests > MAX_MATCH_TESTS_PER_FRAME {
+                                    break 'search;
                                 }
                             }
                             self.remember(h);
@@ -461,23 +510,21 @@ impl<'db> Solver<'db> {
     }
 
     /// The chi-square of the correspondence `perm` (measured vertex `a` -> canonical vertex
-    /// `perm[a]` of catalogue triangle `cat`) if it passes every gate.
+    /// `perm[a]` of catalogue triangle `cat`, whose side opposite canonical vertex `k` is
+    /// `opposite[k]`) if it passes every gate.
     fn gate(
         &self,
         stars: &[MeasuredStar],
         tri: &MeasuredTriangle,
-        cat: [usize; 3],
+        (cat, opposite): ([usize; 3], &[f64; 3]),
         perm: &[usize; 3],
         prior: Option<&Prior>,
         magnitude_tolerance: Option<f64>,
     ) -> Option<f64> {
         let d = |a: usize| self.db.stored_direction(cat[perm[a]]);
-        // Side opposite measured vertex a joins the other two.
-        let cat_sides = [
-            separation(d(1), d(2)),
-            separation(d(0), d(2)),
-            separation(d(0), d(1)),
-        ];
+        // The side opposite measured vertex a joins the other two, whose canonical vertices
+        // are the two other than perm[a].
+        let cat_sides = [opposite[perm[0]], opposite[perm[1]], opposite[perm[2]]];
         let r = Vector3::new(
             tri.sides[0] - cat_sides[0],
             tri.sides[1] - cat_sides[1],
@@ -585,8 +632,12 @@ impl<'db> Solver<'db> {
         let mean_star_var =
             f2 * stars.iter().map(|s| s.sigma_rad * s.sigma_rad).sum::<f64>() / stars.len() as f64;
         let neighbours = self.db.neighbours(anchor);
+        let held = self.matches.len();
         for c in std::iter::once(anchor).chain(neighbours.iter().map(|&c| c as usize)) {
-            if self.matches.iter().any(|&(_, mc)| mc == c) {
+            self.match_tests += 1;
+            // Only the matches held on entry can name `c`: the anchor and its neighbours are
+            // distinct, so a match made here is of a star not visited again.
+            if self.matches[..held].iter().any(|&(_, mc)| mc == c) {
                 continue;
             }
             let v = rot * self.db.stored_direction(c);
@@ -601,15 +652,28 @@ impl<'db> Solver<'db> {
             let off_axis2 = (v.x * v.x + v.y * v.y) / (v.z * v.z);
             let pred_var = 0.5 * (trace - v.dot(&(covariance * v))).max(0.0)
                 + self.params.scale_sigma * self.params.scale_sigma * off_axis2;
+            // The gate's reach: no centroid farther than this (along x alone) can pass it.
+            // (The relative and absolute margins are far above the rounding of `z`.)
+            let inset = (self.params.match_gate_chi2 * (sigma_max * sigma_max + pred_var)).sqrt();
+            let reach = inset * (1.0 + 1e-9) + 1e-15;
+            let first = self.by_x.partition_point(|&(x, _)| x < v.x - reach);
             let mut best: Option<(usize, f64)> = None;
-            for (s, star) in stars.iter().enumerate() {
+            for &(x, s) in &self.by_x[first..] {
+                if x > v.x + reach {
+                    break;
+                }
+                self.match_tests += 1;
                 if self.used[s] {
                     continue;
                 }
+                let star = &stars[s];
                 let var = f2 * star.sigma_rad * star.sigma_rad + pred_var;
                 let d2 = (star.direction.as_vector() - v).norm_squared();
                 let z = d2 / var;
-                if z <= self.params.match_gate_chi2 && best.is_none_or(|(_, bz)| z < bz) {
+                // The closest, the lowest index on a tie (the order of a scan by index).
+                if z <= self.params.match_gate_chi2
+                    && best.is_none_or(|(bs, bz)| z < bz || (z == bz && s < bs))
+                {
                     best = Some((s, z));
                 }
             }
@@ -621,7 +685,6 @@ impl<'db> Solver<'db> {
             }
             // "Well inside": the gate radius from every edge, so that noise cannot have put
             // the true star outside the image.
-            let inset = (self.params.match_gate_chi2 * (sigma_max * sigma_max + pred_var)).sqrt();
             let (ix, iy) = (field.tan_half_x() - inset, field.tan_half_y() - inset);
             if v.x.abs() <= ix * v.z && v.y.abs() <= iy * v.z {
                 self.bright.push((self.db.stored(c).v_mag, best.is_some()));
@@ -687,6 +750,9 @@ impl<'db> Solver<'db> {
                 why,
             )
         };
+        if self.match_tests > MAX_MATCH_TESTS_PER_FRAME {
+            return Err(record(self, 1.0, Rejection::WorkBudget));
+        }
         if count.extra == 0 {
             return Err(record(self, 1.0, Rejection::NoVerifyingStar));
         }
@@ -729,6 +795,9 @@ impl<'db> Solver<'db> {
             std::mem::swap(&mut self.matches, &mut self.previous);
             self.matches.clear();
             let _ = self.predict_and_match(stars, &q, &(cov * gate * gate), h.catalog[0], gate);
+            if self.match_tests > MAX_MATCH_TESTS_PER_FRAME {
+                return Err(record(self, p_false, Rejection::WorkBudget));
+            }
             if self.matches.len() > self.previous.len() {
                 probing = false;
                 continue;

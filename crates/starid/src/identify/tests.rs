@@ -527,3 +527,59 @@ fn a_noise_above_the_verifying_level_is_estimated_from_every_star() {
     assert!(identified >= 100, "{identified} frames identified");
     assert!(worst <= 25.0, "squared Mahalanobis distance {worst:.1}");
 }
+
+/// The second half of the frame's work budget (issue 15): the verifications' match tests.
+/// A frame of 200 centroids (its real stars and uniform false detections) at a sigma wide
+/// enough that the gate reaches many of them, every gated correspondence a hypothesis
+/// (`max_hypotheses` unbounded): the search stops once the match tests exceed
+/// `MAX_MATCH_TESTS_PER_FRAME`, overshooting by at most one verification (7 passes over the
+/// anchor's neighbours, each tested against every centroid), and says so.
+#[test]
+fn a_crowded_frame_stays_within_the_match_test_budget() {
+    use super::solver::MAX_MATCH_TESTS_PER_FRAME;
+    let stars = sky(4000, 1);
+    let db = database(&stars);
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let truth = random_attitude(&mut rng);
+    let (mut measured, _) = observe(&stars, &truth, &mut rng, false);
+    let half = field().tan_half_x();
+    while measured.len() < 200 {
+        let x: f64 = rand::RngExt::random_range(&mut rng, -half..half);
+        let y: f64 = rand::RngExt::random_range(&mut rng, -half..half);
+        measured.push(MeasuredStar {
+            direction: UnitVector::from_unit_unchecked(Vector3::new(x, y, 1.0).normalize()),
+            sigma_rad: SIGMA,
+            magnitude: None,
+        });
+    }
+    let most_neighbours = (0..db.stats().stars)
+        .map(|s| db.neighbours(s).len() + 1)
+        .max()
+        .unwrap() as u64;
+    let one_verification = 7 * most_neighbours * (1 + measured.len() as u64);
+    let mut spent = 0;
+    for sigma in [1e-4, 3e-4, 1e-3] {
+        for m in &mut measured {
+            m.sigma_rad = sigma;
+        }
+        let params = SolverParams {
+            max_hypotheses: usize::MAX,
+            max_noise_scale: 1.0,
+            ..SolverParams::default()
+        };
+        let mut solver = Solver::new(&db, params).unwrap();
+        let id = solver.identify(&measured, None).unwrap();
+        let d = id.diagnostics;
+        assert!(
+            d.match_tests <= MAX_MATCH_TESTS_PER_FRAME + one_verification,
+            "sigma {sigma}: {} match tests (one verification at most {one_verification}): {d:?}",
+            d.match_tests
+        );
+        if d.match_tests > MAX_MATCH_TESTS_PER_FRAME {
+            assert!(d.budget_spent, "sigma {sigma}: {d:?}");
+            spent += 1;
+        }
+    }
+    // The budget is what stopped at least one of them (not the triangles' budget or the end).
+    assert!(spent >= 1, "no sigma reached the match-test budget");
+}
