@@ -420,7 +420,7 @@ fn adversarial_centroid_lists_give_the_documented_status() {
     }
 }
 
-/// The documented bound (docs/starid.md): 56 triangles per noise level, at most 4 levels with
+/// The documented bound (docs/starid.md): C(10, 3) = 120 triangles per noise level, at most 4 levels with
 /// the default search (sigma x 1, 2.5, 6.25, 10), 200 hypotheses in all.
 #[track_caller]
 fn check_bounds(d: &boresight_starid::Diagnostics) {
@@ -428,7 +428,7 @@ fn check_bounds(d: &boresight_starid::Diagnostics) {
     let levels = 1 + (p.max_noise_scale.ln() / p.noise_step.ln()).ceil() as u32;
     assert_eq!(levels, 4);
     assert!(
-        d.noise_levels <= levels && d.triangles <= 56 * d.noise_levels && d.hypotheses <= 200,
+        d.noise_levels <= levels && d.triangles <= 120 * d.noise_levels && d.hypotheses <= 200,
         "{d:?}"
     );
 }

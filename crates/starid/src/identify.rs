@@ -58,7 +58,9 @@ pub struct Prior {
 /// Tuning of the identification. The defaults are the values measured in `docs/starid.md`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SolverParams {
-    /// Triangles are formed from this many brightest stars at most.
+    /// Triangles are formed from this many brightest stars at most. Default 10 (8 until
+    /// 2026-12-25: with 6 or 7 false detections among a frame's brightest, 12 of 691 frames
+    /// of 4 or more real stars of the issue 18 bench found no true triangle; 1 with 10).
     pub max_triangle_stars: usize,
     /// Chi-square gate on the three sides of a triangle (3 degrees of freedom). Default 21.1:
     /// the true triangle fails it with probability 1e-4.
@@ -127,7 +129,7 @@ pub struct SolverParams {
 impl Default for SolverParams {
     fn default() -> Self {
         Self {
-            max_triangle_stars: 8,
+            max_triangle_stars: 10,
             triangle_gate_chi2: 21.1,
             match_gate_chi2: 18.4,
             scale_sigma: 2e-5,

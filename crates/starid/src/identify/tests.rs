@@ -295,8 +295,8 @@ fn an_unselective_tolerance_stays_within_the_frame_budget() {
             );
             // The walks' own cost, counted by the tree: the triangles returned and the keys
             // of the leaves they share (at most 32 a leaf) beside them, the walk into each
-            // of 224 queries' first leaf, never the database (92,180 triangles here).
-            let walked = 4 * (budget as u64 + 224 * 32);
+            // of 480 queries' first leaf, never the database (92,180 triangles here).
+            let walked = 4 * (budget as u64 + 480 * 32);
             assert!(
                 id.diagnostics.tree_keys_examined <= walked,
                 "sigma {sigma}, scale {scale_sigma}: {} keys examined, {} triangles in the \
