@@ -328,7 +328,7 @@ pub struct Diagnostics {
     pub triangles: u32,
     /// Catalogue triangles walked by the range queries, over every level, those of a query
     /// skipped as unselective (more than 4,096) included: the frame's work budget stops the
-    /// search once it exceeds 32,768.
+    /// search once it exceeds 16,384.
     pub tree_candidates: u32,
     /// Tree keys compared against the query boxes: the cost of the walks (a leaf's keys are
     /// tested one by one), whatever they returned.

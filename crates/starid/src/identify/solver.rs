@@ -19,8 +19,9 @@ use crate::solve::solve;
 pub(crate) const MAX_CANDIDATES_PER_QUERY: usize = 4096;
 
 /// The most catalogue triangles gated per frame, over all its queries: the frame's work
-/// budget (about 6 correspondences and a few microseconds each).
-pub(crate) const MAX_CANDIDATES_PER_FRAME: u32 = 32_768;
+/// budget (about 6 correspondences and a few hundred nanoseconds each: 32,768 let a frame
+/// of false detections at `--sigma-px 3` take 12.7 ms with triangles from 10 stars).
+pub(crate) const MAX_CANDIDATES_PER_FRAME: u32 = 16_384;
 
 /// The most match tests per frame, over all its verifications: a catalogue star predicted in
 /// the field, or a (prediction, centroid) pair within the gate's reach along the camera's x
