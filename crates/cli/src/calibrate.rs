@@ -89,6 +89,11 @@ pub struct Args {
     /// One-axis centroid noise of the FRAMES.json centroids, pixels.
     #[arg(long, default_value_t = 0.1, value_parser = crate::flags::SIGMA_PX.parser())]
     sigma_px: f64,
+    /// Identify each `--frames` frame with --sigma-px alone. By default the frames, one
+    /// camera's, pool their residuals into the camera's centroid noise and are identified again
+    /// with it (when they give at least 100 degrees of freedom; docs/starid.md, "Noise").
+    #[arg(long, requires = "frames")]
+    no_pool_noise: bool,
     /// Faintest catalogue V magnitude for the identification database.
     #[arg(long, default_value_t = 6.5, value_parser = crate::flags::MAG_LIMIT.parser())]
     mag_limit: f64,
@@ -264,6 +269,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                 for (frame_id, why) in &id.refused {
                     eprintln!("{file_name}: frame id {frame_id} refused: {why}");
                 }
+                eprintln!("{}", id.noise.describe());
                 identified = Some(boresight_telemetry::identify::Identified::from(&id));
                 println!(
                     "identified {} of {} frames from {file_name} ({} refitted against aberrated \
@@ -492,6 +498,7 @@ fn identify_params(args: &Args) -> IdentifyParams {
         prior_deg: args.prior_deg,
         sigma_px: args.sigma_px,
         mag_limit: args.mag_limit,
+        pool_noise: !args.no_pool_noise,
     }
 }
 
@@ -513,6 +520,9 @@ fn identify_missing(
         &catalog,
         &identify_params(args),
     )?;
+    if identified.tried > 0 {
+        eprintln!("{}", identified.noise.describe());
+    }
     eprintln!(
         "identified {} of {} frames from {file_name} ({} rows without a camera solution have no frame there)",
         identified.solved, identified.tried, identified.absent

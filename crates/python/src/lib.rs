@@ -23,6 +23,7 @@ fn _boresight(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<catalog::Catalog>()?;
     m.add_class::<solver::Solver>()?;
     m.add_class::<solver::PyIdentification>()?;
+    m.add_class::<solver::PyPooledNoise>()?;
     m.add_class::<plate::PlateResult>()?;
     m.add_function(wrap_pyfunction!(plate::solve_image, m)?)?;
     m.add_class::<calibration::Calibration>()?;

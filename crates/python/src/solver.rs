@@ -1,5 +1,9 @@
 //! `boresight.Solver`: star identification of centroid lists (`boresight_starid::Solver`
 //! against the bundled catalogue's `IdentificationSky`), one frame or many on every core.
+//!
+//! Many frames are one camera's: `identify_many` identifies them in two passes as
+//! `boresight_starid::identify_batch` does (the second at the centroid noise pooled from the
+//! first's frames of four or more stars, `NoisePool`), each pass over the frames in parallel.
 
 use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::prelude::*;
@@ -10,7 +14,8 @@ use boresight_catalog::Catalog;
 use boresight_detector::{CameraModel, flux_magnitude, measured_stars};
 use boresight_frames::{ARCSEC_PER_RAD, Camera, Icrs, RAD_PER_DEG};
 use boresight_starid::{
-    FieldOfView, Identification, IdentificationSky, MeasuredStar, Outcome, Prior, SolverParams,
+    FieldOfView, Identification, IdentificationSky, MeasuredStar, NoisePool, Outcome, PooledNoise,
+    Prior, SolverParams, scale_sigmas,
 };
 
 use crate::convert::{Floats1, array1, array2, rotation, rows_of, values_of, vector};
@@ -62,15 +67,102 @@ pub(crate) struct PyIdentification {
     candidates: usize,
     /// Wall time of the identification itself (`Solver::identify`, as `boresight identify`
     /// reports its `time_us`), microseconds: the array conversions and result objects are
-    /// outside it.
+    /// outside it. From `identify_many` with the noise pooled: both passes.
     #[pyo3(get)]
     time_us: f64,
+    /// The one-axis centroid noise the stars were identified with, pixels: the solver's
+    /// `sigma_px`, times the pooled bound when `identify_many` pooled the noise.
+    #[pyo3(get)]
+    sigma_px: f64,
+    pooled: Option<PooledNoise>,
+    /// The solver's `sigma_px` (to give the pooled noise in pixels).
+    given_sigma_px: f64,
+}
+
+/// The centroid noise `Solver.identify_many` pooled over its frames (`boresight_starid::
+/// PooledNoise`), as a factor on the solver's `sigma_px` and in pixels.
+#[pyclass(frozen, module = "boresight", name = "PooledNoise")]
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct PyPooledNoise {
+    pooled: PooledNoise,
+    given_sigma_px: f64,
+}
+
+#[pymethods]
+impl PyPooledNoise {
+    /// The point estimate of the noise over the solver's `sigma_px` (the root of the kept
+    /// frames' chi-square over their degrees of freedom).
+    #[getter]
+    fn factor(&self) -> f64 {
+        self.pooled.estimate
+    }
+
+    /// Its upper 95 % bound: the factor the second pass applied to every star's sigma.
+    #[getter]
+    fn factor_bound(&self) -> f64 {
+        self.pooled.scale
+    }
+
+    /// The pooled one-axis centroid noise, pixels (`factor` times the solver's `sigma_px`).
+    #[getter]
+    fn sigma_px(&self) -> f64 {
+        self.pooled.estimate * self.given_sigma_px
+    }
+
+    /// The noise the second pass gave the stars, pixels (`factor_bound` times `sigma_px`).
+    #[getter]
+    fn sigma_px_bound(&self) -> f64 {
+        self.pooled.scale * self.given_sigma_px
+    }
+
+    /// Degrees of freedom of the kept frames.
+    #[getter]
+    fn dof(&self) -> f64 {
+        self.pooled.dof
+    }
+
+    /// Frames kept (identified from four or more verified stars).
+    #[getter]
+    fn frames(&self) -> usize {
+        self.pooled.frames
+    }
+
+    /// Frames left out by the trimming (chi-square above its 99.9 % quantile).
+    #[getter]
+    fn trimmed(&self) -> usize {
+        self.pooled.trimmed
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "PooledNoise(factor {:.4} (bound {:.4}): {:.4} px over {} frames, {:.0} degrees of \
+             freedom, {} left out)",
+            self.pooled.estimate,
+            self.pooled.scale,
+            self.sigma_px(),
+            self.pooled.frames,
+            self.pooled.dof,
+            self.pooled.trimmed
+        )
+    }
+}
+
+/// One pass of `identify_many`: the solver's parameters, the factor on every star's sigma and
+/// the pool it used (none in the first pass).
+#[derive(Debug, Clone, Copy)]
+struct Pass {
+    params: SolverParams,
+    factor: f64,
+    pooled: Option<PooledNoise>,
 }
 
 impl PyIdentification {
-    fn new(id: &Identification, time_us: f64) -> Self {
+    fn new(id: &Identification, time_us: f64, given_sigma_px: f64, pass: &Pass) -> Self {
         let mut out = Self {
             time_us,
+            sigma_px: given_sigma_px * pass.factor,
+            pooled: pass.pooled,
+            given_sigma_px,
             status: boresight_cli::identify::status(&id.outcome),
             reason: None,
             quaternion: None,
@@ -151,6 +243,18 @@ impl PyIdentification {
         self.covariance.map(|c| array2(py, &c)).transpose()
     }
 
+    /// The centroid noise `identify_many` pooled over its frames and identified this frame
+    /// again with (a `PooledNoise`, the same for every frame of the call); `None` from
+    /// `identify`, with `pool_noise=False`, or when the frames identified from four or more
+    /// stars gave fewer than 100 degrees of freedom.
+    #[getter]
+    fn pooled_noise(&self) -> Option<PyPooledNoise> {
+        self.pooled.map(|pooled| PyPooledNoise {
+            pooled,
+            given_sigma_px: self.given_sigma_px,
+        })
+    }
+
     /// The matched stars, shape (k, 2), int64: `[centroid index, HIP number]` per row.
     #[getter]
     fn matched<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<i64>>> {
@@ -226,12 +330,16 @@ impl Solver {
         })
     }
 
-    /// Identifies one frame with a solver and a scratch list.
+    /// Identifies one frame with a solver and scratch lists, every star's sigma times the
+    /// pass's factor; a frame identified from four or more verified stars adds its residuals
+    /// to `noise`.
     fn run(
         &self,
         solver: &mut boresight_starid::Solver<'_>,
-        measured: &mut Vec<MeasuredStar>,
+        (measured, scaled): &mut (Vec<MeasuredStar>, Vec<MeasuredStar>),
         frame: &Frame,
+        pass: &Pass,
+        noise: &mut NoisePool,
     ) -> Result<PyIdentification, boresight_starid::StarIdError> {
         let magnitude = |i: usize| frame.flux.as_ref().and_then(|f| flux_magnitude(f[i]));
         measured_stars(
@@ -244,14 +352,38 @@ impl Solver {
             self.sigma_px,
             measured,
         );
+        // (The first pass's factor is 1: the stars as measured, as `identify` gives them.)
+        let stars = if pass.pooled.is_some() {
+            scale_sigmas(measured, pass.factor, scaled);
+            &*scaled
+        } else {
+            &*measured
+        };
         let start = std::time::Instant::now();
-        let id = solver.identify(measured, frame.prior.as_ref())?;
+        let id = solver.identify(stars, frame.prior.as_ref())?;
         let time_us = start.elapsed().as_secs_f64() * 1e6;
-        Ok(PyIdentification::new(&id, time_us))
+        noise.add(&id);
+        Ok(PyIdentification::new(&id, time_us, self.sigma_px, pass))
+    }
+
+    /// The first pass: the solver's parameters, the stars as measured.
+    fn first_pass(&self) -> Pass {
+        Pass {
+            params: self.params,
+            factor: 1.0,
+            pooled: None,
+        }
     }
 
     fn solver(&self) -> PyResult<boresight_starid::Solver<'_>> {
-        boresight_starid::Solver::new(self.sky.database(), self.params).map_err(py_err)
+        self.solver_with(self.params).map_err(py_err)
+    }
+
+    fn solver_with(
+        &self,
+        params: SolverParams,
+    ) -> Result<boresight_starid::Solver<'_>, boresight_starid::StarIdError> {
+        boresight_starid::Solver::new(self.sky.database(), params)
     }
 }
 
@@ -335,15 +467,28 @@ impl Solver {
         let frame = Self::frame(&centroids, flux.as_ref(), prior)?;
         py.detach(|| {
             let mut solver = self.solver()?;
-            self.run(&mut solver, &mut Vec::new(), &frame)
-                .map_err(py_err)
+            self.run(
+                &mut solver,
+                &mut Default::default(),
+                &frame,
+                &self.first_pass(),
+                &mut NoisePool::new(),
+            )
+            .map_err(py_err)
         })
     }
 
     /// Identifies many frames on every core (or `threads`), the GIL released. `frames`: a
     /// list of (n_i, 2) centroid arrays; `fluxes` and `priors`, when given, lists of the same
     /// length (an entry may be `None`). Returns a list of `Identification`s in order.
-    #[pyo3(signature = (frames, fluxes = None, priors = None, threads = None))]
+    ///
+    /// The frames are taken to be one camera's: with `pool_noise` (the default), the residuals
+    /// of the frames identified from four or more stars are pooled into the camera's centroid
+    /// noise and, when they give at least 100 degrees of freedom, every frame is identified
+    /// again with its stars' sigmas times the pool's upper 95 % bound (each result's
+    /// `pooled_noise` and `sigma_px` say so; `time_us` counts both passes), as `boresight
+    /// identify` does. `pool_noise=False`: each frame at `sigma_px` alone, as `identify`.
+    #[pyo3(signature = (frames, fluxes = None, priors = None, threads = None, pool_noise = true))]
     fn identify_many(
         &self,
         py: Python<'_>,
@@ -351,6 +496,7 @@ impl Solver {
         fluxes: Option<Vec<Option<Bound<'_, PyAny>>>>,
         priors: Option<Vec<Option<(Floats1<'_>, f64)>>>,
         threads: Option<usize>,
+        pool_noise: bool,
     ) -> PyResult<Py<PyList>> {
         let n = frames.len();
         for (name, len) in [
@@ -378,39 +524,67 @@ impl Solver {
             // (`map_init` built a solver per rayon split: with one thread, 1.55x the Rust
             // time per frame against 1.10x for a Python loop of `identify`).
             // Each answer is turned into its result at once (the identification's diagnostics
-            // dropped), so that 10,000 frames do not hold 10,000 `Identification`s.
-            let chunk_results = |c: usize, part: &[Frame], chunk: usize| {
+            // dropped), so that 10,000 frames do not hold 10,000 `Identification`s; its
+            // residuals go into the chunk's noise pool first.
+            let chunk_results = |c: usize, part: &[Frame], chunk: usize, pass: &Pass| {
                 let mut solver = self
-                    .solver()
-                    .map_err(|_| "the solver's parameters".to_owned())?;
-                let mut measured = Vec::new();
-                part.iter()
+                    .solver_with(pass.params)
+                    .map_err(|e| format!("the solver's parameters: {e}"))?;
+                let mut scratch = Default::default();
+                let mut noise = NoisePool::new();
+                let ids = part
+                    .iter()
                     .enumerate()
                     .map(|(k, frame)| {
-                        self.run(&mut solver, &mut measured, frame)
+                        self.run(&mut solver, &mut scratch, frame, pass, &mut noise)
                             .map_err(|e| format!("frame {}: {e}", c * chunk + k))
                     })
-                    .collect::<Result<Vec<_>, String>>()
+                    .collect::<Result<Vec<_>, String>>()?;
+                Ok::<_, String>((ids, noise))
             };
-            let work = || -> Result<Vec<PyIdentification>, String> {
+            let parallel = |pass: &Pass| -> Result<(Vec<PyIdentification>, NoisePool), String> {
                 let chunk = n.div_ceil(4 * rayon::current_num_threads()).max(1);
-                let parts: Vec<Vec<PyIdentification>> = input
+                let parts: Vec<(Vec<PyIdentification>, NoisePool)> = input
                     .par_chunks(chunk)
                     .enumerate()
-                    .map(|(c, part)| chunk_results(c, part, chunk))
+                    .map(|(c, part)| chunk_results(c, part, chunk, pass))
                     .collect::<Result<_, String>>()?;
-                Ok(parts.into_iter().flatten().collect())
+                let mut noise = NoisePool::new();
+                let mut ids = Vec::with_capacity(n);
+                for (part, pool) in parts {
+                    ids.extend(part);
+                    noise.merge(&pool);
+                }
+                Ok((ids, noise))
             };
-            match threads {
-                None => work(),
+            let threads_pool = match threads {
+                Some(t) if t > 1 => Some(
+                    rayon::ThreadPoolBuilder::new()
+                        .num_threads(t)
+                        .build()
+                        .map_err(|e| format!("starting {t} threads: {e}"))?,
+                ),
+                _ => None,
+            };
+            let run_pass = |pass: &Pass| match (threads, &threads_pool) {
+                (_, Some(workers)) => workers.install(|| parallel(pass)),
                 // One thread is this one: no pool to build, no thread to start.
-                Some(0 | 1) => chunk_results(0, &input, n.max(1)),
-                Some(t) => rayon::ThreadPoolBuilder::new()
-                    .num_threads(t)
-                    .build()
-                    .map_err(|e| format!("starting {t} threads: {e}"))?
-                    .install(work),
+                (Some(0 | 1), _) => chunk_results(0, &input, n.max(1), pass),
+                _ => parallel(pass),
+            };
+            let (first, noise) = run_pass(&self.first_pass())?;
+            let Some(pooled) = pool_noise.then(|| noise.estimate()).flatten() else {
+                return Ok(first);
+            };
+            let (mut second, _) = run_pass(&Pass {
+                params: pooled.second_pass(self.params),
+                factor: pooled.scale,
+                pooled: Some(pooled),
+            })?;
+            for (again, once) in second.iter_mut().zip(&first) {
+                again.time_us += once.time_us;
             }
+            Ok(second)
         });
         let results = results.map_err(bad)?;
         let list = PyList::empty(py);

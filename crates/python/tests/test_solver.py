@@ -103,16 +103,68 @@ def test_bad_input_is_an_exception_not_a_crash(solver):
 
 @pytest.mark.parametrize("threads", [None, 1, 2])
 def test_identify_many_equals_identify(solver, frames, threads):
+    # Without pooling, frame by frame: bit for bit the answers of `identify`.
     inputs = [f.centroids for f in frames] + [np.zeros((2, 2))]
     fluxes = [f.flux for f in frames] + [None]
-    many = solver.identify_many(inputs, fluxes=fluxes, threads=threads)
+    many = solver.identify_many(inputs, fluxes=fluxes, threads=threads, pool_noise=False)
     assert len(many) == len(inputs)
     for x, flux, r in zip(inputs, fluxes, many):
         one = solver.identify(x, flux=flux)
         assert r.status == one.status
+        assert r.pooled_noise is None and r.sigma_px == 0.1
         if one.solved:
             np.testing.assert_array_equal(r.quaternion, one.quaternion)
             np.testing.assert_array_equal(r.matched, one.matched)
+
+
+@pytest.fixture(scope="module")
+def noisy():
+    # 0.5 px of centroid noise, 5 times the solver's 0.1 px; 3 or more stars to V 6 in the
+    # 10 degree field (a few hundred frames: a second or two).
+    return fields(300, fov_deg=FOV, width=W, height=H, mag_limit=6.0, sigma_px=0.5, seed=18, min_stars=3)
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_identify_many_pools_the_noise_and_solves_more(solver, noisy, threads):
+    # Oracle: the noise put in, 0.5 px = 5 times the 0.1 px given. Pooled over the frames of
+    # 4 or more stars (thousands of degrees of freedom, a standard error near 1 %), the factor
+    # is within 5 % of 5; identified again at the pool's bound, more frames are solved than
+    # frame by frame (measured 2026-12-25: see docs/python.md), every one with stars of its
+    # field (two stars of a close pair may trade centroids at 0.5 px) and its true attitude
+    # to 120 arcsec (0.5 px is 18 arcsec a star).
+    inputs = [f.centroids for f in noisy]
+    alone = solver.identify_many(inputs, threads=threads, pool_noise=False)
+    pooled = solver.identify_many(inputs, threads=threads)
+    assert len(pooled) == len(alone) == len(inputs)
+    p = pooled[0].pooled_noise
+    assert p is not None and all(r.pooled_noise is not None for r in pooled)
+    assert abs(p.factor - 5.0) < 0.25, p
+    assert p.factor < p.factor_bound < 1.05 * p.factor and p.dof >= 100 and p.frames >= 20, p
+    assert abs(p.sigma_px - 0.1 * p.factor) < 1e-12 and abs(pooled[0].sigma_px - p.sigma_px_bound) < 1e-12
+    assert p.frames + p.trimmed <= len(inputs)
+    n_alone = sum(r.solved for r in alone)
+    n_pooled = sum(r.solved for r in pooled)
+    print(f"0.5 px given 0.1 px, {len(inputs)} frames: solved {n_alone} alone, {n_pooled} pooled; {p!r}")
+    assert n_pooled >= n_alone + 0.1 * len(inputs), (n_alone, n_pooled)
+    for f, r in zip(noisy, pooled):
+        if r.status in ("solved", "undetermined"):
+            assert set(r.matched[:, 1]) <= set(f.hip), (r.matched, f.hip)
+            assert boresight_error_arcsec(r.quaternion, f.q) < 120.0
+
+
+def test_pooling_at_the_given_noise_changes_no_answer(solver, frames):
+    # Frames at the 0.1 px the solver is given: the pool finds 1 (within 20 %: 8 frames, about
+    # a hundred degrees of freedom), or too few degrees of freedom for a pool; either way
+    # every frame keeps its status and its stars, and its attitude to within its own sigma.
+    inputs = [f.centroids for f in frames] * 2
+    pooled = solver.identify_many(inputs)
+    p = pooled[0].pooled_noise
+    assert p is None or abs(p.factor - 1.0) < 0.2, p
+    for x, r in zip(inputs, pooled):
+        one = solver.identify(x)
+        assert r.status == one.status
+        np.testing.assert_array_equal(r.matched, one.matched)
+        assert quat_angle_arcsec(r.quaternion, one.quaternion) < 10.0
 
 
 def test_every_array_layout_gives_the_same_answer(solver, frames):

@@ -194,15 +194,24 @@ fn report(
         let _ = writeln!(
             o,
             "Star identification of the camera stream (`{}`, each frame at its time): {} of {} \
-             frames solved. Prior: {}.\n",
-            id.file, id.solved, id.tried, id.prior
+             frames solved. Prior: {}. Noise: {}.\n",
+            id.file,
+            id.solved,
+            id.tried,
+            id.prior,
+            id.noise.describe()
         );
     } else if let Some(id) = identified {
         let _ = writeln!(
             o,
             "Star identification of the rows without a camera solution (`{}`): {} of {} frames \
-             solved; {} such rows have no frame in the file. Prior: {}.\n",
-            id.file, id.solved, id.tried, id.absent, id.prior
+             solved; {} such rows have no frame in the file. Prior: {}. Noise: {}.\n",
+            id.file,
+            id.solved,
+            id.tried,
+            id.absent,
+            id.prior,
+            id.noise.describe()
         );
     }
     if let Some(st) = &f.streams {

@@ -28,6 +28,7 @@ mod triangle;
 
 pub use pool::{
     BatchError, BatchFrame, BatchResult, MIN_POOL_DOF, NoisePool, PooledNoise, identify_batch,
+    scale_sigmas,
 };
 pub use solver::Solver;
 

@@ -8,6 +8,12 @@
 //! rows take QUEST's attitude and sigmas. The caller then runs the final calibration
 //! ([`crate::calibrate::calibrate`]) on all rows. Nothing here opens a file: the caller reads the
 //! frames file and the catalogue.
+//!
+//! The frames of one file are one camera's: both [`identify_missing`] and [`identify_frames`]
+//! identify them as a batch ([`boresight_starid::identify_batch`]), so that the centroid noise
+//! pooled from the frames of four or more stars replaces the given `sigma_px` in a second pass
+//! (`IdentifyParams::pool_noise`, on by default; `docs/starid.md`, "The noise is pooled over a
+//! file's frames").
 
 use std::collections::HashMap;
 
@@ -21,7 +27,8 @@ use boresight_frames::misalignment::ChainErrors;
 use boresight_frames::{ARCSEC_PER_RAD, RAD_PER_DEG, UnitVector};
 use boresight_starid::attitude::{Observation as StarObservation, quest};
 use boresight_starid::{
-    FieldOfView, IdentificationSky, MeasuredStar, Prior, Solver, SolverParams, StarIdError,
+    BatchError, BatchFrame, BatchResult, FieldOfView, IdentificationSky, MIN_POOL_DOF,
+    MeasuredStar, PooledNoise, Prior, SolverParams, StarIdError, identify_batch, scale_sigmas,
 };
 
 use crate::calibrate::{CalibrateParams, calibrate};
@@ -39,6 +46,10 @@ pub struct IdentifyParams {
     pub sigma_px: f64,
     /// Faintest catalogue V magnitude in the identification database. Default 6.5.
     pub mag_limit: f64,
+    /// Pool the frames' residuals into the camera's centroid noise and identify every frame
+    /// again with it ([`boresight_starid::identify_batch`]). Default true; false: each frame
+    /// at `sigma_px` alone.
+    pub pool_noise: bool,
 }
 
 impl Default for IdentifyParams {
@@ -47,6 +58,7 @@ impl Default for IdentifyParams {
             prior_deg: None,
             sigma_px: 0.1,
             mag_limit: 6.5,
+            pool_noise: true,
         }
     }
 }
@@ -67,6 +79,55 @@ pub struct Identified {
     /// The frames file was the camera stream itself ([`identify_frames`]), not a supplement
     /// to a telemetry file's rows.
     pub camera_stream: bool,
+    /// The centroid noise found over the frames (for the report).
+    pub noise: Noise,
+}
+
+/// The centroid noise the frames were identified at: the given one, or the one pooled over
+/// them ([`IdentifyParams::pool_noise`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Noise {
+    /// The given one-axis centroid noise, pixels ([`IdentifyParams::sigma_px`]).
+    pub sigma_px: f64,
+    /// Whether pooling was asked for.
+    pub pool: bool,
+    /// What was pooled (`None`: pooling off, or fewer than [`MIN_POOL_DOF`] degrees of
+    /// freedom from frames identified with four or more stars).
+    pub pooled: Option<PooledNoise>,
+}
+
+impl Noise {
+    /// The one-axis noise the frames' stars were finally given, pixels (the given one times
+    /// the pooled bound).
+    pub fn used_sigma_px(&self) -> f64 {
+        self.sigma_px * self.pooled.map_or(1.0, |p| p.scale)
+    }
+
+    /// One sentence for stderr and the report: what was pooled, or why nothing was.
+    pub fn describe(&self) -> String {
+        match (&self.pooled, self.pool) {
+            (Some(p), _) => format!(
+                "centroid noise pooled over {} frames ({} left out, {:.0} degrees of freedom): \
+                 {:.3} px (upper 95 % bound {:.3} px, given {} px); every frame identified \
+                 again at the bound",
+                p.frames,
+                p.trimmed,
+                p.dof,
+                self.sigma_px * p.estimate,
+                self.used_sigma_px(),
+                self.sigma_px
+            ),
+            (None, true) => format!(
+                "centroid noise not pooled: fewer than {MIN_POOL_DOF} degrees of freedom from \
+                 the frames identified with 4 or more stars; every frame at the given {} px",
+                self.sigma_px
+            ),
+            (None, false) => format!(
+                "centroid noise not pooled (--no-pool-noise): every frame at the given {} px",
+                self.sigma_px
+            ),
+        }
+    }
 }
 
 impl From<&FramesIdentified> for Identified {
@@ -86,6 +147,7 @@ impl From<&FramesIdentified> for Identified {
                 id.refused.len()
             ),
             camera_stream: true,
+            noise: id.noise,
         }
     }
 }
@@ -233,39 +295,72 @@ pub fn identify_missing(
         absent: missing.len() - todo.len(),
         prior: format!("{prior}, cone radius {radius_deg} deg"),
         camera_stream: false,
+        noise: Noise {
+            sigma_px: params.sigma_px,
+            pool: params.pool_noise,
+            pooled: None,
+        },
     };
     if todo.is_empty() {
         return Ok(identified);
     }
     let sky = frames_sky(&camera, frames, frames_name, catalog, params)?;
-    let mut solver = Solver::new(sky.database(), SolverParams::default())
-        .map_err(star_id(frames_name, "solver".into()))?;
-    let mut measured = Vec::new();
-    for (row_index, frame_index) in todo {
+    // The batch: (row, frame) of each entry, in the order of `todo`.
+    let mut batch = Vec::with_capacity(todo.len());
+    let mut entries = Vec::with_capacity(todo.len());
+    for &(row_index, frame_index) in &todo {
         let (Some(row), Some(frame)) = (
-            telemetry.rows.get_mut(row_index),
+            telemetry.rows.get(row_index),
             frames.frames.get(frame_index),
         ) else {
             continue;
         };
-        frame_stars(&camera, frame, params, &mut measured);
+        let mut stars = Vec::new();
+        frame_stars(&camera, frame, params, &mut stars);
         let angles = GimbalAngles::new(row.outer_deg * RAD_PER_DEG, row.inner_deg * RAD_PER_DEG)
             .unwrap_or(GimbalAngles::zero());
-        let prior = Prior {
-            attitude: model.predict_at(&row.tracker, &angles),
-            radius_rad: radius_deg * RAD_PER_DEG,
+        batch.push(BatchFrame {
+            stars,
+            prior: Some(Prior {
+                attitude: model.predict_at(&row.tracker, &angles),
+                radius_rad: radius_deg * RAD_PER_DEG,
+            }),
+        });
+        entries.push((row_index, frame.id));
+    }
+    let result = identify_all(sky.database(), &batch, &entries, frames_name, params)?;
+    identified.noise.pooled = result.pooled;
+    for (id, &(row_index, _)) in result.identifications.iter().zip(&entries) {
+        let (Some(row), Some(solution)) = (telemetry.rows.get_mut(row_index), id.identified())
+        else {
+            continue;
         };
-        let id = solver
-            .identify(&measured, Some(&prior))
-            .map_err(star_id(frames_name, format!("frame id {}", frame.id)))?;
-        if let Some(solution) = id.identified() {
-            identified.solved += 1;
-            row.camera = Some(solution.attitude);
-            row.camera_sigma_arcsec =
-                Some([0, 1, 2].map(|k| solution.covariance[(k, k)].sqrt() * ARCSEC_PER_RAD));
-        }
+        identified.solved += 1;
+        row.camera = Some(solution.attitude);
+        row.camera_sigma_arcsec =
+            Some([0, 1, 2].map(|k| solution.covariance[(k, k)].sqrt() * ARCSEC_PER_RAD));
     }
     Ok(identified)
+}
+
+/// Identifies `batch` (each entry's frame id in `entries`, the same order) with the default
+/// solver parameters, pooling the noise when [`IdentifyParams::pool_noise`] asks for it; a
+/// frame refused by the solver is an error naming its frame id.
+fn identify_all<T>(
+    db: &boresight_starid::Database,
+    batch: &[BatchFrame],
+    entries: &[(T, u64)],
+    frames_name: &str,
+    params: &IdentifyParams,
+) -> Result<BatchResult, IdentifyError> {
+    identify_batch(db, SolverParams::default(), batch, params.pool_noise).map_err(
+        |BatchError { frame, source }| {
+            let context = entries
+                .get(frame)
+                .map_or_else(|| "solver".to_owned(), |e| format!("frame id {}", e.1));
+            star_id(frames_name, context)(source)
+        },
+    )
 }
 
 /// What the identification of a FRAMES.json camera stream did ([`identify_frames`]).
@@ -287,6 +382,8 @@ pub struct FramesIdentified {
     pub refused: Vec<(u64, String)>,
     /// The prior (for the report).
     pub prior: String,
+    /// The centroid noise the frames were identified at, pooled over them by default.
+    pub noise: Noise,
 }
 
 /// Identifies the frames of a FRAMES.json camera stream (`camera`, from
@@ -320,15 +417,20 @@ pub fn identify_frames(
         no_sample: 0,
         refused: Vec::new(),
         prior: format!("the nominal chain at each frame's time, cone radius {radius_deg} deg"),
+        noise: Noise {
+            sigma_px: params.sigma_px,
+            pool: params.pool_noise,
+            pooled: None,
+        },
     };
     let sky = frames_sky(&model, frames, frames_name, catalog, params)?;
     let db = sky.database();
-    let mut solver =
-        Solver::new(db, SolverParams::default()).map_err(star_id(frames_name, "solver".into()))?;
-    let mut measured = Vec::new();
+    // The batch: the frames with a tracker and encoder sample, each entry (its index in the
+    // file, with the observer's velocity there, and its id).
+    let mut batch = Vec::new();
+    let mut entries = Vec::new();
     for (k, frame) in frames.frames.iter().enumerate() {
-        let (Some(&stamp), Some(slot)) = (camera.times.times.get(k), camera.solutions.get_mut(k))
-        else {
+        let (Some(&stamp), Some(_)) = (camera.times.times.get(k), camera.solutions.get(k)) else {
             break;
         };
         if let Err(e) = frames.check_frame(k, frames_name) {
@@ -339,20 +441,30 @@ pub fn identify_frames(
             out.no_sample += 1;
             continue;
         };
-        frame_stars(&model, frame, params, &mut measured);
-        let prior = Prior {
-            attitude: nominal.predict_at(&sample.tracker, &sample.angles),
-            radius_rad: radius_deg * RAD_PER_DEG,
-        };
-        let id = solver
-            .identify(&measured, Some(&prior))
-            .map_err(star_id(frames_name, format!("frame id {}", frame.id)))?;
-        let Some(solution) = id.identified() else {
+        let mut stars = Vec::new();
+        frame_stars(&model, frame, params, &mut stars);
+        batch.push(BatchFrame {
+            stars,
+            prior: Some(Prior {
+                attitude: nominal.predict_at(&sample.tracker, &sample.angles),
+                radius_rad: radius_deg * RAD_PER_DEG,
+            }),
+        });
+        entries.push(((k, sample.beta), frame.id));
+    }
+    let result = identify_all(db, &batch, &entries, frames_name, params)?;
+    out.noise.pooled = result.pooled;
+    // The sigmas the stars were identified with (the pooled bound's, when pooled).
+    let factor = result.pooled.map_or(1.0, |p| p.scale);
+    let mut measured = Vec::new();
+    for ((id, frame), ((k, beta), _)) in result.identifications.iter().zip(&batch).zip(&entries) {
+        let (Some(slot), Some(solution)) = (camera.solutions.get_mut(*k), id.identified()) else {
             continue;
         };
+        scale_sigmas(&frame.stars, factor, &mut measured);
         out.solved += 1;
         let mut attitude = solution.attitude;
-        if let Some(beta) = &sample.beta {
+        if let Some(beta) = beta {
             let observations: Vec<StarObservation> = solution
                 .matched
                 .iter()

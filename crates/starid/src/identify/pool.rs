@@ -73,6 +73,12 @@ impl NoisePool {
         true
     }
 
+    /// Adds the frames of `other` (a pool filled on another thread, say): the pool of both is
+    /// the pool of all their frames, whatever the order.
+    pub fn merge(&mut self, other: &NoisePool) {
+        self.frames.extend_from_slice(&other.frames);
+    }
+
     /// Frames added.
     pub fn len(&self) -> usize {
         self.frames.len()
@@ -126,6 +132,29 @@ impl NoisePool {
     }
 }
 
+impl PooledNoise {
+    /// The solver parameters of the second pass from those of the first: the noise known, and
+    /// the searched levels up to the same largest absolute noise (`max_noise_scale` divided
+    /// by [`PooledNoise::scale`], at least 1).
+    pub fn second_pass(&self, params: SolverParams) -> SolverParams {
+        SolverParams {
+            max_noise_scale: (params.max_noise_scale / self.scale).max(1.0),
+            noise_known: true,
+            ..params
+        }
+    }
+}
+
+/// `stars` with every sigma multiplied by `factor`, into `out` (cleared first): the stars of
+/// a frame as the second pass gives them to the solver (`factor` [`PooledNoise::scale`]).
+pub fn scale_sigmas(stars: &[MeasuredStar], factor: f64, out: &mut Vec<MeasuredStar>) {
+    out.clear();
+    out.extend(stars.iter().map(|s| MeasuredStar {
+        sigma_rad: s.sigma_rad * factor,
+        ..*s
+    }));
+}
+
 /// One frame of a batch: its stars (sigmas as assumed) and its prior, if any.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BatchFrame {
@@ -161,8 +190,7 @@ pub struct BatchError {
 /// Identifies every frame of `frames` (one camera) with `params`, then, when `pool` is set
 /// and the identified frames give at least [`MIN_POOL_DOF`] degrees of freedom, pools their
 /// noise ([`NoisePool`]) and identifies every frame again with each star's sigma multiplied
-/// by the pooled factor's upper 95 % bound (the searched levels up to the same largest
-/// absolute noise: `max_noise_scale` divided by the factor, at least 1).
+/// by the pooled factor's upper 95 % bound ([`PooledNoise::second_pass`]).
 pub fn identify_batch(
     db: &Database,
     params: SolverParams,
@@ -176,12 +204,7 @@ pub fn identify_batch(
     }
     let pooled = if pool { noise.estimate() } else { None };
     if let Some(pooled) = pooled {
-        let second = SolverParams {
-            max_noise_scale: (params.max_noise_scale / pooled.scale).max(1.0),
-            noise_known: true,
-            ..params
-        };
-        let (again, more) = identify_pass(db, second, frames, pooled.scale)?;
+        let (again, more) = identify_pass(db, pooled.second_pass(params), frames, pooled.scale)?;
         identifications = again;
         for (t, dt) in seconds.iter_mut().zip(more) {
             *t += dt;
@@ -207,11 +230,7 @@ fn identify_pass(
     let mut seconds = Vec::with_capacity(frames.len());
     let mut scaled = Vec::new();
     for (frame, f) in frames.iter().enumerate() {
-        scaled.clear();
-        scaled.extend(f.stars.iter().map(|s| MeasuredStar {
-            sigma_rad: s.sigma_rad * factor,
-            ..*s
-        }));
+        scale_sigmas(&f.stars, factor, &mut scaled);
         let start = Instant::now();
         let id = solver
             .identify(&scaled, f.prior.as_ref())
