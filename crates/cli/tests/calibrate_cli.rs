@@ -210,18 +210,24 @@ fn frames_fill_in_rows_without_a_camera_solution() {
     };
     let frames_path = dir.join("frames.json");
     fs::write(&frames_path, frames_file.to_json_string()).unwrap();
+    let system = export.join("system.ron");
+    let calibrate = |out: &Path, flags: &[&str]| {
+        let mut args = vec![
+            "calibrate",
+            "--system",
+            s(&system),
+            "--telemetry",
+            s(&telemetry),
+            "--frames",
+            s(&frames_path),
+            "--out",
+            s(out),
+        ];
+        args.extend_from_slice(flags);
+        boresight(&args)
+    };
     let out = dir.join("cal");
-    let run = boresight(&[
-        "calibrate",
-        "--system",
-        s(&export.join("system.ron")),
-        "--telemetry",
-        s(&telemetry),
-        "--frames",
-        s(&frames_path),
-        "--out",
-        s(&out),
-    ]);
+    let run = calibrate(&out, &[]);
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert!(run.status.success(), "{stderr}");
     // About 70 % of 5 degree fields hold 3 or more stars to V 6.5 (docs/sky.md): at least 20 of
@@ -239,6 +245,27 @@ fn frames_fill_in_rows_without_a_camera_solution() {
         report.contains(&format!("{solved} of 40 frames solved")),
         "{report}"
     );
+    // The noise, pooled by default: stderr and the report say what was pooled or why not (40
+    // frames of 5 degrees may give fewer than the 100 degrees of freedom a pool needs).
+    let noise = stderr
+        .lines()
+        .find(|l| l.starts_with("centroid noise"))
+        .unwrap_or_else(|| panic!("no noise line: {stderr}"));
+    assert!(
+        noise.starts_with("centroid noise pooled over")
+            || noise.starts_with("centroid noise not pooled: fewer than 100"),
+        "{noise}"
+    );
+    assert!(report.contains(&format!("Noise: {noise}.")), "{report}");
+    // `--no-pool-noise`: each frame alone at --sigma-px, and said so.
+    let alone = dir.join("cal-alone");
+    let run = calibrate(&alone, &["--no-pool-noise"]);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{stderr}");
+    let said = "centroid noise not pooled (--no-pool-noise): every frame at the given 0.1 px";
+    assert!(stderr.contains(said), "{stderr}");
+    let report = fs::read_to_string(alone.join("report.md")).unwrap();
+    assert!(report.contains(said), "{report}");
     // The identified frames are used: rows with a camera solution = 360 + solved.
     let summary = String::from_utf8_lossy(&run.stdout);
     assert!(

@@ -448,6 +448,11 @@ fn frames_identified_here_calibrate_to_the_truth() {
     );
     assert_eq!(solved_four, four);
     assert_eq!(id.aberration_refits, id.solved);
+    // The noise pooled over the frames (the default) is the 0.1 px put in, within 10 % (a
+    // standard error of a few per cent over the hundreds of frames of 4 or more stars).
+    let pooled = id.noise.pooled.expect("the frames pool their noise");
+    assert!((pooled.estimate - 1.0).abs() < 0.1, "{pooled:?}");
+    assert!(pooled.frames >= four / 2, "{pooled:?}");
     assert!(id.refused.is_empty() && id.no_sample == 0, "{id:?}");
     let mut across = 0.0;
     for (s, (truth, _)) in camera.solutions.iter().zip(&truths) {

@@ -4,7 +4,8 @@ The library behind the ``boresight`` command line, with NumPy arrays in and out:
 
 - :class:`Catalog`: the bundled Hipparcos catalogue and its cone search.
 - :class:`Solver`: star identification of centroid lists, one frame (:meth:`Solver.identify`)
-  or many on every core with the GIL released (:meth:`Solver.identify_many`).
+  or many on every core with the GIL released (:meth:`Solver.identify_many`, the centroid
+  noise pooled over the frames: :class:`PooledNoise`).
 - :func:`solve_image`: plate solving of an image, with its FITS WCS header (TAN or TAN-SIP, as the command line writes it) as a dict.
 - :class:`Calibration`: fit the full chain model (or the two-angle or the paper's) on
   telemetry arrays or a pandas DataFrame, predict, and read and write the calibration files
@@ -32,6 +33,7 @@ from ._boresight import (
     Catalog,
     Identification,
     PlateResult,
+    PooledNoise,
     Solver,
     solve_image,
 )
@@ -45,6 +47,7 @@ __all__ = [
     "Catalog",
     "Identification",
     "PlateResult",
+    "PooledNoise",
     "Solver",
     "TELEMETRY_COLUMNS",
     "run_campaign",

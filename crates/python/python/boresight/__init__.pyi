@@ -13,6 +13,7 @@ from ._boresight import (
     Catalog as Catalog,
     Identification as Identification,
     PlateResult as PlateResult,
+    PooledNoise as PooledNoise,
     Solver as Solver,
     solve_image as solve_image,
 )

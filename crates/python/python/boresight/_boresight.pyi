@@ -54,7 +54,16 @@ class Identification:
     candidates: int
     """Surviving interpretations of an ambiguous frame."""
     time_us: float
-    """Wall time of the identification itself (as ``boresight identify``'s ``time_us``)."""
+    """Wall time of the identification itself (as ``boresight identify``'s ``time_us``); from
+    ``identify_many`` with the noise pooled, both passes."""
+    sigma_px: float
+    """The one-axis centroid noise the stars were given, pixels (the solver's ``sigma_px``,
+    times the pooled bound when ``identify_many`` pooled the noise)."""
+    @property
+    def pooled_noise(self) -> Optional["PooledNoise"]:
+        """The noise ``identify_many`` pooled over its frames (the same for every frame of the
+        call); None from ``identify``, with ``pool_noise=False``, or with too few degrees of
+        freedom."""
     @property
     def solved(self) -> bool: ...
     @property
@@ -66,6 +75,24 @@ class Identification:
     @property
     def matched(self) -> np.ndarray:
         """(k, 2) int64: ``[centroid index, HIP number]`` per matched star."""
+
+class PooledNoise:
+    """The centroid noise ``Solver.identify_many`` pooled over its frames."""
+
+    factor: float
+    """The pooled noise over the solver's ``sigma_px`` (point estimate)."""
+    factor_bound: float
+    """Its upper 95 % bound: the factor the second pass applied to every star's sigma."""
+    sigma_px: float
+    """``factor`` times the solver's ``sigma_px``, pixels."""
+    sigma_px_bound: float
+    """``factor_bound`` times the solver's ``sigma_px``, pixels."""
+    dof: float
+    """Degrees of freedom of the kept frames."""
+    frames: int
+    """Frames kept (identified from four or more verified stars)."""
+    trimmed: int
+    """Frames left out (chi-square above its 99.9 % quantile)."""
 
 class Solver:
     """Star identification for one pinhole camera against the bundled catalogue."""
@@ -97,8 +124,12 @@ class Solver:
         fluxes: Optional[Sequence[Optional[_Floats]]] = None,
         priors: Optional[Sequence[Optional[Tuple[_Floats, float]]]] = None,
         threads: Optional[int] = None,
+        pool_noise: bool = True,
     ) -> List[Identification]:
-        """Identifies many frames on every core (or ``threads``), the GIL released."""
+        """Identifies many frames (one camera's) on every core (or ``threads``), the GIL
+        released: with ``pool_noise``, the noise pooled over the frames and every frame
+        identified again with it (each result's ``pooled_noise``); without, frame by frame
+        as ``identify``."""
     @property
     def focal_px(self) -> float: ...
     def database_stats(self) -> Tuple[int, int, int, int, float]:
