@@ -49,9 +49,11 @@ def main() -> None:
           f"{np.mean([len(f) for f in frames]):.1f} centroids per frame on average")
 
     solver = boresight.Solver(FOV, W, H, mag_limit=6.5, sigma_px=0.1, epoch_year=2025.0)
+    # Frame by frame on every side (no pooled second pass), as the loop of `identify` is and as
+    # docs/performance.md measured it.
     variants = {
-        "threads=1": lambda: solver.identify_many(frames, fluxes=fluxes, threads=1),
-        "threads=2": lambda: solver.identify_many(frames, fluxes=fluxes, threads=2),
+        "threads=1": lambda: solver.identify_many(frames, fluxes=fluxes, threads=1, pool_noise=False),
+        "threads=2": lambda: solver.identify_many(frames, fluxes=fluxes, threads=2, pool_noise=False),
         "loop": lambda: [solver.identify(c, flux=fl) for c, fl in zip(frames, fluxes)],
     }
     rounds = []  # per round: the CLI's us/frame, each variant's wall us/frame, the inner sum
@@ -66,7 +68,7 @@ def main() -> None:
         # drifts by up to 40 % over tens of seconds, so a ratio is taken within a round (its
         # two sides a second apart) and the rounds' ratios are summarised by their median.
         for _ in range(args.repeat):
-            cli = subprocess.run([args.bin, "identify", "--frames", str(path), "--out", str(out), "--force"], check=True, capture_output=True, text=True)
+            cli = subprocess.run([args.bin, "identify", "--frames", str(path), "--out", str(out), "--force", "--no-pool-noise"], check=True, capture_output=True, text=True)
             lines = [json.loads(l) for l in out.read_text().splitlines()]
             # Its summary line: the whole per-frame work (checks, unprojection, identification,
             # result line), the same work as identify_many's, without the file's parsing.
