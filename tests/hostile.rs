@@ -245,6 +245,7 @@ fn check_catalog_line(e: &CatalogError, text: &str, layout: Layout) {
             ..
         } => {
             let l = line(*n).trim_end_matches('\r');
+            let lossy: String;
             let field = match layout {
                 Layout::Csv => {
                     let k: usize = column
@@ -253,8 +254,17 @@ fn check_catalog_line(e: &CatalogError, text: &str, layout: Layout) {
                         .unwrap_or_else(|| panic!("{e}: column {column:?}"));
                     l.trim_end().split(',').nth(k - 1)
                 }
-                // A field that would cut a multi-byte character quotes the whole line.
-                Layout::Bytes { .. } if *expected == "ASCII text" => Some(l),
+                // A field that would cut a multi-byte character quotes its own bytes.
+                Layout::Bytes { .. } if *expected == "ASCII text" => {
+                    let ranges: Vec<_> = column.split(", ").map(bytes).collect();
+                    let Some(Some((a, b))) = ranges.first() else {
+                        panic!("{e}: column {column:?}")
+                    };
+                    let raw = l.as_bytes();
+                    let cut = &raw[(*a).min(raw.len())..(*b).min(raw.len())];
+                    lossy = String::from_utf8_lossy(cut).into_owned();
+                    Some(lossy.as_str())
+                }
                 Layout::Bytes { .. } => {
                     // One range, or several (`bytes 80-86, bytes 88-95, ...`): first to last.
                     let ranges: Vec<_> = column.split(", ").map(bytes).collect();
@@ -265,9 +275,10 @@ fn check_catalog_line(e: &CatalogError, text: &str, layout: Layout) {
                     l.get(*a..*b)
                 }
             };
+            // Quoted by its first characters (`limits::echo`, the catalogue's rule too).
             assert_eq!(
-                field,
-                Some(found.as_str()),
+                field.map(boresight_telemetry::limits::echo),
+                Some(found.clone()),
                 "{e}: line {n} is {:?}",
                 line(*n)
             );
@@ -277,6 +288,9 @@ fn check_catalog_line(e: &CatalogError, text: &str, layout: Layout) {
             assert_eq!(count, *found, "{e}: line {n} is {:?}", line(*n));
         }
         CatalogError::ShortLine {
+            line: n, length, ..
+        }
+        | CatalogError::LongLine {
             line: n, length, ..
         } => {
             let l = line(*n).trim_end_matches('\r');
@@ -365,7 +379,7 @@ fn hostile_bundled_csv() {
 }
 
 /// Three real `hip2.dat` lines (CDS I/311: HIP 1, 32349 Sirius, 70890 Proxima Cen).
-const HIP2: &str = concat!(
+pub(crate) const HIP2: &str = concat!(
     "     1   5 0 1  0.0000159148  0.0190068680    4.55    -4.55    -1.19   1.29   0.66   1.33   1.25   0.75  90  0.91  0    0.0    0  9.2043 0.0020 0.017 0  0.482 0.025  0.550   1.19  -0.71   1.00  -0.02   0.02   1.00   0.45  -0.05   0.03   1.09  -0.41   0.09   0.08  -0.60   1.00\n",
     " 32349   0 4 1  1.7678185359 -0.2916993748  379.21  -546.01 -1223.07   1.21   1.04   1.58   1.33   1.24  47  0.00  0    0.0    0 -1.0876 0.0024 0.040 0  0.009 0.007 -0.020   0.83  -0.04   0.96  -0.21   0.32   0.68   0.46  -0.12   0.13   0.90  -0.20   0.62  -0.14  -0.16   1.00\n",
     " 70890   5 0 1  3.7952000878 -1.0939959696  771.64 -3775.75   765.54   1.39   1.57   2.60   1.63   2.01 184  4.92  0    0.0    0 10.7613 0.0038 0.047 0  1.807 0.020  3.620   1.07  -0.16   1.02   0.02   0.08   1.00  -0.22  -0.06   0.03   1.06  -0.01  -0.03  -0.02  -0.23   1.00\n",
@@ -393,7 +407,7 @@ fn hostile_hip2() {
 
 /// A `hip_main.dat` line from the I/239 ReadMe's byte layout (fields at their 1-based byte
 /// positions, `|` separators, the rest blank).
-fn hip_main_line(fields: &[(usize, &str)]) -> String {
+pub(crate) fn hip_main_line(fields: &[(usize, &str)]) -> String {
     let mut line = vec![b' '; 449];
     line[0] = b'H';
     for sep in [

@@ -30,7 +30,9 @@ mod catalog;
 mod cli_files;
 mod config;
 mod frames;
+mod raw_catalog;
 mod streams;
+mod truth;
 
 use std::ops::Range;
 
@@ -74,6 +76,9 @@ struct Slot {
     /// The relative difference allowed between a value written and read (0: exact; a unit
     /// conversion on reading, degrees to radians and back, rounds).
     rel: f64,
+    /// An angle read modulo this turn (degrees): compared so, to 1e-12 (a longitude of
+    /// -43.2752 read as the right ascension 316.7248).
+    modulo: Option<f64>,
 }
 
 impl Slot {
@@ -95,6 +100,11 @@ impl Slot {
     /// Allows a relative difference between written and read values.
     fn rel(mut self, rel: f64) -> Self {
         self.rel = rel;
+        self
+    }
+    /// Marks the slot as an angle read modulo `turn`.
+    fn modulo(mut self, turn: f64) -> Self {
+        self.modulo = Some(turn);
         self
     }
     /// Adds a name an error may use for this slot.
@@ -199,6 +209,7 @@ fn slot(text: &str, name: &'static str, spans: Vec<Range<usize>>) -> Slot {
         edges: Vec::new(),
         unit: false,
         rel: 0.0,
+        modulo: None,
     }
 }
 
@@ -328,9 +339,15 @@ struct Tally {
     refused: u32,
 }
 
-fn same(written: &[f64], read: &[f64], unit: bool, rel: f64) -> bool {
+fn same(written: &[f64], read: &[f64], unit: bool, rel: f64, modulo: Option<f64>) -> bool {
     if written.len() != read.len() {
         return false;
+    }
+    if let Some(turn) = modulo {
+        return written.iter().zip(read).all(|(w, r)| {
+            let d = (w - r).rem_euclid(turn);
+            d.min(turn - d) <= 1e-12
+        });
     }
     if unit {
         let n = written.iter().map(|x| x * x).sum::<f64>().sqrt();
@@ -363,7 +380,7 @@ fn check_case<T>(spec: &Spec<'_, T>, values: &[Vec<f64>]) -> Result<bool, TestCa
             for (i, (s, v)) in spec.slots.iter().zip(values).enumerate() {
                 if let Some(back) = (spec.back)(&t, i) {
                     prop_assert!(
-                        same(v, &back, s.unit, s.rel),
+                        same(v, &back, s.unit, s.rel, s.modulo),
                         "{}: wrote {v:?}, read {back:?}\n{text}",
                         s.names[0]
                     );

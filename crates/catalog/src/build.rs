@@ -5,7 +5,7 @@ use std::collections::HashMap;
 
 use boresight_frames::UnitVector;
 
-use crate::fields::{At, SeenHip};
+use crate::fields::{At, BV_RANGE, MAX_HIP, SeenHip, V_RANGE, echo};
 use crate::hipparcos::HIPPARCOS_EPOCH_YEAR;
 use crate::{Catalog, CatalogError, Source, Star};
 
@@ -27,7 +27,13 @@ pub struct D3Star {
 }
 
 /// Reads `stars.14.json` (a GeoJSON `FeatureCollection`). Errors name the feature by its
-/// 1-based position (in the error's `line`) and HIP id.
+/// 1-based position (in the error's `line`: the real file is one line) and HIP id.
+///
+/// Each feature: `id` an integer HIP number from 1 to 999,999 (distinct); `properties.mag`
+/// a V magnitude in [-30, 30]; `properties.bv` a B-V in [-5, 10] written as a string (empty:
+/// none); `geometry.coordinates` `[lon, lat]` in degrees, lon in [-180, 360] (read as RA modulo
+/// 360; the file writes [-180, 180]), lat in [-90, 90]. The bundled catalogue's ranges, so
+/// that what [`build_bundle`] makes from it reads back.
 pub fn parse_d3_stars(text: &str, source_name: &str) -> Result<Vec<D3Star>, CatalogError> {
     let value: serde_json::Value = serde_json::from_str(text).map_err(|e| CatalogError::Json {
         file: source_name.to_owned(),
@@ -56,20 +62,28 @@ pub fn parse_d3_stars(text: &str, source_name: &str) -> Result<Vec<D3Star>, Cata
         let hip = id
             .and_then(|v| v.as_u64())
             .and_then(|v| u32::try_from(v).ok())
-            .filter(|&v| v > 0)
+            .filter(|v| (1..=MAX_HIP).contains(v))
             .ok_or_else(|| {
                 at.field_error(
                     column("id"),
                     "id",
-                    "a positive integer HIP number",
+                    "an integer HIP number from 1 to 999999",
                     &show(id),
                 )
             })?;
         let props = feature.get("properties");
         let mag = props.and_then(|p| p.get("mag"));
-        let v_mag = mag.and_then(|v| v.as_f64()).ok_or_else(|| {
-            at.field_error(column("properties.mag"), "mag", "a number", &show(mag))
-        })?;
+        let v_mag = mag
+            .and_then(|v| v.as_f64())
+            .filter(|v| (V_RANGE.0..=V_RANGE.1).contains(v))
+            .ok_or_else(|| {
+                at.field_error(
+                    column("properties.mag"),
+                    "mag",
+                    "a V magnitude in [-30, 30]",
+                    &show(mag),
+                )
+            })?;
         let bv = props.and_then(|p| p.get("bv"));
         let b_v = match bv {
             None => None,
@@ -78,24 +92,17 @@ pub fn parse_d3_stars(text: &str, source_name: &str) -> Result<Vec<D3Star>, Cata
                 s.trim()
                     .parse::<f64>()
                     .ok()
-                    .filter(|b| b.is_finite())
+                    .filter(|b| (BV_RANGE.0..=BV_RANGE.1).contains(b))
+                    .ok_or_else(|| at.field_error(column("properties.bv"), "bv", BV_WANTED, s))?,
+            ),
+            Some(other) => Some(
+                other
+                    .as_f64()
+                    .filter(|b| (BV_RANGE.0..=BV_RANGE.1).contains(b))
                     .ok_or_else(|| {
-                        at.field_error(
-                            column("properties.bv"),
-                            "bv",
-                            "a number in a string, or an empty string",
-                            s,
-                        )
+                        at.field_error(column("properties.bv"), "bv", BV_WANTED, &other.to_string())
                     })?,
             ),
-            Some(other) => Some(other.as_f64().ok_or_else(|| {
-                at.field_error(
-                    column("properties.bv"),
-                    "bv",
-                    "a number in a string, or an empty string",
-                    &other.to_string(),
-                )
-            })?),
         };
         let coords = feature.get("geometry").and_then(|g| g.get("coordinates"));
         let pair = coords
@@ -115,7 +122,7 @@ pub fn parse_d3_stars(text: &str, source_name: &str) -> Result<Vec<D3Star>, Cata
             return Err(at.field_error(
                 column("geometry.coordinates[0]"),
                 "coordinates",
-                "a longitude (RA) in [-180, 180] degrees",
+                "a longitude (RA) in [-180, 360] degrees",
                 &lon.to_string(),
             ));
         }
@@ -143,8 +150,12 @@ pub fn parse_d3_stars(text: &str, source_name: &str) -> Result<Vec<D3Star>, Cata
     Ok(out)
 }
 
+/// What a `bv` must be.
+const BV_WANTED: &str = "a B-V in [-5, 10] in a string, or an empty string";
+
+/// A JSON value as quoted in messages (its first characters: a value may be a 100 MB string).
 fn show(v: Option<&serde_json::Value>) -> String {
-    v.map_or_else(|| "nothing".to_owned(), |v| v.to_string())
+    v.map_or_else(|| "nothing".to_owned(), |v| echo(&v.to_string()))
 }
 
 /// What [`build_bundle`] made, and the counts that go into the file's header.
@@ -360,6 +371,48 @@ mod tests {
                 }
             ),
             "{err:?}"
+        );
+    }
+
+    /// Features of the right syntax and the wrong meaning (issue 15): each was read before,
+    /// and the bundle built from it did not read back (HIP 1,000,000, V -1e300) or held a
+    /// colour of 99; a 100 kB value was quoted whole.
+    #[test]
+    fn d3_values_of_wrong_meaning_are_refused_by_feature_and_field() {
+        let field = |text: &str| match parse_d3_stars(text, "s.json") {
+            Err(CatalogError::Field { field, line: 3, .. }) => field,
+            other => panic!("{other:?}"),
+        };
+        assert_eq!(field(&D3.replace("\"id\":55203", "\"id\":1000000")), "id");
+        assert_eq!(field(&D3.replace("\"mag\":3.79", "\"mag\":-1e300")), "mag");
+        assert_eq!(field(&D3.replace("\"mag\":3.79", "\"mag\":30.01")), "mag");
+        assert_eq!(
+            field(&D3.replace("\"bv\":\"0.606\"", "\"bv\":\"99\"")),
+            "bv"
+        );
+        assert_eq!(field(&D3.replace("\"bv\":\"0.606\"", "\"bv\":-5.01")), "bv");
+        let huge = format!("\"bv\":\"{}\"", "9".repeat(100_000));
+        let err =
+            parse_d3_stars(&D3.replace("\"bv\":\"0.606\"", &huge), "s.json").expect_err("huge");
+        assert!(
+            err.to_string().len() < 300,
+            "{} bytes",
+            err.to_string().len()
+        );
+        // At the limits, read; RA given in [0, 360) read as it is.
+        let edge = D3
+            .replace("\"id\":55203", "\"id\":999999")
+            .replace("\"mag\":3.79", "\"mag\":30")
+            .replace("[169.5468,31.5308]", "[359.5,-90]");
+        let stars = parse_d3_stars(&edge, "s.json").expect("limits");
+        assert_eq!(
+            (
+                stars[2].hip,
+                stars[2].v_mag,
+                stars[2].ra_deg,
+                stars[2].dec_deg
+            ),
+            (999_999, 30.0, 359.5, -90.0)
         );
     }
 

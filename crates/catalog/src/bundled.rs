@@ -14,7 +14,10 @@
 
 use boresight_frames::UnitVector;
 
-use crate::fields::{self, At, SeenHip};
+use crate::fields::{
+    self, At, BV_EXPECTED, BV_RANGE, PARALLAX_EXPECTED, PARALLAX_RANGE_MAS, PM_EXPECTED,
+    PM_RANGE_MAS_YR, SeenHip, V_EXPECTED, V_RANGE,
+};
 use crate::{Catalog, CatalogError, Motion, Source, Star};
 
 /// The bundled catalogue's text.
@@ -123,21 +126,6 @@ pub(crate) fn parse(text: &str, file: &str) -> Result<Catalog, CatalogError> {
     }
     Catalog::from_stars(stars, epoch_year)
 }
-
-/// Proper motions accepted, mas/yr: ten times the fastest star's (Barnard's, 10,358); a
-/// motion in arcsec/yr or degrees read as mas/yr, or 1e300, is refused.
-const PM_RANGE_MAS_YR: (f64, f64) = (-100_000.0, 100_000.0);
-const PM_EXPECTED: &str = "a proper motion within +-100000 mas/yr";
-/// Parallaxes accepted, mas: ten times the nearest star's (Proxima, 768); negative
-/// parallaxes are Hipparcos measurements.
-const PARALLAX_RANGE_MAS: (f64, f64) = (-10_000.0, 10_000.0);
-const PARALLAX_EXPECTED: &str = "a parallax within +-10000 mas";
-/// V magnitudes accepted (the Sun is -26.7).
-const V_RANGE: (f64, f64) = (-30.0, 30.0);
-const V_EXPECTED: &str = "a V magnitude in [-30, 30]";
-/// B-V colours accepted, mag (stars span -0.4 to about 6).
-const BV_RANGE: (f64, f64) = (-5.0, 10.0);
-const BV_EXPECTED: &str = "a B-V colour in [-5, 10] mag, or nothing";
 
 fn parse_row(at: At<'_>, line: &str) -> Result<Star, CatalogError> {
     let mut f = [""; 9];

@@ -25,6 +25,23 @@ pub enum CatalogError {
         /// The layout being read (`"hip2.dat (I/311)"`, ...).
         layout: &'static str,
     },
+    /// A line of a fixed-width file longer than any line of its layout by far (bounded, so
+    /// that a file with no newline is refused as such).
+    #[error(
+        "{file}:{line}: line is {length} bytes long; the {layout} layout's lines are at most {limit}"
+    )]
+    LongLine {
+        /// The source name given by the caller.
+        file: String,
+        /// 1-based line number.
+        line: usize,
+        /// The bytes on the line.
+        length: usize,
+        /// The longest line accepted.
+        limit: usize,
+        /// The layout being read.
+        layout: &'static str,
+    },
     /// A CSV line with the wrong number of fields.
     #[error("{file}:{line}: {found} comma-separated fields, expected {expected} ({header})")]
     FieldCount {

@@ -11,6 +11,7 @@ pub(crate) struct At<'a> {
 }
 
 impl At<'_> {
+    /// A [`CatalogError::Field`], quoting the first [`ECHO_CHARS`] characters of `found`.
     pub(crate) fn field_error(
         &self,
         column: String,
@@ -24,10 +25,42 @@ impl At<'_> {
             column,
             field,
             expected,
-            found: found.to_owned(),
+            found: echo(found),
         }
     }
 }
+
+/// The most characters of an input value quoted in a message (as
+/// `boresight_telemetry::limits::ECHO_CHARS`): a 100 MB cell is not a 100 MB message.
+pub(crate) const ECHO_CHARS: usize = 40;
+
+/// `value` as quoted in messages: its first [`ECHO_CHARS`] characters, and the length of the
+/// rest when it was cut (the rule of `boresight_telemetry::limits::echo`).
+pub(crate) fn echo(value: &str) -> String {
+    match value.char_indices().nth(ECHO_CHARS) {
+        None => value.to_owned(),
+        Some((cut, _)) => format!("{}... ({} more bytes)", &value[..cut], value.len() - cut),
+    }
+}
+
+/// The longest line a fixed-width reader accepts, bytes (`hip2.dat` lines are 276,
+/// `hip_main.dat` lines 449).
+pub(crate) const MAX_FIXED_LINE: usize = 1024;
+
+/// Proper motions accepted, mas/yr: ten times the fastest star's (Barnard's, 10,358); a
+/// motion in arcsec/yr or degrees read as mas/yr, or 1e300, is refused.
+pub(crate) const PM_RANGE_MAS_YR: (f64, f64) = (-100_000.0, 100_000.0);
+pub(crate) const PM_EXPECTED: &str = "a proper motion within +-100000 mas/yr";
+/// Parallaxes accepted, mas: ten times the nearest star's (Proxima, 768); negative
+/// parallaxes are Hipparcos measurements.
+pub(crate) const PARALLAX_RANGE_MAS: (f64, f64) = (-10_000.0, 10_000.0);
+pub(crate) const PARALLAX_EXPECTED: &str = "a parallax within +-10000 mas";
+/// Magnitudes accepted, V or Hp (the Sun is -26.7).
+pub(crate) const V_RANGE: (f64, f64) = (-30.0, 30.0);
+pub(crate) const V_EXPECTED: &str = "a V magnitude in [-30, 30]";
+/// B-V colours accepted, mag (stars span -0.4 to about 6).
+pub(crate) const BV_RANGE: (f64, f64) = (-5.0, 10.0);
+pub(crate) const BV_EXPECTED: &str = "a B-V colour in [-5, 10] mag, or nothing";
 
 /// A finite f64 from `text` (surrounding blanks allowed).
 pub(crate) fn number(
@@ -118,11 +151,64 @@ pub(crate) struct Bytes {
     pub(crate) first: usize,
     pub(crate) last: usize,
     pub(crate) label: &'static str,
+    /// For an `Fw.d` number: `d`, and what the error says (the layout and the point's byte).
+    fixed: Option<(usize, &'static str)>,
 }
 
 impl Bytes {
+    /// A field read as text (or an integer).
     pub(crate) const fn new(first: usize, last: usize, label: &'static str) -> Self {
-        Self { first, last, label }
+        Self {
+            first,
+            last,
+            label,
+            fixed: None,
+        }
+    }
+
+    /// An `Fw.d` number: `d` decimals, so the decimal point at byte `last - d`; a value
+    /// written elsewhere in the field (a column shifted by a byte, an exponent, `NaN`) is
+    /// refused with `layout` as what was expected.
+    pub(crate) const fn fixed(
+        first: usize,
+        last: usize,
+        decimals: usize,
+        label: &'static str,
+        layout: &'static str,
+    ) -> Self {
+        Self {
+            first,
+            last,
+            label,
+            fixed: Some((decimals, layout)),
+        }
+    }
+
+    /// Refuses the text of an `Fw.d` field that is not written in that layout: blanks, an
+    /// optional sign and digits, the point at its byte, then `d` digits.
+    fn check_layout(&self, at: At<'_>, text: &str) -> Result<(), CatalogError> {
+        let Some((d, layout)) = self.fixed else {
+            return Ok(());
+        };
+        let b = text.as_bytes();
+        let ok = b.len() > d && {
+            let point = b.len() - d - 1;
+            let int = &b[..point];
+            let lead = int.iter().take_while(|&&c| c == b' ').count();
+            let int = &int[lead..];
+            let int = match int.first() {
+                Some(b'-' | b'+') => &int[1..],
+                _ => int,
+            };
+            b[point] == b'.'
+                && b[point + 1..].iter().all(u8::is_ascii_digit)
+                && int.iter().all(u8::is_ascii_digit)
+        };
+        if ok {
+            Ok(())
+        } else {
+            Err(at.field_error(self.column(), self.label, layout, text))
+        }
     }
 
     pub(crate) fn column(&self) -> String {
@@ -136,8 +222,18 @@ impl Bytes {
     /// The field's text. The caller has checked the line is long enough; a field that would
     /// cut a multi-byte character is returned as an error.
     pub(crate) fn text<'l>(&self, at: At<'_>, line: &'l str) -> Result<&'l str, CatalogError> {
-        line.get(self.first - 1..self.last)
-            .ok_or_else(|| at.field_error(self.column(), self.label, "ASCII text", line))
+        let range = self.first - 1..self.last;
+        line.get(range.clone()).ok_or_else(|| {
+            // The field's own bytes (never the whole line), as far as the line has them.
+            let bytes = line.as_bytes();
+            let found = &bytes[range.start.min(bytes.len())..range.end.min(bytes.len())];
+            at.field_error(
+                self.column(),
+                self.label,
+                "ASCII text",
+                &String::from_utf8_lossy(found),
+            )
+        })
     }
 
     pub(crate) fn number(
@@ -147,7 +243,28 @@ impl Bytes {
         expected: &'static str,
     ) -> Result<f64, CatalogError> {
         let text = self.text(at, line)?;
+        self.check_layout(at, text)?;
         number(at, &|| self.column(), self.label, expected, text)
+    }
+
+    /// [`Bytes::number`] within `range` (`expected` says which).
+    pub(crate) fn number_within(
+        &self,
+        at: At<'_>,
+        line: &str,
+        range: (f64, f64),
+        expected: &'static str,
+    ) -> Result<f64, CatalogError> {
+        let v = self.number(at, line, expected)?;
+        check_within(
+            at,
+            &|| self.column(),
+            self.label,
+            self.text(at, line)?,
+            v,
+            range,
+            expected,
+        )
     }
 
     /// A number, or `None` for an all-blank field (the ReadMe's `?` fields).
@@ -161,17 +278,56 @@ impl Bytes {
         if text.trim().is_empty() {
             Ok(None)
         } else {
+            self.check_layout(at, text)?;
             number(at, &|| self.column(), self.label, expected, text).map(Some)
         }
     }
 
-    pub(crate) fn hip(&self, at: At<'_>, line: &str) -> Result<u32, CatalogError> {
+    /// [`Bytes::optional_number`] within `range`.
+    pub(crate) fn optional_within(
+        &self,
+        at: At<'_>,
+        line: &str,
+        range: (f64, f64),
+        expected: &'static str,
+    ) -> Result<Option<f64>, CatalogError> {
+        match self.optional_number(at, line, expected)? {
+            None => Ok(None),
+            Some(v) => check_within(
+                at,
+                &|| self.column(),
+                self.label,
+                self.text(at, line)?,
+                v,
+                range,
+                expected,
+            )
+            .map(Some),
+        }
+    }
+
+    /// A HIP number followed by the layout's separator `sep` (the byte after the field), so
+    /// that a line shifted right by a byte, whose HIP field then holds the number without its
+    /// last digit, is refused (`expected` says so).
+    pub(crate) fn hip_then(
+        &self,
+        at: At<'_>,
+        line: &str,
+        sep: u8,
+        expected: &'static str,
+    ) -> Result<u32, CatalogError> {
         let text = self.text(at, line)?;
-        hip(at, &|| self.column(), self.label, text)
+        let hip = hip(at, &|| self.column(), self.label, text)?;
+        if line.as_bytes().get(self.last) == Some(&sep) {
+            Ok(hip)
+        } else {
+            let next = line.get(self.first - 1..=self.last).unwrap_or(text);
+            Err(at.field_error(self.column(), self.label, expected, next))
+        }
     }
 }
 
-/// Refuses a line shorter than `needed` bytes.
+/// Refuses a line shorter than `needed` bytes or longer than [`MAX_FIXED_LINE`].
 pub(crate) fn check_length(
     at: At<'_>,
     line: &str,
@@ -179,7 +335,15 @@ pub(crate) fn check_length(
     field: &'static str,
     layout: &'static str,
 ) -> Result<(), CatalogError> {
-    if line.len() < needed {
+    if line.len() > MAX_FIXED_LINE {
+        Err(CatalogError::LongLine {
+            file: at.file.to_owned(),
+            line: at.line,
+            length: line.len(),
+            limit: MAX_FIXED_LINE,
+            layout,
+        })
+    } else if line.len() < needed {
         Err(CatalogError::ShortLine {
             file: at.file.to_owned(),
             line: at.line,

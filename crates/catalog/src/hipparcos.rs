@@ -4,7 +4,10 @@
 
 use boresight_frames::UnitVector;
 
-use crate::fields::{At, Bytes, SeenHip, check_length};
+use crate::fields::{
+    At, BV_EXPECTED, BV_RANGE, Bytes, PARALLAX_EXPECTED, PARALLAX_RANGE_MAS, PM_EXPECTED,
+    PM_RANGE_MAS_YR, SeenHip, V_EXPECTED, V_RANGE, check_length,
+};
 use crate::{Catalog, CatalogError, Motion, Source, Star};
 
 /// The epoch of both Hipparcos reductions, J1991.25 (TT).
@@ -12,18 +15,30 @@ pub const HIPPARCOS_EPOCH_YEAR: f64 = 1991.25;
 
 // hip2.dat (I/311 ReadMe, "Byte-by-byte Description of file: hip2.dat").
 const H2_HIP: Bytes = Bytes::new(1, 6, "HIP");
-const H2_RA: Bytes = Bytes::new(16, 28, "RArad");
-const H2_DE: Bytes = Bytes::new(30, 42, "DErad");
-const H2_PLX: Bytes = Bytes::new(44, 50, "Plx");
-const H2_PMRA: Bytes = Bytes::new(52, 59, "pmRA");
-const H2_PMDE: Bytes = Bytes::new(61, 68, "pmDE");
-const H2_HP: Bytes = Bytes::new(130, 136, "Hpmag");
-const H2_BV: Bytes = Bytes::new(153, 158, "B-V");
+const H2_RA: Bytes = Bytes::fixed(16, 28, 10, "RArad", F13_10_AT_18);
+const H2_DE: Bytes = Bytes::fixed(30, 42, 10, "DErad", F13_10_AT_32);
+const H2_PLX: Bytes = Bytes::fixed(44, 50, 2, "Plx", "F7.2, the decimal point at byte 48");
+const H2_PMRA: Bytes = Bytes::fixed(52, 59, 2, "pmRA", "F8.2, the decimal point at byte 57");
+const H2_PMDE: Bytes = Bytes::fixed(61, 68, 2, "pmDE", "F8.2, the decimal point at byte 66");
+const H2_HP: Bytes = Bytes::fixed(130, 136, 4, "Hpmag", "F7.4, the decimal point at byte 132");
+const H2_BV: Bytes = Bytes::fixed(153, 158, 3, "B-V", "F6.3, the decimal point at byte 155");
 const H2_LAYOUT: &str = "hip2.dat (CDS I/311)";
+const F13_10_AT_18: &str = "F13.10, the decimal point at byte 18";
+const F13_10_AT_32: &str = "F13.10, the decimal point at byte 32";
+/// What a HIP field not followed by its separator was expected to be.
+const H2_HIP_THEN: &str =
+    "a HIP number from 1 to 999999 followed by a blank at byte 7 (is the line shifted?)";
 
 /// Reads `hip2.dat` (the Hipparcos new reduction, van Leeuwen 2007; 117,955 lines of 276
 /// bytes). Every line becomes a [`Source::Hip2Hp`] star at J1991.25: `v_mag` holds **Hp**,
 /// the Hipparcos magnitude, not V; B-V is the I/311 colour index. Blank lines are refused.
+///
+/// Each field is read in its ReadMe layout: HIP (1 to 999,999) followed by a blank; the
+/// numbers `Fw.d` with the point at their byte (a column shifted by a byte, or an exponent or
+/// `NaN` written in the field, is refused by field); RArad in [0, 2 pi) and DErad in
+/// [-pi/2, pi/2] radians, Plx within +-10,000 mas, pmRA and pmDE within +-100,000 mas/yr, Hpmag
+/// in [-30, 30], B-V in [-5, 10] (the bundled catalogue's ranges); lines of 158 to 1,024
+/// bytes; HIP numbers distinct.
 pub fn parse_hip2(text: &str, source_name: &str) -> Result<Catalog, CatalogError> {
     let mut seen = SeenHip::default();
     let mut stars = Vec::with_capacity(text.len() / 277 + 1);
@@ -34,7 +49,7 @@ pub fn parse_hip2(text: &str, source_name: &str) -> Result<Catalog, CatalogError
         };
         let line = line.trim_end_matches('\r');
         check_length(at, line, H2_BV.last, H2_BV.label, H2_LAYOUT)?;
-        let hip = H2_HIP.hip(at, line)?;
+        let hip = H2_HIP.hip_then(at, line, b' ', H2_HIP_THEN)?;
         let ra = H2_RA.number(at, line, "a number (radians)")?;
         if !(0.0..std::f64::consts::TAU).contains(&ra) {
             return Err(at.field_error(
@@ -54,12 +69,12 @@ pub fn parse_hip2(text: &str, source_name: &str) -> Result<Catalog, CatalogError
             ));
         }
         let motion = Motion::new(
-            H2_PMRA.number(at, line, "a number (mas/yr)")?,
-            H2_PMDE.number(at, line, "a number (mas/yr)")?,
-            H2_PLX.number(at, line, "a number (mas)")?,
+            H2_PMRA.number_within(at, line, PM_RANGE_MAS_YR, PM_EXPECTED)?,
+            H2_PMDE.number_within(at, line, PM_RANGE_MAS_YR, PM_EXPECTED)?,
+            H2_PLX.number_within(at, line, PARALLAX_RANGE_MAS, PARALLAX_EXPECTED)?,
         );
-        let hp = H2_HP.number(at, line, "a number (magnitude)")?;
-        let b_v = H2_BV.optional_number(at, line, "a number (magnitude) or blanks")?;
+        let hp = H2_HP.number_within(at, line, V_RANGE, "an Hp magnitude in [-30, 30]")?;
+        let b_v = H2_BV.optional_within(at, line, BV_RANGE, BV_EXPECTED)?;
         seen.check(at, hip)?;
         stars.push(Star {
             hip,
@@ -76,14 +91,17 @@ pub fn parse_hip2(text: &str, source_name: &str) -> Result<Catalog, CatalogError
 // hip_main.dat (I/239 ReadMe, "Byte-by-byte Description of file: hip_main.dat"). Fields are
 // separated by '|', but the byte positions are fixed, so they are read by position.
 const HM_HIP: Bytes = Bytes::new(9, 14, "HIP");
-const HM_V: Bytes = Bytes::new(42, 46, "Vmag");
-const HM_RA: Bytes = Bytes::new(52, 63, "RAdeg");
-const HM_DE: Bytes = Bytes::new(65, 76, "DEdeg");
-const HM_PLX: Bytes = Bytes::new(80, 86, "Plx");
-const HM_PMRA: Bytes = Bytes::new(88, 95, "pmRA");
-const HM_PMDE: Bytes = Bytes::new(97, 104, "pmDE");
-const HM_BV: Bytes = Bytes::new(246, 251, "B-V");
+const HM_V: Bytes = Bytes::fixed(42, 46, 2, "Vmag", "F5.2, the decimal point at byte 44");
+const HM_RA: Bytes = Bytes::fixed(52, 63, 8, "RAdeg", "F12.8, the decimal point at byte 55");
+const HM_DE: Bytes = Bytes::fixed(65, 76, 8, "DEdeg", "F12.8, the decimal point at byte 68");
+const HM_PLX: Bytes = Bytes::fixed(80, 86, 2, "Plx", "F7.2, the decimal point at byte 84");
+const HM_PMRA: Bytes = Bytes::fixed(88, 95, 2, "pmRA", "F8.2, the decimal point at byte 93");
+const HM_PMDE: Bytes = Bytes::fixed(97, 104, 2, "pmDE", "F8.2, the decimal point at byte 102");
+const HM_BV: Bytes = Bytes::fixed(246, 251, 3, "B-V", "F6.3, the decimal point at byte 248");
 const HM_LAYOUT: &str = "hip_main.dat (CDS I/239)";
+/// What a HIP field not followed by its separator was expected to be.
+const HM_HIP_THEN: &str =
+    "a HIP number from 1 to 999999 followed by '|' at byte 15 (is the line shifted?)";
 
 /// An entry a loader read but could not turn into a star, and why.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -109,6 +127,12 @@ pub struct HipMainLoad {
 /// Reads `hip_main.dat`, the original Hipparcos main catalogue (ESA 1997, CDS I/239; 118,218
 /// entries), by the byte layout of its ReadMe. Johnson V (H5), positions at J1991.25 (H8, H9),
 /// parallax and proper motions (H11-H13) and B-V (H37).
+///
+/// Each field is read in its ReadMe layout, as in [`parse_hip2`]: HIP followed by `|`, the
+/// numbers `Fw.d` with the point at their byte; RAdeg in [0, 360) and DEdeg in [-90, 90]
+/// degrees, Vmag in [-30, 30], Plx, pmRA, pmDE and B-V in the ranges of [`parse_hip2`]; an
+/// entry with RAdeg, DEdeg or Vmag blank is listed in [`HipMainLoad::skipped`], its later
+/// fields not read.
 pub fn parse_hip_main(text: &str, source_name: &str) -> Result<HipMainLoad, CatalogError> {
     let mut seen = SeenHip::default();
     let mut stars = Vec::new();
@@ -120,7 +144,7 @@ pub fn parse_hip_main(text: &str, source_name: &str) -> Result<HipMainLoad, Cata
         };
         let line = line.trim_end_matches('\r');
         check_length(at, line, HM_BV.last, HM_BV.label, HM_LAYOUT)?;
-        let hip = HM_HIP.hip(at, line)?;
+        let hip = HM_HIP.hip_then(at, line, b'|', HM_HIP_THEN)?;
         seen.check(at, hip)?;
         let ra = HM_RA.optional_number(at, line, "a number (degrees) or blanks")?;
         let dec = HM_DE.optional_number(at, line, "a number (degrees) or blanks")?;
@@ -149,7 +173,7 @@ pub fn parse_hip_main(text: &str, source_name: &str) -> Result<HipMainLoad, Cata
             HM_DE.text(at, line)?,
             dec,
         )?;
-        let Some(v_mag) = HM_V.optional_number(at, line, "a number (magnitude) or blanks")? else {
+        let Some(v_mag) = HM_V.optional_within(at, line, V_RANGE, V_EXPECTED)? else {
             skipped.push(SkippedEntry {
                 hip,
                 line: at.line,
@@ -157,9 +181,9 @@ pub fn parse_hip_main(text: &str, source_name: &str) -> Result<HipMainLoad, Cata
             });
             continue;
         };
-        let plx = HM_PLX.optional_number(at, line, "a number (mas) or blanks")?;
-        let pmra = HM_PMRA.optional_number(at, line, "a number (mas/yr) or blanks")?;
-        let pmde = HM_PMDE.optional_number(at, line, "a number (mas/yr) or blanks")?;
+        let plx = HM_PLX.optional_within(at, line, PARALLAX_RANGE_MAS, PARALLAX_EXPECTED)?;
+        let pmra = HM_PMRA.optional_within(at, line, PM_RANGE_MAS_YR, PM_EXPECTED)?;
+        let pmde = HM_PMDE.optional_within(at, line, PM_RANGE_MAS_YR, PM_EXPECTED)?;
         let motion = match (pmra, pmde, plx) {
             (Some(a), Some(d), Some(p)) => Some(Motion::new(a, d, p)),
             (None, None, None) => None,
@@ -177,7 +201,7 @@ pub fn parse_hip_main(text: &str, source_name: &str) -> Result<HipMainLoad, Cata
                 ));
             }
         };
-        let b_v = HM_BV.optional_number(at, line, "a number (magnitude) or blanks")?;
+        let b_v = HM_BV.optional_within(at, line, BV_RANGE, BV_EXPECTED)?;
         stars.push(Star {
             hip,
             direction: UnitVector::from_lon_lat(ra.to_radians(), dec.to_radians()),
@@ -255,7 +279,7 @@ mod tests {
         let err = parse_hip2(&bad, "hip2.dat").expect_err("not a number");
         assert_eq!(
             err.to_string(),
-            "hip2.dat:1: bytes 16-28 (RArad): expected a number (radians), found \" 1.76781x5359\""
+            "hip2.dat:1: bytes 16-28 (RArad): expected F13.10, the decimal point at byte 18, found \" 1.76781x5359\""
         );
 
         let bad = replace(&good, 16, 28, " 6.2900000000");
@@ -282,6 +306,48 @@ mod tests {
                 first_line: 1
             }
         );
+    }
+
+    /// Values of the right syntax and the wrong meaning (issue 15): a column or the whole line
+    /// shifted by a byte, an exponent, a magnitude or colour beyond the documented ranges, a
+    /// 2,000-byte line. Each was read before: the shifted line as HIP 3234 at another
+    /// position, the shifted Plx as 379.2, `1e300` as a parallax, Hp 99.9999.
+    #[test]
+    fn hip2_values_of_wrong_meaning_are_refused_by_field() {
+        let good = sirius_line();
+        let field = |text: &str| match parse_hip2(text, "hip2.dat") {
+            Err(CatalogError::Field { field, line: 1, .. }) => field,
+            other => panic!("{other:?}"),
+        };
+        assert_eq!(field(&format!(" {good}")), "HIP");
+        let plx_right = format!("{}  379.2{}", &good[..43], &good[50..]);
+        assert_eq!(field(&replace(&plx_right, 51, 51, "1")), "Plx");
+        assert_eq!(field(&replace(&good, 44, 50, "  1e300")), "Plx");
+        assert_eq!(field(&replace(&good, 52, 59, "     NaN")), "pmRA");
+        assert_eq!(field(&replace(&good, 130, 136, "99.9999")), "Hpmag");
+        assert_eq!(field(&replace(&good, 153, 158, "10.001")), "B-V");
+        // At the limits: read.
+        let edge = replace(&replace(&good, 130, 136, "30.0000"), 153, 158, "-5.000");
+        let s = parse_hip2(&edge, "hip2.dat").expect("limits");
+        assert_eq!((s.stars()[0].v_mag, s.stars()[0].b_v), (30.0, Some(-5.0)));
+        let long = format!("{good}{}", " ".repeat(2000));
+        let err = parse_hip2(&long, "hip2.dat").expect_err("long");
+        assert!(
+            matches!(
+                err,
+                CatalogError::LongLine {
+                    line: 1,
+                    length: 2276,
+                    ..
+                }
+            ),
+            "{err:?}"
+        );
+        // A field cutting a multi-byte character quotes the field, not the line.
+        let wide = format!("{}\u{e9}{}", &good[..20], &good[21..]);
+        let long_wide = format!("{wide}{}", "x".repeat(700));
+        let err = parse_hip2(&long_wide, "hip2.dat").expect_err("not ASCII");
+        assert!(err.to_string().len() < 200, "{err}");
     }
 
     /// A `hip_main.dat` line written from the I/239 ReadMe's byte layout: fields at their
@@ -354,6 +420,28 @@ mod tests {
             .angle_to(&s.direction)
             * ARCSEC_PER_RAD;
         assert!(sep < 0.01, "{sep} arcsec");
+    }
+
+    #[test]
+    fn hip_main_values_of_wrong_meaning_are_refused_by_field() {
+        let field = |text: &str| match parse_hip_main(text, "hip_main.dat") {
+            Err(CatalogError::Field { field, line: 1, .. }) => field,
+            other => panic!("{other:?}"),
+        };
+        let line = sirius_main();
+        let set = |first: usize, text: &str| {
+            format!(
+                "{}{text}{}",
+                &line[..first - 1],
+                &line[first - 1 + text.len()..]
+            )
+        };
+        // HIP shifted right by a byte: "  3234", and its '9' over the separator.
+        assert_eq!(field(&set(9, "  32349")), "HIP");
+        assert_eq!(field(&set(42, "99.99")), "Vmag");
+        assert_eq!(field(&set(246, "99.999")), "B-V");
+        assert_eq!(field(&set(88, " 1.0e300")), "pmRA");
+        assert_eq!(field(&set(52, "101.2885410 ")), "RAdeg");
     }
 
     #[test]

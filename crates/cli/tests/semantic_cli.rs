@@ -331,6 +331,31 @@ fn each_command_refuses_files_of_wrong_meaning_naming_file_and_field() {
         &["truth_twice.ron", "frame_id 0", "twice"],
     );
 
+    // The truth's reader checks every value (issue 15): a true attitude that `--against
+    // ideal` does not use, and a mount that evaluate never uses, were read.
+    let l = line_of(&t, "camera_true");
+    let bad_truth = bad(
+        "truth_true.ron",
+        &edit(&t, &l, "            camera_true: (2.0, 0.0, 0.0, 0.0),"),
+    );
+    evaluate(
+        "a non-unit true attitude, scored against the ideal one",
+        &pred,
+        &bad_truth,
+        &["truth_true.ron", "frame_id 0", "camera_true", "norm"],
+    );
+    let l = line_of(&t, "tracker_to_body");
+    let bad_truth = bad(
+        "truth_mount.ron",
+        &edit(&t, &l, "    tracker_to_body: (0.0, 0.0, 0.0, 1.5),"),
+    );
+    evaluate(
+        "a non-unit mount in the truth",
+        &pred,
+        &bad_truth,
+        &["truth_mount.ron", "tracker_to_body"],
+    );
+
     // identify: FRAMES.json.
     let frames = r#"{"fov_deg": 5.0, "width_px": 1024, "height_px": 1024,
   "frames": [{"id": 1, "centroids": [[512.0, 512.0], [100.0, 200.0]]}]}"#;

@@ -13,6 +13,7 @@
 #![deny(missing_docs)]
 
 pub mod export;
+mod locate;
 pub mod monte_carlo;
 pub mod pipeline;
 pub mod record;

@@ -178,29 +178,313 @@ impl TruthFile {
         Self::parse_ron(text, source_name).map_err(|e| e.to_string())
     }
 
-    /// Parses a truth file written as RON ([`TruthFile::to_ron`]).
+    /// Parses a truth file written as RON ([`TruthFile::to_ron`]), and checks its values
+    /// ([`TruthFile::check`]).
     pub fn parse_ron(text: &str, source_name: &str) -> Result<Self, TruthFileError> {
-        ron::Options::default()
+        let file: Self = ron::Options::default()
             .from_str(text)
             .map_err(|e| TruthFileError {
                 source_name: source_name.to_owned(),
                 line: e.span.start.line,
                 column: e.span.start.col,
                 message: e.code.to_string(),
-            })
+            })?;
+        file.check(text, source_name)?;
+        Ok(file)
     }
 
-    /// Parses a truth file written as JSON ([`TruthFile::to_json`]); errors name the source,
-    /// line, column and field (serde's message names the field).
+    /// Parses a truth file written as JSON ([`TruthFile::to_json`]), and checks its values
+    /// ([`TruthFile::check`]); errors name the source, line, column and field (serde's
+    /// message names the field).
     pub fn parse_json(text: &str, source_name: &str) -> Result<Self, TruthFileError> {
-        serde_json::from_str(text).map_err(|e| TruthFileError {
+        let file: Self = serde_json::from_str(text).map_err(|e| TruthFileError {
             source_name: source_name.to_owned(),
             line: e.line(),
             column: e.column(),
             message: e.to_string(),
+        })?;
+        file.check(text, source_name)?;
+        Ok(file)
+    }
+
+    /// Checks the values serde read (`text` locates the field at fault): every quaternion
+    /// finite and of norm within 1e-6 of 1 (`tracker_to_body`, `body_to_gimbal_base`, each
+    /// frame's `camera_true` and `camera_ideal`); the injected chain's angles finite and
+    /// within +-648,000 arcsec (half a turn, the scenario's bound), the folded chain's within
+    /// twice that (an angle plus an encoder offset); the paper's angles within +-180 degrees;
+    /// the frames' `frame_id`s distinct; for a stream export, latencies within +-10 s with the
+    /// time offsets their negatives, an exposure finite and >= 0, an orbit period > 0 and a
+    /// speed >= 0 (finite), breathing harmonics 1 or 2 with amplitudes within +-3,600 arcsec,
+    /// and `queries` equal to the number of frames. The error names the field (and the
+    /// frame, by index and `frame_id`) at its line.
+    pub fn check(&self, text: &str, source_name: &str) -> Result<(), TruthFileError> {
+        let Some((place, message)) = self.problem() else {
+            return Ok(());
+        };
+        let at = match place {
+            Place::Header(path) => crate::locate::locate_path(text, path),
+            Place::Frame(k, key) => frame_key(text, k, key),
+        };
+        let (line, column) = at.unwrap_or((1, 1));
+        Err(TruthFileError {
+            source_name: source_name.to_owned(),
+            line,
+            column,
+            message,
         })
     }
 
+    /// The first value that breaks a rule of [`TruthFile::check`]: where, and what is wrong.
+    fn problem(&self) -> Option<(Place, String)> {
+        let header =
+            |path: &'static [&'static str], what: String| Some((Place::Header(path), what));
+        let field = |path: &[&str]| path.join(".");
+        if let Some(m) = unit_problem(self.tracker_to_body) {
+            return header(&["tracker_to_body"], format!("tracker_to_body: {m}"));
+        }
+        if let Some(m) = unit_problem(self.body_to_gimbal_base) {
+            return header(
+                &["body_to_gimbal_base"],
+                format!("body_to_gimbal_base: {m}"),
+            );
+        }
+        let c = &self.chain.chain;
+        let (b, m, e) = (
+            c.base_arcsec,
+            c.mounting_arcsec,
+            self.chain.encoder_offsets_arcsec,
+        );
+        let injected: [(&'static [&'static str], Vec<f64>); 4] = [
+            (&["chain", "base_arcsec"], vec![b.0, b.1, b.2]),
+            (
+                &["chain", "nonorthogonality_arcsec"],
+                vec![c.nonorthogonality_arcsec],
+            ),
+            (&["chain", "mounting_arcsec"], vec![m.0, m.1, m.2]),
+            (&["chain", "encoder_offsets_arcsec"], vec![e.0, e.1]),
+        ];
+        let f = &self.folded_chain;
+        let (fb, fm) = (f.base_arcsec, f.mounting_arcsec);
+        let folded: [(&'static [&'static str], Vec<f64>); 3] = [
+            (&["folded_chain", "base_arcsec"], vec![fb.0, fb.1, fb.2]),
+            (
+                &["folded_chain", "nonorthogonality_arcsec"],
+                vec![f.nonorthogonality_arcsec],
+            ),
+            (&["folded_chain", "mounting_arcsec"], vec![fm.0, fm.1, fm.2]),
+        ];
+        let bounded = |path: &'static [&'static str], v: &[f64], bound: f64, unit: &str| {
+            (!v.iter().all(|x| x.is_finite() && x.abs() <= bound)).then(|| {
+                (
+                    Place::Header(path),
+                    format!(
+                        "{}: expected finite angles within +-{bound} {unit}, found {v:?}",
+                        field(path)
+                    ),
+                )
+            })
+        };
+        for (path, v) in injected {
+            if let Some(p) = bounded(path, &v, HALF_TURN_ARCSEC, "arcsec") {
+                return Some(p);
+            }
+        }
+        for (path, v) in folded {
+            if let Some(p) = bounded(path, &v, 2.0 * HALF_TURN_ARCSEC, "arcsec") {
+                return Some(p);
+            }
+        }
+        if let Some(p) = &self.paper {
+            if let Some(x) = bounded(
+                &["paper", "d_alpha_deg"],
+                &[p.d_alpha_deg],
+                180.0,
+                "degrees",
+            ) {
+                return Some(x);
+            }
+            if let Some(x) = bounded(&["paper", "d_beta_deg"], &[p.d_beta_deg], 180.0, "degrees") {
+                return Some(x);
+            }
+        }
+        if let Some(s) = &self.streams
+            && let Some(p) = s.problem(self.frames.len())
+        {
+            return Some(p);
+        }
+        let mut first: std::collections::HashMap<u64, usize> =
+            std::collections::HashMap::with_capacity(self.frames.len());
+        for (k, fr) in self.frames.iter().enumerate() {
+            let id = fr.frame_id;
+            for (key, q) in [
+                ("camera_true", fr.camera_true),
+                ("camera_ideal", fr.camera_ideal),
+            ] {
+                if let Some(m) = unit_problem(q) {
+                    return Some((
+                        Place::Frame(k, key),
+                        format!("frames[{k}] (frame_id {id}): {key}: {m}"),
+                    ));
+                }
+            }
+            if let Some(j) = first.insert(id, k) {
+                return Some((
+                    Place::Frame(k, "frame_id"),
+                    format!(
+                        "frames[{k}]: frame_id {id} appears twice (first as frames[{j}]); one truth row per frame is expected"
+                    ),
+                ));
+            }
+        }
+        None
+    }
+}
+
+impl StreamTruth {
+    /// The first value that breaks a rule of [`TruthFile::check`], given the file's frames.
+    fn problem(&self, frames: usize) -> Option<(Place, String)> {
+        let at = |key: &'static str, what: String| {
+            let path: &'static [&'static str] = match key {
+                "camera_latency_s" => &["streams", "camera_latency_s"],
+                "camera_time_offset_s" => &["streams", "camera_time_offset_s"],
+                "tracker_latency_s" => &["streams", "tracker_latency_s"],
+                "tracker_time_offset_s" => &["streams", "tracker_time_offset_s"],
+                "exposure_s" => &["streams", "exposure_s"],
+                "orbit_period_s" => &["streams", "orbit_period_s"],
+                "orbit_speed_km_s" => &["streams", "orbit_speed_km_s"],
+                "breathing" => &["streams", "breathing"],
+                _ => &["streams", "queries"],
+            };
+            Some((Place::Header(path), format!("streams.{key}: {what}")))
+        };
+        for (key, latency, offset_key, offset) in [
+            (
+                "camera_latency_s",
+                self.camera_latency_s,
+                "camera_time_offset_s",
+                self.camera_time_offset_s,
+            ),
+            (
+                "tracker_latency_s",
+                self.tracker_latency_s,
+                "tracker_time_offset_s",
+                self.tracker_time_offset_s,
+            ),
+        ] {
+            if !(latency.is_finite() && latency.abs() <= MAX_LATENCY_S) {
+                return at(
+                    key,
+                    format!("expected seconds within +-{MAX_LATENCY_S}, found {latency}"),
+                );
+            }
+            if offset != -latency {
+                return at(
+                    offset_key,
+                    format!("expected -{key} ({}), found {offset}", -latency),
+                );
+            }
+        }
+        if !(self.exposure_s.is_finite() && self.exposure_s >= 0.0) {
+            return at(
+                "exposure_s",
+                format!("expected finite seconds >= 0, found {}", self.exposure_s),
+            );
+        }
+        if let Some(p) = self.orbit_period_s
+            && !(p.is_finite() && p > 0.0)
+        {
+            return at(
+                "orbit_period_s",
+                format!("expected finite seconds > 0, found {p}"),
+            );
+        }
+        if let Some(v) = self.orbit_speed_km_s
+            && !(v.is_finite() && v >= 0.0)
+        {
+            return at(
+                "orbit_speed_km_s",
+                format!("expected a finite speed >= 0, found {v}"),
+            );
+        }
+        for (k, h) in self.breathing.iter().enumerate() {
+            let (c, s) = (h.cos_arcsec, h.sin_arcsec);
+            let amplitudes = [c.0, c.1, c.2, s.0, s.1, s.2];
+            if !matches!(h.harmonic, 1 | 2)
+                || !amplitudes
+                    .iter()
+                    .all(|a| a.is_finite() && a.abs() <= MAX_BREATHING_ARCSEC)
+            {
+                return at(
+                    "breathing",
+                    format!(
+                        "harmonic {k}: expected harmonic 1 or 2 and amplitudes within +-{MAX_BREATHING_ARCSEC} arcsec, found {} and {amplitudes:?}",
+                        h.harmonic
+                    ),
+                );
+            }
+        }
+        if self.queries != frames as u64 {
+            return at(
+                "queries",
+                format!(
+                    "expected the number of frames ({frames}), found {}",
+                    self.queries
+                ),
+            );
+        }
+        None
+    }
+}
+
+/// Half a turn, arcsec: the largest injected angle a scenario may give.
+const HALF_TURN_ARCSEC: f64 = 648_000.0;
+/// The largest latency a scenario may give, seconds.
+const MAX_LATENCY_S: f64 = 10.0;
+/// The largest breathing amplitude a scenario may give, arcsec.
+const MAX_BREATHING_ARCSEC: f64 = 3_600.0;
+
+/// Where a value of a truth file is.
+enum Place {
+    /// A header field, by its path of keys.
+    Header(&'static [&'static str]),
+    /// A field of the frame of this index.
+    Frame(usize, &'static str),
+}
+
+/// Why `q` is not a unit quaternion, if it is not.
+fn unit_problem(q: Wxyz) -> Option<String> {
+    boresight_frames::Rotation::<boresight_frames::Icrs, boresight_frames::Camera>::from_wxyz([
+        q.0, q.1, q.2, q.3,
+    ])
+    .err()
+    .map(|e| format!("expected a unit quaternion (w, x, y, z), found {q:?}: {e}"))
+}
+
+/// The line and column of `key` in the `k`-th frame (0-based): the frame is the one holding
+/// the `k`-th `frame_id` after `frames`, from its opening bracket (its fields in any order).
+fn frame_key(text: &str, k: usize, key: &str) -> Option<(usize, usize)> {
+    use crate::locate::{find_key, line_column};
+    let mut at = find_key(text, 0, "frames")?;
+    for _ in 0..=k {
+        at = find_key(text, at + 1, "frame_id")?;
+    }
+    // The frame's bracket: the last one before `frame_id` that opens an element of the list
+    // (after `[` or `,`), not a tuple value such as a quaternion.
+    let mut end = at;
+    let start = loop {
+        let Some(i) = text[..end].rfind(['(', '{']) else {
+            break at;
+        };
+        if matches!(text[..i].trim_end().chars().next_back(), Some('[' | ',')) {
+            break i;
+        }
+        end = i;
+    };
+    let found = find_key(text, start, key).unwrap_or(at);
+    Some(line_column(text, found))
+}
+
+impl TruthFile {
     /// Parses a truth file in either format: by the extension (`.json`, `.ron`), else JSON
     /// when the text starts with `{`.
     pub fn parse_any(text: &str, source_name: &str) -> Result<Self, TruthFileError> {

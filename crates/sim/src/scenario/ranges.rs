@@ -395,48 +395,10 @@ fn time_problem(s: &Scenario) -> Option<(&'static [&'static str], String)> {
     None
 }
 
-/// The 1-based line and column of the field `path` in `text`: each key of the path searched
-/// after the previous one (`camera`, then `fov_deg`); `(1, 1)` when not written (a default).
+/// The 1-based line and column of the field `path` in `text` (`crate::locate`); `(1, 1)`
+/// when not written (a default).
 fn locate(text: &str, path: &[&str]) -> (usize, usize) {
-    let mut from = 0;
-    let mut found = None;
-    for key in path {
-        let pattern = |at: usize| {
-            let rest = &text[at..];
-            let mut search = 0;
-            while let Some(i) = rest[search..].find(key) {
-                let start = at + search + i;
-                let end = start + key.len();
-                let before_ok = text[..start]
-                    .chars()
-                    .next_back()
-                    .is_none_or(|c| !(c.is_alphanumeric() || c == '_'));
-                let after_ok = text[end..].trim_start().starts_with(':');
-                if before_ok && after_ok {
-                    return Some(start);
-                }
-                search += i + key.len();
-            }
-            None
-        };
-        match pattern(from) {
-            Some(start) => {
-                found = Some(start);
-                from = start + key.len();
-            }
-            None => break,
-        }
-    }
-    let Some(at) = found else {
-        return (1, 1);
-    };
-    let line = text[..at].matches('\n').count() + 1;
-    let column = text[..at]
-        .rsplit('\n')
-        .next()
-        .map_or(0, |l| l.chars().count())
-        + 1;
-    (line, column)
+    crate::locate::locate_path(text, path).unwrap_or((1, 1))
 }
 
 impl Scenario {
