@@ -15,8 +15,8 @@ use crate::{Catalog, CatalogError, Source, Star};
 pub struct D3Star {
     /// Hipparcos number (the feature's `id`).
     pub hip: u32,
-    /// Right ascension at J2000, degrees in `[0, 360)` (the file's longitude in
-    /// `[-180, 180]`, wrapped).
+    /// Right ascension at J2000, degrees in `[0, 360)` (the file's longitude, in
+    /// `[-180, 180]` in the real file and accepted in `[-180, 360]`, wrapped).
     pub ra_deg: f64,
     /// Declination at J2000, degrees.
     pub dec_deg: f64,
