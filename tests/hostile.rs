@@ -241,7 +241,6 @@ fn check_catalog_line(e: &CatalogError, text: &str, layout: Layout) {
             line: n,
             column,
             found,
-            expected,
             ..
         } => {
             let l = line(*n).trim_end_matches('\r');
@@ -254,25 +253,18 @@ fn check_catalog_line(e: &CatalogError, text: &str, layout: Layout) {
                         .unwrap_or_else(|| panic!("{e}: column {column:?}"));
                     l.trim_end().split(',').nth(k - 1)
                 }
-                // A field that would cut a multi-byte character quotes its own bytes.
-                Layout::Bytes { .. } if *expected == "ASCII text" => {
+                // The field's bytes (lossily: a field may cut a multi-byte character); one
+                // range, or several (`bytes 80-86, bytes 88-95, ...`): first to last.
+                Layout::Bytes { .. } => {
                     let ranges: Vec<_> = column.split(", ").map(bytes).collect();
-                    let Some(Some((a, b))) = ranges.first() else {
+                    let (Some(Some((a, _))), Some(Some((_, b)))) = (ranges.first(), ranges.last())
+                    else {
                         panic!("{e}: column {column:?}")
                     };
                     let raw = l.as_bytes();
                     let cut = &raw[(*a).min(raw.len())..(*b).min(raw.len())];
                     lossy = String::from_utf8_lossy(cut).into_owned();
                     Some(lossy.as_str())
-                }
-                Layout::Bytes { .. } => {
-                    // One range, or several (`bytes 80-86, bytes 88-95, ...`): first to last.
-                    let ranges: Vec<_> = column.split(", ").map(bytes).collect();
-                    let (Some(Some((a, _))), Some(Some((_, b)))) = (ranges.first(), ranges.last())
-                    else {
-                        panic!("{e}: column {column:?}")
-                    };
-                    l.get(*a..*b)
                 }
             };
             // Quoted by its first characters (`limits::echo`, the catalogue's rule too).

@@ -18,6 +18,9 @@
 //! component (the unit vector of the RA and Dec written), the skipped entries of `hip_main.dat`
 //! by HIP and line.
 
+// The edges are 2 pi and pi/2 rounded to the layouts' decimals, on purpose.
+#![allow(clippy::approx_constant)]
+
 use boresight_catalog::{
     Catalog, D3Star, Star, build_bundle, parse_d3_stars, parse_hip_main, parse_hip2,
     write_bundled_csv,
@@ -516,6 +519,9 @@ fn mutate(base: &str, fields: &[Field], d: RawDraw) -> String {
     lines.join("\n") + "\n"
 }
 
+/// What a reader returned: the catalogue and the `(hip, line)` of the skipped entries.
+type Read = Result<(Catalog, Vec<(u32, usize)>), String>;
+
 /// The stars and skipped entries a reader returned, by line where it knows them.
 struct Got<'a> {
     catalog: &'a Catalog,
@@ -614,7 +620,7 @@ fn run_fixed(
     base: &str,
     fields: &[Field],
     oracle: &dyn Fn(&str) -> Expected,
-    read: &dyn Fn(&str) -> Result<(Catalog, Vec<(u32, usize)>), String>,
+    read: &dyn Fn(&str) -> Read,
     cases: u32,
     seed: u64,
 ) {

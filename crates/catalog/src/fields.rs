@@ -321,8 +321,12 @@ impl Bytes {
         if line.as_bytes().get(self.last) == Some(&sep) {
             Ok(hip)
         } else {
-            let next = line.get(self.first - 1..=self.last).unwrap_or(text);
-            Err(at.field_error(self.column(), self.label, expected, next))
+            // The field and the byte after it, as `bytes A-B` of both.
+            let bytes = line.as_bytes();
+            let next =
+                String::from_utf8_lossy(&bytes[self.first - 1..=self.last.min(bytes.len() - 1)]);
+            let column = format!("bytes {}-{}", self.first, self.last + 1);
+            Err(at.field_error(column, self.label, expected, &next))
         }
     }
 }
