@@ -350,6 +350,28 @@ mod tests {
         assert!(err.to_string().len() < 200, "{err}");
     }
 
+    /// Sizes at the limits: no line (no star: the build refuses it, `xtask/src/catalog.rs`),
+    /// 20,000 lines (every star read, at its position), a HIP of 999,999.
+    #[test]
+    fn hip2_sizes_at_the_limits() {
+        assert!(parse_hip2("", "hip2.dat").expect("empty").is_empty());
+        let good = sirius_line();
+        let text: String = (1..=20_000u32)
+            .map(|h| {
+                let hip = if h == 20_000 { 999_999 } else { h };
+                let ra = f64::from(h) * 3e-4;
+                let line = replace(&good, 1, 6, &format!("{hip:>6}"));
+                format!("{}\n", replace(&line, 16, 28, &format!("{ra:>13.10}")))
+            })
+            .collect();
+        let cat = parse_hip2(&text, "hip2.dat").expect("parses");
+        assert_eq!(cat.len(), 20_000);
+        for (hip, h) in [(1, 1.0), (12_345, 12_345.0), (999_999, 20_000.0)] {
+            let (ra, _) = cat.star(hip).expect("read").direction.to_lon_lat();
+            assert!((ra - h * 3e-4).abs() < 1e-12, "HIP {hip}: {ra}");
+        }
+    }
+
     /// A `hip_main.dat` line written from the I/239 ReadMe's byte layout: fields at their
     /// byte positions, `|` separators where the real file has them, the rest blank. The
     /// real file is not downloadable here, so these lines are the test of that layout.
