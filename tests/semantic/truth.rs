@@ -253,3 +253,36 @@ fn truth_json_values_of_wrong_meaning_are_refused_at_their_line_and_field_or_rea
     };
     run("truth JSON", &spec, 800, 7602);
 }
+
+/// The scenario's name follows the scenario file's rule (1 to 64 letters, digits, '-', '_'
+/// or '.'), and a refused name is quoted cut to 40 characters: a 100,000-character name was
+/// read and copied whole into `evaluation.json` (and would be into the message).
+#[test]
+fn a_truth_files_scenario_name_is_a_short_name_and_its_echo_is_cut() {
+    let long = "x".repeat(100_000);
+    for (name, ok) in [
+        ("semantic", true),
+        ("a".repeat(64).as_str(), true),
+        ("a".repeat(65).as_str(), false),
+        ("", false),
+        ("two words", false),
+        (long.as_str(), false),
+    ] {
+        let text = TRUTH.replace(r#""semantic""#, &format!("{name:?}"));
+        match TruthFile::parse_any(&text, "truth.ron") {
+            Ok(t) => assert!(ok && t.scenario == name, "{} accepted", name.len()),
+            Err(e) => {
+                assert!(!ok, "{name:?}: {e}");
+                let message = e.to_string();
+                assert!(message.contains("scenario"), "{message}");
+                assert!(
+                    message.len() < 300,
+                    "{} bytes: {:.300}",
+                    message.len(),
+                    message
+                );
+                assert_eq!(e.line, 2, "{message}");
+            }
+        }
+    }
+}

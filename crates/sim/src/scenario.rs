@@ -243,8 +243,13 @@ impl TryFrom<String> for Name {
         if ok {
             Ok(Self(v))
         } else {
+            // The value quoted cut to 40 characters: a name may be a 100 MB line.
+            let shown: String = v.chars().take(40).collect();
+            let cut = if shown.len() < v.len() { "..." } else { "" };
             Err(format!(
-                "expected a name of 1 to 64 letters, digits, '-', '_' or '.', found {v:?}"
+                "expected a name of 1 to 64 letters, digits, '-', '_' or '.', found {shown:?}{cut} \
+                 ({} bytes)",
+                v.len()
             ))
         }
     }

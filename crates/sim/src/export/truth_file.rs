@@ -239,6 +239,11 @@ impl TruthFile {
         let header =
             |path: &'static [&'static str], what: String| Some((Place::Header(path), what));
         let field = |path: &[&str]| path.join(".");
+        // The scenario's name follows the scenario file's rule (it is copied into
+        // evaluation.json and messages): a short name, never a 100 MB string.
+        if let Err(m) = crate::scenario::Name::try_from(self.scenario.clone()) {
+            return header(&["scenario"], format!("scenario: {m}"));
+        }
         if let Some(m) = unit_problem(self.tracker_to_body) {
             return header(&["tracker_to_body"], format!("tracker_to_body: {m}"));
         }

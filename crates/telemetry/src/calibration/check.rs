@@ -63,7 +63,9 @@ impl Calibration {
                     "parameters",
                     format!(
                         "parameter `{}`: expected a name, a finite value and a finite sigma >= 0, found {} +- {:?}",
-                        p.name, p.value_arcsec, p.sigma_arcsec
+                        crate::limits::echo(&p.name),
+                        p.value_arcsec,
+                        p.sigma_arcsec
                     ),
                 ));
             }
