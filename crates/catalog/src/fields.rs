@@ -256,6 +256,18 @@ impl Bytes {
         expected: &'static str,
     ) -> Result<f64, CatalogError> {
         let v = self.number(at, line, expected)?;
+        self.within(at, line, v, range, expected)
+    }
+
+    /// `v`, read from this field of `line`, if it lies within `range`.
+    fn within(
+        &self,
+        at: At<'_>,
+        line: &str,
+        v: f64,
+        range: (f64, f64),
+        expected: &'static str,
+    ) -> Result<f64, CatalogError> {
         check_within(
             at,
             &|| self.column(),
@@ -291,19 +303,9 @@ impl Bytes {
         range: (f64, f64),
         expected: &'static str,
     ) -> Result<Option<f64>, CatalogError> {
-        match self.optional_number(at, line, expected)? {
-            None => Ok(None),
-            Some(v) => check_within(
-                at,
-                &|| self.column(),
-                self.label,
-                self.text(at, line)?,
-                v,
-                range,
-                expected,
-            )
-            .map(Some),
-        }
+        self.optional_number(at, line, expected)?
+            .map(|v| self.within(at, line, v, range, expected))
+            .transpose()
     }
 
     /// A HIP number followed by the layout's separator `sep` (the byte after the field), so

@@ -342,7 +342,7 @@ pub struct Diagnostics {
     pub interpretations: u32,
     /// Match tests of the verifications: each catalogue star a hypothesis predicts near the
     /// field, and each centroid within the gate's reach of one along the camera's x axis. The
-    /// search stops once they exceed 2^20 (1,048,576), plus at most one verification's.
+    /// search stops once they exceed 2^17 (131,072), plus at most one verification's.
     pub match_tests: u64,
     /// The search stopped because the frame's work budget (catalogue triangles walked or match
     /// tests) was spent: a wider search might have found more.

@@ -25,7 +25,7 @@ pub(crate) const MAX_CANDIDATES_PER_FRAME: u32 = 16_384;
 
 /// The most match tests per frame, over all its verifications: a catalogue star predicted in
 /// the field, or a (prediction, centroid) pair within the gate's reach along the camera's x
-/// axis, is one test (a few nanoseconds). The second half of the frame's work budget: with a
+/// axis, is one test (tens of nanoseconds with its share of the verification). The second half of the frame's work budget: with a
 /// huge sigma every centroid is within reach of every prediction, and 200 verifications of a
 /// 30 degree field's 160 predictions against 150 centroids took 35 ms a frame.
 pub(crate) const MAX_MATCH_TESTS_PER_FRAME: u64 = 1 << 17;

@@ -66,6 +66,27 @@ pub(super) fn observe(
     )
 }
 
+/// The `k` faintest of a frame's stars (brightest first) and how many of the others are a
+/// magnitude or more brighter than all of them, when at least 6 are: a field whose bright
+/// stars go unseen.
+pub(super) fn faint_with_bright_unseen(
+    measured: &[MeasuredStar],
+    k: usize,
+) -> Option<(&[MeasuredStar], usize)> {
+    let n = measured.len();
+    let faint = &measured[n.checked_sub(k)?..];
+    let limit = faint
+        .iter()
+        .map(|m| m.magnitude.unwrap())
+        .fold(f64::NEG_INFINITY, f64::max)
+        - 1.0;
+    let bright = measured[..n - k]
+        .iter()
+        .filter(|m| m.magnitude.unwrap() < limit)
+        .count();
+    (bright >= 6).then_some((faint, bright))
+}
+
 #[test]
 fn lost_in_space_frames_are_identified_with_the_right_stars() {
     let stars = sky(4000, 1);
@@ -347,23 +368,12 @@ fn a_frame_missing_the_bright_stars_it_predicts_is_refused() {
     for _ in 0..300 {
         let truth = random_attitude(&mut rng);
         let (measured, _) = observe(&stars, &truth, &mut rng, false);
-        let n = measured.len();
-        if n < 8 {
+        if measured.len() < 8 {
             continue;
         }
-        let faint = &measured[n - 3..];
-        let limit = faint
-            .iter()
-            .map(|m| m.magnitude.unwrap())
-            .fold(f64::NEG_INFINITY, f64::max)
-            - 1.0;
-        let bright = measured[..n - 3]
-            .iter()
-            .filter(|m| m.magnitude.unwrap() < limit)
-            .count();
-        if bright < 6 {
+        let Some((faint, bright)) = faint_with_bright_unseen(&measured, 3) else {
             continue;
-        }
+        };
         tried += 1;
         let id = solver.identify(faint, None).unwrap();
         assert!(

@@ -677,23 +677,12 @@ fn a_verified_frame_missing_its_bright_stars_is_refused() {
     for _ in 0..800 {
         let truth = super::tests::random_attitude(&mut rng);
         let (measured, _) = super::tests::observe(&stars, &truth, &mut rng, false);
-        let n = measured.len();
-        if n < 10 {
+        if measured.len() < 10 {
             continue;
         }
-        let faint = &measured[n - 4..];
-        let limit = faint
-            .iter()
-            .map(|m| m.magnitude.unwrap())
-            .fold(f64::NEG_INFINITY, f64::max)
-            - 1.0;
-        let bright = measured[..n - 4]
-            .iter()
-            .filter(|m| m.magnitude.unwrap() < limit)
-            .count();
-        if bright < 6 {
+        let Some((faint, _)) = super::tests::faint_with_bright_unseen(&measured, 4) else {
             continue;
-        }
+        };
         tried += 1;
         let id = solver.identify(faint, None).unwrap();
         if id.identified().is_some() {
