@@ -15,7 +15,7 @@ use boresight_detector::{CameraModel, flux_magnitude, measured_stars};
 use boresight_frames::{ARCSEC_PER_RAD, Camera, Icrs, RAD_PER_DEG};
 use boresight_starid::{
     FieldOfView, Identification, IdentificationSky, MeasuredStar, NoisePool, Outcome, PooledNoise,
-    Prior, SolverParams, scale_sigmas,
+    Prior, SolverParams, VerifiedTriangle, scale_sigmas,
 };
 
 use crate::convert::{Floats1, array1, array2, rotation, rows_of, values_of, vector};
@@ -77,6 +77,9 @@ pub(crate) struct PyIdentification {
     pooled: Option<PooledNoise>,
     /// The solver's `sigma_px` (to give the pooled noise in pixels).
     given_sigma_px: f64,
+    /// The triangle of a verified answer, for the second pass of `identify_many` to try
+    /// first (`Solver::identify_from`).
+    verified: Option<VerifiedTriangle>,
 }
 
 /// The centroid noise `Solver.identify_many` pooled over its frames (`boresight_starid::
@@ -172,6 +175,7 @@ impl PyIdentification {
             false_match_probability: None,
             basis: None,
             candidates: 0,
+            verified: id.diagnostics.verified,
         };
         match &id.outcome {
             // An undetermined answer keeps its attitude and covariance (the stars are right;
@@ -340,6 +344,7 @@ impl Solver {
         frame: &Frame,
         pass: &Pass,
         noise: &mut NoisePool,
+        first: Option<&VerifiedTriangle>,
     ) -> Result<PyIdentification, boresight_starid::StarIdError> {
         let magnitude = |i: usize| frame.flux.as_ref().and_then(|f| flux_magnitude(f[i]));
         measured_stars(
@@ -360,7 +365,7 @@ impl Solver {
             &*measured
         };
         let start = std::time::Instant::now();
-        let id = solver.identify(stars, frame.prior.as_ref())?;
+        let id = solver.identify_from(stars, frame.prior.as_ref(), first)?;
         let time_us = start.elapsed().as_secs_f64() * 1e6;
         noise.add(&id);
         Ok(PyIdentification::new(&id, time_us, self.sigma_px, pass))
@@ -473,6 +478,7 @@ impl Solver {
                 &frame,
                 &self.first_pass(),
                 &mut NoisePool::new(),
+                None,
             )
             .map_err(py_err)
         })
@@ -526,28 +532,37 @@ impl Solver {
             // Each answer is turned into its result at once (the identification's diagnostics
             // dropped), so that 10,000 frames do not hold 10,000 `Identification`s; its
             // residuals go into the chunk's noise pool first.
-            let chunk_results = |c: usize, part: &[Frame], chunk: usize, pass: &Pass| {
-                let mut solver = self
-                    .solver_with(pass.params)
-                    .map_err(|e| format!("the solver's parameters: {e}"))?;
-                let mut scratch = Default::default();
-                let mut noise = NoisePool::new();
-                let ids = part
-                    .iter()
-                    .enumerate()
-                    .map(|(k, frame)| {
-                        self.run(&mut solver, &mut scratch, frame, pass, &mut noise)
-                            .map_err(|e| format!("frame {}: {e}", c * chunk + k))
-                    })
-                    .collect::<Result<Vec<_>, String>>()?;
-                Ok::<_, String>((ids, noise))
-            };
-            let parallel = |pass: &Pass| -> Result<(Vec<PyIdentification>, NoisePool), String> {
+            // `first`: the first pass's verified triangles, by frame (empty in the first pass).
+            let chunk_results =
+                |c: usize,
+                 part: &[Frame],
+                 chunk: usize,
+                 pass: &Pass,
+                 first: &[Option<VerifiedTriangle>]| {
+                    let mut solver = self
+                        .solver_with(pass.params)
+                        .map_err(|e| format!("the solver's parameters: {e}"))?;
+                    let mut scratch = Default::default();
+                    let mut noise = NoisePool::new();
+                    let ids = part
+                        .iter()
+                        .enumerate()
+                        .map(|(k, frame)| {
+                            let hint = first.get(c * chunk + k).and_then(Option::as_ref);
+                            self.run(&mut solver, &mut scratch, frame, pass, &mut noise, hint)
+                                .map_err(|e| format!("frame {}: {e}", c * chunk + k))
+                        })
+                        .collect::<Result<Vec<_>, String>>()?;
+                    Ok::<_, String>((ids, noise))
+                };
+            let parallel = |pass: &Pass,
+                            first: &[Option<VerifiedTriangle>]|
+             -> Result<(Vec<PyIdentification>, NoisePool), String> {
                 let chunk = n.div_ceil(4 * rayon::current_num_threads()).max(1);
                 let parts: Vec<(Vec<PyIdentification>, NoisePool)> = input
                     .par_chunks(chunk)
                     .enumerate()
-                    .map(|(c, part)| chunk_results(c, part, chunk, pass))
+                    .map(|(c, part)| chunk_results(c, part, chunk, pass, first))
                     .collect::<Result<_, String>>()?;
                 let mut noise = NoisePool::new();
                 let mut ids = Vec::with_capacity(n);
@@ -566,21 +581,27 @@ impl Solver {
                 ),
                 _ => None,
             };
-            let run_pass = |pass: &Pass| match (threads, &threads_pool) {
-                (_, Some(workers)) => workers.install(|| parallel(pass)),
-                // One thread is this one: no pool to build, no thread to start.
-                (Some(0 | 1), _) => chunk_results(0, &input, n.max(1), pass),
-                _ => parallel(pass),
-            };
-            let (first, noise) = run_pass(&self.first_pass())?;
+            let run_pass =
+                |pass: &Pass, first: &[Option<VerifiedTriangle>]| match (threads, &threads_pool) {
+                    (_, Some(workers)) => workers.install(|| parallel(pass, first)),
+                    // One thread is this one: no pool to build, no thread to start.
+                    (Some(0 | 1), _) => chunk_results(0, &input, n.max(1), pass, first),
+                    _ => parallel(pass, first),
+                };
+            let (first, noise) = run_pass(&self.first_pass(), &[])?;
             let Some(pooled) = pool_noise.then(|| noise.estimate()).flatten() else {
                 return Ok(first);
             };
-            let (mut second, _) = run_pass(&Pass {
-                params: pooled.second_pass(self.params),
-                factor: pooled.scale,
-                pooled: Some(pooled),
-            })?;
+            let triangles: Vec<Option<VerifiedTriangle>> =
+                first.iter().map(|id| id.verified).collect();
+            let (mut second, _) = run_pass(
+                &Pass {
+                    params: pooled.second_pass(self.params),
+                    factor: pooled.scale,
+                    pooled: Some(pooled),
+                },
+                &triangles,
+            )?;
             for (again, once) in second.iter_mut().zip(&first) {
                 again.time_us += once.time_us;
             }

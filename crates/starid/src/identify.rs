@@ -347,6 +347,22 @@ pub struct Diagnostics {
     /// The search stopped because the frame's work budget (catalogue triangles walked or match
     /// tests) was spent: a wider search might have found more.
     pub budget_spent: bool,
+    /// The triangle whose hypothesis verified (a [`Basis::Verified`] answer), for a second
+    /// pass over the same frame to try first ([`Solver::identify_from`]).
+    pub verified: Option<VerifiedTriangle>,
+}
+
+/// The triangle of a verified answer: its measured stars (brightest-first indices,
+/// increasing), the catalogue star matched to each, and the hypotheses tried up to and with
+/// it (the look-elsewhere factor of its false-match probability).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct VerifiedTriangle {
+    /// Indices of its three measured stars.
+    pub measured: [usize; 3],
+    /// The database star matched to each (same order).
+    pub catalog: [usize; 3],
+    /// Hypotheses tried in the frame when it verified.
+    pub hypotheses_tried: usize,
 }
 
 /// The result of identifying one frame.

@@ -46,6 +46,7 @@ pub use field::FieldOfView;
 pub use identify::{
     Basis, BatchError, BatchFrame, BatchResult, BestCandidate, Candidate, Diagnostics,
     Identification, MAX_REPORTED_CANDIDATES, MIN_POOL_DOF, Match, MeasuredStar, NoisePool, Outcome,
-    PooledNoise, Prior, Rejection, Solution, Solver, SolverParams, identify_batch, scale_sigmas,
+    PooledNoise, Prior, Rejection, Solution, Solver, SolverParams, VerifiedTriangle,
+    identify_batch, scale_sigmas,
 };
 pub use sky::{IdentificationSky, SkyPlan, reference_stars};

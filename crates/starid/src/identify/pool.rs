@@ -15,7 +15,7 @@
 use std::time::Instant;
 
 use super::solver::chi2_quantile;
-use super::{Basis, Identification, MeasuredStar, Prior, Solver, SolverParams};
+use super::{Basis, Identification, MeasuredStar, Prior, Solver, SolverParams, VerifiedTriangle};
 use crate::StarIdError;
 use crate::database::Database;
 
@@ -197,14 +197,19 @@ pub fn identify_batch(
     frames: &[BatchFrame],
     pool: bool,
 ) -> Result<BatchResult, BatchError> {
-    let (mut identifications, mut seconds) = identify_pass(db, params, frames, 1.0)?;
+    let (mut identifications, mut seconds) = identify_pass(db, params, frames, 1.0, &[])?;
     let mut noise = NoisePool::new();
     for id in &identifications {
         noise.add(id);
     }
     let pooled = if pool { noise.estimate() } else { None };
     if let Some(pooled) = pooled {
-        let (again, more) = identify_pass(db, pooled.second_pass(params), frames, pooled.scale)?;
+        let first: Vec<Option<VerifiedTriangle>> = identifications
+            .iter()
+            .map(|id| id.diagnostics.verified)
+            .collect();
+        let (again, more) =
+            identify_pass(db, pooled.second_pass(params), frames, pooled.scale, &first)?;
         identifications = again;
         for (t, dt) in seconds.iter_mut().zip(more) {
             *t += dt;
@@ -217,13 +222,15 @@ pub fn identify_batch(
     })
 }
 
-/// One pass over `frames` with every star's sigma multiplied by `factor`: the identifications
-/// and the seconds each took.
+/// One pass over `frames` with every star's sigma multiplied by `factor`, each frame's
+/// triangle of `first` (the first pass's verified answers; empty in the first pass) tried
+/// first ([`Solver::identify_from`]): the identifications and the seconds each took.
 fn identify_pass(
     db: &Database,
     params: SolverParams,
     frames: &[BatchFrame],
     factor: f64,
+    first: &[Option<VerifiedTriangle>],
 ) -> Result<(Vec<Identification>, Vec<f64>), BatchError> {
     let mut solver = Solver::new(db, params).map_err(|source| BatchError { frame: 0, source })?;
     let mut identifications = Vec::with_capacity(frames.len());
@@ -233,7 +240,11 @@ fn identify_pass(
         scale_sigmas(&f.stars, factor, &mut scaled);
         let start = Instant::now();
         let id = solver
-            .identify(&scaled, f.prior.as_ref())
+            .identify_from(
+                &scaled,
+                f.prior.as_ref(),
+                first.get(frame).and_then(Option::as_ref),
+            )
             .map_err(|source| BatchError { frame, source })?;
         seconds.push(start.elapsed().as_secs_f64());
         identifications.push(id);

@@ -193,6 +193,24 @@ impl<'db> Solver<'db> {
         stars: &[MeasuredStar],
         prior: Option<&Prior>,
     ) -> Result<Identification, StarIdError> {
+        self.identify_from(stars, prior, None)
+    }
+
+    /// [`Solver::identify`], trying the triangle of an earlier answer for the same frame
+    /// first (`first`, from [`Diagnostics::verified`]): at the given sigmas, that triangle is
+    /// gated and verified as the search would, its false-match probability counting the
+    /// hypotheses the earlier search had tried; when it verifies, the frame is solved from it
+    /// without the triangle search, and otherwise searched as by `identify`. The second pass
+    /// of [`identify_batch`](super::identify_batch) (the pooled noise) uses it: the same
+    /// frame, sigmas at least as large, so the earlier answer's triangle almost always
+    /// verifies again. A `first` that does not fit the frame (an index out of range) is
+    /// ignored.
+    pub fn identify_from(
+        &mut self,
+        stars: &[MeasuredStar],
+        prior: Option<&Prior>,
+        first: Option<&VerifiedTriangle>,
+    ) -> Result<Identification, StarIdError> {
         let stars = stars.get(..self.params.max_stars).unwrap_or(stars);
         for (index, star) in stars.iter().enumerate() {
             let norm = star.direction.as_vector().norm();
@@ -267,6 +285,13 @@ impl<'db> Solver<'db> {
                 sigma_rad: s.sigma_rad * scale,
                 ..*s
             }));
+            if scale == 1.0
+                && let Some(t) = first
+                && let Some(solution) =
+                    self.try_triangle(&scaled, prior, t, &mut hypotheses_tried, &mut diagnostics)
+            {
+                break self.judge_accuracy(solution);
+            }
             match self.search(
                 &scaled,
                 prior,
@@ -408,6 +433,11 @@ impl<'db> Solver<'db> {
                                 match self.verify(stars, &h, *hypotheses_tried, scale) {
                                     Ok(solution) => {
                                         diagnostics.interpretations = 1;
+                                        diagnostics.verified = Some(VerifiedTriangle {
+                                            measured: verts,
+                                            catalog,
+                                            hypotheses_tried: *hypotheses_tried,
+                                        });
                                         return LevelResult::Solved(solution);
                                     }
                                     Err(best) => self.offer_best(best),
@@ -471,6 +501,63 @@ impl<'db> Solver<'db> {
                 LevelResult::Ambiguous(candidates)
             }
         }
+    }
+
+    /// The earlier answer's triangle `t`, gated and verified at this level as the search
+    /// would: the solution when it verifies (`None` when it does not fit the frame, fails a
+    /// gate or is refused; the refusal is not kept as the frame's best candidate, the search
+    /// that follows finds it again).
+    fn try_triangle(
+        &mut self,
+        stars: &[MeasuredStar],
+        prior: Option<&Prior>,
+        t: &VerifiedTriangle,
+        hypotheses_tried: &mut usize,
+        diagnostics: &mut Diagnostics,
+    ) -> Option<Solution> {
+        let [i, j, k] = t.measured;
+        let fits = stars.len() > 3
+            && i < j
+            && j < k
+            && k < stars.len().min(self.params.max_triangle_stars)
+            && t.catalog.iter().all(|&c| c < self.db.star_count());
+        if !fits {
+            return None;
+        }
+        diagnostics.triangles += 1;
+        let tri = MeasuredTriangle::new(stars, t.measured, &self.params)?;
+        let d = |k: usize| self.db.stored_direction(t.catalog[k]);
+        let opposite = [
+            separation(d(1), d(2)),
+            separation(d(0), d(2)),
+            separation(d(0), d(1)),
+        ];
+        let magnitude_tolerance = self.params.magnitude_tolerance;
+        let chi2 = self.gate(
+            stars,
+            &tri,
+            (t.catalog, &opposite),
+            &[0, 1, 2],
+            prior,
+            magnitude_tolerance,
+        )?;
+        let h = self.hypothesis(stars, t.measured, t.catalog, chi2)?;
+        if let Some(p) = prior
+            && h.attitude.angle_to(p.attitude.quaternion()) > p.radius_rad
+        {
+            return None;
+        }
+        diagnostics.hypotheses += 1;
+        diagnostics.verifications += 1;
+        *hypotheses_tried += 1;
+        let tried = t.hypotheses_tried.max(*hypotheses_tried);
+        let solution = self.verify(stars, &h, tried, 1.0).ok()?;
+        diagnostics.interpretations = 1;
+        diagnostics.verified = Some(VerifiedTriangle {
+            hypotheses_tried: tried,
+            ..*t
+        });
+        Some(solution)
     }
 
     /// Keeps the refused candidate that came closest: most matches, then the lowest

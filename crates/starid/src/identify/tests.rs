@@ -593,3 +593,83 @@ fn a_crowded_frame_stays_within_the_match_test_budget() {
     // The budget is what stopped at least one of them (not the triangles' budget or the end).
     assert!(spent >= 1, "no sigma reached the match-test budget");
 }
+
+#[test]
+fn a_frame_identified_from_its_own_verified_triangle_gets_the_same_answer() {
+    // Oracle: `identify` itself. At the same sigmas the search meets the same triangle first
+    // and verifies it with the same look-elsewhere count, so `identify_from` with the
+    // triangle of an earlier answer must give the identical solution, from one hypothesis
+    // (no search); a triangle that does not fit the frame (out of range, or catalogue stars
+    // of another frame) falls back to the search and its answer.
+    let stars = sky(4000, 1);
+    let db = database(&stars);
+    let mut solver = Solver::new(&db, SolverParams::default()).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(31);
+    let (mut verified, mut previous) = (0usize, None::<VerifiedTriangle>);
+    let mut searched = 0usize;
+    let tan = field().tan_half_x();
+    for f in 0..300 {
+        let truth = random_attitude(&mut rng);
+        // Every other frame: 10 times the noise (given) and two false detections as the
+        // brightest centroids, so that wrong triangles are tried before the verifying one
+        // and its look-elsewhere count is above 1.
+        let (mut measured, _) = if f % 2 == 0 {
+            observe(&stars, &truth, &mut rng, false)
+        } else {
+            observe_noisy(&stars, &truth, &mut rng, 10.0 * SIGMA, 10.0 * SIGMA)
+        };
+        if f % 2 == 1 {
+            for _ in 0..2 {
+                let x: f64 = rand::RngExt::random_range(&mut rng, -tan..tan);
+                let y: f64 = rand::RngExt::random_range(&mut rng, -tan..tan);
+                measured.insert(
+                    0,
+                    MeasuredStar {
+                        direction: UnitVector::from_unit_unchecked(
+                            Vector3::new(x, y, 1.0).normalize(),
+                        ),
+                        sigma_rad: 10.0 * SIGMA,
+                        magnitude: None,
+                    },
+                );
+            }
+        }
+        if measured.len() < 4 {
+            continue;
+        }
+        let id = solver.identify(&measured, None).unwrap();
+        let Some(t) = id.diagnostics.verified else {
+            assert!(
+                id.identified().is_none_or(|s| s.basis != Basis::Verified),
+                "a verified answer names its triangle"
+            );
+            continue;
+        };
+        verified += 1;
+        searched += usize::from(t.hypotheses_tried > 1);
+        let again = solver.identify_from(&measured, None, Some(&t)).unwrap();
+        assert_eq!(again.outcome, id.outcome, "same triangle, same sigmas");
+        assert_eq!(
+            (again.diagnostics.hypotheses, again.diagnostics.triangles),
+            (1, 1),
+            "the triangle verified without a search"
+        );
+        assert_eq!(again.diagnostics.verified, Some(t));
+        let out_of_range = VerifiedTriangle {
+            measured: [0, 1, measured.len()],
+            ..t
+        };
+        for hint in [Some(out_of_range), previous] {
+            let fallback = solver
+                .identify_from(&measured, None, hint.as_ref())
+                .unwrap();
+            assert_eq!(fallback.outcome, id.outcome, "a hint that does not fit");
+            assert_eq!(fallback.diagnostics.hypotheses, id.diagnostics.hypotheses);
+        }
+        previous = Some(t);
+    }
+    assert!(
+        verified > 150 && searched > 10,
+        "{verified} verified frames, {searched} after more than one hypothesis"
+    );
+}

@@ -70,6 +70,34 @@ fn too_few_degrees_of_freedom_give_no_estimate() {
     assert!((p.estimate - 1.0).abs() < 1e-12);
 }
 
+/// 1,000 frames of 3 or more stars of `stars`, centroids at 3 times the sigma they are given
+/// (`SIGMA`): the frames, their true attitudes and each frame's HIP numbers.
+fn noisy_batch(
+    stars: &[crate::ReferenceStar],
+    seed: u64,
+) -> (
+    Vec<BatchFrame>,
+    Vec<nalgebra::UnitQuaternion<f64>>,
+    Vec<Vec<u32>>,
+) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let (mut frames, mut truths, mut hips) = (Vec::new(), Vec::new(), Vec::new());
+    while frames.len() < 1000 {
+        let truth = random_attitude(&mut rng);
+        let (measured, h) = observe_noisy(stars, &truth, &mut rng, 3.0 * SIGMA, SIGMA);
+        if measured.len() < 3 {
+            continue;
+        }
+        frames.push(BatchFrame {
+            stars: measured,
+            prior: None,
+        });
+        truths.push(truth);
+        hips.push(h);
+    }
+    (frames, truths, hips)
+}
+
 #[test]
 fn a_batch_identified_at_the_pooled_noise_has_an_honest_covariance() {
     // Oracle: the simulated truth and the noise put in. The stars are given 1 arcsec, the
@@ -80,21 +108,7 @@ fn a_batch_identified_at_the_pooled_noise_has_an_honest_covariance() {
     // 3 sigma of the root-sum-square in 0.01 %).
     let stars = sky(4000, 1);
     let db = database(&stars);
-    let mut rng = ChaCha8Rng::seed_from_u64(12);
-    let mut frames = Vec::new();
-    let mut truths = Vec::new();
-    while frames.len() < 1000 {
-        let truth = random_attitude(&mut rng);
-        let (measured, _) = observe_noisy(&stars, &truth, &mut rng, 3.0 * SIGMA, SIGMA);
-        if measured.len() < 3 {
-            continue;
-        }
-        frames.push(BatchFrame {
-            stars: measured,
-            prior: None,
-        });
-        truths.push(truth);
-    }
+    let (frames, truths, _) = noisy_batch(&stars, 12);
     let beyond = |result: &BatchResult| {
         let z = UnitVector::<Camera>::from_unit_unchecked(Vector3::z());
         let (mut identified, mut beyond) = (0usize, 0usize);
@@ -185,5 +199,58 @@ fn with_the_noise_known_chance_residuals_keep_the_known_covariance() {
     assert!(
         beyond * 100 < identified,
         "{beyond} of {identified} beyond 3 sigma"
+    );
+}
+
+#[test]
+fn the_second_pass_from_the_first_passs_triangles_matches_a_full_second_pass() {
+    // Oracle: the second pass done in full, every frame searched from scratch at the pooled
+    // sigmas (`Solver::identify` with `PooledNoise::second_pass`'s parameters). Starting
+    // from the first pass's verified triangles must give every frame the same status and,
+    // where identified, the same stars, all of them right (1,000 frames of centroids at 3
+    // times the sigma given, as in the test above).
+    let stars = sky(4000, 1);
+    let db = database(&stars);
+    let (frames, _, hips) = noisy_batch(&stars, 41);
+    let params = SolverParams::default();
+    let batch = identify_batch(&db, params, &frames, true).unwrap();
+    let pooled = batch.pooled.unwrap();
+    let mut full = Solver::new(&db, pooled.second_pass(params)).unwrap();
+    let mut scaled = Vec::new();
+    let (mut identified, mut same_stars, mut hinted) = (0usize, 0usize, 0usize);
+    for (i, (f, fast)) in frames.iter().zip(&batch.identifications).enumerate() {
+        scale_sigmas(&f.stars, pooled.scale, &mut scaled);
+        let slow = full.identify(&scaled, None).unwrap();
+        assert_eq!(
+            std::mem::discriminant(&fast.outcome),
+            std::mem::discriminant(&slow.outcome),
+            "frame {i}: {:?} against {:?}",
+            fast.outcome,
+            slow.outcome
+        );
+        let (Some(a), Some(b)) = (fast.identified(), slow.identified()) else {
+            continue;
+        };
+        // Solved from the first pass's triangle: no catalogue triangle walked.
+        hinted += usize::from(fast.diagnostics.tree_candidates == 0);
+        identified += 1;
+        for m in a.matched.iter().chain(&b.matched) {
+            assert_eq!(hips[i][m.measured], m.hip, "frame {i}: a wrong star");
+        }
+        let stars_of = |s: &crate::Solution| {
+            let mut v: Vec<usize> = s.matched.iter().map(|m| m.measured).collect();
+            v.sort_unstable();
+            v
+        };
+        same_stars += usize::from(stars_of(a) == stars_of(b));
+    }
+    eprintln!("{identified} identified, {same_stars} with the same stars, {hinted} from the hint");
+    assert!(
+        identified >= 900 && hinted >= 800,
+        "{identified} identified, {hinted} hinted"
+    );
+    assert!(
+        same_stars * 100 >= identified * 99,
+        "{same_stars} of {identified}"
     );
 }
