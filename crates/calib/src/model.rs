@@ -178,3 +178,66 @@ impl CalibratedModel {
         GimbalAngles::new(a, b).unwrap_or(*angles)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::terms::Breathing;
+    use crate::tests::sim::tilted_mounts;
+
+    fn breathing(period_s: f64, phase_epoch_s: f64) -> CalibratedModel {
+        CalibratedModel {
+            terms: ModelTerms {
+                breathing: Some(Breathing {
+                    period_s,
+                    phase_epoch_s,
+                    harmonics: 1,
+                }),
+                ..ModelTerms::default()
+            },
+            ..CalibratedModel::chain_only(tilted_mounts(), ChainErrors::default())
+        }
+    }
+
+    #[test]
+    fn the_orbit_phase_is_the_time_since_the_epoch_in_periods_wrapped_to_one() {
+        // Oracle: the definition, at quarter periods (exact in binary): 1,350 s after the
+        // epoch of a 5,400 s orbit is 0.25, 1,350 s before it 0.75, three and a half orbits
+        // after 0.5; a model that does not breathe has no phase.
+        let m = breathing(5400.0, 100.0);
+        for (t, phase) in [
+            (100.0, 0.0),
+            (1450.0, 0.25),
+            (-1250.0, 0.75),
+            (100.0 + 3.5 * 5400.0, 0.5),
+        ] {
+            assert_eq!(m.orbit_phase(t), Some(phase), "t = {t}");
+        }
+        let still = CalibratedModel::chain_only(tilted_mounts(), ChainErrors::default());
+        assert_eq!(still.orbit_phase(1450.0), None);
+        let tracker = Rotation::from_axis_angle([0.3, -0.2, 1.0], 0.7).unwrap();
+        let angles = GimbalAngles::new(0.4, -0.2).unwrap();
+        assert_eq!(still.breathing_part(&tracker, &angles, 1450.0, None), None);
+        // No breathing amplitude: the chain at any phase is its average, a zero rotation.
+        let part = m.breathing_part(&tracker, &angles, 1450.0, None).unwrap();
+        assert!(part.norm() < 1e-15, "{part}");
+    }
+
+    #[test]
+    fn the_encoder_terms_correct_the_angles_the_model_predicts_from() {
+        // Oracle: `TermValues::corrected_angles`, and the chain's own prediction from the
+        // corrected angles. With no encoder term the readings are used as they are.
+        let mut m = CalibratedModel::chain_only(tilted_mounts(), ChainErrors::default());
+        let angles = GimbalAngles::new(0.4, -0.2).unwrap();
+        assert_eq!(m.corrected(&angles), angles);
+        m.values.encoder_scale = [1e-3, -2e-3];
+        m.values.once_per_rev = [1e-5, 0.0, 0.0, -3e-5];
+        let (a, b) = m.values.corrected_angles(0.4, -0.2);
+        assert!((a - 0.4).abs() > 1e-4 && (b + 0.2).abs() > 1e-4, "{a} {b}");
+        let corrected = m.corrected(&angles);
+        assert_eq!((corrected.outer(), corrected.inner()), (a, b));
+        let tracker = Rotation::from_axis_angle([0.3, -0.2, 1.0], 0.7).unwrap();
+        let want = m.chain.camera_attitude(&m.mounts, &tracker, &corrected);
+        assert_eq!(m.predict_at(&tracker, &angles), want);
+    }
+}

@@ -493,15 +493,21 @@ mod tests {
         assert!(js[0].unwrap() > 0.0 && js[1].unwrap() > 0.0);
     }
 
-    /// A component with no design (a tracker that states no noise) is held, not estimated.
-    #[test]
-    fn a_component_without_design_is_held() {
-        let f = FrameNoise {
+    /// A frame whose camera states 1e-10 rad^2 on each axis, with jitter axes y (outer) and x
+    /// (inner), and a tracker that states no noise.
+    fn frame_without_tracker() -> FrameNoise {
+        FrameNoise {
             camera: Matrix3::identity() * 1e-10,
             tracker: Matrix3::zeros(),
             outer: Vector3::y(),
             inner: Vector3::x(),
-        };
+        }
+    }
+
+    /// A component with no design (a tracker that states no noise) is held, not estimated.
+    #[test]
+    fn a_component_without_design_is_held() {
+        let f = frame_without_tracker();
         let mut sums = ComponentSums::new();
         for i in 0..100 {
             let s = if i % 2 == 0 { 1.0 } else { -1.0 };
@@ -520,5 +526,120 @@ mod tests {
         assert!((c.camera_factor - 1.0).abs() < 1e-9, "{c:?}");
         assert!((c.outer_jitter - 3e-10f64.sqrt()).abs() < 1e-12, "{c:?}");
         assert!(c.inner_jitter < 1e-12, "{c:?}");
+    }
+
+    /// Helmert's sums of 100 frames whose camera and two jitter axes have a design and whose
+    /// tracker has none, with residuals that leave each of the three a positive component.
+    fn sums_without_a_tracker() -> ComponentSums {
+        let f = frame_without_tracker();
+        let mut sums = ComponentSums::new();
+        for i in 0..100 {
+            let s = if i % 2 == 0 { 1.0 } else { -1.0 };
+            let e = Vector3::new(s * 1.5e-5, s * 2e-5, s * (1e-5 + 1e-6 * (i % 7) as f64));
+            sums.add(&f, &NoiseComponents::STATED, &e).unwrap();
+        }
+        sums
+    }
+
+    #[test]
+    fn the_fitted_parameters_scale_the_components_by_the_degrees_of_freedom() {
+        // Oracle: the definition, q scaled by 3n / (3n - p): over 100 frames (300 residual
+        // components) a fit of 150 parameters doubles every unclamped component, and one of
+        // 300 or more parameters leaves them as a fit of none (no degree of freedom left to
+        // scale by).
+        let sums = sums_without_a_tracker();
+        let (free, held) = sums.solve(0);
+        assert_eq!(held, ["tracker"]);
+        assert!(
+            free.camera_factor > 0.5 && free.outer_jitter > 1e-6,
+            "{free:?}"
+        );
+        let (half, _) = sums.solve(150);
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b.abs();
+        assert!(
+            close(half.camera_factor, 2.0 * free.camera_factor),
+            "{half:?}"
+        );
+        assert!(close(
+            half.outer_jitter.powi(2),
+            2.0 * free.outer_jitter.powi(2)
+        ));
+        assert!(close(
+            half.inner_jitter.powi(2),
+            2.0 * free.inner_jitter.powi(2)
+        ));
+        for p in [300, 301] {
+            assert_eq!(sums.solve(p), (free, held.clone()), "{p} parameters");
+        }
+    }
+
+    #[test]
+    fn standard_errors_are_given_for_the_designed_components_not_held() {
+        // Oracle: which components the Fisher information covers. The tracker has no design
+        // (its diagonal is zero): no standard error, and the others have one; a component
+        // named as held has none either, and the others keep theirs.
+        let sums = sums_without_a_tracker();
+        let all = sums.standard_errors(&[]);
+        assert!(all[1].is_none(), "{all:?}");
+        for k in [0, 2, 3] {
+            assert!(all[k].is_some_and(|s| s > 0.0), "{k}: {all:?}");
+        }
+        let held = sums.standard_errors(&["outer jitter".to_owned()]);
+        assert!(held[1].is_none() && held[2].is_none(), "{held:?}");
+        assert!(held[0].is_some_and(|s| s > 0.0) && held[3].is_some_and(|s| s > 0.0));
+    }
+
+    #[test]
+    fn the_sandwich_tolerance_is_four_relative_standard_errors_and_at_least_ten_percent() {
+        // Oracle: 4 sqrt(2 / n), floored at 0.1: 0.4 at 200 frames, 4 at 2, 4 sqrt(2) at 1
+        // (and at 0, taken as 1), 0.1 from 3,200 frames on.
+        for (n, want) in [
+            (200, 0.4),
+            (2, 4.0),
+            (1, 4.0 * 2f64.sqrt()),
+            (0, 4.0 * 2f64.sqrt()),
+            (3200, 0.1),
+            (20_000, 0.1),
+            (800, 0.2),
+        ] {
+            let got = sandwich_tolerance(n);
+            assert!((got - want).abs() < 1e-12, "{n} frames: {got}, not {want}");
+        }
+    }
+
+    #[test]
+    fn a_components_change_is_the_largest_relative_change_of_a_sigma() {
+        // Oracle: the definition by hand. Factors 1 -> 4 are sigmas 1 -> 2: a change of 1/2;
+        // a jitter 1 -> 3 urad changes by 2/3 of the larger; the largest is the change, and
+        // the components converge only below 1e-4 of it.
+        let a = NoiseComponents {
+            outer_jitter: 1e-6,
+            ..NoiseComponents::STATED
+        };
+        let factor = NoiseComponents {
+            camera_factor: 4.0,
+            ..a
+        };
+        assert!((a.change(&factor) - 0.5).abs() < 1e-15);
+        assert!((factor.change(&a) - 0.5).abs() < 1e-15);
+        let jitter = NoiseComponents {
+            outer_jitter: 3e-6,
+            ..a
+        };
+        assert!((a.change(&jitter) - 2.0 / 3.0).abs() < 1e-12);
+        let tracker = NoiseComponents {
+            tracker_factor: 1.0 / 0.81,
+            ..a
+        };
+        // sigma 1 -> 1/0.9: (1/0.9 - 1) / (1/0.9) = 0.1.
+        assert!((a.change(&tracker) - 0.1).abs() < 1e-12);
+        assert_eq!(a.change(&a), 0.0);
+        assert!(ComponentSums::converged(&a, &a));
+        let near = |d: f64| NoiseComponents {
+            camera_factor: (1.0 + d).powi(2),
+            ..a
+        };
+        assert!(ComponentSums::converged(&a, &near(0.5e-4)));
+        assert!(!ComponentSums::converged(&a, &near(2e-4)));
     }
 }

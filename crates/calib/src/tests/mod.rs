@@ -9,7 +9,7 @@ mod noise_free;
 mod observability;
 mod outliers;
 mod paper_reading;
-mod sim;
+pub(crate) mod sim;
 mod surface;
 mod terms;
 
