@@ -34,6 +34,11 @@ pub(crate) struct Args {
     /// Leave out the mutants whose name matches one of these regexes (`--exclude-re`).
     #[arg(long)]
     exclude_re: Vec<String>,
+    /// Resume a stopped run (cargo-mutants `--iterate`): the mutants that an earlier run
+    /// into the same output folder caught or found unviable are skipped, the rest tested
+    /// again, and the folder's lists keep the earlier ones.
+    #[arg(long)]
+    iterate: bool,
     /// Arguments after `--` go to `cargo test` for each mutant (for example
     /// `-- --lib -- identify::`: only those unit tests; docs/testing.md says which runs did).
     #[arg(last = true)]
@@ -77,6 +82,9 @@ pub(crate) fn run(args: &Args) -> anyhow::Result<()> {
         let output = format!("target/mutants/{name}");
         std::fs::create_dir_all(&output).with_context(|| format!("creating {output}"))?;
         command.args(["--output", &output]);
+        if args.iterate {
+            command.arg("--iterate");
+        }
         let files: Vec<&str> = if args.file.is_empty() {
             files.to_vec()
         } else {

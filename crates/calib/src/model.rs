@@ -239,5 +239,44 @@ mod tests {
         let tracker = Rotation::from_axis_angle([0.3, -0.2, 1.0], 0.7).unwrap();
         let want = m.chain.camera_attitude(&m.mounts, &tracker, &corrected);
         assert_eq!(m.predict_at(&tracker, &angles), want);
+        // Either term alone corrects the angles too.
+        for (scale, once) in [([1e-3, 0.0], [0.0; 4]), ([0.0; 2], [1e-5, 0.0, 0.0, -3e-5])] {
+            m.values.encoder_scale = scale;
+            m.values.once_per_rev = once;
+            let (a, b) = m.values.corrected_angles(0.4, -0.2);
+            assert!((a - 0.4).abs() + (b + 0.2).abs() > 1e-6, "{a} {b}");
+            let corrected = m.corrected(&angles);
+            assert_eq!(
+                (corrected.outer(), corrected.inner()),
+                (a, b),
+                "{scale:?} {once:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn the_true_attitude_moves_the_tracker_by_its_time_offset_as_the_stamped_one_does() {
+        // Oracles: with no camera time offset, the shifts of `predict_stamped` (the model the
+        // fit uses, checked against simulated offsets by the telemetry tests) are those of
+        // `predict_true`, so the two agree to rounding; and a tracker turning at 1 mrad/s read
+        // 0.2 s off moves the prediction by 0.2 mrad (first order; the gimbal still). Without
+        // motion nothing moves.
+        let mut m = CalibratedModel::chain_only(tilted_mounts(), ChainErrors::default());
+        m.values.tracker_time_offset_s = 0.2;
+        let tracker = Rotation::from_axis_angle([0.3, -0.2, 1.0], 0.7).unwrap();
+        let angles = GimbalAngles::new(0.4, -0.2).unwrap();
+        let motion = Motion {
+            tracker_rate: Vector3::new(0.0, 1e-3, 0.0),
+            outer_rate: 0.0,
+            inner_rate: 0.0,
+        };
+        let still = m.predict_at(&tracker, &angles);
+        assert_eq!(m.predict_true(&tracker, &angles, 10.0, None), still);
+        let moved = m.predict_true(&tracker, &angles, 10.0, Some(&motion));
+        let angle = (moved * still.inverse()).rotation_vector().norm();
+        assert!((angle - 2e-4).abs() < 1e-12, "{angle}");
+        let stamped = m.predict_stamped(&tracker, &angles, 10.0, Some(&motion));
+        let d = (stamped * moved.inverse()).rotation_vector().norm();
+        assert!(d < 1e-15, "{d}");
     }
 }

@@ -642,4 +642,36 @@ mod tests {
         assert!(ComponentSums::converged(&a, &near(0.5e-4)));
         assert!(!ComponentSums::converged(&a, &near(2e-4)));
     }
+
+    #[test]
+    fn sigma_ratios_and_the_sandwich_rule_follow_their_definitions() {
+        // Oracle: the definitions by hand. Ratios are sqrt(sandwich / model) on the
+        // diagonal, None where the parameter is not estimable or its model variance is not
+        // positive (0 or negative), and a negative sandwich variance counts as 0. The sandwich
+        // overrules from 200 frames on when a ratio is further from 1 than the tolerance
+        // (0.4 at 200 frames: 1.5 and 0.5 overrule, 1.39 and 0.61 do not), never before.
+        let model =
+            DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![4.0, 1.0, 0.0, -1.0, 9.0]));
+        let sandwich =
+            DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![9.0, -1.0, 5.0, 5.0, 9.0]));
+        let r = sigma_ratios(&model, &sandwich, &[true, true, true, true, false]);
+        assert_eq!(r, vec![Some(1.5), Some(0.0), None, None, None]);
+        for (ratio, frames, overrules) in [
+            (1.5, 200, true),
+            (0.5, 200, true),
+            (1.39, 200, false),
+            (0.61, 200, false),
+            (1.5, 199, false),
+            (3.0, 10, false),
+            (1.11, 20_000, true),
+            (1.09, 20_000, false),
+        ] {
+            assert_eq!(
+                sandwich_overrules(&[None, Some(1.0), Some(ratio)], frames),
+                overrules,
+                "ratio {ratio} over {frames} frames"
+            );
+        }
+        assert!(!sandwich_overrules(&[None, None], 10_000));
+    }
 }
