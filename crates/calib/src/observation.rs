@@ -272,3 +272,116 @@ fn check_covariance(c: &Matrix3<f64>, definite: bool) -> Result<(), String> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tests::sim::{Scenario, simulate};
+    use crate::{PaperInput, Storage};
+    use boresight_frames::misalignment::TruthChain;
+    use nalgebra::{Rotation3, Vector3};
+    use rand::{RngExt, SeedableRng};
+
+    #[test]
+    fn the_covariance_check_agrees_with_the_eigenvalues() {
+        // Oracle: the eigenvalues of `R D R^T`, chosen (D) and rotated by random R. A
+        // definite check passes exactly when all three are positive, a semi-definite one when
+        // none is negative (zeros included: a perfect tracker axis). Eigenvalues are 1e-12 to
+        // 5e-10 rad^2 in magnitude, far from the 1e-9 relative tolerance, or exactly 0.
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let levels = [-5e-10, -1e-12, 0.0, 1e-12, 3e-11, 5e-10];
+        let (mut passed, mut refused) = (0usize, 0usize);
+        for _ in 0..3000 {
+            let d: [f64; 3] = std::array::from_fn(|_| levels[rng.random_range(0..levels.len())]);
+            let axis = Vector3::new(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+            );
+            let r = Rotation3::from_scaled_axis(axis * rng.random_range(0.0..3.0));
+            let c = r.matrix() * Matrix3::from_diagonal(&Vector3::from(d)) * r.matrix().transpose();
+            // Symmetric to the bit, as a stated covariance is.
+            let c = (c + c.transpose()) * 0.5;
+            let semi = d.iter().all(|&l| l >= 0.0);
+            assert_eq!(
+                check_covariance(&c, false).is_ok(),
+                semi,
+                "semi-definite {d:?}"
+            );
+            if d.contains(&0.0) {
+                continue; // singular: its determinant is rounding, either sign
+            }
+            let definite = d.iter().all(|&l| l > 0.0);
+            assert_eq!(
+                check_covariance(&c, true).is_ok(),
+                definite,
+                "definite {d:?}"
+            );
+            if definite { passed += 1 } else { refused += 1 }
+        }
+        assert!(
+            passed > 300 && refused > 300,
+            "{passed} definite, {refused} not"
+        );
+        // Asymmetry: 1e-6 of the scale is refused in both checks, 1e-12 accepted.
+        let c = Matrix3::from_diagonal(&Vector3::new(4e-10, 2e-10, 1e-10));
+        for (off, ok) in [(4e-16, false), (4e-22, true)] {
+            let mut a = c;
+            a[(0, 1)] += off;
+            assert_eq!(check_covariance(&a, true).is_ok(), ok, "{off}");
+            assert_eq!(check_covariance(&a, false).is_ok(), ok, "{off}");
+        }
+    }
+
+    #[test]
+    fn a_bad_observation_is_refused_by_validate_and_a_sink_counts_what_it_took() {
+        // Oracle: the observations as simulated are valid; one whose motion has a rate that
+        // is not finite (each of the three in turn) is refused, naming its index and field.
+        // An input is empty until it takes an observation.
+        let s = Scenario {
+            frames: 5,
+            ..Scenario::issue(TruthChain::default())
+        };
+        let (mut frames, _) = simulate(&s, 1);
+        assert!(validate(&frames).is_ok());
+        let mut input = PaperInput::new(&s.mounts, &Storage::memory());
+        assert!(input.is_empty());
+        input.push(&frames[0]).unwrap();
+        assert!(!input.is_empty() && input.len() == 1);
+        let mut rate = frames[3];
+        rate.motion = Some(Motion {
+            tracker_rate: Vector3::new(0.0, f64::NAN, 0.0),
+            outer_rate: 0.0,
+            inner_rate: 0.0,
+        });
+        frames[3] = rate;
+        let err = validate(&frames).unwrap_err().to_string();
+        assert!(err.contains('3') && err.contains("motion"), "{err}");
+        for finite in [
+            Motion {
+                tracker_rate: Vector3::new(f64::INFINITY, 0.0, 0.0),
+                outer_rate: 0.0,
+                inner_rate: 0.0,
+            },
+            Motion {
+                tracker_rate: Vector3::zeros(),
+                outer_rate: f64::NAN,
+                inner_rate: 0.0,
+            },
+            Motion {
+                tracker_rate: Vector3::zeros(),
+                outer_rate: 0.0,
+                inner_rate: f64::NAN,
+            },
+        ] {
+            frames[3].motion = Some(finite);
+            assert!(validate(&frames).is_err(), "{finite:?}");
+        }
+        frames[3].motion = Some(Motion {
+            tracker_rate: Vector3::zeros(),
+            outer_rate: 0.0,
+            inner_rate: 0.0,
+        });
+        assert!(validate(&frames).is_ok());
+    }
+}
