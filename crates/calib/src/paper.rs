@@ -402,3 +402,62 @@ pub fn paper_estimate(
     input.extend_from_slice(observations)?;
     input.estimate(params, PerFrame::Keep)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+
+    #[test]
+    fn the_leave_one_out_test_is_the_brute_force_one() {
+        // Oracle: the test done by brute force, each sample's mean and standard deviation
+        // (n - 2 in the denominator) recomputed without it, against the update formulas.
+        // Samples of 5 to 60 values, a few of them far out, k from 2 to 4 and a floor that
+        // decides some cases: the same verdict for every value (none within 1e-9 of its
+        // threshold, so rounding cannot split them).
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let (mut outliers, mut kept, mut compared) = (0usize, 0usize, 0usize);
+        for _ in 0..400 {
+            let n = rng.random_range(5..60);
+            let xs: Vec<f64> = (0..n)
+                .map(|i| {
+                    let x: f64 = rng.random_range(-1.0..1.0);
+                    if i % 9 == 4 { 20.0 * x } else { x }
+                })
+                .collect();
+            let mean = xs.iter().sum::<f64>() / n as f64;
+            let q = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>();
+            let test = LeaveOneOut {
+                mean,
+                q,
+                n: n as f64,
+                k: rng.random_range(2.0..4.0),
+                floor: rng.random_range(0.0..1.5),
+            };
+            for (i, &x) in xs.iter().enumerate() {
+                let rest: Vec<f64> = xs
+                    .iter()
+                    .enumerate()
+                    .filter(|&(j, _)| j != i)
+                    .map(|(_, &v)| v)
+                    .collect();
+                let m = rest.iter().sum::<f64>() / rest.len() as f64;
+                let sd = (rest.iter().map(|v| (v - m).powi(2)).sum::<f64>()
+                    / (rest.len() - 1) as f64)
+                    .sqrt();
+                let threshold = (test.k * sd).max(test.floor);
+                if ((x - m).abs() - threshold).abs() < 1e-9 {
+                    continue;
+                }
+                compared += 1;
+                let want = (x - m).abs() > threshold;
+                assert_eq!(test.outlier(x), want, "x {x} of {xs:?}, {test:?}");
+                if want { outliers += 1 } else { kept += 1 }
+            }
+        }
+        assert!(
+            outliers > 500 && kept > 2000 && compared > 9000,
+            "{outliers} {kept} {compared}"
+        );
+    }
+}
