@@ -399,6 +399,19 @@ fn hostile_hip2() {
 
 /// A `hip_main.dat` line from the I/239 ReadMe's byte layout (fields at their 1-based byte
 /// positions, `|` separators, the rest blank).
+/// Sirius's `hip_main.dat` fields (first byte, text), aligned in their ReadMe fields
+/// (bytes 9-14, 42-46, 52-63, 65-76, 80-86, 88-95, 97-104, 246-251).
+pub(crate) const SIRIUS_MAIN: [(usize, &str); 8] = [
+    (9, " 32349"),
+    (42, "-1.44"),
+    (52, "101.28854105"),
+    (65, "-16.71314306"),
+    (80, " 379.21"),
+    (88, " -546.01"),
+    (97, "-1223.08"),
+    (246, " 0.009"),
+];
+
 pub(crate) fn hip_main_line(fields: &[(usize, &str)]) -> String {
     let mut line = vec![b' '; 449];
     line[0] = b'H';
@@ -416,16 +429,7 @@ pub(crate) fn hip_main_line(fields: &[(usize, &str)]) -> String {
 #[test]
 #[ignore = "slow: 10,000 mutated hip_main.dat files"]
 fn hostile_hip_main() {
-    let sirius = hip_main_line(&[
-        (9, " 32349"),
-        (42, "-1.44"),
-        (52, "101.28854105"),
-        (65, "-16.71314306"),
-        (80, " 379.21"),
-        (88, " -546.01"),
-        (97, "-1223.08"),
-        (246, " 0.009"),
-    ]);
+    let sirius = hip_main_line(&SIRIUS_MAIN);
     let faint = hip_main_line(&[(9, "   123"), (42, " 9.50")]);
     let base = format!("{sirius}\n{faint}\n");
     assert!(parse_hip_main(&base, "hip_main.dat").is_ok());

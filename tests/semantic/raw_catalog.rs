@@ -28,7 +28,7 @@ use boresight_catalog::{
 use proptest::test_runner::{Config, RngSeed, TestCaseError, TestRunner};
 
 use super::{DEG_PER_RAD, MAX_MESSAGE, POOL, Spec, Syntax, finite, key_slot, run, u64_ok};
-use crate::hostile::{HIP2, hip_main_line as main_line};
+use crate::hostile::{HIP2, SIRIUS_MAIN, hip_main_line as main_line};
 
 /// One field of a fixed-width layout, from its CDS ReadMe.
 #[derive(Debug, Clone, Copy)]
@@ -682,16 +682,7 @@ fn hip2_lines_of_wrong_meaning_are_refused_by_line_and_field_or_read_exactly() {
 /// The `hip_main.dat` base: Sirius, an entry without astrometry (skipped), a star without
 /// motion or B-V.
 fn hip_main_base() -> String {
-    let sirius = main_line(&[
-        (9, " 32349"),
-        (42, "-1.44"),
-        (52, "101.28854105"),
-        (65, "-16.71314306"),
-        (80, " 379.21"),
-        (88, " -546.01"),
-        (97, "-1223.08"),
-        (246, " 0.009"),
-    ]);
+    let sirius = main_line(&SIRIUS_MAIN);
     let faint = main_line(&[(9, "   123"), (42, " 9.50")]);
     let still = main_line(&[
         (9, " 55203"),
