@@ -406,7 +406,234 @@ pub fn paper_estimate(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::tests::sim::{DEG, Scenario, simulate};
+    use boresight_frames::misalignment::{EncoderOffsets, TruthChain};
+    use nalgebra::Vector3;
     use rand::{RngExt, SeedableRng};
+
+    /// The paper's estimate done by brute force from the per-frame values: the first filter,
+    /// the leave-one-out test with each survivor's mean and deviation recomputed without it
+    /// (only with 3 or more survivors), then the mean, sample deviation and standard error
+    /// of the kept frames. Returns the verdicts and the estimate's numbers.
+    fn brute_force(frames: &[PaperFrame], p: &PaperParams) -> (Vec<PaperVerdict>, [f64; 6]) {
+        let first =
+            |f: &PaperFrame| f.d_alpha.abs() > p.first_filter || f.d_beta.abs() > p.first_filter;
+        let survivors: Vec<&PaperFrame> = frames.iter().filter(|f| !first(f)).collect();
+        let out = |f: &PaperFrame, value: fn(&PaperFrame) -> f64| {
+            let rest: Vec<f64> = survivors
+                .iter()
+                .filter(|g| g.index != f.index)
+                .map(|g| value(g))
+                .collect();
+            let m = rest.iter().sum::<f64>() / rest.len() as f64;
+            let sd = (rest.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (rest.len() - 1) as f64)
+                .sqrt();
+            let threshold = (p.second_filter_k * sd).max(p.second_filter_floor);
+            let distance = (value(f) - m).abs();
+            assert!(
+                (distance - threshold).abs() > 1e-9 * threshold,
+                "frame {} sits on its threshold: the verdict would be rounding's",
+                f.index
+            );
+            distance > threshold
+        };
+        let verdicts: Vec<PaperVerdict> = frames
+            .iter()
+            .map(|f| {
+                if first(f) {
+                    PaperVerdict::FirstFilter
+                } else if survivors.len() >= 3 && (out(f, |g| g.d_alpha) || out(f, |g| g.d_beta)) {
+                    PaperVerdict::SecondFilter
+                } else {
+                    PaperVerdict::Kept
+                }
+            })
+            .collect();
+        let kept: Vec<&PaperFrame> = frames
+            .iter()
+            .zip(&verdicts)
+            .filter(|(_, v)| **v == PaperVerdict::Kept)
+            .map(|(f, _)| f)
+            .collect();
+        let n = kept.len() as f64;
+        let stats = |value: fn(&PaperFrame) -> f64| {
+            let m = kept.iter().map(|f| value(f)).sum::<f64>() / n;
+            let sd = (kept.iter().map(|f| (value(f) - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+            (m, sd)
+        };
+        let (ma, sa) = stats(|f| f.d_alpha);
+        let (mb, sb) = stats(|f| f.d_beta);
+        (verdicts, [ma, mb, sa, sb, sa / n.sqrt(), sb / n.sqrt()])
+    }
+
+    #[test]
+    fn the_paper_estimate_is_the_brute_force_one() {
+        // Oracle: `brute_force` on the frames' listed values, for the frames up to the 10th,
+        // the 60th and the last with a camera solution of a noisy set of 400 with 15 % gross errors of
+        // 0.5 to 6 degrees (some beyond the first filter by one angle only, some inside it)
+        // and 10 % unsolved frames; for two good frames (the fewest the estimator takes); and
+        // for a 3-frame set of two good frames and one gross
+        // error inside the first filter, which only the second filter drops. Same verdicts,
+        // same counts, numbers to 1e-12 of their size; the count-only pass hands over the same
+        // frames and gives the same estimate. And all 400 again with the first filter's
+        // threshold set to a kept frame's own d_alpha, then to another's d_beta (the mounting
+        // makes the two about equal, so either may be a frame's larger): that frame stays.
+        let truth = TruthChain {
+            chain: ChainErrors {
+                base: Vector3::zeros(),
+                nonorthogonality: 0.0,
+                mounting: Vector3::new(0.5, 0.3, -0.4) * DEG,
+            },
+            encoder: EncoderOffsets::default(),
+        };
+        let s = Scenario {
+            frames: 400,
+            outliers: 0.15,
+            outlier_angle: (0.5 * DEG, 6.0 * DEG),
+            no_solution: 0.1,
+            ..Scenario::issue(truth)
+        };
+        let (all, gross) = simulate(&s, 31);
+        let solved: Vec<usize> = (0..all.len())
+            .filter(|&i| all[i].camera.is_some())
+            .collect();
+        let p = PaperParams::default();
+        let listed = paper_estimate(&s.mounts, &all, &p).unwrap().per_frame;
+        let inside_gross = *gross
+            .iter()
+            .find(|&&i| {
+                listed
+                    .iter()
+                    .find(|f| f.index == i)
+                    .is_some_and(|f| f.d_alpha.abs().max(f.d_beta.abs()) < 2.0 * DEG)
+            })
+            .unwrap();
+        let good: Vec<usize> = solved
+            .iter()
+            .copied()
+            .filter(|i| !gross.contains(i))
+            .take(2)
+            .collect();
+        let mut sets: Vec<Vec<Observation>> = [10, 60, solved.len()]
+            .iter()
+            .map(|&k| all[..=solved[k - 1]].to_vec())
+            .collect();
+        sets.push(vec![all[good[0]], all[good[1]]]);
+        sets.push(vec![all[good[0]], all[good[1]], all[inside_gross]]);
+        let three = sets.len() - 1;
+        let mut cases: Vec<(&[Observation], PaperParams)> =
+            sets.iter().map(|set| (set.as_slice(), p)).collect();
+        // A threshold equal to a kept frame's larger value, d_alpha's for one frame and
+        // d_beta's for another: "above" it is strict, the frame stays.
+        let kept_frames = || listed.iter().filter(|f| f.verdict == PaperVerdict::Kept);
+        let largest = |value: fn(&PaperFrame) -> f64, other: fn(&PaperFrame) -> f64| {
+            kept_frames()
+                .filter(|f| value(f).abs() >= other(f).abs())
+                .max_by(|f, g| value(f).abs().total_cmp(&value(g).abs()))
+                .map(|f| (f.index, value(f).abs()))
+                .unwrap()
+        };
+        let on_threshold = [
+            largest(|f| f.d_alpha, |f| f.d_beta),
+            largest(|f| f.d_beta, |f| f.d_alpha),
+        ];
+        for (_, value) in on_threshold {
+            let p = PaperParams {
+                first_filter: value,
+                ..p
+            };
+            cases.push((&sets[2], p));
+        }
+        let mut seen = [0usize; 5]; // alpha only beyond, beta only beyond, second, kept, 3-set drop
+        for (set_index, &(set, p)) in cases.iter().enumerate() {
+            let est = paper_estimate(&s.mounts, set, &p).unwrap();
+            if set_index > three {
+                let index = on_threshold[set_index - three - 1].0;
+                let f = est.per_frame.iter().find(|f| f.index == index);
+                assert_ne!(f.unwrap().verdict, PaperVerdict::FirstFilter);
+            }
+            let with_camera: Vec<usize> = (0..set.len())
+                .filter(|&i| set[i].camera.is_some())
+                .collect();
+            assert_eq!(
+                est.per_frame.iter().map(|f| f.index).collect::<Vec<_>>(),
+                with_camera
+            );
+            for f in &est.per_frame {
+                assert_eq!(f.frame_id, set[f.index].frame_id);
+            }
+            let (verdicts, numbers) = brute_force(&est.per_frame, &p);
+            assert_eq!(
+                est.per_frame.iter().map(|f| f.verdict).collect::<Vec<_>>(),
+                verdicts,
+                "set {set_index}"
+            );
+            let count = |v| verdicts.iter().filter(|&&w| w == v).count();
+            assert_eq!(
+                (
+                    est.frames_total,
+                    est.frames_without_camera,
+                    est.dropped_first,
+                    est.dropped_second,
+                    est.kept
+                ),
+                (
+                    set.len(),
+                    set.len() - with_camera.len(),
+                    count(PaperVerdict::FirstFilter),
+                    count(PaperVerdict::SecondFilter),
+                    count(PaperVerdict::Kept)
+                ),
+                "set {set_index}"
+            );
+            let got = [
+                est.misalignment.d_alpha,
+                est.misalignment.d_beta,
+                est.sigma_alpha,
+                est.sigma_beta,
+                est.standard_error_alpha,
+                est.standard_error_beta,
+            ];
+            for (g, w) in got.iter().zip(&numbers) {
+                assert!(
+                    (g - w).abs() <= 1e-12 * w.abs(),
+                    "set {set_index}: {got:?} {numbers:?}"
+                );
+            }
+            for f in &est.per_frame {
+                let beyond = |x: f64| x.abs() > p.first_filter;
+                seen[0] += usize::from(beyond(f.d_alpha) && !beyond(f.d_beta));
+                seen[1] += usize::from(beyond(f.d_beta) && !beyond(f.d_alpha));
+                seen[2] += usize::from(f.verdict == PaperVerdict::SecondFilter);
+                seen[3] += usize::from(f.verdict == PaperVerdict::Kept);
+            }
+            if set_index == three {
+                seen[4] = est.dropped_second;
+            }
+            // The count-only pass: the same frames handed over, the same estimate.
+            let mut input = PaperInput::new(&s.mounts, &Storage::memory());
+            input.extend_from_slice(set).unwrap();
+            assert_eq!(input.len(), set.len());
+            let mut handed = Vec::new();
+            let counted = input.estimate_each(&p, &mut |f| handed.push(f)).unwrap();
+            assert_eq!(handed, est.per_frame);
+            assert_eq!(
+                counted,
+                PaperEstimate {
+                    per_frame: Vec::new(),
+                    ..est
+                }
+            );
+        }
+        assert!(
+            seen[0] > 0 && seen[1] > 0 && seen[2] > 0 && seen[3] > 300,
+            "{seen:?}"
+        );
+        assert_eq!(
+            seen[4], 1,
+            "the 3-frame set's gross error is dropped by the second filter"
+        );
+    }
 
     #[test]
     fn the_leave_one_out_test_is_the_brute_force_one() {
