@@ -254,3 +254,123 @@ fn the_second_pass_from_the_first_passs_triangles_matches_a_full_second_pass() {
         "{same_stars} of {identified}"
     );
 }
+
+#[test]
+fn the_pool_takes_exactly_the_verified_frames_of_four_or_more_stars() {
+    // Oracle: the rule as documented, frame by frame, on 300 first-pass identifications (3 or
+    // more stars, centroids at 3 times their sigma) and on altered copies of a 4-star one:
+    // added when identified from a verified hypothesis of at least 4 matched stars with a
+    // finite chi-square, as `(chi2, 2 n - 3)`. Two half pools merged are the whole pool (in the
+    // other order, to rounding).
+    let stars = sky(4000, 1);
+    let db = database(&stars);
+    let (frames, _, _) = noisy_batch(&stars, 43);
+    let batch = identify_batch(&db, SolverParams::default(), &frames[..300], false).unwrap();
+    assert!(batch.pooled.is_none());
+    let mut pool = NoisePool::new();
+    assert!(pool.is_empty());
+    assert_eq!(pool.len(), 0);
+    let mut expected = Vec::new();
+    let mut four = None;
+    for id in &batch.identifications {
+        let want = id.identified().filter(|s| {
+            s.basis == Basis::Verified && s.matched.len() >= 4 && s.residual_chi2.is_finite()
+        });
+        assert_eq!(pool.add(id), want.is_some());
+        if let Some(s) = want {
+            expected.push((s.residual_chi2, (2 * s.matched.len() - 3) as f64));
+            if s.matched.len() == 4 {
+                four = Some(id.clone());
+            }
+        }
+    }
+    assert_eq!(pool.frames, expected);
+    assert_eq!(pool.len(), expected.len());
+    assert!(
+        !pool.is_empty() && expected.len() > 100,
+        "{}",
+        expected.len()
+    );
+    let rejected = batch.identifications.len() - expected.len();
+    assert!(rejected > 10, "{rejected} frames not pooled");
+    // A 4-star frame is taken; with 3 stars, a triangle-only basis or a non-finite
+    // chi-square it is not.
+    let four = four.expect("a frame of exactly 4 matched stars");
+    let altered = |change: &dyn Fn(&mut crate::Solution)| {
+        let mut id = four.clone();
+        match &mut id.outcome {
+            crate::Outcome::Solved(s) | crate::Outcome::Undetermined(s) => change(s),
+            _ => unreachable!(),
+        }
+        NoisePool::new().add(&id)
+    };
+    assert!(altered(&|_| ()));
+    assert!(!altered(&|s| {
+        s.matched.pop();
+    }));
+    assert!(!altered(&|s| s.basis = Basis::UniqueTriangle));
+    assert!(!altered(&|s| s.residual_chi2 = f64::NAN));
+    assert!(!altered(&|s| s.residual_chi2 = f64::INFINITY));
+    // Merged halves.
+    let (mut a, mut b) = (NoisePool::new(), NoisePool::new());
+    let (first, second) = batch.identifications.split_at(150);
+    first.iter().for_each(|id| {
+        a.add(id);
+    });
+    second.iter().for_each(|id| {
+        b.add(id);
+    });
+    let mut ab = a.clone();
+    ab.merge(&b);
+    assert_eq!(ab, pool);
+    let mut ba = b.clone();
+    ba.merge(&a);
+    // The other order sums in another order: the same to rounding.
+    let (x, y) = (ba.estimate().unwrap(), pool.estimate().unwrap());
+    assert_eq!((ba.len(), x.frames, x.dof), (pool.len(), y.frames, y.dof));
+    assert!((x.estimate - y.estimate).abs() < 1e-12 && (x.scale - y.scale).abs() < 1e-12);
+}
+
+#[test]
+fn the_second_pass_knows_the_noise_and_searches_to_the_same_largest_noise() {
+    // Oracle: the definition, on exact binary values. The levels searched reach the same
+    // absolute noise (max_noise_scale / scale) and never fall below the given sigma (1); the
+    // noise is known; nothing else changes. The stars' sigmas are multiplied, nothing else
+    // touched, and the output is cleared first.
+    let params = SolverParams {
+        max_noise_scale: 8.0,
+        ..SolverParams::default()
+    };
+    let pooled = |scale| PooledNoise {
+        estimate: scale,
+        scale,
+        dof: 500.0,
+        frames: 100,
+        trimmed: 0,
+    };
+    for (scale, levels) in [(2.0, 4.0), (0.5, 16.0), (8.0, 1.0), (32.0, 1.0)] {
+        let second = pooled(scale).second_pass(params);
+        let want = SolverParams {
+            max_noise_scale: levels,
+            noise_known: true,
+            ..params
+        };
+        assert_eq!(second, want, "scale {scale}");
+    }
+    let stars = sky(4000, 1);
+    let (frames, _, _) = noisy_batch(&stars, 44);
+    let given = &frames[0].stars;
+    let mut out = frames[1].stars.clone();
+    scale_sigmas(given, 2.5, &mut out);
+    assert_eq!(out.len(), given.len());
+    for (s, g) in out.iter().zip(given) {
+        assert_eq!(s.sigma_rad, g.sigma_rad * 2.5);
+        assert_eq!(
+            MeasuredStar {
+                sigma_rad: g.sigma_rad,
+                ..*s
+            },
+            *g
+        );
+    }
+}
