@@ -123,4 +123,43 @@ mod tests {
             }
         }
     }
+    #[test]
+    fn the_small_angle_series_are_the_jacobians_to_rounding() {
+        // Oracle: the Taylor series one term longer than the code's (the terms left out are
+        // below 1e-19 relative), on rotation vectors of 1e-9 to just under 1e-4 rad (t^2 just
+        // under the 1e-8 switch). Each Jacobian is I + a [v]x + b [v]x^2 ([v]x antisymmetric,
+        // [v]x^2 symmetric), so an off-diagonal pair gives a = (J - J^T)_ij / (2 [v]x_ij) and
+        // b = (J + J^T)_ij / (2 v_i v_j). Tolerances: a to 1e-12 relative; b to 2e-15 / t,
+        // the rounding of J_ij (an ulp of a t) over b's share of it (b t^2): 2e-11 at 1e-4,
+        // where the series' t^2 terms are 1e-9 of b. The closed forms at these angles are off
+        // by 1e-16 / t^2 (1 - cos t cancels): 1e-8 to 1e2 relative.
+        let coefficients = |j: Matrix3<f64>, v: &Vector3<f64>| {
+            let h = hat(v);
+            let (i, k) = (0, 1);
+            let a = (j[(i, k)] - j[(k, i)]) / (2.0 * h[(i, k)]);
+            let b = (j[(i, k)] + j[(k, i)]) / (2.0 * v[i] * v[k]);
+            (a, b)
+        };
+        let close =
+            |got: f64, want: f64, tolerance: f64| (got - want).abs() <= tolerance * want.abs();
+        for t in [1e-9, 1e-6, 3e-5, 0.99e-4] {
+            let v = Vector3::new(0.6, -0.48, 0.64) * t;
+            let t2 = v.norm_squared();
+            let (a, b) = coefficients(left_jacobian(&v), &v);
+            let (a_want, b_want) = (
+                0.5 - t2 / 24.0 + t2 * t2 / 720.0,
+                1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0,
+            );
+            assert!(
+                close(a, a_want, 1e-12) && close(b, b_want, 2e-15 / t),
+                "J_l at {t}: {a} {b}"
+            );
+            let (half, c) = coefficients(inverse_right_jacobian(&v), &v);
+            let c_want = 1.0 / 12.0 + t2 / 720.0 + t2 * t2 / 30240.0;
+            assert!(
+                close(half, 0.5, 1e-12) && close(c, c_want, 2e-15 / t),
+                "J_r^-1 at {t}: {half} {c}"
+            );
+        }
+    }
 }
