@@ -233,7 +233,9 @@ mod tests {
 
     /// The analytic covariance against a brute-force one: parameters drawn from their
     /// covariance, the tracker's error, the jitter, each prediction compared with the true
-    /// camera. 40,000 draws: a variance to 0.7 % (1 standard error); the tolerance is 4 %.
+    /// camera (and, for the calibration's part alone, with the perfect calibration's
+    /// prediction from the same row). 40,000 draws: a variance to 0.7 % (1 standard error);
+    /// the tolerance is 4 %, and 2 % on the sigmas reported.
     #[test]
     fn prediction_covariance_matches_brute_force() {
         let mut rng = ChaCha8Rng::seed_from_u64(11);
@@ -270,14 +272,16 @@ mod tests {
             noise,
         };
         let angles = GimbalAngles::new(0.7, -0.3).unwrap();
-        let analytic = model
-            .prediction_covariance(&u, &tracker_cov, &angles, 0.0)
-            .covariance;
+        let predicted_covariance = model.prediction_covariance(&u, &tracker_cov, &angles, 0.0);
+        let analytic = predicted_covariance.covariance;
         let tracker_true =
             Rotation::<Icrs, StarTracker>::from_axis_angle([0.3, -1.0, 0.5], 2.0).unwrap();
         let camera_true = model.predict_at(&tracker_true, &angles);
         let n = 40_000;
         let mut empirical = Matrix3::zeros();
+        // The calibration's part alone: against the perfect calibration's prediction from the
+        // same (noisy) row.
+        let mut empirical_model = Matrix3::zeros();
         let ts = (tracker_cov * noise.tracker_factor).map(f64::sqrt);
         for _ in 0..n {
             let z = SMatrix::<f64, 7, 1>::from_fn(|_, _| gauss(&mut rng));
@@ -306,6 +310,41 @@ mod tests {
             let predicted = estimated.predict_at(&measured, &read);
             let err = (predicted.quaternion() * camera_true.quaternion().inverse()).scaled_axis();
             empirical += err * err.transpose() / n as f64;
+            let perfect = model.predict_at(&measured, &read);
+            let err = (predicted.quaternion() * perfect.quaternion().inverse()).scaled_axis();
+            empirical_model += err * err.transpose() / n as f64;
+        }
+        // The sigmas reported: from the same covariances, to the same 4 % (2 % on a sigma).
+        let c = &predicted_covariance;
+        let within = |got: f64, want: f64| (got / want - 1.0).abs() < 0.02;
+        let boresight = |m: &Matrix3<f64>| (m[(0, 0)] + m[(1, 1)]).sqrt();
+        assert!(within(c.boresight_sigma(), boresight(&empirical)), "{c:?}");
+        assert!(
+            within(c.roll_sigma().unwrap(), empirical[(2, 2)].sqrt()),
+            "{c:?}"
+        );
+        assert!(
+            within(c.model_boresight_sigma(), boresight(&empirical_model)),
+            "{c:?}"
+        );
+        assert!(
+            within(
+                c.model_roll_sigma().unwrap(),
+                empirical_model[(2, 2)].sqrt()
+            ),
+            "{c:?}"
+        );
+        // The noise is a good share of the whole: the two are told apart.
+        assert!(
+            c.model_boresight_sigma() < 0.8 * c.boresight_sigma(),
+            "{c:?}"
+        );
+        for i in 0..3 {
+            let (a, e) = (c.model[(i, i)], empirical_model[(i, i)]);
+            assert!(
+                (a / e - 1.0).abs() < 0.04,
+                "axis {i}: the model's part {a:e}, brute force {e:e}"
+            );
         }
         for i in 0..3 {
             let (a, e) = (analytic[(i, i)], empirical[(i, i)]);
@@ -358,7 +397,9 @@ mod tests {
             },
         };
         let c = model.prediction_covariance(&paper, &Matrix3::zeros(), &GimbalAngles::zero(), 0.0);
-        assert_eq!(c.roll_sigma(), None);
+        assert_eq!((c.roll_sigma(), c.model_roll_sigma()), (None, None));
+        // No tracker, no jitter: the whole is the calibration's part.
+        assert_eq!(c.model_boresight_sigma(), c.boresight_sigma());
         // Both angles move the boresight at first order: sqrt(2) s, to the cosines.
         assert!((c.boresight_sigma() / (2.0f64.sqrt() * s) - 1.0).abs() < 1e-3);
     }
