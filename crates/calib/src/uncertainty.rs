@@ -236,14 +236,12 @@ mod tests {
     /// camera (and, for the calibration's part alone, with the perfect calibration's
     /// prediction from the same row). 40,000 draws: a variance to 0.7 % (1 standard error);
     /// the tolerance is 4 %, and 2 % on the sigmas reported.
-    #[test]
-    fn prediction_covariance_matches_brute_force() {
-        let mut rng = ChaCha8Rng::seed_from_u64(11);
+    fn prediction_covariance_against_brute_force(truth: [f64; 7], seed: u64) {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mounts = Mounts {
             tracker_to_body: Rotation::from_axis_angle([1.0, 0.2, 0.0], 1.2).unwrap(),
             body_to_gimbal_base: Rotation::from_axis_angle([0.0, 0.0, 1.0], 0.5).unwrap(),
         };
-        let truth = [100.0, -80.0, 200.0, 45.0, -300.0, 150.0, 600.0].map(|v| v * AS);
         // A correlated parameter covariance: L L^T with L lower triangular, a few arcsec.
         let l = SMatrix::<f64, 7, 7>::from_fn(|r, c| match r.cmp(&c) {
             std::cmp::Ordering::Equal => (2.0 + r as f64) * AS,
@@ -365,6 +363,22 @@ mod tests {
         }
     }
 
+    #[test]
+    fn prediction_covariance_matches_brute_force() {
+        // Errors of arcseconds to minutes, as calibrations find them.
+        let truth = [100.0, -80.0, 200.0, 45.0, -300.0, 150.0, 600.0].map(|v| v * AS);
+        prediction_covariance_against_brute_force(truth, 11);
+    }
+
+    #[test]
+    fn prediction_covariance_matches_brute_force_for_errors_of_degrees() {
+        // Base, non-orthogonality and mounting of 5 to 20 degrees: the Jacobian's rotations
+        // (N, B, M C4) are far from the identity, so a product taken in the wrong order or
+        // inverted shows (at arcsecond errors it moves the covariance by 1e-4 of itself).
+        let truth = [5.0, -8.0, 12.0, 15.0, -20.0, 10.0, 6.0].map(f64::to_radians);
+        prediction_covariance_against_brute_force(truth, 13);
+    }
+
     /// A constant T: the angles' covariance through `K`; the paper's model (no roll) reports
     /// no roll sigma and a boresight sigma from its two angles.
     #[test]
@@ -400,6 +414,29 @@ mod tests {
         assert_eq!((c.roll_sigma(), c.model_roll_sigma()), (None, None));
         // No tracker, no jitter: the whole is the calibration's part.
         assert_eq!(c.model_boresight_sigma(), c.boresight_sigma());
+        // Unknown, the roll variance is dropped, whatever it is (the roll reaches the
+        // boresight through the angles' cross terms, 1 % here); known, it passes through K
+        // (its roll row is 1 to 1e-4).
+        let with_roll = |variance: f64, roll_known: bool| {
+            let mut covariance = cov;
+            covariance[2][2] = variance;
+            let u = PredictionUncertainty {
+                parameters: ParameterCovariance::Angles {
+                    covariance,
+                    roll_known,
+                },
+                noise: paper.noise,
+            };
+            model.prediction_covariance(&u, &Matrix3::zeros(), &GimbalAngles::zero(), 0.0)
+        };
+        let big = (10.0 * s).powi(2);
+        assert_eq!(with_roll(big, false), c);
+        let known = with_roll(big, true);
+        assert!(
+            (known.roll_sigma().unwrap() / (10.0 * s) - 1.0).abs() < 1e-3,
+            "{known:?}"
+        );
+        assert_eq!(known.model_roll_sigma(), known.roll_sigma());
         // Both angles move the boresight at first order: sqrt(2) s, to the cosines.
         assert!((c.boresight_sigma() / (2.0f64.sqrt() * s) - 1.0).abs() < 1e-3);
     }
