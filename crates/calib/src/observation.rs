@@ -323,6 +323,37 @@ mod tests {
             passed > 300 && refused > 300,
             "{passed} definite, {refused} not"
         );
+        // Exact zeros, unrotated: one or two perfect axes (a tracker that reports no error on
+        // an axis). Each 2 x 2 block of two axes holds a rotated 2-eigenvalue matrix and the
+        // other axis is zero (or positive), so only that block's minor can see a negative
+        // eigenvalue; and a singular diagonal is never definite.
+        for (i, k) in [(0, 1), (0, 2), (1, 2)] {
+            for (l1, l2) in [(4e-10, -1e-10), (4e-10, 1e-11), (2e-10, 0.0)] {
+                for other in [0.0, 3e-10] {
+                    let t: f64 = 0.7;
+                    let (co, si) = (t.cos(), t.sin());
+                    let mut c = Matrix3::zeros();
+                    c[(i, i)] = co * co * l1 + si * si * l2;
+                    c[(k, k)] = si * si * l1 + co * co * l2;
+                    c[(i, k)] = co * si * (l1 - l2);
+                    c[(k, i)] = c[(i, k)];
+                    c[(3 - i - k, 3 - i - k)] = other;
+                    let semi = l2 >= 0.0;
+                    assert_eq!(check_covariance(&c, false).is_ok(), semi, "{c}");
+                    if l2 != 0.0 && other == 0.0 {
+                        assert!(check_covariance(&c, true).is_err(), "{c}");
+                    }
+                }
+            }
+            let mut d = Vector3::new(3e-10, 3e-10, 3e-10);
+            d[i] = 0.0;
+            let c = Matrix3::from_diagonal(&d);
+            assert!(check_covariance(&c, false).is_ok() && check_covariance(&c, true).is_err());
+            d[k] = 0.0;
+            let c = Matrix3::from_diagonal(&d);
+            assert!(check_covariance(&c, false).is_ok() && check_covariance(&c, true).is_err());
+        }
+        assert!(check_covariance(&Matrix3::zeros(), false).is_ok());
         // Asymmetry: 1e-6 of the scale is refused in both checks, 1e-12 accepted.
         let c = Matrix3::from_diagonal(&Vector3::new(4e-10, 2e-10, 1e-10));
         for (off, ok) in [(4e-16, false), (4e-22, true)] {
