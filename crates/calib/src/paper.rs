@@ -182,14 +182,19 @@ struct LeaveOneOut {
 }
 
 impl LeaveOneOut {
-    /// Whether `x` fails the test.
-    fn outlier(&self, x: f64) -> bool {
+    /// The mean and sample standard deviation of the other values, `x` left out.
+    fn without(&self, x: f64) -> (f64, f64) {
         let c = x - self.mean;
         // Without x: mean_-i - mean = -c/(n-1), and the centred sum of squares of the others
         // is Q - c^2 - c^2/(n-1) = Q - c^2 n/(n-1).
         let mean_rest = self.mean - c / (self.n - 1.0);
         let ss_rest = (self.q - c * c * self.n / (self.n - 1.0)).max(0.0);
-        let std_rest = (ss_rest / (self.n - 2.0)).sqrt();
+        (mean_rest, (ss_rest / (self.n - 2.0)).sqrt())
+    }
+
+    /// Whether `x` fails the test.
+    fn outlier(&self, x: f64) -> bool {
+        let (mean_rest, std_rest) = self.without(x);
         (x - mean_rest).abs() > (self.k * std_rest).max(self.floor)
     }
 }
@@ -638,7 +643,8 @@ mod tests {
     #[test]
     fn the_leave_one_out_test_is_the_brute_force_one() {
         // Oracle: the test done by brute force, each sample's mean and standard deviation
-        // (n - 2 in the denominator) recomputed without it, against the update formulas.
+        // (n - 2 in the denominator) recomputed without it, against the update formulas: the
+        // two numbers, then the verdict.
         // Samples of 5 to 60 values, a few of them far out, k from 2 to 4 and a floor that
         // decides some cases: the same verdict for every value (none within 1e-9 of its
         // threshold, so rounding cannot split them).
@@ -672,6 +678,10 @@ mod tests {
                 let sd = (rest.iter().map(|v| (v - m).powi(2)).sum::<f64>()
                     / (rest.len() - 1) as f64)
                     .sqrt();
+                // The numbers themselves: the mean to 1e-13 of the spread of values, the
+                // deviation to 1e-9 relative (Q - c^2 n / (n - 1) cancels for a far value).
+                let (m_fast, sd_fast) = test.without(x);
+                assert!((m_fast - m).abs() < 1e-13 && (sd_fast / sd - 1.0).abs() < 1e-9);
                 let threshold = (test.k * sd).max(test.floor);
                 if ((x - m).abs() - threshold).abs() < 1e-9 {
                     continue;
