@@ -100,3 +100,92 @@ fn gross_errors_are_reported_as_rejected() {
     let two = two_angle_estimate(&s.mounts, &frames, &TwoAngleParams::default()).unwrap();
     assert_eq!(two.frames_without_camera, without);
 }
+
+#[test]
+fn the_full_fits_figures_are_those_of_its_residuals() {
+    // Oracle: each frame's residual recomputed from the fitted model's own prediction,
+    // `log(A4 A4_pred^-1)` in camera components (to 1e-6 arcsec: two routes through the
+    // chain, rounding at 1e-15 rad), and the fit's summary recomputed from its per-frame
+    // list: frames used (weight above 0), down-weighted (below 1) and which, the variance
+    // factor `sum(w d^2) / (3 used - rank)` and the RMS residual per axis over the used
+    // frames (to 1e-12 relative). 10 % of the frames carry errors of 3 to 40 arcsec, so that
+    // some are Huber-weighted and some rejected.
+    let s = Scenario {
+        outliers: 0.1,
+        outlier_angle: (3.0 * ARCSEC, 40.0 * ARCSEC),
+        no_solution: 0.05,
+        ..Scenario::issue(chain_truth())
+    };
+    let (frames, _) = simulate(&s, 78);
+    let fit = fit_full_model(&s.mounts, &frames, &FullModelParams::default()).unwrap();
+    let with_camera: Vec<usize> = (0..frames.len())
+        .filter(|&i| frames[i].camera.is_some())
+        .collect();
+    assert_eq!(
+        fit.residuals.iter().map(|r| r.index).collect::<Vec<_>>(),
+        with_camera
+    );
+    let (mut chi2, mut used, mut sum_sq) = (0.0, 0usize, [0.0; 3]);
+    let mut down = Vec::new();
+    for r in &fit.residuals {
+        let f = &frames[r.index];
+        assert_eq!(r.frame_id, f.frame_id);
+        assert_eq!(r.time_s, f.time_s);
+        let predicted = fit.model.predict_at(&f.tracker, &f.angles);
+        let camera = f.camera.as_ref().unwrap().attitude;
+        let want =
+            (camera.quaternion() * predicted.quaternion().inverse()).scaled_axis() * ARCSEC_PER_RAD;
+        for k in 0..3 {
+            assert!(
+                (r.residual_arcsec[k] - want[k]).abs() < 1e-6,
+                "frame {}: {:?} against {want}",
+                r.index,
+                r.residual_arcsec
+            );
+        }
+        if r.weight > 0.0 {
+            used += 1;
+            chi2 += r.weight * r.mahalanobis * r.mahalanobis;
+            for (sum, x) in sum_sq.iter_mut().zip(r.residual_arcsec) {
+                *sum += x * x;
+            }
+        }
+        if r.weight < 1.0 {
+            down.push(r.index);
+        }
+    }
+    let huber = fit
+        .residuals
+        .iter()
+        .filter(|r| r.weight > 0.0 && r.weight < 1.0)
+        .count();
+    assert!(
+        huber >= 5 && used + 5 < fit.residuals.len(),
+        "{huber} Huber, {used} used"
+    );
+    assert_eq!(fit.frames_used, used);
+    assert_eq!(fit.frames_down_weighted, down.len());
+    assert_eq!(
+        fit.down_weighted
+            .iter()
+            .map(|d| d.index)
+            .collect::<Vec<_>>(),
+        down
+    );
+    let dof = (3 * used - fit.observability.rank) as f64;
+    let close = |a: f64, b: f64| (a / b - 1.0).abs() < 1e-12;
+    assert!(
+        close(fit.variance_factor, chi2 / dof),
+        "{} {}",
+        fit.variance_factor,
+        chi2 / dof
+    );
+    for k in 0..3 {
+        let rms = (sum_sq[k] / used as f64).sqrt();
+        assert!(
+            close(fit.rms_residual_arcsec[k], rms),
+            "{:?} {rms}",
+            fit.rms_residual_arcsec
+        );
+    }
+}
