@@ -180,12 +180,8 @@ fn the_full_fits_figures_are_those_of_its_residuals() {
         fit.variance_factor,
         chi2 / dof
     );
-    for k in 0..3 {
-        let rms = (sum_sq[k] / used as f64).sqrt();
-        assert!(
-            close(fit.rms_residual_arcsec[k], rms),
-            "{:?} {rms}",
-            fit.rms_residual_arcsec
-        );
+    for (got, sum) in fit.rms_residual_arcsec.iter().zip(sum_sq) {
+        let rms = (sum / used as f64).sqrt();
+        assert!(close(*got, rms), "{:?} {rms}", fit.rms_residual_arcsec);
     }
 }
