@@ -24,6 +24,21 @@ pub(super) fn monte_carlo(
     zero_tracker_cov: bool,
     noise: NoiseModel,
 ) -> MonteCarlo {
+    monte_carlo_stating(runs, scenario, seed, noise, &|f| {
+        if zero_tracker_cov {
+            f.tracker_cov = nalgebra::Matrix3::zeros();
+        }
+    })
+}
+
+/// [`monte_carlo`] with each frame's stated covariances changed by `state` before the fit.
+fn monte_carlo_stating(
+    runs: u64,
+    scenario: &Scenario,
+    seed: u64,
+    noise: NoiseModel,
+    state: &dyn Fn(&mut Observation),
+) -> MonteCarlo {
     let truth = scenario.truth.fold().to_parameters();
     let mut mc = MonteCarlo {
         errors: Vec::new(),
@@ -35,11 +50,7 @@ pub(super) fn monte_carlo(
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed);
     for run in 0..runs {
         let (mut frames, _) = simulate(scenario, seed + run);
-        if zero_tracker_cov {
-            for f in &mut frames {
-                f.tracker_cov = nalgebra::Matrix3::zeros();
-            }
-        }
+        frames.iter_mut().for_each(state);
         let params = FullModelParams {
             noise,
             ..FullModelParams::default()
@@ -262,6 +273,37 @@ fn gimbal_jitter_is_estimated_per_axis_and_the_sigmas_stay_honest() {
         assert!(
             (se / sd - 1.0).abs() < 0.3,
             "axis {axis}: se {se} vs scatter {sd}"
+        );
+    }
+}
+
+#[test]
+fn under_the_stated_model_noise_above_the_stated_is_inflated_to_honest_sigmas() {
+    // Oracle: the Monte Carlo scatter. The issue's frames with every stated covariance a
+    // quarter of the truth (camera and tracker noise twice what they claim, in the same
+    // shape): the variance factor is about 4, and the stated covariance scaled by it gives
+    // sigmas within 25 % of the scatter of 100 runs (a sample std's relative standard error
+    // is 7 %), where unscaled they would be half the scatter.
+    let mc = monte_carlo_stating(
+        100,
+        &Scenario::issue(chain_truth()),
+        41_000,
+        NoiseModel::Stated,
+        &|f| {
+            f.tracker_cov /= 4.0;
+            if let Some(c) = f.camera.as_mut() {
+                c.cov /= 4.0;
+            }
+        },
+    );
+    mc.report("full model, noise twice the stated, stated model");
+    let vf = mc.mean_variance_factor();
+    assert!((3.5..4.5).contains(&vf), "mean variance factor {vf}");
+    for i in 0..7 {
+        let ratio = mc.std(i) / mc.predicted(i);
+        assert!(
+            (ratio - 1.0).abs() < 0.25,
+            "parameter {i}: scatter/sigma {ratio}"
         );
     }
 }
