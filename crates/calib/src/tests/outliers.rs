@@ -108,7 +108,7 @@ fn the_full_fits_figures_are_those_of_its_residuals() {
     // chain, rounding at 1e-15 rad), and the fit's summary recomputed from its per-frame
     // list: frames used (weight above 0), down-weighted (below 1) and which, the variance
     // factor `sum(w d^2) / (3 used - rank)` and the RMS residual per axis over the used
-    // frames (to 1e-12 relative). 10 % of the frames carry errors of 3 to 40 arcsec, so that
+    // frames (to 1e-12 relative); and the covariance's own figures. 10 % of the frames carry errors of 3 to 40 arcsec, so that
     // some are Huber-weighted and some rejected.
     let s = Scenario {
         outliers: 0.1,
@@ -180,6 +180,26 @@ fn the_full_fits_figures_are_those_of_its_residuals() {
         fit.variance_factor,
         chi2 / dof
     );
+    // The covariance's figures: sigmas, correlations, the singular values relative to the
+    // largest and the condition number, each from its definition (1e-12).
+    let cov = fit.covariance.as_ref().unwrap();
+    let corr = fit.correlations.as_ref().unwrap();
+    let n = cov.len();
+    for i in 0..n {
+        assert!(close(fit.sigmas[i].unwrap(), cov[i][i].sqrt()));
+        for j in 0..n {
+            let want = cov[i][j] / (cov[i][i] * cov[j][j]).sqrt();
+            assert!((corr[i][j] - want).abs() < 1e-12, "({i}, {j})");
+        }
+    }
+    assert!(corr[1][5].abs() > 0.1, "{corr:?}");
+    let o = &fit.observability;
+    let sv = &o.singular_values;
+    assert_eq!(o.rank, n);
+    for (r, s) in o.relative_singular_values.iter().zip(sv) {
+        assert!((r - s / sv[0]).abs() < 1e-15);
+    }
+    assert!(close(o.condition_number, sv[0] / sv[n - 1]) && o.condition_number > 10.0);
     for (got, sum) in fit.rms_residual_arcsec.iter().zip(sum_sq) {
         let rms = (sum / used as f64).sqrt();
         assert!(close(*got, rms), "{:?} {rms}", fit.rms_residual_arcsec);
