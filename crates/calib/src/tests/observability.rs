@@ -182,3 +182,74 @@ fn a_fixed_gimbal_names_the_observable_combinations_with_honest_sigmas() {
         );
     }
 }
+
+#[test]
+fn estimable_parameters_are_those_the_jacobian_sees_apart() {
+    // Oracle: the Jacobian of the predicted camera attitude with respect to each parameter,
+    // by central differences (h = 1e-6 in the parameters' units: error 1e-12) at 100 of the
+    // poses, and its ranks by nalgebra's SVD (singular values above 1e-7 of the largest). A
+    // parameter is estimable exactly when dropping its column lowers the rank, and then it
+    // has a sigma; the rank is the fit's. The outer angle fixed, the encoders' scales fitted
+    // too: some parameters are estimable (the inner scale), most are not.
+    // Four noise realisations: an estimable parameter's null-space components are zero to
+    // rounding, of either sign.
+    for seed in 12..16 {
+        estimable_at(seed);
+    }
+}
+
+fn estimable_at(seed: u64) {
+    let s = Scenario {
+        outer: (0.4, 0.4),
+        ..Scenario::issue(chain_truth())
+    };
+    let (frames, _) = simulate(&s, seed);
+    let params = FullModelParams {
+        terms: ModelTerms {
+            encoder_scale: true,
+            ..ModelTerms::default()
+        },
+        ..FullModelParams::default()
+    };
+    let fit = fit_full_model(&s.mounts, &frames, &params).unwrap();
+    let obs = &fit.observability;
+    let n = fit.names.len();
+    assert_eq!(&fit.names[7..], ["outer_scale", "inner_scale"]);
+    let at = |p: &[f64], f: &Observation| {
+        let mut model = fit.model;
+        model.chain = ChainErrors::from_parameters(&std::array::from_fn(|i| p[i]));
+        model.values.encoder_scale = [p[7], p[8]];
+        model.predict_at(&f.tracker, &f.angles)
+    };
+    let p: Vec<f64> = fit
+        .chain()
+        .to_parameters()
+        .into_iter()
+        .chain(fit.model.values.encoder_scale)
+        .collect();
+    let poses: Vec<&Observation> = frames.iter().step_by(5).collect();
+    let h = 1e-6;
+    let jacobian = nalgebra::DMatrix::from_fn(3 * poses.len(), n, |row, k| {
+        let f = poses[row / 3];
+        let (mut up, mut down) = (p.clone(), p.clone());
+        up[k] += h;
+        down[k] -= h;
+        let w = (at(&up, f).quaternion() * at(&down, f).quaternion().inverse()).scaled_axis();
+        w[row % 3] / (2.0 * h)
+    });
+    let rank = |m: &nalgebra::DMatrix<f64>| {
+        let sv = m.singular_values();
+        let top = sv.max();
+        sv.iter().filter(|&&x| x > 1e-7 * top).count()
+    };
+    let full = rank(&jacobian);
+    assert_eq!(obs.rank, full);
+    assert!(full < n, "rank {full}");
+    for i in 0..n {
+        let estimable = rank(&jacobian.clone().remove_column(i)) < full;
+        assert_eq!(obs.estimable[i], estimable, "{}", fit.names[i]);
+        assert_eq!(fit.sigmas[i].is_some(), estimable, "{}", fit.names[i]);
+    }
+    let estimable = obs.estimable.iter().filter(|e| **e).count();
+    assert!(estimable > 0 && estimable < n, "{:?}", obs.estimable);
+}
