@@ -483,3 +483,34 @@ fn gauss_newton(
         iterations,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_cached_frame_takes_the_bytes_the_memory_budget_counts() {
+        // Oracle: the cache's own storage. The budget (`Storage::holds`) is asked for
+        // `frame_bytes` a frame; each frame pushed must take exactly that, whatever the number
+        // of parameters, and read back as its residual and Jacobian.
+        for n in [1, 7, 9, 26] {
+            let mut cache = Cache::new(n);
+            for k in 0..3 {
+                let rw = Vector3::new(1.0, 2.0, 3.0) * f64::from(k);
+                let jw = Jac::from_fn(n, |r, c| (r + 3 * c) as f64 + 0.5);
+                cache.push(&rw, &jw);
+                let bytes = cache.data.len() * std::mem::size_of::<f64>();
+                assert_eq!(
+                    bytes,
+                    (k as usize + 1) * Cache::frame_bytes(n),
+                    "{n} parameters"
+                );
+            }
+            let frames: Vec<_> = cache.frames().collect();
+            assert_eq!(frames.len(), 3);
+            assert_eq!(frames[2].0, [2.0, 4.0, 6.0]);
+            assert_eq!(frames[2].1.len(), 3 * n);
+            assert_eq!(frames[2].1[3 * n - 1], (2 + 3 * (n - 1)) as f64 + 0.5);
+        }
+    }
+}

@@ -113,3 +113,25 @@ fn nan_and_non_unit_inputs_are_typed_errors() {
     frames[5].angles = ron::from_str("(outer: NaN, inner: 0.1)").unwrap();
     assert_invalid(&frames, "angles");
 }
+
+#[test]
+fn thresholds_that_reject_every_frame_are_a_typed_error_not_a_fit() {
+    // Huber and rejection thresholds of 1e-6 sigma: every frame's scaled distance is beyond
+    // them, every weight 0. The full model must say so (no frame kept) rather than solve a
+    // zero normal matrix; with the default thresholds the same frames fit.
+    let s = Scenario::issue(chain_truth());
+    let (frames, _) = simulate(&s, 5);
+    let params = FullModelParams {
+        robust: RobustParams {
+            huber_k: 1e-6,
+            reject: 1e-6,
+        },
+        ..FullModelParams::default()
+    };
+    let err = fit_full_model(&s.mounts, &frames, &params).unwrap_err();
+    assert!(
+        matches!(err, CalibError::TooFewAfterFiltering { kept: 0, .. }),
+        "{err:?}"
+    );
+    assert!(fit_full_model(&s.mounts, &frames, &FullModelParams::default()).is_ok());
+}
