@@ -487,6 +487,79 @@ fn gauss_newton(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::tests::sim::{ARCSEC, DEG, Scenario, simulate};
+    use crate::{ObservationSink, Storage};
+    use boresight_frames::misalignment::{ChainErrors, EncoderOffsets, TruthChain};
+    use nalgebra::Matrix3;
+
+    #[test]
+    fn the_cost_is_the_weighted_sum_of_the_frames_squared_mahalanobis_distances() {
+        // Oracle: each frame's residual from the public chain, `log(A4 A4_pred^-1)`, and its
+        // stated covariance in camera axes, `C_cam + A C_trk A^T` (A the tracker-to-camera
+        // rotation of the prediction), weighed by `RobustParams::weight` of a distance given
+        // to it (0 to 12, under a scale of 1.5: full, Huber and zero weights). The cost at the
+        // truth's parameters is the sum of `w r^T C^-1 r` (1e-9 relative: two routes through
+        // the chain).
+        let truth = TruthChain {
+            chain: ChainErrors {
+                base: Vector3::new(20.0, -30.0, 15.0) * ARCSEC,
+                nonorthogonality: 12.0 * ARCSEC,
+                mounting: Vector3::new(0.5, -0.3, 0.8) * DEG,
+            },
+            encoder: EncoderOffsets::default(),
+        };
+        let s = Scenario {
+            frames: 60,
+            ..Scenario::issue(truth)
+        };
+        let (observations, _) = simulate(&s, 4);
+        let storage = Storage::memory();
+        let mut input = FullModelInput::new(&s.mounts, &storage);
+        input.extend_from_slice(&observations).unwrap();
+        let layout = crate::ModelTerms::default().layout();
+        let p = Params::from_vec(layout.pack(&truth.chain.to_parameters(), &TermValues::default()));
+        let design = Design {
+            noise: crate::NoiseComponents::STATED,
+            p: p.clone(),
+        };
+        let mut distances = storage.store::<f64>("distances");
+        let given: Vec<f64> = (0..observations.len()).map(|i| 0.2 * i as f64).collect();
+        for &d in &given {
+            distances.push(d).unwrap();
+        }
+        let robust = RobustParams::default();
+        let scale = 1.5;
+        let got = cost(
+            &mut input.intake.frames,
+            &mut distances,
+            &p,
+            &design,
+            &layout,
+            &robust,
+            scale,
+        )
+        .unwrap()
+        .unwrap();
+        let model = crate::CalibratedModel::chain_only(s.mounts, truth.chain);
+        let (mut want, mut weights) = (0.0, [0usize; 3]);
+        for (o, &d) in observations.iter().zip(&given) {
+            let predicted = model.predict_at(&o.tracker, &o.angles);
+            let camera = o.camera.unwrap();
+            let r = (camera.attitude.quaternion() * predicted.quaternion().inverse()).scaled_axis();
+            let a = (predicted.quaternion() * o.tracker.quaternion().inverse())
+                .to_rotation_matrix()
+                .into_inner();
+            let c: Matrix3<f64> = camera.cov + a * o.tracker_cov * a.transpose();
+            let w = robust.weight(d, scale);
+            weights[usize::from(w > 0.0) + usize::from(w == 1.0)] += 1;
+            want += w * (r.transpose() * c.try_inverse().unwrap() * r)[0];
+        }
+        assert!(
+            weights.iter().all(|&k| k > 5),
+            "zero, Huber, full: {weights:?}"
+        );
+        assert!((got / want - 1.0).abs() < 1e-9, "{got} against {want}");
+    }
 
     #[test]
     fn a_cached_frame_takes_the_bytes_the_memory_budget_counts() {
