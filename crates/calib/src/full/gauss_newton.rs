@@ -562,6 +562,52 @@ mod tests {
     }
 
     #[test]
+    fn the_normal_sums_are_the_weighted_products_of_the_stacked_frames() {
+        // Oracle: nalgebra's products of the stacked whitened Jacobian J (3 rows a frame),
+        // residuals r and weights W: gradient J^T W r, normal matrix J^T W J (symmetric after
+        // `finish`), cost r^T W r, to 1e-12 relative. Weights 0 to 1.5 (a zero-weight frame
+        // counts for nothing); the values are of order 1 to 100, like whitened ones.
+        let (n, frames) = (5, 7);
+        let value = |k: usize| ((k * 37 % 101) as f64 - 50.0) * 0.9;
+        let jw: Vec<Jac> = (0..frames)
+            .map(|f| Jac::from_fn(n, |r, c| value(f * 31 + r * 7 + c * 3)))
+            .collect();
+        let rw: Vec<Vector3<f64>> = (0..frames)
+            .map(|f| Vector3::new(value(f + 1), value(3 * f + 2), value(5 * f + 3)))
+            .collect();
+        let w: Vec<f64> = (0..frames).map(|f| 0.25 * f as f64).collect();
+        let mut sums = Normal::new(n);
+        for f in 0..frames {
+            sums.add(rw[f].as_slice(), jw[f].as_slice(), w[f]);
+        }
+        let sums = sums.finish();
+        let j = nalgebra::DMatrix::from_fn(3 * frames, n, |r, c| jw[r / 3][(r % 3, c)]);
+        let r = nalgebra::DVector::from_fn(3 * frames, |r, _| rw[r / 3][r % 3]);
+        let weights =
+            nalgebra::DMatrix::from_diagonal(&nalgebra::DVector::from_fn(3 * frames, |r, _| {
+                w[r / 3]
+            }));
+        let gradient = j.transpose() * &weights * &r;
+        let normal = j.transpose() * &weights * &j;
+        let cost = (r.transpose() * &weights * &r)[0];
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b.abs().max(1.0);
+        for i in 0..n {
+            assert!(close(sums.gradient[i], gradient[i]), "gradient {i}");
+            for k in 0..n {
+                assert!(
+                    close(sums.normal[(i, k)], normal[(i, k)]),
+                    "normal ({i}, {k})"
+                );
+            }
+        }
+        assert!(close(sums.cost, cost), "{} {cost}", sums.cost);
+        assert!(sums.any_weight);
+        let mut none = Normal::new(n);
+        none.add(rw[0].as_slice(), jw[0].as_slice(), 0.0);
+        assert!(!none.any_weight && none.cost == 0.0);
+    }
+
+    #[test]
     fn a_cached_frame_takes_the_bytes_the_memory_budget_counts() {
         // Oracle: the cache's own storage. The budget (`Storage::holds`) is asked for
         // `frame_bytes` a frame; each frame pushed must take exactly that, whatever the number
