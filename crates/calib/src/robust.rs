@@ -415,6 +415,13 @@ mod tests {
                 // Exact: the same element, bit for bit.
                 assert_eq!(got.to_bits(), expected.to_bits(), "n {n}, limit {limit}");
                 assert!(passes <= 5, "n {n}, limit {limit}: {passes} passes");
+                // Within the limit, one pass collects them all.
+                if n <= limit {
+                    assert_eq!(passes, 1, "n {n}, limit {limit}");
+                }
+                // The public form, on the same values.
+                let public = median_in_passes(n, limit, |each| v.iter().for_each(|&x| each(x)));
+                assert_eq!(public.to_bits(), expected.to_bits(), "n {n}, limit {limit}");
                 assert!(
                     scratch.len() <= limit.max(1) || limit >= n,
                     "n {n}, limit {limit}"
@@ -434,6 +441,7 @@ mod tests {
                 .unwrap()
                 .is_nan()
         );
+        assert!(median_in_passes(0, 10, |_| ()).is_nan());
     }
 
     #[test]
