@@ -2,6 +2,7 @@
 //! tracker's covariance in the weights.
 
 use super::*;
+use rand::RngExt;
 
 /// Full-model errors over `runs` seeded runs of the issue's scenario.
 pub(super) struct MonteCarlo {
@@ -306,6 +307,55 @@ fn under_the_stated_model_noise_above_the_stated_is_inflated_to_honest_sigmas() 
             "parameter {i}: scatter/sigma {ratio}"
         );
     }
+}
+
+#[test]
+fn noise_the_components_cannot_model_is_left_to_the_sandwich() {
+    // Oracle: the Monte Carlo scatter. The camera's noise is three times its stated sigma on
+    // the frames with the outer angle beyond 60 degrees (a third of the frames, with much of
+    // the leverage on some parameters), as stated elsewhere: one camera factor cannot
+    // describe it. The sandwich check must see it in a good share of the runs (measured: 32
+    // of 100, 1,000 frames each; asserted at least 20) and the sigmas reported stay within
+    // 25 % of the scatter (measured 0.92 to 1.17; the components alone, 0.91 to 1.19).
+    let mc = monte_carlo_stating(
+        100,
+        &Scenario {
+            frames: 1000,
+            ..Scenario::issue(chain_truth())
+        },
+        42_000,
+        NoiseModel::Components,
+        &|f| {
+            if f.angles.outer().abs() > 60.0 * DEG {
+                let mut rng = ChaCha8Rng::seed_from_u64(f.tracker.quaternion().w.to_bits());
+                if let Some(c) = f.camera.as_mut() {
+                    let extra = Vector3::new(1.0, 1.0, 30.0).map(|s| {
+                        8.0f64.sqrt()
+                            * s
+                            * ARCSEC
+                            * rng.sample::<f64, _>(rand_distr::StandardNormal)
+                    });
+                    c.attitude = Rotation::from_quaternion_unchecked(
+                        nalgebra::UnitQuaternion::from_scaled_axis(extra) * c.attitude.quaternion(),
+                    );
+                }
+            }
+        },
+    );
+    mc.report("full model, camera noise 3x beyond 60 degrees of outer angle, components model");
+    let sandwich = mc
+        .noise
+        .iter()
+        .filter(|n| n.method == CovarianceMethod::Sandwich)
+        .count();
+    println!("sandwich used in {sandwich} of 100 runs");
+    let ratios: Vec<f64> = (0..7).map(|i| mc.std(i) / mc.predicted(i)).collect();
+    println!("empirical/predicted: {ratios:.3?}");
+    assert!(
+        sandwich >= 20,
+        "{sandwich} of 100 runs overruled by the sandwich"
+    );
+    assert!(ratios.iter().all(|r| (r - 1.0).abs() < 0.25), "{ratios:?}");
 }
 
 #[test]
