@@ -31,12 +31,48 @@ fn too_few_frames_is_a_typed_error() {
             ..
         })
     ));
-    // Six frames: fewer than the seven parameters.
-    let (six, _) = simulate(&noise_free(chain_truth(), 6), 8);
+    // Six frames: fewer than the seven parameters. Seven, as many as the parameters, are
+    // taken (the poses of a scanning gimbal determine them, noise-free).
+    let (seven, _) = simulate(&noise_free(chain_truth(), 7), 8);
     assert!(matches!(
-        fit_full_model(&s.mounts, &six, &FullModelParams::default()),
+        fit_full_model(&s.mounts, &seven[..6], &FullModelParams::default()),
         Err(CalibError::TooFewFrames { usable: 6, .. })
     ));
+    let fit = fit_full_model(&s.mounts, &seven, &FullModelParams::default()).unwrap();
+    assert_eq!(fit.frames_used, 7);
+}
+
+#[test]
+fn each_non_finite_full_model_setting_is_refused_alone() {
+    // The tolerance, the rank tolerance and each initial chain parameter, NaN or infinite one
+    // at a time, the others as by default: NotFinite, not a fit.
+    let s = Scenario::issue(chain_truth());
+    let (frames, _) = simulate(&s, 6);
+    let d = FullModelParams::default();
+    let mut bad = Vec::new();
+    for x in [f64::NAN, f64::INFINITY] {
+        bad.push(FullModelParams { tolerance: x, ..d });
+        bad.push(FullModelParams {
+            rank_tolerance: x,
+            ..d
+        });
+        for i in 0..7 {
+            let mut p = d.initial.to_parameters();
+            p[i] = x;
+            bad.push(FullModelParams {
+                initial: ChainErrors::from_parameters(&p),
+                ..d
+            });
+        }
+    }
+    for params in &bad {
+        let err = fit_full_model(&s.mounts, &frames, params).unwrap_err();
+        assert!(
+            matches!(err, CalibError::NotFinite { .. }),
+            "{params:?}: {err:?}"
+        );
+    }
+    assert!(fit_full_model(&s.mounts, &frames, &d).is_ok());
 }
 
 fn with_bad_tracker(q: nalgebra::Quaternion<f64>) -> Vec<Observation> {
