@@ -27,6 +27,10 @@ pub(crate) struct Args {
     /// Seconds a mutant's tests may run before it counts as a timeout.
     #[arg(long, default_value_t = 300)]
     timeout: u32,
+    /// Leave out the source files matching these globs (cargo-mutants `--exclude`): with
+    /// `--file`, how a crate is split between two runs side by side.
+    #[arg(long)]
+    exclude: Vec<String>,
     /// Only the mutants whose name matches one of these regexes (cargo-mutants `--re`;
     /// names are `file:line:column: replace ...`, so a line range resumes a stopped run).
     #[arg(long)]
@@ -77,6 +81,10 @@ pub(crate) fn run(args: &Args) -> anyhow::Result<()> {
         // every later mutant (counting them all caught); a fixed seed makes runs comparable.
         command.env("PROPTEST_DISABLE_FAILURE_PERSISTENCE", "1");
         command.env("PROPTEST_RNG_SEED", "20261224");
+        // No debug info: a mutant's incremental build and link take 3 s instead of 5.6 s
+        // (calib, 2 cores); a failing test's backtrace still names the function.
+        command.env("CARGO_PROFILE_TEST_DEBUG", "false");
+        command.env("CARGO_PROFILE_DEV_DEBUG", "false");
         // cargo-mutants creates the output folder but not its parents (a fresh clone has no
         // `target/`).
         let output = format!("target/mutants/{name}");
@@ -92,6 +100,9 @@ pub(crate) fn run(args: &Args) -> anyhow::Result<()> {
         };
         for f in files {
             command.args(["--file", f]);
+        }
+        for f in &args.exclude {
+            command.args(["--exclude", f]);
         }
         for re in &args.re {
             command.args(["--re", re]);
