@@ -164,6 +164,8 @@ fn the_full_fits_figures_are_those_of_its_residuals() {
         "{huber} Huber, {used} used"
     );
     assert_eq!(fit.frames_used, used);
+    // The noise components settled, in a few rounds.
+    assert!(fit.noise.converged && fit.noise.iterations < 10, "{:?}", fit.noise);
     assert_eq!(fit.frames_down_weighted, down.len());
     assert_eq!(
         fit.down_weighted
