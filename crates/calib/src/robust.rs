@@ -371,7 +371,18 @@ mod tests {
         let p = RobustParams::default();
         for s in [1.0, 2.5] {
             let weigh = p.squared_weigher(s);
-            for d in [0.0, 1.0, 3.37 * s, 3.4 * s, 5.0 * s, 6.0 * s, 6.1 * s, 40.0] {
+            for d in [
+                0.0,
+                1.0,
+                2.0 * s,
+                3.0 * s,
+                3.37 * s,
+                3.4 * s,
+                5.0 * s,
+                6.0 * s,
+                6.1 * s,
+                40.0,
+            ] {
                 // Same regimes; within the Huber band the two differ by the rounding of
                 // sqrt(d^2) and of k s: a few ulps.
                 let (a, b) = (weigh.weight(d * d), p.weight(d, s));

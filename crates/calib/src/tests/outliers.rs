@@ -165,7 +165,11 @@ fn the_full_fits_figures_are_those_of_its_residuals() {
     );
     assert_eq!(fit.frames_used, used);
     // The noise components settled, in a few rounds.
-    assert!(fit.noise.converged && fit.noise.iterations < 10, "{:?}", fit.noise);
+    assert!(
+        fit.noise.converged && fit.noise.iterations < 10,
+        "{:?}",
+        fit.noise
+    );
     assert_eq!(fit.frames_down_weighted, down.len());
     assert_eq!(
         fit.down_weighted
