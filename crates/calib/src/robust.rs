@@ -340,6 +340,24 @@ mod tests {
     }
 
     #[test]
+    fn thresholds_are_checked_finite_positive_and_ordered() {
+        // The documented rule, 0 < huber_k <= reject, both finite: each side of each bound.
+        let check = |huber_k, reject| RobustParams { huber_k, reject }.check().is_ok();
+        assert!(check(3.37, 6.0) && check(2.0, 2.0) && check(1e-300, 1e-300));
+        for (huber_k, reject) in [
+            (0.0, 6.0),
+            (-1.0, 6.0),
+            (3.0, 2.9),
+            (f64::NAN, 6.0),
+            (3.0, f64::NAN),
+            (3.0, f64::INFINITY),
+            (f64::INFINITY, f64::INFINITY),
+        ] {
+            assert!(!check(huber_k, reject), "{huber_k} {reject}");
+        }
+    }
+
+    #[test]
     fn total_order_keys_sort_like_total_cmp_and_invert() {
         let mut values = vec![
             -f64::INFINITY,
