@@ -252,4 +252,42 @@ fn estimable_at(seed: u64) {
     }
     let estimable = obs.estimable.iter().filter(|e| **e).count();
     assert!(estimable > 0 && estimable < n, "{:?}", obs.estimable);
+    // An estimable parameter that is an observable combination alone: the combination is
+    // counted in the parameter's column scaled to the chain's (a term's column scale is
+    // sqrt(mean chain diagonal / its diagonal) of the normal matrix), so its sigma is the
+    // parameter's divided by that scale. The normal matrix from the central-difference
+    // Jacobian whitened by each pose's stated covariance, C_cam + A C_trk A^T (the fit's
+    // weights and noise factors are about 1, and 100 of the poses: measured within 5 %;
+    // asserted 10 %, where a scale applied the wrong way is 2.6 times off).
+    let mut normal = nalgebra::DMatrix::<f64>::zeros(n, n);
+    for (k, f) in poses.iter().enumerate() {
+        let a = (at(&p, f).quaternion() * f.tracker.quaternion().inverse())
+            .to_rotation_matrix()
+            .into_inner();
+        let c = f.camera.unwrap().cov + a * f.tracker_cov * a.transpose();
+        let j = jacobian.rows(3 * k, 3);
+        normal += j.transpose() * c.try_inverse().unwrap() * j;
+    }
+    let chain_mean = (0..7).map(|i| normal[(i, i)]).sum::<f64>() / 7.0;
+    let alone: Vec<_> = obs
+        .observable
+        .iter()
+        .filter(|c| c.coefficients.iter().filter(|&&x| x != 0.0).count() == 1)
+        .collect();
+    assert!(!alone.is_empty(), "{:?}", obs.observable);
+    for c in alone {
+        let i = c.coefficients.iter().position(|&x| x != 0.0).unwrap();
+        let scale = if i < 7 {
+            1.0
+        } else {
+            (chain_mean / normal[(i, i)]).sqrt()
+        };
+        let want = fit.sigmas[i].unwrap() / scale;
+        assert!(
+            (c.sigma / want - 1.0).abs() < 0.1,
+            "{}: {} against {want} (column scale {scale})",
+            c.description,
+            c.sigma
+        );
+    }
 }
