@@ -181,3 +181,26 @@ fn describe(c: &[f64], names: &[String]) -> String {
     }
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_diagnosis_names_the_case_it_is() {
+        // Each branch of the rule on its own inputs: full rank with the chain alone or with
+        // terms; terms undetermined once the chain is (rank at least 7 of more); the gimbal
+        // still, one angle still (a span under 1e-6 rad), or neither; a deficient chain with
+        // terms is diagnosed by its angles, not as undetermined terms.
+        let case = |rank, n, outer, inner| diagnose(rank, n, outer, inner);
+        assert_eq!(case(7, 7, 1.0, 1.0), "all seven parameters are observable");
+        assert_eq!(case(9, 9, 1.0, 1.0), "all 9 parameters are observable");
+        assert!(case(8, 9, 1.0, 1.0).starts_with("some of the optional terms"));
+        assert!(case(7, 9, 1.0, 1.0).contains("rank 7 of 9"));
+        assert!(case(3, 7, 0.0, 5e-7).starts_with("the gimbal did not move"));
+        assert!(case(5, 7, 1.0, 0.0).starts_with("the inner angle did not vary"));
+        assert!(case(5, 9, 0.0, 1.0).starts_with("the outer angle did not vary"));
+        assert!(case(6, 9, 1.0, 1.0).starts_with("the poses are not diverse enough"));
+        assert!(case(6, 7, 1.0, 2e-6).starts_with("the poses are not diverse enough"));
+    }
+}
