@@ -171,6 +171,7 @@ fn the_full_fits_figures_are_those_of_its_residuals() {
         fit.noise
     );
     assert_eq!(fit.frames_down_weighted, down.len());
+    assert_reasons(&fit);
     assert_eq!(
         fit.down_weighted
             .iter()
@@ -210,4 +211,94 @@ fn the_full_fits_figures_are_those_of_its_residuals() {
         let rms = (sum / used as f64).sqrt();
         assert!(close(*got, rms), "{:?} {rms}", fit.rms_residual_arcsec);
     }
+}
+
+#[test]
+fn a_fit_started_far_off_ends_where_one_started_at_zero_does() {
+    // Oracle: the fit from the default start (zero errors). Started with the chain 25 to 40
+    // degrees off, the same solution to 1e-9 rad and the same frames used. (Even from there
+    // every full Gauss-Newton step lowers the cost: the step halving is not needed.)
+    let s = Scenario::issue(chain_truth());
+    let (frames, _) = simulate(&s, 79);
+    let near = fit_full_model(&s.mounts, &frames, &FullModelParams::default()).unwrap();
+    let far = FullModelParams {
+        initial: ChainErrors {
+            base: Vector3::new(25.0, -30.0, 35.0) * DEG,
+            nonorthogonality: 30.0 * DEG,
+            mounting: Vector3::new(-40.0, 25.0, 30.0) * DEG,
+        },
+        ..FullModelParams::default()
+    };
+    let fit = fit_full_model(&s.mounts, &frames, &far).unwrap();
+    let (a, b) = (near.chain().to_parameters(), fit.chain().to_parameters());
+    for i in 0..7 {
+        assert!(
+            (a[i] - b[i]).abs() < 1e-9,
+            "parameter {i}: {} against {}",
+            b[i],
+            a[i]
+        );
+    }
+    assert_eq!(fit.frames_used, near.frames_used);
+}
+
+/// Each down-weighted frame's reason: its Mahalanobis distance over the robust scale (1e-12),
+/// its weight, the rejection threshold.
+fn assert_reasons(fit: &FullModelFit) {
+    assert!(!fit.down_weighted.is_empty());
+    for d in &fit.down_weighted {
+        let r = fit.residuals.iter().find(|r| r.index == d.index).unwrap();
+        let u = r.mahalanobis / fit.robust_scale;
+        let (scaled, rejected) = match d.reason {
+            DownWeightReason::Huber {
+                scaled_distance,
+                weight,
+            } => {
+                assert_eq!(weight, r.weight);
+                (scaled_distance, false)
+            }
+            DownWeightReason::Rejected {
+                scaled_distance,
+                threshold,
+            } => {
+                assert_eq!(threshold, RobustParams::default().reject);
+                (scaled_distance, true)
+            }
+        };
+        assert!(
+            (scaled / u - 1.0).abs() < 1e-12,
+            "frame {}: {scaled} against {u}",
+            d.index
+        );
+        assert_eq!(rejected, r.weight == 0.0);
+    }
+}
+
+#[test]
+fn under_a_robust_scale_above_one_the_reasons_give_the_scaled_distance() {
+    // The stated model on frames whose noise is twice what they state: the robust scale is
+    // about 2 (the distances' median over the chi-3 median), and each reason reports the
+    // distance divided by it.
+    let s = Scenario {
+        outliers: 0.05,
+        ..Scenario::issue(chain_truth())
+    };
+    let (mut frames, _) = simulate(&s, 80);
+    for f in &mut frames {
+        f.tracker_cov /= 4.0;
+        if let Some(c) = f.camera.as_mut() {
+            c.cov /= 4.0;
+        }
+    }
+    let params = FullModelParams {
+        noise: NoiseModel::Stated,
+        ..FullModelParams::default()
+    };
+    let fit = fit_full_model(&s.mounts, &frames, &params).unwrap();
+    assert!(
+        (1.7..2.3).contains(&fit.robust_scale),
+        "{}",
+        fit.robust_scale
+    );
+    assert_reasons(&fit);
 }
