@@ -487,7 +487,7 @@ fn gauss_newton(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::tests::sim::{ARCSEC, DEG, Scenario, simulate};
+    use crate::tests::sim::{ARCSEC, DEG, Scenario, simulate, stated_camera_covariance};
     use crate::{ObservationSink, Storage};
     use boresight_frames::misalignment::{ChainErrors, EncoderOffsets, TruthChain};
     use nalgebra::Matrix3;
@@ -546,10 +546,7 @@ mod tests {
             let predicted = model.predict_at(&o.tracker, &o.angles);
             let camera = o.camera.unwrap();
             let r = (camera.attitude.quaternion() * predicted.quaternion().inverse()).scaled_axis();
-            let a = (predicted.quaternion() * o.tracker.quaternion().inverse())
-                .to_rotation_matrix()
-                .into_inner();
-            let c: Matrix3<f64> = camera.cov + a * o.tracker_cov * a.transpose();
+            let c: Matrix3<f64> = stated_camera_covariance(o, &predicted);
             let w = robust.weight(d, scale);
             weights[usize::from(w > 0.0) + usize::from(w == 1.0)] += 1;
             want += w * (r.transpose() * c.try_inverse().unwrap() * r)[0];

@@ -92,6 +92,17 @@ impl MonteCarlo {
     fn predicted(&self, i: usize) -> f64 {
         (self.sigmas.iter().map(|s| s[i] * s[i]).sum::<f64>() / self.sigmas.len() as f64).sqrt()
     }
+    /// Empirical spread over predicted sigma, per parameter.
+    fn ratios(&self) -> Vec<f64> {
+        (0..7).map(|i| self.std(i) / self.predicted(i)).collect()
+    }
+    /// Runs whose covariance the sandwich overruled.
+    fn sandwich_runs(&self) -> usize {
+        self.noise
+            .iter()
+            .filter(|n| n.method == CovarianceMethod::Sandwich)
+            .count()
+    }
     fn mean_variance_factor(&self) -> f64 {
         self.variance_factors.iter().sum::<f64>() / self.variance_factors.len() as f64
     }
@@ -166,11 +177,7 @@ fn full_model_with_noise_is_unbiased_and_honest_200_runs() {
     let tracker = mean(|n| n.components.tracker_factor);
     println!("mean factors: camera {camera:.3}, tracker {tracker:.3}");
     assert!((camera - 1.0).abs() < 0.05 && (tracker - 1.0).abs() < 0.05);
-    let sandwich = mc
-        .noise
-        .iter()
-        .filter(|n| n.method == CovarianceMethod::Sandwich)
-        .count();
+    let sandwich = mc.sandwich_runs();
     assert!(
         sandwich <= 10,
         "{sandwich} of 200 runs overruled by the sandwich"
@@ -198,7 +205,7 @@ fn ignoring_the_tracker_covariance_is_too_optimistic() {
     // The inflation rescales it, but cannot fix its shape: the weights put the error in the
     // wrong axes. Measured ratios from 0.2 (mounting_z) to 1.5 (nonorthogonality); with the
     // tracker's covariance included all are within 15 % (test above).
-    let ratios: Vec<f64> = (0..7).map(|i| mc.std(i) / mc.predicted(i)).collect();
+    let ratios = mc.ratios();
     println!("empirical/predicted with the tracker ignored: {ratios:.2?}");
     assert!(ratios.iter().any(|r| (r - 1.0).abs() > 0.3), "{ratios:?}");
 }
@@ -217,13 +224,9 @@ fn with_the_tracker_ignored_the_noise_components_restore_honest_sigmas() {
         NoiseModel::Components,
     );
     mc.report("full model, tracker covariance ignored, variance components");
-    let sandwich = mc
-        .noise
-        .iter()
-        .filter(|n| n.method == CovarianceMethod::Sandwich)
-        .count();
+    let sandwich = mc.sandwich_runs();
     println!("sandwich used in {sandwich} of 100 runs");
-    let ratios: Vec<f64> = (0..7).map(|i| mc.std(i) / mc.predicted(i)).collect();
+    let ratios = mc.ratios();
     println!("empirical/predicted: {ratios:.3?}");
     assert!(ratios.iter().all(|r| (r - 1.0).abs() < 0.25), "{ratios:?}");
 }
@@ -290,12 +293,7 @@ fn under_the_stated_model_noise_above_the_stated_is_inflated_to_honest_sigmas() 
         &Scenario::issue(chain_truth()),
         41_000,
         NoiseModel::Stated,
-        &|f| {
-            f.tracker_cov /= 4.0;
-            if let Some(c) = f.camera.as_mut() {
-                c.cov /= 4.0;
-            }
-        },
+        &|f| sim::understate(f, 2.0),
     );
     mc.report("full model, noise twice the stated, stated model");
     let vf = mc.mean_variance_factor();
@@ -343,13 +341,9 @@ fn noise_the_components_cannot_model_is_left_to_the_sandwich() {
         },
     );
     mc.report("full model, camera noise 3x beyond 60 degrees of outer angle, components model");
-    let sandwich = mc
-        .noise
-        .iter()
-        .filter(|n| n.method == CovarianceMethod::Sandwich)
-        .count();
+    let sandwich = mc.sandwich_runs();
     println!("sandwich used in {sandwich} of 100 runs");
-    let ratios: Vec<f64> = (0..7).map(|i| mc.std(i) / mc.predicted(i)).collect();
+    let ratios = mc.ratios();
     println!("empirical/predicted: {ratios:.3?}");
     assert!(
         sandwich >= 20,
@@ -364,7 +358,7 @@ fn gimbal_jitter_under_the_stated_model_is_dishonest() {
     // jitter is spread evenly over the axes and some sigma is more than 15 % off.
     let mc = monte_carlo(200, &jittery(), 40_000, false, NoiseModel::Stated);
     mc.report("full model, anisotropic gimbal jitter, stated covariances");
-    let ratios: Vec<f64> = (0..7).map(|i| mc.std(i) / mc.predicted(i)).collect();
+    let ratios = mc.ratios();
     println!("empirical/predicted under the stated model: {ratios:.3?}");
     assert!(ratios.iter().any(|r| (r - 1.0).abs() > 0.15), "{ratios:?}");
 }

@@ -261,10 +261,7 @@ fn estimable_at(seed: u64) {
     // asserted 10 %, where a scale applied the wrong way is 2.6 times off).
     let mut normal = nalgebra::DMatrix::<f64>::zeros(n, n);
     for (k, f) in poses.iter().enumerate() {
-        let a = (at(&p, f).quaternion() * f.tracker.quaternion().inverse())
-            .to_rotation_matrix()
-            .into_inner();
-        let c = f.camera.unwrap().cov + a * f.tracker_cov * a.transpose();
+        let c = sim::stated_camera_covariance(f, &at(&p, f));
         let j = jacobian.rows(3 * k, 3);
         normal += j.transpose() * c.try_inverse().unwrap() * j;
     }

@@ -284,12 +284,7 @@ fn under_a_robust_scale_above_one_the_reasons_give_the_scaled_distance() {
         ..Scenario::issue(chain_truth())
     };
     let (mut frames, _) = simulate(&s, 80);
-    for f in &mut frames {
-        f.tracker_cov /= 4.0;
-        if let Some(c) = f.camera.as_mut() {
-            c.cov /= 4.0;
-        }
-    }
+    frames.iter_mut().for_each(|f| sim::understate(f, 2.0));
     let params = FullModelParams {
         noise: NoiseModel::Stated,
         ..FullModelParams::default()

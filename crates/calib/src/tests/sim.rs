@@ -2,8 +2,8 @@
 
 use boresight_frames::gimbal::{GimbalAngles, Mounts};
 use boresight_frames::misalignment::TruthChain;
-use boresight_frames::{ARCSEC_PER_RAD, Frame, Rotation};
-use nalgebra::{UnitQuaternion, Vector3};
+use boresight_frames::{ARCSEC_PER_RAD, Camera, Frame, Icrs, Rotation};
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
@@ -165,4 +165,27 @@ pub(crate) fn simulate(s: &Scenario, seed: u64) -> (Vec<Observation>, Vec<usize>
         });
     }
     (out, gross)
+}
+
+/// The frame's stated covariance in camera axes for a predicted camera attitude,
+/// `C_cam + A C_trk A^T` with `A` the tracker-to-camera rotation of the prediction (the
+/// covariance the stated model weights the frame by). The frame must have a camera solution.
+pub(crate) fn stated_camera_covariance(
+    o: &Observation,
+    predicted: &Rotation<Icrs, Camera>,
+) -> Matrix3<f64> {
+    let a = (predicted.quaternion() * o.tracker.quaternion().inverse())
+        .to_rotation_matrix()
+        .into_inner();
+    o.camera.map_or_else(Matrix3::zeros, |c| c.cov) + a * o.tracker_cov * a.transpose()
+}
+
+/// The frame made to state `factor` times less noise than it carries: its camera's and
+/// tracker's covariances divided by `factor^2`.
+pub(crate) fn understate(o: &mut Observation, factor: f64) {
+    let f2 = factor * factor;
+    o.tracker_cov /= f2;
+    if let Some(c) = o.camera.as_mut() {
+        c.cov /= f2;
+    }
 }
