@@ -381,6 +381,38 @@ impl FullModelInput {
 /// was evaluated at, radians.
 const DESIGN_TOLERANCE: f64 = 1e-9;
 
+/// A step longer than this (radians, largest component) is checked against the cost; a
+/// shorter one is inside the linear regime, where the Gauss-Newton step lowers the cost.
+const LINEAR_STEP: f64 = 1e-7;
+
+/// The most halvings of one step: 2^-30 of a step is below any tolerance.
+const MAX_HALVINGS: usize = 30;
+
+/// The line search. Beyond the linear regime (a step's largest component above
+/// [`LINEAR_STEP`]), halves `step` until the cost after it, `cost_after(step)`, is no higher
+/// than `cost_now`, at most [`MAX_HALVINGS`] times. A `None` cost (a frame whose covariance
+/// failed at the trial point) counts as higher.
+fn shorten_until_no_higher(
+    step: &mut Params,
+    cost_now: f64,
+    mut cost_after: impl FnMut(&Params) -> Result<Option<f64>, CalibError>,
+) -> Result<(), CalibError> {
+    if step.amax() <= LINEAR_STEP {
+        return Ok(());
+    }
+    let mut halvings = 0;
+    while halvings < MAX_HALVINGS {
+        match cost_after(step)? {
+            Some(after) if after <= cost_now => break,
+            _ => {
+                *step *= 0.5;
+                halvings += 1;
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Where one Gauss-Newton run ended.
 struct Iterate {
     p: Params,
@@ -438,27 +470,17 @@ fn gauss_newton(
             });
         }
         let mut step = solver.step(&state.normal, &state.gradient, params.rank_tolerance)?;
-        // Beyond the linear regime, make sure the step lowers the cost at these weights.
-        if step.amax() > 1e-7 {
-            let mut halvings = 0;
-            while halvings < 30 {
-                match cost(
-                    frames,
-                    distances,
-                    &(&p + &step),
-                    design,
-                    layout,
-                    &params.robust,
-                    scale,
-                )? {
-                    Some(after) if after <= state.cost => break,
-                    _ => {
-                        step *= 0.5;
-                        halvings += 1;
-                    }
-                }
-            }
-        }
+        shorten_until_no_higher(&mut step, state.cost, |step| {
+            cost(
+                frames,
+                distances,
+                &(&p + step),
+                design,
+                layout,
+                &params.robust,
+                scale,
+            )
+        })?;
         last_step = step.amax();
         p += step;
         if last_step < params.tolerance {
@@ -628,5 +650,80 @@ mod tests {
             assert_eq!(frames[2].1.len(), 3 * n);
             assert_eq!(frames[2].1[3 * n - 1], (2 + 3 * (n - 1)) as f64 + 0.5);
         }
+    }
+
+    /// The line search on a cost given by a closure, counting its calls.
+    fn search(
+        step: &[f64],
+        cost_now: f64,
+        cost: impl Fn(&Params) -> Option<f64>,
+    ) -> (Params, usize) {
+        let mut step = Params::from_column_slice(step);
+        let mut calls = 0;
+        shorten_until_no_higher(&mut step, cost_now, |s| {
+            calls += 1;
+            Ok(cost(s))
+        })
+        .expect("the closure never fails");
+        (step, calls)
+    }
+
+    #[test]
+    fn the_line_search_halves_an_overshooting_step_until_the_cost_is_no_higher() {
+        // Oracle: on the quadratic `|x - f s0|^2` from x = 0 (cost `f^2 |s0|^2`), the step
+        // `2^-k s0` costs `(2^-k - f)^2 |s0|^2`, so the search stops at the smallest k with
+        // `2^-k <= 2 f` (counted by brute force here), after k + 1 evaluations; the step is
+        // `2^-k s0` exactly (halving is exact in binary).
+        let s0 = [0.02, -0.01, 0.005, 0.0];
+        for f in [0.9, 0.5, 0.3, 0.2, 0.13, 0.05, 0.01, 1e-4, 3e-7] {
+            let target = Params::from_column_slice(&s0) * f;
+            let now = target.norm_squared();
+            let (step, calls) = search(&s0, now, |s| Some((s - &target).norm_squared()));
+            let k = (0..=MAX_HALVINGS)
+                .find(|&k| 0.5f64.powi(k as i32) <= 2.0 * f)
+                .expect("f is above 2^-31");
+            let expected = Params::from_column_slice(&s0) * 0.5f64.powi(k as i32);
+            assert_eq!(step, expected, "f = {f}: {k} halvings");
+            assert_eq!(calls, k + 1, "f = {f}");
+        }
+    }
+
+    #[test]
+    fn the_line_search_accepts_an_equal_cost_and_counts_a_failed_cost_as_higher() {
+        let s0 = [1e-3, 2e-3];
+        // The full step's cost equals the current one: accepted unchanged, one evaluation.
+        let (step, calls) = search(&s0, 4.0, |_| Some(4.0));
+        assert_eq!((step.as_slice(), calls), (&s0[..], 1));
+        // No cost (a covariance failed) beyond a radius of 0.6e-3: two halvings.
+        let (step, calls) = search(&s0, 4.0, |s| (s.norm() < 0.6e-3).then_some(1.0));
+        assert_eq!((step.as_slice(), calls), (&[0.25e-3, 0.5e-3][..], 3));
+    }
+
+    #[test]
+    fn the_line_search_stops_after_thirty_halvings_and_skips_a_linear_step() {
+        // A cost that never comes down: exactly MAX_HALVINGS = 30 halvings and evaluations.
+        let (step, calls) = search(&[0.5, -1.0], 0.0, |_| Some(1.0));
+        assert_eq!(MAX_HALVINGS, 30);
+        assert_eq!(step.as_slice(), &[0.5 * 2f64.powi(-30), -(2f64.powi(-30))]);
+        assert_eq!(calls, 30);
+        // A step of at most LINEAR_STEP (1e-7 rad) is not evaluated, also at exactly 1e-7;
+        // one just above is.
+        for (s, evaluated) in [(1e-7, 0), (-1e-7, 0), (3e-8, 0), (1.0000001e-7, 1)] {
+            let (step, calls) = search(&[s, 0.0], 0.0, |_| Some(0.0));
+            assert_eq!((step[0], calls), (s, evaluated), "step {s}");
+        }
+        // A failure of the cost is returned.
+        let mut step = Params::from_column_slice(&[1.0]);
+        let failed = shorten_until_no_higher(&mut step, 0.0, |_| {
+            Err(CalibError::NotFinite {
+                what: "the test's cost",
+            })
+        });
+        assert!(matches!(
+            failed,
+            Err(CalibError::NotFinite {
+                what: "the test's cost"
+            })
+        ));
     }
 }
