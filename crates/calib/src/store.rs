@@ -549,4 +549,105 @@ mod tests {
             other => panic!("expected a storage error, got {other:?}"),
         }
     }
+
+    #[test]
+    fn the_limits_are_the_byte_budget_in_records_and_keys_with_a_chunk_at_least() {
+        // Oracle: the budget divided by the size of a key (i64, 8 bytes) or of a record
+        // ([f64; 3], 24 bytes), never below one chunk; no budget, no limit.
+        let keys = 8 * (CHUNK + 123);
+        assert_eq!(
+            Storage::spill_above(keys, None).selection_limit(),
+            CHUNK + 123
+        );
+        assert_eq!(
+            Storage::spill_above(keys + 7, None).selection_limit(),
+            CHUNK + 123
+        );
+        assert_eq!(Storage::spill_above(1, None).selection_limit(), CHUNK);
+        assert_eq!(Storage::memory().selection_limit(), usize::MAX);
+        for bytes in [0, 1, 1000, 1 << 40] {
+            assert!(Storage::spill_above(1000, None).holds(bytes) == (bytes <= 1000));
+            assert!(Storage::memory().holds(bytes));
+        }
+        assert!(Storage::memory().holds(usize::MAX));
+        // A store of `[f64; 3]` under a budget of 24 (CHUNK + 50) bytes holds CHUNK + 50
+        // records in memory and spills at the next one.
+        let records = CHUNK + 50;
+        let mut store = Storage::spill_above(24 * records + 23, None).store::<[f64; 3]>("t");
+        for i in 0..records {
+            store.push(record(i)).unwrap();
+        }
+        assert!(!store.spilled(), "within the budget");
+        store.push(record(records)).unwrap();
+        assert!(store.spilled(), "one record over the budget");
+        assert_eq!(
+            collect(&mut store),
+            (0..=records).map(record).collect::<Vec<_>>()
+        );
+    }
+
+    /// Every way of reading public `Records`, against the `Vec` of what was pushed.
+    fn check_records(storage: &Storage, n: usize) {
+        let mut records = storage.records::<[f64; 3]>("caller's records");
+        assert!(records.is_empty());
+        let mut pushed = Vec::new();
+        for i in 0..n {
+            records.push(record(i)).unwrap();
+            pushed.push(record(i));
+            assert_eq!(records.len(), i + 1);
+            assert!(!records.is_empty());
+        }
+        let mut each = Vec::new();
+        records
+            .for_each(|r| {
+                each.push(*r);
+                Ok(())
+            })
+            .unwrap();
+        assert_eq!(each, pushed, "for_each");
+        let mut chunks = Vec::new();
+        records
+            .for_each_chunk(|c| {
+                assert!(!c.is_empty() && c.len() <= CHUNK);
+                chunks.extend_from_slice(c);
+                Ok(())
+            })
+            .unwrap();
+        assert_eq!(chunks, pushed, "for_each_chunk");
+        // read_chunk from any start: the next at most CHUNK records, empty at or past the end.
+        let mut buffer = vec![record(999_999)];
+        for start in [0, 1, CHUNK - 1, CHUNK, n.saturating_sub(1), n, n + 5] {
+            records.read_chunk(start, &mut buffer).unwrap();
+            let end = n.min(start.saturating_add(CHUNK)).max(start.min(n));
+            assert_eq!(
+                buffer,
+                pushed[start.min(n)..end],
+                "read_chunk({start}) of {n}"
+            );
+        }
+        // Reading interleaved with pushing: the new record is read back at the end.
+        records.push(record(n)).unwrap();
+        records.read_chunk(n, &mut buffer).unwrap();
+        assert_eq!(buffer, vec![record(n)]);
+        // An error from the caller's closure is returned, and stops the pass.
+        let mut seen = 0;
+        let stopped = records.for_each(|_| {
+            seen += 1;
+            Err(CalibError::NotFinite {
+                what: "a caller's record",
+            })
+        });
+        assert!(matches!(stopped, Err(CalibError::NotFinite { .. })));
+        assert_eq!(seen, 1);
+        let stopped = records.for_each_chunk(|_| Err(CalibError::NotFinite { what: "chunk" }));
+        assert!(matches!(stopped, Err(CalibError::NotFinite { .. })));
+    }
+
+    #[test]
+    fn records_read_back_what_was_pushed_in_memory_and_spilled() {
+        for n in [1, 7, CHUNK, 2 * CHUNK + 3] {
+            check_records(&Storage::memory(), n);
+            check_records(&Storage::spill_above(1, None), n);
+        }
+    }
 }
