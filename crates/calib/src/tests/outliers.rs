@@ -297,3 +297,72 @@ fn under_a_robust_scale_above_one_the_reasons_give_the_scaled_distance() {
     );
     assert_reasons(&fit);
 }
+
+#[test]
+fn the_sandwich_is_the_brute_force_one_over_huber_weighted_frames() {
+    // Oracle: the sandwich built by hand from each used frame's residual
+    // r = log(A4 A4_pred^-1), its central-difference Jacobian J (h = 1e-7 rad), stated
+    // covariance C and reported weight w: A = sum w J^T C^-1 J, scores g = w J^T C^-1 r,
+    // S = A^-1 (sum g g^T) A^-1, and the ratio sqrt(S_kk / A^-1_kk) of each parameter
+    // against the fit's `sandwich_ratio` (measured within 7e-10 relative; asserted 1e-7).
+    // 10 % of the frames carry 3 to 40 arcsec errors, so that many (29 here) are
+    // Huber-weighted (0 < w < 1), where the score's weight matters: w and 1/w part by 1/w^2.
+    let s = Scenario {
+        frames: 800,
+        outliers: 0.1,
+        outlier_angle: (3.0 * ARCSEC, 40.0 * ARCSEC),
+        ..Scenario::issue(chain_truth())
+    };
+    let (frames, _) = simulate(&s, 91);
+    let params = FullModelParams {
+        noise: NoiseModel::Stated,
+        ..FullModelParams::default()
+    };
+    let fit = fit_full_model(&s.mounts, &frames, &params).unwrap();
+    let p = fit.chain().to_parameters();
+    let at = |p: &[f64; 7], f: &Observation| {
+        let mut model = fit.model;
+        model.chain = ChainErrors::from_parameters(p);
+        model.predict_at(&f.tracker, &f.angles)
+    };
+    let residual = |p: &[f64; 7], f: &Observation| {
+        let camera = f.camera.as_ref().unwrap().attitude;
+        (camera.quaternion() * at(p, f).quaternion().inverse()).scaled_axis()
+    };
+    let (mut a, mut meat) = (
+        nalgebra::SMatrix::<f64, 7, 7>::zeros(),
+        nalgebra::SMatrix::<f64, 7, 7>::zeros(),
+    );
+    let mut huber = 0;
+    for r in fit.residuals.iter().filter(|r| r.weight > 0.0) {
+        let f = &frames[r.index];
+        huber += usize::from(r.weight < 1.0);
+        let h = 1e-7;
+        let j = nalgebra::SMatrix::<f64, 3, 7>::from_fn(|row, k| {
+            let (mut up, mut down) = (p, p);
+            up[k] += h;
+            down[k] -= h;
+            (residual(&up, f)[row] - residual(&down, f)[row]) / (2.0 * h)
+        });
+        let predicted = at(&p, f);
+        let res = residual(&p, f);
+        let c_inv = sim::stated_camera_covariance(f, &predicted)
+            .try_inverse()
+            .unwrap();
+        a += j.transpose() * c_inv * j * r.weight;
+        let g = j.transpose() * c_inv * res * r.weight;
+        meat += g * g.transpose();
+    }
+    assert!(huber >= 20, "{huber} Huber-weighted frames");
+    let a_inv = a.try_inverse().unwrap();
+    let sandwich = a_inv * meat * a_inv;
+    for k in 0..7 {
+        let want = (sandwich[(k, k)] / a_inv[(k, k)]).sqrt();
+        let got = fit.noise.sandwich_ratio[k].expect("a chain parameter is estimable");
+        assert!(
+            (got / want - 1.0).abs() < 1e-7,
+            "{}: sandwich ratio {got} against {want}",
+            fit.names[k]
+        );
+    }
+}
