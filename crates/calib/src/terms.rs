@@ -386,3 +386,248 @@ pub(crate) fn shifted_angles(alpha: f64, beta: f64, motion: &Motion, s_c: f64) -
         beta + motion.inner_rate * s_c,
     )
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn breathing(harmonics: usize) -> Breathing {
+        Breathing {
+            period_s: 5400.0,
+            phase_epoch_s: 1234.5,
+            harmonics,
+        }
+    }
+
+    /// Every combination of the terms: 16 switches times no breathing, one or two harmonics.
+    fn every_combination() -> Vec<ModelTerms> {
+        let mut out = Vec::new();
+        for bits in 0..16u8 {
+            for h in [None, Some(1), Some(2)] {
+                out.push(ModelTerms {
+                    encoder_scale: bits & 1 != 0,
+                    encoder_once_per_rev: bits & 2 != 0,
+                    camera_time_offset: bits & 4 != 0,
+                    tracker_time_offset: bits & 8 != 0,
+                    breathing: h.map(breathing),
+                });
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn reports_are_in_arcseconds_milliseconds_and_parts_per_million() {
+        // Oracle: 180 * 3600 / pi arcseconds in a radian.
+        let (f, unit) = ParameterUnit::Radian.report();
+        assert!((f - 180.0 * 3600.0 / std::f64::consts::PI).abs() < 1e-9);
+        assert_eq!(unit, "arcsec");
+        assert_eq!(ParameterUnit::Second.report(), (1e3, "ms"));
+        assert_eq!(ParameterUnit::Ratio.report(), (1e6, "ppm"));
+    }
+
+    #[test]
+    fn breathing_settings_out_of_range_are_refused_by_name() {
+        let refused = |b: Breathing| {
+            let terms = ModelTerms {
+                breathing: Some(b),
+                ..ModelTerms::default()
+            };
+            match terms.check() {
+                Err(CalibError::InvalidParameter { what, problem }) => {
+                    assert_eq!(what, "breathing");
+                    problem
+                }
+                other => panic!("{b:?}: expected a refusal, got {other:?}"),
+            }
+        };
+        let b = breathing(1);
+        for period_s in [0.0, -0.0, -1.0, f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            let problem = refused(Breathing { period_s, ..b });
+            assert!(problem.starts_with("period_s"), "{problem}");
+        }
+        for phase_epoch_s in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            let problem = refused(Breathing { phase_epoch_s, ..b });
+            assert!(problem.starts_with("phase_epoch_s"), "{problem}");
+        }
+        for harmonics in [0, 3, 100] {
+            let problem = refused(Breathing { harmonics, ..b });
+            assert!(problem.starts_with("harmonics"), "{problem}");
+        }
+        // In range: the smallest positive period, any finite epoch, 1 and 2 harmonics, none.
+        for ok in [
+            Breathing {
+                period_s: f64::MIN_POSITIVE,
+                ..b
+            },
+            Breathing {
+                phase_epoch_s: -1e12,
+                harmonics: 2,
+                ..b
+            },
+        ] {
+            let terms = ModelTerms {
+                breathing: Some(ok),
+                ..ModelTerms::default()
+            };
+            assert!(terms.check().is_ok(), "{ok:?}");
+        }
+        assert!(ModelTerms::default().check().is_ok());
+    }
+
+    #[test]
+    fn the_parameters_names_and_units_follow_the_terms() {
+        // Oracle: 7 chain parameters, then 2 scales (ratios), 4 once-per-revolution
+        // (radians), a camera and a tracker offset (seconds), 14 harmonics per harmonic
+        // (radians), counted here from the switches; motion is needed exactly for an offset.
+        for terms in every_combination() {
+            let want = 7
+                + 2 * usize::from(terms.encoder_scale)
+                + 4 * usize::from(terms.encoder_once_per_rev)
+                + usize::from(terms.camera_time_offset)
+                + usize::from(terms.tracker_time_offset)
+                + terms.breathing.map_or(0, |b| 14 * b.harmonics);
+            assert_eq!(terms.parameters(), want, "{terms:?}");
+            let (names, units) = (terms.names(), terms.units());
+            assert_eq!((names.len(), units.len()), (want, want), "{terms:?}");
+            let count = |u| units.iter().filter(|&&x| x == u).count();
+            assert_eq!(
+                count(ParameterUnit::Ratio),
+                2 * usize::from(terms.encoder_scale)
+            );
+            assert_eq!(
+                count(ParameterUnit::Second),
+                usize::from(terms.camera_time_offset) + usize::from(terms.tracker_time_offset)
+            );
+            let mut unique = names.clone();
+            unique.sort();
+            unique.dedup();
+            assert_eq!(unique.len(), want, "{names:?}");
+            assert_eq!(names[..7], ChainErrors::PARAMETER_NAMES);
+            assert_eq!(
+                terms.needs_motion(),
+                terms.camera_time_offset || terms.tracker_time_offset,
+                "{terms:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn the_harmonic_factors_are_those_of_the_orbit_phase() {
+        // Oracle: phi = 2 pi (t - t_0) / period written out, and cos(h phi), sin(h phi) for
+        // h up to the harmonics, zero beyond (1e-12). A time of 1e9 s keeps its phase to the
+        // rounding of the time itself (1e-7 s: 1e-10 rad), asserted 1e-8.
+        for h in [1, 2] {
+            let b = breathing(h);
+            for t in [0.0, 1234.5, 1300.0, 4000.0, -2e4, 1e5 + 0.3] {
+                let phi = std::f64::consts::TAU * (t - b.phase_epoch_s) / b.period_s;
+                let want = [phi.cos(), phi.sin(), (2.0 * phi).cos(), (2.0 * phi).sin()];
+                let got = harmonic_factors(&b, t);
+                for k in 0..4 {
+                    let w = if k < 2 * h { want[k] } else { 0.0 };
+                    assert!((got[k] - w).abs() < 1e-12, "t {t}, {h}: {got:?}");
+                }
+            }
+            // A quarter of an orbit after a whole number of orbits, at about 1e9 s.
+            let t = b.phase_epoch_s + (185_185.0 + 0.25) * b.period_s;
+            let got = harmonic_factors(&b, t);
+            let want = [0.0, 1.0, -1.0, 0.0];
+            for k in 0..2 * h {
+                assert!((got[k] - want[k]).abs() < 1e-8, "{got:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn parameter_vectors_term_values_and_the_breathing_chain_agree() {
+        // Oracle: the layout written out. Packing the values read from a vector gives the
+        // vector back; the values are the vector's slots in the names' order; the chain at
+        // `t` is the orbit average plus each harmonic row times its factor.
+        for terms in every_combination() {
+            let layout = terms.layout();
+            let n = terms.parameters();
+            assert_eq!(layout.n, n);
+            let p: Vec<f64> = (0..n).map(|i| 1e-3 * (i as f64 + 1.0)).collect();
+            let v = layout.values(&p);
+            assert_eq!(layout.pack(p[..7].try_into().unwrap(), &v), p, "{terms:?}");
+            assert_eq!(v.to_vector(&terms), p[7..], "{terms:?}");
+            assert_eq!(TermValues::from_vector(&terms, &p[7..]), v);
+            let names = terms.names();
+            let at = |name: &str| names.iter().position(|x| x == name).map(|i| p[i]);
+            let or0 = |name: &str| at(name).unwrap_or(0.0);
+            assert_eq!(v.encoder_scale, [or0("outer_scale"), or0("inner_scale")]);
+            assert_eq!(
+                v.once_per_rev,
+                ["outer_cos", "outer_sin", "inner_cos", "inner_sin"].map(or0)
+            );
+            assert_eq!(v.camera_time_offset_s, or0("camera_time_offset"));
+            assert_eq!(v.tracker_time_offset_s, or0("tracker_time_offset"));
+            for (row, r) in HARMONIC_ROWS.iter().enumerate() {
+                for (k, c) in ChainErrors::PARAMETER_NAMES.iter().enumerate() {
+                    assert_eq!(v.breathing[row][k], or0(&format!("{c}_{r}")), "{terms:?}");
+                }
+            }
+            let t = 4321.0;
+            let chain = layout.chain_at(&p, t);
+            for k in 0..7 {
+                let mut want = p[k];
+                if let Some(b) = &terms.breathing {
+                    let f = harmonic_factors(b, t);
+                    for (fr, row) in f.iter().zip(&v.breathing).take(2 * b.harmonics) {
+                        want += fr * row[k];
+                    }
+                }
+                assert!((chain[k] - want).abs() < 1e-15, "{terms:?}");
+            }
+            // Missing values are zero, extra ones ignored.
+            let short = TermValues::from_vector(&terms, &p[7..n.max(8) - 1]);
+            let long = TermValues::from_vector(&terms, &[&p[7..], &[9.0, 9.0]].concat());
+            assert_eq!(long, v);
+            let mut shortened = p[7..].to_vec();
+            if let Some(last) = shortened.last_mut() {
+                *last = 0.0;
+            }
+            assert_eq!(short.to_vector(&terms), shortened);
+        }
+    }
+
+    #[test]
+    fn the_encoder_errors_time_shifts_and_finiteness_follow_their_formulas() {
+        // Oracle: k angle + a cos(angle) + b sin(angle) written out; shifts (dt_c, dt_c - dt_t).
+        let v = TermValues {
+            encoder_scale: [2e-4, -3e-4],
+            once_per_rev: [1e-5, -2e-5, 3e-5, 4e-5],
+            camera_time_offset_s: 0.02,
+            tracker_time_offset_s: -0.005,
+            ..TermValues::default()
+        };
+        let (alpha, beta) = (0.7, -1.2);
+        let (a, b) = v.corrected_angles(alpha, beta);
+        let want_a = alpha + 2e-4 * alpha + 1e-5 * alpha.cos() - 2e-5 * alpha.sin();
+        let want_b = beta - 3e-4 * beta + 3e-5 * beta.cos() + 4e-5 * beta.sin();
+        assert!((a - want_a).abs() < 1e-15 && (b - want_b).abs() < 1e-15);
+        assert_eq!(v.shifts(), (0.02, 0.025));
+        let motion = Motion {
+            outer_rate: 0.1,
+            inner_rate: -0.2,
+            tracker_rate: nalgebra::Vector3::zeros(),
+        };
+        assert_eq!(
+            shifted_angles(alpha, beta, &motion, 0.5),
+            (alpha + 0.05, beta - 0.1)
+        );
+        assert!(v.is_finite());
+        for k in 0..36 {
+            let mut bad = v;
+            let slot = match k {
+                0..2 => &mut bad.encoder_scale[k],
+                2..6 => &mut bad.once_per_rev[k - 2],
+                6 => &mut bad.camera_time_offset_s,
+                7 => &mut bad.tracker_time_offset_s,
+                _ => &mut bad.breathing[(k - 8) / 7][(k - 8) % 7],
+            };
+            *slot = if k % 2 == 0 { f64::NAN } else { f64::INFINITY };
+            assert!(!bad.is_finite(), "slot {k}");
+        }
+    }
+}
