@@ -650,4 +650,58 @@ mod tests {
             check_records(&Storage::spill_above(1, None), n);
         }
     }
+
+    #[test]
+    fn extending_crosses_the_budget_into_the_file_and_reads_back_in_order() {
+        // Oracle: the Vec of every record given, by push or by slice; the store spills when
+        // a slice takes it over its budget (CHUNK + 10 records), and slices given after the
+        // spill go to the file too.
+        let records = CHUNK + 10;
+        let mut store = Storage::spill_above(24 * records, None).store::<[f64; 3]>("t");
+        let mut want = Vec::new();
+        let slice = |a: usize, b: usize| (a..b).map(record).collect::<Vec<_>>();
+        for (a, b) in [(0, 5), (5, CHUNK), (CHUNK, records)] {
+            store.extend_from_slice(&slice(a, b)).unwrap();
+            want.extend(slice(a, b));
+        }
+        assert!(!store.spilled(), "exactly at the budget");
+        store
+            .extend_from_slice(&slice(records, records + 3))
+            .unwrap();
+        want.extend(slice(records, records + 3));
+        assert!(store.spilled(), "over the budget");
+        // After the spill: a slice, a push, a read, a slice again.
+        store.extend_from_slice(&slice(500, 510)).unwrap();
+        want.extend(slice(500, 510));
+        store.push(record(7)).unwrap();
+        want.push(record(7));
+        assert_eq!(collect(&mut store), want);
+        store.extend_from_slice(&slice(0, 2 * CHUNK + 1)).unwrap();
+        want.extend(slice(0, 2 * CHUNK + 1));
+        assert_eq!(store.len(), want.len());
+        assert_eq!(collect(&mut store), want);
+        // One slice over the budget of an empty store spills it at once.
+        let mut big = Storage::spill_above(24 * CHUNK, None).store::<[f64; 3]>("t");
+        big.extend_from_slice(&slice(0, CHUNK + 1)).unwrap();
+        assert!(big.spilled());
+        assert_eq!(collect(&mut big), slice(0, CHUNK + 1));
+    }
+
+    #[test]
+    fn push_zeros_appends_exactly_that_many_zeros() {
+        for n in [0, 1, CHUNK, 2 * CHUNK + 1] {
+            let mut store = Storage::spill_above(1, None).store::<f64>("distances");
+            store.push(5.0).unwrap();
+            store.push_zeros(n).unwrap();
+            let mut all = Vec::new();
+            store
+                .for_each(|d| {
+                    all.push(*d);
+                    Ok(())
+                })
+                .unwrap();
+            assert_eq!(all.len(), n + 1);
+            assert!(all[0] == 5.0 && all[1..].iter().all(|&d| d == 0.0), "{n}");
+        }
+    }
 }
