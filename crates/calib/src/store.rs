@@ -452,7 +452,7 @@ impl<T: Pod> Chunks<'_, T> {
 mod tests {
     use super::*;
 
-    fn collect(store: &mut Store<[f64; 3]>) -> Vec<[f64; 3]> {
+    fn collect<T: Pod>(store: &mut Store<T>) -> Vec<T> {
         let mut out = Vec::new();
         store
             .for_each(|r| {
@@ -693,13 +693,7 @@ mod tests {
             let mut store = Storage::spill_above(1, None).store::<f64>("distances");
             store.push(5.0).unwrap();
             store.push_zeros(n).unwrap();
-            let mut all = Vec::new();
-            store
-                .for_each(|d| {
-                    all.push(*d);
-                    Ok(())
-                })
-                .unwrap();
+            let all = collect(&mut store);
             assert_eq!(all.len(), n + 1);
             assert!(all[0] == 5.0 && all[1..].iter().all(|&d| d == 0.0), "{n}");
         }
