@@ -203,4 +203,25 @@ mod tests {
         assert!(case(6, 9, 1.0, 1.0).starts_with("the poses are not diverse enough"));
         assert!(case(6, 7, 1.0, 2e-6).starts_with("the poses are not diverse enough"));
     }
+
+    #[test]
+    fn a_combination_reads_as_its_signed_coefficients() {
+        // Oracle: the text written by hand. A coefficient of +-1 (within 1e-6) shows its
+        // name alone, others four decimals; the first term carries its sign only when
+        // negative, the others " + " or " - "; below 5e-5 a term is left out of the text.
+        let names: Vec<String> = ["a", "b", "c", "d", "e", "f", "g", "h"]
+            .map(String::from)
+            .to_vec();
+        let text = |c: &[f64]| describe(c, &names);
+        assert_eq!(
+            text(&[1.0, -1.0, 0.5, -0.25, 4.9e-5, 1.0 + 5e-7, -2.0, -1.0 + 2e-6]),
+            "a - b + 0.5000 c - 0.2500 d + f - 2.0000 g - 1.0000 h"
+        );
+        assert_eq!(text(&[-1.0, 0.0, 1.0]), "-a + c");
+        assert_eq!(text(&[0.0, -0.125, -4.9e-5, 3.0]), "-0.1250 b + 3.0000 d");
+        assert_eq!(text(&[0.0, 0.75]), "0.7500 b");
+        // At exactly 5e-5 a term is kept; nothing above it, nothing at all.
+        assert_eq!(text(&[5e-5]), format!("{:.4} a", 5e-5));
+        assert_eq!(text(&[4e-5, -4e-5]), "");
+    }
 }
