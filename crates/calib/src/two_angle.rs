@@ -672,3 +672,90 @@ pub fn two_angle_estimate(
     input.extend_from_slice(observations)?;
     input.estimate(params, PerFrame::Keep)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tests::sim::{Scenario, simulate};
+    use boresight_frames::misalignment::{EncoderOffsets, TruthChain};
+
+    #[test]
+    fn the_jacobian_is_the_left_derivative_of_t_at_any_angles() {
+        // Oracle: central differences of `t_from_angles` (h = 1e-6 rad: error 1e-12), the
+        // rotation vector of T(x + h e_k) T(x - h e_k)^-1 over 2h, at angles of up to 80
+        // degrees, where every entry of K is far from its small-angle value (1e-9).
+        for [a, b, r] in [
+            [0.3, -0.7, 1.1],
+            [-1.2, 0.9, -2.5],
+            [1.4, 1.3, 0.0],
+            [0.0, 0.0, 0.0],
+        ] {
+            let k = two_angle_jacobian(a, b);
+            let h = 1e-6;
+            for c in 0..3 {
+                let mut up = [a, b, r];
+                let mut down = [a, b, r];
+                up[c] += h;
+                down[c] -= h;
+                let t = |x: [f64; 3]| *t_from_angles(x[0], x[1], x[2]).quaternion();
+                let w = (t(up) * t(down).inverse()).scaled_axis() / (2.0 * h);
+                for row in 0..3 {
+                    assert!(
+                        (k[(row, c)] - w[row]).abs() < 1e-9,
+                        "({a}, {b}, {r}): K[{row}, {c}] = {} against {}",
+                        k[(row, c)],
+                        w[row]
+                    );
+                }
+            }
+            // The angles come back from T (|d_alpha| < 90 degrees).
+            let back = angles_from_t(&t_from_angles(a, b, r));
+            for (x, y) in back.iter().zip([a, b, r]) {
+                assert!((x - y).abs() < 1e-12, "({a}, {b}, {r}): {back:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn packed_symmetric_matrices_multiply_as_the_matrices_do() {
+        // Oracle: nalgebra's products of the unpacked matrix (1e-12); packing keeps the
+        // symmetric part of any matrix.
+        let m = Matrix3::new(2.0, 0.3, -0.7, 0.5, 3.0, 0.2, -0.1, 0.6, 4.0);
+        let s = pack(&m);
+        let sym = (m + m.transpose()) * 0.5;
+        assert_eq!(unpack(&s), sym);
+        assert_eq!(pack(&sym), s);
+        let v = [0.7, -1.3, 2.1];
+        let nv = Vector3::from(v);
+        let mul = sym_mul(&s, &v);
+        let want = sym * nv;
+        for i in 0..3 {
+            assert!((mul[i] - want[i]).abs() < 1e-12);
+        }
+        assert!((sym_quad(&s, &v) - nv.dot(&(sym * nv))).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_sigmas_are_the_covariances_diagonal() {
+        // A camera mounting alone (what the two-angle model describes).
+        let truth = TruthChain {
+            chain: ChainErrors {
+                base: Vector3::zeros(),
+                nonorthogonality: 0.0,
+                mounting: Vector3::new(0.5, -0.3, 0.8) * crate::tests::sim::DEG,
+            },
+            encoder: EncoderOffsets::default(),
+        };
+        let s = Scenario {
+            frames: 300,
+            ..Scenario::issue(truth)
+        };
+        let (frames, _) = simulate(&s, 5);
+        let e = two_angle_estimate(&s.mounts, &frames, &TwoAngleParams::default()).unwrap();
+        let sigmas = e.sigmas();
+        for (i, sigma) in sigmas.iter().enumerate() {
+            assert_eq!(*sigma, e.covariance[(i, i)].sqrt());
+            assert!(*sigma > 1e-8 && *sigma < 1e-4, "{sigmas:?}");
+        }
+    }
+}
