@@ -70,6 +70,47 @@ fn too_few_degrees_of_freedom_give_no_estimate() {
     assert!((p.estimate - 1.0).abs() < 1e-12);
 }
 
+#[test]
+fn a_fifth_of_the_frames_at_twenty_times_the_variance_are_left_out_from_the_robust_start() {
+    // Oracle: the noise put in (s2 = 2.25) over 400 frames of 4 to 12 stars, and 100 frames
+    // at 20 times its variance (wrong matches not far off). The robust start (the median of
+    // chi2 over its distribution's median) sits among the clean frames, so the first trim
+    // leaves out the 100 (their chi-square is about 20 dof, the clean frames' 99.9 % quantile
+    // about 3 dof; a few outlying frames of 5 dof fall under it): the estimate within 3 % of
+    // 1.5 (1.496 here), 95 to 104 frames left out (98 here). From a start tens of times too
+    // high, the first trim would keep them and the second only part of them.
+    let mut rng = ChaCha8Rng::seed_from_u64(29);
+    let mut pool = NoisePool::new();
+    for k in 0..500 {
+        let dof = 2 * (4 + k % 9) - 3;
+        let s2 = if k % 5 == 0 { 45.0 } else { 2.25 };
+        pool.frames.push((chi2_draw(&mut rng, dof, s2), dof as f64));
+    }
+    let p = pool.estimate().unwrap();
+    assert!((p.estimate - 1.5).abs() < 0.045, "{p:?}");
+    assert!((95..=104).contains(&p.trimmed), "{p:?}");
+}
+
+#[test]
+fn noise_free_frames_or_too_few_left_after_trimming_give_no_estimate() {
+    // Frames of zero chi-square (a noise-free simulation): no estimate of zero noise.
+    let mut pool = NoisePool::new();
+    for _ in 0..30 {
+        pool.frames.push((0.0, 5.0));
+    }
+    assert_eq!(pool.estimate(), None);
+    // 150 degrees of freedom in all, but a third of them in frames so far off that the
+    // trim leaves 100 - 5 = 95, under the 100 needed.
+    let mut pool = NoisePool::new();
+    for _ in 0..19 {
+        pool.frames.push((5.0, 5.0));
+    }
+    for _ in 0..11 {
+        pool.frames.push((5e6, 5.0));
+    }
+    assert_eq!(pool.estimate(), None);
+}
+
 /// 1,000 frames of 3 or more stars of `stars`, centroids at 3 times the sigma they are given
 /// (`SIGMA`): the frames, their true attitudes and each frame's HIP numbers.
 fn noisy_batch(
