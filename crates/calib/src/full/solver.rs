@@ -153,3 +153,44 @@ pub(super) fn rank_of(sv: &[f64], tolerance: f64) -> usize {
     }
     sv.iter().take_while(|&&s| s > tolerance * top).count()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_terms_column_scale_is_the_chain_columns_rms_over_its_own() {
+        // Oracle: sqrt(mean chain diagonal / the term's diagonal) written out; 1 for the chain,
+        // for a term whose diagonal is zero, negative or NaN, and for every term when the
+        // chain's mean is not positive or NaN.
+        let diag = |d: &[f64]| Square::from_diagonal(&Params::from_column_slice(d));
+        let chain = [1.0, 7.0, 4.0, 4.0, 2.0, 6.0, 4.0]; // mean 4
+        let terms = [1.0, 16.0, 0.0, -1.0, f64::NAN, 4.0];
+        let h = diag(&[&chain[..], &terms[..]].concat());
+        let got = column_scales(&h);
+        let want = [
+            1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 2.0, 0.5, 1.0, 1.0, 1.0, 1.0,
+        ];
+        assert_eq!(got.as_slice(), &want);
+        for bad in [0.0, -4.0, f64::NAN] {
+            let h = diag(&[&[bad; 7][..], &terms[..]].concat());
+            assert!(
+                column_scales(&h).iter().all(|&s| s == 1.0),
+                "chain mean {bad}"
+            );
+        }
+        // Fewer parameters than the chain's seven: all 1.
+        assert_eq!(column_scales(&diag(&[3.0, 5.0])).as_slice(), &[1.0, 1.0]);
+    }
+
+    #[test]
+    fn the_rank_counts_the_singular_values_above_the_tolerance_of_the_largest() {
+        assert_eq!(rank_of(&[], 1e-9), 0);
+        assert_eq!(rank_of(&[0.0, 0.0], 1e-9), 0);
+        assert_eq!(rank_of(&[f64::NAN, 1.0], 1e-9), 0);
+        // Strictly above tolerance x largest: 1e-8 is not above 1e-9 x 10.
+        assert_eq!(rank_of(&[10.0, 1.0, 1e-8, 1e-9, 0.0], 1e-9), 2);
+        assert_eq!(rank_of(&[10.0, 1.0, 1e-8, 1e-9, 0.0], 1e-10), 3);
+        assert_eq!(rank_of(&[10.0, 1.0, 1e-8, 1e-9, 0.0], 0.0), 4);
+    }
+}
