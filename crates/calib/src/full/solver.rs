@@ -193,4 +193,34 @@ mod tests {
         assert_eq!(rank_of(&[10.0, 1.0, 1e-8, 1e-9, 0.0], 1e-10), 3);
         assert_eq!(rank_of(&[10.0, 1.0, 1e-8, 1e-9, 0.0], 0.0), 4);
     }
+
+    #[test]
+    fn the_step_is_the_pseudo_inverse_newton_step_over_eigenvalues_above_tolerance_squared() {
+        // Oracle: for a diagonal normal matrix the step is -g_i / h_i along each direction
+        // whose eigenvalue is above tolerance^2 x the largest, 0 along the others. With a
+        // tolerance of 1e-6 the cut is 4e-12 of the largest's 4: 1e-10 is kept (a weak but
+        // determined direction), 1e-13 dropped; a rotated copy gives the rotated step.
+        let mut solver = Solver::new(3);
+        let h = Square::from_diagonal(&Params::from_column_slice(&[4.0, 1e-10, 1e-13]));
+        let g = Params::from_column_slice(&[2.0, 3.0, 5.0]);
+        let step = solver.step(&h, &g, 1e-6).unwrap();
+        let want = [-0.5, -3e10, 0.0];
+        for k in 0..3 {
+            assert!(
+                (step[k] - want[k]).abs() <= 1e-9 * want[k].abs().max(1.0),
+                "{step:?}"
+            );
+        }
+        let (c, s) = (0.6, 0.8);
+        let r = Square::from_row_slice(3, 3, &[c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0]);
+        let h = &r
+            * Square::from_diagonal(&Params::from_column_slice(&[4.0, 1.0, 1e-13]))
+            * r.transpose();
+        let step = solver.step(&h, &(&r * &g), 1e-6).unwrap();
+        let want = &r * Params::from_column_slice(&[-0.5, -3.0, 0.0]);
+        assert!((&step - &want).amax() < 1e-12, "{step:?} against {want:?}");
+        // A normal matrix without a positive eigenvalue gives no step.
+        let zero = solver.step(&Square::zeros(3, 3), &g, 1e-6).unwrap();
+        assert_eq!(zero.amax(), 0.0);
+    }
 }
