@@ -735,17 +735,21 @@ mod tests {
         assert!((sym_quad(&s, &v) - nv.dot(&(sym * nv))).abs() < 1e-12);
     }
 
-    #[test]
-    fn the_sigmas_are_the_covariances_diagonal() {
-        // A camera mounting alone (what the two-angle model describes).
-        let truth = TruthChain {
+    /// A camera mounting alone (what the two-angle model describes).
+    fn mounting_only() -> TruthChain {
+        TruthChain {
             chain: ChainErrors {
                 base: Vector3::zeros(),
                 nonorthogonality: 0.0,
                 mounting: Vector3::new(0.5, -0.3, 0.8) * crate::tests::sim::DEG,
             },
             encoder: EncoderOffsets::default(),
-        };
+        }
+    }
+
+    #[test]
+    fn the_sigmas_are_the_covariances_diagonal() {
+        let truth = mounting_only();
         let s = Scenario {
             frames: 300,
             ..Scenario::issue(truth)
@@ -757,5 +761,99 @@ mod tests {
             assert_eq!(*sigma, e.covariance[(i, i)].sqrt());
             assert!(*sigma > 1e-8 && *sigma < 1e-4, "{sigmas:?}");
         }
+    }
+
+    #[test]
+    fn the_variance_factor_and_frames_used_are_those_of_the_weighted_residuals() {
+        // Oracle: each frame's angles and K from `prepare` (K is checked against central
+        // differences above), its stated covariance C = C_cam + R C_trk R^T built here, and its
+        // weight from the estimate's own list (1, the Huber weight given, or 0 when rejected):
+        // frames used = those of positive weight, variance factor
+        // sum w e^T K^T C^-1 K e / (3 used - 3) with e the frame's angles less the estimate's
+        // (1e-9 relative). 10 % of the frames carry 3 to 40 arcsec errors, so that some are
+        // Huber-weighted and some rejected; under the stated model.
+        let truth = mounting_only();
+        let s = Scenario {
+            frames: 600,
+            outliers: 0.1,
+            outlier_angle: (
+                3.0 * crate::tests::sim::ARCSEC,
+                40.0 * crate::tests::sim::ARCSEC,
+            ),
+            no_solution: 0.05,
+            ..Scenario::issue(truth)
+        };
+        let (frames, _) = simulate(&s, 33);
+        let params = TwoAngleParams {
+            noise: NoiseModel::Stated,
+            ..TwoAngleParams::default()
+        };
+        let e = two_angle_estimate(&s.mounts, &frames, &params).unwrap();
+        let input = TwoAngleInput::new(&s.mounts, &Storage::memory());
+        let mut weight = vec![1.0; frames.len()];
+        let (mut huber, mut rejected) = (0, 0);
+        for d in &e.down_weighted {
+            weight[d.index] = match d.reason {
+                crate::DownWeightReason::Huber { weight, .. } => {
+                    huber += 1;
+                    weight
+                }
+                crate::DownWeightReason::Rejected { .. } => {
+                    rejected += 1;
+                    0.0
+                }
+            };
+        }
+        assert!(
+            huber >= 5 && rejected >= 5,
+            "{huber} Huber, {rejected} rejected"
+        );
+        let (mut chi2, mut used) = (0.0, 0usize);
+        for (i, o) in frames.iter().enumerate() {
+            let Some(camera) = o.camera.as_ref() else {
+                continue;
+            };
+            if weight[i] == 0.0 {
+                continue;
+            }
+            used += 1;
+            let f = prepare(input.tracker_to_base, o, camera, i).unwrap();
+            let r = (camera.attitude.quaternion() * o.tracker.quaternion().inverse())
+                .to_rotation_matrix()
+                .into_inner();
+            let c = camera.cov + r * o.tracker_cov * r.transpose();
+            let k = f.k();
+            let err = Vector3::new(
+                f.theta[0] - e.d_alpha,
+                f.theta[1] - e.d_beta,
+                f.theta[2] - e.roll,
+            );
+            chi2 += weight[i]
+                * (err.transpose() * k.transpose() * c.try_inverse().unwrap() * k * err)[0];
+        }
+        assert_eq!(e.frames_used, used);
+        // Three frames with a camera are enough, two are not.
+        let with_camera: Vec<Observation> = frames
+            .iter()
+            .filter(|o| o.camera.is_some())
+            .take(3)
+            .cloned()
+            .collect();
+        let three = two_angle_estimate(&s.mounts, &with_camera, &params).unwrap();
+        assert_eq!(three.frames_used, 3);
+        assert!(matches!(
+            two_angle_estimate(&s.mounts, &with_camera[..2], &params),
+            Err(CalibError::TooFewFrames {
+                usable: 2,
+                needed: 3,
+                ..
+            })
+        ));
+        let want = chi2 / (3 * used - 3) as f64;
+        assert!(
+            (e.variance_factor / want - 1.0).abs() < 1e-9,
+            "{} against {want}",
+            e.variance_factor
+        );
     }
 }
