@@ -809,6 +809,7 @@ mod tests {
             "{huber} Huber, {rejected} rejected"
         );
         let (mut chi2, mut used) = (0.0, 0usize);
+        let (mut info, mut meat) = (Matrix3::zeros(), Matrix3::zeros());
         for (i, o) in frames.iter().enumerate() {
             let Some(camera) = o.camera.as_ref() else {
                 continue;
@@ -828,8 +829,11 @@ mod tests {
                 f.theta[1] - e.d_beta,
                 f.theta[2] - e.roll,
             );
-            chi2 += weight[i]
-                * (err.transpose() * k.transpose() * c.try_inverse().unwrap() * k * err)[0];
+            let w_frame = k.transpose() * c.try_inverse().unwrap() * k;
+            chi2 += weight[i] * (err.transpose() * w_frame * err)[0];
+            info += w_frame * weight[i];
+            let score = w_frame * err * weight[i];
+            meat += score * score.transpose();
         }
         assert_eq!(e.frames_used, used);
         // Three frames with a camera are enough, two are not.
@@ -855,5 +859,68 @@ mod tests {
             "{} against {want}",
             e.variance_factor
         );
+        // The covariance is the inverse information inflated by the variance factor (above
+        // 1 here: the gross errors), and the sandwich ratios those of A^-1 M A^-1 with the
+        // scores w W e (1e-7 relative).
+        assert!(e.variance_factor > 1.0, "{}", e.variance_factor);
+        let model = info.try_inverse().unwrap();
+        let stated = model * e.variance_factor;
+        assert!(
+            (e.covariance - stated).abs().max() < 1e-9 * stated.abs().max(),
+            "{} against {stated}",
+            e.covariance
+        );
+        let sandwich = model * meat * model;
+        for k in 0..3 {
+            let ratio = (sandwich[(k, k)] / model[(k, k)]).sqrt();
+            let got = e.noise.sandwich_ratio[k].unwrap();
+            assert!(
+                (got / ratio - 1.0).abs() < 1e-7,
+                "{k}: {got} against {ratio}"
+            );
+        }
+    }
+
+    #[test]
+    fn the_sandwich_overrules_the_components_exactly_when_its_rule_says() {
+        // Clean frames: the components describe the noise and give the covariance. Camera
+        // noise about ten times its stated sigma on the frames with the outer angle beyond 60
+        // degrees (which no camera factor describes): the sandwich's rule fires and its
+        // covariance is the one given. Either way the method is the rule's verdict.
+        use rand::{RngExt, SeedableRng};
+        let s = Scenario {
+            frames: 2000,
+            ..Scenario::issue(mounting_only())
+        };
+        let (clean, _) = simulate(&s, 8);
+        let mut noisy = clean.clone();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        for o in &mut noisy {
+            if o.angles.outer().abs() > 60.0 * crate::tests::sim::DEG
+                && let Some(c) = o.camera.as_mut()
+            {
+                let extra = Vector3::new(1.0, 1.0, 10.0).map(|x| {
+                    10.0 * x
+                        * crate::tests::sim::ARCSEC
+                        * rng.sample::<f64, _>(rand_distr::StandardNormal)
+                });
+                c.attitude = Rotation::from_quaternion_unchecked(
+                    UnitQuaternion::from_scaled_axis(extra) * c.attitude.quaternion(),
+                );
+            }
+        }
+        let params = TwoAngleParams::default();
+        assert_eq!(params.noise, NoiseModel::Components);
+        for (frames, overruled) in [(&clean, false), (&noisy, true)] {
+            let e = two_angle_estimate(&s.mounts, frames, &params).unwrap();
+            let rule = sandwich_overrules(&e.noise.sandwich_ratio, e.frames_used);
+            assert_eq!(rule, overruled, "{:?}", e.noise.sandwich_ratio);
+            let want = if rule {
+                CovarianceMethod::Sandwich
+            } else {
+                CovarianceMethod::Components
+            };
+            assert_eq!(e.noise.method, want);
+        }
     }
 }
