@@ -923,4 +923,62 @@ mod tests {
             assert_eq!(e.noise.method, want);
         }
     }
+
+    #[test]
+    fn the_iterations_reported_are_the_fewest_that_converge() {
+        // Oracle: the estimate run again with at most `iterations - 1` iterations does not
+        // converge (NoConvergence after exactly that many), and with `iterations` gives the
+        // same estimate.
+        let s = Scenario {
+            frames: 300,
+            ..Scenario::issue(mounting_only())
+        };
+        let (frames, _) = simulate(&s, 12);
+        // The stated model: one location run (under the components each round starts again
+        // from the last, and `iterations` is the last round's).
+        let params = TwoAngleParams {
+            noise: NoiseModel::Stated,
+            ..TwoAngleParams::default()
+        };
+        let e = two_angle_estimate(&s.mounts, &frames, &params).unwrap();
+        assert!(
+            e.iterations >= 2 && e.iterations < params.max_iterations,
+            "{} iterations",
+            e.iterations
+        );
+        let at_most = |max_iterations, tolerance| {
+            let p = TwoAngleParams {
+                max_iterations,
+                tolerance,
+                ..params
+            };
+            two_angle_estimate(&s.mounts, &frames, &p)
+        };
+        assert_eq!(at_most(e.iterations, params.tolerance).unwrap(), e);
+        match at_most(e.iterations - 1, params.tolerance) {
+            Err(CalibError::NoConvergence { iterations, .. }) => {
+                assert_eq!(iterations, e.iterations - 1);
+            }
+            other => panic!("expected no convergence, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn a_perfect_tracker_is_accepted() {
+        // A tracker covariance of zero (allowed: positive semi-definite) with the camera's
+        // positive definite: the combined covariance is the camera's, never singular.
+        let s = Scenario {
+            frames: 100,
+            ..Scenario::issue(mounting_only())
+        };
+        let (mut frames, _) = simulate(&s, 13);
+        for o in &mut frames {
+            o.tracker_cov = Matrix3::zeros();
+        }
+        let e = two_angle_estimate(&s.mounts, &frames, &TwoAngleParams::default()).unwrap();
+        assert_eq!(
+            e.frames_used,
+            frames.iter().filter(|o| o.camera.is_some()).count()
+        );
+    }
 }
