@@ -981,4 +981,50 @@ mod tests {
             frames.iter().filter(|o| o.camera.is_some()).count()
         );
     }
+
+    #[test]
+    fn a_frames_k_is_the_jacobian_at_its_own_angles() {
+        // Oracle: `two_angle_jacobian` at the frame's angles (itself checked against central
+        // differences above), against the K that `prepare` builds from T's elements without
+        // trigonometry (1e-12), for mountings of 20 to 50 degrees, where cos(d_alpha) and
+        // sin(d_beta) are far from 1 and 0.
+        for (k, mounting) in [
+            Vector3::new(0.5, -0.6, 0.4),
+            Vector3::new(-0.3, 0.7, -0.2),
+            Vector3::new(0.2, 0.1, 0.9),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let s = Scenario {
+                frames: 20,
+                ..Scenario::issue(TruthChain {
+                    chain: ChainErrors {
+                        mounting,
+                        ..mounting_only().chain
+                    },
+                    ..mounting_only()
+                })
+            };
+            let (frames, _) = simulate(&s, 20 + k as u64);
+            let input = TwoAngleInput::new(&s.mounts, &Storage::memory());
+            for (i, o) in frames.iter().enumerate() {
+                let Some(camera) = o.camera.as_ref() else {
+                    continue;
+                };
+                let f = prepare(input.tracker_to_base, o, camera, i).unwrap();
+                assert!(
+                    f.theta[0].abs() > 0.1 || f.theta[1].abs() > 0.1,
+                    "{:?}",
+                    f.theta
+                );
+                let want = two_angle_jacobian(f.theta[0], f.theta[1]);
+                assert!(
+                    (f.k() - want).abs().max() < 1e-12,
+                    "{mounting:?}: {} against {want}",
+                    f.k()
+                );
+            }
+        }
+    }
 }
