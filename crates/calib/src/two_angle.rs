@@ -967,15 +967,23 @@ mod tests {
     fn a_perfect_tracker_is_accepted() {
         // A tracker covariance of zero (allowed: positive semi-definite) with the camera's
         // positive definite: the combined covariance is the camera's, never singular.
+        // 10 % of the frames without a camera: the input counts every observation given.
         let s = Scenario {
             frames: 100,
+            no_solution: 0.1,
             ..Scenario::issue(mounting_only())
         };
         let (mut frames, _) = simulate(&s, 13);
         for o in &mut frames {
             o.tracker_cov = Matrix3::zeros();
         }
-        let e = two_angle_estimate(&s.mounts, &frames, &TwoAngleParams::default()).unwrap();
+        let mut input = TwoAngleInput::new(&s.mounts, &Storage::memory());
+        input.extend_from_slice(&frames).unwrap();
+        assert_eq!(input.len(), frames.len());
+        let e = input
+            .estimate(&TwoAngleParams::default(), PerFrame::Keep)
+            .unwrap();
+        assert!(e.frames_used < frames.len());
         assert_eq!(
             e.frames_used,
             frames.iter().filter(|o| o.camera.is_some()).count()

@@ -220,6 +220,17 @@ fn noise_free_frames_give_back_every_term() {
         };
         assert!((e - t).abs() < tolerance, "{name}: {e:e} vs {t:e}");
     }
+    // Every parameter observable: the chain's covariance block is the first 7 x 7 of the
+    // whole (of 36 parameters here), and its diagonal the chain's variances.
+    let full = fit.covariance.as_ref().expect("every parameter observable");
+    let chain = fit.chain_covariance().expect("every parameter observable");
+    for i in 0..7 {
+        for j in 0..7 {
+            assert_eq!(chain[i][j], full[i][j]);
+        }
+        assert_eq!(chain[i][i].sqrt(), fit.chain_sigmas()[i].unwrap());
+    }
+    assert!(full.len() > 7 && full[0][0] > 0.0);
 }
 
 /// With noise, over independent seeds, every term's error against the truth is within its
