@@ -676,7 +676,7 @@ pub fn two_angle_estimate(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::tests::sim::{Scenario, simulate};
+    use crate::tests::sim::{ARCSEC, DEG, Scenario, simulate};
     use boresight_frames::misalignment::{EncoderOffsets, TruthChain};
 
     #[test]
@@ -735,13 +735,29 @@ mod tests {
         assert!((sym_quad(&s, &v) - nv.dot(&(sym * nv))).abs() < 1e-12);
     }
 
+    /// Each observation with a camera solution, with its index and its prepared record.
+    fn prepared<'a>(
+        mounts: &Mounts,
+        frames: &'a [Observation],
+    ) -> Vec<(usize, &'a Observation, Prepared)> {
+        let input = TwoAngleInput::new(mounts, &Storage::memory());
+        frames
+            .iter()
+            .enumerate()
+            .filter_map(|(i, o)| {
+                let camera = o.camera.as_ref()?;
+                Some((i, o, prepare(input.tracker_to_base, o, camera, i).unwrap()))
+            })
+            .collect()
+    }
+
     /// A camera mounting alone (what the two-angle model describes).
     fn mounting_only() -> TruthChain {
         TruthChain {
             chain: ChainErrors {
                 base: Vector3::zeros(),
                 nonorthogonality: 0.0,
-                mounting: Vector3::new(0.5, -0.3, 0.8) * crate::tests::sim::DEG,
+                mounting: Vector3::new(0.5, -0.3, 0.8) * DEG,
             },
             encoder: EncoderOffsets::default(),
         }
@@ -776,10 +792,7 @@ mod tests {
         let s = Scenario {
             frames: 600,
             outliers: 0.1,
-            outlier_angle: (
-                3.0 * crate::tests::sim::ARCSEC,
-                40.0 * crate::tests::sim::ARCSEC,
-            ),
+            outlier_angle: (3.0 * ARCSEC, 40.0 * ARCSEC),
             no_solution: 0.05,
             ..Scenario::issue(truth)
         };
@@ -789,7 +802,6 @@ mod tests {
             ..TwoAngleParams::default()
         };
         let e = two_angle_estimate(&s.mounts, &frames, &params).unwrap();
-        let input = TwoAngleInput::new(&s.mounts, &Storage::memory());
         let mut weight = vec![1.0; frames.len()];
         let (mut huber, mut rejected) = (0, 0);
         for d in &e.down_weighted {
@@ -810,15 +822,12 @@ mod tests {
         );
         let (mut chi2, mut used) = (0.0, 0usize);
         let (mut info, mut meat) = (Matrix3::zeros(), Matrix3::zeros());
-        for (i, o) in frames.iter().enumerate() {
-            let Some(camera) = o.camera.as_ref() else {
-                continue;
-            };
+        for (i, o, f) in prepared(&s.mounts, &frames) {
             if weight[i] == 0.0 {
                 continue;
             }
             used += 1;
-            let f = prepare(input.tracker_to_base, o, camera, i).unwrap();
+            let camera = o.camera.as_ref().unwrap();
             let r = (camera.attitude.quaternion() * o.tracker.quaternion().inverse())
                 .to_rotation_matrix()
                 .into_inner();
@@ -896,14 +905,11 @@ mod tests {
         let mut noisy = clean.clone();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
         for o in &mut noisy {
-            if o.angles.outer().abs() > 60.0 * crate::tests::sim::DEG
+            if o.angles.outer().abs() > 60.0 * DEG
                 && let Some(c) = o.camera.as_mut()
             {
-                let extra = Vector3::new(1.0, 1.0, 10.0).map(|x| {
-                    10.0 * x
-                        * crate::tests::sim::ARCSEC
-                        * rng.sample::<f64, _>(rand_distr::StandardNormal)
-                });
+                let extra = Vector3::new(1.0, 1.0, 10.0)
+                    .map(|x| 10.0 * x * ARCSEC * rng.sample::<f64, _>(rand_distr::StandardNormal));
                 c.attitude = Rotation::from_quaternion_unchecked(
                     UnitQuaternion::from_scaled_axis(extra) * c.attitude.quaternion(),
                 );
@@ -1015,12 +1021,7 @@ mod tests {
                 })
             };
             let (frames, _) = simulate(&s, 20 + k as u64);
-            let input = TwoAngleInput::new(&s.mounts, &Storage::memory());
-            for (i, o) in frames.iter().enumerate() {
-                let Some(camera) = o.camera.as_ref() else {
-                    continue;
-                };
-                let f = prepare(input.tracker_to_base, o, camera, i).unwrap();
+            for (_, _, f) in prepared(&s.mounts, &frames) {
                 assert!(
                     f.theta[0].abs() > 0.1 || f.theta[1].abs() > 0.1,
                     "{:?}",
